@@ -1,0 +1,162 @@
+"""Reference trajectories x_d and multi-task schedules, eqs (2) and (41).
+
+A reference gives the desired state x_d(t) = [q_d(t); q_d_dot(t)] in closed form.  The
+paper's (41) is a decaying sinusoid, written with ``k`` but meant as time t = k * dt
+(at 10 ms per sample, k in (0, 3000] is 30 s):
+
+    x_d(t) = e^{-t/4} [sin t, cos t, cos t - 1/4 sin t, -sin t - 1/4 cos t]
+
+and Section IV-B's second task doubles the frequency (its printed third component,
+``2 cos 2k - 0.25 cos 2k``, is a typo for the derivative ``2 cos 2k - 0.25 sin 2k``; D8).
+
+The clock: as printed, every task reads the global time, so by the second task
+e^{-30/4} < 1e-3 and tasks 2 and 3 are regulation to zero.  ``restart_clock=True`` restarts
+each task's clock at its onset, which gives three distinct tasks at the price of a reference
+jump at each switch (D9).  Both are supported; the studies default to restarting.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class DecayingSinusoid:
+    """q_d,i(t) = A_i e^{-a t} sin(w t + phase_i), velocities its exact derivative.
+
+    The default phases (0, pi/2) give the paper's [sin, cos] pair."""
+
+    frequency: float = 1.0  # w, rad/s
+    decay: float = 0.25  # a, 1/s
+    amplitude: tuple[float, ...] = (1.0, 1.0)
+    phase: tuple[float, ...] = (0.0, np.pi / 2)
+    offset: tuple[float, ...] = (0.0, 0.0)
+
+    def __post_init__(self):
+        n = len(self.amplitude)
+        if len(self.phase) != n or len(self.offset) != n:
+            raise ValueError(
+                f"reference amplitude, phase and offset must have the same length, got {len(self.amplitude)}, {len(self.phase)}, {len(self.offset)}"
+            )
+        for name in ("frequency", "decay"):
+            v = getattr(self, name)
+            if not np.isfinite(v):
+                raise ValueError(f"reference {name} must be finite, got {v}")
+
+    @property
+    def n_joints(self) -> int:
+        return len(self.amplitude)
+
+    def __call__(self, t) -> np.ndarray:
+        t = np.asarray(t, dtype=float)[..., None]
+        A = np.asarray(self.amplitude)
+        ph = np.asarray(self.phase)
+        w, a = self.frequency, self.decay
+        env = np.exp(-a * t)
+        s, c = np.sin(w * t + ph), np.cos(w * t + ph)
+        q = np.asarray(self.offset) + A * env * s
+        qd = A * env * (w * c - a * s)
+        return np.concatenate([q, qd], axis=-1)
+
+
+@dataclass(frozen=True)
+class Setpoint:
+    """A constant joint-space goal q_d with zero velocity."""
+
+    position: tuple[float, ...] = (0.0, 0.0)
+
+    @property
+    def n_joints(self) -> int:
+        return len(self.position)
+
+    def __call__(self, t) -> np.ndarray:
+        t = np.asarray(t, dtype=float)
+        q = np.broadcast_to(np.asarray(self.position, float), t.shape + (len(self.position),))
+        return np.concatenate([q, np.zeros_like(q)], axis=-1)
+
+
+def paper_reference(frequency: float = 1.0) -> DecayingSinusoid:
+    """Eq (41) (frequency 1) and Section IV-B's second task (frequency 2)."""
+    return DecayingSinusoid(frequency=frequency, decay=0.25)
+
+
+@dataclass(frozen=True)
+class Task:
+    reference: object  # a callable t -> x_d(t) with attribute n_joints
+    steps: int
+    restart_clock: bool = True
+    name: str = ""
+
+    def __post_init__(self):
+        if int(self.steps) != self.steps or self.steps <= 0:
+            raise ValueError(f"task steps must be a positive integer, got {self.steps!r}")
+
+
+@dataclass(frozen=True)
+class ReferenceSchedule:
+    """A sequence of tasks sampled at ``dt``; sample k lies in exactly one task.
+
+    ``xd_array()`` gives x_d(0..K) (K + 1 samples: the state after the last step has a
+    reference too); ``task_array()`` gives the task index of steps 0..K-1."""
+
+    tasks: tuple[Task, ...]
+    dt: float = 0.01
+
+    def __post_init__(self):
+        if not self.tasks:
+            raise ValueError("a schedule needs at least one task")
+        if not (self.dt > 0 and np.isfinite(self.dt)):
+            raise ValueError(f"dt must be positive, got {self.dt}")
+        n = {t.reference.n_joints for t in self.tasks}
+        if len(n) != 1:
+            raise ValueError(f"all tasks must have references of the same size, got joint counts {sorted(n)}")
+
+    @property
+    def n_state(self) -> int:
+        return 2 * self.tasks[0].reference.n_joints
+
+    @property
+    def total_steps(self) -> int:
+        return int(sum(t.steps for t in self.tasks))
+
+    @property
+    def switch_steps(self) -> list[int]:
+        """First step of tasks 2, 3, ... (the steps at which the task changes)."""
+        return [int(s) for s in np.cumsum([t.steps for t in self.tasks])[:-1]]
+
+    @property
+    def bounds(self) -> list[tuple[int, int]]:
+        """[start, stop) step range of each task."""
+        edges = [0] + [int(s) for s in np.cumsum([t.steps for t in self.tasks])]
+        return [(edges[i], edges[i + 1]) for i in range(len(self.tasks))]
+
+    def task_array(self) -> np.ndarray:
+        return np.concatenate([np.full(t.steps, i, dtype=int) for i, t in enumerate(self.tasks)])
+
+    def xd_array(self) -> np.ndarray:
+        out = []
+        start = 0
+        for i, task in enumerate(self.tasks):
+            k = np.arange(start, start + task.steps + (1 if i == len(self.tasks) - 1 else 0))
+            local = k - start if task.restart_clock else k
+            out.append(task.reference(local * self.dt))
+            start += task.steps
+        return np.concatenate(out, axis=0)
+
+
+def single_task(steps: int = 3000, frequency: float = 1.0, dt: float = 0.01) -> ReferenceSchedule:
+    """Section IV-A: one task on eq (41)."""
+    return ReferenceSchedule((Task(paper_reference(frequency), steps, True, f"w={frequency:g}"),), dt)
+
+
+def paper_multitask(steps: Sequence[int] = (3000, 3000, 4000), restart_clock: bool = True, dt: float = 0.01) -> ReferenceSchedule:
+    """Section IV-B: tasks 1, 2, 3 = eq (41), its doubled frequency, eq (41) again."""
+    freqs = (1.0, 2.0, 1.0)
+    if len(steps) != 3:
+        raise ValueError(f"the paper's schedule has three tasks, got {len(steps)} step counts")
+    return ReferenceSchedule(
+        tuple(Task(paper_reference(f), int(s), restart_clock, f"task {i + 1} (w={f:g})") for i, (f, s) in enumerate(zip(freqs, steps))),
+        dt,
+    )
