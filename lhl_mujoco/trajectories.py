@@ -49,6 +49,21 @@ class DecayingSinusoid:
     def n_joints(self) -> int:
         return len(self.amplitude)
 
+    def transition(self, dt: float):
+        """(Phi, c) with x_d(t + dt) = Phi x_d(t) + c exactly: each joint's q - offset obeys
+        q'' + 2 a q' + (a^2 + w^2) q = 0, so the reference generator h of (2) is affine."""
+        from scipy.linalg import expm
+
+        n = self.n_joints
+        w, a = self.frequency, self.decay
+        Ac = np.zeros((2 * n, 2 * n))
+        Ac[:n, n:] = np.eye(n)
+        Ac[n:, :n] = -(a * a + w * w) * np.eye(n)
+        Ac[n:, n:] = -2.0 * a * np.eye(n)
+        Phi = expm(Ac * dt)
+        o = np.concatenate([np.asarray(self.offset, float), np.zeros(n)])
+        return Phi, o - Phi @ o
+
     def __call__(self, t) -> np.ndarray:
         t = np.asarray(t, dtype=float)[..., None]
         A = np.asarray(self.amplitude)
@@ -70,6 +85,10 @@ class Setpoint:
     @property
     def n_joints(self) -> int:
         return len(self.position)
+
+    def transition(self, dt: float):
+        n = self.n_joints
+        return np.eye(2 * n), np.zeros(2 * n)
 
     def __call__(self, t) -> np.ndarray:
         t = np.asarray(t, dtype=float)

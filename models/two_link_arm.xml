@@ -44,10 +44,10 @@
   <worldbody>
     <light name="key" pos="1.5 -4 4" dir="-0.3 1 -1" diffuse="0.8 0.8 0.8" castshadow="true"/>
     <geom name="floor" type="plane" pos="0 0 -2.3" size="4 4 0.1" material="grid"/>
-    <geom name="backdrop" type="box" pos="0 0.6 0" size="3 0.02 2.3" material="wall"/>
+    <geom name="backdrop" type="box" pos="0 0.4 0" size="3 0.02 2.3" material="wall"/>
     <geom name="base" type="cylinder" pos="0 0.15 0" zaxis="0 1 0" size="0.12 0.12" material="joint"/>
     <camera name="front" pos="0 -6.2 0" xyaxes="1 0 0 0 0 1" fovy="45"/>
-    <camera name="perspective" pos="2.5 -5.2 1.6" xyaxes="0.9 0.43 0 -0.12 0.25 0.96" fovy="45"/>
+    <camera name="perspective" pos="3.0 -6.3 1.7" xyaxes="0.903 0.43 0 -0.102 0.214 0.972" fovy="45"/>
 
     <body name="link1" pos="0 0 0">
       <joint name="shoulder"/>

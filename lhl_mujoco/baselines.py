@@ -1,0 +1,120 @@
+"""Context controllers for the studies (they do not learn):
+
+* :class:`PDController` -- the initial admissible policy u0 = -[kp I, kd I] e of Section IV alone.
+* :class:`ComputedTorque` -- u = M(q) (q_d'' - kp e_q - kd e_qd) + N(q, q_d) with the TRUE model
+  (38)-(40): what perfect model knowledge buys.
+* :class:`LQTracker` -- the discounted LQ optimum of the arm linearised at rest (q = 0), posed on
+  the affine augmented state Z = [e; x_d; 1] with the reference generator's exact transition:
+  the model-based answer to the paper's own cost (7) with a given (gamma, Q, R); gravity enters
+  through the constant state, so the gain includes a feed-forward (issue 5).
+
+All expose ``act(x, x_d, x_d_next)``, ``task_switch()`` and the cost matrices ``Q``, ``R``.
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy.linalg import solve_discrete_are
+
+from . import dynamics as dyn
+
+
+class PDController:
+    name = "u0 (PD)"
+
+    def __init__(self, n: int = 4, m: int = 2, kp: float = 100.0, kd: float = 20.0, Q=None, R=None):
+        self.K = np.hstack([kp * np.eye(m, n // 2), kd * np.eye(m, n // 2)])
+        self.Q = np.eye(n) if Q is None else np.asarray(Q, float)
+        self.R = 0.01 * np.eye(m) if R is None else np.asarray(R, float)
+
+    def act(self, x, xd, xd_next=None):
+        return -self.K @ (np.asarray(x) - np.asarray(xd))
+
+    def task_switch(self):
+        pass
+
+
+class ComputedTorque:
+    name = "computed torque (true model)"
+
+    def __init__(self, kp: float = 100.0, kd: float = 20.0, dt: float = dyn.DT, Q=None, R=None):
+        self.kp, self.kd, self.dt = kp, kd, dt
+        self.Q = np.eye(4) if Q is None else np.asarray(Q, float)
+        self.R = 0.01 * np.eye(2) if R is None else np.asarray(R, float)
+
+    def act(self, x, xd, xd_next=None):
+        x, xd = np.asarray(x, float), np.asarray(xd, float)
+        qdd_d = np.zeros(2) if xd_next is None else (np.asarray(xd_next)[2:] - xd[2:]) / self.dt
+        e = x - xd
+        a = qdd_d - self.kp * e[:2] - self.kd * e[2:]
+        return dyn.mass_matrix(x[:2]) @ a + dyn.bias_forces(x)
+
+    def task_switch(self):
+        pass
+
+
+def augmented_linear_model(A, B, c, Phi, phi0):
+    """Z(k+1) = Az Z(k) + Bz u(k) for Z = [e; x_d; 1], from x+ = A x + B u + c and
+    x_d+ = Phi x_d + phi0 (eq (6) with the plant linearised)."""
+    n = A.shape[0]
+    m = B.shape[1]
+    Az = np.zeros((2 * n + 1, 2 * n + 1))
+    Az[:n, :n] = A
+    Az[:n, n:2 * n] = A - Phi
+    Az[:n, -1] = c - phi0
+    Az[n:2 * n, n:2 * n] = Phi
+    Az[n:2 * n, -1] = phi0
+    Az[-1, -1] = 1.0
+    Bz = np.zeros((2 * n + 1, m))
+    Bz[:n] = B
+    return Az, Bz
+
+
+def discounted_lq(Az, Bz, Qz, R, gamma):
+    """P, K of min sum gamma^k (Z'Qz Z + u'Ru): u = -K Z (scipy's discrete Riccati solver on
+    sqrt(gamma)-scaled dynamics)."""
+    s = np.sqrt(gamma)
+    P = solve_discrete_are(s * Az, s * Bz, Qz, R)
+    K = gamma * np.linalg.solve(R + gamma * Bz.T @ P @ Bz, Bz.T @ P @ Az)
+    return P, K
+
+
+def arm_linearization(dt: float = dyn.DT, integrator: str = "rk4"):
+    """(A, B, c) of the arm at rest at q = 0 with x+ ~ A x + B u + c (c = -B u_grav)."""
+    u_eq = dyn.gravity_torque(np.zeros(2))
+    A, B = dyn.linearize(np.zeros(4), u_eq, dt, integrator)
+    return A, B, -B @ u_eq
+
+
+class LQTracker:
+    """Model-based discounted LQ tracker on Z = [e; x_d; 1] (context row, not a learner)."""
+
+    name = "LQ tracker (model-based)"
+
+    def __init__(self, schedule, gamma: float = 0.99, Q=None, R=None, dt: float = dyn.DT):
+        self.Q = np.eye(4) if Q is None else np.asarray(Q, float)
+        self.R = 1e-4 * np.eye(2) if R is None else np.asarray(R, float)
+        self.gamma = gamma
+        A, B, c = arm_linearization(dt)
+        Qz = np.zeros((9, 9))
+        Qz[:4, :4] = self.Q
+        self.gains = []
+        for task in schedule.tasks:
+            Phi, phi0 = task.reference.transition(dt)
+            Az, Bz = augmented_linear_model(A, B, c, Phi, phi0)
+            self.gains.append(discounted_lq(Az, Bz, Qz, self.R, gamma)[1])
+        self.task = 0
+
+    @property
+    def K(self):
+        return self.gains[self.task]
+
+    def feedforward(self):
+        """The constant part -K[:, -1] of the gain: the learned-gravity analogue."""
+        return -self.K[:, -1]
+
+    def act(self, x, xd, xd_next=None):
+        Z = np.concatenate([np.asarray(x) - np.asarray(xd), np.asarray(xd), [1.0]])
+        return -self.K @ Z
+
+    def task_switch(self):
+        self.task = min(self.task + 1, len(self.gains) - 1)

@@ -1,0 +1,233 @@
+"""Frozen configuration dataclasses of the LHL controller (values in presets.py).
+
+Every field that departs from the paper names the deviation (D-number) of docs/deviations.md.
+``validate()`` runs at construction: a bad value is a ValueError that names the field.
+"""
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+
+import numpy as np
+
+CRITIC_KINDS = ("mlp", "quadratic")
+CRITIC_LAWS = ("gradient", "lspe")
+HIDDEN_LAWS = ("literal", "normalized", "frozen")
+INNER_TD = ("frozen", "recompute")
+REPLAY_GATES = ("none", "full-rank")
+GREEDY = ("measured", "implicit")
+POLICIES = ("replace", "residual")
+
+
+def _choice(obj, name, options):
+    v = getattr(obj, name)
+    if v not in options:
+        raise ValueError(f"{type(obj).__name__}.{name} must be one of {options}, got {v!r}")
+
+
+def _positive(obj, name, allow_zero=False):
+    v = getattr(obj, name)
+    ok = isinstance(v, (int, float, np.floating, np.integer)) and np.isfinite(v) and (v >= 0 if allow_zero else v > 0)
+    if not ok:
+        raise ValueError(f"{type(obj).__name__}.{name} must be a finite {'non-negative' if allow_zero else 'positive'} number, got {v!r}")
+
+
+def _range(obj, name):
+    v = getattr(obj, name)
+    if len(v) != 2 or not (np.isfinite(v[0]) and np.isfinite(v[1]) and v[0] <= v[1]):
+        raise ValueError(f"{type(obj).__name__}.{name} must be (low, high) with low <= high, got {v!r}")
+
+
+@dataclass(frozen=True)
+class CriticConfig:
+    kind: str = "mlp"  # 'mlp': the paper's MNN (34); 'quadratic': linear in weights on monomials of [X_a; 1] (D12)
+    hidden: tuple = (11, 11)
+    activation: tuple = ("sigmoid", "sigmoid")
+    input_bias: bool = False
+    init_range: tuple = (0.0, 1.0)  # hidden weights, Sec. IV "critic weights ... within [0, 1]"
+    output_init_range: tuple = (0.0, 1.0)
+    law: str = "gradient"  # 'gradient': normalised residual gradient (21); 'lspe': least-squares TD (D13)
+    alpha_J: float = 0.08
+    hidden_law: str = "literal"  # (21) as printed | 'normalized' (D4) | 'frozen' (D10)
+    B: float = 0.01  # every entry of B_ci
+    k_v: float = 1.0  # never given a value in the paper (D6)
+    inner_iterations: int = 0  # L of (23); 0 = time-driven law only
+    inner_td: str = "frozen"  # 'frozen': E_TD held within the interval, as printed; 'recompute' (D7)
+    replay: bool = True
+    replay_capacity: int = 30  # l > number of output neurons
+    replay_tolerance: float = 0.05
+    replay_gate: str = "none"  # 'full-rank': concurrent term only once rank(Psi) = p (Theorem 1)
+    replay_rho: float = 0.999  # forgetting of the LSPE sums (D13)
+    lspe_eta: float = 0.5
+    lspe_delta: float = 1e-3
+    ewc: bool = False  # eqs (31)-(33)
+    lambda_w: float = 0.05
+    lambda_v: float = 0.05
+    ewc_decay: float = 1.0
+    rank_every: int = 1  # steps between online rank checks of the replay stack
+
+    def __post_init__(self):
+        object.__setattr__(self, "hidden", tuple(int(h) for h in self.hidden))
+        act = (self.activation,) * len(self.hidden) if isinstance(self.activation, str) else tuple(self.activation)
+        object.__setattr__(self, "activation", act)
+        object.__setattr__(self, "init_range", tuple(self.init_range))
+        object.__setattr__(self, "output_init_range", tuple(self.output_init_range))
+        _choice(self, "kind", CRITIC_KINDS)
+        _choice(self, "law", CRITIC_LAWS)
+        _choice(self, "hidden_law", HIDDEN_LAWS)
+        _choice(self, "inner_td", INNER_TD)
+        _choice(self, "replay_gate", REPLAY_GATES)
+        if self.kind == "mlp" and (len(act) != len(self.hidden) or not self.hidden):
+            raise ValueError(f"CriticConfig.activation needs one entry per hidden layer ({len(self.hidden)}), got {act}")
+        if self.law == "lspe" and self.kind != "quadratic":
+            raise ValueError("CriticConfig.law='lspe' needs kind='quadratic' (a critic linear in its weights)")
+        for n in ("alpha_J", "B", "k_v", "lambda_w", "lambda_v", "lspe_delta", "replay_tolerance"):
+            _positive(self, n, allow_zero=True)
+        _positive(self, "lspe_eta")
+        _range(self, "init_range")
+        _range(self, "output_init_range")
+        if int(self.inner_iterations) != self.inner_iterations or self.inner_iterations < 0:
+            raise ValueError(f"CriticConfig.inner_iterations (L) must be an integer >= 0, got {self.inner_iterations!r}")
+        if int(self.replay_capacity) != self.replay_capacity or self.replay_capacity < 1:
+            raise ValueError(f"CriticConfig.replay_capacity must be a positive integer, got {self.replay_capacity!r}")
+        if not 0 <= self.replay_rho < 1:
+            raise ValueError(f"CriticConfig.replay_rho must be in [0, 1), got {self.replay_rho!r}")
+        if not 0 <= self.ewc_decay <= 1:
+            raise ValueError(f"CriticConfig.ewc_decay must be in [0, 1], got {self.ewc_decay!r}")
+        if int(self.rank_every) != self.rank_every or self.rank_every < 1:
+            raise ValueError(f"CriticConfig.rank_every must be a positive integer, got {self.rank_every!r}")
+
+
+@dataclass(frozen=True)
+class ActorConfig:
+    hidden: tuple = (20, 20)
+    activation: tuple = ("sigmoid", "sigmoid")
+    input_bias: bool = False
+    init_range: tuple = (-0.1, 0.1)  # Sec. IV "actor weights ... within [-0.1, 0.1]"
+    output_init_range: tuple = (-0.1, 0.1)
+    alpha_u: float = 0.02
+    hidden_law: str = "literal"  # (29) as printed ('+') | 'normalized' ('-', D5) | 'frozen' (D10)
+    B: float = 0.01
+    k_v: float = 1.0
+    greedy: str = "measured"  # u* of (10) at the measured X_a(k+1) | 'implicit' (D15)
+    error_clip: float = float("inf")  # clip of u~ (D16)
+    learn_window: tuple = ()  # task-local [start, stop) steps in which the actor learns; () = always (D17)
+    consolidation: bool = False  # Fisher-weighted consolidation of the actor (extension, D18)
+    lambda_a: float = 10.0
+    consolidation_decay: float = 1.0
+
+    def __post_init__(self):
+        object.__setattr__(self, "hidden", tuple(int(h) for h in self.hidden))
+        act = (self.activation,) * len(self.hidden) if isinstance(self.activation, str) else tuple(self.activation)
+        object.__setattr__(self, "activation", act)
+        object.__setattr__(self, "init_range", tuple(self.init_range))
+        object.__setattr__(self, "output_init_range", tuple(self.output_init_range))
+        object.__setattr__(self, "learn_window", tuple(int(v) for v in self.learn_window))
+        if not self.hidden or len(act) != len(self.hidden):
+            raise ValueError(f"ActorConfig.activation needs one entry per hidden layer ({len(self.hidden)}), got {act}")
+        _choice(self, "hidden_law", HIDDEN_LAWS)
+        _choice(self, "greedy", GREEDY)
+        for n in ("alpha_u", "B", "k_v", "lambda_a"):
+            _positive(self, n, allow_zero=True)
+        if not (self.error_clip > 0):
+            raise ValueError(f"ActorConfig.error_clip must be > 0 (inf for none), got {self.error_clip!r}")
+        if self.learn_window and (len(self.learn_window) != 2 or not 0 <= self.learn_window[0] < self.learn_window[1]):
+            raise ValueError(f"ActorConfig.learn_window must be () or (start, stop) with 0 <= start < stop, got {self.learn_window!r}")
+        _range(self, "init_range")
+        _range(self, "output_init_range")
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    name: str = "custom"
+    gamma: float = 0.5
+    Q: tuple = (1.0, 1.0, 1.0, 1.0)  # diagonal of Q (on e); Qbar is zero on x_d, eq (7)
+    R: tuple = (0.01, 0.01)  # diagonal of R
+    kp: float = 100.0  # u0 = -[kp I, kd I] e, Sec. IV
+    kd: float = 20.0
+    policy: str = "replace"  # 'replace': u = u_hat once the actor runs; 'residual': u = u0(e) + u_hat (D3)
+    u0_steps: int = 200  # 'replace': steps (from the start of the run) on u0 before u_hat takes over
+    noise_std: float = float(np.sqrt(0.8))  # probing noise, Sec. IV-A "variance 0.8"
+    noise_steps: int = 200  # "for 200 time instants"
+    noise_per_task: bool = False  # restart the noise window at every task switch
+    input_matrix: str = "euler"  # g(x) = [dt^2 M^-1; dt M^-1] (D2)
+    critic: CriticConfig = field(default_factory=CriticConfig)
+    actor: ActorConfig = field(default_factory=ActorConfig)
+    divergence_state: float = 1e3  # |x| above which a run is declared diverged
+    divergence_weights: float = 1e8
+
+    def __post_init__(self):
+        object.__setattr__(self, "Q", tuple(float(v) for v in np.atleast_1d(self.Q)))
+        object.__setattr__(self, "R", tuple(float(v) for v in np.atleast_1d(self.R)))
+        _choice(self, "policy", POLICIES)
+        if not 0 < self.gamma <= 1:
+            raise ValueError(f"ControllerConfig.gamma must be in (0, 1], got {self.gamma!r}")
+        if any(not (np.isfinite(v) and v >= 0) for v in self.Q):
+            raise ValueError(f"ControllerConfig.Q must be a non-negative diagonal, got {self.Q!r}")
+        if any(not (np.isfinite(v) and v > 0) for v in self.R):
+            raise ValueError(f"ControllerConfig.R must be a positive diagonal (R > 0 in (4)), got {self.R!r}")
+        for n in ("kp", "kd", "noise_std"):
+            _positive(self, n, allow_zero=True)
+        for n in ("u0_steps", "noise_steps"):
+            v = getattr(self, n)
+            if int(v) != v or v < 0:
+                raise ValueError(f"ControllerConfig.{n} must be an integer >= 0, got {v!r}")
+        if self.input_matrix not in ("euler", "rk4"):
+            raise ValueError(f"ControllerConfig.input_matrix must be 'euler' or 'rk4', got {self.input_matrix!r}")
+        if self.actor.greedy == "implicit" and self.critic.kind != "quadratic":
+            raise ValueError("ActorConfig.greedy='implicit' needs a quadratic critic (CriticConfig.kind='quadratic')")
+
+    def replace(self, **changes) -> "ControllerConfig":
+        """A copy with top-level fields or nested ones ('critic.inner_iterations') changed."""
+        top, nested = {}, {"critic": {}, "actor": {}}
+        for k, v in changes.items():
+            if "." in k:
+                head, sub = k.split(".", 1)
+                if head not in nested:
+                    raise ValueError(f"unknown config section {head!r} in {k!r}")
+                valid = {f.name for f in dataclasses.fields(getattr(self, head))}
+                if sub not in valid:
+                    raise ValueError(f"unknown config key {k!r}; {head} has {sorted(valid)}")
+                nested[head][sub] = v
+            else:
+                valid = {f.name for f in dataclasses.fields(self)}
+                if k not in valid:
+                    raise ValueError(f"unknown config key {k!r}; expected one of {sorted(valid)}")
+                top[k] = v
+        for head, sub in nested.items():
+            if sub:
+                top[head] = dataclasses.replace(top.get(head, getattr(self, head)), **sub)
+        return dataclasses.replace(self, **top)
+
+    def to_dict(self) -> dict:
+        def conv(v):
+            if isinstance(v, float) and not np.isfinite(v):
+                return str(v)
+            if isinstance(v, tuple):
+                return [conv(x) for x in v]
+            if isinstance(v, dict):
+                return {k: conv(x) for k, x in v.items()}
+            return v
+
+        return conv(dataclasses.asdict(self))
+
+    @staticmethod
+    def from_dict(d: dict) -> "ControllerConfig":
+        def num(v):
+            return float(v) if isinstance(v, str) and v in ("inf", "-inf", "nan") else v
+
+        d = dict(d)
+        critic = CriticConfig(**{k: num(v) for k, v in d.pop("critic", {}).items()})
+        actor = ActorConfig(**{k: num(v) for k, v in d.pop("actor", {}).items()})
+        return ControllerConfig(critic=critic, actor=actor, **{k: num(v) for k, v in d.items()})
+
+    def pretty(self) -> str:
+        lines = [f"preset {self.name}"]
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if dataclasses.is_dataclass(v):
+                lines.append(f"  {f.name}:")
+                lines += [f"    {g.name} = {getattr(v, g.name)!r}" for g in dataclasses.fields(v)]
+            elif f.name != "name":
+                lines.append(f"  {f.name} = {v!r}")
+        return "\n".join(lines)

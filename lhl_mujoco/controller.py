@@ -1,0 +1,373 @@
+"""The LHL optimal adaptive tracking controller of Section III, composed from the laws.
+
+One sample k of the closed loop (see rollout.py):
+
+    u(k)   = controller.act(x(k), x_d(k))                 policy: u0, actor (24)/(36), noise
+    x(k+1) = plant.step(u(k))
+    controller.learn(x(k), x_d(k), u(k), x(k+1), x_d(k+1))
+             critic: TD error (14), time-driven law (21) or LSPE (D13), replay (19)-(22),
+                     L inner iterations (23), consolidation (32)/(33)
+             actor:  u* (10), input error (25), law (29)/(37), consolidation (D18)
+    at a task switch: controller.task_switch()            anchors and Fisher, (31)-(33)
+
+The state size n and input size m come from the plant; ``input_matrix(x) -> g(x)`` (n, m) is
+the only model knowledge the controller gets (eq (1): f unknown, g known).
+"""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from . import laws
+from .config import ControllerConfig
+from .consolidation import OnlineEWC
+from .networks import MLPFeatures, QuadraticFeatures
+from .replay import ReplayBuffer, ReplaySums
+
+
+class ControllerDiverged(RuntimeError):
+    """The learning diverged: weights or outputs left the finite / bounded range."""
+
+    def __init__(self, step: int, what: str):
+        super().__init__(f"controller diverged at step {step}: {what}")
+        self.step = step
+        self.what = what
+
+
+class LHLController:
+    def __init__(self, config: ControllerConfig, n: int, m: int, input_matrix, seed: int = 0):
+        if not isinstance(config, ControllerConfig):
+            raise TypeError(f"config must be a ControllerConfig, got {type(config).__name__}")
+        if n % 2 or n <= 0 or m <= 0:
+            raise ValueError(f"state size n must be even (positions, velocities) and m > 0, got n={n}, m={m}")
+        if len(config.Q) != n:
+            raise ValueError(f"config Q has {len(config.Q)} diagonal entries but the plant state has n={n}")
+        if len(config.R) != m:
+            raise ValueError(f"config R has {len(config.R)} diagonal entries but the plant has m={m} inputs")
+        self.config = c = config
+        self.n, self.m, self.d = n, m, 2 * n
+        self.input_matrix = input_matrix
+        self.seed = int(seed)
+        self.Q = np.diag(c.Q)
+        self.R = np.diag(c.R)
+        self.R_inv = np.diag(1.0 / np.asarray(c.R))
+        self.K0 = np.hstack([c.kp * np.eye(m, n // 2), c.kd * np.eye(m, n // 2)])  # u0 = -K0 e
+        rng = np.random.default_rng([self.seed, 0])
+        self.noise_rng = np.random.default_rng([self.seed, 1])  # same noise for every variant of one seed
+        cc, ac = c.critic, c.actor
+        # critic (13)/(34): J = w_c^T phi_c(X_a)
+        if cc.kind == "quadratic":
+            self.cfeat = QuadraticFeatures(self.d, constant=True)
+        else:
+            self.cfeat = MLPFeatures(self.d, cc.hidden, cc.activation, rng, cc.init_range, cc.input_bias)
+        self.w_c = rng.uniform(*cc.output_init_range, size=self.cfeat.dim)
+        # actor (24)/(36): u_hat = W_a^T phi_a(X_a)
+        self.afeat = MLPFeatures(self.d, ac.hidden, ac.activation, rng, ac.init_range, ac.input_bias)
+        self.W_a = rng.uniform(*ac.output_init_range, size=(self.afeat.dim, m))
+        self.B_c = [np.full(V.shape[1], cc.B) for V in self.cfeat.weights]
+        self.B_a = [np.full((V.shape[1], m), ac.B) for V in self.afeat.weights]
+        # replay (19)-(22)
+        self.buffer = ReplayBuffer(cc.replay_capacity, self.d, cc.replay_tolerance) if cc.law == "gradient" else None
+        self.sums = ReplaySums(self.cfeat.dim, cc.replay_rho if cc.replay else 0.0) if cc.law == "lspe" else None
+        # consolidation (31)-(33) and the actor extension
+        shapes = [self.w_c.shape] + [V.shape for V in self.cfeat.weights]
+        self.critic_ewc = OnlineEWC(shapes, [True] + [False] * len(self.cfeat.weights), [cc.lambda_w] + [cc.lambda_v] * len(self.cfeat.weights), cc.ewc_decay)
+        self.actor_ewc = OnlineEWC([self.W_a.shape], [True], [ac.lambda_a], ac.consolidation_decay)
+        self.k = 0  # global step
+        self.task_k = 0  # step within the current task
+        self.task = 0
+        self._rank = (0, 0.0)
+        self._last = {}
+
+    # ------------------------------------------------------------------ helpers
+    def augmented(self, x, xd):
+        """X_a = [e; x_d], eq (6)."""
+        return np.concatenate([x - xd, xd])
+
+    def u0(self, e):
+        """The initial admissible policy of Section IV: u0 = -[[kp, 0, kd, 0], [0, kp, 0, kd]] e."""
+        return -self.K0 @ e
+
+    def value(self, X):
+        """J_hat(X_a), eq (13)/(34)."""
+        return float(self.w_c @ self.cfeat(X))
+
+    def value_gradient(self, X):
+        """d J_hat / d X_a = (d phi_c / d X_a)^T w_c, used in (10) and (25)."""
+        return self.cfeat.jacobian(X).T @ self.w_c
+
+    def feedforward(self, X):
+        """u_hat(X_a) = W_a^T phi_a(X_a), eq (24)/(36)."""
+        return self.afeat(X) @ self.W_a
+
+    def G(self, x):
+        g = np.asarray(self.input_matrix(x), float)
+        if g.shape != (self.n, self.m):
+            raise ValueError(f"input_matrix(x) must return shape ({self.n}, {self.m}), got {g.shape}")
+        return np.vstack([g, np.zeros((self.n, self.m))])  # G(X_a) = [g; 0], eq (6)
+
+    def _noise_active(self) -> bool:
+        kk = self.task_k if self.config.noise_per_task else self.k
+        return self.config.noise_std > 0 and kk < self.config.noise_steps
+
+    def _actor_learns(self) -> bool:
+        w = self.config.actor.learn_window
+        return not w or w[0] <= self.task_k < w[1]
+
+    def policy(self, x, xd):
+        """The noise-free policy at X_a(k) and its learned part u_hat."""
+        X = self.augmented(x, xd)
+        uh = self.feedforward(X)
+        c = self.config
+        if c.policy == "residual":
+            return self.u0(X[: self.n]) + uh, uh
+        if self.k < c.u0_steps:
+            return self.u0(X[: self.n]), uh
+        return uh, uh
+
+    # ------------------------------------------------------------------ acting
+    def act(self, x, xd, xd_next=None):
+        x = np.asarray(x, float)
+        xd = np.asarray(xd, float)
+        if x.shape != (self.n,) or xd.shape != (self.n,):
+            raise ValueError(f"state and reference must have shape ({self.n},), got {x.shape} and {xd.shape}")
+        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(xd))):
+            raise ValueError(f"state or reference contains NaN/inf at step {self.k}: x={x}, x_d={xd}")
+        u, uh = self.policy(x, xd)
+        noise = self.noise_rng.standard_normal(self.m)  # drawn every step: same sequence for all variants
+        if self._noise_active():
+            u = u + self.config.noise_std * noise
+        self._last = {"feedforward": uh}
+        return u
+
+    # ------------------------------------------------------------------ learning
+    def learn(self, x, xd, u, x_next, xd_next) -> dict:
+        c = self.config
+        X = self.augmented(np.asarray(x, float), np.asarray(xd, float))
+        X1 = self.augmented(np.asarray(x_next, float), np.asarray(xd_next, float))
+        u = np.asarray(u, float)
+        L = float(laws.utility(X[: self.n], u, self.Q, self.R))
+        if c.critic.law == "lspe":
+            E, iters = self._learn_critic_lspe(X, X1, L)
+        else:
+            E, iters = self._learn_critic_gradient(X, X1, L)
+        ut = self._learn_actor(x, xd, X, X1, u)
+        if self.k % c.critic.rank_every == 0:
+            self._rank = self._rank_check()
+        diag = {
+            "td": E, "u_tilde": ut, "inner_iterations": iters,
+            "critic_norm": float(np.sqrt(self.w_c @ self.w_c + sum(np.sum(V * V) for V in self.cfeat.weights))),
+            "actor_norm": float(np.sqrt(np.sum(self.W_a**2) + sum(np.sum(V * V) for V in self.afeat.weights))),
+            "replay_rank": self._rank[0], "replay_sigma_min": self._rank[1],
+            "feedforward": self._last.get("feedforward", np.full(self.m, np.nan)),
+        }
+        self._check_divergence()
+        self.k += 1
+        self.task_k += 1
+        return diag
+
+    def _replay_features(self):
+        Xp, Xn, Lj = self.buffer.samples()
+        if not len(Lj):
+            return None
+        hs_p = self.cfeat.forward(Xp)[0]
+        hs_n = self.cfeat.forward(Xn)[0]
+        return Xp, Xn, Lj, hs_p, hs_n
+
+    def _learn_critic_gradient(self, X, X1, L):
+        """Time-driven law (21) (+ consolidation (32)) then L inner iterations (23)/(33)."""
+        cc = self.config.critic
+        gamma = self.config.gamma
+        use_replay = cc.replay and self.buffer.size > 0
+        E0 = None
+        frozen = None
+        for it in range(1 + cc.inner_iterations):
+            if frozen is None:
+                hs0, _ = self.cfeat.forward(X)
+                hs1, _ = self.cfeat.forward(X1)
+                E, dphi = laws.td_error(L, self.w_c, hs0[-1], hs1[-1], gamma)
+                rep = self._replay_features() if use_replay else None
+                if rep is not None and cc.replay_gate == "full-rank" and self._rank[0] < self.cfeat.dim:
+                    rep = None
+                if rep is not None:
+                    Xp, Xn, Lj, hs_p, hs_n = rep
+                    Ej, dphij = laws.td_error(Lj, self.w_c, hs_p[-1], hs_n[-1], gamma)
+                else:
+                    Ej = dphij = hs_n = None
+                if it == 0:
+                    E0 = float(E)
+                if cc.inner_td == "frozen":
+                    frozen = (hs1, E, dphi, Ej, dphij, hs_n)
+            else:
+                hs1, E, dphi, Ej, dphij, hs_n = frozen
+            self.w_c = laws.critic_output_step(self.w_c, dphi, E, cc.alpha_J, dphij, Ej, self.critic_ewc.grad(0, self.w_c))
+            if cc.kind == "mlp" and cc.hidden_law != "frozen":
+                for i, V in enumerate(self.cfeat.weights):
+                    hr = hs_n[i] if hs_n is not None else None
+                    self.cfeat.weights[i] = laws.hidden_step(V, hs1[i], E, self.B_c[i], cc.k_v, hr, Ej, cc.hidden_law, -1.0, self.critic_ewc.grad(i + 1, V))
+        # Fisher samples for (31)-(33): J = d E_TD / d weights at the new weights
+        if cc.ewc:
+            hs0, _ = self.cfeat.forward(X)
+            hs1, _ = self.cfeat.forward(X1)
+            jac = [gamma * hs1[-1] - hs0[-1]]
+            if cc.kind == "mlp":
+                g1 = self.cfeat.weight_gradients(X1, self.w_c)
+                g0 = self.cfeat.weight_gradients(X, self.w_c)
+                jac += [gamma * a - b for a, b in zip(g1, g0)]
+            self.critic_ewc.observe(jac)
+        # admission to the replay stack (19)-(22)
+        if cc.replay:
+            dphi_new = gamma * self.cfeat(X1) - self.cfeat(X)
+            rep = self._replay_features()
+            stack = (gamma * rep[4][-1] - rep[3][-1]) if rep is not None else np.zeros((0, self.cfeat.dim))
+            self.buffer.offer(X, X1, L, dphi_new, stack)
+        return E0, 1 + cc.inner_iterations
+
+    def _learn_critic_lspe(self, X, X1, L):
+        """Least-squares TD critic (D13): sums of current + replayed samples, then 1 + L
+        preconditioned steps, stopped early when a step grows."""
+        cc = self.config.critic
+        gamma = self.config.gamma
+        phi, phi1 = self.cfeat(X), self.cfeat(X1)
+        E0, dphi = laws.td_error(L, self.w_c, phi, phi1, gamma)
+        self.sums.add(phi, dphi, L)
+        if cc.ewc:
+            self.critic_ewc.observe([dphi])
+        S = self.sums
+        chol = np.linalg.cholesky(S.Sff + cc.lspe_delta * S.n_eff * np.eye(len(phi)))
+        ewc = None
+        iters = 0
+        prev = np.inf
+        for _ in range(1 + cc.inner_iterations):
+            if self.critic_ewc.active and cc.lambda_w > 0:
+                ewc = S.n_eff * self.critic_ewc.grad(0, self.w_c)
+            w_new, step = laws.lspe_step(self.w_c, chol, S.SfL, S.Sfd, cc.lspe_eta, ewc)
+            size = float(step @ step)
+            if size > prev:
+                break
+            prev = size
+            self.w_c = w_new
+            iters += 1
+        return float(E0), iters
+
+    def _learn_actor(self, x, xd, X, X1, u):
+        """u* of (10) (or its implicit form, D15), input error (25), law (29)/(37)."""
+        c, ac = self.config, self.config.actor
+        phi_a = None
+        if ac.consolidation:
+            hs = self.afeat.forward(X)[0]
+            phi_a = hs[-1]
+            self.actor_ewc.observe([phi_a])
+        G = self.G(np.asarray(x, float))
+        if ac.greedy == "implicit":
+            P = self.cfeat.to_matrix(self.w_c)
+            u_star, _ = laws.greedy_control_implicit_quadratic(P, X1, G, u, self.R, c.gamma)
+        else:
+            u_star = laws.greedy_control(G, self.value_gradient(X1), self.R_inv, c.gamma)
+        u_hat = self.feedforward(X)  # (25): the actor's own output against u*
+        u_pol = self.u0(X[: self.n]) + u_hat if c.policy == "residual" else u_hat
+        ut = laws.actor_error(u_pol, u_star, ac.error_clip)
+        if not self._actor_learns() or ac.alpha_u == 0:
+            return ut
+        hs = self.afeat.forward(X)[0]
+        cg = self.actor_ewc.grad(0, self.W_a) if ac.consolidation else None
+        W_new = laws.actor_output_step(self.W_a, hs[-1], ut, ac.alpha_u, cg)
+        if ac.hidden_law != "frozen":
+            sign = 1.0 if ac.hidden_law == "literal" else -1.0
+            for i, V in enumerate(self.afeat.weights):
+                self.afeat.weights[i] = laws.hidden_step(V, hs[i], ut, self.B_a[i], ac.k_v, form=ac.hidden_law, sign=sign)
+        self.W_a = W_new
+        return ut
+
+    def _rank_check(self):
+        if self.sums is not None:
+            return self.sums.rank_check()
+        if self.buffer is None or self.buffer.size == 0:
+            return (0, 0.0)
+        Xp, Xn, _ = self.buffer.samples()
+        stack = self.config.gamma * self.cfeat(Xn) - self.cfeat(Xp)
+        return ReplayBuffer.rank_check(stack)
+
+    def _check_divergence(self):
+        lim = self.config.divergence_weights
+        for name, arr in [("critic output weights w_c", self.w_c), ("actor output weights W_a", self.W_a)] + \
+                [(f"critic hidden layer {i + 1}", V) for i, V in enumerate(self.cfeat.weights)] + \
+                [(f"actor hidden layer {i + 1}", V) for i, V in enumerate(self.afeat.weights)]:
+            if not np.all(np.isfinite(arr)):
+                raise ControllerDiverged(self.k, f"{name} became NaN/inf")
+            mx = float(np.max(np.abs(arr))) if arr.size else 0.0
+            if mx > lim:
+                raise ControllerDiverged(self.k, f"{name} reached |w| = {mx:.3g} > {lim:.3g}")
+
+    # ------------------------------------------------------------------ task switches
+    def task_switch(self):
+        """Consolidate what the finished task taught, eqs (31)-(33) (and D18 for the actor)."""
+        if self.config.critic.ewc:
+            self.critic_ewc.consolidate([self.w_c] + self.cfeat.get_params())
+        if self.config.actor.consolidation:
+            self.actor_ewc.consolidate([self.W_a])
+        self.task += 1
+        self.task_k = 0
+
+    # ------------------------------------------------------------------ checkpoints
+    def state_dict(self) -> dict:
+        s = {
+            "config": json.dumps(self.config.to_dict()), "n": self.n, "m": self.m, "seed": self.seed,
+            "k": self.k, "task_k": self.task_k, "task": self.task,
+            "rank": np.array(self._rank, float),
+            "noise_rng": json.dumps(self.noise_rng.bit_generator.state),
+            "w_c": self.w_c.copy(), "W_a": self.W_a.copy(),
+        }
+        for i, V in enumerate(self.cfeat.weights):
+            s[f"V_c{i}"] = V.copy()
+        for i, V in enumerate(self.afeat.weights):
+            s[f"V_a{i}"] = V.copy()
+        for prefix, obj in (("buffer", self.buffer), ("sums", self.sums), ("critic_ewc", self.critic_ewc), ("actor_ewc", self.actor_ewc)):
+            if obj is not None:
+                for key, val in obj.state().items():
+                    s[f"{prefix}/{key}"] = val
+        return s
+
+    def load_state_dict(self, s: dict):
+        if int(s["n"]) != self.n or int(s["m"]) != self.m:
+            raise ValueError(f"checkpoint is for n={int(s['n'])}, m={int(s['m'])}, controller has n={self.n}, m={self.m}")
+        self.k, self.task_k, self.task = int(s["k"]), int(s["task_k"]), int(s["task"])
+        self._rank = (int(s["rank"][0]), float(s["rank"][1]))
+        self.noise_rng.bit_generator.state = json.loads(str(s["noise_rng"]))
+        self.w_c = np.array(s["w_c"], float)
+        self.W_a = np.array(s["W_a"], float)
+        self.cfeat.set_params([np.array(s[f"V_c{i}"], float) for i in range(len(self.cfeat.weights))])
+        self.afeat.set_params([np.array(s[f"V_a{i}"], float) for i in range(len(self.afeat.weights))])
+        for prefix, obj in (("buffer", self.buffer), ("sums", self.sums), ("critic_ewc", self.critic_ewc), ("actor_ewc", self.actor_ewc)):
+            if obj is not None:
+                sub = {k.split("/", 1)[1]: v for k, v in s.items() if k.startswith(prefix + "/")}
+                sub = {k: (None if (isinstance(v, np.ndarray) and v.dtype == object) else v) for k, v in sub.items()}
+                obj.load(sub)
+
+    def save(self, path):
+        """Write the whole controller state (weights, anchors, Fisher, replay, counters, RNG)."""
+        s = self.state_dict()
+        flat = {}
+        for k, v in s.items():
+            if v is None:
+                flat[k + "#none"] = np.zeros(0)
+            else:
+                flat[k] = np.asarray(v)
+        np.savez(path, **flat)
+        return path
+
+    @classmethod
+    def load(cls, path, input_matrix) -> "LHLController":
+        with np.load(path, allow_pickle=False) as z:
+            s = {}
+            for k in z.files:
+                if k.endswith("#none"):
+                    s[k[:-5]] = None
+                else:
+                    v = z[k]
+                    s[k] = v.item() if v.ndim == 0 and v.dtype.kind in "iuU" else v
+        cfg = ControllerConfig.from_dict(json.loads(str(s["config"])))
+        ctrl = cls(cfg, int(s["n"]), int(s["m"]), input_matrix, int(s["seed"]))
+        ctrl.load_state_dict(s)
+        return ctrl

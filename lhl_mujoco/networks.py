@@ -1,0 +1,195 @@
+"""Function approximators of the critic (13)/(34) and the actor (24)/(36).
+
+Both networks of the paper have the form ``output = W^T phi(X)``: a linear output layer on top
+of a feature map ``phi`` (the hidden layers).  A feature map here is anything with
+
+* ``dim_in``, ``dim``: input and feature sizes,
+* ``__call__(X) -> phi`` for one input (dim_in,) or a batch (B, dim_in),
+* ``jacobian(X) -> d phi / d X`` of shape (dim, dim_in),
+* ``forward(X) -> list of layer inputs`` (the hidden laws (21), (29), (35), (37) need them).
+
+Two kinds:
+
+* :class:`MLPFeatures` -- the paper's multilayer network: ``N - 1`` hidden layers
+  ``h_{i+1} = act_i(V_i^T h_i)`` with ``h_0 = X`` (no biases, as printed; an optional constant
+  input can be appended).  ``V_i`` are the hidden weights ``v_ci`` / ``v_ai``.
+* :class:`QuadraticFeatures` -- all monomials of degree <= 2 of ``z = [X; 1]``: a critic linear
+  in its weights that can hold an affine-quadratic (LQ) value exactly (issue 5; deviation D12).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+ACTIVATIONS = ("sigmoid", "tanh", "linear", "square")
+
+
+def activate(name: str, a: np.ndarray) -> np.ndarray:
+    if name == "sigmoid":
+        return 1.0 / (1.0 + np.exp(-np.clip(a, -500.0, 500.0)))
+    if name == "tanh":
+        return np.tanh(a)
+    if name == "linear":
+        return a
+    if name == "square":  # the "polynomial" output activation of Section IV-B
+        return a * a
+    raise ValueError(f"unknown activation {name!r}; expected one of {ACTIVATIONS}")
+
+
+def activate_derivative(name: str, a: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """d act / d a, given pre-activation a and output y = act(a)."""
+    if name == "sigmoid":
+        return y * (1.0 - y)
+    if name == "tanh":
+        return 1.0 - y * y
+    if name == "linear":
+        return np.ones_like(a)
+    if name == "square":
+        return 2.0 * a
+    raise ValueError(f"unknown activation {name!r}; expected one of {ACTIVATIONS}")
+
+
+class MLPFeatures:
+    """Hidden layers of a multilayer NN, (34)/(36): h_{i+1} = act_i(V_i^T h_i), h_0 = X.
+
+    ``weights[i]`` has shape (width_{i-1}, width_i).  With ``input_bias`` a constant 1 is
+    appended to X (the paper prints none; off in the paper presets)."""
+
+    def __init__(self, dim_in: int, widths, activations, rng: np.random.Generator, init_range=(-0.1, 0.1), input_bias: bool = False):
+        widths = tuple(int(w) for w in widths)
+        if not widths or min(widths) <= 0:
+            raise ValueError(f"hidden layer widths must be positive integers, got {widths}")
+        if isinstance(activations, str):
+            activations = (activations,) * len(widths)
+        if len(activations) != len(widths):
+            raise ValueError(f"need one activation per hidden layer: {len(widths)} widths, {len(activations)} activations")
+        for a in activations:
+            if a not in ACTIVATIONS:
+                raise ValueError(f"unknown activation {a!r}; expected one of {ACTIVATIONS}")
+        lo, hi = float(init_range[0]), float(init_range[1])
+        if not lo <= hi:
+            raise ValueError(f"init_range must be (low, high) with low <= high, got {init_range}")
+        self.dim_in = int(dim_in)
+        self.input_bias = bool(input_bias)
+        self.activations = tuple(activations)
+        sizes = (self.dim_in + int(self.input_bias),) + widths
+        self.weights = [rng.uniform(lo, hi, size=(sizes[i], sizes[i + 1])) for i in range(len(widths))]
+
+    @property
+    def dim(self) -> int:
+        return self.weights[-1].shape[1]
+
+    def _input(self, X):
+        X = np.asarray(X, dtype=float)
+        if X.shape[-1] != self.dim_in:
+            raise ValueError(f"network input must have {self.dim_in} entries, got shape {X.shape}")
+        if self.input_bias:
+            X = np.concatenate([X, np.ones(X.shape[:-1] + (1,))], axis=-1)
+        return X
+
+    def forward(self, X):
+        """Inputs of every layer plus the output: [h_0, h_1, ..., h_{N-1}] and pre-activations."""
+        h = self._input(X)
+        hs, pre = [h], []
+        for V, act in zip(self.weights, self.activations):
+            a = h @ V
+            h = activate(act, a)
+            pre.append(a)
+            hs.append(h)
+        return hs, pre
+
+    def __call__(self, X):
+        return self.forward(X)[0][-1]
+
+    def jacobian(self, X):
+        """d phi / d X, shape (dim, dim_in), by the chain rule through every layer."""
+        hs, pre = self.forward(X)
+        J = np.eye(self.dim_in + int(self.input_bias))[:, : self.dim_in]  # d h_0 / d X
+        for V, act, a, h in zip(self.weights, self.activations, pre, hs[1:]):
+            J = activate_derivative(act, a, h)[:, None] * (V.T @ J)
+        return J
+
+    def weight_gradients(self, X, w_out):
+        """d (w_out^T phi(X)) / d V_i for every hidden layer (backpropagation), for the diagonal
+        Fisher of the hidden weights in (31)-(33)."""
+        hs, pre = self.forward(X)
+        grads = [None] * len(self.weights)
+        delta = np.asarray(w_out, dtype=float)  # d out / d h_{N-1}
+        for i in range(len(self.weights) - 1, -1, -1):
+            d_a = delta * activate_derivative(self.activations[i], pre[i], hs[i + 1])
+            grads[i] = np.outer(hs[i], d_a)
+            delta = self.weights[i] @ d_a
+        return grads
+
+    def get_params(self):
+        return [V.copy() for V in self.weights]
+
+    def set_params(self, params):
+        if len(params) != len(self.weights) or any(p.shape != V.shape for p, V in zip(params, self.weights)):
+            raise ValueError("hidden weights have the wrong shapes for this network")
+        self.weights = [np.array(p, dtype=float) for p in params]
+
+
+class QuadraticFeatures:
+    """All monomials z_i z_j (i <= j) of z = [X; 1]: (d+1)(d+2)/2 features.
+
+    For X in R^8 (the arm's X_a) that is 45 features; ``w^T phi = z^T P z`` with P symmetric,
+    so any affine-quadratic value is representable exactly.  ``to_matrix(w)`` gives P."""
+
+    def __init__(self, dim_in: int, constant: bool = True):
+        self.dim_in = int(dim_in)
+        self.constant = bool(constant)
+        d = self.dim_in + int(self.constant)
+        self.iu = np.triu_indices(d)
+        self.weights: list = []  # no trainable hidden weights
+
+    @property
+    def dim(self) -> int:
+        return len(self.iu[0])
+
+    def _z(self, X):
+        X = np.asarray(X, dtype=float)
+        if X.shape[-1] != self.dim_in:
+            raise ValueError(f"network input must have {self.dim_in} entries, got shape {X.shape}")
+        if self.constant:
+            X = np.concatenate([X, np.ones(X.shape[:-1] + (1,))], axis=-1)
+        return X
+
+    def __call__(self, X):
+        z = self._z(X)
+        return z[..., self.iu[0]] * z[..., self.iu[1]]
+
+    def forward(self, X):
+        z = self._z(X)
+        return [z, self(X)], []
+
+    def jacobian(self, X):
+        z = self._z(X)
+        i, j = self.iu
+        d = self.dim_in
+        J = np.zeros((self.dim, len(z)))
+        rows = np.arange(self.dim)
+        np.add.at(J, (rows, i), z[j])
+        np.add.at(J, (rows, j), z[i])
+        return J[:, :d]
+
+    def to_matrix(self, w):
+        """Symmetric P with w^T phi(X) = z^T P z."""
+        d = self.dim_in + int(self.constant)
+        P = np.zeros((d, d))
+        P[self.iu] = w
+        return 0.5 * (P + P.T)
+
+    def from_matrix(self, P):
+        P = np.asarray(P, dtype=float)
+        Ps = P + P.T - np.diag(np.diag(P))
+        return Ps[self.iu]
+
+    def weight_gradients(self, X, w_out):
+        return []
+
+    def get_params(self):
+        return []
+
+    def set_params(self, params):
+        if params:
+            raise ValueError("quadratic features have no hidden weights")

@@ -1,0 +1,77 @@
+"""Named configurations.  Each is a frozen ControllerConfig, printed in full in every run.
+
+* ``paper-hybrid``   Section IV-A as printed: 4-layer critic (11-11 sigmoid) and actor (20-20
+                      sigmoid), gamma 0.5, R 0.01, alpha_u 0.02, alpha_J 0.08, B 0.01, L = 10,
+                      every law literal (hidden laws as printed, TDE frozen within the interval).
+* ``paper-lifelong`` Section IV-B: 2-layer critic (36 tanh hidden... see D19), polynomial
+                      output, alpha_J 0.01, lambda 0.05, L = 10, EWC on the critic.
+* ``aotc``           paper-hybrid without inner iterations (L = 0): the AOTC baseline [2].
+* ``no-lhl``         paper-lifelong without EWC and inner iterations: the baseline [21].
+* ``stable``         the well-posed configuration of issue 5 (docs/deviations.md D10-D18): the
+                      full method (hybrid L = 10, replay, actor consolidation).
+* ``stable-*``       its ablations, each differing from ``stable`` in one feature.
+
+The paper never says how u0 enters once the actor runs (D3): the ``paper-*`` presets replace u0
+by u_hat after the 200-step probing period; the ``stable`` family adds u_hat to u0 (residual).
+"""
+from __future__ import annotations
+
+from .config import ActorConfig, ControllerConfig, CriticConfig
+
+PAPER_HYBRID = ControllerConfig(
+    name="paper-hybrid",
+    gamma=0.5, Q=(1.0, 1.0, 1.0, 1.0), R=(0.01, 0.01),
+    policy="replace", u0_steps=200, noise_std=0.8**0.5, noise_steps=200,
+    critic=CriticConfig(kind="mlp", hidden=(11, 11), activation="sigmoid", init_range=(0.0, 1.0),
+                        output_init_range=(0.0, 1.0), law="gradient", alpha_J=0.08, hidden_law="literal",
+                        B=0.01, k_v=1.0, inner_iterations=10, inner_td="frozen", replay=True, replay_capacity=30),
+    actor=ActorConfig(hidden=(20, 20), activation="sigmoid", init_range=(-0.1, 0.1), output_init_range=(-0.1, 0.1),
+                      alpha_u=0.02, hidden_law="literal", B=0.01, k_v=1.0, greedy="measured"),
+)
+
+AOTC = PAPER_HYBRID.replace(name="aotc", **{"critic.inner_iterations": 0})
+
+PAPER_LIFELONG = ControllerConfig(
+    name="paper-lifelong",
+    gamma=0.5, Q=(1.0, 1.0, 1.0, 1.0), R=(0.01, 0.01),
+    policy="replace", u0_steps=200, noise_std=0.8**0.5, noise_steps=200, noise_per_task=True,
+    critic=CriticConfig(kind="mlp", hidden=(36,), activation="tanh", init_range=(0.0, 1.0), output_init_range=(0.0, 1.0),
+                        law="gradient", alpha_J=0.01, hidden_law="literal", B=0.01, k_v=1.0, inner_iterations=10,
+                        inner_td="frozen", replay=True, replay_capacity=60, ewc=True, lambda_w=0.05, lambda_v=0.05),
+    actor=ActorConfig(hidden=(20,), activation="sigmoid", init_range=(-0.1, 0.1), output_init_range=(-0.1, 0.1),
+                      alpha_u=0.02, hidden_law="literal", B=0.01, k_v=1.0, greedy="measured"),
+)
+
+NO_LHL = PAPER_LIFELONG.replace(name="no-lhl", **{"critic.ewc": False, "critic.inner_iterations": 0})
+
+STABLE = ControllerConfig(
+    name="stable",
+    gamma=0.99, Q=(1.0, 1.0, 1.0, 1.0), R=(1e-4, 1e-4),
+    policy="residual", noise_std=1.0, noise_steps=2000, noise_per_task=True,
+    critic=CriticConfig(kind="quadratic", output_init_range=(0.0, 0.0), law="lspe", inner_iterations=10,
+                        replay=True, replay_rho=0.999, lspe_eta=0.5, lspe_delta=1e-3, ewc=False,
+                        lambda_w=0.05, rank_every=10),
+    actor=ActorConfig(hidden=(20, 20), activation="sigmoid", init_range=(-0.1, 0.1), output_init_range=(0.0, 0.0),
+                      alpha_u=0.02, hidden_law="frozen", greedy="implicit", error_clip=3.0,
+                      learn_window=(1000, 2000), consolidation=True, lambda_a=10.0),
+)
+
+PRESETS = {
+    c.name: c
+    for c in (
+        PAPER_HYBRID, AOTC, PAPER_LIFELONG, NO_LHL, STABLE,
+        STABLE.replace(name="stable-no-lhl", **{"critic.inner_iterations": 0, "actor.consolidation": False}),
+        STABLE.replace(name="stable-hybrid-only", **{"actor.consolidation": False}),
+        STABLE.replace(name="stable-critic-ewc-only", **{"critic.inner_iterations": 0, "actor.consolidation": False, "critic.ewc": True}),
+        STABLE.replace(name="stable-actor-consolidation-only", **{"critic.inner_iterations": 0}),
+        STABLE.replace(name="stable-replay-off", **{"critic.replay": False}),
+        STABLE.replace(name="stable-paper-ewc", **{"critic.ewc": True}),
+    )
+}
+
+
+def get_preset(name: str) -> ControllerConfig:
+    try:
+        return PRESETS[name]
+    except KeyError:
+        raise ValueError(f"unknown preset {name!r}; available: {', '.join(PRESETS)}") from None

@@ -1,0 +1,95 @@
+"""The closed loop: one controller on one plant over one reference schedule.
+
+Per 10 ms sample k:  u(k) = controller.act(x(k), x_d(k));  x(k+1) = plant.step(u(k));
+controller.learn(...);  at the first step of a new task, controller.task_switch() first.
+Everything is written into a :class:`~lhl_mujoco.record.Record`; a divergence (a non-finite or
+runaway state, a diverged controller, a plant that blew up) ends the run early with
+``diverged_at`` set and the arrays NaN-padded, so what was computed before is kept.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .controller import ControllerDiverged
+from .record import Record
+
+PAPER_X0 = np.array([0.0, 1.0, 1.0, 0.0])  # Section IV: x0 = [0 1 1 0]^T
+
+
+def rollout(plant, controller, schedule, x0=None, *, label: str = "", seed: int = 0, progress=None,
+            divergence_state: float = 1e3, callback_route: bool = False) -> Record:
+    """Run ``controller`` on ``plant`` over ``schedule`` and return the record.
+
+    ``callback_route=True`` drives a MuJoCo plant through its control callback (the controller
+    runs inside mj_step, latched once per sample) instead of writing data.ctrl."""
+    K = schedule.total_steps
+    n, m = plant.n, plant.m
+    if schedule.n_state != n:
+        raise ValueError(f"schedule references have {schedule.n_state} states but the plant has n={n}")
+    xd = schedule.xd_array()
+    task = schedule.task_array()
+    x0 = PAPER_X0 if x0 is None else np.asarray(x0, float)
+    X = np.full((K + 1, n), np.nan)
+    U = np.full((K, m), np.nan)
+    td = np.full(K, np.nan)
+    ut = np.full((K, m), np.nan)
+    ff = np.full((K, m), np.nan)
+    cn = np.full(K, np.nan)
+    an = np.full(K, np.nan)
+    rank = np.full(K, np.nan)
+    smin = np.full(K, np.nan)
+    iters = np.full(K, np.nan)
+    X[0] = plant.reset(x0)
+    diverged_at = None
+    reason = None
+    learn = getattr(controller, "learn", None)
+    switch = set(schedule.switch_steps)
+    ctx = plant.controlled_by(lambda t, x: controller.act(x, xd[k], xd[k + 1])) if callback_route else None
+    if ctx is not None:
+        ctx.__enter__()
+    try:
+        for k in range(K):
+            if k in switch and hasattr(controller, "task_switch"):
+                controller.task_switch()
+            try:
+                if callback_route:
+                    X[k + 1] = plant.step()
+                    U[k] = plant.last_control
+                else:
+                    U[k] = controller.act(X[k], xd[k], xd[k + 1])
+                    X[k + 1] = plant.step(U[k])
+                if not np.all(np.isfinite(X[k + 1])) or np.max(np.abs(X[k + 1])) > divergence_state:
+                    raise FloatingPointError(f"state left |x| <= {divergence_state:g}: {X[k + 1]}")
+                if learn is not None:
+                    d = learn(X[k], xd[k], U[k], X[k + 1], xd[k + 1])
+                    td[k] = d["td"]
+                    ut[k] = d["u_tilde"]
+                    ff[k] = d["feedforward"]
+                    cn[k], an[k] = d["critic_norm"], d["actor_norm"]
+                    rank[k], smin[k] = d["replay_rank"], d["replay_sigma_min"]
+                    iters[k] = d["inner_iterations"]
+            except (ControllerDiverged, FloatingPointError) as exc:
+                diverged_at, reason = k, str(exc)
+                X[k + 1:] = np.nan
+                U[k:] = np.nan
+                break
+            except Exception as exc:  # a plant that blew up (e.g. PlantDiverged) ends the run the same way
+                if type(exc).__name__ != "PlantDiverged":
+                    raise
+                diverged_at, reason = k, str(exc)
+                X[k + 1:] = np.nan
+                U[k:] = np.nan
+                break
+            if progress is not None:
+                progress(1)
+    finally:
+        if ctx is not None:
+            ctx.__exit__(None, None, None)
+    e = X[:-1] - xd[:-1]
+    Q = getattr(controller, "Q", np.eye(n))
+    R = getattr(controller, "R", 0.01 * np.eye(m))
+    cost = np.einsum("ki,ij,kj->k", e, Q, e) + np.einsum("ki,ij,kj->k", U, R, U)
+    return Record(label=label, seed=seed, dt=schedule.dt, x=X, xd=xd, u=U, cost=cost, task=task,
+                  td=td, u_tilde=ut, critic_norm=cn, actor_norm=an, replay_rank=rank, replay_sigma_min=smin,
+                  feedforward=ff, inner_iterations=iters, diverged_at=diverged_at,
+                  meta={"divergence_reason": reason})
