@@ -17,6 +17,7 @@ INNER_TD = ("frozen", "recompute")
 REPLAY_GATES = ("none", "full-rank")
 GREEDY = ("measured", "implicit")
 POLICIES = ("replace", "residual")
+CONSOLIDATION_FORMS = ("explicit", "proximal")
 
 
 def _choice(obj, name, options):
@@ -115,6 +116,10 @@ class ActorConfig:
     consolidation: bool = False  # Fisher-weighted consolidation of the actor (extension, D18)
     lambda_a: float = 10.0
     consolidation_decay: float = 1.0
+    # 'explicit': penalty gradient alpha_u lambda_a F (W - W*) added to the step (unstable once
+    # alpha_u lambda_a lambda_max(F) > 2); 'proximal': the penalty solved implicitly,
+    # W+ = (I + alpha_u lambda_a F)^-1 (W_step + alpha_u lambda_a F W*), stable for any lambda_a (D18)
+    consolidation_form: str = "explicit"
 
     def __post_init__(self):
         object.__setattr__(self, "hidden", tuple(int(h) for h in self.hidden))
@@ -122,6 +127,7 @@ class ActorConfig:
         object.__setattr__(self, "activation", act)
         object.__setattr__(self, "init_range", tuple(self.init_range))
         object.__setattr__(self, "output_init_range", tuple(self.output_init_range))
+        _choice(self, "consolidation_form", CONSOLIDATION_FORMS)
         object.__setattr__(self, "learn_window", tuple(int(v) for v in self.learn_window))
         if not self.hidden or len(act) != len(self.hidden):
             raise ValueError(f"ActorConfig.activation needs one entry per hidden layer ({len(self.hidden)}), got {act}")

@@ -271,8 +271,11 @@ class LHLController:
         if not self._actor_learns() or ac.alpha_u == 0:
             return ut
         hs = self.afeat.forward(X)[0]
-        cg = self.actor_ewc.grad(0, self.W_a) if ac.consolidation else None
+        prox = ac.consolidation and ac.consolidation_form == "proximal"
+        cg = self.actor_ewc.grad(0, self.W_a) if ac.consolidation and not prox else None
         W_new = laws.actor_output_step(self.W_a, hs[-1], ut, ac.alpha_u, cg)
+        if prox and self.actor_ewc.active and ac.lambda_a > 0:
+            W_new = laws.actor_consolidation_proximal(W_new, self.actor_ewc.fisher[0], self.actor_ewc.anchors[0], ac.alpha_u * ac.lambda_a)
         if ac.hidden_law != "frozen":
             sign = 1.0 if ac.hidden_law == "literal" else -1.0
             for i, V in enumerate(self.afeat.weights):

@@ -129,6 +129,18 @@ def actor_output_step(W, phi, u_tilde, alpha_u: float, consolidation_grad=None):
     return W - alpha_u * step
 
 
+def actor_consolidation_proximal(W, F, W_star, alpha_lambda: float):
+    """Implicit (proximal) form of the actor consolidation (D18): the minimiser of
+    (1/2)|W' - W|^2 + (alpha_lambda/2)|W' - W*|^2_F, i.e.
+
+        W+ = (I + alpha_lambda F)^-1 (W + alpha_lambda F W*),
+
+    applied after the plain step (29).  Unlike the explicit gradient term it cannot overshoot the
+    anchor, whatever alpha_u lambda_a lambda_max(F).  ``W`` (q, m), ``F`` (q, q)."""
+    A = np.eye(len(F)) + alpha_lambda * F
+    return np.linalg.solve(A, W + alpha_lambda * (F @ W_star))
+
+
 # --------------------------------------------------------------------------- least-squares critic
 def lspe_step(w, chol, b, C, eta: float, ewc_grad=None):
     """One preconditioned TD step of the least-squares critic (issue 5, D13):

@@ -8,6 +8,8 @@ runaway state, a diverged controller, a plant that blew up) ends the run early w
 """
 from __future__ import annotations
 
+import contextlib
+
 import numpy as np
 
 from .controller import ControllerDiverged
@@ -17,7 +19,7 @@ PAPER_X0 = np.array([0.0, 1.0, 1.0, 0.0])  # Section IV: x0 = [0 1 1 0]^T
 
 
 def rollout(plant, controller, schedule, x0=None, *, label: str = "", seed: int = 0, progress=None,
-            divergence_state: float = 1e3, callback_route: bool = False) -> Record:
+            divergence_state: float = 1e3, callback_route: bool = False, Q=None, R=None) -> Record:
     """Run ``controller`` on ``plant`` over ``schedule`` and return the record.
 
     ``callback_route=True`` drives a MuJoCo plant through its control callback (the controller
@@ -44,50 +46,51 @@ def rollout(plant, controller, schedule, x0=None, *, label: str = "", seed: int 
     reason = None
     learn = getattr(controller, "learn", None)
     switch = set(schedule.switch_steps)
-    ctx = plant.controlled_by(lambda t, x: controller.act(x, xd[k], xd[k + 1])) if callback_route else None
-    if ctx is not None:
-        ctx.__enter__()
-    try:
-        for k in range(K):
-            if k in switch and hasattr(controller, "task_switch"):
-                controller.task_switch()
-            try:
-                if callback_route:
-                    X[k + 1] = plant.step()
-                    U[k] = plant.last_control
-                else:
-                    U[k] = controller.act(X[k], xd[k], xd[k + 1])
-                    X[k + 1] = plant.step(U[k])
-                if not np.all(np.isfinite(X[k + 1])) or np.max(np.abs(X[k + 1])) > divergence_state:
-                    raise FloatingPointError(f"state left |x| <= {divergence_state:g}: {X[k + 1]}")
-                if learn is not None:
-                    d = learn(X[k], xd[k], U[k], X[k + 1], xd[k + 1])
-                    td[k] = d["td"]
-                    ut[k] = d["u_tilde"]
-                    ff[k] = d["feedforward"]
-                    cn[k], an[k] = d["critic_norm"], d["actor_norm"]
-                    rank[k], smin[k] = d["replay_rank"], d["replay_sigma_min"]
-                    iters[k] = d["inner_iterations"]
-            except (ControllerDiverged, FloatingPointError) as exc:
-                diverged_at, reason = k, str(exc)
-                X[k + 1:] = np.nan
-                U[k:] = np.nan
-                break
-            except Exception as exc:  # a plant that blew up (e.g. PlantDiverged) ends the run the same way
-                if type(exc).__name__ != "PlantDiverged":
-                    raise
-                diverged_at, reason = k, str(exc)
-                X[k + 1:] = np.nan
-                U[k:] = np.nan
-                break
-            if progress is not None:
-                progress(1)
-    finally:
-        if ctx is not None:
-            ctx.__exit__(None, None, None)
+    stack = contextlib.ExitStack()
+    cb = None
+    if callback_route:
+        if not hasattr(plant, "controlled_by"):
+            raise ValueError(f"callback_route needs a MuJoCo plant, got {type(plant).__name__}")
+        # the controller runs inside mj_step as MuJoCo's control callback, latched per sample
+        cb = stack.enter_context(plant.controlled_by(lambda t, x: controller.act(x, xd[k], xd[k + 1])))
+    with stack:
+            for k in range(K):
+                if k in switch and hasattr(controller, "task_switch"):
+                    controller.task_switch()
+                try:
+                    if cb is not None:
+                        X[k + 1] = cb.step()
+                        U[k] = cb.last_control
+                    else:
+                        U[k] = controller.act(X[k], xd[k], xd[k + 1])
+                        X[k + 1] = plant.step(U[k])
+                    if not np.all(np.isfinite(X[k + 1])) or np.max(np.abs(X[k + 1])) > divergence_state:
+                        raise FloatingPointError(f"state left |x| <= {divergence_state:g}: {X[k + 1]}")
+                    if learn is not None:
+                        d = learn(X[k], xd[k], U[k], X[k + 1], xd[k + 1])
+                        td[k] = d["td"]
+                        ut[k] = d["u_tilde"]
+                        ff[k] = d["feedforward"]
+                        cn[k], an[k] = d["critic_norm"], d["actor_norm"]
+                        rank[k], smin[k] = d["replay_rank"], d["replay_sigma_min"]
+                        iters[k] = d["inner_iterations"]
+                except (ControllerDiverged, FloatingPointError) as exc:
+                    diverged_at, reason = k, str(exc)
+                    X[k + 1:] = np.nan
+                    U[k:] = np.nan
+                    break
+                except Exception as exc:  # a plant that blew up (e.g. PlantDiverged) ends the run the same way
+                    if type(exc).__name__ != "PlantDiverged":
+                        raise
+                    diverged_at, reason = k, str(exc)
+                    X[k + 1:] = np.nan
+                    U[k:] = np.nan
+                    break
+                if progress is not None:
+                    progress(1)
     e = X[:-1] - xd[:-1]
-    Q = getattr(controller, "Q", np.eye(n))
-    R = getattr(controller, "R", 0.01 * np.eye(m))
+    Q = getattr(controller, "Q", np.eye(n)) if Q is None else np.asarray(Q, float)
+    R = getattr(controller, "R", 0.01 * np.eye(m)) if R is None else np.asarray(R, float)
     cost = np.einsum("ki,ij,kj->k", e, Q, e) + np.einsum("ki,ij,kj->k", U, R, U)
     return Record(label=label, seed=seed, dt=schedule.dt, x=X, xd=xd, u=U, cost=cost, task=task,
                   td=td, u_tilde=ut, critic_norm=cn, actor_norm=an, replay_rank=rank, replay_sigma_min=smin,

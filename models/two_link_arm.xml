@@ -7,7 +7,7 @@
   are 19.6 cos q1 + 9.8 cos(q1 + q2) and 9.8 cos(q1 + q2), exactly as in the paper.
 
   Point masses: inertiafromgeom="false", one <inertial pos="1 0 0" mass="1"> per link and a
-  tiny diagonal inertia (MuJoCo rejects < 1e-15; it adds 2*I_yy to the mass matrix).
+  tiny diagonal inertia of 1e-15 (MuJoCo rejects less; it adds 2*I_yy to the mass matrix).
   No damping, armature, friction, joint limits or contacts.  Two unlimited torque motors.
   The hinge axis is -y so that a positive angle raises the link (counter-clockwise as seen
   by the "front" camera, which looks along +y).
@@ -51,12 +51,12 @@
 
     <body name="link1" pos="0 0 0">
       <joint name="shoulder"/>
-      <inertial pos="1 0 0" mass="1" diaginertia="1e-12 1e-12 1e-12"/>
+      <inertial pos="1 0 0" mass="1" diaginertia="1e-15 1e-15 1e-15"/>
       <geom name="link1" type="capsule" fromto="0 0 0 1 0 0" size="0.045" material="link1"/>
       <geom name="mass1" type="sphere" pos="1 0 0" size="0.09" material="mass"/>
       <body name="link2" pos="1 0 0">
         <joint name="elbow"/>
-        <inertial pos="1 0 0" mass="1" diaginertia="1e-12 1e-12 1e-12"/>
+        <inertial pos="1 0 0" mass="1" diaginertia="1e-15 1e-15 1e-15"/>
         <geom name="link2" type="capsule" fromto="0 0 0 1 0 0" size="0.04" material="link2"/>
         <geom name="mass2" type="sphere" pos="1 0 0" size="0.09" material="mass"/>
         <site name="tip" pos="1 0 0" size="0.02"/>

@@ -1,0 +1,172 @@
+"""dm_control environments for viewer-free rollouts of the tracking problem, suite style.
+
+``load("track")``: Section IV-A, one task on eq (41) (``trajectories.single_task``).
+``load("multitask")``: Section IV-B, tasks eq (41) / doubled frequency / eq (41)
+(``trajectories.paper_multitask``, clock restarted at each task by default).
+
+One env step = one 10 ms sample = one physics step (the paper arm has timestep = dt).
+Observations (OrderedDict): ``position`` q, ``velocity`` q_dot, ``reference`` x_d(k) (4),
+``error`` e(k) = x(k) - x_d(k) (4), all at the sample the observation belongs to.
+
+Reward: the paper's utility with the sign flipped, ``-L(X_a(k), u(k)) = -(e(k)' Q e(k) +
+u(k)' R u(k))``, Q = I4 and R = 0.01 I2 by default.  It is the stage cost of the transition
+just taken, so it uses the error at the *start* of the step (the one observed before the
+action) and the action; the episode's rewards sum to minus the paper's cost V(0).
+
+The episode ends (discount 1, a time-limit truncation) after ``schedule.total_steps``
+steps.  The initial state is the paper's x0 = [0, 1, 1, 0], optionally perturbed by
+``perturbation * U(-1, 1)^4`` drawn from the task's seeded RandomState, so the same seed
+gives the same episode.
+"""
+from __future__ import annotations
+
+import collections
+
+import numpy as np
+from dm_control import mujoco
+from dm_control.rl import control
+from dm_control.suite import base
+
+from . import ARM_XML
+from . import trajectories
+from .plants import INTEGRATORS, check_vector
+
+__all__ = ["ArmPhysics", "TrackingTask", "load", "ENV_NAMES", "PAPER_X0"]
+
+PAPER_X0 = (0.0, 1.0, 1.0, 0.0)
+ENV_NAMES = ("track", "multitask")
+
+
+class ArmPhysics(mujoco.Physics):
+    """Physics with readouts for the two-link arm."""
+
+    def position(self) -> np.ndarray:
+        return self.data.qpos.copy()
+
+    def velocity(self) -> np.ndarray:
+        return self.data.qvel.copy()
+
+    def state_vector(self) -> np.ndarray:
+        """x = [q1, q2, q1_dot, q2_dot]."""
+        return np.concatenate([self.data.qpos, self.data.qvel])
+
+    def set_state_vector(self, x) -> None:
+        x = check_vector(x, 2 * self.model.nv, "state")
+        self.data.qpos[:] = x[: self.model.nq]
+        self.data.qvel[:] = x[self.model.nq :]
+
+    def tip_position(self) -> np.ndarray:
+        """End-effector (x, z) in the arm's plane."""
+        return self.named.data.site_xpos["tip"][[0, 2]].copy()
+
+
+class TrackingTask(base.Task):
+    """Track ``schedule``'s x_d with reward -L(X_a, u) (see the module docstring)."""
+
+    def __init__(self, schedule: trajectories.ReferenceSchedule, Q=None, R=None, x0=PAPER_X0,
+                 perturbation: float = 0.0, random=None):
+        super().__init__(random=random)
+        self.schedule = schedule
+        n = schedule.n_state
+        self.Q = np.eye(n) if Q is None else _matrix(Q, n, "Q")
+        self.R = 0.01 * np.eye(n // 2) if R is None else _matrix(R, n // 2, "R")
+        self.x0 = check_vector(x0, n, "x0")
+        if not (np.isfinite(perturbation) and perturbation >= 0):
+            raise ValueError(f"perturbation must be a non-negative number, got {perturbation}")
+        self.perturbation = float(perturbation)
+        self._xd = schedule.xd_array()  # x_d(0..K)
+        self._k = 0
+        self._e = np.zeros(n)  # e(k) of the step in progress
+        self._u = np.zeros(n // 2)
+
+    @property
+    def step_index(self) -> int:
+        return self._k
+
+    def reference(self) -> np.ndarray:
+        return self._xd[min(self._k, len(self._xd) - 1)].copy()
+
+    def initialize_episode(self, physics: ArmPhysics) -> None:
+        x = self.x0.copy()
+        if self.perturbation > 0:
+            x += self.perturbation * self.random.uniform(-1.0, 1.0, size=x.shape)
+        physics.set_state_vector(x)
+        super().initialize_episode(physics)  # base.Task calls after_step() here ...
+        self._k = 0  # ... so the sample counter is reset afterwards
+
+    def before_step(self, action, physics: ArmPhysics) -> None:
+        u = check_vector(getattr(action, "continuous_actions", action), physics.model.nu, "action")
+        self._e = physics.state_vector() - self.reference()
+        self._u = u
+        super().before_step(u, physics)
+
+    def after_step(self, physics: ArmPhysics) -> None:
+        self._k += 1
+        super().after_step(physics)
+
+    def get_observation(self, physics: ArmPhysics) -> collections.OrderedDict:
+        xd = self.reference()
+        obs = collections.OrderedDict()
+        obs["position"] = physics.position()
+        obs["velocity"] = physics.velocity()
+        obs["reference"] = xd
+        obs["error"] = physics.state_vector() - xd
+        return obs
+
+    def stage_cost(self, e, u) -> float:
+        """L(X_a, u) = e'Qe + u'Ru."""
+        e, u = np.asarray(e, float), np.asarray(u, float)
+        return float(e @ self.Q @ e + u @ self.R @ u)
+
+    def get_reward(self, physics: ArmPhysics) -> float:
+        return -self.stage_cost(self._e, self._u)
+
+    def get_termination(self, physics: ArmPhysics):
+        return 1.0 if self._k >= self.schedule.total_steps else None
+
+
+def _matrix(A, n: int, name: str) -> np.ndarray:
+    A = np.array(A, dtype=float)
+    if A.ndim == 1:
+        A = np.diag(check_vector(A, n, f"{name} diagonal"))
+    if A.shape != (n, n):
+        raise ValueError(f"{name} must be {n}x{n} (or its diagonal), got shape {A.shape}")
+    if not np.all(np.isfinite(A)):
+        raise ValueError(f"{name} contains NaN or inf")
+    return A
+
+
+def _environment(schedule, seed, integrator=None, model_path=ARM_XML, **task_kw) -> control.Environment:
+    physics = ArmPhysics.from_xml_path(str(model_path))
+    if integrator is not None:
+        if integrator not in INTEGRATORS:
+            raise ValueError(f"unknown MuJoCo integrator {integrator!r}; expected None or one of {tuple(INTEGRATORS)}")
+        physics.model.opt.integrator = INTEGRATORS[integrator]
+    task = TrackingTask(schedule, random=seed, **task_kw)
+    return control.Environment(
+        physics, task,
+        time_limit=schedule.total_steps * schedule.dt,
+        control_timestep=schedule.dt,
+    )
+
+
+def _track(seed, steps: int = 3000, frequency: float = 1.0, **kw) -> control.Environment:
+    return _environment(trajectories.single_task(steps, frequency), seed, **kw)
+
+
+def _multitask(seed, steps=(3000, 3000, 4000), restart_clock: bool = True, **kw) -> control.Environment:
+    return _environment(trajectories.paper_multitask(steps, restart_clock), seed, **kw)
+
+
+_BUILDERS = {"track": _track, "multitask": _multitask}
+
+
+def load(name: str, seed=None, **kw) -> control.Environment:
+    """A ``dm_control.rl.control.Environment`` by name ('track' | 'multitask').
+
+    ``seed``: int / RandomState / None for the task's random state.  Keywords: ``steps``,
+    ``frequency`` (track), ``restart_clock`` (multitask), ``Q``, ``R``, ``x0``,
+    ``perturbation``, ``integrator`` (None keeps the XML's RK4), ``model_path``."""
+    if name not in _BUILDERS:
+        raise ValueError(f"unknown environment {name!r}; available: {', '.join(ENV_NAMES)}")
+    return _BUILDERS[name](seed, **kw)

@@ -1,0 +1,439 @@
+"""Plants: the arm of eqs (38)-(40) as a discrete-time system x(k+1) = f(x(k)) + g(x(k)) u(k), eq (1).
+
+One interface, :class:`Plant`, two engines:
+
+* :class:`AnalyticPlant` steps the closed-form model of :mod:`lhl_mujoco.dynamics`.
+* :class:`MujocoPlant` steps an MJCF model with ``mj_step`` (the paper arm by default).
+
+Every plant samples at ``dt`` (10 ms) and holds ``u`` over the sample (zero-order hold).
+The state is ``x = [qpos, qvel]`` (for the arm ``[q1, q2, q1_dot, q2_dot]``, the paper's
+x1..x4).  ``input_matrix(x)`` is the *known* g(x) of (1) that the controller uses:
+``[dt^2 M^-1 B; dt M^-1 B]`` (B = I for the arm), exact for semi-implicit Euler and
+first-order for RK4 (see :func:`lhl_mujoco.dynamics.input_matrix`).
+
+A plant never returns a non-finite or runaway state: if the physics diverges (NaN/inf, or a
+value beyond MuJoCo's ``mjMAXVAL`` = 1e10, where MuJoCo itself would silently reset the
+data), the plant is put back to the pre-step state and :class:`PlantDiverged` is raised.
+"""
+from __future__ import annotations
+
+import abc
+import contextlib
+from pathlib import Path
+from typing import Callable
+
+import mujoco
+import numpy as np
+
+from . import ARM_XML
+from . import dynamics
+
+__all__ = [
+    "Plant",
+    "PlantDiverged",
+    "AnalyticPlant",
+    "MujocoPlant",
+    "INTEGRATORS",
+    "load_model",
+    "check_model",
+    "is_paper_arm",
+    "mujoco_input_matrix",
+    "make_plant",
+    "check_vector",
+]
+
+#: MuJoCo integrators by name (``MujocoPlant(integrator=...)``).
+INTEGRATORS = {
+    "euler": mujoco.mjtIntegrator.mjINT_EULER,
+    "rk4": mujoco.mjtIntegrator.mjINT_RK4,
+    "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
+    "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
+}
+_INTEGRATOR_NAMES = {int(v): k for k, v in INTEGRATORS.items()}
+
+#: Beyond this magnitude MuJoCo declares qpos/qvel/qacc/ctrl "bad" (mjMAXVAL).
+MAX_VALUE = float(mujoco.mjMAXVAL)
+
+_BAD_WARNINGS = {
+    "BADQPOS": int(mujoco.mjtWarning.mjWARN_BADQPOS),
+    "BADQVEL": int(mujoco.mjtWarning.mjWARN_BADQVEL),
+    "BADQACC": int(mujoco.mjtWarning.mjWARN_BADQACC),
+    "BADCTRL": int(mujoco.mjtWarning.mjWARN_BADCTRL),
+}
+
+
+class PlantDiverged(RuntimeError):
+    """The physics produced a non-finite or runaway state.  ``state``/``time``: the last good sample."""
+
+    def __init__(self, message: str, state: np.ndarray | None = None, time: float | None = None):
+        super().__init__(message)
+        self.state = None if state is None else np.array(state, dtype=float)
+        self.time = time
+
+
+def check_vector(v, size: int, name: str) -> np.ndarray:
+    """A float copy of ``v`` with shape (size,); ValueError naming ``name`` otherwise."""
+    a = np.array(v, dtype=float)
+    if a.ndim == 0:
+        raise ValueError(f"{name} must be a vector of {size} entries, got a scalar")
+    if a.ndim > 1:
+        if a.size != size:
+            raise ValueError(f"{name} must be a vector of {size} entries, got shape {a.shape}")
+        a = a.reshape(-1)  # a row or column vector is fine
+    if a.size != size:
+        raise ValueError(f"{name} must have {size} entries, got {a.size}")
+    bad = ~np.isfinite(a)
+    if bad.any():
+        kind = "NaN" if np.isnan(a).any() else "inf"
+        raise ValueError(f"{name} contains {kind} at index {int(np.flatnonzero(bad)[0])}: {a}")
+    return a
+
+
+def _runaway(x: np.ndarray) -> bool:
+    return not np.all(np.isfinite(x)) or bool(np.any(np.abs(x) > MAX_VALUE))
+
+
+class Plant(abc.ABC):
+    """A sampled plant of eq (1): ``x(k+1) = f(x(k)) + g(x(k)) u(k)`` with ``u`` held over ``dt``.
+
+    Attributes ``n`` (state size), ``m`` (input size) and ``dt`` (sample time, s)."""
+
+    n: int
+    m: int
+    dt: float
+
+    @abc.abstractmethod
+    def reset(self, x0=None) -> np.ndarray:
+        """Set the state to ``x0`` (zeros / the model's qpos0 if None), time to 0; return the state."""
+
+    @abc.abstractmethod
+    def step(self, u) -> np.ndarray:
+        """Hold ``u`` (shape (m,)) over one sample; return the new state (shape (n,))."""
+
+    @property
+    @abc.abstractmethod
+    def state(self) -> np.ndarray:
+        """A copy of the current state [qpos, qvel], shape (n,)."""
+
+    @property
+    @abc.abstractmethod
+    def time(self) -> float:
+        """Simulated time, s (accumulated as ``time += dt`` by both engines)."""
+
+    @abc.abstractmethod
+    def input_matrix(self, x=None) -> np.ndarray:
+        """The known discrete input matrix g(x) of (1), shape (n, m); x defaults to the current state."""
+
+    def _state_arg(self, x) -> np.ndarray:
+        return self.state if x is None else check_vector(x, self.n, "state")
+
+    def rollout(self, policy: Callable[[float, np.ndarray], np.ndarray], steps: int) -> tuple[np.ndarray, np.ndarray]:
+        """Run ``steps`` samples of ``u = policy(time, x)``; return states (steps+1, n) and controls (steps, m)."""
+        xs = np.empty((steps + 1, self.n))
+        us = np.empty((steps, self.m))
+        xs[0] = self.state
+        for k in range(steps):
+            us[k] = check_vector(policy(self.time, xs[k]), self.m, "control")
+            xs[k + 1] = self.step(us[k])
+        return xs, us
+
+
+class AnalyticPlant(Plant):
+    """The closed-form arm of eqs (38)-(40), stepped by :func:`lhl_mujoco.dynamics.step`.
+
+    ``integrator='rk4'`` reproduces MuJoCo's RK4 (one step per sample); ``'euler'`` is
+    semi-implicit Euler, what MuJoCo's Euler and implicitfast compute for this arm."""
+
+    n = dynamics.N_STATE
+    m = dynamics.N_INPUT
+
+    def __init__(self, integrator: str = "rk4", dt: float = dynamics.DT, x0=None):
+        if integrator not in dynamics.INTEGRATORS:
+            raise ValueError(f"unknown analytic integrator {integrator!r}; expected one of {dynamics.INTEGRATORS}")
+        if not (np.isfinite(dt) and dt > 0):
+            raise ValueError(f"dt must be positive and finite, got {dt}")
+        self.integrator = integrator
+        self.dt = float(dt)
+        self.reset(x0)
+
+    def reset(self, x0=None) -> np.ndarray:
+        self._x = np.zeros(self.n) if x0 is None else check_vector(x0, self.n, "state")
+        self._time = 0.0
+        return self.state
+
+    def step(self, u) -> np.ndarray:
+        u = check_vector(u, self.m, "control")
+        with np.errstate(all="ignore"):
+            x = dynamics.step(self._x, u, self.dt, self.integrator)
+        if _runaway(x):
+            raise PlantDiverged(
+                f"analytic {self.integrator} step diverged at t={self._time:.4f} s (u={u}): next state {x}",
+                self._x, self._time,
+            )
+        self._x = x
+        self._time += self.dt
+        return self.state
+
+    @property
+    def state(self) -> np.ndarray:
+        return self._x.copy()
+
+    @property
+    def time(self) -> float:
+        return self._time
+
+    def input_matrix(self, x=None) -> np.ndarray:
+        return dynamics.input_matrix(self._state_arg(x), self.dt, method="euler")
+
+    def __repr__(self) -> str:
+        return f"AnalyticPlant(integrator={self.integrator!r}, dt={self.dt})"
+
+
+# ----------------------------------------------------------------------------- MuJoCo
+
+
+def load_model(path) -> mujoco.MjModel:
+    """Compile an MJCF file; FileNotFoundError / ValueError that name the file."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"MJCF model file not found: {path}")
+    if mujoco.get_mjcb_control() is not None:  # MuJoCo would fail with "Python exception raised"
+        raise RuntimeError(f"cannot compile {path} while a MuJoCo control callback is installed; compile before `controlled_by`")
+    try:
+        return mujoco.MjModel.from_xml_path(str(path))
+    except ValueError as exc:  # MuJoCo reports parse and compile errors as ValueError
+        raise ValueError(f"cannot load MJCF model {path}: {exc}") from exc
+
+
+def check_model(model: mujoco.MjModel, expect_joints: int | None = None, name: str = "model") -> None:
+    """Require a fully actuated chain of hinge/slide joints (nq == nv == nu).
+
+    ``expect_joints``: also require exactly that many joints (the paper arm: 2)."""
+    joint_ok = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
+    for j in range(model.njnt):
+        if int(model.jnt_type[j]) not in joint_ok:
+            jname = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j) or f"#{j}"
+            kind = mujoco.mjtJoint(int(model.jnt_type[j])).name.removeprefix("mjJNT_").lower()
+            raise ValueError(f"{name}: joint {jname!r} is a {kind} joint; only hinge and slide joints are supported")
+    if model.nq != model.nv:
+        raise ValueError(f"{name}: nq={model.nq} != nv={model.nv}; the state [qpos, qvel] needs nq == nv")
+    if model.nv == 0:
+        raise ValueError(f"{name}: model has no degrees of freedom")
+    if model.nu != model.nv:
+        raise ValueError(
+            f"{name}: model is not fully actuated: {model.nu} actuator(s) for {model.nv} degree(s) of freedom (need nu == nv)"
+        )
+    if expect_joints is not None and model.njnt != expect_joints:
+        raise ValueError(f"{name}: expected {expect_joints} joints, got {model.njnt}")
+
+
+def _check_actuators_affine(model: mujoco.MjModel) -> None:
+    for i in range(model.nu):
+        aname = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_ACTUATOR, i) or f"#{i}"
+        if int(model.actuator_dyntype[i]) != int(mujoco.mjtDyn.mjDYN_NONE):
+            raise ValueError(f"actuator {aname!r} has activation dynamics; g(x) needs force = gain * ctrl (dyntype none)")
+        if int(model.actuator_gaintype[i]) != int(mujoco.mjtGain.mjGAIN_FIXED):
+            raise ValueError(f"actuator {aname!r} has a state-dependent gain; g(x) needs a fixed gain")
+
+
+def mujoco_input_matrix(model: mujoco.MjModel, data: mujoco.MjData | None, x, dt: float) -> np.ndarray:
+    """g(x) = [dt^2 M^-1 B; dt M^-1 B] (shape (2 nv, nu)) for any fully actuated MJCF, from MuJoCo.
+
+    ``data`` is scratch: its qpos/qvel are overwritten (None: a fresh MjData).  B = moment^T
+    diag(gain) maps ctrl to joint torques (it carries the actuator gear).  Only position
+    stages run (``mj_fwdPosition``), so no control callback fires and the call is safe from
+    inside one.  Control clamping (ctrlrange/forcerange) is ignored: g is the unclamped slope.
+    """
+    if model.nq != model.nv:
+        raise ValueError(f"mujoco_input_matrix needs nq == nv, got nq={model.nq}, nv={model.nv}")
+    _check_actuators_affine(model)
+    nv, nu = model.nv, model.nu
+    x = check_vector(x, 2 * nv, "state")
+    if data is None:
+        data = mujoco.MjData(model)
+    data.qpos[:] = x[:nv]
+    data.qvel[:] = x[nv:]
+    mujoco.mj_fwdPosition(model, data)  # kinematics, M, its factorisation, actuator moments
+    moment = np.zeros((nu, nv))
+    mujoco.mju_sparse2dense(moment, data.actuator_moment, data.moment_rownnz, data.moment_rowadr, data.moment_colind)
+    Bt = np.ascontiguousarray(moment * model.actuator_gainprm[:, :1])  # rows: dqfrc/dctrl_i
+    MinvB_t = np.zeros((nu, nv))
+    mujoco.mj_solveM(model, data, MinvB_t, Bt)  # rows of (M^-1 B)^T (M is symmetric)
+    MinvB = MinvB_t.T
+    return np.vstack([dt * dt * MinvB, dt * MinvB])
+
+
+def is_paper_arm(path) -> bool:
+    """Whether ``path`` is the packaged paper arm (models/two_link_arm.xml)."""
+    try:
+        return Path(path).resolve() == Path(ARM_XML).resolve()
+    except OSError:
+        return False
+
+
+_is_paper_arm = is_paper_arm  # older spelling, used by scenario.py
+
+
+class MujocoPlant(Plant):
+    """An MJCF model stepped by MuJoCo; by default the paper arm of (38)-(40) under its XML's RK4.
+
+    Sampling: the model's ``opt.timestep`` must divide ``dt``; each :meth:`step` runs
+    ``substeps = dt / timestep`` ``mj_step`` calls with the control held (the paper arm has
+    timestep = dt = 0.01, so one ``mj_step`` per sample -- what the analytic model matches).
+
+    ``integrator``: None keeps the XML's, or 'rk4' | 'euler' | 'implicitfast' | 'implicit'.
+    ``g_source``: 'analytic' (eq (39), paper arm only) or 'mujoco' (:func:`mujoco_input_matrix`).
+    ``expect_joints``: strict joint count; defaults to 2 when ``model_path`` is the paper arm.
+    """
+
+    def __init__(
+        self,
+        model_path=ARM_XML,
+        integrator: str | None = None,
+        g_source: str = "analytic",
+        dt: float = dynamics.DT,
+        expect_joints: int | None = None,
+        x0=None,
+    ):
+        self.model_path = Path(model_path)
+        model = load_model(self.model_path)
+        if expect_joints is None and is_paper_arm(self.model_path):
+            expect_joints = 2
+        check_model(model, expect_joints, name=str(self.model_path))
+        if integrator is not None:
+            if integrator not in INTEGRATORS:
+                raise ValueError(f"unknown MuJoCo integrator {integrator!r}; expected None or one of {tuple(INTEGRATORS)}")
+            model.opt.integrator = INTEGRATORS[integrator]
+        if g_source not in ("analytic", "mujoco"):
+            raise ValueError(f"unknown g_source {g_source!r}; expected 'analytic' or 'mujoco'")
+        if g_source == "analytic" and model.nv != dynamics.N_INPUT:
+            raise ValueError(f"g_source='analytic' is the paper's two-link arm; {self.model_path} has nv={model.nv}: use g_source='mujoco'")
+        if g_source == "mujoco":
+            _check_actuators_affine(model)
+        if not (np.isfinite(dt) and dt > 0):
+            raise ValueError(f"dt must be positive and finite, got {dt}")
+        ratio = dt / model.opt.timestep
+        if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio) or round(ratio) < 1:
+            raise ValueError(
+                f"sample time dt={dt} is not an integer multiple of the model timestep {model.opt.timestep} in {self.model_path}"
+            )
+        self.substeps = int(round(ratio))
+        self.dt = float(dt)
+        self.g_source = g_source
+        self.n = model.nq + model.nv
+        self.m = model.nu
+        self._model = model
+        self._data = mujoco.MjData(model)
+        self._scratch = mujoco.MjData(model)
+        self._snapshot_spec = mujoco.mjtState.mjSTATE_INTEGRATION
+        self._controller = None
+        self.reset(x0)
+
+    # -- views
+    @property
+    def model(self) -> mujoco.MjModel:
+        return self._model
+
+    @property
+    def data(self) -> mujoco.MjData:
+        return self._data
+
+    @property
+    def integrator(self) -> str:
+        return _INTEGRATOR_NAMES[int(self._model.opt.integrator)]
+
+    @property
+    def state(self) -> np.ndarray:
+        return np.concatenate([self._data.qpos, self._data.qvel])
+
+    @property
+    def time(self) -> float:
+        return float(self._data.time)
+
+    # -- dynamics
+    def reset(self, x0=None) -> np.ndarray:
+        m, d = self._model, self._data
+        mujoco.mj_resetData(m, d)
+        if x0 is not None:
+            x0 = check_vector(x0, self.n, "state")
+            d.qpos[:] = x0[: m.nq]
+            d.qvel[:] = x0[m.nq :]
+        mujoco.mj_forward(m, d)
+        return self.state
+
+    def step(self, u=None) -> np.ndarray:
+        """Hold ``u`` over one sample.  With ``u=None`` inside :meth:`controlled_by`, the
+        control callback computes it (one policy call per sample)."""
+        if u is None:
+            if self._controller is None:
+                raise ValueError("control is required (or step inside `with plant.controlled_by(policy)`)")
+            return self._controller.step()
+        u = check_vector(u, self.m, "control")
+        saved = self.snapshot()
+        self._data.ctrl[:] = u
+        try:
+            self.advance()
+        except PlantDiverged:
+            self.restore(saved)
+            raise
+        return self.state
+
+    def advance(self) -> None:
+        """Run one sample (``substeps`` mj_step calls) with the current ctrl; PlantDiverged on blow-up.
+
+        On divergence the data is left as MuJoCo left it; :meth:`step` restores it."""
+        m, d = self._model, self._data
+        t0, x0 = float(d.time), self.state
+        before = [d.warning[i].number for i in _BAD_WARNINGS.values()]
+        for _ in range(self.substeps):
+            mujoco.mj_step(m, d)
+        after = [d.warning[i].number for i in _BAD_WARNINGS.values()]
+        flagged = [name for name, b, a in zip(_BAD_WARNINGS, before, after) if a > b]
+        if flagged or _runaway(self.state):
+            why = f"MuJoCo flagged {', '.join(flagged)} (and reset the data)" if flagged else f"state {self.state}"
+            raise PlantDiverged(f"MuJoCo step diverged at t={t0:.4f} s (ctrl={np.array(d.ctrl)}): {why}", x0, t0)
+
+    def snapshot(self) -> np.ndarray:
+        """The full integration state (qpos, qvel, act, time, ctrl, warmstart, ...)."""
+        s = np.empty(mujoco.mj_stateSize(self._model, self._snapshot_spec))
+        mujoco.mj_getState(self._model, self._data, s, self._snapshot_spec)
+        return s
+
+    def restore(self, snapshot: np.ndarray) -> None:
+        mujoco.mj_setState(self._model, self._data, snapshot, self._snapshot_spec)
+
+    def input_matrix(self, x=None) -> np.ndarray:
+        x = self._state_arg(x)
+        if self.g_source == "analytic":
+            return dynamics.input_matrix(x, self.dt, method="euler")
+        return mujoco_input_matrix(self._model, self._scratch, x, self.dt)
+
+    # -- control callback route
+    @contextlib.contextmanager
+    def controlled_by(self, policy: Callable[[float, np.ndarray], np.ndarray]):
+        """Run ``policy(time, x) -> u`` as MuJoCo's control callback (see :mod:`lhl_mujoco.callback`).
+
+        ``with plant.controlled_by(policy) as cb: cb.step()`` (or ``plant.step()``) does one
+        sample with ``u`` computed once from the state at its start and held.  Divergence
+        raises PlantDiverged with the data restored to the pre-step state."""
+        from .callback import control_callback
+
+        if self._controller is not None:
+            raise RuntimeError("this plant is already controlled by a callback")
+        with control_callback(self._model, self._data, policy, advance=self.advance) as cb:
+            self._controller = cb
+            try:
+                yield cb
+            finally:
+                self._controller = None
+
+    def __repr__(self) -> str:
+        return f"MujocoPlant({str(self.model_path)!r}, integrator={self.integrator!r}, g_source={self.g_source!r}, dt={self.dt})"
+
+
+def make_plant(engine: str = "mujoco", **kw) -> Plant:
+    """``make_plant('mujoco', integrator='rk4')`` or ``make_plant('analytic', integrator='euler')``."""
+    engines = {"mujoco": MujocoPlant, "analytic": AnalyticPlant}
+    if engine not in engines:
+        raise ValueError(f"unknown plant engine {engine!r}; expected one of {tuple(engines)}")
+    return engines[engine](**kw)

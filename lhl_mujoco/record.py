@@ -1,0 +1,273 @@
+"""The record of one closed-loop rollout: the only thing metrics, figures and reports read.
+
+Indexing (K = number of control steps):
+
+* ``x``, ``xd``: states and references at samples 0..K, shape (K+1, n).  ``x[K]`` is the
+  state after the last control; it has a reference too.
+* ``u``, ``cost``, ``task`` and every diagnostic trace: steps 0..K-1.  Step k applies
+  ``u[k]`` at ``x[k]``; ``cost[k] = e(k)' Q e(k) + u(k)' R u(k)`` with ``e(k) = x[k] - xd[k]``
+  (the utility of eq (7): the augmented Q-bar is zero on the x_d block, so only e counts).
+* ``task[k]``: the task index in force at step k.  A *switch step* is a k with
+  ``task[k] != task[k-1]``; ``task_bounds`` are the [start, stop) ranges between switches.
+
+Diagnostic traces are optional: ``None`` means "not recorded", NaN entries mean "not
+available at that step" (e.g. a controller that does no critic update at some step).
+
+Divergence: if a run was stopped at step ``diverged_at = d`` (0 <= d <= K), steps k >= d
+are not valid: the arrays keep their full length and are NaN-padded there (``x`` and ``xd``
+may or may not hold the exploding state at index d; metrics never look at steps >= d).
+"""
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = [
+    "Record",
+    "SCALAR_TRACES",
+    "VECTOR_TRACES",
+    "OPTIONAL_TRACES",
+    "jsonable",
+    "pad_nan",
+]
+
+#: Optional per-step diagnostics of shape (K,).
+SCALAR_TRACES = ("td", "critic_norm", "actor_norm", "replay_rank", "replay_sigma_min", "inner_iterations")
+#: Optional per-step diagnostics of shape (K, m) (one column per control input).
+VECTOR_TRACES = ("u_tilde", "feedforward")
+OPTIONAL_TRACES = SCALAR_TRACES + VECTOR_TRACES
+
+_REQUIRED_ARRAYS = ("x", "xd", "u", "cost", "task")
+_FORMAT_VERSION = 1
+
+
+def jsonable(obj: Any) -> Any:
+    """Recursively turn ``obj`` into plain JSON types.
+
+    numpy scalars -> int/float/bool, arrays and tuples -> lists, Paths -> str, and every
+    non-finite float (NaN, +-inf) -> None, so ``json.dumps(jsonable(obj))`` always works and
+    emits strict JSON."""
+    if obj is None or isinstance(obj, (str, bool)):
+        return obj
+    if isinstance(obj, np.bool_):
+        return bool(obj)
+    if isinstance(obj, (int, np.integer)):
+        return int(obj)
+    if isinstance(obj, (float, np.floating)):
+        v = float(obj)
+        return v if math.isfinite(v) else None
+    if isinstance(obj, np.ndarray):
+        return jsonable(obj.tolist())
+    if isinstance(obj, dict):
+        return {str(k): jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [jsonable(v) for v in obj]
+    if isinstance(obj, Path):
+        return str(obj)
+    if hasattr(obj, "__dict__") and hasattr(obj, "__dataclass_fields__"):
+        return jsonable({k: getattr(obj, k) for k in obj.__dataclass_fields__})
+    return str(obj)
+
+
+def pad_nan(a, length: int) -> np.ndarray:
+    """``a`` (float) extended along axis 0 to ``length`` rows with NaN (for stopped runs)."""
+    a = np.asarray(a, dtype=float)
+    if a.shape[0] > length:
+        raise ValueError(f"cannot pad an array of {a.shape[0]} rows to {length}")
+    out = np.full((length,) + a.shape[1:], np.nan)
+    out[: a.shape[0]] = a
+    return out
+
+
+def _as_float(a):
+    return None if a is None else np.asarray(a, dtype=float)
+
+
+@dataclass
+class Record:
+    """Arrays of one rollout; see the module docstring for the indexing conventions."""
+
+    label: str
+    seed: int
+    dt: float
+    x: np.ndarray  # (K+1, n)
+    xd: np.ndarray  # (K+1, n)
+    u: np.ndarray  # (K, m)
+    cost: np.ndarray  # (K,)
+    task: np.ndarray  # (K,) int
+    td: np.ndarray | None = None  # (K,) TD error, eq (14)
+    u_tilde: np.ndarray | None = None  # (K, m) control-input error, eq (25)
+    critic_norm: np.ndarray | None = None  # (K,)
+    actor_norm: np.ndarray | None = None  # (K,)
+    replay_rank: np.ndarray | None = None  # (K,)
+    replay_sigma_min: np.ndarray | None = None  # (K,)
+    feedforward: np.ndarray | None = None  # (K, m) learned feed-forward part of u
+    inner_iterations: np.ndarray | None = None  # (K,) critic iterations done at step k
+    diverged_at: int | None = None
+    meta: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        # Coerce to arrays only; shape checks live in validate() so that a half-built
+        # record can still be inspected.
+        for name in ("x", "xd", "u", "cost"):
+            setattr(self, name, np.asarray(getattr(self, name), dtype=float))
+        task = np.asarray(self.task)
+        if task.dtype.kind == "f" and task.size and np.all(np.isfinite(task)) and np.all(task == np.round(task)):
+            task = task.astype(int)
+        self.task = task
+        for name in OPTIONAL_TRACES:
+            setattr(self, name, _as_float(getattr(self, name)))
+        if self.diverged_at is not None:
+            self.diverged_at = int(self.diverged_at)
+        if self.meta is None:
+            self.meta = {}
+
+    # ------------------------------------------------------------------ derived views
+    @property
+    def e(self) -> np.ndarray:
+        """Tracking error e = x - x_d at samples 0..K, shape (K+1, n)."""
+        return self.x - self.xd
+
+    @property
+    def n_steps(self) -> int:
+        """K, the number of control steps."""
+        return int(self.u.shape[0])
+
+    @property
+    def n_state(self) -> int:
+        return int(self.x.shape[1])
+
+    @property
+    def n_input(self) -> int:
+        return int(self.u.shape[1])
+
+    @property
+    def time(self) -> np.ndarray:
+        """t = k dt for samples 0..K, shape (K+1,)."""
+        return np.arange(self.n_steps + 1) * float(self.dt)
+
+    @property
+    def valid_steps(self) -> int:
+        """Number of valid steps: ``diverged_at`` if the run was stopped, else K."""
+        return self.n_steps if self.diverged_at is None else int(self.diverged_at)
+
+    @property
+    def switch_steps(self) -> list[int]:
+        """Steps k at which the task changes (``task[k] != task[k-1]``)."""
+        t = np.asarray(self.task)
+        return [int(k) for k in np.flatnonzero(t[1:] != t[:-1]) + 1]
+
+    @property
+    def task_bounds(self) -> list[tuple[int, int]]:
+        """[start, stop) step range of each contiguous task segment, in order."""
+        edges = [0] + self.switch_steps + [self.n_steps]
+        if self.n_steps == 0:
+            return []
+        return [(edges[i], edges[i + 1]) for i in range(len(edges) - 1)]
+
+    @property
+    def task_ids(self) -> list[int]:
+        """Task index of each segment of ``task_bounds``."""
+        return [int(self.task[s]) for s, _ in self.task_bounds]
+
+    def has_trace(self, name: str) -> bool:
+        """True if the optional trace ``name`` was recorded and has a finite entry."""
+        if name not in OPTIONAL_TRACES:
+            raise ValueError(f"unknown trace {name!r}; known: {', '.join(OPTIONAL_TRACES)}")
+        a = getattr(self, name)
+        return a is not None and a.size > 0 and bool(np.any(np.isfinite(a)))
+
+    # ------------------------------------------------------------------ checks
+    def validate(self) -> "Record":
+        """Check shapes and types; raise ValueError naming the offending field.  Returns self."""
+        if not isinstance(self.label, str):
+            raise ValueError(f"label must be a str, got {type(self.label).__name__}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)):
+            raise ValueError(f"seed must be an int, got {self.seed!r}")
+        try:
+            dt = float(self.dt)
+        except (TypeError, ValueError):
+            raise ValueError(f"dt must be a positive number, got {self.dt!r}") from None
+        if not (math.isfinite(dt) and dt > 0):
+            raise ValueError(f"dt must be a positive number, got {self.dt!r}")
+        if self.x.ndim != 2:
+            raise ValueError(f"x must have shape (K+1, n), got {self.x.shape}")
+        if self.x.shape[0] < 1:
+            raise ValueError("x must hold at least the initial state")
+        if self.xd.shape != self.x.shape:
+            raise ValueError(f"xd must have the shape of x {self.x.shape}, got {self.xd.shape}")
+        K = self.x.shape[0] - 1
+        if self.u.ndim != 2 or self.u.shape[0] != K:
+            raise ValueError(f"u must have shape (K, m) = ({K}, m) for x of {K + 1} samples, got {self.u.shape}")
+        m = self.u.shape[1]
+        if self.cost.shape != (K,):
+            raise ValueError(f"cost must have shape ({K},), got {self.cost.shape}")
+        if self.task.shape != (K,):
+            raise ValueError(f"task must have shape ({K},), got {self.task.shape}")
+        if K and self.task.dtype.kind not in "iu":
+            raise ValueError(f"task must be an integer array, got dtype {self.task.dtype}")
+        for name in SCALAR_TRACES:
+            a = getattr(self, name)
+            if a is not None and a.shape != (K,):
+                raise ValueError(f"{name} must have shape ({K},), got {a.shape}")
+        for name in VECTOR_TRACES:
+            a = getattr(self, name)
+            if a is not None and a.shape != (K, m):
+                raise ValueError(f"{name} must have shape ({K}, {m}), got {a.shape}")
+        if self.diverged_at is not None and not (0 <= self.diverged_at <= K):
+            raise ValueError(f"diverged_at must be None or in [0, {K}], got {self.diverged_at}")
+        if not isinstance(self.meta, dict):
+            raise ValueError(f"meta must be a dict, got {type(self.meta).__name__}")
+        return self
+
+    # ------------------------------------------------------------------ persistence
+    def save_npz(self, path) -> Path:
+        """Write a compressed .npz (no pickles; meta as a JSON string).  Returns the path."""
+        self.validate()
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        arrays = {
+            "format_version": np.asarray(_FORMAT_VERSION),
+            "label": np.asarray(self.label),
+            "seed": np.asarray(int(self.seed)),
+            "dt": np.asarray(float(self.dt)),
+            "meta": np.asarray(json.dumps(jsonable(self.meta))),
+        }
+        for name in _REQUIRED_ARRAYS:
+            arrays[name] = getattr(self, name)
+        for name in OPTIONAL_TRACES:
+            a = getattr(self, name)
+            if a is not None:
+                arrays[name] = a
+        if self.diverged_at is not None:
+            arrays["diverged_at"] = np.asarray(int(self.diverged_at))
+        with open(path, "wb") as fh:  # keep the exact name (np.savez appends .npz otherwise)
+            np.savez_compressed(fh, **arrays)
+        return path
+
+    @classmethod
+    def load_npz(cls, path) -> "Record":
+        """Read a record written by ``save_npz`` (validated)."""
+        with np.load(Path(path), allow_pickle=False) as z:
+            keys = set(z.files)
+            missing = [k for k in ("label", "seed", "dt", *_REQUIRED_ARRAYS) if k not in keys]
+            if missing:
+                raise ValueError(f"{path}: not a Record file, missing {', '.join(missing)}")
+            kw = {name: z[name] for name in _REQUIRED_ARRAYS}
+            for name in OPTIONAL_TRACES:
+                if name in keys:
+                    kw[name] = z[name]
+            rec = cls(
+                label=str(z["label"][()]),
+                seed=int(z["seed"][()]),
+                dt=float(z["dt"][()]),
+                diverged_at=int(z["diverged_at"][()]) if "diverged_at" in keys else None,
+                meta=json.loads(str(z["meta"][()])) if "meta" in keys else {},
+                **kw,
+            )
+        return rec.validate()

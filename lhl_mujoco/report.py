@@ -1,0 +1,205 @@
+"""A study's run directory: metrics.json, report.md, figures (PNG), the task-switch video.
+
+Everything here reads the records; nothing reaches back into a controller.
+"""
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+
+from . import figures
+from .metrics import claims_markdown, claims_table, convergence, record_metrics, seed_summary, steps_to_level, summarize
+from .presets import get_preset
+from .record import jsonable
+from .studies import CONTEXT, StudyResult, recost, versions, write_json
+
+DEVIATIONS = "docs/deviations.md"
+PAPER = {
+    "task3_rms_reduction": "task-3 RMS tracking error -44 %",
+    "task3_cost_reduction": "task-3 cost -31 %",
+    "total_cost_reduction": "total cost -68 %",
+}
+
+
+def family_records(result: StudyResult, fam: str) -> dict:
+    """{label: [records]} of one family, the context rows scored with the family's (Q, R)."""
+    info = result.families[fam]
+    cfg = get_preset(info["cost_preset"]).replace(**dict(info.get("overrides", ())))
+    Q, R = np.diag(cfg.Q), np.diag(cfg.R)
+    out = {}
+    for r in result.records:
+        if r.label in info["labels"]:
+            spec_ctrl = r.meta.get("controller", "")
+            out.setdefault(r.label, []).append(recost(r, Q, R) if spec_ctrl in CONTEXT else r)
+    return out
+
+
+def hybrid_convergence(groups: dict, baseline: str, factor: float = 1.5, window: int = 100) -> dict:
+    """Steps for the |TDE| moving RMS to reach (and stay below) ``factor`` x the baseline's own
+    floor, per seed, for every variant -- the "given TDE level" of the hybrid claim."""
+    out = {}
+    base = {r.seed: r for r in groups.get(baseline, [])}
+    for label, recs in groups.items():
+        steps, own = [], []
+        for r in recs:
+            if r.td is None or not np.any(np.isfinite(r.td)):
+                continue
+            b = base.get(r.seed)
+            if b is None or b.td is None:
+                continue
+            level = factor * convergence(b.td, factor=factor, window=window)["floor"] if np.any(np.isfinite(b.td)) else None
+            steps.append(steps_to_level(r.td, level, window=window) if level else None)
+            own.append(convergence(r.td, factor=factor, window=window)["steps_to_fraction_of_floor"])
+        if steps:
+            out[label] = {"steps_to_baseline_level": summarize(steps), "steps_to_own_floor": summarize(own)}
+    return jsonable(out)
+
+
+def build_metrics(result: StudyResult, command: str = "") -> dict:
+    configs = {}
+    for s in result.specs:
+        if s.controller not in CONTEXT and s.label not in configs:
+            configs[s.label] = s.config().to_dict()
+    summary = {}
+    for fam, info in result.families.items():
+        groups = family_records(result, fam)
+        entry = {"method": info["method"], "baseline": info["baseline"], "cost_preset": info["cost_preset"],
+                 "per_controller": seed_summary(groups)}
+        n_tasks = max(len(r.task_bounds) for recs in groups.values() for r in recs)
+        if result.kind in ("lifelong", "scenario") and info["method"] != info["baseline"] and n_tasks >= 3:
+            entry["claims"] = claims_table(groups, info["method"], info["baseline"])
+            if "stable" in fam:
+                entry["ablation_claims"] = {lab: claims_table(groups, lab, info["baseline"])
+                                            for lab in info["labels"] if lab not in (info["method"], info["baseline"])
+                                            and groups.get(lab) and groups[lab][0].meta.get("controller") not in CONTEXT}
+        if result.kind == "hybrid":
+            entry["convergence"] = hybrid_convergence(groups, info["baseline"])
+        summary[fam] = entry
+    runs = []
+    for r in result.records:
+        m = record_metrics(r)
+        m.update({"controller": r.meta.get("controller"), "divergence_reason": r.meta.get("divergence_reason"),
+                  "final_feedforward": r.meta.get("final_feedforward"), "wall_s": r.meta.get("wall_s")})
+        runs.append(m)
+    return jsonable({"study": result.kind, "command": command, "versions": versions(), "options": result.options,
+                     "seeds": sorted({s.seed for s in result.specs}), "configs": configs, "runs": runs, "summary": summary})
+
+
+def _pm(s, spec=".3f"):
+    if not s or s.get("mean") is None:
+        return "n/a"
+    return f"{s['mean']:{spec}} ± {s['sd']:{spec}}"
+
+
+def build_report(result: StudyResult, metrics: dict, figs: list, video: str | None) -> str:
+    opts = result.options
+    seeds = metrics["seeds"]
+    v = metrics["versions"]
+    L = [f"# LHL-OAT on the MuJoCo arm: {result.kind} study", ""]
+    if metrics.get("command"):
+        L += ["Reproduce with:", "", f"    {metrics['command']}", ""]
+    L += [f"Plant `{opts.get('plant', 'mujoco')}`, seeds {seeds}, lhl_mujoco {v['lhl_mujoco']}, mujoco {v['mujoco']}.",
+          f"Every known departure from the paper is listed in [{DEVIATIONS}](../{DEVIATIONS}) (links below work from the repository root).", ""]
+    if result.kind == "lifelong":
+        clock = "restarted at each task's onset" if opts.get("restart_clock", True) else "global, as printed"
+        L += [f"Reference clock: **{clock}**. As printed, eq (41) uses the global time, so by k = 3000 the reference has "
+              "decayed below 1e-3 and tasks 2 and 3 would be regulation to zero; restarting the clock gives three distinct "
+              "tasks at the cost of a reference jump at each switch (D9).", ""]
+    for fam, entry in metrics["summary"].items():
+        L += [f"## Preset family `{fam}` (cost of preset `{entry['cost_preset']}`)", ""]
+        if "claims" in entry:
+            L += [f"### The paper's claims: `{entry['method']}` vs `{entry['baseline']}`", "",
+                  claims_markdown(entry["claims"]), "",
+                  "Percent reduction = 100 (baseline - method) / baseline per seed; positive means the method is lower. "
+                  "Pairs where either side diverged are excluded (and counted).", ""]
+        if entry.get("ablation_claims"):
+            L += ["### Ablation against the same baseline", "",
+                  "| variant | task-3 RMS red. (%) | task-3 cost red. (%) | total cost red. (%) | seeds improved (task-3 RMS) |", "|---|---|---|---|---|"]
+            for lab, t in entry["ablation_claims"].items():
+                c = t["claims"]
+                L.append(f"| {lab} | {_pm(c['task3_rms_reduction'], '.1f')} | {_pm(c['task3_cost_reduction'], '.1f')} | "
+                         f"{_pm(c['total_cost_reduction'], '.1f')} | {c['task3_rms_reduction']['n_improved']}/{c['task3_rms_reduction']['n']} |")
+            L.append("")
+        if "convergence" in entry:
+            L += ["### Hybrid learning: convergence of the TD error", "",
+                  f"Steps until the moving RMS (100 steps) of |E_TD| falls and stays below 1.5x the floor of `{entry['baseline']}` "
+                  "(same seed), and until it reaches 1.5x its own floor.", "",
+                  "| variant | steps to baseline's level | steps to own floor |", "|---|---|---|"]
+            for lab, c in entry["convergence"].items():
+                L.append(f"| {lab} | {_pm(c['steps_to_baseline_level'], '.0f')} (n={c['steps_to_baseline_level']['n']}) | {_pm(c['steps_to_own_floor'], '.0f')} |")
+            L.append("")
+        L += ["### Per task (mean ± sd over seeds)", "",
+              "| controller | task | RMS ‖e‖ | noise-free tail RMS (last 1000) | cost | diverged |", "|---|---|---|---|---|---|"]
+        for lab, s in entry["per_controller"].items():
+            for t in s["tasks"]:
+                L.append(f"| {lab} | {t['task'] + 1} | {_pm(t['rms_error'])} | {_pm(t['final_rms_error'])} | {_pm(t['cost'], '.1f')} | {t['n_diverged']}/{s['n_records']} |")
+            L.append(f"| {lab} | all | {_pm(s['total']['rms_error'])} | | {_pm(s['total']['cost'], '.1f')} | {s['total']['n_diverged']}/{s['n_records']} |")
+        L.append("")
+    div = [r for r in metrics["runs"] if r.get("diverged_at") is not None]
+    if div:
+        L += ["## Divergence reports", "", "| controller | seed | step | reason |", "|---|---|---|---|"]
+        for r in div:
+            L.append(f"| {r['label']} | {r['seed']} | {r['diverged_at']} | {r.get('divergence_reason') or ''} |")
+        L.append("")
+    if figs:
+        L += ["## Figures", ""] + [f"![{Path(f).stem}]({Path(f).name})" for f in figs] + [""]
+    if video:
+        L += ["## Video", "", f"[{Path(video).name}]({Path(video).name}): the MuJoCo arm with a translucent ghost of the "
+              "reference pose, method and baseline side by side, a few seconds around each task switch.", ""]
+    L += ["## Configurations", "", "Every learning controller's configuration is printed in full in `metrics.json` (`configs`)."]
+    return "\n".join(L) + "\n"
+
+
+def write_run(result: StudyResult, out, video: bool = True, command: str = "") -> dict:
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    metrics = build_metrics(result, command)
+    write_json(metrics, out / "metrics.json")
+    figs = []
+    first = min(s.seed for s in result.specs)
+    for fam, info in result.families.items():
+        groups = family_records(result, fam)
+        one_seed = [recs[[r.seed for r in recs].index(first)] for lab, recs in groups.items() if first in [r.seed for r in recs]]
+        learners = [r for r in one_seed if r.meta.get("controller") not in CONTEXT]
+        ctx = [r for r in one_seed if r.meta.get("controller") in CONTEXT]
+        main = [r for r in learners if r.label in (info["method"], info["baseline"])] + ctx
+        figs += figures.make_all(main, out, prefix=f"{fam}_")
+        if len(learners) > 2:
+            figs += figures.make_all(learners, out / "ablation", prefix=f"{fam}_")[:0]  # keep the directory small
+        allrecs = [r for recs in groups.values() for r in recs]
+        if len({r.seed for r in allrecs}) > 1:
+            figs.append(figures.plot_seed_bars(seed_summary(groups), out / f"{fam}_seed_bars.png"))
+        for r in one_seed:
+            r.save_npz(out / "records" / f"{fam}_{r.label.replace(' ', '_').replace('[', '').replace(']', '').replace('=', '')}_seed{r.seed}.npz")
+    vid = None
+    if video:
+        vid = render_video(result, out)
+    (out / "report.md").write_text(build_report(result, metrics, [str(f) for f in figs], vid))
+    return metrics
+
+
+def render_video(result: StudyResult, out: Path):
+    from .rendering import render_side_by_side, render_switch_clip
+
+    fam, info = next(iter(result.families.items()))
+    first = min(s.seed for s in result.specs)
+    pick = {r.label: r for r in result.records if r.seed == first}
+    panels = []
+    for lab in (info["method"], info["baseline"]):
+        r = pick.get(lab)
+        if r is not None:
+            n = r.valid_steps + 1
+            panels.append((lab, r.x[:n], r.xd[:n]))
+    if not panels:
+        return None
+    n = min(len(p[1]) for p in panels)
+    panels = [(lab, s[:n], ref[:n]) for lab, s, ref in panels]
+    switches = [k for k in pick[info["method"]].switch_steps if k < n]
+    path = out / f"{result.kind}_switches.mp4"
+    if switches:
+        render_switch_clip(path, panels, switches, before_s=3, after_s=3, stride=2, width=480, height=360)
+    else:
+        render_side_by_side(path, panels, steps=np.arange(0, min(n, 600), 2), stride=2, width=480, height=360)
+    return str(path)

@@ -1,0 +1,215 @@
+"""Section IV as runnable studies: the hybrid study (IV-A) and the lifelong study (IV-B).
+
+A study is a list of :class:`RunSpec` (controller x seed), run in parallel processes
+(``workers``), then scored (metrics.py), plotted (figures.py), rendered (rendering.py) and
+written up (report.py) into one run directory.  Every variant of one seed shares the plant,
+the initial state, the reference and the probing-noise sequence (the noise generator is seeded
+by the seed alone), so a comparison differs only in the feature under study.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from . import __version__
+from .baselines import ComputedTorque, LQTracker, PDController
+from .controller import LHLController
+from .presets import get_preset
+from .record import Record, jsonable
+from .rollout import rollout
+from .trajectories import paper_multitask, single_task
+
+CONTEXT = ("u0", "computed-torque", "lq")
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    label: str  # unique name of the variant in the study
+    controller: str  # a preset name or one of CONTEXT
+    seed: int = 0
+    overrides: tuple = ()  # (("critic.inner_iterations", 3), ...)
+    cost_preset: str = ""  # whose (gamma, Q, R) the context rows use
+    plant: str = "mujoco"  # 'mujoco' | 'analytic'
+    model_path: str = ""
+    g_source: str = "analytic"
+    callback_route: bool = True
+    steps: tuple = (3000, 3000, 4000)
+    restart_clock: bool = True
+    x0: tuple = (0.0, 1.0, 1.0, 0.0)
+    tasks: tuple = ()  # scenario tasks: dicts with kind, steps, restart_clock and reference parameters
+
+    def schedule(self):
+        if self.tasks:
+            from .scenario import build_schedule
+
+            return build_schedule(self.tasks)
+        if len(self.steps) == 1:
+            return single_task(int(self.steps[0]))
+        return paper_multitask(self.steps, self.restart_clock)
+
+    def config(self):
+        return get_preset(self.controller).replace(**dict(self.overrides))
+
+
+def make_plant(spec: RunSpec):
+    from .plants import make_plant as _make
+
+    if spec.plant == "analytic":
+        return _make("analytic")
+    kw = {"g_source": spec.g_source}
+    if spec.model_path:
+        kw["model_path"] = spec.model_path
+    return _make("mujoco", **kw)
+
+
+def make_controller(spec: RunSpec, plant, schedule):
+    if spec.controller in CONTEXT:
+        cfg = get_preset(spec.cost_preset or "stable").replace(**dict(spec.overrides))
+        Q, R = np.diag(cfg.Q), np.diag(cfg.R)
+        if spec.controller == "u0":
+            return PDController(plant.n, plant.m, cfg.kp, cfg.kd, Q, R)
+        if spec.controller == "computed-torque":
+            return ComputedTorque(cfg.kp, cfg.kd, plant.dt, Q, R)
+        return LQTracker(schedule, cfg.gamma, Q, R, plant.dt)
+    return LHLController(spec.config(), plant.n, plant.m, plant.input_matrix, spec.seed)
+
+
+def run_spec(spec: RunSpec) -> Record:
+    """One rollout; a top-level function so that worker processes can run it."""
+    schedule = spec.schedule()
+    plant = make_plant(spec)
+    ctrl = make_controller(spec, plant, schedule)
+    t0 = time.perf_counter()
+    rec = rollout(plant, ctrl, schedule, np.array(spec.x0), label=spec.label, seed=spec.seed,
+                  callback_route=spec.callback_route and spec.plant == "mujoco")
+    rec.meta.update({"controller": spec.controller, "overrides": [list(o) for o in spec.overrides],
+                     "wall_s": time.perf_counter() - t0, "plant": spec.plant,
+                     "task_names": [t.name for t in schedule.tasks]})
+    if isinstance(ctrl, LHLController):
+        rec.meta["final_feedforward"] = ctrl.feedforward(np.zeros(ctrl.d)).tolist()
+    return rec
+
+
+def run_many(specs, workers: int = 1, progress: bool = True) -> list[Record]:
+    """Run every spec (in ``workers`` processes when > 1), keeping the input order."""
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(specs), desc="rollouts", unit="run", dynamic_ncols=True)
+    out: list = [None] * len(specs)
+    try:
+        if workers <= 1:
+            for i, s in enumerate(specs):
+                out[i] = run_spec(s)
+                if bar:
+                    bar.set_postfix_str(f"{s.label} seed {s.seed}")
+                    bar.update(1)
+        else:
+            with ProcessPoolExecutor(max_workers=workers) as ex:
+                futs = {ex.submit(run_spec, s): i for i, s in enumerate(specs)}
+                from concurrent.futures import as_completed
+
+                for f in as_completed(futs):
+                    out[futs[f]] = f.result()
+                    if bar:
+                        bar.update(1)
+    finally:
+        if bar:
+            bar.close()
+    return out
+
+
+# ---------------------------------------------------------------------------- study definitions
+def lifelong_variants(family: str) -> list[tuple[str, str, tuple]]:
+    """(label, controller, overrides) rows of the lifelong study for one preset family."""
+    if family == "paper":
+        return [("paper-lifelong", "paper-lifelong", ()), ("no-lhl", "no-lhl", ())]
+    if family == "stable":
+        return [(n, n, ()) for n in ("stable", "stable-no-lhl", "stable-hybrid-only", "stable-critic-ewc-only",
+                                      "stable-actor-consolidation-only", "stable-replay-off")]
+    return [(family, family, ())]
+
+
+def hybrid_variants(family: str, L_values=(0, 1, 3, 10)) -> list[tuple[str, str, tuple]]:
+    base = "paper-hybrid" if family == "paper" else family
+    rows = []
+    for L in L_values:
+        label = ("aotc (L=0)" if family == "paper" else f"{base} L=0") if L == 0 else f"{base} L={L}"
+        rows.append((label, base, (("critic.inner_iterations", int(L)),)))
+    return rows
+
+
+@dataclass
+class StudyResult:
+    kind: str
+    records: list
+    specs: list
+    families: dict  # family -> {"method": label, "baseline": label, "labels": [...], "cost_preset": name}
+    options: dict = field(default_factory=dict)
+
+
+def build_specs(kind: str, families, seeds, plant="mujoco", steps=None, restart_clock=True, model_path="",
+                g_source="analytic", callback_route=True, context=True, L_values=(0, 1, 3, 10)):
+    if kind == "lifelong":
+        steps = tuple(steps or (3000, 3000, 4000))
+    elif kind == "hybrid":
+        steps = tuple(steps or (3000,))
+    else:
+        raise ValueError(f"unknown study {kind!r}; expected 'lifelong' or 'hybrid'")
+    common = dict(plant=plant, steps=steps, restart_clock=restart_clock, model_path=model_path,
+                  g_source=g_source, callback_route=callback_route)
+    specs, fam_info = [], {}
+    for fam in families:
+        rows = lifelong_variants(fam) if kind == "lifelong" else hybrid_variants(fam, L_values)
+        cost_preset = rows[0][1]
+        labels = [r[0] for r in rows]
+        if kind == "lifelong":
+            method, baseline = labels[0], labels[1] if len(labels) > 1 else labels[0]
+        else:
+            method, baseline = labels[-1], labels[0]
+        if context:
+            for c in CONTEXT:
+                if c == "computed-torque" and fam != families[0]:
+                    continue
+                rows.append((f"{c} [{cost_preset}]", c, ()))
+        fam_info[fam] = {"method": method, "baseline": baseline, "labels": [r[0] for r in rows], "cost_preset": cost_preset}
+        for label, ctrl, ov in rows:
+            for s in seeds:
+                specs.append(RunSpec(label=label, controller=ctrl, seed=int(s), overrides=ov, cost_preset=cost_preset, **common))
+    return specs, fam_info
+
+
+def run_study(kind: str, families=("stable", "paper"), seeds=(0,), workers: int = 1, progress: bool = True, **kw) -> StudyResult:
+    specs, fam = build_specs(kind, list(families), list(seeds), **kw)
+    records = run_many(specs, workers, progress)
+    return StudyResult(kind, records, specs, fam, {"seeds": list(seeds), **kw})
+
+
+def recost(record: Record, Q, R) -> Record:
+    """The same rollout scored with another (Q, R) (context rows shared across families)."""
+    e = record.x[:-1] - record.xd[:-1]
+    cost = np.einsum("ki,ij,kj->k", e, Q, e) + np.einsum("ki,ij,kj->k", record.u, R, record.u)
+    return dataclasses.replace(record, cost=cost)
+
+
+def versions() -> dict:
+    import mujoco
+
+    return {"lhl_mujoco": __version__, "mujoco": mujoco.__version__, "numpy": np.__version__}
+
+
+def write_json(obj, path: Path):
+    path.write_text(json.dumps(jsonable(obj), indent=2, allow_nan=False))
+    return path
+
+
+def default_workers() -> int:
+    return max(1, min(os.cpu_count() or 1, 8))

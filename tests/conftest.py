@@ -1,0 +1,22 @@
+"""Shared test guard: MuJoCo's control callback is process-global (see lhl_mujoco.callback).
+
+Every test must start and end with no callback installed; a test that leaves one set fails
+here and the callback is cleared so that later tests (and model compilation) still work."""
+import lhl_mujoco  # noqa: F401  -- first: it sets MUJOCO_GL (egl) before mujoco is imported
+import mujoco
+import pytest
+
+pytest_plugins = ["pytester"]  # tests/test_callback.py checks this guard itself
+
+
+@pytest.fixture(autouse=True)
+def no_leaked_mujoco_control_callback():
+    before = mujoco.get_mjcb_control()
+    if before is not None:
+        mujoco.set_mjcb_control(None)
+        pytest.fail(f"a MuJoCo control callback was already installed before this test: {before!r}")
+    yield
+    after = mujoco.get_mjcb_control()
+    if after is not None:
+        mujoco.set_mjcb_control(None)
+        pytest.fail(f"test left a MuJoCo control callback installed: {after!r} (cleared)")

@@ -1,0 +1,166 @@
+"""The control-callback route equals the data.ctrl route bit for bit, and fails cleanly."""
+import mujoco
+import numpy as np
+import pytest
+
+from lhl_mujoco import ARM_XML
+from lhl_mujoco.callback import control_callback, installed
+from lhl_mujoco.plants import MujocoPlant
+
+X0 = np.array([0.0, 1.0, 1.0, 0.0])
+STEPS = 300
+
+
+class CountingPolicy:
+    """Nonlinear, time-varying state feedback that records every call."""
+
+    def __init__(self, fail_at=None, exc=None):
+        self.calls = []
+        self.fail_at, self.exc = fail_at, exc
+
+    def __call__(self, t, x):
+        self.calls.append((t, x.copy()))
+        if self.fail_at is not None and len(self.calls) > self.fail_at:
+            raise self.exc
+        return np.array([-60 * np.sin(x[0]) - 12 * x[2] * abs(x[2]) + 5 * np.cos(2 * t),
+                         -30 * np.tanh(x[1]) - 6 * x[3] + x[0] * x[3]])
+
+
+def ctrl_route(steps=STEPS):
+    plant, policy = MujocoPlant(integrator="rk4", x0=X0), CountingPolicy()
+    xs, us = [plant.state], []
+    for _ in range(steps):
+        us.append(policy(plant.time, plant.state))
+        xs.append(plant.step(us[-1]))
+    return np.array(xs), np.array(us), plant
+
+
+def test_callback_route_is_bitwise_identical_to_ctrl_route_under_rk4():
+    xs_ref, us_ref, _ = ctrl_route()
+    plant, policy = MujocoPlant(integrator="rk4", x0=X0), CountingPolicy()
+    xs, us = [plant.state], []
+    with plant.controlled_by(policy) as cb:
+        assert installed()
+        for k in range(STEPS):
+            xs.append(cb.step() if k % 2 else plant.step())  # both forms
+            us.append(cb.last_control)
+    assert not installed()
+    assert np.array_equal(np.array(xs), xs_ref)
+    assert np.array_equal(np.array(us), us_ref)
+    # once per sample (not 4 times per RK4 step), at the state and time of the sample's start
+    assert len(policy.calls) == cb.n_calls == cb.samples == STEPS
+    assert np.array_equal(np.array([x for _, x in policy.calls]), xs_ref[:-1])
+    assert [t for t, _ in policy.calls][:3] == [0.0, 0.01, 0.02]
+
+
+def test_bare_context_manager_with_substeps(tmp_path):
+    xml = ARM_XML.read_text().replace('timestep="0.01"', 'timestep="0.005"')
+    path = tmp_path / "arm_half_step.xml"
+    path.write_text(xml)
+    plant = MujocoPlant(path, expect_joints=2)
+    assert plant.substeps == 2
+    policy = CountingPolicy()
+    ref = MujocoPlant(path, expect_joints=2)
+    with plant.controlled_by(policy):
+        for _ in range(20):
+            x = plant.step()
+    assert len(policy.calls) == 20  # once per 10 ms sample, not per mj_step
+    ref_policy = CountingPolicy()
+    for _ in range(20):
+        y = ref.step(ref_policy(ref.time, ref.state))
+    assert np.array_equal(x, y)
+
+
+def test_policy_exception_is_reraised_and_data_restored():
+    plant = MujocoPlant(x0=X0)
+    policy = CountingPolicy(fail_at=5, exc=KeyError("controller lost its weights"))
+    with plant.controlled_by(policy) as cb:
+        for _ in range(5):
+            cb.step()
+        d = plant.data
+        before = {k: np.copy(getattr(d, k)) for k in ("qpos", "qvel", "act", "ctrl", "time")}
+        with pytest.raises(KeyError, match="controller lost its weights"):
+            cb.step()
+        for k, v in before.items():
+            assert np.array_equal(getattr(d, k), v), k
+        assert mujoco.get_mjcb_control() is None  # removed at once, not only on exit
+        assert not cb.active
+        with pytest.raises(RuntimeError, match="not installed"):
+            cb.step()
+    assert mujoco.get_mjcb_control() is None
+    mujoco.MjModel.from_xml_path(str(ARM_XML))  # compiling works again
+
+
+def test_bad_policy_output_is_named():
+    plant = MujocoPlant(x0=X0)
+    with plant.controlled_by(lambda t, x: np.zeros(3)) as cb:
+        with pytest.raises(ValueError, match="policy control must have 2 entries, got 3"):
+            cb.step()
+    with plant.controlled_by(lambda t, x: np.array([np.nan, 0.0])) as cb:
+        with pytest.raises(ValueError, match="policy control contains NaN"):
+            cb.step()
+    assert np.array_equal(plant.state, X0) and plant.time == 0.0
+
+
+def test_exception_in_the_with_body_still_removes_the_callback():
+    plant = MujocoPlant()
+    with pytest.raises(ZeroDivisionError):
+        with plant.controlled_by(CountingPolicy()):
+            1 / 0
+    assert mujoco.get_mjcb_control() is None
+
+
+def test_nesting_is_refused():
+    plant = MujocoPlant()
+    other = MujocoPlant()
+    with plant.controlled_by(CountingPolicy()):
+        with pytest.raises(RuntimeError, match="already installed"):
+            with control_callback(other.model, other.data, CountingPolicy()):
+                pass
+        with pytest.raises(RuntimeError, match="already controlled"):
+            with plant.controlled_by(CountingPolicy()):
+                pass
+        assert installed()  # the outer one is untouched
+    assert not installed()
+
+
+def test_compiling_inside_fails_and_after_exit_works():
+    plant = MujocoPlant()
+    with plant.controlled_by(CountingPolicy()):
+        with pytest.raises(ValueError, match="Python exception raised"):
+            mujoco.MjModel.from_xml_path(str(ARM_XML))
+        with pytest.raises(RuntimeError, match="while a MuJoCo control callback is installed"):
+            MujocoPlant()
+    assert MujocoPlant().model.nu == 2
+
+
+def test_other_data_and_forward_calls_leave_ctrl_alone():
+    plant = MujocoPlant(x0=X0)
+    scratch = mujoco.MjData(plant.model)
+    policy = CountingPolicy()
+    with plant.controlled_by(policy) as cb:
+        mujoco.mj_forward(plant.model, scratch)
+        plant.reset(X0)  # runs mj_forward on the plant's data
+        assert policy.calls == [] and np.array_equal(plant.data.ctrl, np.zeros(2))
+        cb.step()
+        g = plant.input_matrix()  # safe while the callback is installed
+    assert len(policy.calls) == 1 and g.shape == (4, 2)
+
+
+def test_conftest_guard_catches_and_clears_a_leaked_callback(pytester):
+    from pathlib import Path
+
+    pytester.makeconftest(Path(__file__).with_name("conftest.py").read_text())
+    pytester.makepyfile(test_leak="""
+        import mujoco
+
+        def test_leaks():
+            mujoco.set_mjcb_control(lambda m, d: None)
+
+        def test_after():
+            assert mujoco.get_mjcb_control() is None
+    """)
+    outcome = pytester.runpytest_inprocess("-p", "no:cacheprovider")
+    outcome.assert_outcomes(passed=2, errors=1)
+    outcome.stdout.fnmatch_lines(["*left a MuJoCo control callback installed*"])
+    assert mujoco.get_mjcb_control() is None

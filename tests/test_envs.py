@@ -1,0 +1,99 @@
+"""dm_control environments: deterministic, the paper's reward, named errors."""
+import numpy as np
+import pytest
+from dm_control.rl import control
+
+from lhl_mujoco import envs, trajectories
+from lhl_mujoco.plants import MujocoPlant
+
+
+def run(env, actions):
+    ts = env.reset()
+    obs, rewards = [ts.observation], []
+    for a in actions:
+        ts = env.step(a)
+        obs.append(ts.observation)
+        rewards.append(ts.reward)
+    return obs, rewards, ts
+
+
+def test_load_track_spec():
+    env = envs.load("track")
+    assert isinstance(env, control.Environment)
+    assert env.control_timestep() == pytest.approx(0.01)
+    assert env.physics.timestep() == pytest.approx(0.01)
+    spec = env.action_spec()
+    assert spec.shape == (2,) and np.all(spec.minimum <= -1e10) and np.all(spec.maximum >= 1e10)
+    assert list(env.observation_spec()) == ["position", "velocity", "reference", "error"]
+    ts = env.reset()
+    assert np.array_equal(np.r_[ts.observation["position"], ts.observation["velocity"]], envs.PAPER_X0)
+    assert np.allclose(ts.observation["reference"], [0.0, 1.0, 1.0, -0.25])
+    assert np.allclose(ts.observation["error"], [0.0, 0.0, 0.0, 0.25])
+
+
+def test_same_seed_same_episode():
+    actions = np.random.default_rng(0).normal(scale=3.0, size=(60, 2))
+    a = run(envs.load("track", seed=7, perturbation=0.2, steps=60), actions)
+    b = run(envs.load("track", seed=7, perturbation=0.2, steps=60), actions)
+    c = run(envs.load("track", seed=8, perturbation=0.2, steps=60), actions)
+    for oa, ob in zip(a[0], b[0]):
+        for k in oa:
+            assert np.array_equal(oa[k], ob[k])
+    assert a[1] == b[1]
+    assert not np.array_equal(a[0][0]["position"], c[0][0]["position"])
+
+
+def test_reward_is_minus_the_stage_cost():
+    Q, R = np.diag([1.0, 2.0, 3.0, 4.0]), 0.5 * np.eye(2)
+    env = envs.load("track", steps=20, Q=Q, R=R)
+    ts = env.reset()
+    rng = np.random.default_rng(1)
+    for _ in range(20):
+        e, u = ts.observation["error"], rng.normal(size=2)
+        ts = env.step(u)
+        assert ts.reward == pytest.approx(-(e @ Q @ e + u @ R @ u), rel=1e-12)
+    assert ts.last() and ts.discount == 1.0
+    default = envs.load("track", steps=3)
+    ts = default.reset()
+    e, u = ts.observation["error"], np.array([1.0, -2.0])
+    assert default.step(u).reward == pytest.approx(-(e @ e + 0.01 * u @ u))
+
+
+def test_episode_follows_the_schedule_and_matches_the_plant():
+    env = envs.load("track", steps=50)
+    xd = trajectories.single_task(50).xd_array()
+    plant = MujocoPlant(x0=envs.PAPER_X0)
+    ts, k = env.reset(), 0
+    while not ts.last():
+        u = -np.array([[100, 0, 20, 0], [0, 100, 0, 20]]) @ ts.observation["error"]
+        assert np.array_equal(ts.observation["reference"], xd[k])
+        ts, k = env.step(u), k + 1
+        x = plant.step(u)
+        assert np.array_equal(np.r_[ts.observation["position"], ts.observation["velocity"]], x)
+    assert k == 50
+
+
+def test_multitask_length_and_switch():
+    env = envs.load("multitask", steps=(5, 5, 5))
+    sched = trajectories.paper_multitask((5, 5, 5))
+    n, ts = 0, env.reset()
+    refs = [ts.observation["reference"]]
+    while not ts.last():
+        ts = env.step(np.zeros(2))
+        refs.append(ts.observation["reference"])
+        n += 1
+    assert n == 15
+    assert np.array_equal(np.array(refs), sched.xd_array())
+
+
+def test_errors_are_named():
+    with pytest.raises(ValueError, match="unknown environment 'cartpole'; available: track, multitask"):
+        envs.load("cartpole")
+    with pytest.raises(ValueError, match="Q must be 4x4"):
+        envs.load("track", Q=np.eye(3))
+    env = envs.load("track", steps=5)
+    env.reset()
+    with pytest.raises(ValueError, match="action must have 2 entries, got 3"):
+        env.step(np.zeros(3))
+    with pytest.raises(ValueError, match="action contains NaN"):
+        env.step([np.nan, 0.0])
