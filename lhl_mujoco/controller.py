@@ -235,12 +235,18 @@ class LHLController:
         if cc.ewc:
             self.critic_ewc.observe([dphi])
         S = self.sums
-        chol = np.linalg.cholesky(S.Sff + cc.lspe_delta * S.n_eff * np.eye(len(phi)))
+        M = S.Sff + cc.lspe_delta * S.n_eff * np.eye(len(phi))
+        ewc_on = self.critic_ewc.active and cc.lambda_w > 0
+        if ewc_on:
+            # the consolidation term (32) enters the objective with weight n_eff (the sums are
+            # sums, F_w a mean) and the preconditioner too, so a strong pull cannot overshoot
+            M = M + cc.lambda_w * S.n_eff * self.critic_ewc.fisher[0]
+        chol = np.linalg.cholesky(M)
         ewc = None
         iters = 0
         prev = np.inf
         for _ in range(1 + cc.inner_iterations):
-            if self.critic_ewc.active and cc.lambda_w > 0:
+            if ewc_on:
                 ewc = S.n_eff * self.critic_ewc.grad(0, self.w_c)
             w_new, step = laws.lspe_step(self.w_c, chol, S.SfL, S.Sfd, cc.lspe_eta, ewc)
             size = float(step @ step)

@@ -1,0 +1,154 @@
+import numpy as np
+import pytest
+
+from lhl_mujoco.config import ControllerConfig, CriticConfig
+from lhl_mujoco.controller import ControllerDiverged, LHLController
+from lhl_mujoco.plants import AnalyticPlant, MujocoPlant
+from lhl_mujoco.presets import PRESETS, get_preset
+from lhl_mujoco.rollout import rollout
+from lhl_mujoco.trajectories import paper_multitask, single_task
+
+
+def make(name="stable", seed=0, plant=None, **over):
+    plant = plant or AnalyticPlant()
+    cfg = get_preset(name).replace(**over)
+    return plant, LHLController(cfg, plant.n, plant.m, plant.input_matrix, seed)
+
+
+@pytest.mark.parametrize("name", list(PRESETS))
+def test_every_preset_runs_and_never_returns_nan(name):
+    plant, ctrl = make(name)
+    rec = rollout(plant, ctrl, paper_multitask((60, 60, 60)))
+    n = rec.valid_steps
+    assert np.all(np.isfinite(rec.x[: n + 1])) and np.all(np.isfinite(rec.u[:n]))
+    if rec.diverged_at is not None:
+        assert rec.meta["divergence_reason"]
+
+
+def test_literal_paper_laws_end_in_a_divergence_report():
+    """(21)/(29) as printed: the hidden layers blow up within a few dozen steps (D4, D5)."""
+    plant, ctrl = make("paper-hybrid")
+    rec = rollout(plant, ctrl, single_task(500))
+    assert rec.diverged_at is not None and rec.diverged_at < 100
+    assert "diverged" in rec.meta["divergence_reason"] and "hidden" in rec.meta["divergence_reason"]
+    assert np.all(np.isnan(rec.u[rec.diverged_at:]))
+    assert np.all(np.isfinite(rec.u[: rec.diverged_at]))
+
+
+def test_repaired_hidden_laws_stay_bounded():
+    plant, ctrl = make("paper-hybrid", **{"critic.hidden_law": "normalized", "critic.inner_td": "recompute", "actor.hidden_law": "normalized"})
+    rec = rollout(plant, ctrl, single_task(500))
+    assert rec.diverged_at is None
+
+
+@pytest.mark.parametrize("name", ["stable", "paper-lifelong"])
+def test_checkpoint_round_trip_continues_bit_identically(tmp_path, name):
+    sched = paper_multitask((80, 80, 80))
+    xd = sched.xd_array()
+    plant, ctrl = make(name, **({"critic.hidden_law": "normalized", "actor.hidden_law": "normalized"} if name != "stable" else {"actor.learn_window": (0, 1000)}))
+    x = plant.reset(np.array([0.0, 1.0, 1.0, 0.0]))
+    for k in range(150):
+        if k in sched.switch_steps:
+            ctrl.task_switch()
+        u = ctrl.act(x, xd[k])
+        x1 = plant.step(u)
+        ctrl.learn(x, xd[k], u, x1, xd[k + 1])
+        x = x1
+    path = ctrl.save(tmp_path / "ckpt.npz")
+    twin = LHLController.load(path, plant.input_matrix)
+    for k in range(150, 240):
+        if k in sched.switch_steps:
+            ctrl.task_switch()
+            twin.task_switch()
+        u, u2 = ctrl.act(x, xd[k]), twin.act(x, xd[k])
+        assert np.array_equal(u, u2)
+        x1 = plant.step(u)
+        d1 = ctrl.learn(x, xd[k], u, x1, xd[k + 1])
+        d2 = twin.learn(x, xd[k], u, x1, xd[k + 1])
+        assert d1["td"] == d2["td"] or (np.isnan(d1["td"]) and np.isnan(d2["td"]))
+        x = x1
+    assert np.array_equal(ctrl.w_c, twin.w_c) and np.array_equal(ctrl.W_a, twin.W_a)
+    for a, b in zip(ctrl.cfeat.weights + ctrl.afeat.weights, twin.cfeat.weights + twin.afeat.weights):
+        assert np.array_equal(a, b)
+
+
+def test_sizes_come_from_the_plant_not_constants():
+    """A 3-joint arm (n = 6, m = 3) with a made-up g(x)."""
+    cfg = get_preset("stable").replace(Q=(1.0,) * 6, R=(1e-4,) * 3)
+    g = lambda x: np.vstack([1e-4 * np.eye(3), 1e-2 * np.eye(3)])
+    ctrl = LHLController(cfg, 6, 3, g, seed=1)
+    assert ctrl.cfeat.dim == (13 * 14) // 2
+    x, xd = np.zeros(6), np.full(6, 0.1)
+    u = ctrl.act(x, xd)
+    assert u.shape == (3,)
+    d = ctrl.learn(x, xd, u, x + 0.01, xd)
+    assert np.isfinite(d["td"])
+
+
+def test_callback_route_equals_ctrl_route_for_the_learning_controller():
+    sched = single_task(150)
+    recs = []
+    for cb in (False, True):
+        plant, ctrl = make("stable", plant=MujocoPlant())
+        recs.append(rollout(plant, ctrl, sched, callback_route=cb))
+    assert np.array_equal(recs[0].x, recs[1].x) and np.array_equal(recs[0].u, recs[1].u)
+
+
+def test_same_seed_same_noise_across_variants():
+    """Fair comparison: the probing noise depends on the seed only, not on the variant."""
+    xd = np.zeros(4)
+    x = np.array([0.0, 1.0, 1.0, 0.0])
+    _, a = make("stable", seed=3)
+    _, b = make("stable-no-lhl", seed=3)
+    _, c = make("stable", seed=4)
+    ua, ub, uc = a.act(x, xd), b.act(x, xd), c.act(x, xd)
+    assert np.array_equal(ua, ub) and not np.array_equal(ua, uc)
+
+
+@pytest.mark.parametrize("change,msg", [
+    ({"gamma": 1.5}, "gamma"),
+    ({"R": (0.0, 0.01)}, "R must be a positive"),
+    ({"policy": "blend"}, "policy"),
+    ({"critic.inner_iterations": -1}, "inner_iterations"),
+    ({"critic.hidden_law": "magic"}, "hidden_law"),
+    ({"actor.error_clip": 0.0}, "error_clip"),
+    ({"critic.replay_rho": 1.0}, "replay_rho"),
+    ({"noise_steps": 1.5}, "noise_steps"),
+])
+def test_bad_config_values_name_the_field(change, msg):
+    with pytest.raises(ValueError, match=msg):
+        get_preset("paper-hybrid").replace(**change)
+
+
+def test_config_rejects_unknown_keys_and_incompatible_choices():
+    with pytest.raises(ValueError, match="unknown config key 'critic.alpha'"):
+        get_preset("stable").replace(**{"critic.alpha": 1.0})
+    with pytest.raises(ValueError, match="lspe"):
+        CriticConfig(kind="mlp", law="lspe")
+    with pytest.raises(ValueError, match="implicit"):
+        get_preset("paper-hybrid").replace(**{"actor.greedy": "implicit"})
+
+
+def test_bad_runtime_inputs_are_named():
+    plant, ctrl = make("stable")
+    with pytest.raises(ValueError, match="shape"):
+        ctrl.act(np.zeros(3), np.zeros(4))
+    with pytest.raises(ValueError, match="NaN"):
+        ctrl.act(np.array([np.nan, 0, 0, 0]), np.zeros(4))
+    with pytest.raises(ValueError, match="Q has 4"):
+        LHLController(get_preset("stable"), 6, 3, plant.input_matrix)
+    bad = LHLController(get_preset("stable"), 4, 2, lambda x: np.zeros((3, 2)))
+    with pytest.raises(ValueError, match="input_matrix"):
+        bad.learn(np.zeros(4), np.zeros(4), np.zeros(2), np.zeros(4), np.zeros(4))
+
+
+def test_config_round_trips_through_dict():
+    for c in PRESETS.values():
+        assert ControllerConfig.from_dict(c.to_dict()) == c
+
+
+def test_diverged_controller_raises_with_step():
+    plant, ctrl = make("stable")
+    ctrl.w_c[:] = np.nan
+    with pytest.raises(ControllerDiverged, match="NaN"):
+        ctrl._check_divergence()
