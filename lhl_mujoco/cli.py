@@ -121,8 +121,9 @@ def _finish(result, out, video, command):
             def f(k):
                 v = c[k]["mean"]
                 return "n/a" if v is None else f"{v:+.1f} %"
-            print(f"  {fam}: {entry['method']} vs {entry['baseline']}: task-3 RMS {f('task3_rms_reduction')} (paper -44 % error, i.e. +44), "
-                  f"task-3 cost {f('task3_cost_reduction')} (paper +31), total cost {f('total_cost_reduction')} (paper +68)  [positive = reduction]")
+            print(f"  {fam}: {entry['method']} vs {entry['baseline']} (reductions, positive = lower): "
+                  f"task-3 RMS {f('task3_rms_reduction')} (paper 44 %), task-3 cost {f('task3_cost_reduction')} (paper 31 %), "
+                  f"total cost {f('total_cost_reduction')} (paper 68 %)")
         for lab, s in entry["per_controller"].items():
             rms = [t["rms_error"]["mean"] for t in s["tasks"]]
             div = s["total"]["n_diverged"]

@@ -18,6 +18,7 @@ REPLAY_GATES = ("none", "full-rank")
 GREEDY = ("measured", "implicit")
 POLICIES = ("replace", "residual")
 CONSOLIDATION_FORMS = ("explicit", "proximal")
+BACKENDS = ("numpy", "numba")
 
 
 def _choice(obj, name, options):
@@ -66,6 +67,9 @@ class CriticConfig:
     lambda_v: float = 0.05
     ewc_decay: float = 1.0
     rank_every: int = 1  # steps between online rank checks of the replay stack
+    # True: the critic (sums and steps) learns only while the probing noise is on; without
+    # excitation the least-squares TD problem is ill-posed and a small lspe_delta lets P drift (D21)
+    learn_only_with_noise: bool = False
 
     def __post_init__(self):
         object.__setattr__(self, "hidden", tuple(int(h) for h in self.hidden))
@@ -99,8 +103,12 @@ class CriticConfig:
             raise ValueError(f"CriticConfig.rank_every must be a positive integer, got {self.rank_every!r}")
 
 
+ACTOR_KINDS = ("mlp", "affine")
+
+
 @dataclass(frozen=True)
 class ActorConfig:
+    kind: str = "mlp"  # 'mlp': the paper's MNN (24)/(36); 'affine': u_hat = W^T [X_a; 1] (D20)
     hidden: tuple = (20, 20)
     activation: tuple = ("sigmoid", "sigmoid")
     input_bias: bool = False
@@ -131,6 +139,7 @@ class ActorConfig:
         object.__setattr__(self, "learn_window", tuple(int(v) for v in self.learn_window))
         if not self.hidden or len(act) != len(self.hidden):
             raise ValueError(f"ActorConfig.activation needs one entry per hidden layer ({len(self.hidden)}), got {act}")
+        _choice(self, "kind", ACTOR_KINDS)
         _choice(self, "hidden_law", HIDDEN_LAWS)
         _choice(self, "greedy", GREEDY)
         for n in ("alpha_u", "B", "k_v", "lambda_a"):
@@ -156,14 +165,17 @@ class ControllerConfig:
     noise_std: float = float(np.sqrt(0.8))  # probing noise, Sec. IV-A "variance 0.8"
     noise_steps: int = 200  # "for 200 time instants"
     noise_per_task: bool = False  # restart the noise window at every task switch
-    input_matrix: str = "euler"  # g(x) = [dt^2 M^-1; dt M^-1] (D2)
     critic: CriticConfig = field(default_factory=CriticConfig)
     actor: ActorConfig = field(default_factory=ActorConfig)
     divergence_state: float = 1e3  # |x| above which a run is declared diverged
     divergence_weights: float = 1e8
+    # 'numpy': the reference implementation; 'numba': compiled kernels of lhl_mujoco/fast.py for
+    # the hot path (act + learn), same results to ~1e-10; unsupported options fall back to numpy
+    backend: str = "numpy"
 
     def __post_init__(self):
         object.__setattr__(self, "Q", tuple(float(v) for v in np.atleast_1d(self.Q)))
+        _choice(self, "backend", BACKENDS)
         object.__setattr__(self, "R", tuple(float(v) for v in np.atleast_1d(self.R)))
         _choice(self, "policy", POLICIES)
         if not 0 < self.gamma <= 1:
@@ -178,8 +190,6 @@ class ControllerConfig:
             v = getattr(self, n)
             if int(v) != v or v < 0:
                 raise ValueError(f"ControllerConfig.{n} must be an integer >= 0, got {v!r}")
-        if self.input_matrix not in ("euler", "rk4"):
-            raise ValueError(f"ControllerConfig.input_matrix must be 'euler' or 'rk4', got {self.input_matrix!r}")
         if self.actor.greedy == "implicit" and self.critic.kind != "quadratic":
             raise ValueError("ActorConfig.greedy='implicit' needs a quadratic critic (CriticConfig.kind='quadratic')")
 

@@ -22,7 +22,7 @@ import numpy as np
 from . import laws
 from .config import ControllerConfig
 from .consolidation import OnlineEWC
-from .networks import MLPFeatures, QuadraticFeatures
+from .networks import AffineFeatures, MLPFeatures, QuadraticFeatures
 from .replay import ReplayBuffer, ReplaySums
 
 
@@ -63,7 +63,10 @@ class LHLController:
             self.cfeat = MLPFeatures(self.d, cc.hidden, cc.activation, rng, cc.init_range, cc.input_bias)
         self.w_c = rng.uniform(*cc.output_init_range, size=self.cfeat.dim)
         # actor (24)/(36): u_hat = W_a^T phi_a(X_a)
-        self.afeat = MLPFeatures(self.d, ac.hidden, ac.activation, rng, ac.init_range, ac.input_bias)
+        if ac.kind == "affine":
+            self.afeat = AffineFeatures(self.d)
+        else:
+            self.afeat = MLPFeatures(self.d, ac.hidden, ac.activation, rng, ac.init_range, ac.input_bias)
         self.W_a = rng.uniform(*ac.output_init_range, size=(self.afeat.dim, m))
         self.B_c = [np.full(V.shape[1], cc.B) for V in self.cfeat.weights]
         self.B_a = [np.full((V.shape[1], m), ac.B) for V in self.afeat.weights]
@@ -79,6 +82,15 @@ class LHLController:
         self.task = 0
         self._rank = (0, 0.0)
         self._last = {}
+        self._fast = None  # backend='numba': the compiled hot path (lhl_mujoco/fast.py)
+        if c.backend == "numba":
+            from . import fast
+
+            why = fast.unsupported(c)
+            if why:
+                fast.warn_fallback(why)
+            else:
+                self._fast = fast.FastStep(self)
 
     # ------------------------------------------------------------------ helpers
     def augmented(self, x, xd):
@@ -128,6 +140,8 @@ class LHLController:
 
     # ------------------------------------------------------------------ acting
     def act(self, x, xd, xd_next=None):
+        if self._fast is not None:
+            return self._fast.act(x, xd)
         x = np.asarray(x, float)
         xd = np.asarray(xd, float)
         if x.shape != (self.n,) or xd.shape != (self.n,):
@@ -143,12 +157,16 @@ class LHLController:
 
     # ------------------------------------------------------------------ learning
     def learn(self, x, xd, u, x_next, xd_next) -> dict:
+        if self._fast is not None:
+            return self._fast.learn(x, xd, u, x_next, xd_next)
         c = self.config
         X = self.augmented(np.asarray(x, float), np.asarray(xd, float))
         X1 = self.augmented(np.asarray(x_next, float), np.asarray(xd_next, float))
         u = np.asarray(u, float)
         L = float(laws.utility(X[: self.n], u, self.Q, self.R))
-        if c.critic.law == "lspe":
+        if c.critic.learn_only_with_noise and not self._noise_active():
+            E, iters = float(laws.td_error(L, self.w_c, self.cfeat(X), self.cfeat(X1), c.gamma)[0]), 0
+        elif c.critic.law == "lspe":
             E, iters = self._learn_critic_lspe(X, X1, L)
         else:
             E, iters = self._learn_critic_gradient(X, X1, L)

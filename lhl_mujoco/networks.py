@@ -129,6 +129,42 @@ class MLPFeatures:
         self.weights = [np.array(p, dtype=float) for p in params]
 
 
+class AffineFeatures:
+    """phi(X) = [X; 1]: a network without hidden layers (D20).  For the actor this is exactly
+    the class of affine policies u = W^T [e; x_d; 1] that contains the LQ optimum of the
+    linearised tracking problem, as the quadratic critic contains its value."""
+
+    def __init__(self, dim_in: int):
+        self.dim_in = int(dim_in)
+        self.weights: list = []
+
+    @property
+    def dim(self) -> int:
+        return self.dim_in + 1
+
+    def __call__(self, X):
+        X = np.asarray(X, dtype=float)
+        if X.shape[-1] != self.dim_in:
+            raise ValueError(f"network input must have {self.dim_in} entries, got shape {X.shape}")
+        return np.concatenate([X, np.ones(X.shape[:-1] + (1,))], axis=-1)
+
+    def forward(self, X):
+        return [self(X)], []
+
+    def jacobian(self, X):
+        return np.eye(self.dim_in + 1)[:, : self.dim_in]
+
+    def weight_gradients(self, X, w_out):
+        return []
+
+    def get_params(self):
+        return []
+
+    def set_params(self, params):
+        if params:
+            raise ValueError("affine features have no hidden weights")
+
+
 class QuadraticFeatures:
     """All monomials z_i z_j (i <= j) of z = [X; 1]: (d+1)(d+2)/2 features.
 

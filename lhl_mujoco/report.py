@@ -166,8 +166,10 @@ def write_run(result: StudyResult, out, video: bool = True, command: str = "") -
         ctx = [r for r in one_seed if r.meta.get("controller") in CONTEXT]
         main = [r for r in learners if r.label in (info["method"], info["baseline"])] + ctx
         figs += figures.make_all(main, out, prefix=f"{fam}_")
-        if len(learners) > 2:
-            figs += figures.make_all(learners, out / "ablation", prefix=f"{fam}_")[:0]  # keep the directory small
+        if len(learners) > 2:  # the ablation: every learning variant's tracking error and feed-forward
+            figs.append(figures.plot_errors(learners, out / f"{fam}_ablation_errors.png"))
+            if any(r.has_trace("feedforward") for r in learners):
+                figs.append(figures.plot_feedforward(learners, out / f"{fam}_ablation_feedforward.png"))
         allrecs = [r for recs in groups.values() for r in recs]
         if len({r.seed for r in allrecs}) > 1:
             figs.append(figures.plot_seed_bars(seed_summary(groups), out / f"{fam}_seed_bars.png"))

@@ -1,0 +1,882 @@
+"""Numba kernels for the controller's hot path (``ControllerConfig.backend = 'numba'``).
+
+The numpy code in controller.py / laws.py / networks.py / replay.py is the readable reference;
+this module fuses one controller step into a few compiled loops, because at these sizes
+(45 quadratic features, 11-unit critic layers, 30 replayed samples) a step is ~1e4-1e5 flop and
+the numpy version spends almost all its time in call overhead (see ``lhl-mujoco bench``).
+
+Three kernels (compiled once, cached on disk with ``cache=True``):
+
+* :func:`act_kernel`            X_a, the actor forward pass (24)/(36), u0 and the policy mix;
+* :func:`learn_lspe_kernel`     the quadratic LSPE critic (D13): features, TD error (14), the
+                                forgetting sums, Cholesky of the preconditioner, 1 + L inner
+                                steps with early stop, (EWC term), then the actor step;
+* :func:`learn_gradient_kernel` the MLP critic with the normalised residual-gradient law (21),
+                                replay TD errors (20), hidden-layer laws, 1 + L iterations (23),
+                                the replay admission test (22), then the actor step.
+
+Arithmetic follows the numpy path operation by operation; only the summation order inside dot
+products (BLAS vs a plain loop) and LAPACK's blocking differ, so results agree to ~1e-14
+relative per step (tests/test_fast.py checks 1e-10 per step and 1e-8 over closed loops).
+The rank / sigma_min check of the replay stack stays in numpy (every ``critic.rank_every`` steps).
+
+What the kernels support is decided by :func:`unsupported`; anything else runs the numpy path
+(with a one-time warning naming the option).
+"""
+from __future__ import annotations
+
+import math
+import warnings
+
+import numpy as np
+from numba import njit
+
+ACT_CODES = {"sigmoid": 0, "tanh": 1, "linear": 2, "square": 3}
+_JIT = dict(cache=True, fastmath=False, error_model="numpy", nogil=True)
+_WARNED: set = set()
+
+
+# options the kernels implement; any other option set away from its default falls back to numpy
+_KNOWN = {
+    "ControllerConfig": {"name", "gamma", "Q", "R", "kp", "kd", "policy", "u0_steps", "noise_std", "noise_steps",
+                         "noise_per_task", "critic", "actor", "divergence_state", "divergence_weights", "backend"},
+    "CriticConfig": {"kind", "hidden", "activation", "input_bias", "init_range", "output_init_range", "law", "alpha_J",
+                     "hidden_law", "B", "k_v", "inner_iterations", "inner_td", "replay", "replay_capacity",
+                     "replay_tolerance", "replay_gate", "replay_rho", "lspe_eta", "lspe_delta", "ewc", "lambda_w",
+                     "lambda_v", "ewc_decay", "rank_every"},
+    "ActorConfig": {"kind", "hidden", "activation", "input_bias", "init_range", "output_init_range", "alpha_u",
+                    "hidden_law", "B", "k_v", "greedy", "error_clip", "learn_window", "consolidation", "lambda_a",
+                    "consolidation_decay", "consolidation_form"},
+}
+
+
+def unsupported(config) -> str:
+    """'' if the numba kernels cover this configuration, else the option that does not."""
+    import dataclasses
+
+    for obj, prefix in ((config, ""), (config.critic, "critic."), (config.actor, "actor.")):
+        known = _KNOWN[type(obj).__name__]
+        default = type(obj)()
+        for f in dataclasses.fields(obj):
+            if f.name not in known and getattr(obj, f.name) != getattr(default, f.name):
+                return f"{prefix}{f.name}={getattr(obj, f.name)!r}"
+    cc, ac = config.critic, config.actor
+    if cc.kind == "mlp":
+        if cc.law != "gradient":
+            return f"critic.law={cc.law!r} with critic.kind='mlp'"
+        if cc.ewc:
+            return "critic.ewc=True with critic.kind='mlp' (hidden-layer Fisher by backpropagation)"
+    elif cc.law != "lspe":
+        return f"critic.law={cc.law!r} with critic.kind='quadratic'"
+    return ""
+
+
+def warn_fallback(option: str):
+    if option not in _WARNED:
+        _WARNED.add(option)
+        warnings.warn(f"backend='numba' does not cover {option}; this controller runs the numpy path", RuntimeWarning, stacklevel=3)
+
+
+# ----------------------------------------------------------------------------- small helpers
+@njit(**_JIT)
+def _act(code, a):
+    if code == 0:
+        if a > 500.0:
+            a = 500.0
+        elif a < -500.0:
+            a = -500.0
+        return 1.0 / (1.0 + math.exp(-a))
+    if code == 1:
+        return math.tanh(a)
+    if code == 2:
+        return a
+    return a * a
+
+
+@njit(**_JIT)
+def _act_deriv(code, a, y):
+    if code == 0:
+        return y * (1.0 - y)
+    if code == 1:
+        return 1.0 - y * y
+    if code == 2:
+        return 1.0
+    return 2.0 * a
+
+
+@njit(**_JIT)
+def _mlp_forward(X, Vs, nl, acts, bias, H, A):
+    """Layer inputs H[i, :width_i] (H[0] = X (+1)), pre-activations A[i]; returns feature size."""
+    d = X.shape[0]
+    for j in range(d):
+        H[0, j] = X[j]
+    w = d
+    if bias:
+        H[0, d] = 1.0
+        w = d + 1
+    for i in range(nl):
+        V = Vs[i]
+        b = V.shape[1]
+        for c in range(b):
+            s = 0.0
+            for r in range(w):
+                s += H[i, r] * V[r, c]
+            A[i, c] = s
+            H[i + 1, c] = _act(acts[i], s)
+        w = b
+    return w
+
+
+@njit(**_JIT)
+def _chol(M, Lf):
+    """Lower Cholesky factor of M into Lf; False if M is not positive definite."""
+    n = M.shape[0]
+    for j in range(n):
+        s = M[j, j]
+        for k in range(j):
+            s -= Lf[j, k] * Lf[j, k]
+        if not s > 0.0:
+            return False
+        ljj = math.sqrt(s)
+        Lf[j, j] = ljj
+        for i in range(j + 1, n):
+            t = M[i, j]
+            for k in range(j):
+                t -= Lf[i, k] * Lf[j, k]
+            Lf[i, j] = t / ljj
+        for i in range(j):
+            Lf[i, j] = 0.0
+    return True
+
+
+@njit(**_JIT)
+def _chol_solve(Lf, r, out):
+    """out = (Lf Lf^T)^-1 r (forward then back substitution)."""
+    n = r.shape[0]
+    for i in range(n):
+        s = r[i]
+        for k in range(i):
+            s -= Lf[i, k] * out[k]
+        out[i] = s / Lf[i, i]
+    for i in range(n - 1, -1, -1):
+        s = out[i]
+        for k in range(i + 1, n):
+            s -= Lf[k, i] * out[k]
+        out[i] = s / Lf[i, i]
+
+
+@njit(**_JIT)
+def _greedy_measured(G, grad, R_inv, gamma, out):
+    """u* = -(gamma/2) R^-1 G^T dJ, eq (10)."""
+    d, m = G.shape
+    t = np.empty(m)
+    for c in range(m):
+        s = 0.0
+        for r in range(d):
+            s += G[r, c] * grad[r]
+        t[c] = s
+    for c in range(m):
+        s = 0.0
+        for k in range(m):
+            s += R_inv[c, k] * t[k]
+        out[c] = -0.5 * gamma * s
+
+
+@njit(**_JIT)
+def _actor_forward(X, Va, nla, acts_a, bias_a, Ha, Aa):
+    """phi_a(X): MLP layers (nla > 0) or the affine [X; 1] (nla == 0, D20); returns its size."""
+    if nla == 0:
+        d = X.shape[0]
+        for j in range(d):
+            Ha[0, j] = X[j]
+        Ha[0, d] = 1.0
+        return d + 1
+    return _mlp_forward(X, Va, nla, acts_a, bias_a, Ha, Aa)
+
+
+@njit(**_JIT)
+def _policy(X, n, K0, W_a, phi, q, residual, use_u0, uh, u):
+    m = W_a.shape[1]
+    for c in range(m):
+        s = 0.0
+        for r in range(q):
+            s += phi[r] * W_a[r, c]
+        uh[c] = s
+    for c in range(m):
+        s = 0.0
+        for j in range(n):
+            s += K0[c, j] * X[j]
+        u0 = -s
+        if residual:
+            u[c] = u0 + uh[c]
+        elif use_u0:
+            u[c] = u0
+        else:
+            u[c] = uh[c]
+
+
+# ----------------------------------------------------------------------------- act
+@njit(**_JIT)
+def act_kernel(x, xd, K0, W_a, Va, nla, acts_a, bias_a, residual, use_u0, Ha, Aa, uh, u):
+    """u (noise-free) and u_hat into ``u``, ``uh``; False if x or x_d is not finite."""
+    n = x.shape[0]
+    X = np.empty(2 * n)
+    for i in range(n):
+        if not (math.isfinite(x[i]) and math.isfinite(xd[i])):
+            return False
+        X[i] = x[i] - xd[i]
+        X[n + i] = xd[i]
+    q = _actor_forward(X, Va, nla, acts_a, bias_a, Ha, Aa)
+    _policy(X, n, K0, W_a, Ha[nla], q, residual, use_u0, uh, u)
+    return True
+
+
+# ----------------------------------------------------------------------------- actor step
+@njit(**_JIT)
+def _actor_step(X, X1, u, n, g, P_or_w, iu0, iu1, quad_const, implicit, Vc, nlc, acts_c, bias_c, Hc, Ac,
+                R, R_inv, gamma, K0, residual, W_a, Va, nla, acts_a, bias_a, Ha, Aa, B_a, sign_a, form_a,
+                learn, alpha_u, error_clip, cons_observe, acc_a, cons_mode, F_a, W_star, lam_a, k_v_a, ut):
+    """u* (implicit (D15) or (10)), u~ (25), W_a law (29)/(37) with consolidation (D18) and hidden
+    laws.  cons_mode: 0 none, 1 explicit gradient, 2 proximal.  Writes u~ into ``ut``."""
+    d = X.shape[0]
+    m = W_a.shape[1]
+    G = np.zeros((d, m))
+    for i in range(n):
+        for c in range(m):
+            G[i, c] = g[i, c]
+    q = _actor_forward(X, Va, nla, acts_a, bias_a, Ha, Aa)
+    phi = Ha[nla]
+    if cons_observe:
+        for i in range(q):
+            for j in range(q):
+                acc_a[i, j] += phi[i] * phi[j]
+    ustar = np.empty(m)
+    w_c = P_or_w
+    if nlc < 0:  # quadratic critic: J = z^T P z
+        dz = d + 1 if quad_const else d
+        P = np.zeros((dz, dz))
+        for f in range(iu0.shape[0]):
+            P[iu0[f], iu1[f]] = w_c[f]
+        Ps = np.empty((dz, dz))
+        for i in range(dz):
+            for j in range(dz):
+                Ps[i, j] = 0.5 * (P[i, j] + P[j, i])
+        px = np.zeros(d)
+        if quad_const:
+            for i in range(d):
+                px[i] = Ps[i, d]
+        if implicit:
+            # v = Pxx (X1 - G u) + px ; H = R + gamma G^T Pxx G ; rhs = -gamma G^T v
+            Xm = np.empty(d)
+            for i in range(d):
+                s = 0.0
+                for c in range(m):
+                    s += G[i, c] * u[c]
+                Xm[i] = X1[i] - s
+            v = np.empty(d)
+            for i in range(d):
+                s = 0.0
+                for j in range(d):
+                    s += Ps[i, j] * Xm[j]
+                v[i] = s + px[i]
+            GtP = np.empty((m, d))
+            for c in range(m):
+                for j in range(d):
+                    s = 0.0
+                    for i in range(d):
+                        s += (gamma * G[i, c]) * Ps[i, j]
+                    GtP[c, j] = s
+            Hm = np.empty((m, m))
+            for a in range(m):
+                for b in range(m):
+                    s = 0.0
+                    for j in range(d):
+                        s += GtP[a, j] * G[j, b]
+                    Hm[a, b] = R[a, b] + s
+            rhs = np.empty(m)
+            for c in range(m):
+                s = 0.0
+                for i in range(d):
+                    s += (-gamma * G[i, c]) * v[i]
+                rhs[c] = s
+            Lh = np.zeros((m, m))
+            if _chol(Hm, Lh):
+                _chol_solve(Lh, rhs, ustar)
+            else:
+                grad = np.empty(d)
+                for i in range(d):
+                    s = 0.0
+                    for j in range(d):
+                        s += Ps[i, j] * X1[j]
+                    grad[i] = 2.0 * (s + px[i])
+                _greedy_measured(G, grad, R_inv, gamma, ustar)
+        else:
+            # dJ/dX from the feature Jacobian: d phi_f / d z_i = z_j (+ z_i on the diagonal)
+            z = np.ones(dz)
+            for i in range(d):
+                z[i] = X1[i]
+            gz = np.zeros(dz)
+            for f in range(iu0.shape[0]):
+                gz[iu0[f]] += w_c[f] * z[iu1[f]]
+                gz[iu1[f]] += w_c[f] * z[iu0[f]]
+            _greedy_measured(G, gz[:d], R_inv, gamma, ustar)
+    else:  # MLP critic: dJ/dX by backpropagation
+        _mlp_forward(X1, Vc, nlc, acts_c, bias_c, Hc, Ac)
+        delta = w_c.copy()
+        for i in range(nlc - 1, -1, -1):
+            V = Vc[i]
+            a_in, b = V.shape
+            da = np.empty(b)
+            for c in range(b):
+                da[c] = delta[c] * _act_deriv(acts_c[i], Ac[i, c], Hc[i + 1, c])
+            delta = np.empty(a_in)
+            for r in range(a_in):
+                s = 0.0
+                for c in range(b):
+                    s += V[r, c] * da[c]
+                delta[r] = s
+        _greedy_measured(G, delta[:d], R_inv, gamma, ustar)
+    uh = np.empty(m)
+    upol = np.empty(m)
+    _policy(X, n, K0, W_a, phi, q, residual, False, uh, upol)
+    for c in range(m):
+        e = upol[c] - ustar[c]
+        if math.isfinite(error_clip):
+            if e > error_clip:
+                e = error_clip
+            elif e < -error_clip:
+                e = -error_clip
+        ut[c] = e
+    if not learn:
+        return
+    nrm = 0.0
+    for i in range(q):
+        nrm += phi[i] * phi[i]
+    nrm += 1.0
+    Wn = np.empty((q, m))
+    for i in range(q):
+        for c in range(m):
+            st = phi[i] * ut[c] / nrm
+            if cons_mode == 1:
+                s = 0.0
+                for j in range(q):
+                    s += F_a[i, j] * (W_a[j, c] - W_star[j, c])
+                st = st + lam_a * s
+            Wn[i, c] = W_a[i, c] - alpha_u * st
+    if cons_mode == 2:
+        al = alpha_u * lam_a
+        Am = np.empty((q, q))
+        for i in range(q):
+            for j in range(q):
+                Am[i, j] = al * F_a[i, j]
+            Am[i, i] += 1.0
+        Lf = np.zeros((q, q))
+        ok = _chol(Am, Lf)
+        if not ok:  # I + al F is SPD for F PSD; guard anyway
+            Lf[:, :] = np.linalg.cholesky(Am)
+        rhs = np.empty(q)
+        col = np.empty(q)
+        for c in range(m):
+            for i in range(q):
+                s = 0.0
+                for j in range(q):
+                    s += F_a[i, j] * W_star[j, c]
+                rhs[i] = Wn[i, c] + al * s
+            _chol_solve(Lf, rhs, col)
+            for i in range(q):
+                Wn[i, c] = col[i]
+    if form_a >= 0:
+        for li in range(nla):
+            V = Va[li]
+            Bm = B_a[li]
+            a_in, b = V.shape
+            h = Ha[li]
+            hh = 0.0
+            for r in range(a_in):
+                hh += h[r] * h[r]
+            scale = 1.0 / (1.0 + hh) if form_a == 1 else 1.0
+            tgt = np.empty(b)
+            for c in range(b):
+                s = 0.0
+                for r in range(a_in):
+                    s += V[r, c] * h[r]
+                be = 0.0
+                for k in range(m):
+                    be += Bm[c, k] * ut[k]
+                tgt[c] = s + k_v_a * be
+            coef = sign_a * scale
+            for r in range(a_in):
+                for c in range(b):
+                    V[r, c] = V[r, c] + coef * (h[r] * tgt[c])
+    for i in range(q):
+        for c in range(m):
+            W_a[i, c] = Wn[i, c]
+
+
+@njit(**_JIT)
+def _norms_ok(w_c, Vc, nlc, W_a, Va, nla, lim):
+    """(critic_norm, actor_norm, every weight finite and |w| <= lim)."""
+    ok = True
+    sc = 0.0
+    for i in range(w_c.shape[0]):
+        v = w_c[i]
+        sc += v * v
+        if not (math.isfinite(v) and abs(v) <= lim):
+            ok = False
+    for li in range(max(nlc, 0)):
+        V = Vc[li]
+        for r in range(V.shape[0]):
+            for c in range(V.shape[1]):
+                v = V[r, c]
+                sc += v * v
+                if not (math.isfinite(v) and abs(v) <= lim):
+                    ok = False
+    sa = 0.0
+    for r in range(W_a.shape[0]):
+        for c in range(W_a.shape[1]):
+            v = W_a[r, c]
+            sa += v * v
+            if not (math.isfinite(v) and abs(v) <= lim):
+                ok = False
+    for li in range(nla):
+        V = Va[li]
+        for r in range(V.shape[0]):
+            for c in range(V.shape[1]):
+                v = V[r, c]
+                sa += v * v
+                if not (math.isfinite(v) and abs(v) <= lim):
+                    ok = False
+    return math.sqrt(sc), math.sqrt(sa), ok
+
+
+@njit(**_JIT)
+def _utility(X, n, u, Q, R):
+    s = 0.0
+    for i in range(n):
+        t = 0.0
+        for j in range(n):
+            t += X[i] * Q[i, j] * X[j]
+        s += t
+    v = 0.0
+    m = u.shape[0]
+    for i in range(m):
+        t = 0.0
+        for j in range(m):
+            t += u[i] * R[i, j] * u[j]
+        v += t
+    return s + v
+
+
+# ----------------------------------------------------------------------------- LSPE critic
+@njit(**_JIT)
+def learn_lspe_kernel(x, xd, u, x1, xd1, g, Q, R, R_inv, gamma, K0, residual,
+                      iu0, iu1, quad_const, w_c, Sff, Sfd, SfL, n_eff, rho, delta, eta, n_inner,
+                      ewc_observe, acc_c, ewc_on, lam_w, F_c, anchor_c,
+                      implicit, W_a, Va, nla, acts_a, bias_a, Ha, Aa, B_a, sign_a, form_a,
+                      learn, alpha_u, error_clip, cons_observe, acc_a, cons_mode, F_a, W_star, lam_a, k_v_a,
+                      lim, ut):
+    """One learn() step with the LSPE critic.  Returns (E0, iterations, n_eff, critic_norm,
+    actor_norm, status); status 0 ok, 1 Cholesky failed (nothing after the sums ran), 2 a weight
+    left the finite / bounded range (the caller raises ControllerDiverged with the numpy check)."""
+    n = x.shape[0]
+    d = 2 * n
+    X = np.empty(d)
+    X1 = np.empty(d)
+    for i in range(n):
+        X[i] = x[i] - xd[i]
+        X[n + i] = xd[i]
+        X1[i] = x1[i] - xd1[i]
+        X1[n + i] = xd1[i]
+    L = _utility(X, n, u, Q, R)
+    p = iu0.shape[0]
+    dz = d + 1 if quad_const else d
+    z = np.ones(dz)
+    z1 = np.ones(dz)
+    for i in range(d):
+        z[i] = X[i]
+        z1[i] = X1[i]
+    phi = np.empty(p)
+    dphi = np.empty(p)
+    E0 = 0.0
+    for f in range(p):
+        phi[f] = z[iu0[f]] * z[iu1[f]]
+        dphi[f] = gamma * (z1[iu0[f]] * z1[iu1[f]]) - phi[f]
+        E0 += dphi[f] * w_c[f]
+    E0 = L + E0
+    for i in range(p):
+        pi = phi[i]
+        for j in range(p):
+            Sff[i, j] = rho * Sff[i, j] + pi * phi[j]
+            Sfd[i, j] = rho * Sfd[i, j] + pi * dphi[j]
+        SfL[i] = rho * SfL[i] + pi * L
+    n_eff = rho * n_eff + 1.0
+    if ewc_observe:
+        for i in range(p):
+            for j in range(p):
+                acc_c[i, j] += dphi[i] * dphi[j]
+    M = Sff.copy()
+    dn = delta * n_eff
+    for i in range(p):
+        M[i, i] += dn
+    if ewc_on:
+        ln = lam_w * n_eff
+        for i in range(p):
+            for j in range(p):
+                M[i, j] += ln * F_c[i, j]
+    Lf = np.zeros((p, p))
+    if not _chol(M, Lf):
+        return E0, 0, n_eff, 0.0, 0.0, 1
+    r = np.empty(p)
+    step = np.empty(p)
+    dw = np.empty(p)
+    iters = 0
+    prev = np.inf
+    for it in range(1 + n_inner):
+        if ewc_on:
+            for i in range(p):
+                dw[i] = w_c[i] - anchor_c[i]
+        for i in range(p):
+            s = 0.0
+            for j in range(p):
+                s += Sfd[i, j] * w_c[j]
+            r[i] = SfL[i] + s
+            if ewc_on:
+                fg = 0.0
+                for j in range(p):
+                    fg += F_c[i, j] * dw[j]
+                r[i] = r[i] - n_eff * (lam_w * fg)
+        _chol_solve(Lf, r, step)
+        size = 0.0
+        for i in range(p):
+            size += step[i] * step[i]
+        if size > prev:
+            break
+        prev = size
+        for i in range(p):
+            w_c[i] = w_c[i] + eta * step[i]
+        iters += 1
+    _actor_step(X, X1, u, n, g, w_c, iu0, iu1, quad_const, implicit, Va, -1, acts_a, bias_a, Ha, Aa,
+                R, R_inv, gamma, K0, residual, W_a, Va, nla, acts_a, bias_a, Ha, Aa, B_a, sign_a, form_a,
+                learn, alpha_u, error_clip, cons_observe, acc_a, cons_mode, F_a, W_star, lam_a, k_v_a, ut)
+    cn, an, ok = _norms_ok(w_c, Va, -1, W_a, Va, nla, lim)
+    return E0, iters, n_eff, cn, an, 0 if ok else 2
+
+
+# ----------------------------------------------------------------------------- gradient MLP critic
+@njit(**_JIT)
+def _replay_forward(Xs, Vc, nlc, acts_c, bias_c, Hs):
+    """Layer inputs of every replayed sample: Hs[j, i, :width_i]."""
+    l = Xs.shape[0]
+    A = np.empty((Hs.shape[1], Hs.shape[2]))
+    for j in range(l):
+        _mlp_forward(Xs[j], Vc, nlc, acts_c, bias_c, Hs[j], A)
+
+
+@njit(**_JIT)
+def learn_gradient_kernel(x, xd, u, x1, xd1, g, Q, R, R_inv, gamma, K0, residual,
+                          w_c, Vc, nlc, acts_c, bias_c, B_c, alpha_J, k_v_c, form_c, n_inner, recompute,
+                          use_replay, Xp, Xn, Lj, replay_on, tol, Hc, Ac, Hp, Hn,
+                          W_a, Va, nla, acts_a, bias_a, Ha, Aa, B_a, sign_a, form_a,
+                          learn, alpha_u, error_clip, cons_observe, acc_a, cons_mode, F_a, W_star, lam_a, k_v_a,
+                          lim, ut):
+    """One learn() step with the MLP critic and law (21)/(23).  ``form_c`` -1 frozen hidden layers,
+    0 literal, 1 normalised; ``use_replay``: replay the ``Xp, Xn, Lj`` samples in the laws.
+    Returns (E0, L_utility, admit, critic_norm, actor_norm, status), status 0 ok, 2 diverged."""
+    n = x.shape[0]
+    d = 2 * n
+    X = np.empty(d)
+    X1 = np.empty(d)
+    for i in range(n):
+        X[i] = x[i] - xd[i]
+        X[n + i] = xd[i]
+        X1[i] = x1[i] - xd1[i]
+        X1[n + i] = xd1[i]
+    L = _utility(X, n, u, Q, R)
+    p = w_c.shape[0]
+    l_all = Xp.shape[0]
+    l = l_all if use_replay else 0
+    H0 = np.empty_like(Hc)
+    dphi = np.empty(p)
+    Ej = np.empty(l)
+    dphij = np.empty((l, p))
+    E = 0.0
+    E0 = 0.0
+    for it in range(1 + n_inner):
+        if it == 0 or recompute:
+            _mlp_forward(X, Vc, nlc, acts_c, bias_c, H0, Ac)
+            _mlp_forward(X1, Vc, nlc, acts_c, bias_c, Hc, Ac)
+            s = 0.0
+            for f in range(p):
+                dphi[f] = gamma * Hc[nlc, f] - H0[nlc, f]
+                s += dphi[f] * w_c[f]
+            E = L + s
+            if use_replay:
+                _replay_forward(Xp, Vc, nlc, acts_c, bias_c, Hp)
+                _replay_forward(Xn, Vc, nlc, acts_c, bias_c, Hn)
+                for j in range(l):
+                    s = 0.0
+                    for f in range(p):
+                        dphij[j, f] = gamma * Hn[j, nlc, f] - Hp[j, nlc, f]
+                        s += dphij[j, f] * w_c[f]
+                    Ej[j] = Lj[j] + s
+            if it == 0:
+                E0 = E
+        # output layer (21): w -= alpha (dphi E / (|dphi|^2 + 1) + sum_j dphi_j E_j / (|dphi_j|^2 + 1))
+        nn = 0.0
+        for f in range(p):
+            nn += dphi[f] * dphi[f]
+        c0 = E / (nn + 1.0)
+        st = np.empty(p)
+        for f in range(p):
+            st[f] = dphi[f] * c0
+        if l > 0:
+            cj = np.empty(l)
+            for j in range(l):
+                s = 0.0
+                for f in range(p):
+                    s += dphij[j, f] * dphij[j, f]
+                cj[j] = Ej[j] / (s + 1.0)
+            for f in range(p):
+                s = 0.0
+                for j in range(l):
+                    s += cj[j] * dphij[j, f]
+                st[f] = st[f] + s
+        for f in range(p):
+            w_c[f] = w_c[f] - alpha_J * st[f]
+        # hidden layers (21)/(23), sign -1
+        if form_c >= 0:
+            for li in range(nlc):
+                V = Vc[li]
+                Bv = B_c[li]
+                a_in, b = V.shape
+                h = Hc[li]
+                hh = 0.0
+                for r in range(a_in):
+                    hh += h[r] * h[r]
+                scale = 1.0 / (1.0 + hh) if form_c == 1 else 1.0
+                tgt = np.empty(b)
+                for c in range(b):
+                    s = 0.0
+                    for r in range(a_in):
+                        s += V[r, c] * h[r]
+                    tgt[c] = s + k_v_c * (Bv[c] * E)
+                D = np.empty((a_in, b))
+                coef = -1.0 * scale
+                for r in range(a_in):
+                    for c in range(b):
+                        D[r, c] = coef * (h[r] * tgt[c])
+                if l > 0:
+                    sj = np.empty(l)
+                    for j in range(l):
+                        s = 0.0
+                        for r in range(a_in):
+                            s += Hn[j, li, r] * Hn[j, li, r]
+                        sj[j] = 1.0 + s
+                    for r in range(a_in):
+                        for c in range(b):
+                            s = 0.0
+                            for j in range(l):
+                                bej = k_v_c * (Ej[j] * Bv[c])
+                                if form_c == 1:
+                                    bej = bej / sj[j]
+                                s += Hn[j, li, r] * bej
+                            D[r, c] = D[r, c] + (-s)
+                for r in range(a_in):
+                    for c in range(b):
+                        V[r, c] = V[r, c] + D[r, c]
+    # admission to the replay stack (19)-(22), with the updated weights
+    admit = False
+    if replay_on:
+        _mlp_forward(X, Vc, nlc, acts_c, bias_c, H0, Ac)
+        _mlp_forward(X1, Vc, nlc, acts_c, bias_c, Hc, Ac)
+        v = np.empty(p)
+        nn = 0.0
+        for f in range(p):
+            v[f] = gamma * Hc[nlc, f] - H0[nlc, f]
+            nn += v[f] * v[f]
+        nv = 0.0
+        for f in range(p):
+            v[f] = v[f] / (nn + 1.0)
+            nv += v[f] * v[f]
+        nv = math.sqrt(nv)
+        if nv == 0.0:
+            admit = False
+        elif l_all == 0:
+            admit = True
+        else:
+            l = l_all
+            _replay_forward(Xp, Vc, nlc, acts_c, bias_c, Hp)
+            _replay_forward(Xn, Vc, nlc, acts_c, bias_c, Hn)
+            Psi = np.empty((p, l))
+            for j in range(l):
+                s = 0.0
+                row = np.empty(p)
+                for f in range(p):
+                    row[f] = gamma * Hn[j, nlc, f] - Hp[j, nlc, f]
+                    s += row[f] * row[f]
+                for f in range(p):
+                    Psi[f, j] = row[f] / (s + 1.0)
+            coef = np.linalg.lstsq(Psi, v, np.finfo(np.float64).eps * max(p, l))[0]
+            res = 0.0
+            for f in range(p):
+                s = 0.0
+                for j in range(l):
+                    s += Psi[f, j] * coef[j]
+                t = v[f] - s
+                res += t * t
+            admit = math.sqrt(res) / nv > tol
+    noidx = np.zeros(0, np.int64)
+    _actor_step(X, X1, u, n, g, w_c, noidx, noidx, False, False, Vc, nlc, acts_c, bias_c, Hc, Ac,
+                R, R_inv, gamma, K0, residual, W_a, Va, nla, acts_a, bias_a, Ha, Aa, B_a, sign_a, form_a,
+                learn, alpha_u, error_clip, cons_observe, acc_a, cons_mode, F_a, W_star, lam_a, k_v_a, ut)
+    cn, an, ok = _norms_ok(w_c, Vc, nlc, W_a, Va, nla, lim)
+    return E0, L, admit, cn, an, 0 if ok else 2
+
+
+# ----------------------------------------------------------------------------- the dispatcher
+def _c(a):
+    return np.ascontiguousarray(a, dtype=np.float64)
+
+
+class FastStep:
+    """act() and learn() of an :class:`~lhl_mujoco.controller.LHLController` through the kernels.
+
+    It holds no learning state of its own: every call reads the controller's current arrays
+    (weights, sums, buffer, Fisher, anchors) and updates them in place, so checkpoints, task
+    switches and the numpy helpers (rank check, divergence messages) see one and the same state."""
+
+    def __init__(self, ctrl):
+        self.ctrl = ctrl
+        cfg = self.cfg = ctrl.config
+        cc, ac = cfg.critic, cfg.actor
+        d = ctrl.d
+        self.lspe = cc.law == "lspe"
+        self.residual = cfg.policy == "residual"
+        self.dummy2 = np.zeros((1, 1))
+        self.dummy1 = np.zeros(1)
+        # actor layers
+        self.nla = len(ctrl.afeat.weights)
+        self.bias_a = bool(getattr(ctrl.afeat, "input_bias", False))
+        self.acts_a = np.array([ACT_CODES[a] for a in ac.activation[: self.nla]] or [0], np.int64)
+        wa = [d + 1] + [V.shape[1] for V in ctrl.afeat.weights]
+        self.Ha = np.zeros((self.nla + 1, max(wa)))
+        self.Aa = np.zeros((max(self.nla, 1), max(wa)))
+        self.form_a = {"frozen": -1, "literal": 0, "normalized": 1}[ac.hidden_law]
+        self.sign_a = 1.0 if ac.hidden_law == "literal" else -1.0
+        self.implicit = ac.greedy == "implicit"
+        self.R_inv = _c(np.linalg.inv(ctrl.R) if self.implicit else ctrl.R_inv)
+        # critic layers
+        if self.lspe:
+            self.iu0 = np.ascontiguousarray(ctrl.cfeat.iu[0], dtype=np.int64)
+            self.iu1 = np.ascontiguousarray(ctrl.cfeat.iu[1], dtype=np.int64)
+            self.quad_const = bool(ctrl.cfeat.constant)
+        else:
+            self.nlc = len(ctrl.cfeat.weights)
+            self.bias_c = bool(ctrl.cfeat.input_bias)
+            self.acts_c = np.array([ACT_CODES[a] for a in cc.activation], np.int64)
+            wc = [d + 1] + [V.shape[1] for V in ctrl.cfeat.weights]
+            self.Hc = np.zeros((self.nlc + 1, max(wc)))
+            self.Ac = np.zeros((self.nlc, max(wc)))
+            cap = ctrl.buffer.capacity
+            self.Hp = np.zeros((cap, self.nlc + 1, max(wc)))
+            self.Hn = np.zeros((cap, self.nlc + 1, max(wc)))
+            self.form_c = {"frozen": -1, "literal": 0, "normalized": 1}[cc.hidden_law]
+
+    def _actor_args(self, ctrl):
+        ac = self.cfg.actor
+        Va = tuple(ctrl.afeat.weights) if self.nla else (self.dummy2,)
+        B_a = tuple(ctrl.B_a) if self.nla else (self.dummy2,)
+        ew = ctrl.actor_ewc
+        learn = bool(ctrl._actor_learns() and ac.alpha_u != 0)
+        prox = ac.consolidation and ac.consolidation_form == "proximal"
+        lam = ew.lam[0]
+        if ac.consolidation and not prox and ew.active and lam != 0.0:
+            mode = 1
+        elif prox and ew.active and ac.lambda_a > 0:
+            mode = 2
+        else:
+            mode = 0
+        W_star = ew.anchors[0] if mode else self.dummy2
+        return (ctrl.W_a, Va, self.nla, self.acts_a, self.bias_a, self.Ha, self.Aa, B_a, self.sign_a, self.form_a,
+                learn, float(ac.alpha_u), float(ac.error_clip), bool(ac.consolidation), ew.acc[0].sum, mode,
+                ew.fisher[0], W_star, float(lam), float(ac.k_v))
+
+    def act(self, x, xd):
+        ctrl = self.ctrl
+        x = _c(x)
+        xd = _c(xd)
+        if x.shape != (ctrl.n,) or xd.shape != (ctrl.n,):
+            raise ValueError(f"state and reference must have shape ({ctrl.n},), got {x.shape} and {xd.shape}")
+        m = ctrl.m
+        u = np.empty(m)
+        uh = np.empty(m)
+        Va = tuple(ctrl.afeat.weights) if self.nla else (self.dummy2,)
+        ok = act_kernel(x, xd, ctrl.K0, ctrl.W_a, Va, self.nla, self.acts_a, self.bias_a, self.residual,
+                        ctrl.k < self.cfg.u0_steps, self.Ha, self.Aa, uh, u)
+        if not ok:
+            raise ValueError(f"state or reference contains NaN/inf at step {ctrl.k}: x={x}, x_d={xd}")
+        noise = ctrl.noise_rng.standard_normal(m)  # drawn every step: same sequence for all variants
+        if ctrl._noise_active():
+            u = u + self.cfg.noise_std * noise
+        ctrl._last = {"feedforward": uh}
+        return u
+
+    def learn(self, x, xd, u, x_next, xd_next) -> dict:
+        ctrl, cfg = self.ctrl, self.cfg
+        cc = cfg.critic
+        x, xd, u, x1, xd1 = _c(x), _c(xd), _c(u), _c(x_next), _c(xd_next)
+        g = np.asarray(ctrl.input_matrix(x), float)
+        if g.shape != (ctrl.n, ctrl.m):
+            raise ValueError(f"input_matrix(x) must return shape ({ctrl.n}, {ctrl.m}), got {g.shape}")
+        g = _c(g)
+        ut = np.empty(ctrl.m)
+        actor = self._actor_args(ctrl)
+        lim = float(cfg.divergence_weights)
+        if self.lspe:
+            S, ew = ctrl.sums, ctrl.critic_ewc
+            ewc_on = ew.active and cc.lambda_w > 0
+            E0, iters, n_eff, cn, an, status = learn_lspe_kernel(
+                x, xd, u, x1, xd1, g, ctrl.Q, ctrl.R, self.R_inv, float(cfg.gamma), ctrl.K0, self.residual,
+                self.iu0, self.iu1, self.quad_const, ctrl.w_c, S.Sff, S.Sfd, S.SfL, float(S.n_eff), S.rho,
+                float(cc.lspe_delta), float(cc.lspe_eta), int(cc.inner_iterations),
+                bool(cc.ewc), ew.acc[0].sum, ewc_on, float(cc.lambda_w), ew.fisher[0],
+                ew.anchors[0] if ewc_on else self.dummy1, self.implicit, *actor, lim, ut)
+            S.n_eff = n_eff
+            if cc.ewc:
+                ew.acc[0].count += 1
+            if status == 1:
+                raise np.linalg.LinAlgError("Matrix is not positive definite")
+        else:
+            buf = ctrl.buffer
+            Xp, Xn, Lj = buf.samples()
+            use_replay = cc.replay and buf.size > 0 and not (cc.replay_gate == "full-rank" and ctrl._rank[0] < ctrl.cfeat.dim)
+            E0, Lu, admit, cn, an, status = learn_gradient_kernel(
+                x, xd, u, x1, xd1, g, ctrl.Q, ctrl.R, self.R_inv, float(cfg.gamma), ctrl.K0, self.residual,
+                ctrl.w_c, tuple(ctrl.cfeat.weights), self.nlc, self.acts_c, self.bias_c, tuple(ctrl.B_c),
+                float(cc.alpha_J), float(cc.k_v), self.form_c, int(cc.inner_iterations), cc.inner_td == "recompute",
+                bool(use_replay), Xp, Xn, Lj, bool(cc.replay), float(buf.tolerance), self.Hc, self.Ac, self.Hp, self.Hn,
+                *actor, lim, ut)
+            iters = 1 + cc.inner_iterations
+            if admit:
+                i = buf.next_slot
+                buf.X_prev[i] = np.concatenate([x - xd, xd])
+                buf.X_now[i] = np.concatenate([x1 - xd1, xd1])
+                buf.L[i] = Lu
+                buf.next_slot = (i + 1) % buf.capacity
+                buf.size = min(buf.size + 1, buf.capacity)
+                buf.admitted += 1
+        if cfg.actor.consolidation:
+            ctrl.actor_ewc.acc[0].count += 1
+        if ctrl.k % cc.rank_every == 0:
+            ctrl._rank = ctrl._rank_check()
+        diag = {
+            "td": float(E0), "u_tilde": ut, "inner_iterations": int(iters),
+            "critic_norm": cn, "actor_norm": an,
+            "replay_rank": ctrl._rank[0], "replay_sigma_min": ctrl._rank[1],
+            "feedforward": ctrl._last.get("feedforward", np.full(ctrl.m, np.nan)),
+        }
+        if status == 2:
+            ctrl._check_divergence()
+        ctrl.k += 1
+        ctrl.task_k += 1
+        return diag

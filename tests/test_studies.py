@@ -1,0 +1,137 @@
+"""Run directories, reproducibility, scenarios and the CLI, on short schedules."""
+import json
+
+import numpy as np
+import pytest
+
+from lhl_mujoco.cli import main
+from lhl_mujoco.report import write_run
+from lhl_mujoco.scenario import ScenarioError, load_scenario
+from lhl_mujoco.studies import RunSpec, run_spec, run_study
+
+SHORT = (150, 150, 150)
+
+
+@pytest.fixture(scope="module")
+def lifelong_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("lifelong")
+    res = run_study("lifelong", ("stable", "paper"), seeds=(0, 1), workers=1, progress=False, plant="mujoco", steps=SHORT)
+    metrics = write_run(res, out, video=True, command="pytest")
+    return out, res, metrics
+
+
+def test_run_directory_has_every_file(lifelong_run):
+    out, res, metrics = lifelong_run
+    assert (out / "metrics.json").is_file() and (out / "report.md").is_file()
+    for name in ("states", "errors", "controls", "td", "cumulative_cost", "u_tilde", "weight_norms", "replay_rank", "seed_bars"):
+        assert (out / f"stable_{name}.png").stat().st_size > 1000, name
+    video = out / "lifelong_switches.mp4"
+    assert video.stat().st_size > 10_000
+    import mediapy
+
+    frames = mediapy.read_video(str(video))
+    assert frames.shape[0] > 10 and frames.std() > 5
+    report = (out / "report.md").read_text()
+    assert "task3_rms_reduction" in report and "docs/deviations.md" in report and "| 44 % |" in report
+
+
+def test_metrics_json_holds_what_users_need(lifelong_run):
+    out, res, _ = lifelong_run
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["versions"]["mujoco"] and m["seeds"] == [0, 1]
+    assert "stable" in m["configs"] and m["configs"]["stable"]["critic"]["kind"] == "quadratic"
+    run = m["runs"][0]
+    for key in ("rms_error", "rms_position_error", "max_abs_error", "cost", "diverged", "diverged_at"):
+        assert key in run["tasks"][0]
+    claims = m["summary"]["stable"]["claims"]["claims"]
+    assert set(claims) == {"task3_rms_reduction", "task3_cost_reduction", "total_cost_reduction"}
+    assert claims["task3_rms_reduction"]["paper_percent"] == 44
+    assert "sign" in m["summary"]["stable"]["claims"]
+    # the paper presets as printed diverge, and say where
+    paper_runs = [r for r in m["runs"] if r["label"] == "paper-lifelong"]
+    assert all(r["diverged_at"] is not None and r["divergence_reason"] for r in paper_runs)
+
+
+def test_same_seed_gives_identical_metrics():
+    spec = RunSpec(label="s", controller="stable", seed=3, plant="analytic", steps=(120, 120, 120))
+    a, b = run_spec(spec), run_spec(spec)
+    assert np.array_equal(a.x, b.x) and np.array_equal(a.cost, b.cost)
+
+
+def test_baseline_and_method_share_plant_seed_and_noise():
+    """The only difference between LHL and no-LHL runs is the feature under study."""
+    a = RunSpec(label="a", controller="stable", seed=5, plant="analytic", steps=(50, 50, 50))
+    b = RunSpec(label="b", controller="stable-no-lhl", seed=5, plant="analytic", steps=(50, 50, 50))
+    ra, rb = run_spec(a), run_spec(b)
+    # before the actor learns, the controls differ only through the critic, which u does not use yet
+    assert np.array_equal(ra.u[:50], rb.u[:50])
+
+
+SCENARIO = """
+name = "t"
+seeds = [0]
+[plant]
+engine = "analytic"
+[controller]
+preset = "stable"
+[controller.critic]
+inner_iterations = 2
+[[task]]
+reference = "sinusoid"
+steps = 80
+[[task]]
+reference = "setpoint"
+position = [0.2, 0.1]
+steps = 80
+"""
+
+
+def test_scenario_runs(tmp_path):
+    p = tmp_path / "s.toml"
+    p.write_text(SCENARIO)
+    sc = load_scenario(p)
+    assert sc["config"].critic.inner_iterations == 2 and len(sc["tasks"]) == 2
+    assert main(["run", str(p), "--out", str(tmp_path / "out"), "--no-video", "--quiet", "--workers", "1"]) == 0
+    assert (tmp_path / "out" / "metrics.json").is_file()
+
+
+@pytest.mark.parametrize("edit,key", [
+    (('steps = 80\n[[task]]', 'steps = 80\nspeed = 3\n[[task]]'), "task[1].speed"),
+    (('engine = "analytic"', 'engine = "bullet"'), "plant.engine"),
+    (('inner_iterations = 2', 'inner_iterations = -2'), "inner_iterations"),
+    (('preset = "stable"', 'preset = "best"'), "controller.preset"),
+    (('seeds = [0]', 'seeds = [0]\nfoo = 1'), "foo"),
+    (('position = [0.2, 0.1]', 'position = [0.2]'), "task[2].position"),
+    (('[plant]', '[plant]\nmodel = "nope.xml"'), "plant.model"),
+])
+def test_bad_scenario_names_the_key(tmp_path, edit, key):
+    p = tmp_path / "s.toml"
+    p.write_text(SCENARIO.replace(*edit, 1))
+    with pytest.raises(ScenarioError, match=key.replace("[", r"\[").replace("]", r"\]")):
+        load_scenario(p)
+
+
+def test_scenario_with_a_malformed_model(tmp_path):
+    (tmp_path / "bad.xml").write_text("<mujoco><worldbody><body></mujoco>")
+    p = tmp_path / "s.toml"
+    p.write_text(SCENARIO.replace('[plant]', '[plant]\nmodel = "bad.xml"').replace('engine = "analytic"', 'engine = "mujoco"'))
+    with pytest.raises(ScenarioError, match="plant.model"):
+        load_scenario(p)
+
+
+def test_cli_errors_are_one_line_exit_2(tmp_path, capsys):
+    p = tmp_path / "s.toml"
+    p.write_text(SCENARIO.replace("steps = 80", "steps = 0", 1))
+    assert main(["run", str(p)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("lhl-mujoco: error:") and "task[1].steps" in err[0]
+    with pytest.raises(SystemExit) as e:
+        main(["reproduce", "lifelong", "--seeds", "zero"])
+    assert e.value.code == 2
+    assert main(["reproduce", "lifelong", "--preset", "nonsense", "--no-video"]) == 2
+
+
+def test_cli_presets_prints_a_preset_in_full(capsys):
+    assert main(["presets", "stable"]) == 0
+    out = capsys.readouterr().out
+    assert "inner_iterations = 10" in out and "gamma = 0.99" in out
