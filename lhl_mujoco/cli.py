@@ -196,7 +196,7 @@ def main(argv=None) -> int:
     handlers = {"reproduce": cmd_reproduce, "run": cmd_run, "crosscheck": cmd_crosscheck, "bench": cmd_bench, "presets": cmd_presets}
     try:
         return handlers[args.cmd](args) or 0
-    except (ValueError, FileNotFoundError, KeyError, OSError) as exc:
+    except (ValueError, FileNotFoundError, OSError) as exc:
         msg = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         print(f"lhl-mujoco: error: {msg}", file=sys.stderr)
         return 2

@@ -10,7 +10,8 @@ from pathlib import Path
 import numpy as np
 
 from . import figures
-from .metrics import claims_markdown, claims_table, convergence, record_metrics, seed_summary, steps_to_level, summarize
+from .metrics import (claims_markdown, claims_table, convergence, record_metrics, seed_summary, steps_to_fraction_of_floor,
+                      steps_to_level, summarize)
 from .presets import get_preset
 from .record import jsonable
 from .studies import CONTEXT, StudyResult, recost, versions, write_json
@@ -36,9 +37,16 @@ def family_records(result: StudyResult, fam: str) -> dict:
     return out
 
 
-def hybrid_convergence(groups: dict, baseline: str, factor: float = 1.5, window: int = 100) -> dict:
+HYBRID_PHASE = 1000  # steps of the critic-learning phase that the hybrid measure looks at
+
+
+def hybrid_convergence(groups: dict, baseline: str, factor: float = 1.5, window: int = 100, phase: int = HYBRID_PHASE) -> dict:
     """Steps for the |TDE| moving RMS to reach (and stay below) ``factor`` x the baseline's own
-    floor, per seed, for every variant -- the "given TDE level" of the hybrid claim."""
+    floor, per seed, for every variant -- the "given TDE level" of the hybrid claim.
+
+    Only the first ``phase`` steps count: there the policy is still u0 plus probing noise (the
+    `stable` actor starts learning at step 1000), so the TD error measures how fast the critic
+    converges, not when the noise is switched off."""
     out = {}
     base = {r.seed: r for r in groups.get(baseline, [])}
     for label, recs in groups.items():
@@ -49,9 +57,11 @@ def hybrid_convergence(groups: dict, baseline: str, factor: float = 1.5, window:
             b = base.get(r.seed)
             if b is None or b.td is None:
                 continue
-            level = factor * convergence(b.td, factor=factor, window=window)["floor"] if np.any(np.isfinite(b.td)) else None
-            steps.append(steps_to_level(r.td, level, window=window) if level else None)
-            own.append(convergence(r.td, factor=factor, window=window)["steps_to_fraction_of_floor"])
+            td, btd = r.td[:phase], b.td[:phase]
+            bf = convergence(btd, factor=factor, window=window)["floor"] if np.any(np.isfinite(btd)) else None
+            level = None if bf is None else factor * bf
+            steps.append(steps_to_level(td, level, window=window) if level else None)
+            own.append(steps_to_fraction_of_floor(td, factor, window, stay=True))
         if steps:
             out[label] = {"steps_to_baseline_level": summarize(steps), "steps_to_own_floor": summarize(own)}
     return jsonable(out)
@@ -124,8 +134,10 @@ def build_report(result: StudyResult, metrics: dict, figs: list, video: str | No
             L.append("")
         if "convergence" in entry:
             L += ["### Hybrid learning: convergence of the TD error", "",
-                  f"Steps until the moving RMS (100 steps) of |E_TD| falls and stays below 1.5x the floor of `{entry['baseline']}` "
-                  "(same seed), and until it reaches 1.5x its own floor.", "",
+                  f"Over the first {HYBRID_PHASE} steps (critic learning under u0 and probing noise): steps until the moving RMS "
+                  f"(100 steps) of |E_TD| falls and stays below 1.5x the floor of `{entry['baseline']}` (same seed; floor = median of "
+                  "the moving RMS over the last fifth of the phase), and until it falls and stays below 1.5x its own floor. "
+                  "A missing value means the level was not reached (and kept) within the phase.", "",
                   "| variant | steps to baseline's level | steps to own floor |", "|---|---|---|"]
             for lab, c in entry["convergence"].items():
                 L.append(f"| {lab} | {_pm(c['steps_to_baseline_level'], '.0f')} (n={c['steps_to_baseline_level']['n']}) | {_pm(c['steps_to_own_floor'], '.0f')} |")

@@ -135,3 +135,12 @@ def test_cli_presets_prints_a_preset_in_full(capsys):
     assert main(["presets", "stable"]) == 0
     out = capsys.readouterr().out
     assert "inner_iterations = 10" in out and "gamma = 0.99" in out
+
+
+def test_hybrid_study_reports_convergence(tmp_path):
+    res = run_study("hybrid", ("stable",), seeds=(0,), workers=1, progress=False, plant="analytic", steps=(400,), context=False, L_values=(0, 10))
+    m = write_run(res, tmp_path, video=False)
+    conv = m["summary"]["stable"]["convergence"]
+    assert set(conv) == {"stable L=0", "stable L=10"}
+    assert conv["stable L=0"]["steps_to_baseline_level"]["n"] == 1
+    assert "Hybrid learning" in (tmp_path / "report.md").read_text()
