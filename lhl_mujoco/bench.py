@@ -1,8 +1,15 @@
 """``lhl-mujoco bench``: microseconds per controller step and closed-loop real-time factors.
 
-Controller step = act + learn on the states of a real closed loop (the arm under the preset),
-timed after a warm-up, for L = 0, 1, 3, 10 inner critic iterations.  The real-time factor is
-simulated time / wall time of a whole rollout (plant + controller + recording) on each plant.
+Controller step = act + learn on the states of a real closed loop (the analytic arm under the
+preset), timed after a warm-up (which also absorbs numba's compile / cache load), for L = 0, 1,
+3, 10 inner critic iterations, for both backends ('numpy' reference, 'numba' kernels of fast.py).
+Each figure is the median over ``repeats`` timed blocks.  The real-time factor is simulated
+time / wall time of a whole rollout (plant + controller + recording) on each plant.
+
+``paper-hybrid`` with its literal laws diverges within a few steps (docs/deviations.md D4, D5,
+D7), so it is benched with the repaired laws (BENCH_OVERRIDES); if the closed loop still
+diverges (the 'replace' policy on the analytic arm does after ~770 steps) the episode restarts
+from x0 with a fresh controller, and the restarts are reported.
 """
 from __future__ import annotations
 
@@ -12,63 +19,142 @@ import time
 
 import numpy as np
 
-from .controller import LHLController
+from .controller import ControllerDiverged, LHLController
 from .presets import get_preset
 
+BENCH_OVERRIDES = {
+    "paper-hybrid": {"critic.hidden_law": "normalized", "critic.inner_td": "recompute", "actor.hidden_law": "normalized"},
+}
+BACKENDS = ("numpy", "numba")
 
-def time_controller(preset: str, L: int, steps: int = 2000, seed: int = 0, warmup: int = 200) -> dict:
-    from .plants import AnalyticPlant
 
-    cfg = get_preset(preset).replace(**{"critic.inner_iterations": int(L)})
-    plant = AnalyticPlant()
-    ctrl = LHLController(cfg, plant.n, plant.m, plant.input_matrix, seed)
+def bench_config(preset: str, L: int | None = None, backend: str = "numpy"):
+    ov = dict(BENCH_OVERRIDES.get(preset, {}))
+    if L is not None:
+        ov["critic.inner_iterations"] = int(L)
+    return get_preset(preset).replace(backend=backend, **ov)
+
+
+def time_controller(preset: str, L: int, steps: int = 2000, seed: int = 0, warmup: int = 200, backend: str = "numpy",
+                    repeats: int = 5) -> dict:
+    from .plants import AnalyticPlant, PlantDiverged
     from .trajectories import single_task
 
-    xd = single_task(steps + warmup).xd_array()
-    x = plant.reset(np.array([0.0, 1.0, 1.0, 0.0]))
-    t_ctrl = 0.0
-    for k in range(steps + warmup):
+    cfg = bench_config(preset, L, backend)
+    plant = AnalyticPlant()
+    xd = single_task(steps + warmup + 1).xd_array()
+    x0 = np.array([0.0, 1.0, 1.0, 0.0])
+
+    def fresh():
+        return LHLController(cfg, plant.n, plant.m, plant.input_matrix, seed), plant.reset(x0)
+
+    ctrl, x = fresh()
+    fast = ctrl._fast is not None
+    block = max(steps // repeats, 1)
+    per_block, restarts, t_ctrl, t_g, n_in = [], 0, 0.0, 0.0, 0
+    for k in range(block * repeats + warmup):
         t0 = time.perf_counter()
-        u = ctrl.act(x, xd[k])
-        t1 = time.perf_counter()
-        x1 = plant.step(u)
-        t2 = time.perf_counter()
-        ctrl.learn(x, xd[k], u, x1, xd[k + 1])
-        t3 = time.perf_counter()
+        try:
+            u = ctrl.act(x, xd[k])
+            t1 = time.perf_counter()
+            x1 = plant.step(u)
+            t2 = time.perf_counter()
+            ctrl.learn(x, xd[k], u, x1, xd[k + 1])
+            t3 = time.perf_counter()
+        except (ControllerDiverged, PlantDiverged, FloatingPointError):
+            restarts += 1
+            ctrl, x = fresh()
+            continue
         if k >= warmup:
             t_ctrl += (t1 - t0) + (t3 - t2)
+            n_in += 1
+            if n_in == block:
+                per_block.append(1e6 * t_ctrl / block)
+                t_ctrl, n_in = 0.0, 0
         x = x1
-    return {"preset": preset, "L": int(L), "steps": steps, "us_per_step": 1e6 * t_ctrl / steps}
+    # the known-g(x) callback alone (plant code, called once per learn)
+    t0 = time.perf_counter()
+    for _ in range(200):
+        plant.input_matrix(x)
+    t_g = 1e6 * (time.perf_counter() - t0) / 200
+    return {"preset": preset, "L": int(L), "backend": backend, "compiled": fast, "steps": block * len(per_block),
+            "us_per_step": float(np.median(per_block)) if per_block else float("nan"),
+            "us_per_step_blocks": per_block, "us_input_matrix": t_g, "restarts": restarts,
+            "overrides": BENCH_OVERRIDES.get(preset, {})}
 
 
-def realtime_factor(preset: str, plant_kind: str, steps: int = 3000, seed: int = 0) -> dict:
+def realtime_factor(preset: str, plant_kind: str, steps: int = 3000, seed: int = 0, backend: str = "numpy") -> dict:
     from .studies import RunSpec, run_spec
 
-    spec = RunSpec(label=preset, controller=preset, seed=seed, plant=plant_kind, steps=(steps,))
+    ov = tuple(sorted(BENCH_OVERRIDES.get(preset, {}).items())) + (("backend", backend),)
+    spec = RunSpec(label=preset, controller=preset, seed=seed, plant=plant_kind, steps=(steps,), overrides=ov)
+    run_spec(RunSpec(label=preset, controller=preset, seed=seed, plant=plant_kind, steps=(50,), overrides=ov))  # warm-up / compile
     t0 = time.perf_counter()
-    run_spec(spec)
+    rec = run_spec(spec)
     wall = time.perf_counter() - t0
-    return {"preset": preset, "plant": plant_kind, "steps": steps, "wall_s": wall, "realtime_factor": steps * 0.01 / wall}
+    done = steps if rec.diverged_at is None else int(rec.diverged_at) + 1
+    return {"preset": preset, "plant": plant_kind, "backend": backend, "steps": done, "wall_s": wall,
+            "realtime_factor": done * 0.01 / wall, "diverged_at": rec.diverged_at}
 
 
-def run_bench(presets=("stable", "paper-hybrid"), L_values=(0, 1, 3, 10), steps: int = 2000) -> dict:
-    out = {"machine": platform.processor() or platform.machine(), "python": platform.python_version(), "controller": [], "closed_loop": []}
+def compile_time() -> dict:
+    """First-call cost of the numba kernels in this process (a cache load when fast.py's on-disk
+    cache is warm, a full compile otherwise)."""
+    from .plants import AnalyticPlant
+
+    out = {}
+    for preset in ("stable", "paper-hybrid"):
+        plant = AnalyticPlant()
+        ctrl = LHLController(bench_config(preset, 1, "numba"), plant.n, plant.m, plant.input_matrix, 0)
+        x = plant.reset(np.array([0.0, 1.0, 1.0, 0.0]))
+        t0 = time.perf_counter()
+        u = ctrl.act(x, np.zeros(4))
+        ctrl.learn(x, np.zeros(4), u, plant.step(u), np.zeros(4))
+        out[preset] = time.perf_counter() - t0
+    return out
+
+
+def run_bench(presets=("stable", "paper-hybrid"), L_values=(0, 1, 3, 10), steps: int = 2000, backends=BACKENDS,
+              repeats: int = 5) -> dict:
+    out = {"machine": platform.processor() or platform.machine(), "python": platform.python_version(),
+           "overrides": BENCH_OVERRIDES, "first_call_s": compile_time() if "numba" in backends else {},
+           "controller": [], "closed_loop": []}
     for p in presets:
         for L in L_values:
-            out["controller"].append(time_controller(p, L, steps))
+            for be in backends:
+                out["controller"].append(time_controller(p, L, steps, backend=be, repeats=repeats))
     for p in presets:
         for plant in ("mujoco", "analytic"):
-            out["closed_loop"].append(realtime_factor(p, plant, max(steps, 1000)))
+            for be in backends:
+                out["closed_loop"].append(realtime_factor(p, plant, max(steps, 1000), backend=be))
     return out
 
 
 def format_bench(res: dict) -> str:
-    lines = ["controller step (act + learn), analytic arm:", f"  {'preset':<14}{'L':>4}{'us/step':>12}"]
+    lines = []
+    for p, ov in res.get("overrides", {}).items():
+        lines.append(f"note: {p} benched with " + ", ".join(f"{k}={v!r}" for k, v in ov.items())
+                     + " (the literal laws diverge within a few steps)")
+    if res.get("first_call_s"):
+        lines.append("numba first call (compile, or load from cache): "
+                     + ", ".join(f"{k} {v:.2f} s" for k, v in res["first_call_s"].items()))
+    rows = {}
     for r in res["controller"]:
-        lines.append(f"  {r['preset']:<14}{r['L']:>4}{r['us_per_step']:>12.1f}")
-    lines += ["closed loop (plant + controller + record):", f"  {'preset':<14}{'plant':<10}{'steps':>7}{'wall s':>9}{'x real time':>13}"]
+        rows.setdefault((r["preset"], r["L"]), {})[r["backend"]] = r
+    bes = sorted({r["backend"] for r in res["controller"]}, key=BACKENDS.index)
+    lines += ["controller step (act + learn), analytic arm, median of blocks, us/step:",
+              f"  {'preset':<14}{'L':>4}" + "".join(f"{b:>10}" for b in bes) + f"{'speed-up':>10}{'g(x) us':>9}{'restarts':>10}"]
+    for (p, L), d in rows.items():
+        vals = [d[b]["us_per_step"] if b in d else float("nan") for b in bes]
+        su = vals[0] / vals[-1] if len(vals) > 1 else float("nan")
+        fb = "" if all(d[b]["compiled"] for b in bes if b == "numba") else "  (numba fell back to numpy)"
+        lines.append(f"  {p:<14}{L:>4}" + "".join(f"{v:>10.1f}" for v in vals) + f"{su:>9.1f}x"
+                     + f"{next(iter(d.values()))['us_input_matrix']:>9.1f}" + f"{max(r['restarts'] for r in d.values()):>10}" + fb)
+    lines += ["closed loop (plant + controller + record, default L of the preset):",
+              f"  {'preset':<14}{'plant':<10}{'backend':<8}{'steps':>7}{'wall s':>9}{'x real time':>13}"]
     for r in res["closed_loop"]:
-        lines.append(f"  {r['preset']:<14}{r['plant']:<10}{r['steps']:>7}{r['wall_s']:>9.2f}{r['realtime_factor']:>13.1f}")
+        dv = "" if r.get("diverged_at") is None else f"  (diverged at step {r['diverged_at']})"
+        lines.append(f"  {r['preset']:<14}{r['plant']:<10}{r['backend']:<8}{r['steps']:>7}{r['wall_s']:>9.2f}{r['realtime_factor']:>13.1f}{dv}")
     return "\n".join(lines)
 
 

@@ -73,6 +73,8 @@ def _common(p: argparse.ArgumentParser, default_out: str):
     p.add_argument("--plant", choices=("mujoco", "analytic"), default=None, help="MuJoCo physics (default) or the analytic model")
     p.add_argument("--no-video", action="store_true", help="skip the off-screen task-switch video")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--backend", choices=("numpy", "numba"), default=None,
+                   help="controller hot path: numpy (reference, default) or numba (compiled, ~5-8x faster, same results to ~1e-10 per step)")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -143,7 +145,7 @@ def cmd_reproduce(args) -> int:
     for fam in fams:
         name = {"paper": "paper-lifelong" if args.study == "lifelong" else "paper-hybrid"}.get(fam, fam)
         print(get_preset(name).pretty())
-    res = run_study(args.study, fams, seeds, workers, progress=not args.quiet, plant=args.plant or "mujoco",
+    res = run_study(args.study, fams, seeds, workers, progress=not args.quiet, plant=args.plant or "mujoco", backend=args.backend,
                     steps=args.steps, restart_clock=not args.global_clock, context=not args.no_context,
                     **({"L_values": L_values} if args.study == "hybrid" else {}))
     _finish(res, out, not args.no_video, "lhl-mujoco " + " ".join(shlex.quote(a) for a in sys.argv[1:]))
@@ -156,6 +158,10 @@ def cmd_run(args) -> int:
 
     sc = load_scenario(args.scenario)
     specs, fam = scenario_specs(sc, args.seeds, args.plant)
+    if args.backend:
+        import dataclasses
+
+        specs = [dataclasses.replace(s, overrides=tuple(s.overrides) + (("backend", args.backend),)) if s.controller != "u0" else s for s in specs]
     workers = args.workers or default_workers()
     print(f"lhl-mujoco {__version__}: scenario {sc['name']} ({args.scenario}), {len(specs)} rollouts, workers {workers}")
     print(sc["config"].pretty())

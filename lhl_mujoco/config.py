@@ -62,6 +62,9 @@ class CriticConfig:
     replay_rho: float = 0.999  # forgetting of the LSPE sums (D13)
     lspe_eta: float = 0.5
     lspe_delta: float = 1e-3
+    # 'identity': ridge delta * n_eff * I; 'diagonal': delta * diag(S_phiphi) (Marquardt: ridge on
+    # standardised features, so small features such as e_i e_j are not swamped; D13)
+    lspe_ridge: str = "identity"
     ewc: bool = False  # eqs (31)-(33)
     lambda_w: float = 0.05
     lambda_v: float = 0.05
@@ -82,6 +85,7 @@ class CriticConfig:
         _choice(self, "hidden_law", HIDDEN_LAWS)
         _choice(self, "inner_td", INNER_TD)
         _choice(self, "replay_gate", REPLAY_GATES)
+        _choice(self, "lspe_ridge", ("identity", "diagonal"))
         if self.kind == "mlp" and (len(act) != len(self.hidden) or not self.hidden):
             raise ValueError(f"CriticConfig.activation needs one entry per hidden layer ({len(self.hidden)}), got {act}")
         if self.law == "lspe" and self.kind != "quadratic":
@@ -128,6 +132,10 @@ class ActorConfig:
     # alpha_u lambda_a lambda_max(F) > 2); 'proximal': the penalty solved implicitly,
     # W+ = (I + alpha_u lambda_a F)^-1 (W_step + alpha_u lambda_a F W*), stable for any lambda_a (D18)
     consolidation_form: str = "explicit"
+    # iterate averaging (Polyak-Ruppert, science-notes round 3): -1 = off; else the task-local step
+    # from which the actor's output weights are averaged, and at the last step of learn_window W_a is
+    # replaced by that average (the kept feed-forward is the mean of a noisy target, not the last iterate)
+    average_from: int = -1
 
     def __post_init__(self):
         object.__setattr__(self, "hidden", tuple(int(h) for h in self.hidden))
@@ -136,6 +144,9 @@ class ActorConfig:
         object.__setattr__(self, "init_range", tuple(self.init_range))
         object.__setattr__(self, "output_init_range", tuple(self.output_init_range))
         _choice(self, "consolidation_form", CONSOLIDATION_FORMS)
+        if self.average_from != -1 and (int(self.average_from) != self.average_from or not self.learn_window
+                                        or not self.learn_window[0] <= self.average_from < self.learn_window[1]):
+            raise ValueError(f"ActorConfig.average_from must be -1 (off) or a step inside learn_window, got {self.average_from!r}")
         object.__setattr__(self, "learn_window", tuple(int(v) for v in self.learn_window))
         if not self.hidden or len(act) != len(self.hidden):
             raise ValueError(f"ActorConfig.activation needs one entry per hidden layer ({len(self.hidden)}), got {act}")

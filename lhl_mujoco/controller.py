@@ -82,6 +82,7 @@ class LHLController:
         self.task = 0
         self._rank = (0, 0.0)
         self._last = {}
+        self._W_sum, self._W_cnt = None, 0  # actor.average_from: running sum of W_a in the window
         self._fast = None  # backend='numba': the compiled hot path (lhl_mujoco/fast.py)
         if c.backend == "numba":
             from . import fast
@@ -253,13 +254,16 @@ class LHLController:
         if cc.ewc:
             self.critic_ewc.observe([dphi])
         S = self.sums
-        M = S.Sff + cc.lspe_delta * S.n_eff * np.eye(len(phi))
+        if cc.lspe_ridge == "diagonal":
+            M = S.Sff + np.diag(cc.lspe_delta * np.diag(S.Sff) + 1e-12 * S.n_eff)
+        else:
+            M = S.Sff + cc.lspe_delta * S.n_eff * np.eye(len(phi))
         ewc_on = self.critic_ewc.active and cc.lambda_w > 0
         if ewc_on:
             # the consolidation term (32) enters the objective with weight n_eff (the sums are
             # sums, F_w a mean) and the preconditioner too, so a strong pull cannot overshoot
             M = M + cc.lambda_w * S.n_eff * self.critic_ewc.fisher[0]
-        chol = np.linalg.cholesky(M)
+        chol = laws.stable_cholesky(M)
         ewc = None
         iters = 0
         prev = np.inf
@@ -305,6 +309,13 @@ class LHLController:
             for i, V in enumerate(self.afeat.weights):
                 self.afeat.weights[i] = laws.hidden_step(V, hs[i], ut, self.B_a[i], ac.k_v, form=ac.hidden_law, sign=sign)
         self.W_a = W_new
+        if ac.average_from >= 0 and self.task_k >= ac.average_from:
+            # iterate averaging over [average_from, learn_window stop): W_a <- the average at the end
+            self._W_sum = self.W_a.copy() if self._W_cnt == 0 else self._W_sum + self.W_a
+            self._W_cnt += 1
+            if self.task_k == ac.learn_window[1] - 1:
+                self.W_a = self._W_sum / self._W_cnt
+                self._W_cnt = 0
         return ut
 
     def _rank_check(self):
@@ -374,6 +385,9 @@ class LHLController:
 
     def save(self, path):
         """Write the whole controller state (weights, anchors, Fisher, replay, counters, RNG)."""
+        from pathlib import Path
+
+        Path(path).parent.mkdir(parents=True, exist_ok=True)
         s = self.state_dict()
         flat = {}
         for k, v in s.items():

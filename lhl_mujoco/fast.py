@@ -43,7 +43,7 @@ _KNOWN = {
     "CriticConfig": {"kind", "hidden", "activation", "input_bias", "init_range", "output_init_range", "law", "alpha_J",
                      "hidden_law", "B", "k_v", "inner_iterations", "inner_td", "replay", "replay_capacity",
                      "replay_tolerance", "replay_gate", "replay_rho", "lspe_eta", "lspe_delta", "ewc", "lambda_w",
-                     "lambda_v", "ewc_decay", "rank_every"},
+                     "lambda_v", "ewc_decay", "rank_every", "learn_only_with_noise"},
     "ActorConfig": {"kind", "hidden", "activation", "input_bias", "init_range", "output_init_range", "alpha_u",
                     "hidden_law", "B", "k_v", "greedy", "error_clip", "learn_window", "consolidation", "lambda_a",
                     "consolidation_decay", "consolidation_form"},
@@ -128,41 +128,76 @@ def _mlp_forward(X, Vs, nl, acts, bias, H, A):
 
 
 @njit(**_JIT)
+def _dot_rr(A, i, B, j, n):
+    """sum_k A[i, k] B[j, k], k < n, with four interleaved partial sums (a fixed summation
+    order; rows are indexed, not sliced: a row view costs a reference count per call)."""
+    s0 = 0.0
+    s1 = 0.0
+    s2 = 0.0
+    s3 = 0.0
+    k = 0
+    while k + 4 <= n:
+        s0 += A[i, k] * B[j, k]
+        s1 += A[i, k + 1] * B[j, k + 1]
+        s2 += A[i, k + 2] * B[j, k + 2]
+        s3 += A[i, k + 3] * B[j, k + 3]
+        k += 4
+    while k < n:
+        s0 += A[i, k] * B[j, k]
+        k += 1
+    return (s0 + s1) + (s2 + s3)
+
+
+@njit(**_JIT)
+def _dot_rv(A, i, v, n):
+    """sum_k A[i, k] v[k], k < n, as :func:`_dot_rr`."""
+    s0 = 0.0
+    s1 = 0.0
+    s2 = 0.0
+    s3 = 0.0
+    k = 0
+    while k + 4 <= n:
+        s0 += A[i, k] * v[k]
+        s1 += A[i, k + 1] * v[k + 1]
+        s2 += A[i, k + 2] * v[k + 2]
+        s3 += A[i, k + 3] * v[k + 3]
+        k += 4
+    while k < n:
+        s0 += A[i, k] * v[k]
+        k += 1
+    return (s0 + s1) + (s2 + s3)
+
+
+@njit(**_JIT)
 def _chol(M, Lf):
-    """Lower Cholesky factor of M into Lf; False if M is not positive definite."""
+    """Lower Cholesky factor of M into Lf (row-wise Cholesky-Crout, dot products of
+    contiguous rows); False if M is not positive definite."""
     n = M.shape[0]
     for j in range(n):
-        s = M[j, j]
-        for k in range(j):
-            s -= Lf[j, k] * Lf[j, k]
+        s = M[j, j] - _dot_rr(Lf, j, Lf, j, j)
         if not s > 0.0:
             return False
         ljj = math.sqrt(s)
         Lf[j, j] = ljj
         for i in range(j + 1, n):
-            t = M[i, j]
-            for k in range(j):
-                t -= Lf[i, k] * Lf[j, k]
-            Lf[i, j] = t / ljj
-        for i in range(j):
-            Lf[i, j] = 0.0
+            Lf[i, j] = (M[i, j] - _dot_rr(Lf, i, Lf, j, j)) / ljj
+        for i in range(j + 1, n):
+            Lf[j, i] = 0.0
     return True
 
 
 @njit(**_JIT)
 def _chol_solve(Lf, r, out):
-    """out = (Lf Lf^T)^-1 r (forward then back substitution)."""
+    """out = (Lf Lf^T)^-1 r (forward substitution by row dots, back substitution by
+    column axpys on the rows of Lf)."""
     n = r.shape[0]
     for i in range(n):
-        s = r[i]
-        for k in range(i):
-            s -= Lf[i, k] * out[k]
-        out[i] = s / Lf[i, i]
+        out[i] = (r[i] - _dot_rv(Lf, i, out, i)) / Lf[i, i]
     for i in range(n - 1, -1, -1):
-        s = out[i]
-        for k in range(i + 1, n):
-            s -= Lf[k, i] * out[k]
-        out[i] = s / Lf[i, i]
+        yi = out[i] / Lf[i, i]
+        out[i] = yi
+        for k in range(i):
+            out[k] -= Lf[i, k] * yi
 
 
 @njit(**_JIT)
@@ -469,8 +504,63 @@ def _utility(X, n, u, Q, R):
 
 # ----------------------------------------------------------------------------- LSPE critic
 @njit(**_JIT)
+def _lspe_critic(phi, dphi, L, w_c, Sff, Sfd, SfL, n_eff, rho, delta, eta, n_inner,
+                 ewc_observe, acc_c, ewc_on, lam_w, F_c, anchor_c):
+    """Sums, preconditioner, Cholesky and the 1 + L inner steps of _learn_critic_lspe; returns
+    (n_eff, iterations) or (n_eff, -1) when the Cholesky factorisation fails."""
+    p = phi.shape[0]
+    for i in range(p):
+        pi = phi[i]
+        for j in range(p):
+            Sff[i, j] = rho * Sff[i, j] + pi * phi[j]
+            Sfd[i, j] = rho * Sfd[i, j] + pi * dphi[j]
+        SfL[i] = rho * SfL[i] + pi * L
+    n_eff = rho * n_eff + 1.0
+    if ewc_observe:
+        for i in range(p):
+            for j in range(p):
+                acc_c[i, j] += dphi[i] * dphi[j]
+    M = Sff.copy()
+    dn = delta * n_eff
+    for i in range(p):
+        M[i, i] += dn
+    if ewc_on:
+        ln = lam_w * n_eff
+        for i in range(p):
+            for j in range(p):
+                M[i, j] += ln * F_c[i, j]
+    Lf = np.zeros((p, p))
+    if not _chol(M, Lf):
+        return n_eff, -1
+    r = np.empty(p)
+    step = np.empty(p)
+    dw = np.empty(p)
+    iters = 0
+    prev = np.inf
+    for it in range(1 + n_inner):
+        if ewc_on:
+            for i in range(p):
+                dw[i] = w_c[i] - anchor_c[i]
+        for i in range(p):
+            r[i] = SfL[i] + _dot_rv(Sfd, i, w_c, p)
+            if ewc_on:
+                r[i] = r[i] - n_eff * (lam_w * _dot_rv(F_c, i, dw, p))
+        _chol_solve(Lf, r, step)
+        size = 0.0
+        for i in range(p):
+            size += step[i] * step[i]
+        if size > prev:
+            break
+        prev = size
+        for i in range(p):
+            w_c[i] = w_c[i] + eta * step[i]
+        iters += 1
+    return n_eff, iters
+
+
+@njit(**_JIT)
 def learn_lspe_kernel(x, xd, u, x1, xd1, g, Q, R, R_inv, gamma, K0, residual,
-                      iu0, iu1, quad_const, w_c, Sff, Sfd, SfL, n_eff, rho, delta, eta, n_inner,
+                      iu0, iu1, quad_const, w_c, Sff, Sfd, SfL, n_eff, rho, delta, eta, n_inner, critic_on,
                       ewc_observe, acc_c, ewc_on, lam_w, F_c, anchor_c,
                       implicit, W_a, Va, nla, acts_a, bias_a, Ha, Aa, B_a, sign_a, form_a,
                       learn, alpha_u, error_clip, cons_observe, acc_a, cons_mode, F_a, W_star, lam_a, k_v_a,
@@ -503,58 +593,13 @@ def learn_lspe_kernel(x, xd, u, x1, xd1, g, Q, R, R_inv, gamma, K0, residual,
         dphi[f] = gamma * (z1[iu0[f]] * z1[iu1[f]]) - phi[f]
         E0 += dphi[f] * w_c[f]
     E0 = L + E0
-    for i in range(p):
-        pi = phi[i]
-        for j in range(p):
-            Sff[i, j] = rho * Sff[i, j] + pi * phi[j]
-            Sfd[i, j] = rho * Sfd[i, j] + pi * dphi[j]
-        SfL[i] = rho * SfL[i] + pi * L
-    n_eff = rho * n_eff + 1.0
-    if ewc_observe:
-        for i in range(p):
-            for j in range(p):
-                acc_c[i, j] += dphi[i] * dphi[j]
-    M = Sff.copy()
-    dn = delta * n_eff
-    for i in range(p):
-        M[i, i] += dn
-    if ewc_on:
-        ln = lam_w * n_eff
-        for i in range(p):
-            for j in range(p):
-                M[i, j] += ln * F_c[i, j]
-    Lf = np.zeros((p, p))
-    if not _chol(M, Lf):
-        return E0, 0, n_eff, 0.0, 0.0, 1
-    r = np.empty(p)
-    step = np.empty(p)
-    dw = np.empty(p)
     iters = 0
-    prev = np.inf
-    for it in range(1 + n_inner):
-        if ewc_on:
-            for i in range(p):
-                dw[i] = w_c[i] - anchor_c[i]
-        for i in range(p):
-            s = 0.0
-            for j in range(p):
-                s += Sfd[i, j] * w_c[j]
-            r[i] = SfL[i] + s
-            if ewc_on:
-                fg = 0.0
-                for j in range(p):
-                    fg += F_c[i, j] * dw[j]
-                r[i] = r[i] - n_eff * (lam_w * fg)
-        _chol_solve(Lf, r, step)
-        size = 0.0
-        for i in range(p):
-            size += step[i] * step[i]
-        if size > prev:
-            break
-        prev = size
-        for i in range(p):
-            w_c[i] = w_c[i] + eta * step[i]
-        iters += 1
+    if critic_on:  # else: critic.learn_only_with_noise outside the noise window (D21)
+        n_eff, ok = _lspe_critic(phi, dphi, L, w_c, Sff, Sfd, SfL, n_eff, rho, delta, eta, n_inner,
+                                 ewc_observe, acc_c, ewc_on, lam_w, F_c, anchor_c)
+        if ok < 0:
+            return E0, 0, n_eff, 0.0, 0.0, 1
+        iters = ok
     _actor_step(X, X1, u, n, g, w_c, iu0, iu1, quad_const, implicit, Va, -1, acts_a, bias_a, Ha, Aa,
                 R, R_inv, gamma, K0, residual, W_a, Va, nla, acts_a, bias_a, Ha, Aa, B_a, sign_a, form_a,
                 learn, alpha_u, error_clip, cons_observe, acc_a, cons_mode, F_a, W_star, lam_a, k_v_a, ut)
@@ -574,7 +619,7 @@ def _replay_forward(Xs, Vc, nlc, acts_c, bias_c, Hs):
 
 @njit(**_JIT)
 def learn_gradient_kernel(x, xd, u, x1, xd1, g, Q, R, R_inv, gamma, K0, residual,
-                          w_c, Vc, nlc, acts_c, bias_c, B_c, alpha_J, k_v_c, form_c, n_inner, recompute,
+                          w_c, Vc, nlc, acts_c, bias_c, B_c, alpha_J, k_v_c, form_c, n_inner, recompute, critic_on,
                           use_replay, Xp, Xn, Lj, replay_on, tol, Hc, Ac, Hp, Hn,
                           W_a, Va, nla, acts_a, bias_a, Ha, Aa, B_a, sign_a, form_a,
                           learn, alpha_u, error_clip, cons_observe, acc_a, cons_mode, F_a, W_star, lam_a, k_v_a,
@@ -601,7 +646,7 @@ def learn_gradient_kernel(x, xd, u, x1, xd1, g, Q, R, R_inv, gamma, K0, residual
     dphij = np.empty((l, p))
     E = 0.0
     E0 = 0.0
-    for it in range(1 + n_inner):
+    for it in range(1 + n_inner if critic_on else 1):
         if it == 0 or recompute:
             _mlp_forward(X, Vc, nlc, acts_c, bias_c, H0, Ac)
             _mlp_forward(X1, Vc, nlc, acts_c, bias_c, Hc, Ac)
@@ -621,6 +666,8 @@ def learn_gradient_kernel(x, xd, u, x1, xd1, g, Q, R, R_inv, gamma, K0, residual
                     Ej[j] = Lj[j] + s
             if it == 0:
                 E0 = E
+        if not critic_on:  # critic.learn_only_with_noise outside the noise window (D21)
+            break
         # output layer (21): w -= alpha (dphi E / (|dphi|^2 + 1) + sum_j dphi_j E_j / (|dphi_j|^2 + 1))
         nn = 0.0
         for f in range(p):
@@ -686,7 +733,7 @@ def learn_gradient_kernel(x, xd, u, x1, xd1, g, Q, R, R_inv, gamma, K0, residual
                         V[r, c] = V[r, c] + D[r, c]
     # admission to the replay stack (19)-(22), with the updated weights
     admit = False
-    if replay_on:
+    if replay_on and critic_on:
         _mlp_forward(X, Vc, nlc, acts_c, bias_c, H0, Ac)
         _mlp_forward(X1, Vc, nlc, acts_c, bias_c, Hc, Ac)
         v = np.empty(p)
@@ -835,28 +882,30 @@ class FastStep:
         if self.lspe:
             S, ew = ctrl.sums, ctrl.critic_ewc
             ewc_on = ew.active and cc.lambda_w > 0
+            critic_on = not (getattr(cc, "learn_only_with_noise", False) and not ctrl._noise_active())
             E0, iters, n_eff, cn, an, status = learn_lspe_kernel(
                 x, xd, u, x1, xd1, g, ctrl.Q, ctrl.R, self.R_inv, float(cfg.gamma), ctrl.K0, self.residual,
                 self.iu0, self.iu1, self.quad_const, ctrl.w_c, S.Sff, S.Sfd, S.SfL, float(S.n_eff), S.rho,
-                float(cc.lspe_delta), float(cc.lspe_eta), int(cc.inner_iterations),
+                float(cc.lspe_delta), float(cc.lspe_eta), int(cc.inner_iterations), critic_on,
                 bool(cc.ewc), ew.acc[0].sum, ewc_on, float(cc.lambda_w), ew.fisher[0],
                 ew.anchors[0] if ewc_on else self.dummy1, self.implicit, *actor, lim, ut)
             S.n_eff = n_eff
-            if cc.ewc:
+            if cc.ewc and critic_on:
                 ew.acc[0].count += 1
             if status == 1:
                 raise np.linalg.LinAlgError("Matrix is not positive definite")
         else:
             buf = ctrl.buffer
             Xp, Xn, Lj = buf.samples()
+            critic_on = not (getattr(cc, "learn_only_with_noise", False) and not ctrl._noise_active())
             use_replay = cc.replay and buf.size > 0 and not (cc.replay_gate == "full-rank" and ctrl._rank[0] < ctrl.cfeat.dim)
             E0, Lu, admit, cn, an, status = learn_gradient_kernel(
                 x, xd, u, x1, xd1, g, ctrl.Q, ctrl.R, self.R_inv, float(cfg.gamma), ctrl.K0, self.residual,
                 ctrl.w_c, tuple(ctrl.cfeat.weights), self.nlc, self.acts_c, self.bias_c, tuple(ctrl.B_c),
-                float(cc.alpha_J), float(cc.k_v), self.form_c, int(cc.inner_iterations), cc.inner_td == "recompute",
+                float(cc.alpha_J), float(cc.k_v), self.form_c, int(cc.inner_iterations), cc.inner_td == "recompute", critic_on,
                 bool(use_replay), Xp, Xn, Lj, bool(cc.replay), float(buf.tolerance), self.Hc, self.Ac, self.Hp, self.Hn,
                 *actor, lim, ut)
-            iters = 1 + cc.inner_iterations
+            iters = 1 + cc.inner_iterations if critic_on else 0
             if admit:
                 i = buf.next_slot
                 buf.X_prev[i] = np.concatenate([x - xd, xd])

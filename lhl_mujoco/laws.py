@@ -157,6 +157,24 @@ def lspe_step(w, chol, b, C, eta: float, ewc_grad=None):
     return w + eta * step, step
 
 
+def stable_cholesky(M):
+    """Lower Cholesky factor of the symmetric PSD ``M``, adding the smallest jitter
+    (1e-12, 1e-11, ... times the mean diagonal) that makes it numerically positive definite:
+    with a tiny ridge the sums can be singular to rounding in unexcited directions."""
+    try:
+        return np.linalg.cholesky(M)
+    except np.linalg.LinAlgError:
+        pass
+    scale = max(float(np.trace(M)) / len(M), 1e-300)
+    eye = np.eye(len(M))
+    for k in range(12, 0, -1):
+        try:
+            return np.linalg.cholesky(M + (10.0 ** -k) * scale * eye)
+        except np.linalg.LinAlgError:
+            continue
+    raise np.linalg.LinAlgError("critic normal matrix is not positive definite even with jitter")
+
+
 # --------------------------------------------------------------------------- consolidation
 def ewc_grad_vector(F, w, w_star, lam: float):
     """lambda F (w - w*): the gradient of (lambda/2) |w - w*|^2_F, eqs (31)-(32), F (p, p)."""

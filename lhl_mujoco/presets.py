@@ -48,10 +48,10 @@ NO_LHL = PAPER_LIFELONG.replace(name="no-lhl", **{"critic.ewc": False, "critic.i
 STABLE = ControllerConfig(
     name="stable",
     gamma=0.99, Q=(1.0, 1.0, 1.0, 1.0), R=(1e-4, 1e-4),
-    policy="residual", noise_std=3.0, noise_steps=2000, noise_per_task=True,
+    policy="residual", noise_std=1.0, noise_steps=2000, noise_per_task=True,
     critic=CriticConfig(kind="quadratic", output_init_range=(0.0, 0.0), law="lspe", inner_iterations=10,
-                        replay=True, replay_rho=0.995, lspe_eta=0.5, lspe_delta=1e-3, ewc=False,
-                        lambda_w=0.05, rank_every=10),
+                        replay=True, replay_rho=0.995, lspe_eta=0.5, lspe_delta=1e-8, learn_only_with_noise=True,
+                        ewc=False, lambda_w=0.05, rank_every=10),
     actor=ActorConfig(hidden=(20, 20), activation="sigmoid", init_range=(-0.1, 0.1), output_init_range=(0.0, 0.0),
                       alpha_u=0.02, hidden_law="frozen", greedy="implicit", error_clip=3.0,
                       learn_window=(1000, 2000), consolidation=True, lambda_a=10.0,
@@ -68,6 +68,12 @@ PRESETS = {
         STABLE.replace(name="stable-actor-consolidation-only", **{"critic.inner_iterations": 0}),
         STABLE.replace(name="stable-replay-off", **{"critic.replay": False}),
         STABLE.replace(name="stable-paper-ewc", **{"critic.ewc": True}),
+        # round 1 of docs/science-notes.md: a ridge-biased critic (delta 1e-3 swamps the e-e features)
+        # that needed sigma = 3 noise; kept for comparison (D13)
+        STABLE.replace(name="stable-ridge", **{"noise_std": 3.0, "critic.lspe_delta": 1e-3, "critic.learn_only_with_noise": False}),
+        # round 3 of docs/science-notes.md: actor learns on task-local steps 500-1999 (not 1000-1999):
+        # task-1 RMS 0.232 -> 0.190 and a smaller seed spread, noise-free tail unchanged (0.110), so not STABLE
+        STABLE.replace(name="stable-early-actor", **{"actor.learn_window": (500, 2000)}),
     )
 }
 

@@ -29,6 +29,7 @@ def rollout(plant, controller, schedule, x0=None, *, label: str = "", seed: int 
     if schedule.n_state != n:
         raise ValueError(f"schedule references have {schedule.n_state} states but the plant has n={n}")
     xd = schedule.xd_array()
+    xd_next = schedule.xd_next_array()  # the reference each transition continues (differs at switches)
     task = schedule.task_array()
     x0 = PAPER_X0 if x0 is None else np.asarray(x0, float)
     X = np.full((K + 1, n), np.nan)
@@ -52,7 +53,7 @@ def rollout(plant, controller, schedule, x0=None, *, label: str = "", seed: int 
         if not hasattr(plant, "controlled_by"):
             raise ValueError(f"callback_route needs a MuJoCo plant, got {type(plant).__name__}")
         # the controller runs inside mj_step as MuJoCo's control callback, latched per sample
-        cb = stack.enter_context(plant.controlled_by(lambda t, x: controller.act(x, xd[k], xd[k + 1])))
+        cb = stack.enter_context(plant.controlled_by(lambda t, x: controller.act(x, xd[k], xd_next[k])))
     with stack:
             for k in range(K):
                 if k in switch and hasattr(controller, "task_switch"):
@@ -62,19 +63,19 @@ def rollout(plant, controller, schedule, x0=None, *, label: str = "", seed: int 
                         X[k + 1] = cb.step()
                         U[k] = cb.last_control
                     else:
-                        U[k] = controller.act(X[k], xd[k], xd[k + 1])
+                        U[k] = controller.act(X[k], xd[k], xd_next[k])
                         X[k + 1] = plant.step(U[k])
                     if not np.all(np.isfinite(X[k + 1])) or np.max(np.abs(X[k + 1])) > divergence_state:
                         raise FloatingPointError(f"state left |x| <= {divergence_state:g}: {X[k + 1]}")
                     if learn is not None:
-                        d = learn(X[k], xd[k], U[k], X[k + 1], xd[k + 1])
+                        d = learn(X[k], xd[k], U[k], X[k + 1], xd_next[k])
                         td[k] = d["td"]
                         ut[k] = d["u_tilde"]
                         ff[k] = d["feedforward"]
                         cn[k], an[k] = d["critic_norm"], d["actor_norm"]
                         rank[k], smin[k] = d["replay_rank"], d["replay_sigma_min"]
                         iters[k] = d["inner_iterations"]
-                except (ControllerDiverged, FloatingPointError) as exc:
+                except (ControllerDiverged, FloatingPointError, np.linalg.LinAlgError) as exc:
                     diverged_at, reason = k, str(exc)
                     X[k + 1:] = np.nan
                     U[k:] = np.nan

@@ -157,7 +157,7 @@ class StudyResult:
 
 
 def build_specs(kind: str, families, seeds, plant="mujoco", steps=None, restart_clock=True, model_path="",
-                g_source="analytic", callback_route=True, context=True, L_values=(0, 1, 3, 10)):
+                g_source="analytic", callback_route=True, context=True, L_values=(0, 1, 3, 10), backend=None):
     if kind == "lifelong":
         steps = tuple(steps or (3000, 3000, 4000))
     elif kind == "hybrid":
@@ -182,6 +182,8 @@ def build_specs(kind: str, families, seeds, plant="mujoco", steps=None, restart_
                 rows.append((f"{c} [{cost_preset}]", c, ()))
         fam_info[fam] = {"method": method, "baseline": baseline, "labels": [r[0] for r in rows], "cost_preset": cost_preset}
         for label, ctrl, ov in rows:
+            if backend and ctrl not in CONTEXT:
+                ov = tuple(ov) + (("backend", backend),)
             for s in seeds:
                 specs.append(RunSpec(label=label, controller=ctrl, seed=int(s), overrides=ov, cost_preset=cost_preset, **common))
     return specs, fam_info

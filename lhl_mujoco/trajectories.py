@@ -154,6 +154,20 @@ class ReferenceSchedule:
     def task_array(self) -> np.ndarray:
         return np.concatenate([np.full(t.steps, i, dtype=int) for i, t in enumerate(self.tasks)])
 
+    def xd_next_array(self) -> np.ndarray:
+        """x_d(k+1) as task(k) continues it, for k = 0..K-1: equal to xd_array()[k + 1] except
+        at the last step of a task, where it is that task's own next reference, not the new
+        task's.  A transition that straddles a switch therefore stays a transition of (6): the
+        reference jump is exogenous, and learning from it (TD error ~1e4) wrecks the critic."""
+        out = []
+        start = 0
+        for task in self.tasks:
+            k = np.arange(start + 1, start + task.steps + 1)
+            local = k - start if task.restart_clock else k
+            out.append(task.reference(local * self.dt))
+            start += task.steps
+        return np.concatenate(out, axis=0)
+
     def xd_array(self) -> np.ndarray:
         out = []
         start = 0

@@ -45,7 +45,7 @@ def test_repaired_hidden_laws_stay_bounded():
 def test_checkpoint_round_trip_continues_bit_identically(tmp_path, name):
     sched = paper_multitask((80, 80, 80))
     xd = sched.xd_array()
-    plant, ctrl = make(name, **({"critic.hidden_law": "normalized", "actor.hidden_law": "normalized"} if name != "stable" else {"actor.learn_window": (0, 1000)}))
+    plant, ctrl = make(name, **({"critic.hidden_law": "normalized", "actor.hidden_law": "normalized"} if name != "stable" else {"actor.learn_window": (50, 1000), "critic.lspe_delta": 1e-3}))
     x = plant.reset(np.array([0.0, 1.0, 1.0, 0.0]))
     for k in range(150):
         if k in sched.switch_steps:
@@ -152,3 +152,18 @@ def test_diverged_controller_raises_with_step():
     ctrl.w_c[:] = np.nan
     with pytest.raises(ControllerDiverged, match="NaN"):
         ctrl._check_divergence()
+
+
+def test_stable_preset_on_the_mujoco_arm_beats_u0_and_stays_bounded():
+    """The bar of issue 3: on the MuJoCo arm and the paper's reference (task 1 of Section IV-B),
+    `stable` stays bounded on every seed and tracks better than u0 alone."""
+    from lhl_mujoco.studies import RunSpec, run_spec
+
+    u0 = run_spec(RunSpec(label="u0", controller="u0", cost_preset="stable", seed=0, steps=(3000,)))
+    u0_rms = np.sqrt(np.mean(np.sum(u0.e[:-1] ** 2, 1)))
+    for seed in (0, 1, 2):
+        r = run_spec(RunSpec(label="stable", controller="stable", seed=seed, steps=(3000,)))
+        assert r.diverged_at is None
+        e = r.e[:-1]
+        assert np.sqrt(np.mean(np.sum(e**2, 1))) < u0_rms
+        assert np.sqrt(np.mean(np.sum(e[-1000:] ** 2, 1))) < 0.8 * np.sqrt(np.mean(np.sum(u0.e[-1001:-1] ** 2, 1)))

@@ -55,7 +55,8 @@ def test_metrics_json_holds_what_users_need(lifelong_run):
 def test_same_seed_gives_identical_metrics():
     spec = RunSpec(label="s", controller="stable", seed=3, plant="analytic", steps=(120, 120, 120))
     a, b = run_spec(spec), run_spec(spec)
-    assert np.array_equal(a.x, b.x) and np.array_equal(a.cost, b.cost)
+    assert np.array_equal(a.x, b.x, equal_nan=True) and np.array_equal(a.cost, b.cost, equal_nan=True)
+    assert a.diverged_at == b.diverged_at
 
 
 def test_baseline_and_method_share_plant_seed_and_noise():
@@ -138,9 +139,38 @@ def test_cli_presets_prints_a_preset_in_full(capsys):
 
 
 def test_hybrid_study_reports_convergence(tmp_path):
-    res = run_study("hybrid", ("stable",), seeds=(0,), workers=1, progress=False, plant="analytic", steps=(400,), context=False, L_values=(0, 10))
+    res = run_study("hybrid", ("stable",), seeds=(0,), workers=1, progress=False, plant="analytic", steps=(1000,), context=False, L_values=(0, 10))
     m = write_run(res, tmp_path, video=False)
     conv = m["summary"]["stable"]["convergence"]
     assert set(conv) == {"stable L=0", "stable L=10"}
-    assert conv["stable L=0"]["steps_to_baseline_level"]["n"] == 1
+    for c in conv.values():  # per-seed steps (None where the level is not reached and kept)
+        v = c["steps_to_baseline_level"]["values"]
+        assert len(v) == 1 and (v[0] is None or 0 <= v[0] < 1000)
     assert "Hybrid learning" in (tmp_path / "report.md").read_text()
+
+
+def test_scenario_on_another_arm(tmp_path):
+    """Any fully actuated MJCF: n, m from the model, g(x) from MuJoCo's mass matrix."""
+    from pathlib import Path
+
+    model = Path(__file__).resolve().parent.parent / "models" / "three_link_arm.xml"
+    p = tmp_path / "s3.toml"
+    p.write_text(f"""
+name = "three"
+[plant]
+model = "{model}"
+[controller]
+kp = 30.0   # the paper's 100 / 20 are discretely unstable on this lighter arm (kd dt |M^-1| > 2)
+kd = 3.0
+[[task]]
+reference = "sinusoid"
+amplitude = [0.5, 0.3, 0.2]
+steps = 100
+""")
+    sc = load_scenario(p)
+    assert (sc["n"], sc["m"], sc["g_source"]) == (6, 3, "mujoco")
+    assert len(sc["config"].Q) == 6 and len(sc["config"].R) == 3 and len(sc["x0"]) == 6
+    assert main(["run", str(p), "--out", str(tmp_path / "out"), "--quiet", "--workers", "1"]) == 0
+    m = json.loads((tmp_path / "out" / "metrics.json").read_text())
+    assert {r["label"] for r in m["runs"]} == {"stable", "u0"}
+    assert all(r["diverged_at"] is None for r in m["runs"])

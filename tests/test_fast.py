@@ -1,0 +1,182 @@
+"""The numba backend (lhl_mujoco/fast.py) against the numpy reference path.
+
+No timing assertions here: speed is measured by ``lhl-mujoco bench``."""
+import warnings
+
+import numpy as np
+import pytest
+
+from lhl_mujoco.bench import BENCH_OVERRIDES
+from lhl_mujoco.controller import LHLController
+from lhl_mujoco.plants import AnalyticPlant
+from lhl_mujoco.presets import get_preset
+from lhl_mujoco.trajectories import single_task
+
+PH = BENCH_OVERRIDES["paper-hybrid"]
+
+# The stable preset's lspe_delta = 1e-8 makes S_phiphi + delta I nearly singular on the first
+# steps of random data (condition ~1e10): two correct Cholesky implementations then differ by
+# ~cond * eps ~ 1e-6.  The exact-arithmetic checks use delta = 1e-3 (the 'stable-ridge' value);
+# 'stable-delta-1e-8' checks the preset as it is, at a tolerance that conditioning allows.
+WELL = {"critic.lspe_delta": 1e-3}
+VARIANTS = {
+    "stable": ("stable", WELL, 1e-10),
+    "stable-delta-1e-8": ("stable", {}, 1e-4),
+    "stable-L0": ("stable", dict(WELL, **{"critic.inner_iterations": 0}), 1e-10),
+    "stable-ewc": ("stable-paper-ewc", WELL, 1e-10),
+    "stable-explicit-measured": ("stable", dict(WELL, **{"actor.consolidation_form": "explicit", "actor.lambda_a": 0.5,
+                                                         "actor.greedy": "measured", "actor.hidden_law": "normalized"}), 1e-10),
+    "stable-replace-noclip": ("stable", dict(WELL, **{"policy": "replace", "u0_steps": 5, "actor.error_clip": float("inf")}), 1e-10),
+    "stable-critic-stops": ("stable", dict(WELL, **{"noise_steps": 20, "critic.learn_only_with_noise": True}), 1e-10),
+    "paper-hybrid-repaired": ("paper-hybrid", PH, 1e-10),
+    "paper-hybrid-critic-stops": ("paper-hybrid", dict(PH, **{"noise_steps": 20, "critic.learn_only_with_noise": True}), 1e-10),
+    "paper-hybrid-frozen-td": ("paper-hybrid", {"critic.hidden_law": "normalized", "actor.hidden_law": "normalized",
+                                                "critic.inner_iterations": 3}, 1e-10),
+    "paper-hybrid-literal": ("paper-hybrid", {}, 1e-10),
+    "paper-hybrid-gate-bias": ("paper-hybrid", dict(PH, **{"critic.replay_gate": "full-rank", "critic.input_bias": True,
+                                                           "actor.input_bias": True, "critic.activation": "tanh"}), 1e-10),
+}
+
+
+def _pair(preset, ov, seed=3):
+    plant = AnalyticPlant()
+    out = []
+    for be in ("numpy", "numba"):
+        cfg = get_preset(preset).replace(backend=be, **ov)
+        out.append(LHLController(cfg, plant.n, plant.m, plant.input_matrix, seed))
+    assert out[0]._fast is None and out[1]._fast is not None
+    return out
+
+
+def _close(a, b, rtol, what):
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    scale = max(np.max(np.abs(a)), 1e-12) if a.size else 1.0
+    err = np.max(np.abs(a - b)) / scale if a.size else 0.0
+    assert err <= rtol, f"{what}: relative difference {err:.3g} > {rtol:g}"
+
+
+def _state_close(c0, c1, rtol):
+    s0, s1 = c0.state_dict(), c1.state_dict()
+    assert s0.keys() == s1.keys()
+    for k in s0:
+        if k in ("config",):
+            continue
+        v0, v1 = s0[k], s1[k]
+        if v0 is None or isinstance(v0, str):
+            assert v0 == v1, k
+        else:
+            _close(v0, v1, rtol, k)
+
+
+@pytest.mark.parametrize("name", list(VARIANTS))
+def test_random_transitions_match_numpy(name):
+    """The same random transitions through both backends: every state array and diagnostic agrees."""
+    preset, ov, tol = VARIANTS[name]
+    c0, c1 = _pair(preset, ov)
+    rng = np.random.default_rng(7)
+    # the literal laws diverge at k = 2; delta 1e-8 on random data at k = 42 (both backends)
+    steps = {"paper-hybrid-literal": 2, "stable-delta-1e-8": 30}.get(name, 60)
+    for k in range(steps):
+        if k == steps // 2:
+            c0.task_switch()
+            c1.task_switch()
+            # put the actor inside its learning window for the second half
+            c0.task_k = c1.task_k = 1000 if c0.config.actor.learn_window else c0.task_k
+        x, xd, x1, xd1 = (rng.uniform(-1, 1, 4) for _ in range(4))
+        u0 = c0.act(x, xd)
+        u1 = c1.act(x, xd)
+        _close(u0, u1, tol, f"act at step {k}")
+        u = rng.uniform(-3, 3, 2)
+        d0 = c0.learn(x, xd, u, x1, xd1)
+        d1 = c1.learn(x, xd, u, x1, xd1)
+        assert d0.keys() == d1.keys()
+        for key in d0:
+            # u~ = u_hat - u* cancels (|u*| ~ 1e2 against |u~| <= clip): 1e-12 in w_c is ~1e-9 there
+            _close(d0[key], d1[key], max(tol, 1e-8) if key == "u_tilde" else tol, f"{key} at step {k}")
+        _state_close(c0, c1, tol)
+
+
+@pytest.mark.parametrize("preset", ["stable", "paper-hybrid"])
+def test_closed_loop_300_steps(preset):
+    ov = PH if preset == "paper-hybrid" else {}
+    xd = single_task(301).xd_array()
+    traj = []
+    for be in ("numpy", "numba"):
+        plant = AnalyticPlant()
+        ctrl = LHLController(get_preset(preset).replace(backend=be, **ov), plant.n, plant.m, plant.input_matrix, 0)
+        x = plant.reset(np.array([0.0, 1.0, 1.0, 0.0]))
+        xs, us = [x], []
+        for k in range(300):
+            u = ctrl.act(x, xd[k])
+            x1 = plant.step(u)
+            ctrl.learn(x, xd[k], u, x1, xd[k + 1])
+            xs.append(x1)
+            us.append(u)
+            x = x1
+        traj.append((np.array(xs), np.array(us), ctrl))
+    _close(traj[0][0], traj[1][0], 1e-8, "state trajectory")
+    _close(traj[0][1], traj[1][1], 1e-8, "control trajectory")
+    _state_close(traj[0][2], traj[1][2], 1e-8)
+
+
+@pytest.mark.parametrize("preset,ov", [("stable", WELL), ("paper-hybrid", PH)])
+def test_checkpoint_crosses_backends(tmp_path, preset, ov):
+    plant = AnalyticPlant()
+    rng = np.random.default_rng(1)
+    data = [tuple(rng.uniform(-1, 1, 4) for _ in range(4)) + (rng.uniform(-2, 2, 2),) for _ in range(40)]
+    for save_be, load_be in (("numpy", "numba"), ("numba", "numpy")):
+        a = LHLController(get_preset(preset).replace(backend=save_be, **ov), plant.n, plant.m, plant.input_matrix, 2)
+        for x, xd, x1, xd1, u in data[:20]:
+            a.act(x, xd)
+            a.learn(x, xd, u, x1, xd1)
+        path = a.save(tmp_path / f"{save_be}.npz")
+        b = LHLController.load(path, plant.input_matrix)
+        assert b.config.backend == save_be
+        # the same state, continued under the other backend
+        c = LHLController(b.config.replace(backend=load_be), plant.n, plant.m, plant.input_matrix, 2)
+        c.load_state_dict({**b.state_dict()})
+        assert (c._fast is not None) == (load_be == "numba")
+        for x, xd, x1, xd1, u in data[20:]:
+            _close(a.act(x, xd), c.act(x, xd), 1e-10, "act after load")
+            da, dc = a.learn(x, xd, u, x1, xd1), c.learn(x, xd, u, x1, xd1)
+            _close(da["td"], dc["td"], 1e-10, "td after load")
+        _state_close(a, c, 1e-10)
+
+
+def test_unsupported_option_falls_back_with_warning():
+    from lhl_mujoco import fast
+
+    cfg = get_preset("paper-lifelong").replace(backend="numba")  # MLP critic with EWC
+    fast._WARNED.clear()
+    plant = AnalyticPlant()
+    with pytest.warns(RuntimeWarning, match="critic.ewc"):
+        c = LHLController(cfg, plant.n, plant.m, plant.input_matrix, 0)
+    assert c._fast is None
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # one-time: no second warning
+        LHLController(cfg, plant.n, plant.m, plant.input_matrix, 0)
+
+
+def test_backend_validated():
+    with pytest.raises(ValueError, match="backend"):
+        get_preset("stable").replace(backend="cuda")
+    assert get_preset("stable").backend == "numpy"
+
+
+def test_divergence_and_bad_input_same_errors():
+    from lhl_mujoco.controller import ControllerDiverged
+
+    c0, c1 = _pair("paper-hybrid", {"critic.inner_iterations": 10})  # literal laws: diverge fast
+    rng = np.random.default_rng(0)
+    msgs = []
+    for c in (c0, c1):
+        r = np.random.default_rng(0)
+        with pytest.raises(ControllerDiverged) as ei:
+            for _ in range(200):
+                x, xd, x1, xd1 = (r.uniform(-1, 1, 4) for _ in range(4))
+                c.learn(x, xd, c.act(x, xd), x1, xd1)
+        msgs.append((ei.value.step, ei.value.what.split(" reached")[0].split(" became")[0]))
+        with pytest.raises(ValueError, match="NaN"):
+            c.act(np.array([np.nan, 0, 0, 0]), np.zeros(4))
+    assert msgs[0] == msgs[1]
+    del rng
