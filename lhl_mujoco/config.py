@@ -71,7 +71,7 @@ class CriticConfig:
     ewc_decay: float = 1.0
     rank_every: int = 1  # steps between online rank checks of the replay stack
     # True: the critic (sums and steps) learns only while the probing noise is on; without
-    # excitation the least-squares TD problem is ill-posed and a small lspe_delta lets P drift (D21)
+    # excitation the least-squares TD problem is ill-posed and a small lspe_delta lets P drift (D13)
     learn_only_with_noise: bool = False
 
     def __post_init__(self):
@@ -136,6 +136,19 @@ class ActorConfig:
     # from which the actor's output weights are averaged, and at the last step of learn_window W_a is
     # replaced by that average (the kept feed-forward is the mean of a noisy target, not the last iterate)
     average_from: int = -1
+    # approximate policy iteration (science-notes round 4): 0 = off (the per-step law (29)); else the
+    # task-local steps of learn_window (all steps if ()) are cut into evaluation blocks of pi_block steps;
+    # at the start of each block the critic's LSPE sums restart (they then describe one policy) and the
+    # critic holds its weights for the first pi_warmup samples; at the last step of the block the actor's
+    # output weights move to the batch least-squares fit of (29) over the block's samples,
+    # W <- W + pi_beta (W_ls - W), with the greedy targets u*_j (implicit form) recomputed from the stored
+    # X_a(k+1), G and u_applied with the block's final critic; pi_ridge: Marquardt ridge toward the current
+    # W (times diag of sum phi phi^T); with actor.consolidation the fit adds the Fisher-weighted pull
+    # lambda_a n F (W - W*) toward the previous task's W
+    pi_block: int = 0
+    pi_beta: float = 1.0
+    pi_ridge: float = 1e-6
+    pi_warmup: int = 0
 
     def __post_init__(self):
         object.__setattr__(self, "hidden", tuple(int(h) for h in self.hidden))
@@ -161,6 +174,12 @@ class ActorConfig:
             raise ValueError(f"ActorConfig.learn_window must be () or (start, stop) with 0 <= start < stop, got {self.learn_window!r}")
         _range(self, "init_range")
         _range(self, "output_init_range")
+        if int(self.pi_block) != self.pi_block or self.pi_block < 0 or int(self.pi_warmup) != self.pi_warmup \
+                or not 0 <= self.pi_warmup < max(self.pi_block, 1):
+            raise ValueError(f"ActorConfig.pi_block must be an integer >= 0 and pi_warmup in [0, pi_block), got {self.pi_block!r}, {self.pi_warmup!r}")
+        if not 0 < self.pi_beta <= 1:
+            raise ValueError(f"ActorConfig.pi_beta must be in (0, 1], got {self.pi_beta!r}")
+        _positive(self, "pi_ridge", allow_zero=True)
 
 
 @dataclass(frozen=True)
@@ -201,6 +220,8 @@ class ControllerConfig:
             v = getattr(self, n)
             if int(v) != v or v < 0:
                 raise ValueError(f"ControllerConfig.{n} must be an integer >= 0, got {v!r}")
+        if self.actor.pi_block and (self.actor.greedy != "implicit" or self.critic.law != "lspe" or self.actor.hidden_law != "frozen"):
+            raise ValueError("ActorConfig.pi_block > 0 needs actor.greedy='implicit', critic.law='lspe' and actor.hidden_law='frozen'")
         if self.actor.greedy == "implicit" and self.critic.kind != "quadratic":
             raise ValueError("ActorConfig.greedy='implicit' needs a quadratic critic (CriticConfig.kind='quadratic')")
 

@@ -83,6 +83,7 @@ class LHLController:
         self._rank = (0, 0.0)
         self._last = {}
         self._W_sum, self._W_cnt = None, 0  # actor.average_from: running sum of W_a in the window
+        self._pi_data = []  # actor.pi_block: (X_a, X_a(k+1), G, u_applied) of the current evaluation block
         self._fast = None  # backend='numba': the compiled hot path (lhl_mujoco/fast.py)
         if c.backend == "numba":
             from . import fast
@@ -165,13 +166,21 @@ class LHLController:
         X1 = self.augmented(np.asarray(x_next, float), np.asarray(xd_next, float))
         u = np.asarray(u, float)
         L = float(laws.utility(X[: self.n], u, self.Q, self.R))
+        pos = self._pi_position()
+        if pos == 0:  # a new evaluation block: the critic's sums restart on the current policy
+            self.sums = ReplaySums(self.cfeat.dim, self.sums.rho)
+            self._pi_data = []
         if c.critic.learn_only_with_noise and not self._noise_active():
             E, iters = float(laws.td_error(L, self.w_c, self.cfeat(X), self.cfeat(X1), c.gamma)[0]), 0
         elif c.critic.law == "lspe":
-            E, iters = self._learn_critic_lspe(X, X1, L)
+            E, iters = self._learn_critic_lspe(X, X1, L, hold=pos is not None and pos < c.actor.pi_warmup)
         else:
             E, iters = self._learn_critic_gradient(X, X1, L)
         ut = self._learn_actor(x, xd, X, X1, u)
+        if pos is not None:
+            self._pi_data.append((X, X1, self.G(np.asarray(x, float)), u.copy()))
+            if pos == c.actor.pi_block - 1:
+                self._pi_improve()
         if self.k % c.critic.rank_every == 0:
             self._rank = self._rank_check()
         diag = {
@@ -243,7 +252,7 @@ class LHLController:
             self.buffer.offer(X, X1, L, dphi_new, stack)
         return E0, 1 + cc.inner_iterations
 
-    def _learn_critic_lspe(self, X, X1, L):
+    def _learn_critic_lspe(self, X, X1, L, hold=False):
         """Least-squares TD critic (D13): sums of current + replayed samples, then 1 + L
         preconditioned steps, stopped early when a step grows."""
         cc = self.config.critic
@@ -254,6 +263,8 @@ class LHLController:
         if cc.ewc:
             self.critic_ewc.observe([dphi])
         S = self.sums
+        if hold:  # actor.pi_warmup: too few samples of the new policy to step on
+            return float(E0), 0
         if cc.lspe_ridge == "diagonal":
             M = S.Sff + np.diag(cc.lspe_delta * np.diag(S.Sff) + 1e-12 * S.n_eff)
         else:
@@ -296,7 +307,7 @@ class LHLController:
         u_hat = self.feedforward(X)  # (25): the actor's own output against u*
         u_pol = self.u0(X[: self.n]) + u_hat if c.policy == "residual" else u_hat
         ut = laws.actor_error(u_pol, u_star, ac.error_clip)
-        if not self._actor_learns() or ac.alpha_u == 0:
+        if not self._actor_learns() or ac.alpha_u == 0 or ac.pi_block > 0:
             return ut
         hs = self.afeat.forward(X)[0]
         prox = ac.consolidation and ac.consolidation_form == "proximal"
@@ -317,6 +328,38 @@ class LHLController:
                 self.W_a = self._W_sum / self._W_cnt
                 self._W_cnt = 0
         return ut
+
+    def _pi_position(self):
+        """actor.pi_block: the position of this step in its evaluation block, None outside blocks."""
+        ac = self.config.actor
+        N = ac.pi_block
+        if N <= 0:
+            return None
+        start, stop = ac.learn_window if ac.learn_window else (0, np.inf)
+        if not start <= self.task_k < stop:
+            return None
+        pos = (self.task_k - start) % N
+        if self.task_k - pos + N > stop:  # an incomplete last block is not used
+            return None
+        return int(pos)
+
+    def _pi_improve(self):
+        """Policy improvement at the end of an evaluation block: batch (29) toward the greedy targets
+        of the block's final critic, damped by pi_beta, Fisher-weighted pull toward the previous task."""
+        c, ac = self.config, self.config.actor
+        P = self.cfeat.to_matrix(self.w_c)
+        Phi, T = [], []
+        for X, X1, G, u in self._pi_data:
+            us, _ = laws.greedy_control_implicit_quadratic(P, X1, G, u, self.R, c.gamma)
+            base = self.u0(X[: self.n]) if c.policy == "residual" else 0.0
+            Phi.append(self.afeat.forward(X)[0][-1])
+            T.append(us - base)
+        cons = ac.consolidation and self.actor_ewc.active and ac.lambda_a > 0
+        F = self.actor_ewc.fisher[0] if cons else None
+        Ws = self.actor_ewc.anchors[0] if cons else None
+        W_ls = laws.actor_batch_fit(Phi, T, self.W_a, ac.pi_ridge, F, Ws, ac.lambda_a if cons else 0.0)
+        self.W_a = self.W_a + ac.pi_beta * (W_ls - self.W_a)
+        self._pi_data = []
 
     def _rank_check(self):
         if self.sums is not None:

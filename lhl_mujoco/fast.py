@@ -594,7 +594,7 @@ def learn_lspe_kernel(x, xd, u, x1, xd1, g, Q, R, R_inv, gamma, K0, residual,
         E0 += dphi[f] * w_c[f]
     E0 = L + E0
     iters = 0
-    if critic_on:  # else: critic.learn_only_with_noise outside the noise window (D21)
+    if critic_on:  # else: critic.learn_only_with_noise outside the noise window (D13)
         n_eff, ok = _lspe_critic(phi, dphi, L, w_c, Sff, Sfd, SfL, n_eff, rho, delta, eta, n_inner,
                                  ewc_observe, acc_c, ewc_on, lam_w, F_c, anchor_c)
         if ok < 0:
@@ -666,7 +666,7 @@ def learn_gradient_kernel(x, xd, u, x1, xd1, g, Q, R, R_inv, gamma, K0, residual
                     Ej[j] = Lj[j] + s
             if it == 0:
                 E0 = E
-        if not critic_on:  # critic.learn_only_with_noise outside the noise window (D21)
+        if not critic_on:  # critic.learn_only_with_noise outside the noise window (D13)
             break
         # output layer (21): w -= alpha (dphi E / (|dphi|^2 + 1) + sum_j dphi_j E_j / (|dphi_j|^2 + 1))
         nn = 0.0

@@ -141,6 +141,26 @@ def actor_consolidation_proximal(W, F, W_star, alpha_lambda: float):
     return np.linalg.solve(A, W + alpha_lambda * (F @ W_star))
 
 
+def actor_batch_fit(Phi, T, W, ridge: float = 0.0, F=None, W_star=None, lam: float = 0.0):
+    """Batch form of (29) for approximate policy iteration (science-notes round 4): the minimiser of
+
+        sum_j |W'^T phi_j - t_j|^2 + ridge |W' - W|^2_diag(Phi^T Phi) + lam n |W' - W*|^2_F,
+
+    i.e. (Phi^T Phi + ridge diag(Phi^T Phi) + lam n F) W' = Phi^T T + ridge diag(.) W + lam n F W*.
+    ``Phi`` (n, q) actor features, ``T`` (n, m) targets for u_hat, ``W`` (q, m) the current weights,
+    ``F`` (q, q) the actor Fisher and ``W_star`` its anchor (consolidation, D18)."""
+    Phi = np.asarray(Phi, float)
+    T = np.asarray(T, float)
+    A = Phi.T @ Phi
+    D = ridge * np.diag(np.diag(A))
+    A = A + D + 1e-12 * np.trace(A) / len(A) * np.eye(len(A))
+    b = Phi.T @ T + D @ W
+    if F is not None and lam > 0:
+        A = A + lam * len(Phi) * F
+        b = b + lam * len(Phi) * (F @ W_star)
+    return np.linalg.solve(A, b)
+
+
 # --------------------------------------------------------------------------- least-squares critic
 def lspe_step(w, chol, b, C, eta: float, ewc_grad=None):
     """One preconditioned TD step of the least-squares critic (issue 5, D13):

@@ -58,6 +58,10 @@ STABLE = ControllerConfig(
                       consolidation_form="proximal"),
 )
 
+STABLE_PI = STABLE.replace(
+    name="stable-pi", **{"actor.kind": "affine", "actor.learn_window": (0, 2000), "actor.pi_block": 1000,
+                         "actor.pi_warmup": 50, "actor.pi_ridge": 10.0, "actor.pi_beta": 0.5})
+
 PRESETS = {
     c.name: c
     for c in (
@@ -74,6 +78,11 @@ PRESETS = {
         # round 3 of docs/science-notes.md: actor learns on task-local steps 500-1999 (not 1000-1999):
         # task-1 RMS 0.232 -> 0.190 and a smaller seed spread, noise-free tail unchanged (0.110), so not STABLE
         STABLE.replace(name="stable-early-actor", **{"actor.learn_window": (500, 2000)}),
+        # round 4 of docs/science-notes.md: approximate policy iteration with an affine actor
+        # (evaluate 1000 steps on restarted LSPE sums, then a damped batch fit of (29) to the greedy
+        # targets); the evaluation is too ill-posed to reach the LQ gains, see the notes; not STABLE
+        STABLE_PI,
+        STABLE_PI.replace(name="stable-pi-no-lhl", **{"critic.inner_iterations": 0, "actor.consolidation": False}),
     )
 }
 

@@ -17,6 +17,61 @@ from .record import jsonable
 from .studies import CONTEXT, StudyResult, recost, versions, write_json
 
 DEVIATIONS = "docs/deviations.md"
+DEVIATIONS_PATH = Path(__file__).resolve().parent.parent / DEVIATIONS
+
+
+def deviation_titles() -> dict:
+    """{"D4": ("D4. Critic hidden-layer law ...", anchor)} from docs/deviations.md's headings."""
+    import re
+
+    if not DEVIATIONS_PATH.is_file():
+        return {}
+    out = {}
+    for title, num in re.findall(r"^### (D(\d+)\. .+)$", DEVIATIONS_PATH.read_text(), re.M):
+        anchor = re.sub(r"[^\w\- ]", "", title.lower()).replace(" ", "-")
+        out[f"D{num}"] = (title.replace("\\*", "*"), anchor)
+    return out
+
+
+def deviations_for(cfg, plant: str = "mujoco", restart_clock: bool = True) -> list[str]:
+    """The deviations (docs/deviations.md) in effect for one controller configuration."""
+    c, a = cfg.critic, cfg.actor
+    ids = ["D1", "D2", "D3", "D6", "D8", "D21", "D23", "D24"]
+    if restart_clock:
+        ids.append("D9")
+    if plant == "mujoco":
+        ids.append("D28")
+    if c.kind == "mlp" and c.hidden_law == "normalized":
+        ids.append("D4")
+    if a.kind == "mlp" and a.hidden_law == "normalized":
+        ids.append("D5")
+    if c.inner_td == "recompute" and c.law == "gradient":
+        ids.append("D7")
+    if "frozen" in (c.hidden_law if c.kind == "mlp" else "", a.hidden_law if a.kind == "mlp" else ""):
+        ids.append("D10")
+    if c.law == "gradient" and c.replay:
+        ids += ["D11", "D22"]
+    if c.kind == "quadratic":
+        ids.append("D12")
+    if c.law == "lspe":
+        ids.append("D13")
+    if c.ewc and c.kind == "mlp":
+        ids.append("D14")
+    if c.ewc and c.law == "lspe":
+        ids.append("D26")
+    if a.greedy == "implicit":
+        ids.append("D15")
+    if np.isfinite(a.error_clip):
+        ids.append("D16")
+    if a.learn_window or cfg.noise_per_task:
+        ids.append("D17")
+    if a.consolidation:
+        ids.append("D18")
+    if c.kind == "mlp" and c.hidden == (36,):
+        ids.append("D19")
+    if a.kind == "affine":
+        ids.append("D20")
+    return sorted(set(ids), key=lambda d: int(d[1:]))
 PAPER = {
     "task3_rms_reduction": "task-3 RMS tracking error -44 %",
     "task3_cost_reduction": "task-3 cost -31 %",
@@ -63,7 +118,12 @@ def hybrid_convergence(groups: dict, baseline: str, factor: float = 1.5, window:
             steps.append(steps_to_level(td, level, window=window) if level else None)
             own.append(steps_to_fraction_of_floor(td, factor, window, stay=True))
         if steps:
-            out[label] = {"steps_to_baseline_level": summarize(steps), "steps_to_own_floor": summarize(own)}
+            out[label] = {"steps_to_baseline_level": summarize(steps), "steps_to_own_floor": summarize(own), "per_seed": steps}
+    b = out.get(baseline, {}).get("per_seed")
+    for label, c in out.items():  # paired: seeds on which the variant reached the level sooner than the baseline
+        if b is not None and label != baseline:
+            pairs = [(v, w) for v, w in zip(c["per_seed"], b) if w is not None]
+            c["faster_than_baseline"] = {"n": len(pairs), "n_faster": sum(1 for v, w in pairs if v is not None and v < w)}
     return jsonable(out)
 
 
@@ -97,13 +157,18 @@ def build_metrics(result: StudyResult, command: str = "") -> dict:
                      "seeds": sorted({s.seed for s in result.specs}), "configs": configs, "runs": runs, "summary": summary})
 
 
+def _faster(c) -> str:
+    fb = c.get("faster_than_baseline")
+    return f"{fb['n_faster']}/{fb['n']}" if fb else ""
+
+
 def _pm(s, spec=".3f"):
     if not s or s.get("mean") is None:
         return "n/a"
     return f"{s['mean']:{spec}} ± {s['sd']:{spec}}"
 
 
-def build_report(result: StudyResult, metrics: dict, figs: list, video: str | None) -> str:
+def build_report(result: StudyResult, metrics: dict, figs: list, video: str | None, out=None) -> str:
     opts = result.options
     seeds = metrics["seeds"]
     v = metrics["versions"]
@@ -111,7 +176,7 @@ def build_report(result: StudyResult, metrics: dict, figs: list, video: str | No
     if metrics.get("command"):
         L += ["Reproduce with:", "", f"    {metrics['command']}", ""]
     L += [f"Plant `{opts.get('plant', 'mujoco')}`, seeds {seeds}, lhl_mujoco {v['lhl_mujoco']}, mujoco {v['mujoco']}.",
-          f"Every known departure from the paper is listed in [{DEVIATIONS}](../{DEVIATIONS}) (links below work from the repository root).", ""]
+          "Every known departure from the paper is listed in docs/deviations.md; the ones in effect for each controller are linked at the end.", ""]
     if result.kind == "lifelong":
         clock = "restarted at each task's onset" if opts.get("restart_clock", True) else "global, as printed"
         L += [f"Reference clock: **{clock}**. As printed, eq (41) uses the global time, so by k = 3000 the reference has "
@@ -138,9 +203,10 @@ def build_report(result: StudyResult, metrics: dict, figs: list, video: str | No
                   f"(100 steps) of |E_TD| falls and stays below 1.5x the floor of `{entry['baseline']}` (same seed; floor = median of "
                   "the moving RMS over the last fifth of the phase), and until it falls and stays below 1.5x its own floor. "
                   "A missing value means the level was not reached (and kept) within the phase.", "",
-                  "| variant | steps to baseline's level | steps to own floor |", "|---|---|---|"]
+                  "| variant | steps to baseline's level | steps to own floor | seeds faster than baseline |", "|---|---|---|---|"]
             for lab, c in entry["convergence"].items():
-                L.append(f"| {lab} | {_pm(c['steps_to_baseline_level'], '.0f')} (n={c['steps_to_baseline_level']['n']}) | {_pm(c['steps_to_own_floor'], '.0f')} |")
+                L.append(f"| {lab} | {_pm(c['steps_to_baseline_level'], '.0f')} (n={c['steps_to_baseline_level']['n']}) | "
+                         f"{_pm(c['steps_to_own_floor'], '.0f')} | {_faster(c)} |")
             L.append("")
         L += ["### Per task (mean ± sd over seeds)", "",
               "| controller | task | RMS ‖e‖ | noise-free tail RMS (last 1000) | cost | diverged |", "|---|---|---|---|---|---|"]
@@ -160,6 +226,18 @@ def build_report(result: StudyResult, metrics: dict, figs: list, video: str | No
     if video:
         L += ["## Video", "", f"[{Path(video).name}]({Path(video).name}): the MuJoCo arm with a translucent ghost of the "
               "reference pose, method and baseline side by side, a few seconds around each task switch.", ""]
+    titles = deviation_titles()
+    if titles:
+        import os
+
+        link = os.path.relpath(DEVIATIONS_PATH, Path(out).resolve()) if out is not None else str(DEVIATIONS_PATH)
+        L += ["## Deviations from the paper in effect", ""]
+        for label, cfgd in metrics["configs"].items():
+            from .config import ControllerConfig
+
+            ids = deviations_for(ControllerConfig.from_dict(cfgd), opts.get("plant", "mujoco"), opts.get("restart_clock", True))
+            L.append(f"- `{label}`: " + ", ".join(f"[{d}]({link}#{titles[d][1]})" for d in ids if d in titles))
+        L += ["", "Titles: " + "; ".join(titles[d][0] for d in sorted(titles, key=lambda d: int(d[1:]))), ""]
     L += ["## Configurations", "", "Every learning controller's configuration is printed in full in `metrics.json` (`configs`)."]
     return "\n".join(L) + "\n"
 
@@ -190,7 +268,7 @@ def write_run(result: StudyResult, out, video: bool = True, command: str = "") -
     vid = None
     if video:
         vid = render_video(result, out)
-    (out / "report.md").write_text(build_report(result, metrics, [str(f) for f in figs], vid))
+    (out / "report.md").write_text(build_report(result, metrics, [str(f) for f in figs], vid, out))
     return metrics
 
 
