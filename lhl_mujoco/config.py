@@ -34,6 +34,17 @@ def _positive(obj, name, allow_zero=False):
         raise ValueError(f"{type(obj).__name__}.{name} must be a finite {'non-negative' if allow_zero else 'positive'} number, got {v!r}")
 
 
+def _normalize_network_fields(obj):
+    """Tuples for the network fields of a frozen config (TOML and JSON give lists); one
+    activation name stands for every hidden layer.  Returns the activations."""
+    object.__setattr__(obj, "hidden", tuple(int(h) for h in obj.hidden))
+    act = (obj.activation,) * len(obj.hidden) if isinstance(obj.activation, str) else tuple(obj.activation)
+    object.__setattr__(obj, "activation", act)
+    object.__setattr__(obj, "init_range", tuple(obj.init_range))
+    object.__setattr__(obj, "output_init_range", tuple(obj.output_init_range))
+    return act
+
+
 def _range(obj, name):
     v = getattr(obj, name)
     if len(v) != 2 or not (np.isfinite(v[0]) and np.isfinite(v[1]) and v[0] <= v[1]):
@@ -75,11 +86,7 @@ class CriticConfig:
     learn_only_with_noise: bool = False
 
     def __post_init__(self):
-        object.__setattr__(self, "hidden", tuple(int(h) for h in self.hidden))
-        act = (self.activation,) * len(self.hidden) if isinstance(self.activation, str) else tuple(self.activation)
-        object.__setattr__(self, "activation", act)
-        object.__setattr__(self, "init_range", tuple(self.init_range))
-        object.__setattr__(self, "output_init_range", tuple(self.output_init_range))
+        act = _normalize_network_fields(self)
         _choice(self, "kind", CRITIC_KINDS)
         _choice(self, "law", CRITIC_LAWS)
         _choice(self, "hidden_law", HIDDEN_LAWS)
@@ -151,11 +158,7 @@ class ActorConfig:
     pi_warmup: int = 0
 
     def __post_init__(self):
-        object.__setattr__(self, "hidden", tuple(int(h) for h in self.hidden))
-        act = (self.activation,) * len(self.hidden) if isinstance(self.activation, str) else tuple(self.activation)
-        object.__setattr__(self, "activation", act)
-        object.__setattr__(self, "init_range", tuple(self.init_range))
-        object.__setattr__(self, "output_init_range", tuple(self.output_init_range))
+        act = _normalize_network_fields(self)
         _choice(self, "consolidation_form", CONSOLIDATION_FORMS)
         if self.average_from != -1 and (int(self.average_from) != self.average_from or not self.learn_window
                                         or not self.learn_window[0] <= self.average_from < self.learn_window[1]):

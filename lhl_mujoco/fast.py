@@ -425,27 +425,42 @@ def _actor_step(X, X1, u, n, g, P_or_w, iu0, iu1, quad_const, implicit, Vc, nlc,
             V = Va[li]
             Bm = B_a[li]
             a_in, b = V.shape
-            h = Ha[li]
-            hh = 0.0
-            for r in range(a_in):
-                hh += h[r] * h[r]
-            scale = 1.0 / (1.0 + hh) if form_a == 1 else 1.0
-            tgt = np.empty(b)
+            be = np.empty(b)
             for c in range(b):
-                s = 0.0
-                for r in range(a_in):
-                    s += V[r, c] * h[r]
-                be = 0.0
+                acc = 0.0
                 for k in range(m):
-                    be += Bm[c, k] * ut[k]
-                tgt[c] = s + k_v_a * be
-            coef = sign_a * scale
+                    acc += Bm[c, k] * ut[k]
+                be[c] = k_v_a * acc
+            D = _hidden_delta(V, Ha[li], be, form_a, sign_a)
             for r in range(a_in):
                 for c in range(b):
-                    V[r, c] = V[r, c] + coef * (h[r] * tgt[c])
+                    V[r, c] = V[r, c] + D[r, c]
     for i in range(q):
         for c in range(m):
             W_a[i, c] = Wn[i, c]
+
+
+@njit(**_JIT)
+def _hidden_delta(V, h, be, form, sign):
+    """The direct term of the hidden-layer laws (21)/(29)/(35)/(37):
+    sign * scale * h (V^T h + be)^T, scale = 1/(1 + |h|^2) for the normalised form (1), else 1."""
+    a_in, b = V.shape
+    hh = 0.0
+    for r in range(a_in):
+        hh += h[r] * h[r]
+    scale = 1.0 / (1.0 + hh) if form == 1 else 1.0
+    tgt = np.empty(b)
+    for c in range(b):
+        acc = 0.0
+        for r in range(a_in):
+            acc += V[r, c] * h[r]
+        tgt[c] = acc + be[c]
+    coef = sign * scale
+    D = np.empty((a_in, b))
+    for r in range(a_in):
+        for c in range(b):
+            D[r, c] = coef * (h[r] * tgt[c])
+    return D
 
 
 @njit(**_JIT)
@@ -696,22 +711,10 @@ def learn_gradient_kernel(x, xd, u, x1, xd1, g, Q, R, R_inv, gamma, K0, residual
                 V = Vc[li]
                 Bv = B_c[li]
                 a_in, b = V.shape
-                h = Hc[li]
-                hh = 0.0
-                for r in range(a_in):
-                    hh += h[r] * h[r]
-                scale = 1.0 / (1.0 + hh) if form_c == 1 else 1.0
-                tgt = np.empty(b)
+                be = np.empty(b)
                 for c in range(b):
-                    s = 0.0
-                    for r in range(a_in):
-                        s += V[r, c] * h[r]
-                    tgt[c] = s + k_v_c * (Bv[c] * E)
-                D = np.empty((a_in, b))
-                coef = -1.0 * scale
-                for r in range(a_in):
-                    for c in range(b):
-                        D[r, c] = coef * (h[r] * tgt[c])
+                    be[c] = k_v_c * (Bv[c] * E)
+                D = _hidden_delta(V, Hc[li], be, form_c, -1.0)
                 if l > 0:
                     sj = np.empty(l)
                     for j in range(l):

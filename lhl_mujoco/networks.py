@@ -23,6 +23,16 @@ import numpy as np
 ACTIVATIONS = ("sigmoid", "tanh", "linear", "square")
 
 
+def _checked_input(X, dim_in: int, constant: bool):
+    """X as floats with its last dimension checked, and a constant 1 appended if asked."""
+    X = np.asarray(X, dtype=float)
+    if X.shape[-1] != dim_in:
+        raise ValueError(f"network input must have {dim_in} entries, got shape {X.shape}")
+    if constant:
+        X = np.concatenate([X, np.ones(X.shape[:-1] + (1,))], axis=-1)
+    return X
+
+
 def activate(name: str, a: np.ndarray) -> np.ndarray:
     if name == "sigmoid":
         return 1.0 / (1.0 + np.exp(-np.clip(a, -500.0, 500.0)))
@@ -79,12 +89,7 @@ class MLPFeatures:
         return self.weights[-1].shape[1]
 
     def _input(self, X):
-        X = np.asarray(X, dtype=float)
-        if X.shape[-1] != self.dim_in:
-            raise ValueError(f"network input must have {self.dim_in} entries, got shape {X.shape}")
-        if self.input_bias:
-            X = np.concatenate([X, np.ones(X.shape[:-1] + (1,))], axis=-1)
-        return X
+        return _checked_input(X, self.dim_in, self.input_bias)
 
     def forward(self, X):
         """Inputs of every layer plus the output: [h_0, h_1, ..., h_{N-1}] and pre-activations."""
@@ -143,10 +148,7 @@ class AffineFeatures:
         return self.dim_in + 1
 
     def __call__(self, X):
-        X = np.asarray(X, dtype=float)
-        if X.shape[-1] != self.dim_in:
-            raise ValueError(f"network input must have {self.dim_in} entries, got shape {X.shape}")
-        return np.concatenate([X, np.ones(X.shape[:-1] + (1,))], axis=-1)
+        return _checked_input(X, self.dim_in, True)
 
     def forward(self, X):
         return [self(X)], []
@@ -183,12 +185,7 @@ class QuadraticFeatures:
         return len(self.iu[0])
 
     def _z(self, X):
-        X = np.asarray(X, dtype=float)
-        if X.shape[-1] != self.dim_in:
-            raise ValueError(f"network input must have {self.dim_in} entries, got shape {X.shape}")
-        if self.constant:
-            X = np.concatenate([X, np.ones(X.shape[:-1] + (1,))], axis=-1)
-        return X
+        return _checked_input(X, self.dim_in, self.constant)
 
     def __call__(self, X):
         z = self._z(X)
