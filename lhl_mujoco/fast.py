@@ -574,6 +574,17 @@ def _lspe_critic(phi, dphi, L, w_c, Sff, Sfd, SfL, n_eff, rho, delta, eta, n_inn
 
 
 @njit(**_JIT)
+def _augmented(x, xd):
+    """X_a = [x - x_d; x_d], eq (6)."""
+    n = x.shape[0]
+    X = np.empty(2 * n)
+    for i in range(n):
+        X[i] = x[i] - xd[i]
+        X[n + i] = xd[i]
+    return X
+
+
+@njit(**_JIT)
 def learn_lspe_kernel(x, xd, u, x1, xd1, g, Q, R, R_inv, gamma, K0, residual,
                       iu0, iu1, quad_const, w_c, Sff, Sfd, SfL, n_eff, rho, delta, eta, n_inner, critic_on,
                       ewc_observe, acc_c, ewc_on, lam_w, F_c, anchor_c,
@@ -585,13 +596,8 @@ def learn_lspe_kernel(x, xd, u, x1, xd1, g, Q, R, R_inv, gamma, K0, residual,
     left the finite / bounded range (the caller raises ControllerDiverged with the numpy check)."""
     n = x.shape[0]
     d = 2 * n
-    X = np.empty(d)
-    X1 = np.empty(d)
-    for i in range(n):
-        X[i] = x[i] - xd[i]
-        X[n + i] = xd[i]
-        X1[i] = x1[i] - xd1[i]
-        X1[n + i] = xd1[i]
+    X = _augmented(x, xd)
+    X1 = _augmented(x1, xd1)
     L = _utility(X, n, u, Q, R)
     p = iu0.shape[0]
     dz = d + 1 if quad_const else d
@@ -644,13 +650,8 @@ def learn_gradient_kernel(x, xd, u, x1, xd1, g, Q, R, R_inv, gamma, K0, residual
     Returns (E0, L_utility, admit, critic_norm, actor_norm, status), status 0 ok, 2 diverged."""
     n = x.shape[0]
     d = 2 * n
-    X = np.empty(d)
-    X1 = np.empty(d)
-    for i in range(n):
-        X[i] = x[i] - xd[i]
-        X[n + i] = xd[i]
-        X1[i] = x1[i] - xd1[i]
-        X1[n + i] = xd1[i]
+    X = _augmented(x, xd)
+    X1 = _augmented(x1, xd1)
     L = _utility(X, n, u, Q, R)
     p = w_c.shape[0]
     l_all = Xp.shape[0]
