@@ -28,8 +28,10 @@ from __future__ import annotations
 import math
 import warnings
 
+import llvmlite.binding as _llvm
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.extending import get_cython_function_address
 
 ACT_CODES = {"sigmoid": 0, "tanh": 1, "linear": 2, "square": 3}
 _JIT = dict(cache=True, fastmath=False, error_model="numpy", nogil=True)
@@ -75,6 +77,236 @@ def warn_fallback(option: str):
     if option not in _WARNED:
         _WARNED.add(option)
         warnings.warn(f"backend='numba' does not cover {option}; this controller runs the numpy path", RuntimeWarning, stacklevel=3)
+
+
+# ----------------------------------------------------------------------------- LAPACK
+# scipy's LAPACK (the library numba's own np.linalg uses), called by symbol name so that the
+# kernels stay cacheable: the symbols are registered with LLVM at import, before any cached
+# kernel is linked.  All arguments are pointers (Fortran calling convention).
+def _lapack(name, nargs, lib="lapack"):
+    sym = f"lhl_mujoco_{name}"
+    _llvm.add_symbol(sym, get_cython_function_address(f"scipy.linalg.cython_{lib}", name))
+    return types.ExternalFunction(sym, types.void(*([types.voidptr] * nargs)))
+
+
+_dpotrf = _lapack("dpotrf", 5)   # uplo, n, a, lda, info
+_dsyevd = _lapack("dsyevd", 11)  # jobz, uplo, n, a, lda, w, work, lwork, iwork, liwork, info
+_dgemv = _lapack("dgemv", 11, "blas")  # trans, m, n, alpha, a, lda, x, incx, beta, y, incy
+_JITTER = np.array([10.0 ** -k for k in range(12, 0, -1)])  # laws.stable_cholesky's jitter ladder
+
+
+def lapack_work(p):
+    """(W (p, p), w (p), work, iwork int32) scratch for :func:`_potrf` / :func:`_eigvalsh`."""
+    return np.zeros((p, p)), np.zeros(p), np.zeros(1 + 6 * p + 2 * p * p), np.zeros(8 + 5 * p, np.int32)
+
+
+@njit(**_JIT)
+def _potrf(W, iw):
+    """Cholesky of the symmetric W in place, as np.linalg.cholesky computes it (LAPACK dpotrf,
+    'L' on the column-major view): afterwards W[k, i] = L[i, k] for i >= k (L^T in the upper
+    triangle; the strict lower triangle is left unchanged).  Returns LAPACK's info (0: ok)."""
+    iw[0] = 76  # 'L'
+    iw[1] = W.shape[0]
+    iw[2] = 0
+    _dpotrf(iw[0:].ctypes, iw[1:].ctypes, W.ctypes, iw[1:].ctypes, iw[2:].ctypes)
+    return iw[2]
+
+
+@njit(**_JIT)
+def _pairwise_sum_diag(M):
+    """np.trace(M) in numpy's summation order (pairwise_sum: 8 accumulators below 128 terms)."""
+    n = M.shape[0]
+    if n < 8:
+        s = 0.0
+        for i in range(n):
+            s += M[i, i]
+        return s
+    r = np.empty(8)
+    for j in range(8):
+        r[j] = M[j, j]
+    i = 8
+    while i + 8 <= n:
+        for j in range(8):
+            r[j] += M[i + j, i + j]
+        i += 8
+    s = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]))
+    while i < n:
+        s += M[i, i]
+        i += 1
+    return s
+
+
+@njit(**_JIT)
+def _stable_potrf(M, W, iw):
+    """laws.stable_cholesky into W (layout of :func:`_potrf`): the factor of M, else of
+    M + 10^-k mean(diag M) I for k = 12, 11, ..., 1; False if none is positive definite."""
+    n = M.shape[0]
+    for i in range(n):
+        for j in range(n):
+            W[i, j] = M[i, j]
+    if _potrf(W, iw) == 0:
+        return True
+    scale = _pairwise_sum_diag(M) / n
+    if not scale > 1e-300:
+        scale = 1e-300
+    for t in range(_JITTER.shape[0]):
+        c = _JITTER[t] * scale
+        for i in range(n):
+            for j in range(n):
+                W[i, j] = M[i, j]
+            W[i, i] = M[i, i] + c
+        if _potrf(W, iw) == 0:
+            return True
+    return False
+
+
+@njit(**_JIT)
+def _potrs(U, r, out):
+    """out = (L L^T)^-1 r for the factor of :func:`_potrf` (U[k, i] = L[i, k]): forward
+    substitution by axpys on the rows of U, back substitution by row dots."""
+    n = r.shape[0]
+    for i in range(n):
+        out[i] = r[i]
+    for k in range(n):
+        yk = out[k] / U[k, k]
+        out[k] = yk
+        for i in range(k + 1, n):
+            out[i] -= U[k, i] * yk
+    for i in range(n - 1, -1, -1):
+        s0 = 0.0
+        s1 = 0.0
+        s2 = 0.0
+        s3 = 0.0
+        k = i + 1
+        while k + 4 <= n:
+            s0 += U[i, k] * out[k]
+            s1 += U[i, k + 1] * out[k + 1]
+            s2 += U[i, k + 2] * out[k + 2]
+            s3 += U[i, k + 3] * out[k + 3]
+            k += 4
+        while k < n:
+            s0 += U[i, k] * out[k]
+            k += 1
+        out[i] = (out[i] - ((s0 + s1) + (s2 + s3))) / U[i, i]
+
+
+@njit(**_JIT)
+def _mirror_lower(W):
+    """Copy the factor of :func:`_potrf` (L^T in the upper triangle) into the strict lower
+    triangle as L, so both substitutions of :func:`_potrs2` run along contiguous rows."""
+    n = W.shape[0]
+    for i in range(n):
+        for k in range(i):
+            W[i, k] = W[k, i]
+
+
+@njit(**_JIT)
+def _potrs2(W, r, out):
+    """out = (L L^T)^-1 r with W[k, i] = L[i, k] (upper) and W[i, k] = L[i, k] (lower): both
+    substitutions as axpys on contiguous rows (they vectorise without reassociation)."""
+    n = r.shape[0]
+    for i in range(n):
+        out[i] = r[i]
+    for k in range(n):
+        yk = out[k] / W[k, k]
+        out[k] = yk
+        for i in range(k + 1, n):
+            out[i] -= W[k, i] * yk
+    for k in range(n - 1, -1, -1):
+        xk = out[k] / W[k, k]
+        out[k] = xk
+        for i in range(k):
+            out[i] -= W[k, i] * xk
+
+
+@njit(**_JIT)
+def _gemv(A, w, b, r, iw, fw):
+    """r = b + A w for a C-ordered square A, as numpy's ``b + A @ w`` computes it (BLAS dgemv,
+    'T' on the column-major view).  ``iw`` int32 (>= 3), ``fw`` float (>= 2) scratch."""
+    iw[0] = 84  # 'T'
+    iw[1] = A.shape[0]
+    iw[2] = 1
+    fw[0] = 1.0
+    fw[1] = 0.0
+    _dgemv(iw[0:].ctypes, iw[1:].ctypes, iw[1:].ctypes, fw[0:].ctypes, A.ctypes, iw[1:].ctypes, w.ctypes,
+           iw[2:].ctypes, fw[1:].ctypes, r.ctypes, iw[2:].ctypes)
+    for i in range(r.shape[0]):
+        r[i] = b[i] + r[i]
+
+
+@njit(**_JIT)
+def _matvec_t(AT, w, b, r):
+    """r = b + A w given AT = A^T, as axpys over the rows of AT (sequential sum over columns)."""
+    p = w.shape[0]
+    for i in range(p):
+        r[i] = 0.0
+    for j in range(p):
+        wj = w[j]
+        for i in range(p):
+            r[i] += AT[j, i] * wj
+    for i in range(p):
+        r[i] = b[i] + r[i]
+
+
+@njit(**_JIT)
+def _eigvalsh(W, w, work, iw):
+    """Eigenvalues (ascending, into w) of the symmetric W (destroyed), as np.linalg.eigvalsh
+    computes them (LAPACK dsyevd, jobz 'N', 'L').  Returns LAPACK's info."""
+    n = W.shape[0]
+    iw[0] = 78  # 'N'
+    iw[1] = 76  # 'L'
+    iw[2] = n
+    iw[3] = work.shape[0]
+    iw[4] = iw.shape[0] - 8
+    iw[5] = 0
+    _dsyevd(iw[0:].ctypes, iw[1:].ctypes, iw[2:].ctypes, W.ctypes, iw[2:].ctypes, w.ctypes, work.ctypes,
+            iw[3:].ctypes, iw[8:].ctypes, iw[4:].ctypes, iw[5:].ctypes)
+    return iw[5]
+
+
+@njit(**_JIT)
+def _sums_rank(Sff, n_eff, W, w, work, iw):
+    """ReplaySums.rank_check: (rank, sigma_min, ok) of S_phiphi / n_eff; ok False when LAPACK
+    failed or the sums are not finite (the caller then runs the numpy check)."""
+    if n_eff == 0:
+        return 0, 0.0, True
+    p = Sff.shape[0]
+    for i in range(p):
+        for j in range(p):
+            v = Sff[i, j] / n_eff
+            if not math.isfinite(v):
+                return 0, 0.0, False
+            W[i, j] = v
+    if _eigvalsh(W, w, work, iw) != 0:
+        return 0, 0.0, False
+    top = w[p - 1]
+    if not top > 1e-300:
+        top = 1e-300
+    thr = 1e-8 * top
+    rank = 0
+    for i in range(p):
+        if w[i] > thr:
+            rank += 1
+    return rank, math.sqrt(max(w[0], 0.0)), True
+
+
+@njit(**_JIT)
+def _paper_arm_g(x, dt, g):
+    """dynamics.input_matrix(x, dt, 'euler') for the paper arm: [dt^2 M^-1; dt M^-1], M of (39)."""
+    c2 = math.cos(x[1])
+    det = (3.0 + 2.0 * c2) - (1.0 + c2) * (1.0 + c2)
+    m00 = 1.0 / det
+    m01 = -(1.0 + c2) / det
+    m11 = (3.0 + 2.0 * c2) / det
+    dt2 = dt * dt
+    g[0, 0] = dt2 * m00
+    g[0, 1] = dt2 * m01
+    g[1, 0] = dt2 * m01
+    g[1, 1] = dt2 * m11
+    g[2, 0] = dt * m00
+    g[2, 1] = dt * m01
+    g[3, 0] = dt * m01
+    g[3, 1] = dt * m11
 
 
 # ----------------------------------------------------------------------------- small helpers
@@ -520,9 +752,10 @@ def _utility(X, n, u, Q, R):
 # ----------------------------------------------------------------------------- LSPE critic
 @njit(**_JIT)
 def _lspe_critic(phi, dphi, L, w_c, Sff, Sfd, SfL, n_eff, rho, delta, eta, n_inner,
-                 ewc_observe, acc_c, ewc_on, lam_w, F_c, anchor_c):
-    """Sums, preconditioner, Cholesky and the 1 + L inner steps of _learn_critic_lspe; returns
-    (n_eff, iterations) or (n_eff, -1) when the Cholesky factorisation fails."""
+                 ewc_observe, acc_c, ewc_on, lam_w, F_c, anchor_c, M, Wk, iw):
+    """Sums, preconditioner, Cholesky (with laws.stable_cholesky's jitter) and the 1 + L inner
+    steps of _learn_critic_lspe; returns (n_eff, iterations) or (n_eff, -1) when even the
+    jittered preconditioner is not positive definite.  ``M``, ``Wk``: (p, p) scratch."""
     p = phi.shape[0]
     for i in range(p):
         pi = phi[i]
@@ -535,18 +768,20 @@ def _lspe_critic(phi, dphi, L, w_c, Sff, Sfd, SfL, n_eff, rho, delta, eta, n_inn
         for i in range(p):
             for j in range(p):
                 acc_c[i, j] += dphi[i] * dphi[j]
-    M = Sff.copy()
     dn = delta * n_eff
     for i in range(p):
+        for j in range(p):
+            M[i, j] = Sff[i, j]
         M[i, i] += dn
     if ewc_on:
         ln = lam_w * n_eff
         for i in range(p):
             for j in range(p):
                 M[i, j] += ln * F_c[i, j]
-    Lf = np.zeros((p, p))
-    if not _chol(M, Lf):
+    if not _stable_potrf(M, Wk, iw):
         return n_eff, -1
+    _mirror_lower(Wk)
+    fw = np.empty(2)
     r = np.empty(p)
     step = np.empty(p)
     dw = np.empty(p)
@@ -556,11 +791,11 @@ def _lspe_critic(phi, dphi, L, w_c, Sff, Sfd, SfL, n_eff, rho, delta, eta, n_inn
         if ewc_on:
             for i in range(p):
                 dw[i] = w_c[i] - anchor_c[i]
-        for i in range(p):
-            r[i] = SfL[i] + _dot_rv(Sfd, i, w_c, p)
-            if ewc_on:
+        _gemv(Sfd, w_c, SfL, r, iw, fw)
+        if ewc_on:
+            for i in range(p):
                 r[i] = r[i] - n_eff * (lam_w * _dot_rv(F_c, i, dw, p))
-        _chol_solve(Lf, r, step)
+        _potrs2(Wk, r, step)
         size = 0.0
         for i in range(p):
             size += step[i] * step[i]
@@ -585,17 +820,27 @@ def _augmented(x, xd):
 
 
 @njit(**_JIT)
-def learn_lspe_kernel(x, xd, u, x1, xd1, g, Q, R, R_inv, gamma, K0, residual,
+def learn_lspe_kernel(x, xd, u, x1, xd1, g, g_dt, Q, R, R_inv, gamma, K0, residual,
                       iu0, iu1, quad_const, w_c, Sff, Sfd, SfL, n_eff, rho, delta, eta, n_inner, critic_on,
                       ewc_observe, acc_c, ewc_on, lam_w, F_c, anchor_c,
                       implicit, W_a, Va, nla, acts_a, bias_a, Ha, Aa, B_a, sign_a, form_a,
                       learn, alpha_u, error_clip, cons_observe, acc_a, cons_mode, F_a, W_star, lam_a, k_v_a,
-                      lim, ut):
+                      lim, ut, rank_now, M, Wk, ev, work, iw):
     """One learn() step with the LSPE critic.  Returns (E0, iterations, n_eff, critic_norm,
-    actor_norm, status); status 0 ok, 1 Cholesky failed (nothing after the sums ran), 2 a weight
-    left the finite / bounded range (the caller raises ControllerDiverged with the numpy check)."""
+    actor_norm, status, rank, sigma_min); status 0 ok, 1 Cholesky failed (nothing after the sums
+    ran), 2 a weight left the finite / bounded range (the caller raises ControllerDiverged with the
+    numpy check), 3 x is not finite with ``g_dt > 0`` (nothing ran; the caller asks the plant),
+    4 the in-kernel rank check could not run (the caller runs the numpy one).
+
+    ``g_dt > 0``: g(x) is the paper arm's analytic input matrix with that dt, computed here into
+    ``g``; else ``g`` is the plant's.  ``rank_now``: also the rank / sigma_min check of the sums."""
     n = x.shape[0]
     d = 2 * n
+    if g_dt > 0.0:
+        for i in range(n):
+            if not math.isfinite(x[i]):
+                return 0.0, 0, n_eff, 0.0, 0.0, 3, 0, 0.0
+        _paper_arm_g(x, g_dt, g)
     X = _augmented(x, xd)
     X1 = _augmented(x1, xd1)
     L = _utility(X, n, u, Q, R)
@@ -617,15 +862,22 @@ def learn_lspe_kernel(x, xd, u, x1, xd1, g, Q, R, R_inv, gamma, K0, residual,
     iters = 0
     if critic_on:  # else: critic.learn_only_with_noise outside the noise window (D13)
         n_eff, ok = _lspe_critic(phi, dphi, L, w_c, Sff, Sfd, SfL, n_eff, rho, delta, eta, n_inner,
-                                 ewc_observe, acc_c, ewc_on, lam_w, F_c, anchor_c)
+                                 ewc_observe, acc_c, ewc_on, lam_w, F_c, anchor_c, M, Wk, iw)
         if ok < 0:
-            return E0, 0, n_eff, 0.0, 0.0, 1
+            return E0, 0, n_eff, 0.0, 0.0, 1, 0, 0.0
         iters = ok
     _actor_step(X, X1, u, n, g, w_c, iu0, iu1, quad_const, implicit, Va, -1, acts_a, bias_a, Ha, Aa,
                 R, R_inv, gamma, K0, residual, W_a, Va, nla, acts_a, bias_a, Ha, Aa, B_a, sign_a, form_a,
                 learn, alpha_u, error_clip, cons_observe, acc_a, cons_mode, F_a, W_star, lam_a, k_v_a, ut)
     cn, an, ok = _norms_ok(w_c, Va, -1, W_a, Va, nla, lim)
-    return E0, iters, n_eff, cn, an, 0 if ok else 2
+    status = 0 if ok else 2
+    rank = 0
+    smin = 0.0
+    if rank_now:
+        rank, smin, rok = _sums_rank(Sff, n_eff, Wk, ev, work, iw)
+        if not rok and status == 0:
+            status = 4
+    return E0, iters, n_eff, cn, an, status, rank, smin
 
 
 # ----------------------------------------------------------------------------- gradient MLP critic
@@ -815,12 +1067,28 @@ class FastStep:
         self.form_a = {"frozen": -1, "literal": 0, "normalized": 1}[ac.hidden_law]
         self.sign_a = 1.0 if ac.hidden_law == "literal" else -1.0
         self.implicit = ac.greedy == "implicit"
+        self._alpha_u, self._error_clip = float(ac.alpha_u), float(ac.error_clip)
+        self._cons, self._k_v_a = bool(ac.consolidation), float(ac.k_v)
         self.R_inv = _c(np.linalg.inv(ctrl.R) if self.implicit else ctrl.R_inv)
+        # g(x): the paper arm's analytic input matrix is evaluated in the learn kernel
+        im = ctrl.input_matrix
+        owner = getattr(im, "__self__", None)
+        same = owner is not None and getattr(im, "__func__", None) is getattr(type(owner), "input_matrix", None)
+        self._g_dt = getattr(owner, "paper_arm_input_dt", None) if same and ctrl.n == 4 and ctrl.m == 2 else None
+        self.g = np.zeros((ctrl.n, ctrl.m))
         # critic layers
         if self.lspe:
             self.iu0 = np.ascontiguousarray(ctrl.cfeat.iu[0], dtype=np.int64)
             self.iu1 = np.ascontiguousarray(ctrl.cfeat.iu[1], dtype=np.int64)
             self.quad_const = bool(ctrl.cfeat.constant)
+            p = ctrl.cfeat.dim
+            self.M = np.zeros((p, p))
+            self.Wk, self.ev, self.work, self.iw = lapack_work(p)
+            # per-controller constants of the learn kernel's argument list
+            self._lspe_a = (ctrl.Q, ctrl.R, self.R_inv, float(cfg.gamma), ctrl.K0, self.residual,
+                            self.iu0, self.iu1, self.quad_const)
+            self._lspe_b = (float(cc.lspe_delta), float(cc.lspe_eta), int(cc.inner_iterations))
+            self._lspe_scratch = (self.M, self.Wk, self.ev, self.work, self.iw)
         else:
             self.nlc = len(ctrl.cfeat.weights)
             self.bias_c = bool(ctrl.cfeat.input_bias)
@@ -849,8 +1117,8 @@ class FastStep:
             mode = 0
         W_star = ew.anchors[0] if mode else self.dummy2
         return (ctrl.W_a, Va, self.nla, self.acts_a, self.bias_a, self.Ha, self.Aa, B_a, self.sign_a, self.form_a,
-                learn, float(ac.alpha_u), float(ac.error_clip), bool(ac.consolidation), ew.acc[0].sum, mode,
-                ew.fisher[0], W_star, float(lam), float(ac.k_v))
+                learn, self._alpha_u, self._error_clip, self._cons, ew.acc[0].sum, mode,
+                ew.fisher[0], W_star, float(lam), self._k_v_a)
 
     def act(self, x, xd):
         ctrl = self.ctrl
@@ -868,37 +1136,55 @@ class FastStep:
             raise ValueError(f"state or reference contains NaN/inf at step {ctrl.k}: x={x}, x_d={xd}")
         noise = ctrl.noise_rng.standard_normal(m)  # drawn every step: same sequence for all variants
         if ctrl._noise_active():
-            u = u + self.cfg.noise_std * noise
+            noise *= self.cfg.noise_std
+            u += noise  # u is this call's own array: u + sigma * noise, without a temporary
         ctrl._last = {"feedforward": uh}
         return u
+
+    def _g(self, x):
+        """The plant's g(x), checked, as a contiguous float array."""
+        ctrl = self.ctrl
+        g = np.asarray(ctrl.input_matrix(x), float)
+        if g.shape != (ctrl.n, ctrl.m):
+            raise ValueError(f"input_matrix(x) must return shape ({ctrl.n}, {ctrl.m}), got {g.shape}")
+        return _c(g)
 
     def learn(self, x, xd, u, x_next, xd_next) -> dict:
         ctrl, cfg = self.ctrl, self.cfg
         cc = cfg.critic
         x, xd, u, x1, xd1 = _c(x), _c(xd), _c(u), _c(x_next), _c(xd_next)
-        g = np.asarray(ctrl.input_matrix(x), float)
-        if g.shape != (ctrl.n, ctrl.m):
-            raise ValueError(f"input_matrix(x) must return shape ({ctrl.n}, {ctrl.m}), got {g.shape}")
-        g = _c(g)
         ut = np.empty(ctrl.m)
         actor = self._actor_args(ctrl)
         lim = float(cfg.divergence_weights)
+        rank_now = ctrl.k % cc.rank_every == 0
         if self.lspe:
+            g_dt = self._g_dt() if self._g_dt is not None else None
+            if g_dt is None:
+                g, g_dt = self._g(x), 0.0
+            else:
+                g = self.g
             S, ew = ctrl.sums, ctrl.critic_ewc
             ewc_on = ew.active and cc.lambda_w > 0
             critic_on = not (getattr(cc, "learn_only_with_noise", False) and not ctrl._noise_active())
-            E0, iters, n_eff, cn, an, status = learn_lspe_kernel(
-                x, xd, u, x1, xd1, g, ctrl.Q, ctrl.R, self.R_inv, float(cfg.gamma), ctrl.K0, self.residual,
-                self.iu0, self.iu1, self.quad_const, ctrl.w_c, S.Sff, S.Sfd, S.SfL, float(S.n_eff), S.rho,
-                float(cc.lspe_delta), float(cc.lspe_eta), int(cc.inner_iterations), critic_on,
-                bool(cc.ewc), ew.acc[0].sum, ewc_on, float(cc.lambda_w), ew.fisher[0],
-                ew.anchors[0] if ewc_on else self.dummy1, self.implicit, *actor, lim, ut)
+            for _ in range(2):
+                E0, iters, n_eff, cn, an, status, rank, smin = learn_lspe_kernel(
+                    x, xd, u, x1, xd1, g, float(g_dt), *self._lspe_a, ctrl.w_c, S.Sff, S.Sfd, S.SfL, float(S.n_eff), S.rho,
+                    *self._lspe_b, critic_on, bool(cc.ewc), ew.acc[0].sum, ewc_on, float(cc.lambda_w), ew.fisher[0],
+                    ew.anchors[0] if ewc_on else self.dummy1, self.implicit, *actor, lim, ut,
+                    rank_now, *self._lspe_scratch)
+                if status != 3:
+                    break
+                g, g_dt = self._g(x), 0.0  # x not finite: the plant's own g(x) (and its error)
             S.n_eff = n_eff
             if cc.ewc and critic_on:
                 ew.acc[0].count += 1
             if status == 1:
-                raise np.linalg.LinAlgError("Matrix is not positive definite")
+                raise np.linalg.LinAlgError("critic normal matrix is not positive definite even with jitter")
+            if rank_now:
+                ctrl._rank = (rank, smin) if status == 0 else ctrl._rank_check()
+                rank_now = False
         else:
+            g = self._g(x)
             buf = ctrl.buffer
             Xp, Xn, Lj = buf.samples()
             critic_on = not (getattr(cc, "learn_only_with_noise", False) and not ctrl._noise_active())
@@ -920,13 +1206,13 @@ class FastStep:
                 buf.admitted += 1
         if cfg.actor.consolidation:
             ctrl.actor_ewc.acc[0].count += 1
-        if ctrl.k % cc.rank_every == 0:
+        if rank_now:
             ctrl._rank = ctrl._rank_check()
         diag = {
             "td": float(E0), "u_tilde": ut, "inner_iterations": int(iters),
             "critic_norm": cn, "actor_norm": an,
             "replay_rank": ctrl._rank[0], "replay_sigma_min": ctrl._rank[1],
-            "feedforward": ctrl._last.get("feedforward", np.full(ctrl.m, np.nan)),
+            "feedforward": ff if (ff := ctrl._last.get("feedforward")) is not None else np.full(ctrl.m, np.nan),
         }
         if status == 2:
             ctrl._check_divergence()

@@ -124,6 +124,12 @@ class Plant(abc.ABC):
     def input_matrix(self, x=None) -> np.ndarray:
         """The known discrete input matrix g(x) of (1), shape (n, m); x defaults to the current state."""
 
+    def paper_arm_input_dt(self) -> float | None:
+        """dt when :meth:`input_matrix` is the paper arm's analytic g(x) = [dt^2 M^-1; dt M^-1]
+        (M of eq (39), :func:`lhl_mujoco.dynamics.input_matrix`), else None: a compiled
+        controller (backend='numba') then evaluates g(x) itself instead of calling back."""
+        return None
+
     def _state_arg(self, x) -> np.ndarray:
         return self.state if x is None else check_vector(x, self.n, "state")
 
@@ -184,6 +190,9 @@ class AnalyticPlant(Plant):
 
     def input_matrix(self, x=None) -> np.ndarray:
         return dynamics.input_matrix(self._state_arg(x), self.dt, method="euler")
+
+    def paper_arm_input_dt(self) -> float | None:
+        return float(self.dt) if type(self).input_matrix is AnalyticPlant.input_matrix else None
 
     def __repr__(self) -> str:
         return f"AnalyticPlant(integrator={self.integrator!r}, dt={self.dt})"
@@ -407,6 +416,10 @@ class MujocoPlant(Plant):
         if self.g_source == "analytic":
             return dynamics.input_matrix(x, self.dt, method="euler")
         return mujoco_input_matrix(self._model, self._scratch, x, self.dt)
+
+    def paper_arm_input_dt(self) -> float | None:
+        ok = self.g_source == "analytic" and type(self).input_matrix is MujocoPlant.input_matrix
+        return float(self.dt) if ok else None
 
     # -- control callback route
     @contextlib.contextmanager
