@@ -134,7 +134,22 @@ class MLPFeatures:
         self.weights = [np.array(p, dtype=float) for p in params]
 
 
-class AffineFeatures:
+class _FixedFeatures:
+    """A feature map without trainable hidden weights (nothing for the hidden laws or EWC);
+    subclasses set ``self.weights = []``."""
+
+    def weight_gradients(self, X, w_out):
+        return []
+
+    def get_params(self):
+        return []
+
+    def set_params(self, params):
+        if params:
+            raise ValueError(f"{type(self).__name__} has no hidden weights")
+
+
+class AffineFeatures(_FixedFeatures):
     """phi(X) = [X; 1]: a network without hidden layers (D20).  For the actor this is exactly
     the class of affine policies u = W^T [e; x_d; 1] that contains the LQ optimum of the
     linearised tracking problem, as the quadratic critic contains its value."""
@@ -156,18 +171,9 @@ class AffineFeatures:
     def jacobian(self, X):
         return np.eye(self.dim_in + 1)[:, : self.dim_in]
 
-    def weight_gradients(self, X, w_out):
-        return []
-
-    def get_params(self):
-        return []
-
-    def set_params(self, params):
-        if params:
-            raise ValueError("affine features have no hidden weights")
 
 
-class QuadraticFeatures:
+class QuadraticFeatures(_FixedFeatures):
     """All monomials z_i z_j (i <= j) of z = [X; 1]: (d+1)(d+2)/2 features.
 
     For X in R^8 (the arm's X_a) that is 45 features; ``w^T phi = z^T P z`` with P symmetric,
@@ -217,12 +223,3 @@ class QuadraticFeatures:
         Ps = P + P.T - np.diag(np.diag(P))
         return Ps[self.iu]
 
-    def weight_gradients(self, X, w_out):
-        return []
-
-    def get_params(self):
-        return []
-
-    def set_params(self, params):
-        if params:
-            raise ValueError("quadratic features have no hidden weights")
