@@ -5,4 +5,7 @@ from lhl_mujoco.studies import run_study
 result = run_study("hybrid", families=("stable",), seeds=(0, 1, 2), workers=2, plant="mujoco", context=False)
 metrics = write_run(result, "runs/example-hybrid", video=False)
 for label, c in metrics["summary"]["stable"]["convergence"].items():
-    print(f"{label:<14} steps to the L=0 TDE level: {c['steps_to_baseline_level']['mean']}")
+    s = c["steps_to_baseline_level"]
+    faster = c.get("faster_than_baseline")
+    print(f"{label:<14} steps to the L=0 TDE level: {s['mean']:.0f} ± {s['sd']:.0f}"
+          + (f"  (faster on {faster['n_faster']}/{faster['n']} seeds)" if faster else ""))
