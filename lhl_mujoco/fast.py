@@ -161,36 +161,6 @@ def _stable_potrf(M, W, iw):
 
 
 @njit(**_JIT)
-def _potrs(U, r, out):
-    """out = (L L^T)^-1 r for the factor of :func:`_potrf` (U[k, i] = L[i, k]): forward
-    substitution by axpys on the rows of U, back substitution by row dots."""
-    n = r.shape[0]
-    for i in range(n):
-        out[i] = r[i]
-    for k in range(n):
-        yk = out[k] / U[k, k]
-        out[k] = yk
-        for i in range(k + 1, n):
-            out[i] -= U[k, i] * yk
-    for i in range(n - 1, -1, -1):
-        s0 = 0.0
-        s1 = 0.0
-        s2 = 0.0
-        s3 = 0.0
-        k = i + 1
-        while k + 4 <= n:
-            s0 += U[i, k] * out[k]
-            s1 += U[i, k + 1] * out[k + 1]
-            s2 += U[i, k + 2] * out[k + 2]
-            s3 += U[i, k + 3] * out[k + 3]
-            k += 4
-        while k < n:
-            s0 += U[i, k] * out[k]
-            k += 1
-        out[i] = (out[i] - ((s0 + s1) + (s2 + s3))) / U[i, i]
-
-
-@njit(**_JIT)
 def _mirror_lower(W):
     """Copy the factor of :func:`_potrf` (L^T in the upper triangle) into the strict lower
     triangle as L, so both substitutions of :func:`_potrs2` run along contiguous rows."""
