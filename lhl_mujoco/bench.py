@@ -37,6 +37,13 @@ def bench_config(preset: str, L: int | None = None, backend: str = "numpy"):
 
 def time_controller(preset: str, L: int, steps: int = 2000, seed: int = 0, warmup: int = 200, backend: str = "numpy",
                     repeats: int = 5) -> dict:
+    """Microseconds per act + learn, two ways (median over ``repeats`` blocks, after ``warmup``):
+
+    * ``us_per_step``: inside a closed loop with the analytic arm, whose numpy RK4 step runs
+      between the controller's calls (and evicts part of the CPU caches);
+    * ``us_per_step_replay``: the transitions of that loop replayed through a fresh controller
+      with nothing in between: the controller's own cost.  The replay repeats the loop's
+      arithmetic exactly (same seed, same noise, act() returns the recorded u)."""
     from .plants import AnalyticPlant, PlantDiverged
     from .trajectories import single_task
 
@@ -44,15 +51,18 @@ def time_controller(preset: str, L: int, steps: int = 2000, seed: int = 0, warmu
     plant = AnalyticPlant()
     xd = single_task(steps + warmup + 1).xd_array()
     x0 = np.array([0.0, 1.0, 1.0, 0.0])
+    errors = (ControllerDiverged, PlantDiverged, FloatingPointError)
 
     def fresh():
-        return LHLController(cfg, plant.n, plant.m, plant.input_matrix, seed), plant.reset(x0)
+        return LHLController(cfg, plant.n, plant.m, plant.input_matrix, seed)
 
-    ctrl, x = fresh()
+    ctrl, x = fresh(), plant.reset(x0)
     fast = ctrl._fast is not None
     block = max(steps // repeats, 1)
-    per_block, restarts, t_ctrl, t_g, n_in = [], 0, 0.0, 0.0, 0
-    for k in range(block * repeats + warmup):
+    n_steps = block * repeats + warmup
+    per_block, restarts, t_ctrl, n_in = [], 0, 0.0, 0
+    record = []  # (x, x_d, u, x_next, x_d_next) per sample, None where the episode restarted
+    for k in range(n_steps):
         t0 = time.perf_counter()
         try:
             u = ctrl.act(x, xd[k])
@@ -61,10 +71,12 @@ def time_controller(preset: str, L: int, steps: int = 2000, seed: int = 0, warmu
             t2 = time.perf_counter()
             ctrl.learn(x, xd[k], u, x1, xd[k + 1])
             t3 = time.perf_counter()
-        except (ControllerDiverged, PlantDiverged, FloatingPointError):
+        except errors:
             restarts += 1
-            ctrl, x = fresh()
+            record.append(None)
+            ctrl, x = fresh(), plant.reset(x0)
             continue
+        record.append((x, xd[k], u, x1, xd[k + 1]))
         if k >= warmup:
             t_ctrl += (t1 - t0) + (t3 - t2)
             n_in += 1
@@ -72,15 +84,37 @@ def time_controller(preset: str, L: int, steps: int = 2000, seed: int = 0, warmu
                 per_block.append(1e6 * t_ctrl / block)
                 t_ctrl, n_in = 0.0, 0
         x = x1
-    # the known-g(x) callback alone (plant code, called once per learn)
+    replay, t_ctrl, n_in = [], 0.0, 0
+    ctrl = fresh()
+    for k, tr in enumerate(record):
+        if tr is None:
+            ctrl = fresh()
+            continue
+        t0 = time.perf_counter()
+        try:
+            ctrl.act(tr[0], tr[1])
+            ctrl.learn(*tr)
+        except errors:
+            ctrl = fresh()
+            continue
+        t1 = time.perf_counter()
+        if k >= warmup:
+            t_ctrl += t1 - t0
+            n_in += 1
+            if n_in == block:
+                replay.append(1e6 * t_ctrl / block)
+                t_ctrl, n_in = 0.0, 0
+    # the known-g(x) callback alone (plant code, called once per learn on the numpy path)
     t0 = time.perf_counter()
     for _ in range(200):
         plant.input_matrix(x)
     t_g = 1e6 * (time.perf_counter() - t0) / 200
     return {"preset": preset, "L": int(L), "backend": backend, "compiled": fast, "steps": block * len(per_block),
             "us_per_step": float(np.median(per_block)) if per_block else float("nan"),
-            "us_per_step_blocks": per_block, "us_input_matrix": t_g, "restarts": restarts,
-            "overrides": BENCH_OVERRIDES.get(preset, {})}
+            "us_per_step_blocks": per_block,
+            "us_per_step_replay": float(np.median(replay)) if replay else float("nan"),
+            "us_per_step_replay_blocks": replay,
+            "us_input_matrix": t_g, "restarts": restarts, "overrides": BENCH_OVERRIDES.get(preset, {})}
 
 
 def realtime_factor(preset: str, plant_kind: str, steps: int = 3000, seed: int = 0, backend: str = "numpy") -> dict:
@@ -142,13 +176,16 @@ def format_bench(res: dict) -> str:
     for r in res["controller"]:
         rows.setdefault((r["preset"], r["L"]), {})[r["backend"]] = r
     bes = sorted({r["backend"] for r in res["controller"]}, key=BACKENDS.index)
-    lines += ["controller step (act + learn), analytic arm, median of blocks, us/step:",
-              f"  {'preset':<14}{'L':>4}" + "".join(f"{b:>10}" for b in bes) + f"{'speed-up':>10}{'g(x) us':>9}{'restarts':>10}"]
+    lines += ["controller step (act + learn), us/step, median of blocks:",
+              "  loop: inside the closed loop with the analytic arm (its numpy RK4 step runs between the calls);",
+              "  replay: the same transitions replayed with nothing in between (the controller's own cost)",
+              f"  {'preset':<14}{'L':>4}" + "".join(f"{b + ' ' + w:>14}" for b in bes for w in ("loop", "replay"))
+              + f"{'speed-up':>10}{'g(x) us':>9}{'restarts':>10}"]
     for (p, L), d in rows.items():
-        vals = [d[b]["us_per_step"] if b in d else float("nan") for b in bes]
-        su = vals[0] / vals[-1] if len(vals) > 1 else float("nan")
+        vals = [d[b][key] if b in d else float("nan") for b in bes for key in ("us_per_step", "us_per_step_replay")]
+        su = vals[0] / vals[-2] if len(vals) > 2 else float("nan")
         fb = "" if all(d[b]["compiled"] for b in bes if b == "numba") else "  (numba fell back to numpy)"
-        lines.append(f"  {p:<14}{L:>4}" + "".join(f"{v:>10.1f}" for v in vals) + f"{su:>9.1f}x"
+        lines.append(f"  {p:<14}{L:>4}" + "".join(f"{v:>14.1f}" for v in vals) + f"{su:>9.1f}x"
                      + f"{next(iter(d.values()))['us_input_matrix']:>9.1f}" + f"{max(r['restarts'] for r in d.values()):>10}" + fb)
     lines += ["closed loop (plant + controller + record, default L of the preset):",
               f"  {'preset':<14}{'plant':<10}{'backend':<8}{'steps':>7}{'wall s':>9}{'x real time':>13}"]

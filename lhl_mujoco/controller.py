@@ -84,6 +84,7 @@ class LHLController:
         self._last = {}
         self._W_sum, self._W_cnt = None, 0  # actor.average_from: running sum of W_a in the window
         self._pi_data = []  # actor.pi_block: (X_a, X_a(k+1), G, u_applied) of the current evaluation block
+        self._epoch = 0  # bumped whenever state arrays may be replaced (task switch, load): fast.py rebinds
         self._fast = None  # backend='numba': the compiled hot path (lhl_mujoco/fast.py)
         if c.backend == "numba":
             from . import fast
@@ -162,9 +163,13 @@ class LHLController:
         if self._fast is not None:
             return self._fast.learn(x, xd, u, x_next, xd_next)
         c = self.config
-        X = self.augmented(np.asarray(x, float), np.asarray(xd, float))
-        X1 = self.augmented(np.asarray(x_next, float), np.asarray(xd_next, float))
-        u = np.asarray(u, float)
+        x, xd, u, x_next, xd_next = (np.asarray(v, float) for v in (x, xd, u, x_next, xd_next))
+        for name, v, size in (("x", x, self.n), ("x_d", xd, self.n), ("u", u, self.m), ("x_next", x_next, self.n),
+                              ("x_d_next", xd_next, self.n)):
+            if v.shape != (size,):
+                raise ValueError(f"learn(): {name} must have shape ({size},), got {v.shape}")
+        X = self.augmented(x, xd)
+        X1 = self.augmented(x_next, xd_next)
         L = float(laws.utility(X[: self.n], u, self.Q, self.R))
         pos = self._pi_position()
         if pos == 0:  # a new evaluation block: the critic's sums restart on the current policy
@@ -390,14 +395,22 @@ class LHLController:
             self.actor_ewc.consolidate([self.W_a])
         self.task += 1
         self.task_k = 0
+        self._epoch += 1
 
     # ------------------------------------------------------------------ checkpoints
+    def _noise_state(self) -> dict:
+        """The probing-noise RNG state after the draws made so far (the compiled path draws ahead
+        in blocks: fast.FastStep.noise_state)."""
+        if self._fast is not None:
+            return self._fast.noise_state()
+        return self.noise_rng.bit_generator.state
+
     def state_dict(self) -> dict:
         s = {
             "config": json.dumps(self.config.to_dict()), "n": self.n, "m": self.m, "seed": self.seed,
             "k": self.k, "task_k": self.task_k, "task": self.task,
             "rank": np.array(self._rank, float),
-            "noise_rng": json.dumps(self.noise_rng.bit_generator.state),
+            "noise_rng": json.dumps(self._noise_state()),
             "w_c": self.w_c.copy(), "W_a": self.W_a.copy(),
         }
         for i, V in enumerate(self.cfeat.weights):
@@ -413,9 +426,12 @@ class LHLController:
     def load_state_dict(self, s: dict):
         if int(s["n"]) != self.n or int(s["m"]) != self.m:
             raise ValueError(f"checkpoint is for n={int(s['n'])}, m={int(s['m'])}, controller has n={self.n}, m={self.m}")
+        self._epoch += 1
         self.k, self.task_k, self.task = int(s["k"]), int(s["task_k"]), int(s["task"])
         self._rank = (int(s["rank"][0]), float(s["rank"][1]))
         self.noise_rng.bit_generator.state = json.loads(str(s["noise_rng"]))
+        if self._fast is not None:
+            self._fast.drop_noise()  # draws made ahead from the replaced stream
         self.w_c = np.array(s["w_c"], float)
         self.W_a = np.array(s["W_a"], float)
         self.cfeat.set_params([np.array(s[f"V_c{i}"], float) for i in range(len(self.cfeat.weights))])

@@ -31,10 +31,16 @@ import warnings
 import llvmlite.binding as _llvm
 import numpy as np
 from numba import njit, types
+from numba import typeof as numba_typeof
+from numba.experimental import structref
 from numba.extending import get_cython_function_address
 
 ACT_CODES = {"sigmoid": 0, "tanh": 1, "linear": 2, "square": 3}
 _JIT = dict(cache=True, fastmath=False, error_model="numpy", nogil=True)
+# Loops over a range that does not start at 0 vectorise only with unsigned indices (a signed
+# index may be negative, and numba's wraparound of negative indices blocks LLVM's vectoriser).
+_U = np.uint64
+_JIT_LA = dict(_JIT, fastmath={"contract", "reassoc"})  # linear algebra: dot products in any order, fused multiply-adds
 _WARNED: set = set()
 
 
@@ -89,27 +95,13 @@ def _lapack(name, nargs, lib="lapack"):
     return types.ExternalFunction(sym, types.void(*([types.voidptr] * nargs)))
 
 
-_dpotrf = _lapack("dpotrf", 5)   # uplo, n, a, lda, info
 _dsyevd = _lapack("dsyevd", 11)  # jobz, uplo, n, a, lda, w, work, lwork, iwork, liwork, info
-_dgemv = _lapack("dgemv", 11, "blas")  # trans, m, n, alpha, a, lda, x, incx, beta, y, incy
 _JITTER = np.array([10.0 ** -k for k in range(12, 0, -1)])  # laws.stable_cholesky's jitter ladder
 
 
 def lapack_work(p):
-    """(W (p, p), w (p), work, iwork int32) scratch for :func:`_potrf` / :func:`_eigvalsh`."""
+    """(W (p, p), w (p), work, iwork int32) scratch for :func:`_eigvalsh`."""
     return np.zeros((p, p)), np.zeros(p), np.zeros(1 + 6 * p + 2 * p * p), np.zeros(8 + 5 * p, np.int32)
-
-
-@njit(**_JIT)
-def _potrf(W, iw):
-    """Cholesky of the symmetric W in place, as np.linalg.cholesky computes it (LAPACK dpotrf,
-    'L' on the column-major view): afterwards W[k, i] = L[i, k] for i >= k (L^T in the upper
-    triangle; the strict lower triangle is left unchanged).  Returns LAPACK's info (0: ok)."""
-    iw[0] = 76  # 'L'
-    iw[1] = W.shape[0]
-    iw[2] = 0
-    _dpotrf(iw[0:].ctypes, iw[1:].ctypes, W.ctypes, iw[1:].ctypes, iw[2:].ctypes)
-    return iw[2]
 
 
 @njit(**_JIT)
@@ -136,86 +128,147 @@ def _pairwise_sum_diag(M):
     return s
 
 
-@njit(**_JIT)
-def _stable_potrf(M, W, iw):
-    """laws.stable_cholesky into W (layout of :func:`_potrf`): the factor of M, else of
-    M + 10^-k mean(diag M) I for k = 12, 11, ..., 1; False if none is positive definite."""
+@njit(**_JIT_LA)
+def _chol_lower(M, c, W):
+    """Lower Cholesky factor of M + c I into the lower triangle of W (W[i, j] = L[i, j], j <= i;
+    the strict upper triangle is not touched); reads only the lower triangle of M.  Left-looking
+    (Cholesky-Crout by columns) with four rows per pass sharing each load of row j: at p = 45
+    this is ~1.8x faster than LAPACK's dpotrf, whose small-size path is call overhead.  Returns
+    0, or the 1-based index of the first pivot that is not positive (or NaN), as dpotrf's info."""
     n = M.shape[0]
-    for i in range(n):
-        for j in range(n):
-            W[i, j] = M[i, j]
-    if _potrf(W, iw) == 0:
+    for j in range(n):
+        s = M[j, j] + c
+        for k in range(_U(0), _U(j)):
+            s -= W[j, k] * W[j, k]
+        if not s > 0.0:
+            return j + 1
+        d = math.sqrt(s)
+        W[j, j] = d
+        i = j + 1
+        while i + 4 <= n:
+            s0 = M[i, j]
+            s1 = M[i + 1, j]
+            s2 = M[i + 2, j]
+            s3 = M[i + 3, j]
+            for k in range(_U(0), _U(j)):
+                lk = W[j, k]
+                s0 -= W[i, k] * lk
+                s1 -= W[i + 1, k] * lk
+                s2 -= W[i + 2, k] * lk
+                s3 -= W[i + 3, k] * lk
+            W[i, j] = s0 / d
+            W[i + 1, j] = s1 / d
+            W[i + 2, j] = s2 / d
+            W[i + 3, j] = s3 / d
+            i += 4
+        while i < n:
+            s0 = M[i, j]
+            for k in range(_U(0), _U(j)):
+                s0 -= W[i, k] * W[j, k]
+            W[i, j] = s0 / d
+            i += 1
+    return 0
+
+
+@njit(**_JIT)
+def _stable_chol(M, W):
+    """laws.stable_cholesky into the lower triangle of W: the factor of M, else of
+    M + 10^-k mean(diag M) I for k = 12, 11, ..., 1; False if none is positive definite."""
+    if _chol_lower(M, 0.0, W) == 0:
         return True
+    n = M.shape[0]
     scale = _pairwise_sum_diag(M) / n
     if not scale > 1e-300:
         scale = 1e-300
     for t in range(_JITTER.shape[0]):
-        c = _JITTER[t] * scale
-        for i in range(n):
-            for j in range(n):
-                W[i, j] = M[i, j]
-            W[i, i] = M[i, i] + c
-        if _potrf(W, iw) == 0:
+        if _chol_lower(M, _JITTER[t] * scale, W) == 0:
             return True
     return False
 
 
-@njit(**_JIT)
-def _mirror_lower(W):
-    """Copy the factor of :func:`_potrf` (L^T in the upper triangle) into the strict lower
-    triangle as L, so both substitutions of :func:`_potrs2` run along contiguous rows."""
-    n = W.shape[0]
-    for i in range(n):
-        for k in range(i):
-            W[i, k] = W[k, i]
-
-
-@njit(**_JIT)
-def _potrs2(W, r, out):
-    """out = (L L^T)^-1 r with W[k, i] = L[i, k] (upper) and W[i, k] = L[i, k] (lower): both
-    substitutions as axpys on contiguous rows (they vectorise without reassociation)."""
+@njit(**_JIT_LA)
+def _chol_solve_lower(W, dinv, r, out):
+    """out = (L L^T)^-1 r with L in the lower triangle of W and dinv[i] = 1 / L[i, i].  Both
+    substitutions go four rows at a time: the forward one as four dot products over contiguous
+    rows sharing each load of ``out``, then the 4x4 triangle; the backward one as axpys along
+    four rows of L.  This halves the dependency chain of the plain row-by-row loops (~2x faster
+    at p = 45)."""
     n = r.shape[0]
-    for i in range(n):
-        out[i] = r[i]
-    for k in range(n):
-        yk = out[k] / W[k, k]
-        out[k] = yk
-        for i in range(k + 1, n):
-            out[i] -= W[k, i] * yk
-    for k in range(n - 1, -1, -1):
-        xk = out[k] / W[k, k]
+    i = 0
+    while i + 4 <= n:
+        s0 = r[i]
+        s1 = r[i + 1]
+        s2 = r[i + 2]
+        s3 = r[i + 3]
+        for k in range(_U(0), _U(i)):
+            o = out[k]
+            s0 -= W[i, k] * o
+            s1 -= W[i + 1, k] * o
+            s2 -= W[i + 2, k] * o
+            s3 -= W[i + 3, k] * o
+        y0 = s0 * dinv[i]
+        y1 = (s1 - W[i + 1, i] * y0) * dinv[i + 1]
+        y2 = (s2 - W[i + 2, i] * y0 - W[i + 2, i + 1] * y1) * dinv[i + 2]
+        y3 = (s3 - W[i + 3, i] * y0 - W[i + 3, i + 1] * y1 - W[i + 3, i + 2] * y2) * dinv[i + 3]
+        out[i] = y0
+        out[i + 1] = y1
+        out[i + 2] = y2
+        out[i + 3] = y3
+        i += 4
+    while i < n:
+        s = r[i]
+        for k in range(_U(0), _U(i)):
+            s -= W[i, k] * out[k]
+        out[i] = s * dinv[i]
+        i += 1
+    k = n - 1
+    while k >= 3:
+        x3 = out[k] * dinv[k]
+        x2 = (out[k - 1] - W[k, k - 1] * x3) * dinv[k - 1]
+        x1 = (out[k - 2] - W[k, k - 2] * x3 - W[k - 1, k - 2] * x2) * dinv[k - 2]
+        x0 = (out[k - 3] - W[k, k - 3] * x3 - W[k - 1, k - 3] * x2 - W[k - 2, k - 3] * x1) * dinv[k - 3]
+        out[k] = x3
+        out[k - 1] = x2
+        out[k - 2] = x1
+        out[k - 3] = x0
+        for t in range(_U(0), _U(k - 3)):
+            out[t] -= W[k, t] * x3 + W[k - 1, t] * x2 + W[k - 2, t] * x1 + W[k - 3, t] * x0
+        k -= 4
+    while k >= 0:
+        xk = out[k] * dinv[k]
         out[k] = xk
-        for i in range(k):
-            out[i] -= W[k, i] * xk
+        for t in range(_U(0), _U(k)):
+            out[t] -= W[k, t] * xk
+        k -= 1
 
 
-@njit(**_JIT)
-def _gemv(A, w, b, r, iw, fw):
-    """r = b + A w for a C-ordered square A, as numpy's ``b + A @ w`` computes it (BLAS dgemv,
-    'T' on the column-major view).  ``iw`` int32 (>= 3), ``fw`` float (>= 2) scratch."""
-    iw[0] = 84  # 'T'
-    iw[1] = A.shape[0]
-    iw[2] = 1
-    fw[0] = 1.0
-    fw[1] = 0.0
-    _dgemv(iw[0:].ctypes, iw[1:].ctypes, iw[1:].ctypes, fw[0:].ctypes, A.ctypes, iw[1:].ctypes, w.ctypes,
-           iw[2:].ctypes, fw[1:].ctypes, r.ctypes, iw[2:].ctypes)
-    for i in range(r.shape[0]):
-        r[i] = b[i] + r[i]
-
-
-@njit(**_JIT)
-def _matvec_t(AT, w, b, r):
-    """r = b + A w given AT = A^T, as axpys over the rows of AT (sequential sum over columns)."""
-    p = w.shape[0]
-    for i in range(p):
-        r[i] = 0.0
-    for j in range(p):
-        wj = w[j]
-        for i in range(p):
-            r[i] += AT[j, i] * wj
-    for i in range(p):
-        r[i] = b[i] + r[i]
+@njit(**_JIT_LA)
+def _gemv_rows(A, w, b, r):
+    """r = b + A w for a C-ordered A: four row dot products per pass sharing each load of w."""
+    n, m = A.shape
+    i = 0
+    while i + 4 <= n:
+        s0 = 0.0
+        s1 = 0.0
+        s2 = 0.0
+        s3 = 0.0
+        for j in range(_U(0), _U(m)):
+            wj = w[j]
+            s0 += A[i, j] * wj
+            s1 += A[i + 1, j] * wj
+            s2 += A[i + 2, j] * wj
+            s3 += A[i + 3, j] * wj
+        r[i] = b[i] + s0
+        r[i + 1] = b[i + 1] + s1
+        r[i + 2] = b[i + 2] + s2
+        r[i + 3] = b[i + 3] + s3
+        i += 4
+    while i < n:
+        s = 0.0
+        for j in range(_U(0), _U(m)):
+            s += A[i, j] * w[j]
+        r[i] = b[i] + s
+        i += 1
 
 
 @njit(**_JIT)
@@ -319,12 +372,16 @@ def _mlp_forward(X, Vs, nl, acts, bias, H, A):
     for i in range(nl):
         V = Vs[i]
         b = V.shape[1]
+        # A[i] = H[i] V as axpys over V's contiguous rows: the same summation order (r = 0, 1, ...)
+        # as a dot product per column, but vectorised
         for c in range(b):
-            s = 0.0
-            for r in range(w):
-                s += H[i, r] * V[r, c]
-            A[i, c] = s
-            H[i + 1, c] = _act(acts[i], s)
+            A[i, c] = 0.0
+        for r in range(w):
+            h = H[i, r]
+            for c in range(b):
+                A[i, c] += h * V[r, c]
+        for c in range(b):
+            H[i + 1, c] = _act(acts[i], A[i, c])
         w = b
     return w
 
@@ -454,34 +511,23 @@ def _policy(X, n, K0, W_a, phi, q, residual, use_u0, uh, u):
 
 # ----------------------------------------------------------------------------- act
 @njit(**_JIT)
-def act_kernel(x, xd, K0, W_a, Va, nla, acts_a, bias_a, residual, use_u0, Ha, Aa, uh, u):
-    """u (noise-free) and u_hat into ``u``, ``uh``; False if x or x_d is not finite."""
-    n = x.shape[0]
-    X = np.empty(2 * n)
-    for i in range(n):
-        if not (math.isfinite(x[i]) and math.isfinite(xd[i])):
-            return False
-        X[i] = x[i] - xd[i]
-        X[n + i] = xd[i]
-    q = _actor_forward(X, Va, nla, acts_a, bias_a, Ha, Aa)
-    _policy(X, n, K0, W_a, Ha[nla], q, residual, use_u0, uh, u)
-    return True
-
-
-# ----------------------------------------------------------------------------- actor step
-@njit(**_JIT)
 def _actor_step(X, X1, u, n, g, P_or_w, iu0, iu1, quad_const, implicit, Vc, nlc, acts_c, bias_c, Hc, Ac,
                 R, R_inv, gamma, K0, residual, W_a, Va, nla, acts_a, bias_a, Ha, Aa, B_a, sign_a, form_a,
-                learn, alpha_u, error_clip, cons_observe, acc_a, cons_mode, F_a, W_star, lam_a, k_v_a, ut):
+                learn, alpha_u, error_clip, cons_observe, acc_a, cons_mode, F_a, W_star, lam_a, k_v_a, ut,
+                have_phi=False):
     """u* (implicit (D15) or (10)), u~ (25), W_a law (29)/(37) with consolidation (D18) and hidden
-    laws.  cons_mode: 0 none, 1 explicit gradient, 2 proximal.  Writes u~ into ``ut``."""
+    laws.  cons_mode: 0 none, 1 explicit gradient, 2 proximal.  Writes u~ into ``ut``.
+    ``have_phi``: Ha already holds the actor's layers at X (act() computed them)."""
     d = X.shape[0]
     m = W_a.shape[1]
     G = np.zeros((d, m))
     for i in range(n):
         for c in range(m):
             G[i, c] = g[i, c]
-    q = _actor_forward(X, Va, nla, acts_a, bias_a, Ha, Aa)
+    if have_phi:
+        q = W_a.shape[0]
+    else:
+        q = _actor_forward(X, Va, nla, acts_a, bias_a, Ha, Aa)
     phi = Ha[nla]
     if cons_observe:
         for i in range(q):
@@ -491,49 +537,56 @@ def _actor_step(X, X1, u, n, g, P_or_w, iu0, iu1, quad_const, implicit, Vc, nlc,
     w_c = P_or_w
     if nlc < 0:  # quadratic critic: J = z^T P z
         dz = d + 1 if quad_const else d
-        P = np.zeros((dz, dz))
+        # Ps = (P + P^T) / 2 straight from the upper-triangle features (exactly the same numbers)
+        Ps = np.zeros((dz, dz))
         for f in range(iu0.shape[0]):
-            P[iu0[f], iu1[f]] = w_c[f]
-        Ps = np.empty((dz, dz))
-        for i in range(dz):
-            for j in range(dz):
-                Ps[i, j] = 0.5 * (P[i, j] + P[j, i])
+            a = iu0[f]
+            b = iu1[f]
+            if a == b:
+                Ps[a, a] = w_c[f]
+            else:
+                h = 0.5 * w_c[f]
+                Ps[a, b] = h
+                Ps[b, a] = h
         px = np.zeros(d)
         if quad_const:
             for i in range(d):
                 px[i] = Ps[i, d]
         if implicit:
-            # v = Pxx (X1 - G u) + px ; H = R + gamma G^T Pxx G ; rhs = -gamma G^T v
+            # v = Pxx (X1 - G u) + px ; H = R + gamma G^T Pxx G ; rhs = -gamma G^T v, where
+            # G = [g; 0] (6): only the first n rows of G, v and G^T Pxx are needed
             Xm = np.empty(d)
             for i in range(d):
+                Xm[i] = X1[i]
+            for i in range(n):
                 s = 0.0
                 for c in range(m):
                     s += G[i, c] * u[c]
                 Xm[i] = X1[i] - s
-            v = np.empty(d)
-            for i in range(d):
+            v = np.empty(n)
+            for i in range(n):
                 s = 0.0
                 for j in range(d):
                     s += Ps[i, j] * Xm[j]
                 v[i] = s + px[i]
-            GtP = np.empty((m, d))
+            GtP = np.empty((m, n))
             for c in range(m):
-                for j in range(d):
+                for j in range(n):
                     s = 0.0
-                    for i in range(d):
+                    for i in range(n):
                         s += (gamma * G[i, c]) * Ps[i, j]
                     GtP[c, j] = s
             Hm = np.empty((m, m))
             for a in range(m):
                 for b in range(m):
                     s = 0.0
-                    for j in range(d):
+                    for j in range(n):
                         s += GtP[a, j] * G[j, b]
                     Hm[a, b] = R[a, b] + s
             rhs = np.empty(m)
             for c in range(m):
                 s = 0.0
-                for i in range(d):
+                for i in range(n):
                     s += (-gamma * G[i, c]) * v[i]
                 rhs[c] = s
             Lh = np.zeros((m, m))
@@ -739,33 +792,37 @@ def _lspe_critic(phi, dphi, L, w_c, Sff, Sfd, SfL, n_eff, rho, delta, eta, n_inn
             for j in range(p):
                 acc_c[i, j] += dphi[i] * dphi[j]
     dn = delta * n_eff
-    for i in range(p):
-        for j in range(p):
-            M[i, j] = Sff[i, j]
-        M[i, i] += dn
-    if ewc_on:
-        ln = lam_w * n_eff
+    # the preconditioner S_phiphi + delta n_eff I (+ lambda_w n_eff F_w): without EWC the factor
+    # reads S_phiphi with the diagonal shift directly; M is built only when needed
+    if ewc_on or _chol_lower(Sff, dn, Wk) != 0:
         for i in range(p):
             for j in range(p):
-                M[i, j] += ln * F_c[i, j]
-    if not _stable_potrf(M, Wk, iw):
-        return n_eff, -1
-    _mirror_lower(Wk)
-    fw = np.empty(2)
+                M[i, j] = Sff[i, j]
+            M[i, i] += dn
+        if ewc_on:
+            ln = lam_w * n_eff
+            for i in range(p):
+                for j in range(p):
+                    M[i, j] += ln * F_c[i, j]
+        if not _stable_chol(M, Wk):
+            return n_eff, -1
     r = np.empty(p)
     step = np.empty(p)
     dw = np.empty(p)
+    dinv = np.empty(p)
+    for i in range(p):
+        dinv[i] = 1.0 / Wk[i, i]
     iters = 0
     prev = np.inf
     for it in range(1 + n_inner):
         if ewc_on:
             for i in range(p):
                 dw[i] = w_c[i] - anchor_c[i]
-        _gemv(Sfd, w_c, SfL, r, iw, fw)
+        _gemv_rows(Sfd, w_c, SfL, r)
         if ewc_on:
             for i in range(p):
                 r[i] = r[i] - n_eff * (lam_w * _dot_rv(F_c, i, dw, p))
-        _potrs2(Wk, r, step)
+        _chol_solve_lower(Wk, dinv, r, step)
         size = 0.0
         for i in range(p):
             size += step[i] * step[i]
@@ -795,7 +852,7 @@ def learn_lspe_kernel(x, xd, u, x1, xd1, g, g_dt, Q, R, R_inv, gamma, K0, residu
                       ewc_observe, acc_c, ewc_on, lam_w, F_c, anchor_c,
                       implicit, W_a, Va, nla, acts_a, bias_a, Ha, Aa, B_a, sign_a, form_a,
                       learn, alpha_u, error_clip, cons_observe, acc_a, cons_mode, F_a, W_star, lam_a, k_v_a,
-                      lim, ut, rank_now, M, Wk, ev, work, iw):
+                      lim, ut, rank_now, M, Wk, ev, work, iw, have_phi=False, vnorm2=-1.0):
     """One learn() step with the LSPE critic.  Returns (E0, iterations, n_eff, critic_norm,
     actor_norm, status, rank, sigma_min); status 0 ok, 1 Cholesky failed (nothing after the sums
     ran), 2 a weight left the finite / bounded range (the caller raises ControllerDiverged with the
@@ -803,7 +860,9 @@ def learn_lspe_kernel(x, xd, u, x1, xd1, g, g_dt, Q, R, R_inv, gamma, K0, residu
     4 the in-kernel rank check could not run (the caller runs the numpy one).
 
     ``g_dt > 0``: g(x) is the paper arm's analytic input matrix with that dt, computed here into
-    ``g``; else ``g`` is the plant's.  ``rank_now``: also the rank / sigma_min check of the sums."""
+    ``g``; else ``g`` is the plant's.  ``rank_now``: also the rank / sigma_min check of the sums.
+    ``have_phi``: Ha holds the actor's layers at X(k) (from act()).  ``vnorm2 >= 0``: the actor's
+    hidden layers are frozen, finite and bounded, with this sum of squares (not re-summed)."""
     n = x.shape[0]
     d = 2 * n
     if g_dt > 0.0:
@@ -838,8 +897,12 @@ def learn_lspe_kernel(x, xd, u, x1, xd1, g, g_dt, Q, R, R_inv, gamma, K0, residu
         iters = ok
     _actor_step(X, X1, u, n, g, w_c, iu0, iu1, quad_const, implicit, Va, -1, acts_a, bias_a, Ha, Aa,
                 R, R_inv, gamma, K0, residual, W_a, Va, nla, acts_a, bias_a, Ha, Aa, B_a, sign_a, form_a,
-                learn, alpha_u, error_clip, cons_observe, acc_a, cons_mode, F_a, W_star, lam_a, k_v_a, ut)
-    cn, an, ok = _norms_ok(w_c, Va, -1, W_a, Va, nla, lim)
+                learn, alpha_u, error_clip, cons_observe, acc_a, cons_mode, F_a, W_star, lam_a, k_v_a, ut, have_phi)
+    if vnorm2 >= 0.0:
+        cn, an, ok = _norms_ok(w_c, Va, -1, W_a, Va, 0, lim)
+        an = math.sqrt(an * an + vnorm2)
+    else:
+        cn, an, ok = _norms_ok(w_c, Va, -1, W_a, Va, nla, lim)
     status = 0 if ok else 2
     rank = 0
     smin = 0.0
@@ -1006,7 +1069,106 @@ def learn_gradient_kernel(x, xd, u, x1, xd1, g, Q, R, R_inv, gamma, K0, residual
     return E0, L, admit, cn, an, 0 if ok else 2
 
 
+# ----------------------------------------------------------------------------- bound state
+# The entry points below take the controller's arrays through two structrefs built once (and
+# again after a task switch or a checkpoint load): passing ~40 arrays one by one costs ~75 ns
+# each in numba's dispatcher, more than the arithmetic of a step.  The structs hold references,
+# not copies: the kernels update the controller's own arrays in place.
+@structref.register
+class _ActorStateType(types.StructRef):
+    def preprocess_fields(self, fields):
+        return tuple((name, types.unliteral(t)) for name, t in fields)
+
+
+@structref.register
+class _CriticStateType(types.StructRef):
+    def preprocess_fields(self, fields):
+        return tuple((name, types.unliteral(t)) for name, t in fields)
+
+
+class ActorState(structref.StructRefProxy):
+    """The actor's arrays, u0 gains and constants.  ``ci`` (int64): nla, input bias, residual
+    policy, hidden-law form, implicit u*, consolidation mode (0 none, 1 explicit, 2 proximal),
+    consolidation observing, 1 while Ha holds the layers act() computed at ``X``.  ``cf``:
+    hidden-law sign, alpha_u, error clip, lambda_a, k_v, the frozen hidden layers' sum of
+    squares (-1: not frozen, re-summed each step)."""
+
+
+class CriticState(structref.StructRefProxy):
+    """The LSPE critic's arrays and scratch.  ``ci`` (int64): constant feature, L, EWC observing,
+    EWC penalty on.  ``cf``: gamma, rho, delta, eta, lambda_w, weight bound, g(x) dt (0: the
+    plant's g, passed in ``g``)."""
+
+
+ACTOR_FIELDS = ("K0", "W_a", "Va", "acts", "B_a", "Ha", "Aa", "X", "ci", "cf", "acc", "F", "W_star", "R", "R_inv")
+CRITIC_FIELDS = ("Q", "iu0", "iu1", "w_c", "Sff", "Sfd", "SfL", "acc", "F", "anchor", "M", "Wk", "ev", "work", "iw",
+                 "g", "ci", "cf")
+structref.define_proxy(ActorState, _ActorStateType, list(ACTOR_FIELDS))
+structref.define_proxy(CriticState, _CriticStateType, list(CRITIC_FIELDS))
+
+
+@njit(**_JIT)
+def act_entry(a, x, xd, use_u0, noise, i_noise, scale, u, uh):
+    """act(): u = policy(X_a) (+ scale * noise[i_noise]) into ``u``, u_hat into ``uh``.  Returns
+    0, or 1 when x / x_d have the wrong size, 2 when they are not finite."""
+    n = a.K0.shape[1]
+    if x.shape[0] != n or xd.shape[0] != n:
+        return 1
+    X = a.X
+    for i in range(n):
+        if not (math.isfinite(x[i]) and math.isfinite(xd[i])):
+            return 2
+        X[i] = x[i] - xd[i]
+        X[n + i] = xd[i]
+    nla = a.ci[0]
+    q = _actor_forward(X, a.Va, nla, a.acts, a.ci[1] != 0, a.Ha, a.Aa)
+    a.ci[7] = 1  # Ha holds the layers at X: learn() at the same X reuses them
+    _policy(X, n, a.K0, a.W_a, a.Ha[nla], q, a.ci[2] != 0, use_u0, uh, u)
+    if scale != 0.0:
+        for c in range(u.shape[0]):
+            u[c] = u[c] + scale * noise[i_noise, c]
+    return 0
+
+
+@njit(**_JIT)
+def learn_lspe_entry(a, c, x, xd, u, x1, xd1, n_eff, critic_on, learn, rank_now, ut):
+    """learn() with the LSPE critic through the bound state: :func:`learn_lspe_kernel`'s
+    results, or status 5 when an argument has the wrong size."""
+    n = a.K0.shape[1]
+    if x.shape[0] != n or xd.shape[0] != n or x1.shape[0] != n or xd1.shape[0] != n or u.shape[0] != a.K0.shape[0]:
+        return 0.0, 0, n_eff, 0.0, 0.0, 5, 0, 0.0
+    ai, af, ci, cf = a.ci, a.cf, c.ci, c.cf
+    have_phi = ai[7] == 1
+    if have_phi:
+        for i in range(n):
+            if not (a.X[i] == x[i] - xd[i] and a.X[n + i] == xd[i]):
+                have_phi = False
+    ai[7] = 0
+    return learn_lspe_kernel(
+        x, xd, u, x1, xd1, c.g, cf[6], c.Q, a.R, a.R_inv, cf[0], a.K0, ai[2] != 0,
+        c.iu0, c.iu1, ci[0] != 0, c.w_c, c.Sff, c.Sfd, c.SfL, n_eff, cf[1], cf[2], cf[3], ci[1], critic_on,
+        ci[2] != 0, c.acc, ci[3] != 0, cf[4], c.F, c.anchor,
+        ai[4] != 0, a.W_a, a.Va, ai[0], a.acts, ai[1] != 0, a.Ha, a.Aa, a.B_a, af[0], ai[3],
+        learn, af[1], af[2], ai[6] != 0, a.acc, ai[5], a.F, a.W_star, af[3], af[4],
+        cf[5], ut, rank_now, c.M, c.Wk, c.ev, c.work, c.iw, have_phi, af[5])
+
+
 # ----------------------------------------------------------------------------- the dispatcher
+def _direct(kernel, *args):
+    """The compiled overload of ``kernel`` for arguments typed like ``args``, as a callable that
+    skips the dispatcher's per-call type resolution (~0.9 us a call for the structrefs, more than
+    the actor's arithmetic).  It trusts its arguments' types: callers pass only arrays they made
+    or checked (float64, C-contiguous, the right shape).  Falls back to ``kernel`` itself where
+    numba does not hand out the overload."""
+    try:
+        return kernel.compile(tuple(numba_typeof(a) for a in args))
+    except Exception:  # pragma: no cover - numba internals changed: the dispatcher still works
+        return kernel
+
+
+NOISE_BLOCK = 256  # probing-noise samples drawn per call of the generator
+
+
 def _c(a):
     return np.ascontiguousarray(a, dtype=np.float64)
 
@@ -1014,9 +1176,14 @@ def _c(a):
 class FastStep:
     """act() and learn() of an :class:`~lhl_mujoco.controller.LHLController` through the kernels.
 
-    It holds no learning state of its own: every call reads the controller's current arrays
-    (weights, sums, buffer, Fisher, anchors) and updates them in place, so checkpoints, task
-    switches and the numpy helpers (rank check, divergence messages) see one and the same state."""
+    It holds no learning state of its own: the kernels read the controller's current arrays
+    (weights, sums, buffer, Fisher, anchors) and update them in place, so checkpoints, task
+    switches and the numpy helpers (rank check, divergence messages) see one and the same state.
+
+    The references to those arrays and the per-controller constants are bound once into an
+    :class:`ActorState` and a :class:`CriticState`; :meth:`_bound` binds them again whenever the
+    controller may have replaced an array: after ``task_switch()`` / ``load_state_dict()`` (they
+    bump ``ctrl._epoch``) or when ``w_c``, ``W_a`` or the sums object were reassigned."""
 
     def __init__(self, ctrl):
         self.ctrl = ctrl
@@ -1070,6 +1237,56 @@ class FastStep:
             self.Hp = np.zeros((cap, self.nlc + 1, max(wc)))
             self.Hn = np.zeros((cap, self.nlc + 1, max(wc)))
             self.form_c = {"frozen": -1, "literal": 0, "normalized": 1}[cc.hidden_law]
+        self.X = np.zeros(d)
+        self._shape_n = (ctrl.n,)
+        self._shape_m = (ctrl.m,)
+        self._noise_std = float(cfg.noise_std)
+        self._noise_steps = int(cfg.noise_steps)
+        self._noise_per_task = bool(cfg.noise_per_task)
+        self._u0_steps = int(cfg.u0_steps)
+        self._only_noise = bool(getattr(cc, "learn_only_with_noise", False))
+        self._window = tuple(ac.learn_window) if ac.learn_window else ()
+        self._alpha_nz = ac.alpha_u != 0
+        self._rank_every = int(cc.rank_every)
+        self._key = None
+        self.drop_noise()
+        self._bind()
+
+    def _bind(self):
+        """Build the bound state from the controller's current arrays."""
+        ctrl, cfg = self.ctrl, self.cfg
+        cc = cfg.critic
+        (W_a, Va, nla, acts_a, bias_a, Ha, Aa, B_a, sign_a, form_a, _, alpha_u, error_clip, cons, acc_a, mode,
+         F_a, W_star, lam, k_v_a) = self._actor_args(ctrl)
+        ci = np.array([nla, bias_a, self.residual, form_a, self.implicit, mode, cons, 0], np.int64)
+        vnorm2 = -1.0  # frozen hidden layers (actor.hidden_law 'frozen'): their sum of squares, once
+        if form_a < 0 and self.nla:
+            vs = [V for V in ctrl.afeat.weights]
+            if all(np.all(np.isfinite(V)) and np.max(np.abs(V), initial=0.0) <= cfg.divergence_weights for V in vs):
+                vnorm2 = float(sum(float(np.sum(V * V)) for V in vs))
+        cf = np.array([sign_a, alpha_u, error_clip, lam, k_v_a, vnorm2])
+        self.ast = ActorState(ctrl.K0, W_a, Va, acts_a, B_a, Ha, Aa, self.X, ci, cf, acc_a, F_a, W_star, ctrl.R, self.R_inv)
+        if self.lspe:
+            S, ew = ctrl.sums, ctrl.critic_ewc
+            ewc_on = ew.active and cc.lambda_w > 0
+            g_dt = self._g_dt() if self._g_dt is not None else None
+            self._plant_g = g_dt is None
+            ci = np.array([self.quad_const, cc.inner_iterations, bool(cc.ewc), ewc_on], np.int64)
+            cf = np.array([cfg.gamma, S.rho, cc.lspe_delta, cc.lspe_eta, cc.lambda_w, cfg.divergence_weights,
+                           0.0 if g_dt is None else g_dt])
+            self.cst = CriticState(ctrl.Q, self.iu0, self.iu1, ctrl.w_c, S.Sff, S.Sfd, S.SfL, ew.acc[0].sum, ew.fisher[0],
+                                   ew.anchors[0] if ewc_on else self.dummy1, self.M, self.Wk, self.ev, self.work, self.iw,
+                                   self.g, ci, cf)
+        v, f = np.zeros(ctrl.n), np.zeros(ctrl.m)
+        self._act = _direct(act_entry, self.ast, v, v, True, np.zeros((NOISE_BLOCK, ctrl.m)), 0, 1.0, f, f)
+        if self.lspe:
+            self._learn = _direct(learn_lspe_entry, self.ast, self.cst, v, v, f, v, v, 1.0, True, True, True, f)
+        self._key = (ctrl._epoch, ctrl.w_c, ctrl.W_a, ctrl.sums)
+
+    def _bound(self):
+        ctrl, key = self.ctrl, self._key
+        if ctrl._epoch != key[0] or ctrl.w_c is not key[1] or ctrl.W_a is not key[2] or ctrl.sums is not key[3]:
+            self._bind()
 
     def _actor_args(self, ctrl):
         ac = self.cfg.actor
@@ -1092,24 +1309,56 @@ class FastStep:
 
     def act(self, x, xd):
         ctrl = self.ctrl
-        x = _c(x)
-        xd = _c(xd)
-        if x.shape != (ctrl.n,) or xd.shape != (ctrl.n,):
-            raise ValueError(f"state and reference must have shape ({ctrl.n},), got {x.shape} and {xd.shape}")
+        if ctrl._epoch != self._key[0] or ctrl.W_a is not self._key[2]:
+            self._bind()
+        x = np.ascontiguousarray(x, np.float64)
+        xd = np.ascontiguousarray(xd, np.float64)
         m = ctrl.m
         u = np.empty(m)
         uh = np.empty(m)
-        Va = tuple(ctrl.afeat.weights) if self.nla else (self.dummy2,)
-        ok = act_kernel(x, xd, ctrl.K0, ctrl.W_a, Va, self.nla, self.acts_a, self.bias_a, self.residual,
-                        ctrl.k < self.cfg.u0_steps, self.Ha, self.Aa, uh, u)
-        if not ok:
+        # one noise draw every step, whether or not the noise is on: the same sequence for every
+        # variant.  Drawn NOISE_BLOCK samples at a time (the same numbers as one draw per step)
+        i = self._nz_i
+        if i == NOISE_BLOCK:
+            i = self._draw_noise()
+        self._nz_i = i + 1
+        kk = ctrl.task_k if self._noise_per_task else ctrl.k
+        scale = self._noise_std if kk < self._noise_steps else 0.0
+        sn = self._shape_n
+        st = self._act(self.ast, x, xd, ctrl.k < self._u0_steps, self._nz, i, scale, u, uh) if x.shape == sn and xd.shape == sn else 1
+        if st:
+            if x.shape != self._shape_n or xd.shape != self._shape_n:
+                raise ValueError(f"state and reference must have shape ({ctrl.n},), got {x.shape} and {xd.shape}")
             raise ValueError(f"state or reference contains NaN/inf at step {ctrl.k}: x={x}, x_d={xd}")
-        noise = ctrl.noise_rng.standard_normal(m)  # drawn every step: same sequence for all variants
-        if ctrl._noise_active():
-            noise *= self.cfg.noise_std
-            u += noise  # u is this call's own array: u + sigma * noise, without a temporary
         ctrl._last = {"feedforward": uh}
         return u
+
+    def _draw_noise(self) -> int:
+        rng = self.ctrl.noise_rng
+        self._nz_state = rng.bit_generator.state
+        self._nz = rng.standard_normal((NOISE_BLOCK, self.ctrl.m))
+        return 0
+
+    def noise_state(self) -> dict:
+        """noise_rng's state after the draws used so far: the state before the current block,
+        advanced by the draws taken from it."""
+        if self._nz_state is None:
+            return self.ctrl.noise_rng.bit_generator.state
+        bg = type(self.ctrl.noise_rng.bit_generator)()
+        bg.state = self._nz_state
+        rng = np.random.Generator(bg)
+        rng.standard_normal((self._nz_i, self.ctrl.m))
+        return rng.bit_generator.state
+
+    def drop_noise(self):
+        """Forget the pre-drawn block (noise_rng was given a new state)."""
+        self._nz, self._nz_i, self._nz_state = None, NOISE_BLOCK, None
+
+    def _check_shapes(self, x, xd, u, x1, xd1):
+        n, m = self.ctrl.n, self.ctrl.m
+        for name, v, size in (("x", x, n), ("x_d", xd, n), ("u", u, m), ("x_next", x1, n), ("x_d_next", xd1, n)):
+            if v.shape != (size,):
+                raise ValueError(f"learn(): {name} must have shape ({size},), got {v.shape}")
 
     def _g(self, x):
         """The plant's g(x), checked, as a contiguous float array."""
@@ -1121,39 +1370,53 @@ class FastStep:
 
     def learn(self, x, xd, u, x_next, xd_next) -> dict:
         ctrl, cfg = self.ctrl, self.cfg
-        cc = cfg.critic
-        x, xd, u, x1, xd1 = _c(x), _c(xd), _c(u), _c(x_next), _c(xd_next)
+        key = self._key
+        if ctrl._epoch != key[0] or ctrl.w_c is not key[1] or ctrl.W_a is not key[2] or ctrl.sums is not key[3]:
+            self._bind()
+        f64, c = np.float64, np.ascontiguousarray
+        x, xd, u, x1, xd1 = c(x, f64), c(xd, f64), c(u, f64), c(x_next, f64), c(xd_next, f64)
+        k, tk = ctrl.k, ctrl.task_k
         ut = np.empty(ctrl.m)
-        actor = self._actor_args(ctrl)
-        lim = float(cfg.divergence_weights)
-        rank_now = ctrl.k % cc.rank_every == 0
+        win = self._window
+        learn = self._alpha_nz and (not win or win[0] <= tk < win[1])
+        rank_now = k % self._rank_every == 0
         if self.lspe:
-            g_dt = self._g_dt() if self._g_dt is not None else None
-            if g_dt is None:
-                g, g_dt = self._g(x), 0.0
+            S = ctrl.sums
+            critic_on = not self._only_noise or (self._noise_std > 0 and (tk if self._noise_per_task else k) < self._noise_steps)
+            if self._plant_g:
+                self.g[...] = self._g(x)
+            sn = self._shape_n
+            if x.shape == sn and xd.shape == sn and x1.shape == sn and xd1.shape == sn and u.shape == self._shape_m:
+                E0, iters, n_eff, cn, an, status, rank, smin = self._learn(
+                    self.ast, self.cst, x, xd, u, x1, xd1, S.n_eff, critic_on, learn, rank_now, ut)
             else:
-                g = self.g
-            S, ew = ctrl.sums, ctrl.critic_ewc
-            ewc_on = ew.active and cc.lambda_w > 0
-            critic_on = not (getattr(cc, "learn_only_with_noise", False) and not ctrl._noise_active())
-            for _ in range(2):
-                E0, iters, n_eff, cn, an, status, rank, smin = learn_lspe_kernel(
-                    x, xd, u, x1, xd1, g, float(g_dt), *self._lspe_a, ctrl.w_c, S.Sff, S.Sfd, S.SfL, float(S.n_eff), S.rho,
-                    *self._lspe_b, critic_on, bool(cc.ewc), ew.acc[0].sum, ewc_on, float(cc.lambda_w), ew.fisher[0],
-                    ew.anchors[0] if ewc_on else self.dummy1, self.implicit, *actor, lim, ut,
-                    rank_now, *self._lspe_scratch)
-                if status != 3:
-                    break
-                g, g_dt = self._g(x), 0.0  # x not finite: the plant's own g(x) (and its error)
+                status = 5
+            if status == 5:
+                self._check_shapes(x, xd, u, x1, xd1)
+            if status == 3:  # x not finite: the plant's own g(x) (and its error)
+                cf = self.cst.cf
+                self.g[...] = self._g(x)
+                dt, cf[6] = cf[6], 0.0
+                try:
+                    E0, iters, n_eff, cn, an, status, rank, smin = self._learn(
+                        self.ast, self.cst, x, xd, u, x1, xd1, S.n_eff, critic_on, learn, rank_now, ut)
+                finally:
+                    cf[6] = dt
             S.n_eff = n_eff
-            if cc.ewc and critic_on:
-                ew.acc[0].count += 1
+            if critic_on and self.cfg.critic.ewc:
+                ctrl.critic_ewc.acc[0].count += 1
             if status == 1:
                 raise np.linalg.LinAlgError("critic normal matrix is not positive definite even with jitter")
             if rank_now:
                 ctrl._rank = (rank, smin) if status == 0 else ctrl._rank_check()
                 rank_now = False
         else:
+            cc = cfg.critic
+            x, xd, u, x1, xd1 = _c(x), _c(xd), _c(u), _c(x1), _c(xd1)
+            self._check_shapes(x, xd, u, x1, xd1)
+            actor = self._actor_args(ctrl)
+            actor = actor[:10] + (learn,) + actor[11:]
+            lim = float(cfg.divergence_weights)
             g = self._g(x)
             buf = ctrl.buffer
             Xp, Xn, Lj = buf.samples()

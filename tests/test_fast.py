@@ -91,14 +91,19 @@ def test_random_transitions_match_numpy(name):
         d1 = c1.learn(x, xd, u, x1, xd1)
         assert d0.keys() == d1.keys()
         for key in d0:
+            if key == "td":
+                # E = L + gamma J(k+1) - J(k) cancels: its error scales with its terms, not with E
+                cost = float(np.sum(c0.config.Q * (x - xd) ** 2) + np.sum(c0.config.R * u**2))
+                err = abs(d0[key] - d1[key]) / max(abs(d0[key]), cost)
+                assert err <= tol, f"td at step {k}: difference {err:.3g} of max(|E|, L(k)) > {tol:g}"
+                continue
             # u~ = u_hat - u* cancels (|u*| ~ 1e2 against |u~| <= clip): 1e-12 in w_c is ~1e-9 there
             _close(d0[key], d1[key], max(tol, 1e-8) if key == "u_tilde" else tol, f"{key} at step {k}")
         _state_close(c0, c1, tol)
 
 
-@pytest.mark.parametrize("preset", ["stable", "paper-hybrid"])
-def test_closed_loop_300_steps(preset):
-    ov = PH if preset == "paper-hybrid" else {}
+@pytest.mark.parametrize("preset,ov", [("stable", {}), ("stable", WELL), ("paper-hybrid", PH)], ids=["stable", "stable-well", "paper-hybrid"])
+def test_closed_loop_300_steps(preset, ov):
     xd = single_task(301).xd_array()
     traj = []
     for be in ("numpy", "numba"):
@@ -116,7 +121,14 @@ def test_closed_loop_300_steps(preset):
         traj.append((np.array(xs), np.array(us), ctrl))
     _close(traj[0][0], traj[1][0], 1e-8, "state trajectory")
     _close(traj[0][1], traj[1][1], 1e-8, "control trajectory")
-    _state_close(traj[0][2], traj[1][2], 1e-8)
+    # Two backward-stable Cholesky solvers (numpy's LAPACK, fast.py's own) agree to ~cond * eps
+    # per solve; with the preset's delta = 1e-8 the preconditioner has cond ~1e8 here
+    tol = 1e-8
+    c0 = traj[0][2]
+    if c0.sums is not None:
+        M = c0.sums.Sff + c0.config.critic.lspe_delta * c0.sums.n_eff * np.eye(len(c0.w_c))
+        tol = max(tol, 100 * np.linalg.cond(M) * np.finfo(float).eps)
+    _state_close(traj[0][2], traj[1][2], tol)
 
 
 @pytest.mark.parametrize("preset,ov", [("stable", WELL), ("paper-hybrid", PH)])
@@ -180,3 +192,52 @@ def test_divergence_and_bad_input_same_errors():
             c.act(np.array([np.nan, 0, 0, 0]), np.zeros(4))
     assert msgs[0] == msgs[1]
     del rng
+
+
+def test_learn_at_another_state_than_act_matches_numpy():
+    """learn() reuses act()'s actor layers only when it is called at the same X_a: a learn() at
+    another state, or two acts before one learn, must still match the numpy path."""
+    c0, c1 = _pair("stable", WELL)
+    c0.task_k = c1.task_k = 1000  # inside the actor's learning window
+    rng = np.random.default_rng(11)
+    for k in range(30):
+        x, xd, x1, xd1, xo = (rng.uniform(-1, 1, 4) for _ in range(5))
+        for c in (c0, c1):
+            c.act(xo, xd)  # act elsewhere
+            if k % 2:
+                c.act(x, xd)  # and, every other step, also at the learn state
+        u = rng.uniform(-3, 3, 2)
+        d0, d1 = c0.learn(x, xd, u, x1, xd1), c1.learn(x, xd, u, x1, xd1)
+        _close(d0["u_tilde"], d1["u_tilde"], 1e-8, f"u_tilde at step {k}")
+        _state_close(c0, c1, 1e-10)
+
+
+def test_learn_rejects_wrong_shapes_on_both_backends():
+    for c in _pair("stable", WELL):
+        x = np.zeros(4)
+        with pytest.raises(ValueError, match="x_next must have shape"):
+            c.learn(x, x, np.zeros(2), np.zeros(3), x)
+        with pytest.raises(ValueError, match="u must have shape"):
+            c.learn(x, x, np.zeros(3), x, x)
+        with pytest.raises(ValueError, match="shape"):
+            c.act(np.zeros((2, 2)), x)
+        assert c.k == 0  # nothing was learned
+
+
+def test_noise_drawn_in_blocks_is_the_per_step_stream(tmp_path):
+    """The compiled path draws the probing noise NOISE_BLOCK steps ahead: its actions, and the RNG
+    state a checkpoint records, must be those of one draw per step, across block boundaries."""
+    from lhl_mujoco import fast
+
+    c0, c1 = _pair("stable", WELL)
+    x, xd = np.array([0.1, -0.2, 0.3, 0.0]), np.zeros(4)
+    n = fast.NOISE_BLOCK + 44
+    for k in range(n):
+        _close(c0.act(x, xd), c1.act(x, xd), 1e-12, f"act at step {k}")
+        if k in (3, fast.NOISE_BLOCK - 1, fast.NOISE_BLOCK):
+            assert c0.state_dict()["noise_rng"] == c1.state_dict()["noise_rng"], k
+    c2 = LHLController.load(c1.save(tmp_path / "c1.npz"), AnalyticPlant().input_matrix)
+    for k in range(fast.NOISE_BLOCK):
+        u0 = c0.act(x, xd)
+        _close(u0, c1.act(x, xd), 1e-12, f"act at step {n + k}")
+        _close(u0, c2.act(x, xd), 1e-12, f"act after load at step {n + k}")
