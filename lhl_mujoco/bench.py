@@ -36,19 +36,21 @@ def bench_config(preset: str, L: int | None = None, backend: str = "numpy"):
 
 
 def time_controller(preset: str, L: int, steps: int = 2000, seed: int = 0, warmup: int = 200, backend: str = "numpy",
-                    repeats: int = 5) -> dict:
+                    repeats: int = 5, plant: str = "analytic") -> dict:
     """Microseconds per act + learn, two ways (median over ``repeats`` blocks, after ``warmup``):
 
-    * ``us_per_step``: inside a closed loop with the analytic arm, whose numpy RK4 step runs
-      between the controller's calls (and evicts part of the CPU caches);
+    * ``us_per_step``: inside a closed loop with the ``plant`` ('analytic': the numpy RK4 arm,
+      'mujoco': the MJCF arm), whose step runs between the controller's calls (and evicts part
+      of the CPU caches);
     * ``us_per_step_replay``: the transitions of that loop replayed through a fresh controller
       with nothing in between: the controller's own cost.  The replay repeats the loop's
       arithmetic exactly (same seed, same noise, act() returns the recorded u)."""
-    from .plants import AnalyticPlant, PlantDiverged
+    from .plants import PlantDiverged, make_plant
     from .trajectories import single_task
 
     cfg = bench_config(preset, L, backend)
-    plant = AnalyticPlant()
+    plant_kind = plant
+    plant = make_plant(plant_kind)
     xd = single_task(steps + warmup + 1).xd_array()
     x0 = np.array([0.0, 1.0, 1.0, 0.0])
     errors = (ControllerDiverged, PlantDiverged, FloatingPointError)
@@ -109,7 +111,8 @@ def time_controller(preset: str, L: int, steps: int = 2000, seed: int = 0, warmu
     for _ in range(200):
         plant.input_matrix(x)
     t_g = 1e6 * (time.perf_counter() - t0) / 200
-    return {"preset": preset, "L": int(L), "backend": backend, "compiled": fast, "steps": block * len(per_block),
+    return {"preset": preset, "L": int(L), "backend": backend, "plant": plant_kind, "compiled": fast,
+            "steps": block * len(per_block),
             "us_per_step": float(np.median(per_block)) if per_block else float("nan"),
             "us_per_step_blocks": per_block,
             "us_per_step_replay": float(np.median(replay)) if replay else float("nan"),
@@ -157,6 +160,9 @@ def run_bench(presets=("stable", "paper-hybrid"), L_values=(0, 1, 3, 10), steps:
         for L in L_values:
             for be in backends:
                 out["controller"].append(time_controller(p, L, steps, backend=be, repeats=repeats))
+    # the product's own loop: the MuJoCo arm between the calls
+    out["controller_mujoco"] = [time_controller(p, max(L_values), steps, backend=be, repeats=repeats, plant="mujoco")
+                                for p in presets for be in backends]
     for p in presets:
         for plant in ("mujoco", "analytic"):
             for be in backends:
@@ -187,6 +193,11 @@ def format_bench(res: dict) -> str:
         fb = "" if all(d[b]["compiled"] for b in bes if b == "numba") else "  (numba fell back to numpy)"
         lines.append(f"  {p:<14}{L:>4}" + "".join(f"{v:>14.1f}" for v in vals) + f"{su:>9.1f}x"
                      + f"{next(iter(d.values()))['us_input_matrix']:>9.1f}" + f"{max(r['restarts'] for r in d.values()):>10}" + fb)
+    if res.get("controller_mujoco"):
+        lines.append("controller step (act + learn) inside the closed loop with the MuJoCo arm, us/step:")
+        for r in res["controller_mujoco"]:
+            lines.append(f"  {r['preset']:<14}{r['L']:>4}  {r['backend']:<6} loop {r['us_per_step']:>8.1f}"
+                         f"   replay {r['us_per_step_replay']:>8.1f}   restarts {r['restarts']}")
     lines += ["closed loop (plant + controller + record, default L of the preset):",
               f"  {'preset':<14}{'plant':<10}{'backend':<8}{'steps':>7}{'wall s':>9}{'x real time':>13}"]
     for r in res["closed_loop"]:

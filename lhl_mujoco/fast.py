@@ -5,20 +5,34 @@ this module fuses one controller step into a few compiled loops, because at thes
 (45 quadratic features, 11-unit critic layers, 30 replayed samples) a step is ~1e4-1e5 flop and
 the numpy version spends almost all its time in call overhead (see ``lhl-mujoco bench``).
 
-Three kernels (compiled once, cached on disk with ``cache=True``):
+Kernels (compiled once, cached on disk with ``cache=True``):
 
-* :func:`act_kernel`            X_a, the actor forward pass (24)/(36), u0 and the policy mix;
-* :func:`learn_lspe_kernel`     the quadratic LSPE critic (D13): features, TD error (14), the
+* :func:`act_entry`             X_a, the actor forward pass (24)/(36), u0, the policy mix and
+                                the probing noise;
+* :func:`learn_lspe_entry`      the quadratic LSPE critic (D13): features, TD error (14), the
                                 forgetting sums, Cholesky of the preconditioner, 1 + L inner
-                                steps with early stop, (EWC term), then the actor step;
+                                steps with early stop, (EWC term), the actor step, and every
+                                ``critic.rank_every`` steps the rank / sigma_min check;
 * :func:`learn_gradient_kernel` the MLP critic with the normalised residual-gradient law (21),
                                 replay TD errors (20), hidden-layer laws, 1 + L iterations (23),
                                 the replay admission test (22), then the actor step.
 
-Arithmetic follows the numpy path operation by operation; only the summation order inside dot
-products (BLAS vs a plain loop) and LAPACK's blocking differ, so results agree to ~1e-14
-relative per step (tests/test_fast.py checks 1e-10 per step and 1e-8 over closed loops).
-The rank / sigma_min check of the replay stack stays in numpy (every ``critic.rank_every`` steps).
+How a step is kept cheap (each measured with ``lhl-mujoco bench``, docs/results/bench.txt):
+
+* the controller's arrays reach the kernels through two structrefs bound once
+  (:class:`ActorState`, :class:`CriticState`; rebound after a task switch or checkpoint load),
+  and the compiled overload is called directly (:func:`_direct`): numba's dispatcher costs
+  ~75 ns per array argument, more than the arithmetic;
+* the Cholesky factor and the triangular solves are this module's own, four rows per pass
+  (LAPACK's small-size path at p = 45 is mostly call overhead); loops that start off zero use
+  unsigned indices, without which LLVM does not vectorise them;
+* learn() reuses the actor layers act() computed at the same X_a, the frozen hidden layers'
+  norm is summed once, and the probing noise is drawn in blocks (the same stream).
+
+Arithmetic follows the numpy path operation by operation except for summation order and fused
+multiply-adds in the dot products and a different (equally backward-stable) Cholesky, so results
+agree to ~cond(M) * eps relative per step (tests/test_fast.py checks 1e-10 per step on
+well-conditioned data, and closed loops at the accuracy the conditioning allows).
 
 What the kernels support is decided by :func:`unsupported`; anything else runs the numpy path
 (with a one-time warning naming the option).
@@ -28,12 +42,12 @@ from __future__ import annotations
 import math
 import warnings
 
-import llvmlite.binding as _llvm
 import numpy as np
 from numba import njit, types
 from numba import typeof as numba_typeof
 from numba.experimental import structref
-from numba.extending import get_cython_function_address
+
+from .fast_eig import eig_work_size, eigvalsh_inplace
 
 ACT_CODES = {"sigmoid": 0, "tanh": 1, "linear": 2, "square": 3}
 _JIT = dict(cache=True, fastmath=False, error_model="numpy", nogil=True)
@@ -85,23 +99,12 @@ def warn_fallback(option: str):
         warnings.warn(f"backend='numba' does not cover {option}; this controller runs the numpy path", RuntimeWarning, stacklevel=3)
 
 
-# ----------------------------------------------------------------------------- LAPACK
-# scipy's LAPACK (the library numba's own np.linalg uses), called by symbol name so that the
-# kernels stay cacheable: the symbols are registered with LLVM at import, before any cached
-# kernel is linked.  All arguments are pointers (Fortran calling convention).
-def _lapack(name, nargs, lib="lapack"):
-    sym = f"lhl_mujoco_{name}"
-    _llvm.add_symbol(sym, get_cython_function_address(f"scipy.linalg.cython_{lib}", name))
-    return types.ExternalFunction(sym, types.void(*([types.voidptr] * nargs)))
-
-
-_dsyevd = _lapack("dsyevd", 11)  # jobz, uplo, n, a, lda, w, work, lwork, iwork, liwork, info
 _JITTER = np.array([10.0 ** -k for k in range(12, 0, -1)])  # laws.stable_cholesky's jitter ladder
 
 
-def lapack_work(p):
-    """(W (p, p), w (p), work, iwork int32) scratch for :func:`_eigvalsh`."""
-    return np.zeros((p, p)), np.zeros(p), np.zeros(1 + 6 * p + 2 * p * p), np.zeros(8 + 5 * p, np.int32)
+def rank_work(p):
+    """(W (p, p), w (p), work, iw int32) scratch for :func:`_sums_rank` (and the Cholesky factor)."""
+    return np.zeros((p, p)), np.zeros(p), np.zeros(eig_work_size(p)), np.zeros(8, np.int32)
 
 
 @njit(**_JIT)
@@ -272,25 +275,10 @@ def _gemv_rows(A, w, b, r):
 
 
 @njit(**_JIT)
-def _eigvalsh(W, w, work, iw):
-    """Eigenvalues (ascending, into w) of the symmetric W (destroyed), as np.linalg.eigvalsh
-    computes them (LAPACK dsyevd, jobz 'N', 'L').  Returns LAPACK's info."""
-    n = W.shape[0]
-    iw[0] = 78  # 'N'
-    iw[1] = 76  # 'L'
-    iw[2] = n
-    iw[3] = work.shape[0]
-    iw[4] = iw.shape[0] - 8
-    iw[5] = 0
-    _dsyevd(iw[0:].ctypes, iw[1:].ctypes, iw[2:].ctypes, W.ctypes, iw[2:].ctypes, w.ctypes, work.ctypes,
-            iw[3:].ctypes, iw[8:].ctypes, iw[4:].ctypes, iw[5:].ctypes)
-    return iw[5]
-
-
-@njit(**_JIT)
 def _sums_rank(Sff, n_eff, W, w, work, iw):
-    """ReplaySums.rank_check: (rank, sigma_min, ok) of S_phiphi / n_eff; ok False when LAPACK
-    failed or the sums are not finite (the caller then runs the numpy check)."""
+    """ReplaySums.rank_check: (rank, sigma_min, ok) of S_phiphi / n_eff, the eigenvalues by
+    :func:`lhl_mujoco.fast_eig.eigvalsh_inplace` (~11 us at p = 45 against LAPACK dsyevd's ~51);
+    ok False when that failed or the sums are not finite (the caller then runs the numpy check)."""
     if n_eff == 0:
         return 0, 0.0, True
     p = Sff.shape[0]
@@ -300,7 +288,7 @@ def _sums_rank(Sff, n_eff, W, w, work, iw):
             if not math.isfinite(v):
                 return 0, 0.0, False
             W[i, j] = v
-    if _eigvalsh(W, w, work, iw) != 0:
+    if eigvalsh_inplace(W, w, work) != 0:
         return 0, 0.0, False
     top = w[p - 1]
     if not top > 1e-300:
@@ -1220,7 +1208,7 @@ class FastStep:
             self.quad_const = bool(ctrl.cfeat.constant)
             p = ctrl.cfeat.dim
             self.M = np.zeros((p, p))
-            self.Wk, self.ev, self.work, self.iw = lapack_work(p)
+            self.Wk, self.ev, self.work, self.iw = rank_work(p)
             # per-controller constants of the learn kernel's argument list
             self._lspe_a = (ctrl.Q, ctrl.R, self.R_inv, float(cfg.gamma), ctrl.K0, self.residual,
                             self.iu0, self.iu1, self.quad_const)
@@ -1248,6 +1236,9 @@ class FastStep:
         self._window = tuple(ac.learn_window) if ac.learn_window else ()
         self._alpha_nz = ac.alpha_u != 0
         self._rank_every = int(cc.rank_every)
+        self._critic_always = not self._only_noise
+        self._ewc_count = bool(cc.ewc)
+        self._cons_count = bool(ac.consolidation)
         self._key = None
         self.drop_noise()
         self._bind()
@@ -1369,74 +1360,97 @@ class FastStep:
         return _c(g)
 
     def learn(self, x, xd, u, x_next, xd_next) -> dict:
+        if self.lspe:
+            return self._learn_lspe(x, xd, u, x_next, xd_next)
+        return self._learn_gradient(x, xd, u, x_next, xd_next)
+
+    def _learn_lspe(self, x, xd, u, x1, xd1) -> dict:
+        ctrl = self.ctrl
+        key = self._key
+        if ctrl._epoch != key[0] or ctrl.w_c is not key[1] or ctrl.W_a is not key[2] or ctrl.sums is not key[3]:
+            self._bind()
+        c, f64, sn = np.ascontiguousarray, np.float64, self._shape_n
+        x, xd, u, x1, xd1 = c(x, f64), c(xd, f64), c(u, f64), c(x1, f64), c(xd1, f64)
+        if not (x.shape == sn and xd.shape == sn and x1.shape == sn and xd1.shape == sn and u.shape == self._shape_m):
+            self._check_shapes(x, xd, u, x1, xd1)
+        k, tk = ctrl.k, ctrl.task_k
+        win = self._window
+        learn = self._alpha_nz and (not win or win[0] <= tk < win[1])
+        rank_now = k % self._rank_every == 0
+        critic_on = self._critic_always or (self._noise_std > 0 and (tk if self._noise_per_task else k) < self._noise_steps)
+        if self._plant_g:
+            self.g[...] = self._g(x)
+        S = ctrl.sums
+        ut = np.empty(ctrl.m)
+        E0, iters, n_eff, cn, an, status, rank, smin = self._learn(
+            self.ast, self.cst, x, xd, u, x1, xd1, S.n_eff, critic_on, learn, rank_now, ut)
+        if status == 5:
+            self._check_shapes(x, xd, u, x1, xd1)
+        if status == 3:  # x not finite: the plant's own g(x) (and its error)
+            cf = self.cst.cf
+            self.g[...] = self._g(x)
+            dt, cf[6] = cf[6], 0.0
+            try:
+                E0, iters, n_eff, cn, an, status, rank, smin = self._learn(
+                    self.ast, self.cst, x, xd, u, x1, xd1, S.n_eff, critic_on, learn, rank_now, ut)
+            finally:
+                cf[6] = dt
+        S.n_eff = n_eff
+        if critic_on and self._ewc_count:
+            ctrl.critic_ewc.acc[0].count += 1
+        if status == 1:
+            raise np.linalg.LinAlgError("critic normal matrix is not positive definite even with jitter")
+        if self._cons_count:
+            ctrl.actor_ewc.acc[0].count += 1
+        if rank_now:
+            ctrl._rank = (rank, smin) if status == 0 else ctrl._rank_check()
+        r = ctrl._rank
+        ff = ctrl._last.get("feedforward")
+        diag = {"td": E0, "u_tilde": ut, "inner_iterations": iters, "critic_norm": cn, "actor_norm": an,
+                "replay_rank": r[0], "replay_sigma_min": r[1],
+                "feedforward": ff if ff is not None else np.full(ctrl.m, np.nan)}
+        if status == 2:
+            ctrl._check_divergence()
+        ctrl.k = k + 1
+        ctrl.task_k = tk + 1
+        return diag
+
+    def _learn_gradient(self, x, xd, u, x_next, xd_next) -> dict:
         ctrl, cfg = self.ctrl, self.cfg
         key = self._key
         if ctrl._epoch != key[0] or ctrl.w_c is not key[1] or ctrl.W_a is not key[2] or ctrl.sums is not key[3]:
             self._bind()
-        f64, c = np.float64, np.ascontiguousarray
-        x, xd, u, x1, xd1 = c(x, f64), c(xd, f64), c(u, f64), c(x_next, f64), c(xd_next, f64)
         k, tk = ctrl.k, ctrl.task_k
         ut = np.empty(ctrl.m)
         win = self._window
         learn = self._alpha_nz and (not win or win[0] <= tk < win[1])
         rank_now = k % self._rank_every == 0
-        if self.lspe:
-            S = ctrl.sums
-            critic_on = not self._only_noise or (self._noise_std > 0 and (tk if self._noise_per_task else k) < self._noise_steps)
-            if self._plant_g:
-                self.g[...] = self._g(x)
-            sn = self._shape_n
-            if x.shape == sn and xd.shape == sn and x1.shape == sn and xd1.shape == sn and u.shape == self._shape_m:
-                E0, iters, n_eff, cn, an, status, rank, smin = self._learn(
-                    self.ast, self.cst, x, xd, u, x1, xd1, S.n_eff, critic_on, learn, rank_now, ut)
-            else:
-                status = 5
-            if status == 5:
-                self._check_shapes(x, xd, u, x1, xd1)
-            if status == 3:  # x not finite: the plant's own g(x) (and its error)
-                cf = self.cst.cf
-                self.g[...] = self._g(x)
-                dt, cf[6] = cf[6], 0.0
-                try:
-                    E0, iters, n_eff, cn, an, status, rank, smin = self._learn(
-                        self.ast, self.cst, x, xd, u, x1, xd1, S.n_eff, critic_on, learn, rank_now, ut)
-                finally:
-                    cf[6] = dt
-            S.n_eff = n_eff
-            if critic_on and self.cfg.critic.ewc:
-                ctrl.critic_ewc.acc[0].count += 1
-            if status == 1:
-                raise np.linalg.LinAlgError("critic normal matrix is not positive definite even with jitter")
-            if rank_now:
-                ctrl._rank = (rank, smin) if status == 0 else ctrl._rank_check()
-                rank_now = False
-        else:
-            cc = cfg.critic
-            x, xd, u, x1, xd1 = _c(x), _c(xd), _c(u), _c(x1), _c(xd1)
-            self._check_shapes(x, xd, u, x1, xd1)
-            actor = self._actor_args(ctrl)
-            actor = actor[:10] + (learn,) + actor[11:]
-            lim = float(cfg.divergence_weights)
-            g = self._g(x)
-            buf = ctrl.buffer
-            Xp, Xn, Lj = buf.samples()
-            critic_on = not (getattr(cc, "learn_only_with_noise", False) and not ctrl._noise_active())
-            use_replay = cc.replay and buf.size > 0 and not (cc.replay_gate == "full-rank" and ctrl._rank[0] < ctrl.cfeat.dim)
-            E0, Lu, admit, cn, an, status = learn_gradient_kernel(
-                x, xd, u, x1, xd1, g, ctrl.Q, ctrl.R, self.R_inv, float(cfg.gamma), ctrl.K0, self.residual,
-                ctrl.w_c, tuple(ctrl.cfeat.weights), self.nlc, self.acts_c, self.bias_c, tuple(ctrl.B_c),
-                float(cc.alpha_J), float(cc.k_v), self.form_c, int(cc.inner_iterations), cc.inner_td == "recompute", critic_on,
-                bool(use_replay), Xp, Xn, Lj, bool(cc.replay), float(buf.tolerance), self.Hc, self.Ac, self.Hp, self.Hn,
-                *actor, lim, ut)
-            iters = 1 + cc.inner_iterations if critic_on else 0
-            if admit:
-                i = buf.next_slot
-                buf.X_prev[i] = np.concatenate([x - xd, xd])
-                buf.X_now[i] = np.concatenate([x1 - xd1, xd1])
-                buf.L[i] = Lu
-                buf.next_slot = (i + 1) % buf.capacity
-                buf.size = min(buf.size + 1, buf.capacity)
-                buf.admitted += 1
+        cc = cfg.critic
+        x, xd, u, x1, xd1 = _c(x), _c(xd), _c(u), _c(x_next), _c(xd_next)
+        self._check_shapes(x, xd, u, x1, xd1)
+        actor = self._actor_args(ctrl)
+        actor = actor[:10] + (learn,) + actor[11:]
+        lim = float(cfg.divergence_weights)
+        g = self._g(x)
+        buf = ctrl.buffer
+        Xp, Xn, Lj = buf.samples()
+        critic_on = not (getattr(cc, "learn_only_with_noise", False) and not ctrl._noise_active())
+        use_replay = cc.replay and buf.size > 0 and not (cc.replay_gate == "full-rank" and ctrl._rank[0] < ctrl.cfeat.dim)
+        E0, Lu, admit, cn, an, status = learn_gradient_kernel(
+            x, xd, u, x1, xd1, g, ctrl.Q, ctrl.R, self.R_inv, float(cfg.gamma), ctrl.K0, self.residual,
+            ctrl.w_c, tuple(ctrl.cfeat.weights), self.nlc, self.acts_c, self.bias_c, tuple(ctrl.B_c),
+            float(cc.alpha_J), float(cc.k_v), self.form_c, int(cc.inner_iterations), cc.inner_td == "recompute", critic_on,
+            bool(use_replay), Xp, Xn, Lj, bool(cc.replay), float(buf.tolerance), self.Hc, self.Ac, self.Hp, self.Hn,
+            *actor, lim, ut)
+        iters = 1 + cc.inner_iterations if critic_on else 0
+        if admit:
+            i = buf.next_slot
+            buf.X_prev[i] = np.concatenate([x - xd, xd])
+            buf.X_now[i] = np.concatenate([x1 - xd1, xd1])
+            buf.L[i] = Lu
+            buf.next_slot = (i + 1) % buf.capacity
+            buf.size = min(buf.size + 1, buf.capacity)
+            buf.admitted += 1
         if cfg.actor.consolidation:
             ctrl.actor_ewc.acc[0].count += 1
         if rank_now:

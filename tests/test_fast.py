@@ -97,6 +97,13 @@ def test_random_transitions_match_numpy(name):
                 err = abs(d0[key] - d1[key]) / max(abs(d0[key]), cost)
                 assert err <= tol, f"td at step {k}: difference {err:.3g} of max(|E|, L(k)) > {tol:g}"
                 continue
+            if key == "replay_sigma_min" and c0.sums is not None:
+                # two eigenvalue solvers agree to ~eps * lambda_max in lambda = sigma^2 (below that,
+                # a rank-deficient stack's smallest eigenvalue is rounding noise in both)
+                lmax = float(np.linalg.eigvalsh(c0.sums.Sff / max(c0.sums.n_eff, 1e-300))[-1])
+                err = abs(d0[key] ** 2 - d1[key] ** 2)
+                assert err <= tol * d0[key] ** 2 + 1e3 * np.finfo(float).eps * lmax, f"sigma_min at step {k}"
+                continue
             # u~ = u_hat - u* cancels (|u*| ~ 1e2 against |u~| <= clip): 1e-12 in w_c is ~1e-9 there
             _close(d0[key], d1[key], max(tol, 1e-8) if key == "u_tilde" else tol, f"{key} at step {k}")
         _state_close(c0, c1, tol)
@@ -241,3 +248,16 @@ def test_noise_drawn_in_blocks_is_the_per_step_stream(tmp_path):
         u0 = c0.act(x, xd)
         _close(u0, c1.act(x, xd), 1e-12, f"act at step {n + k}")
         _close(u0, c2.act(x, xd), 1e-12, f"act after load at step {n + k}")
+
+
+def test_bench_smoke():
+    """``lhl-mujoco bench`` end to end on a few steps (its numbers are not checked: timings
+    belong to the bench, not to tests)."""
+    from lhl_mujoco.bench import format_bench, run_bench
+
+    res = run_bench(presets=("stable",), L_values=(0, 1), steps=20, backends=("numpy", "numba"), repeats=2)
+    text = format_bench(res)
+    assert len(res["controller"]) == 4 and len(res["controller_mujoco"]) == 2
+    for r in res["controller"] + res["controller_mujoco"]:
+        assert r["us_per_step"] > 0 and r["us_per_step_replay"] > 0 and r["restarts"] == 0
+    assert "replay" in text and "MuJoCo arm" in text
