@@ -499,19 +499,82 @@ def _policy(X, n, K0, W_a, phi, q, residual, use_u0, uh, u):
 
 # ----------------------------------------------------------------------------- act
 @njit(**_JIT)
+def _proximal_factor(F_a, W_star, al, Lf, FWs):
+    """For the proximal actor consolidation (D18): Lf = chol(I + al F_a) and FWs = al F_a W*, both
+    fixed within a task."""
+    q = F_a.shape[0]
+    Am = np.empty((q, q))
+    for i in range(q):
+        for j in range(q):
+            Am[i, j] = al * F_a[i, j]
+        Am[i, i] += 1.0
+    ok = _chol(Am, Lf)
+    if not ok:  # I + al F is SPD for F PSD; guard anyway
+        Lf[:, :] = np.linalg.cholesky(Am)
+    for c in range(W_star.shape[1]):
+        for i in range(q):
+            s = 0.0
+            for j in range(q):
+                s += F_a[i, j] * W_star[j, c]
+            FWs[i, c] = al * s
+
+
+@njit(**_JIT)
+def _actor_scratch_len(d, m, n, q, dz):
+    """Length of :func:`_actor_step`'s float scratch."""
+    return d * m + m + dz * dz + 2 * d + n + m * n + 2 * m * m + 3 * m + q * m
+
+
+def critic_scratch_len(d, p, dz):
+    """Length of the LSPE learn kernel's float scratch (X, X1, z, z1, phi, dphi, then the inner
+    steps' r, step, w - w*, 1 / diag L)."""
+    return 2 * d + 2 * dz + 6 * p
+
+
+@njit(**_JIT)
 def _actor_step(X, X1, u, n, g, P_or_w, iu0, iu1, quad_const, implicit, Vc, nlc, acts_c, bias_c, Hc, Ac,
                 R, R_inv, gamma, K0, residual, W_a, Va, nla, acts_a, bias_a, Ha, Aa, B_a, sign_a, form_a,
                 learn, alpha_u, error_clip, cons_observe, acc_a, cons_mode, F_a, W_star, lam_a, k_v_a, ut,
-                have_phi=False):
+                have_phi, scr, Lp, FWp):
     """u* (implicit (D15) or (10)), u~ (25), W_a law (29)/(37) with consolidation (D18) and hidden
     laws.  cons_mode: 0 none, 1 explicit gradient, 2 proximal.  Writes u~ into ``ut``.
-    ``have_phi``: Ha already holds the actor's layers at X (act() computed them)."""
+    ``have_phi``: Ha already holds the actor's layers at X (act() computed them).  ``scr``:
+    float scratch of :func:`actor_scratch_size` for the temporaries (an allocation costs ~80 ns
+    here, and a step would make over twenty).  ``Lp``, ``FWp``: :func:`_proximal_factor` of this
+    task, or (0, 0) arrays to compute it here."""
     d = X.shape[0]
     m = W_a.shape[1]
-    G = np.zeros((d, m))
-    for i in range(n):
+    qa = W_a.shape[0]
+    dz = d + 1 if quad_const else d
+    o = 0
+    G = scr[o:o + d * m].reshape((d, m))
+    o += d * m
+    ustar = scr[o:o + m]
+    o += m
+    Ps = scr[o:o + dz * dz].reshape((dz, dz))
+    o += dz * dz
+    px = scr[o:o + d]
+    o += d
+    Xm = scr[o:o + d]
+    o += d
+    v = scr[o:o + n]
+    o += n
+    GtP = scr[o:o + m * n].reshape((m, n))
+    o += m * n
+    Hm = scr[o:o + m * m].reshape((m, m))
+    o += m * m
+    rhs = scr[o:o + m]
+    o += m
+    Lh = scr[o:o + m * m].reshape((m, m))
+    o += m * m
+    uh = scr[o:o + m]
+    o += m
+    upol = scr[o:o + m]
+    o += m
+    Wn = scr[o:o + qa * m].reshape((qa, m))
+    for i in range(d):
         for c in range(m):
-            G[i, c] = g[i, c]
+            G[i, c] = g[i, c] if i < n else 0.0
     if have_phi:
         q = W_a.shape[0]
     else:
@@ -521,12 +584,12 @@ def _actor_step(X, X1, u, n, g, P_or_w, iu0, iu1, quad_const, implicit, Vc, nlc,
         for i in range(q):
             for j in range(q):
                 acc_a[i, j] += phi[i] * phi[j]
-    ustar = np.empty(m)
     w_c = P_or_w
     if nlc < 0:  # quadratic critic: J = z^T P z
-        dz = d + 1 if quad_const else d
         # Ps = (P + P^T) / 2 straight from the upper-triangle features (exactly the same numbers)
-        Ps = np.zeros((dz, dz))
+        for i in range(dz):
+            for j in range(dz):
+                Ps[i, j] = 0.0
         for f in range(iu0.shape[0]):
             a = iu0[f]
             b = iu1[f]
@@ -536,14 +599,11 @@ def _actor_step(X, X1, u, n, g, P_or_w, iu0, iu1, quad_const, implicit, Vc, nlc,
                 h = 0.5 * w_c[f]
                 Ps[a, b] = h
                 Ps[b, a] = h
-        px = np.zeros(d)
-        if quad_const:
-            for i in range(d):
-                px[i] = Ps[i, d]
+        for i in range(d):
+            px[i] = Ps[i, d] if quad_const else 0.0
         if implicit:
             # v = Pxx (X1 - G u) + px ; H = R + gamma G^T Pxx G ; rhs = -gamma G^T v, where
             # G = [g; 0] (6): only the first n rows of G, v and G^T Pxx are needed
-            Xm = np.empty(d)
             for i in range(d):
                 Xm[i] = X1[i]
             for i in range(n):
@@ -551,33 +611,31 @@ def _actor_step(X, X1, u, n, g, P_or_w, iu0, iu1, quad_const, implicit, Vc, nlc,
                 for c in range(m):
                     s += G[i, c] * u[c]
                 Xm[i] = X1[i] - s
-            v = np.empty(n)
             for i in range(n):
                 s = 0.0
                 for j in range(d):
                     s += Ps[i, j] * Xm[j]
                 v[i] = s + px[i]
-            GtP = np.empty((m, n))
             for c in range(m):
                 for j in range(n):
                     s = 0.0
                     for i in range(n):
                         s += (gamma * G[i, c]) * Ps[i, j]
                     GtP[c, j] = s
-            Hm = np.empty((m, m))
             for a in range(m):
                 for b in range(m):
                     s = 0.0
                     for j in range(n):
                         s += GtP[a, j] * G[j, b]
                     Hm[a, b] = R[a, b] + s
-            rhs = np.empty(m)
             for c in range(m):
                 s = 0.0
                 for i in range(n):
                     s += (-gamma * G[i, c]) * v[i]
                 rhs[c] = s
-            Lh = np.zeros((m, m))
+            for i in range(m):
+                for j in range(m):
+                    Lh[i, j] = 0.0
             if _chol(Hm, Lh):
                 _chol_solve(Lh, rhs, ustar)
             else:
@@ -614,8 +672,6 @@ def _actor_step(X, X1, u, n, g, P_or_w, iu0, iu1, quad_const, implicit, Vc, nlc,
                     s += V[r, c] * da[c]
                 delta[r] = s
         _greedy_measured(G, delta[:d], R_inv, gamma, ustar)
-    uh = np.empty(m)
-    upol = np.empty(m)
     _policy(X, n, K0, W_a, phi, q, residual, False, uh, upol)
     for c in range(m):
         e = upol[c] - ustar[c]
@@ -631,7 +687,6 @@ def _actor_step(X, X1, u, n, g, P_or_w, iu0, iu1, quad_const, implicit, Vc, nlc,
     for i in range(q):
         nrm += phi[i] * phi[i]
     nrm += 1.0
-    Wn = np.empty((q, m))
     for i in range(q):
         for c in range(m):
             st = phi[i] * ut[c] / nrm
@@ -642,24 +697,16 @@ def _actor_step(X, X1, u, n, g, P_or_w, iu0, iu1, quad_const, implicit, Vc, nlc,
                 st = st + lam_a * s
             Wn[i, c] = W_a[i, c] - alpha_u * st
     if cons_mode == 2:
-        al = alpha_u * lam_a
-        Am = np.empty((q, q))
-        for i in range(q):
-            for j in range(q):
-                Am[i, j] = al * F_a[i, j]
-            Am[i, i] += 1.0
-        Lf = np.zeros((q, q))
-        ok = _chol(Am, Lf)
-        if not ok:  # I + al F is SPD for F PSD; guard anyway
-            Lf[:, :] = np.linalg.cholesky(Am)
+        if Lp.shape[0] == q:  # the factor and alpha lambda F_a W* cached for this task (FastStep._bind)
+            Lf, FWs = Lp, FWp
+        else:
+            Lf, FWs = np.zeros((q, q)), np.empty((q, m))
+            _proximal_factor(F_a, W_star, alpha_u * lam_a, Lf, FWs)
         rhs = np.empty(q)
         col = np.empty(q)
         for c in range(m):
             for i in range(q):
-                s = 0.0
-                for j in range(q):
-                    s += F_a[i, j] * W_star[j, c]
-                rhs[i] = Wn[i, c] + al * s
+                rhs[i] = Wn[i, c] + FWs[i, c]
             _chol_solve(Lf, rhs, col)
             for i in range(q):
                 Wn[i, c] = col[i]
@@ -763,7 +810,7 @@ def _utility(X, n, u, Q, R):
 # ----------------------------------------------------------------------------- LSPE critic
 @njit(**_JIT)
 def _lspe_critic(phi, dphi, L, w_c, Sff, Sfd, SfL, n_eff, rho, delta, eta, n_inner,
-                 ewc_observe, acc_c, ewc_on, lam_w, F_c, anchor_c, M, Wk, iw):
+                 ewc_observe, acc_c, ewc_on, lam_w, F_c, anchor_c, M, Wk, iw, scr):
     """Sums, preconditioner, Cholesky (with laws.stable_cholesky's jitter) and the 1 + L inner
     steps of _learn_critic_lspe; returns (n_eff, iterations) or (n_eff, -1) when even the
     jittered preconditioner is not positive definite.  ``M``, ``Wk``: (p, p) scratch."""
@@ -794,10 +841,10 @@ def _lspe_critic(phi, dphi, L, w_c, Sff, Sfd, SfL, n_eff, rho, delta, eta, n_inn
                     M[i, j] += ln * F_c[i, j]
         if not _stable_chol(M, Wk):
             return n_eff, -1
-    r = np.empty(p)
-    step = np.empty(p)
-    dw = np.empty(p)
-    dinv = np.empty(p)
+    r = scr[0:p]
+    step = scr[p:2 * p]
+    dw = scr[2 * p:3 * p]
+    dinv = scr[3 * p:4 * p]
     for i in range(p):
         dinv[i] = 1.0 / Wk[i, i]
     iters = 0
@@ -840,7 +887,7 @@ def learn_lspe_kernel(x, xd, u, x1, xd1, g, g_dt, Q, R, R_inv, gamma, K0, residu
                       ewc_observe, acc_c, ewc_on, lam_w, F_c, anchor_c,
                       implicit, W_a, Va, nla, acts_a, bias_a, Ha, Aa, B_a, sign_a, form_a,
                       learn, alpha_u, error_clip, cons_observe, acc_a, cons_mode, F_a, W_star, lam_a, k_v_a,
-                      lim, ut, rank_now, M, Wk, ev, work, iw, have_phi=False, vnorm2=-1.0):
+                      lim, ut, rank_now, M, Wk, ev, work, iw, have_phi, vnorm2, cscr, ascr, Lp, FWp):
     """One learn() step with the LSPE critic.  Returns (E0, iterations, n_eff, critic_norm,
     actor_norm, status, rank, sigma_min); status 0 ok, 1 Cholesky failed (nothing after the sums
     ran), 2 a weight left the finite / bounded range (the caller raises ControllerDiverged with the
@@ -850,7 +897,8 @@ def learn_lspe_kernel(x, xd, u, x1, xd1, g, g_dt, Q, R, R_inv, gamma, K0, residu
     ``g_dt > 0``: g(x) is the paper arm's analytic input matrix with that dt, computed here into
     ``g``; else ``g`` is the plant's.  ``rank_now``: also the rank / sigma_min check of the sums.
     ``have_phi``: Ha holds the actor's layers at X(k) (from act()).  ``vnorm2 >= 0``: the actor's
-    hidden layers are frozen, finite and bounded, with this sum of squares (not re-summed)."""
+    hidden layers are frozen, finite and bounded, with this sum of squares (not re-summed).
+    ``cscr``, ``ascr``: float scratch (:func:`critic_scratch_len`, :func:`_actor_scratch_len`)."""
     n = x.shape[0]
     d = 2 * n
     if g_dt > 0.0:
@@ -858,18 +906,27 @@ def learn_lspe_kernel(x, xd, u, x1, xd1, g, g_dt, Q, R, R_inv, gamma, K0, residu
             if not math.isfinite(x[i]):
                 return 0.0, 0, n_eff, 0.0, 0.0, 3, 0, 0.0
         _paper_arm_g(x, g_dt, g)
-    X = _augmented(x, xd)
-    X1 = _augmented(x1, xd1)
-    L = _utility(X, n, u, Q, R)
     p = iu0.shape[0]
     dz = d + 1 if quad_const else d
-    z = np.ones(dz)
-    z1 = np.ones(dz)
+    X = cscr[0:d]
+    X1 = cscr[d:2 * d]
+    z = cscr[2 * d:2 * d + dz]
+    z1 = cscr[2 * d + dz:2 * d + 2 * dz]
+    o = 2 * d + 2 * dz
+    phi = cscr[o:o + p]
+    dphi = cscr[o + p:o + 2 * p]
+    for i in range(n):
+        X[i] = x[i] - xd[i]
+        X[n + i] = xd[i]
+        X1[i] = x1[i] - xd1[i]
+        X1[n + i] = xd1[i]
+    L = _utility(X, n, u, Q, R)
     for i in range(d):
         z[i] = X[i]
         z1[i] = X1[i]
-    phi = np.empty(p)
-    dphi = np.empty(p)
+    if quad_const:
+        z[d] = 1.0
+        z1[d] = 1.0
     E0 = 0.0
     for f in range(p):
         phi[f] = z[iu0[f]] * z[iu1[f]]
@@ -879,13 +936,14 @@ def learn_lspe_kernel(x, xd, u, x1, xd1, g, g_dt, Q, R, R_inv, gamma, K0, residu
     iters = 0
     if critic_on:  # else: critic.learn_only_with_noise outside the noise window (D13)
         n_eff, ok = _lspe_critic(phi, dphi, L, w_c, Sff, Sfd, SfL, n_eff, rho, delta, eta, n_inner,
-                                 ewc_observe, acc_c, ewc_on, lam_w, F_c, anchor_c, M, Wk, iw)
+                                 ewc_observe, acc_c, ewc_on, lam_w, F_c, anchor_c, M, Wk, iw, cscr[o + 2 * p:])
         if ok < 0:
             return E0, 0, n_eff, 0.0, 0.0, 1, 0, 0.0
         iters = ok
     _actor_step(X, X1, u, n, g, w_c, iu0, iu1, quad_const, implicit, Va, -1, acts_a, bias_a, Ha, Aa,
                 R, R_inv, gamma, K0, residual, W_a, Va, nla, acts_a, bias_a, Ha, Aa, B_a, sign_a, form_a,
-                learn, alpha_u, error_clip, cons_observe, acc_a, cons_mode, F_a, W_star, lam_a, k_v_a, ut, have_phi)
+                learn, alpha_u, error_clip, cons_observe, acc_a, cons_mode, F_a, W_star, lam_a, k_v_a, ut,
+                have_phi, ascr, Lp, FWp)
     if vnorm2 >= 0.0:
         cn, an, ok = _norms_ok(w_c, Va, -1, W_a, Va, 0, lim)
         an = math.sqrt(an * an + vnorm2)
@@ -1052,7 +1110,9 @@ def learn_gradient_kernel(x, xd, u, x1, xd1, g, Q, R, R_inv, gamma, K0, residual
     noidx = np.zeros(0, np.int64)
     _actor_step(X, X1, u, n, g, w_c, noidx, noidx, False, False, Vc, nlc, acts_c, bias_c, Hc, Ac,
                 R, R_inv, gamma, K0, residual, W_a, Va, nla, acts_a, bias_a, Ha, Aa, B_a, sign_a, form_a,
-                learn, alpha_u, error_clip, cons_observe, acc_a, cons_mode, F_a, W_star, lam_a, k_v_a, ut)
+                learn, alpha_u, error_clip, cons_observe, acc_a, cons_mode, F_a, W_star, lam_a, k_v_a, ut,
+                False, np.empty(_actor_scratch_len(2 * n, W_a.shape[1], n, W_a.shape[0], 2 * n)),
+                np.zeros((0, 0)), np.zeros((0, 0)))
     cn, an, ok = _norms_ok(w_c, Vc, nlc, W_a, Va, nla, lim)
     return E0, L, admit, cn, an, 0 if ok else 2
 
@@ -1088,9 +1148,10 @@ class CriticState(structref.StructRefProxy):
     plant's g, passed in ``g``)."""
 
 
-ACTOR_FIELDS = ("K0", "W_a", "Va", "acts", "B_a", "Ha", "Aa", "X", "ci", "cf", "acc", "F", "W_star", "R", "R_inv")
+ACTOR_FIELDS = ("K0", "W_a", "Va", "acts", "B_a", "Ha", "Aa", "X", "ci", "cf", "acc", "F", "W_star", "R", "R_inv",
+                "scr", "Lp", "FWp")
 CRITIC_FIELDS = ("Q", "iu0", "iu1", "w_c", "Sff", "Sfd", "SfL", "acc", "F", "anchor", "M", "Wk", "ev", "work", "iw",
-                 "g", "ci", "cf")
+                 "g", "ci", "cf", "scr")
 structref.define_proxy(ActorState, _ActorStateType, list(ACTOR_FIELDS))
 structref.define_proxy(CriticState, _CriticStateType, list(CRITIC_FIELDS))
 
@@ -1138,7 +1199,7 @@ def learn_lspe_entry(a, c, x, xd, u, x1, xd1, n_eff, critic_on, learn, rank_now,
         ci[2] != 0, c.acc, ci[3] != 0, cf[4], c.F, c.anchor,
         ai[4] != 0, a.W_a, a.Va, ai[0], a.acts, ai[1] != 0, a.Ha, a.Aa, a.B_a, af[0], ai[3],
         learn, af[1], af[2], ai[6] != 0, a.acc, ai[5], a.F, a.W_star, af[3], af[4],
-        cf[5], ut, rank_now, c.M, c.Wk, c.ev, c.work, c.iw, have_phi, af[5])
+        cf[5], ut, rank_now, c.M, c.Wk, c.ev, c.work, c.iw, have_phi, af[5], c.scr, a.scr, a.Lp, a.FWp)
 
 
 # ----------------------------------------------------------------------------- the dispatcher
@@ -1256,7 +1317,14 @@ class FastStep:
             if all(np.all(np.isfinite(V)) and np.max(np.abs(V), initial=0.0) <= cfg.divergence_weights for V in vs):
                 vnorm2 = float(sum(float(np.sum(V * V)) for V in vs))
         cf = np.array([sign_a, alpha_u, error_clip, lam, k_v_a, vnorm2])
-        self.ast = ActorState(ctrl.K0, W_a, Va, acts_a, B_a, Ha, Aa, self.X, ci, cf, acc_a, F_a, W_star, ctrl.R, self.R_inv)
+        d, m, q = ctrl.d, ctrl.m, ctrl.W_a.shape[0]
+        ascr = np.zeros(_actor_scratch_len(d, m, ctrl.n, q, d + 1))
+        Lp = FWp = np.zeros((0, 0))
+        if mode == 2:  # F_a, lambda_a and the anchor are fixed until the next task switch
+            Lp, FWp = np.zeros((q, q)), np.empty((q, m))
+            _proximal_factor(F_a, W_star, alpha_u * lam, Lp, FWp)
+        self.ast = ActorState(ctrl.K0, W_a, Va, acts_a, B_a, Ha, Aa, self.X, ci, cf, acc_a, F_a, W_star, ctrl.R, self.R_inv,
+                              ascr, Lp, FWp)
         if self.lspe:
             S, ew = ctrl.sums, ctrl.critic_ewc
             ewc_on = ew.active and cc.lambda_w > 0
@@ -1267,7 +1335,7 @@ class FastStep:
                            0.0 if g_dt is None else g_dt])
             self.cst = CriticState(ctrl.Q, self.iu0, self.iu1, ctrl.w_c, S.Sff, S.Sfd, S.SfL, ew.acc[0].sum, ew.fisher[0],
                                    ew.anchors[0] if ewc_on else self.dummy1, self.M, self.Wk, self.ev, self.work, self.iw,
-                                   self.g, ci, cf)
+                                   self.g, ci, cf, np.zeros(critic_scratch_len(ctrl.d, len(self.iu0), ctrl.d + 1)))
         v, f = np.zeros(ctrl.n), np.zeros(ctrl.m)
         self._act = _direct(act_entry, self.ast, v, v, True, np.zeros((NOISE_BLOCK, ctrl.m)), 0, 1.0, f, f)
         if self.lspe:
