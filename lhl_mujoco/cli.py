@@ -74,7 +74,7 @@ def _common(p: argparse.ArgumentParser, default_out: str):
     p.add_argument("--no-video", action="store_true", help="skip the off-screen task-switch video")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--backend", choices=("numpy", "numba"), default=None,
-                   help="controller hot path: numpy (reference, default) or numba (compiled, ~5-8x faster, same results to ~1e-10 per step)")
+                   help="controller hot path: numpy (reference, default) or numba (compiled; stable ~25x, paper presets ~7x faster per step; the same arithmetic up to rounding, ~cond(M) * eps per step)")
 
 
 class _Parser(argparse.ArgumentParser):
