@@ -48,6 +48,7 @@ from numba import typeof as numba_typeof
 from numba.experimental import structref
 
 from .fast_eig import eig_work_size, eigvalsh_inplace
+from .replay import RANK_RTOL
 
 ACT_CODES = {"sigmoid": 0, "tanh": 1, "linear": 2, "square": 3}
 _JIT = dict(cache=True, fastmath=False, error_model="numpy", nogil=True)
@@ -1117,6 +1118,124 @@ def learn_gradient_kernel(x, xd, u, x1, xd1, g, Q, R, R_inv, gamma, K0, residual
     return E0, L, admit, cn, an, 0 if ok else 2
 
 
+# ----------------------------------------------------------------------------- replay stack rank
+@njit(**_JIT_LA)
+def _jacobi_svals(B, s):
+    """Singular values (descending, into s) of B (r, c), destroyed, by one-sided Jacobi on its
+    rows (Hestenes): rotate row pairs until every pair is orthogonal to eps, then s = the row
+    norms.  Rows shorter than eps ||B||_F are left alone (numerically zero).  Accurate to
+    ~eps * s_max like LAPACK's SVD; False if 60 sweeps did not converge (or B is not finite)."""
+    r, c = B.shape
+    eps = 2.220446049250313e-16
+    f2 = 0.0
+    for i in range(r):
+        for k in range(_U(0), _U(c)):
+            f2 += B[i, k] * B[i, k]
+    floor = eps * eps * f2  # a row shorter than eps ||B||_F is numerically zero: leave it
+    for sweep in range(60):
+        rotated = False
+        for i in range(r - 1):
+            for j in range(i + 1, r):
+                a = 0.0
+                b = 0.0
+                g = 0.0
+                for k in range(_U(0), _U(c)):
+                    a += B[i, k] * B[i, k]
+                    b += B[j, k] * B[j, k]
+                    g += B[i, k] * B[j, k]
+                if a <= floor or b <= floor or abs(g) <= eps * math.sqrt(a * b):
+                    continue
+                rotated = True
+                zeta = (b - a) / (2.0 * g)
+                t = (1.0 if zeta >= 0.0 else -1.0) / (abs(zeta) + math.sqrt(1.0 + zeta * zeta))
+                cs = 1.0 / math.sqrt(1.0 + t * t)
+                sn = cs * t
+                for k in range(_U(0), _U(c)):
+                    x = B[i, k]
+                    y = B[j, k]
+                    B[i, k] = cs * x - sn * y
+                    B[j, k] = sn * x + cs * y
+        if not rotated:
+            for i in range(r):
+                a = 0.0
+                for k in range(_U(0), _U(c)):
+                    a += B[i, k] * B[i, k]
+                s[i] = math.sqrt(a)
+            for i in range(1, r):  # insertion sort, descending
+                x = s[i]
+                j = i - 1
+                while j >= 0 and s[j] < x:
+                    s[j + 1] = s[j]
+                    j -= 1
+                s[j + 1] = x
+            return True
+    return False
+
+
+@njit(**_JIT_LA)
+def _qr_r(A, R):
+    """The triangular factor R (c, c) of A (r, c), r >= c, destroyed, by Householder reflections
+    (the same singular values as A, at a fraction of the Jacobi sweeps' cost)."""
+    r, c = A.shape
+    for j in range(c):
+        nrm2 = 0.0
+        for i in range(j, r):
+            nrm2 += A[i, j] * A[i, j]
+        if nrm2 > 0.0:
+            alpha = A[j, j]
+            beta = -math.sqrt(nrm2) if alpha >= 0.0 else math.sqrt(nrm2)
+            A[j, j] = alpha - beta  # v = A[j:, j] now; H = I - v v^T / (beta (beta - alpha))
+            vv = -beta * (alpha - beta)
+            for k in range(j + 1, c):
+                t = 0.0
+                for i in range(j, r):
+                    t += A[i, j] * A[i, k]
+                t = t / vv
+                for i in range(j, r):
+                    A[i, k] -= t * A[i, j]
+            A[j, j] = beta
+        for k in range(c):
+            R[j, k] = A[j, k] if k >= j else 0.0
+
+
+@njit(**_JIT)
+def replay_rank_kernel(Xp, Xn, Vc, nlc, acts_c, bias_c, gamma, Hp, Hn, B, R, s, rtol):
+    """ReplayBuffer.rank_check of the MLP critic's stack Psi (22) with the current hidden layers:
+    rows gamma phi(X_j(k+1)) - phi(X_j(k)), each divided by 1 + its squared norm; returns
+    (rank, sigma_min, ok), sigma_min the p-th singular value (0 with fewer than p samples).
+    The singular values: Householder R of Psi, then one-sided Jacobi on R."""
+    l = Xp.shape[0]
+    if l == 0:
+        return 0, 0.0, True
+    _replay_forward(Xp, Vc, nlc, acts_c, bias_c, Hp)
+    _replay_forward(Xn, Vc, nlc, acts_c, bias_c, Hn)
+    p = Vc[nlc - 1].shape[1]
+    Psi = B[:l, :p]
+    for j in range(l):
+        nrm = 0.0
+        for f in range(p):
+            v = gamma * Hn[j, nlc, f] - Hp[j, nlc, f]
+            Psi[j, f] = v
+            nrm += v * v
+        if not math.isfinite(nrm):
+            return 0, 0.0, False
+        for f in range(p):
+            Psi[j, f] = Psi[j, f] / (nrm + 1.0)
+    if l >= p:
+        _qr_r(Psi, R)
+        ok = _jacobi_svals(R, s)
+    else:
+        ok = _jacobi_svals(np.ascontiguousarray(Psi), s)
+    if not ok:
+        return 0, 0.0, False
+    top = s[0] if s[0] > 1e-300 else 1e-300
+    rank = 0
+    for i in range(min(l, p)):
+        if s[i] > rtol * top:
+            rank += 1
+    return rank, (s[p - 1] if l >= p else 0.0), True
+
+
 # ----------------------------------------------------------------------------- bound state
 # The entry points below take the controller's arrays through two structrefs built once (and
 # again after a task switch or a checkpoint load): passing ~40 arrays one by one costs ~75 ns
@@ -1286,6 +1405,8 @@ class FastStep:
             self.Hp = np.zeros((cap, self.nlc + 1, max(wc)))
             self.Hn = np.zeros((cap, self.nlc + 1, max(wc)))
             self.form_c = {"frozen": -1, "literal": 0, "normalized": 1}[cc.hidden_law]
+            pc = ctrl.cfeat.dim
+            self.Bs, self.Rs, self.sv = np.zeros((cap, pc)), np.zeros((pc, pc)), np.zeros(max(pc, cap))
         self.X = np.zeros(d)
         self._shape_n = (ctrl.n,)
         self._shape_m = (ctrl.m,)
@@ -1499,7 +1620,12 @@ class FastStep:
         actor = self._actor_args(ctrl)
         actor = actor[:10] + (learn,) + actor[11:]
         lim = float(cfg.divergence_weights)
-        g = self._g(x)
+        dt = self._g_dt() if self._g_dt is not None else None
+        if dt is not None and np.isfinite(x).all():
+            g = self.g
+            _paper_arm_g(x, dt, g)  # the paper arm's analytic g(x), compiled
+        else:
+            g = self._g(x)
         buf = ctrl.buffer
         Xp, Xn, Lj = buf.samples()
         critic_on = not (getattr(cc, "learn_only_with_noise", False) and not ctrl._noise_active())
@@ -1522,7 +1648,10 @@ class FastStep:
         if cfg.actor.consolidation:
             ctrl.actor_ewc.acc[0].count += 1
         if rank_now:
-            ctrl._rank = ctrl._rank_check()
+            Xp, Xn, _ = buf.samples()
+            rank, smin, ok = replay_rank_kernel(Xp, Xn, tuple(ctrl.cfeat.weights), self.nlc, self.acts_c, self.bias_c,
+                                                float(cfg.gamma), self.Hp, self.Hn, self.Bs, self.Rs, self.sv, RANK_RTOL)
+            ctrl._rank = (rank, smin) if ok else ctrl._rank_check()
         diag = {
             "td": float(E0), "u_tilde": ut, "inner_iterations": int(iters),
             "critic_norm": cn, "actor_norm": an,

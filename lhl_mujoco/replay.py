@@ -18,6 +18,9 @@ from __future__ import annotations
 import numpy as np
 
 
+RANK_RTOL = 1e-6  # singular values below RANK_RTOL * s_max count as zero in the rank of Psi (22)
+
+
 class ReplayBuffer:
     def __init__(self, capacity: int, dim: int, tolerance: float = 0.05):
         if int(capacity) != capacity or capacity < 1:
@@ -67,7 +70,7 @@ class ReplayBuffer:
         return True
 
     @staticmethod
-    def rank_check(dphi_stack, rtol: float = 1e-6):
+    def rank_check(dphi_stack, rtol: float = RANK_RTOL):
         """(rank, sigma_min) of Psi (22); sigma_min is the p-th singular value (0 if l < p)."""
         if len(dphi_stack) == 0:
             return 0, 0.0

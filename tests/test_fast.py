@@ -10,6 +10,7 @@ from lhl_mujoco.bench import BENCH_OVERRIDES
 from lhl_mujoco.controller import LHLController
 from lhl_mujoco.plants import AnalyticPlant
 from lhl_mujoco.presets import get_preset
+from lhl_mujoco.replay import ReplayBuffer
 from lhl_mujoco.trajectories import single_task
 
 PH = BENCH_OVERRIDES["paper-hybrid"]
@@ -103,6 +104,14 @@ def test_random_transitions_match_numpy(name):
                 lmax = float(np.linalg.eigvalsh(c0.sums.Sff / max(c0.sums.n_eff, 1e-300))[-1])
                 err = abs(d0[key] ** 2 - d1[key] ** 2)
                 assert err <= tol * d0[key] ** 2 + 1e3 * np.finfo(float).eps * lmax, f"sigma_min at step {k}"
+                continue
+            if key == "replay_sigma_min" and c0.buffer is not None and c0.buffer.size:
+                # two SVDs (LAPACK, fast.py's Jacobi) agree to ~eps * s_max
+                Xp, Xn, _ = c0.buffer.samples()
+                stack = c0.config.gamma * c0.cfeat(Xn) - c0.cfeat(Xp)
+                smax = float(np.linalg.svd(ReplayBuffer.normalized(stack), compute_uv=False)[0])
+                err = abs(d0[key] - d1[key])
+                assert err <= tol * d0[key] + 100 * np.finfo(float).eps * smax, f"sigma_min at step {k}"
                 continue
             # u~ = u_hat - u* cancels (|u*| ~ 1e2 against |u~| <= clip): 1e-12 in w_c is ~1e-9 there
             _close(d0[key], d1[key], max(tol, 1e-8) if key == "u_tilde" else tol, f"{key} at step {k}")
@@ -261,3 +270,32 @@ def test_bench_smoke():
     for r in res["controller"] + res["controller_mujoco"]:
         assert r["us_per_step"] > 0 and r["us_per_step_replay"] > 0 and r["restarts"] == 0
     assert "replay" in text and "MuJoCo arm" in text
+
+
+@pytest.mark.parametrize("shape,rank", [((11, 30), 11), ((11, 30), 6), ((11, 5), 5), ((4, 4), 4), ((3, 7), 0)])
+def test_jacobi_singular_values_match_lapack(shape, rank):
+    """fast._jacobi_svals, the replay stack's SVD of the compiled path, against np.linalg.svd:
+    full rank, rank-deficient, fewer samples than features, and the zero matrix."""
+    from lhl_mujoco import fast
+
+    rng = np.random.default_rng(sum(shape) + rank)
+    r, c = shape
+    B = (rng.standard_normal((r, rank)) @ rng.standard_normal((rank, c))) if rank else np.zeros(shape)
+    ref = np.linalg.svd(B, compute_uv=False)
+    s = np.zeros(r)
+    assert fast._jacobi_svals(B.copy(), s)
+    k = min(r, c)
+    smax = max(ref[0], 1e-300)
+    assert np.max(np.abs(s[:k] - ref)) <= 100 * np.finfo(float).eps * smax
+    assert np.all(s[k:] <= 100 * np.finfo(float).eps * smax)
+    assert np.sum(s > 1e-6 * smax) == np.sum(ref > 1e-6 * smax)
+
+
+def test_householder_r_keeps_the_singular_values():
+    from lhl_mujoco import fast
+
+    A = np.random.default_rng(5).standard_normal((30, 11))
+    R = np.zeros((11, 11))
+    fast._qr_r(A.copy(), R)
+    assert np.allclose(np.tril(R, -1), 0.0)
+    assert np.allclose(R.T @ R, A.T @ A, rtol=0, atol=1e-12 * np.abs(A.T @ A).max())
