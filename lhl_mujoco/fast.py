@@ -136,41 +136,91 @@ def _pairwise_sum_diag(M):
 def _chol_lower(M, c, W):
     """Lower Cholesky factor of M + c I into the lower triangle of W (W[i, j] = L[i, j], j <= i;
     the strict upper triangle is not touched); reads only the lower triangle of M.  Left-looking
-    (Cholesky-Crout by columns) with four rows per pass sharing each load of row j: at p = 45
-    this is ~1.8x faster than LAPACK's dpotrf, whose small-size path is call overhead.  Returns
-    0, or the 1-based index of the first pivot that is not positive (or NaN), as dpotrf's info."""
+    (Cholesky-Crout by columns), two columns and four rows per pass, so each load of L[i, k]
+    serves two dot products and each load of L[j, k] four: at p = 45 this is ~2.2x faster than
+    LAPACK's dpotrf, whose small-size path is call overhead.  Returns 0, or the 1-based index of
+    the first pivot that is not positive (or NaN), as dpotrf's info."""
     n = M.shape[0]
-    for j in range(n):
+    j = 0
+    while j + 2 <= n:
+        # the 2x2 diagonal block of columns j, j + 1
         s = M[j, j] + c
         for k in range(_U(0), _U(j)):
             s -= W[j, k] * W[j, k]
         if not s > 0.0:
             return j + 1
-        d = math.sqrt(s)
-        W[j, j] = d
-        i = j + 1
+        d0 = math.sqrt(s)
+        W[j, j] = d0
+        t = M[j + 1, j]
+        for k in range(_U(0), _U(j)):
+            t -= W[j + 1, k] * W[j, k]
+        l10 = t / d0
+        W[j + 1, j] = l10
+        s = M[j + 1, j + 1] + c
+        for k in range(_U(0), _U(j + 1)):
+            s -= W[j + 1, k] * W[j + 1, k]
+        if not s > 0.0:
+            return j + 2
+        d1 = math.sqrt(s)
+        W[j + 1, j + 1] = d1
+        # rows below it, four at a time: both columns' dot products over k < j, then the
+        # k = j term of column j + 1 from the new L[i, j]
+        i = j + 2
         while i + 4 <= n:
-            s0 = M[i, j]
-            s1 = M[i + 1, j]
-            s2 = M[i + 2, j]
-            s3 = M[i + 3, j]
+            a0 = M[i, j]
+            a1 = M[i + 1, j]
+            a2 = M[i + 2, j]
+            a3 = M[i + 3, j]
+            b0 = M[i, j + 1]
+            b1 = M[i + 1, j + 1]
+            b2 = M[i + 2, j + 1]
+            b3 = M[i + 3, j + 1]
             for k in range(_U(0), _U(j)):
-                lk = W[j, k]
-                s0 -= W[i, k] * lk
-                s1 -= W[i + 1, k] * lk
-                s2 -= W[i + 2, k] * lk
-                s3 -= W[i + 3, k] * lk
-            W[i, j] = s0 / d
-            W[i + 1, j] = s1 / d
-            W[i + 2, j] = s2 / d
-            W[i + 3, j] = s3 / d
+                x = W[j, k]
+                y = W[j + 1, k]
+                w0 = W[i, k]
+                w1 = W[i + 1, k]
+                w2 = W[i + 2, k]
+                w3 = W[i + 3, k]
+                a0 -= w0 * x
+                a1 -= w1 * x
+                a2 -= w2 * x
+                a3 -= w3 * x
+                b0 -= w0 * y
+                b1 -= w1 * y
+                b2 -= w2 * y
+                b3 -= w3 * y
+            a0 /= d0
+            a1 /= d0
+            a2 /= d0
+            a3 /= d0
+            W[i, j] = a0
+            W[i + 1, j] = a1
+            W[i + 2, j] = a2
+            W[i + 3, j] = a3
+            W[i, j + 1] = (b0 - a0 * l10) / d1
+            W[i + 1, j + 1] = (b1 - a1 * l10) / d1
+            W[i + 2, j + 1] = (b2 - a2 * l10) / d1
+            W[i + 3, j + 1] = (b3 - a3 * l10) / d1
             i += 4
         while i < n:
-            s0 = M[i, j]
+            a0 = M[i, j]
+            b0 = M[i, j + 1]
             for k in range(_U(0), _U(j)):
-                s0 -= W[i, k] * W[j, k]
-            W[i, j] = s0 / d
+                a0 -= W[i, k] * W[j, k]
+                b0 -= W[i, k] * W[j + 1, k]
+            a0 /= d0
+            W[i, j] = a0
+            W[i, j + 1] = (b0 - a0 * l10) / d1
             i += 1
+        j += 2
+    if j < n:
+        s = M[j, j] + c
+        for k in range(_U(0), _U(j)):
+            s -= W[j, k] * W[j, k]
+        if not s > 0.0:
+            return j + 1
+        W[j, j] = math.sqrt(s)
     return 0
 
 

@@ -299,3 +299,23 @@ def test_householder_r_keeps_the_singular_values():
     fast._qr_r(A.copy(), R)
     assert np.allclose(np.tril(R, -1), 0.0)
     assert np.allclose(R.T @ R, A.T @ A, rtol=0, atol=1e-12 * np.abs(A.T @ A).max())
+
+
+@pytest.mark.parametrize("p", [1, 2, 3, 5, 8, 45, 46])
+def test_cholesky_matches_numpy_and_reports_the_failing_pivot(p):
+    """fast._chol_lower against np.linalg.cholesky (even and odd sizes, the 4-row tail), the
+    diagonal shift, and LAPACK's info for a matrix that is not positive definite."""
+    from lhl_mujoco import fast
+
+    rng = np.random.default_rng(p)
+    A = rng.standard_normal((p, p + 3))
+    S = A @ A.T + 0.1 * np.eye(p)
+    W = np.full((p, p), np.nan)  # the strict upper triangle stays untouched
+    assert fast._chol_lower(S, 0.5, W) == 0
+    L = np.linalg.cholesky(S + 0.5 * np.eye(p))
+    assert np.max(np.abs(np.tril(np.nan_to_num(W)) - L)) <= 1e-13 * np.abs(L).max()
+    assert np.all(np.isnan(W[np.triu_indices(p, 1)]))
+    if p >= 3:
+        S2 = S.copy()
+        S2[2, 2] = -1.0  # the third pivot fails
+        assert fast._chol_lower(S2, 0.0, np.zeros((p, p))) == 3
