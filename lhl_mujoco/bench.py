@@ -1,9 +1,11 @@
 """``lhl-mujoco bench``: microseconds per controller step and closed-loop real-time factors.
 
 Controller step = act + learn on the states of a real closed loop (the analytic arm under the
-preset), timed after a warm-up (which also absorbs numba's compile / cache load), for L = 0, 1,
-3, 10 inner critic iterations, for both backends ('numpy' reference, 'numba' kernels of fast.py).
-Each figure is the median over ``repeats`` timed blocks.  The real-time factor is simulated
+preset; at the largest L also the MuJoCo arm), timed after a warm-up (which also absorbs numba's
+compile / cache load), for L = 0, 1, 3, 10 inner critic iterations, for both backends ('numpy'
+reference, 'numba' kernels of fast.py): inside the loop, and replayed (:func:`time_controller`).
+Each figure is the median over ``repeats`` timed blocks (and the best block: noise from other
+load only adds time, so the minimum estimates the cost itself).  The real-time factor is simulated
 time / wall time of a whole rollout (plant + controller + recording) on each plant.
 
 ``paper-hybrid`` with its literal laws diverges within a few steps (docs/deviations.md D4, D5,
@@ -36,7 +38,7 @@ def bench_config(preset: str, L: int | None = None, backend: str = "numpy"):
 
 
 def time_controller(preset: str, L: int, steps: int = 2000, seed: int = 0, warmup: int = 200, backend: str = "numpy",
-                    repeats: int = 5, plant: str = "analytic") -> dict:
+                    repeats: int = 9, plant: str = "analytic") -> dict:
     """Microseconds per act + learn, two ways (median over ``repeats`` blocks, after ``warmup``):
 
     * ``us_per_step``: inside a closed loop with the ``plant`` ('analytic': the numpy RK4 arm,
@@ -115,7 +117,9 @@ def time_controller(preset: str, L: int, steps: int = 2000, seed: int = 0, warmu
             "steps": block * len(per_block),
             "us_per_step": float(np.median(per_block)) if per_block else float("nan"),
             "us_per_step_blocks": per_block,
+            "us_per_step_best": float(np.min(per_block)) if per_block else float("nan"),
             "us_per_step_replay": float(np.median(replay)) if replay else float("nan"),
+            "us_per_step_replay_best": float(np.min(replay)) if replay else float("nan"),
             "us_per_step_replay_blocks": replay,
             "us_input_matrix": t_g, "restarts": restarts, "overrides": BENCH_OVERRIDES.get(preset, {})}
 
@@ -152,7 +156,7 @@ def compile_time() -> dict:
 
 
 def run_bench(presets=("stable", "paper-hybrid"), L_values=(0, 1, 3, 10), steps: int = 2000, backends=BACKENDS,
-              repeats: int = 5) -> dict:
+              repeats: int = 9) -> dict:
     out = {"machine": platform.processor() or platform.machine(), "python": platform.python_version(),
            "overrides": BENCH_OVERRIDES, "first_call_s": compile_time() if "numba" in backends else {},
            "controller": [], "closed_loop": []}
@@ -182,22 +186,29 @@ def format_bench(res: dict) -> str:
     for r in res["controller"]:
         rows.setdefault((r["preset"], r["L"]), {})[r["backend"]] = r
     bes = sorted({r["backend"] for r in res["controller"]}, key=BACKENDS.index)
-    lines += ["controller step (act + learn), us/step, median of blocks:",
+    lines += ["controller step (act + learn), us/step, median of blocks (for numba also the best block, in",
+              "brackets: timing noise from other load only ever adds time):",
               "  loop: inside the closed loop with the analytic arm (its numpy RK4 step runs between the calls);",
               "  replay: the same transitions replayed with nothing in between (the controller's own cost)",
               f"  {'preset':<14}{'L':>4}" + "".join(f"{b + ' ' + w:>14}" for b in bes for w in ("loop", "replay"))
               + f"{'speed-up':>10}{'g(x) us':>9}{'restarts':>10}"]
     for (p, L), d in rows.items():
         vals = [d[b][key] if b in d else float("nan") for b in bes for key in ("us_per_step", "us_per_step_replay")]
-        su = vals[0] / vals[-2] if len(vals) > 2 else float("nan")
+        su = vals[0] / vals[-2] if len(vals) > 2 else float("nan")  # numpy loop / numba loop
+        cells = []
+        for b in bes:
+            for key in ("us_per_step", "us_per_step_replay"):
+                v = d[b][key] if b in d else float("nan")
+                best = d[b].get(key + "_best") if b in d and b == "numba" else None
+                cells.append(f"{v:>7.1f} [{best:>4.1f}]" if best is not None else f"{v:>14.1f}")
         fb = "" if all(d[b]["compiled"] for b in bes if b == "numba") else "  (numba fell back to numpy)"
-        lines.append(f"  {p:<14}{L:>4}" + "".join(f"{v:>14.1f}" for v in vals) + f"{su:>9.1f}x"
+        lines.append(f"  {p:<14}{L:>4}" + "".join(f"{c:>14}" for c in cells) + f"{su:>9.1f}x"
                      + f"{next(iter(d.values()))['us_input_matrix']:>9.1f}" + f"{max(r['restarts'] for r in d.values()):>10}" + fb)
     if res.get("controller_mujoco"):
         lines.append("controller step (act + learn) inside the closed loop with the MuJoCo arm, us/step:")
         for r in res["controller_mujoco"]:
-            lines.append(f"  {r['preset']:<14}{r['L']:>4}  {r['backend']:<6} loop {r['us_per_step']:>8.1f}"
-                         f"   replay {r['us_per_step_replay']:>8.1f}   restarts {r['restarts']}")
+            lines.append(f"  {r['preset']:<14}{r['L']:>4}  {r['backend']:<6} loop {r['us_per_step']:>8.1f} [{r.get('us_per_step_best', float('nan')):.1f}]"
+                         f"   replay {r['us_per_step_replay']:>8.1f} [{r.get('us_per_step_replay_best', float('nan')):.1f}]   restarts {r['restarts']}")
     lines += ["closed loop (plant + controller + record, default L of the preset):",
               f"  {'preset':<14}{'plant':<10}{'backend':<8}{'steps':>7}{'wall s':>9}{'x real time':>13}"]
     for r in res["closed_loop"]:
