@@ -146,9 +146,9 @@ def compile_time() -> dict:
     out = {}
     for preset in ("stable", "paper-hybrid"):
         plant = AnalyticPlant()
-        ctrl = LHLController(bench_config(preset, 1, "numba"), plant.n, plant.m, plant.input_matrix, 0)
         x = plant.reset(np.array([0.0, 1.0, 1.0, 0.0]))
-        t0 = time.perf_counter()
+        t0 = time.perf_counter()  # the controller binds (and compiles) its kernels when it is built
+        ctrl = LHLController(bench_config(preset, 1, "numba"), plant.n, plant.m, plant.input_matrix, 0)
         u = ctrl.act(x, np.zeros(4))
         ctrl.learn(x, np.zeros(4), u, plant.step(u), np.zeros(4))
         out[preset] = time.perf_counter() - t0

@@ -1325,6 +1325,17 @@ structref.define_proxy(ActorState, _ActorStateType, list(ACTOR_FIELDS))
 structref.define_proxy(CriticState, _CriticStateType, list(CRITIC_FIELDS))
 
 
+# Built through cached kernels: the proxies' own constructors compile anew in every process (~0.6 s each)
+@njit(cache=True)
+def _new_actor_state(K0, W_a, Va, acts, B_a, Ha, Aa, X, ci, cf, acc, F, W_star, R, R_inv, scr, Lp, FWp):
+    return ActorState(K0, W_a, Va, acts, B_a, Ha, Aa, X, ci, cf, acc, F, W_star, R, R_inv, scr, Lp, FWp)
+
+
+@njit(cache=True)
+def _new_critic_state(Q, iu0, iu1, w_c, Sff, Sfd, SfL, acc, F, anchor, M, Wk, ev, work, iw, g, ci, cf, scr):
+    return CriticState(Q, iu0, iu1, w_c, Sff, Sfd, SfL, acc, F, anchor, M, Wk, ev, work, iw, g, ci, cf, scr)
+
+
 @njit(**_JIT)
 def act_entry(a, x, xd, use_u0, noise, i_noise, scale, u, uh):
     """act(): u = policy(X_a) (+ scale * noise[i_noise]) into ``u``, u_hat into ``uh``.  Returns
@@ -1494,7 +1505,7 @@ class FastStep:
         if mode == 2:  # F_a, lambda_a and the anchor are fixed until the next task switch
             Lp, FWp = np.zeros((q, q)), np.empty((q, m))
             _proximal_factor(F_a, W_star, alpha_u * lam, Lp, FWp)
-        self.ast = ActorState(ctrl.K0, W_a, Va, acts_a, B_a, Ha, Aa, self.X, ci, cf, acc_a, F_a, W_star, ctrl.R, self.R_inv,
+        self.ast = _new_actor_state(ctrl.K0, W_a, Va, acts_a, B_a, Ha, Aa, self.X, ci, cf, acc_a, F_a, W_star, ctrl.R, self.R_inv,
                               ascr, Lp, FWp)
         if self.lspe:
             S, ew = ctrl.sums, ctrl.critic_ewc
@@ -1504,7 +1515,7 @@ class FastStep:
             ci = np.array([self.quad_const, cc.inner_iterations, bool(cc.ewc), ewc_on], np.int64)
             cf = np.array([cfg.gamma, S.rho, cc.lspe_delta, cc.lspe_eta, cc.lambda_w, cfg.divergence_weights,
                            0.0 if g_dt is None else g_dt])
-            self.cst = CriticState(ctrl.Q, self.iu0, self.iu1, ctrl.w_c, S.Sff, S.Sfd, S.SfL, ew.acc[0].sum, ew.fisher[0],
+            self.cst = _new_critic_state(ctrl.Q, self.iu0, self.iu1, ctrl.w_c, S.Sff, S.Sfd, S.SfL, ew.acc[0].sum, ew.fisher[0],
                                    ew.anchors[0] if ewc_on else self.dummy1, self.M, self.Wk, self.ev, self.work, self.iw,
                                    self.g, ci, cf, np.zeros(critic_scratch_len(ctrl.d, len(self.iu0), ctrl.d + 1)))
         v, f = np.zeros(ctrl.n), np.zeros(ctrl.m)
