@@ -104,8 +104,8 @@ _JITTER = np.array([10.0 ** -k for k in range(12, 0, -1)])  # laws.stable_choles
 
 
 def rank_work(p):
-    """(W (p, p), w (p), work, iw int32) scratch for :func:`_sums_rank` (and the Cholesky factor)."""
-    return np.zeros((p, p)), np.zeros(p), np.zeros(eig_work_size(p)), np.zeros(8, np.int32)
+    """(W (p, p), w (p), work) scratch for :func:`_sums_rank` (W also holds the Cholesky factor)."""
+    return np.zeros((p, p)), np.zeros(p), np.zeros(eig_work_size(p))
 
 
 @njit(**_JIT)
@@ -326,7 +326,7 @@ def _gemv_rows(A, w, b, r):
 
 
 @njit(**_JIT)
-def _sums_rank(Sff, n_eff, W, w, work, iw):
+def _sums_rank(Sff, n_eff, W, w, work):
     """ReplaySums.rank_check: (rank, sigma_min, ok) of S_phiphi / n_eff, the eigenvalues by
     :func:`lhl_mujoco.fast_eig.eigvalsh_inplace` (~11 us at p = 45 against LAPACK dsyevd's ~51);
     ok False when that failed or the sums are not finite (the caller then runs the numpy check)."""
@@ -861,7 +861,7 @@ def _utility(X, n, u, Q, R):
 # ----------------------------------------------------------------------------- LSPE critic
 @njit(**_JIT)
 def _lspe_critic(phi, dphi, L, w_c, Sff, Sfd, SfL, n_eff, rho, delta, eta, n_inner,
-                 ewc_observe, acc_c, ewc_on, lam_w, F_c, anchor_c, M, Wk, iw, scr):
+                 ewc_observe, acc_c, ewc_on, lam_w, F_c, anchor_c, M, Wk, scr):
     """Sums, preconditioner, Cholesky (with laws.stable_cholesky's jitter) and the 1 + L inner
     steps of _learn_critic_lspe; returns (n_eff, iterations) or (n_eff, -1) when even the
     jittered preconditioner is not positive definite.  ``M``, ``Wk``: (p, p) scratch."""
@@ -938,7 +938,7 @@ def learn_lspe_kernel(x, xd, u, x1, xd1, g, g_dt, Q, R, R_inv, gamma, K0, residu
                       ewc_observe, acc_c, ewc_on, lam_w, F_c, anchor_c,
                       implicit, W_a, Va, nla, acts_a, bias_a, Ha, Aa, B_a, sign_a, form_a,
                       learn, alpha_u, error_clip, cons_observe, acc_a, cons_mode, F_a, W_star, lam_a, k_v_a,
-                      lim, ut, rank_now, M, Wk, ev, work, iw, have_phi, vnorm2, cscr, ascr, Lp, FWp):
+                      lim, ut, rank_now, M, Wk, ev, work, have_phi, vnorm2, cscr, ascr, Lp, FWp):
     """One learn() step with the LSPE critic.  Returns (E0, iterations, n_eff, critic_norm,
     actor_norm, status, rank, sigma_min); status 0 ok, 1 Cholesky failed (nothing after the sums
     ran), 2 a weight left the finite / bounded range (the caller raises ControllerDiverged with the
@@ -987,7 +987,7 @@ def learn_lspe_kernel(x, xd, u, x1, xd1, g, g_dt, Q, R, R_inv, gamma, K0, residu
     iters = 0
     if critic_on:  # else: critic.learn_only_with_noise outside the noise window (D13)
         n_eff, ok = _lspe_critic(phi, dphi, L, w_c, Sff, Sfd, SfL, n_eff, rho, delta, eta, n_inner,
-                                 ewc_observe, acc_c, ewc_on, lam_w, F_c, anchor_c, M, Wk, iw, cscr[o + 2 * p:])
+                                 ewc_observe, acc_c, ewc_on, lam_w, F_c, anchor_c, M, Wk, cscr[o + 2 * p:])
         if ok < 0:
             return E0, 0, n_eff, 0.0, 0.0, 1, 0, 0.0
         iters = ok
@@ -1004,7 +1004,7 @@ def learn_lspe_kernel(x, xd, u, x1, xd1, g, g_dt, Q, R, R_inv, gamma, K0, residu
     rank = 0
     smin = 0.0
     if rank_now:
-        rank, smin, rok = _sums_rank(Sff, n_eff, Wk, ev, work, iw)
+        rank, smin, rok = _sums_rank(Sff, n_eff, Wk, ev, work)
         if not rok and status == 0:
             status = 4
     return E0, iters, n_eff, cn, an, status, rank, smin
@@ -1319,8 +1319,8 @@ class CriticState(structref.StructRefProxy):
 
 ACTOR_FIELDS = ("K0", "W_a", "Va", "acts", "B_a", "Ha", "Aa", "X", "ci", "cf", "acc", "F", "W_star", "R", "R_inv",
                 "scr", "Lp", "FWp")
-CRITIC_FIELDS = ("Q", "iu0", "iu1", "w_c", "Sff", "Sfd", "SfL", "acc", "F", "anchor", "M", "Wk", "ev", "work", "iw",
-                 "g", "ci", "cf", "scr")
+CRITIC_FIELDS = ("Q", "iu0", "iu1", "w_c", "Sff", "Sfd", "SfL", "acc", "F", "anchor", "M", "Wk", "ev", "work", "g",
+                 "ci", "cf", "scr")
 structref.define_proxy(ActorState, _ActorStateType, list(ACTOR_FIELDS))
 structref.define_proxy(CriticState, _CriticStateType, list(CRITIC_FIELDS))
 
@@ -1332,8 +1332,8 @@ def _new_actor_state(K0, W_a, Va, acts, B_a, Ha, Aa, X, ci, cf, acc, F, W_star, 
 
 
 @njit(cache=True)
-def _new_critic_state(Q, iu0, iu1, w_c, Sff, Sfd, SfL, acc, F, anchor, M, Wk, ev, work, iw, g, ci, cf, scr):
-    return CriticState(Q, iu0, iu1, w_c, Sff, Sfd, SfL, acc, F, anchor, M, Wk, ev, work, iw, g, ci, cf, scr)
+def _new_critic_state(Q, iu0, iu1, w_c, Sff, Sfd, SfL, acc, F, anchor, M, Wk, ev, work, g, ci, cf, scr):
+    return CriticState(Q, iu0, iu1, w_c, Sff, Sfd, SfL, acc, F, anchor, M, Wk, ev, work, g, ci, cf, scr)
 
 
 @njit(**_JIT)
@@ -1379,7 +1379,7 @@ def learn_lspe_entry(a, c, x, xd, u, x1, xd1, n_eff, critic_on, learn, rank_now,
         ci[2] != 0, c.acc, ci[3] != 0, cf[4], c.F, c.anchor,
         ai[4] != 0, a.W_a, a.Va, ai[0], a.acts, ai[1] != 0, a.Ha, a.Aa, a.B_a, af[0], ai[3],
         learn, af[1], af[2], ai[6] != 0, a.acc, ai[5], a.F, a.W_star, af[3], af[4],
-        cf[5], ut, rank_now, c.M, c.Wk, c.ev, c.work, c.iw, have_phi, af[5], c.scr, a.scr, a.Lp, a.FWp)
+        cf[5], ut, rank_now, c.M, c.Wk, c.ev, c.work, have_phi, af[5], c.scr, a.scr, a.Lp, a.FWp)
 
 
 # ----------------------------------------------------------------------------- the dispatcher
@@ -1449,12 +1449,7 @@ class FastStep:
             self.quad_const = bool(ctrl.cfeat.constant)
             p = ctrl.cfeat.dim
             self.M = np.zeros((p, p))
-            self.Wk, self.ev, self.work, self.iw = rank_work(p)
-            # per-controller constants of the learn kernel's argument list
-            self._lspe_a = (ctrl.Q, ctrl.R, self.R_inv, float(cfg.gamma), ctrl.K0, self.residual,
-                            self.iu0, self.iu1, self.quad_const)
-            self._lspe_b = (float(cc.lspe_delta), float(cc.lspe_eta), int(cc.inner_iterations))
-            self._lspe_scratch = (self.M, self.Wk, self.ev, self.work, self.iw)
+            self.Wk, self.ev, self.work = rank_work(p)
         else:
             self.nlc = len(ctrl.cfeat.weights)
             self.bias_c = bool(ctrl.cfeat.input_bias)
@@ -1516,7 +1511,7 @@ class FastStep:
             cf = np.array([cfg.gamma, S.rho, cc.lspe_delta, cc.lspe_eta, cc.lambda_w, cfg.divergence_weights,
                            0.0 if g_dt is None else g_dt])
             self.cst = _new_critic_state(ctrl.Q, self.iu0, self.iu1, ctrl.w_c, S.Sff, S.Sfd, S.SfL, ew.acc[0].sum, ew.fisher[0],
-                                   ew.anchors[0] if ewc_on else self.dummy1, self.M, self.Wk, self.ev, self.work, self.iw,
+                                   ew.anchors[0] if ewc_on else self.dummy1, self.M, self.Wk, self.ev, self.work,
                                    self.g, ci, cf, np.zeros(critic_scratch_len(ctrl.d, len(self.iu0), ctrl.d + 1)))
         v, f = np.zeros(ctrl.n), np.zeros(ctrl.m)
         self._act = _direct(act_entry, self.ast, v, v, True, np.zeros((NOISE_BLOCK, ctrl.m)), 0, 1.0, f, f)
