@@ -319,3 +319,21 @@ def test_cholesky_matches_numpy_and_reports_the_failing_pivot(p):
         S2 = S.copy()
         S2[2, 2] = -1.0  # the third pivot fails
         assert fast._chol_lower(S2, 0.0, np.zeros((p, p))) == 3
+
+
+def test_compiled_path_converts_lists_float32_and_strided_inputs():
+    """The compiled entry points trust their argument types, so act() / learn() must convert
+    whatever they are given: lists, float32 and non-contiguous views give the float64 result."""
+    c1 = _pair("stable", WELL)[1]
+    c0 = LHLController(c1.config, 4, 2, AnalyticPlant().input_matrix, 3)  # a second numba controller
+    rng = np.random.default_rng(4)
+    for k in range(12):
+        x, xd, x1, xd1 = (rng.uniform(-1, 1, 4).astype(np.float32).astype(np.float64) for _ in range(4))
+        u = rng.uniform(-3, 3, 2)
+        strided = np.repeat(x, 2)[::2]  # a non-contiguous view holding x
+        assert not strided.flags.c_contiguous
+        _close(c0.act(x, xd), c1.act(strided, list(xd)), 0.0, f"act at step {k}")
+        d0 = c0.learn(x, xd, u, x1, xd1)
+        d1 = c1.learn(list(x), xd.astype(np.float32), u.tolist(), x1, tuple(xd1))
+        _close(d0["td"], d1["td"], 0.0, f"td at step {k}")
+    _state_close(c0, c1, 0.0)
