@@ -1410,7 +1410,7 @@ class FastStep:
     switches and the numpy helpers (rank check, divergence messages) see one and the same state.
 
     The references to those arrays and the per-controller constants are bound once into an
-    :class:`ActorState` and a :class:`CriticState`; :meth:`_bound` binds them again whenever the
+    :class:`ActorState` and a :class:`CriticState`; act() / learn() bind them again whenever the
     controller may have replaced an array: after ``task_switch()`` / ``load_state_dict()`` (they
     bump ``ctrl._epoch``) or when ``w_c``, ``W_a`` or the sums object were reassigned."""
 
@@ -1519,10 +1519,16 @@ class FastStep:
             self._learn = _direct(learn_lspe_entry, self.ast, self.cst, v, v, f, v, v, 1.0, True, True, True, f)
         self._key = (ctrl._epoch, ctrl.w_c, ctrl.W_a, ctrl.sums)
 
-    def _bound(self):
-        ctrl, key = self.ctrl, self._key
-        if ctrl._epoch != key[0] or ctrl.w_c is not key[1] or ctrl.W_a is not key[2] or ctrl.sums is not key[3]:
-            self._bind()
+    # copy.deepcopy / pickle: the structrefs and compiled entry points do not copy; the copy
+    # binds its own on first use (its _key matches no controller state)
+    _UNBOUND = ("ast", "cst", "_act", "_learn")
+
+    def __getstate__(self):
+        return {k: v for k, v in self.__dict__.items() if k not in self._UNBOUND}
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+        self._key = (-1, None, None, None)
 
     def _actor_args(self, ctrl):
         ac = self.cfg.actor

@@ -337,3 +337,25 @@ def test_compiled_path_converts_lists_float32_and_strided_inputs():
         d1 = c1.learn(list(x), xd.astype(np.float32), u.tolist(), x1, tuple(xd1))
         _close(d0["td"], d1["td"], 0.0, f"td at step {k}")
     _state_close(c0, c1, 0.0)
+
+
+@pytest.mark.parametrize("preset,ov", [("stable", WELL), ("paper-hybrid", PH)])
+def test_deepcopy_of_a_compiled_controller_continues_identically(preset, ov):
+    """copy.deepcopy forks a compiled controller mid-run (after a task switch, inside a noise
+    block): the copy binds its own state and both continue bit for bit."""
+    import copy
+
+    a = _pair(preset, ov)[1]
+    rng = np.random.default_rng(9)
+    data = [tuple(rng.uniform(-1, 1, 4) for _ in range(4)) + (rng.uniform(-2, 2, 2),) for _ in range(40)]
+    for k, (x, xd, x1, xd1, u) in enumerate(data[:20]):
+        if k == 10:
+            a.task_switch()
+        a.act(x, xd)
+        a.learn(x, xd, u, x1, xd1)
+    b = copy.deepcopy(a)
+    assert b._fast is not None and b.w_c is not a.w_c
+    for x, xd, x1, xd1, u in data[20:]:
+        _close(a.act(x, xd), b.act(x, xd), 0.0, "act of the copy")
+        _close(a.learn(x, xd, u, x1, xd1)["td"], b.learn(x, xd, u, x1, xd1)["td"], 0.0, "td of the copy")
+    _state_close(a, b, 0.0)
