@@ -862,16 +862,18 @@ def eigvalsh_inplace(A, w, work):
 # timing: python -m lhl_mujoco.fast_eig
 # ---------------------------------------------------------------------------------------------
 def replay_matrix(K=300, rho=0.995, noise=1e-3, seed=0):
-    """A realistic S_phiphi / n_eff: forgetting-weighted sum of phi phi^T over K samples, phi the
-    45 quadratic monomials (upper triangle of z z^T, z = [x, 1]) of x in R^8 from a sinusoidal
-    two-link trajectory (joint angles, velocities and their references) plus small noise."""
+    """A realistic S_phiphi / n_eff (PSD, ill-conditioned): the forgetting-weighted sum of
+    phi phi^T over K samples, phi the 45 quadratic monomials (upper triangle of z z^T,
+    z = [x, 1]) of x in R^8 on a sinusoidal two-link trajectory (angles, velocities and their
+    references; frequencies, phases and amplitudes drawn from ``seed``) plus small noise."""
     rng = np.random.default_rng(seed)
     t = np.arange(K) * 0.01
-    q1 = 0.6 * np.sin(2 * np.pi * 0.5 * t) + 0.2
-    q2 = 0.4 * np.sin(2 * np.pi * 0.8 * t + 0.3) - 0.1
-    dq1 = 0.6 * 2 * np.pi * 0.5 * np.cos(2 * np.pi * 0.5 * t)
-    dq2 = 0.4 * 2 * np.pi * 0.8 * np.cos(2 * np.pi * 0.8 * t + 0.3)
-    x = np.stack([q1, q2, dq1, dq2, q1, q2, dq1, dq2], axis=1)
+    f = rng.uniform(0.3, 1.0, 2)
+    ph = rng.uniform(0, np.pi, 2)
+    a = rng.uniform(0.2, 0.8, 2)
+    q = a * np.sin(2 * np.pi * f * t[:, None] + ph)
+    dq = a * 2 * np.pi * f * np.cos(2 * np.pi * f * t[:, None] + ph)
+    x = np.hstack([q, dq, q, dq])
     x[:, :4] += noise * rng.standard_normal((K, 4))
     z = np.hstack([x, np.ones((K, 1))])
     iu = np.triu_indices(9)

@@ -129,28 +129,11 @@ def test_wrong_shapes_are_reported():
     assert eigvalsh_inplace(np.zeros((5, 4)), np.empty(5), np.empty(eig_work_size(5))) != 0
 
 
-def replay_sums(seed, K=300, rho=0.995, noise=1e-3):
-    """S = sum_k rho^(K-k) phi_k phi_k^T / n_eff over K samples; phi_k the 45 quadratic monomials
-    (upper triangle of z z^T, z = [x, 1]) of x_k in R^8 on a sinusoidal two-link trajectory
-    (angles, velocities and their references) plus small noise: PSD and ill-conditioned."""
-    rng = np.random.default_rng(seed)
-    t = np.arange(K) * 0.01
-    f = rng.uniform(0.3, 1.0, 2)
-    ph = rng.uniform(0, np.pi, 2)
-    a = rng.uniform(0.2, 0.8, 2)
-    q = a * np.sin(2 * np.pi * f * t[:, None] + ph)
-    dq = a * 2 * np.pi * f * np.cos(2 * np.pi * f * t[:, None] + ph)
-    x = np.hstack([q, dq, q, dq])
-    x[:, :4] += noise * rng.standard_normal((K, 4))
-    z = np.hstack([x, np.ones((K, 1))])
-    iu = np.triu_indices(9)
-    S = np.zeros((45, 45))
-    n_eff = 0.0
-    for k in range(K):
-        phi = np.outer(z[k], z[k])[iu]
-        S = rho * S + np.outer(phi, phi)
-        n_eff = rho * n_eff + 1.0
-    return S / n_eff
+def replay_sums(seed):
+    """The realistic replay sums of fast_eig's timing demo, one trajectory per seed."""
+    from lhl_mujoco.fast_eig import replay_matrix
+
+    return replay_matrix(seed=seed)
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2, 3])
