@@ -296,6 +296,15 @@ def _chol_solve_lower(W, dinv, r, out):
         k -= 1
 
 
+@njit(**_JIT)
+def _inv_diag(W, out):
+    """out = 1 / diag(W), the reciprocals :func:`_chol_solve_lower` takes; returns out."""
+    n = W.shape[0]
+    for i in range(n):
+        out[i] = 1.0 / W[i, i]
+    return out
+
+
 @njit(**_JIT_LA)
 def _gemv_rows(A, w, b, r):
     """r = b + A w for a C-ordered A: four row dot products per pass sharing each load of w."""
@@ -426,29 +435,9 @@ def _mlp_forward(X, Vs, nl, acts, bias, H, A):
 
 
 @njit(**_JIT)
-def _dot_rr(A, i, B, j, n):
-    """sum_k A[i, k] B[j, k], k < n, with four interleaved partial sums (a fixed summation
-    order; rows are indexed, not sliced: a row view costs a reference count per call)."""
-    s0 = 0.0
-    s1 = 0.0
-    s2 = 0.0
-    s3 = 0.0
-    k = 0
-    while k + 4 <= n:
-        s0 += A[i, k] * B[j, k]
-        s1 += A[i, k + 1] * B[j, k + 1]
-        s2 += A[i, k + 2] * B[j, k + 2]
-        s3 += A[i, k + 3] * B[j, k + 3]
-        k += 4
-    while k < n:
-        s0 += A[i, k] * B[j, k]
-        k += 1
-    return (s0 + s1) + (s2 + s3)
-
-
-@njit(**_JIT)
 def _dot_rv(A, i, v, n):
-    """sum_k A[i, k] v[k], k < n, as :func:`_dot_rr`."""
+    """sum_k A[i, k] v[k], k < n, with four interleaved partial sums (a fixed summation order;
+    the row is indexed, not sliced: a row view costs a reference count per call)."""
     s0 = 0.0
     s1 = 0.0
     s2 = 0.0
@@ -464,38 +453,6 @@ def _dot_rv(A, i, v, n):
         s0 += A[i, k] * v[k]
         k += 1
     return (s0 + s1) + (s2 + s3)
-
-
-@njit(**_JIT)
-def _chol(M, Lf):
-    """Lower Cholesky factor of M into Lf (row-wise Cholesky-Crout, dot products of
-    contiguous rows); False if M is not positive definite."""
-    n = M.shape[0]
-    for j in range(n):
-        s = M[j, j] - _dot_rr(Lf, j, Lf, j, j)
-        if not s > 0.0:
-            return False
-        ljj = math.sqrt(s)
-        Lf[j, j] = ljj
-        for i in range(j + 1, n):
-            Lf[i, j] = (M[i, j] - _dot_rr(Lf, i, Lf, j, j)) / ljj
-        for i in range(j + 1, n):
-            Lf[j, i] = 0.0
-    return True
-
-
-@njit(**_JIT)
-def _chol_solve(Lf, r, out):
-    """out = (Lf Lf^T)^-1 r (forward substitution by row dots, back substitution by
-    column axpys on the rows of Lf)."""
-    n = r.shape[0]
-    for i in range(n):
-        out[i] = (r[i] - _dot_rv(Lf, i, out, i)) / Lf[i, i]
-    for i in range(n - 1, -1, -1):
-        yi = out[i] / Lf[i, i]
-        out[i] = yi
-        for k in range(i):
-            out[k] -= Lf[i, k] * yi
 
 
 @njit(**_JIT)
@@ -559,8 +516,7 @@ def _proximal_factor(F_a, W_star, al, Lf, FWs):
         for j in range(q):
             Am[i, j] = al * F_a[i, j]
         Am[i, i] += 1.0
-    ok = _chol(Am, Lf)
-    if not ok:  # I + al F is SPD for F PSD; guard anyway
+    if _chol_lower(Am, 0.0, Lf) != 0:  # I + al F is SPD for F PSD; guard anyway
         Lf[:, :] = np.linalg.cholesky(Am)
     for c in range(W_star.shape[1]):
         for i in range(q):
@@ -684,11 +640,8 @@ def _actor_step(X, X1, u, n, g, P_or_w, iu0, iu1, quad_const, implicit, Vc, nlc,
                 for i in range(n):
                     s += (-gamma * G[i, c]) * v[i]
                 rhs[c] = s
-            for i in range(m):
-                for j in range(m):
-                    Lh[i, j] = 0.0
-            if _chol(Hm, Lh):
-                _chol_solve(Lh, rhs, ustar)
+            if _chol_lower(Hm, 0.0, Lh) == 0:
+                _chol_solve_lower(Lh, _inv_diag(Lh, np.empty(m)), rhs, ustar)
             else:
                 grad = np.empty(d)
                 for i in range(d):
@@ -755,10 +708,11 @@ def _actor_step(X, X1, u, n, g, P_or_w, iu0, iu1, quad_const, implicit, Vc, nlc,
             _proximal_factor(F_a, W_star, alpha_u * lam_a, Lf, FWs)
         rhs = np.empty(q)
         col = np.empty(q)
+        dinv = _inv_diag(Lf, np.empty(q))
         for c in range(m):
             for i in range(q):
                 rhs[i] = Wn[i, c] + FWs[i, c]
-            _chol_solve(Lf, rhs, col)
+            _chol_solve_lower(Lf, dinv, rhs, col)
             for i in range(q):
                 Wn[i, c] = col[i]
     if form_a >= 0:
@@ -895,9 +849,7 @@ def _lspe_critic(phi, dphi, L, w_c, Sff, Sfd, SfL, n_eff, rho, delta, eta, n_inn
     r = scr[0:p]
     step = scr[p:2 * p]
     dw = scr[2 * p:3 * p]
-    dinv = scr[3 * p:4 * p]
-    for i in range(p):
-        dinv[i] = 1.0 / Wk[i, i]
+    dinv = _inv_diag(Wk, scr[3 * p:4 * p])
     iters = 0
     prev = np.inf
     for it in range(1 + n_inner):
@@ -1635,8 +1587,9 @@ class FastStep:
         ut = np.empty(ctrl.m)
         E0, iters, n_eff, cn, an, status, rank, smin = self._learn(
             self.ast, self.cst, x, xd, u, x1, xd1, S.n_eff, critic_on, learn, rank_now, ut)
-        if status == 5:
+        if status == 5:  # the kernel's own size check; the check above makes it unreachable
             self._check_shapes(x, xd, u, x1, xd1)
+            raise ValueError("learn(): argument sizes do not match the controller")
         if status == 3:  # x not finite: the plant's own g(x) (and its error)
             cf = self.cst.cf
             self.g[...] = self._g(x)
