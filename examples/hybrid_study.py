@@ -1,6 +1,6 @@
 """Section IV-A in a few lines: L = 0, 1, 3, 10 critic iterations within each sample."""
-from lhl_mujoco.report import write_run
-from lhl_mujoco.studies import run_study
+from lhl_mujoco.analysis.report import write_run
+from lhl_mujoco.runs.studies import run_study
 
 result = run_study("hybrid", families=("stable",), seeds=(0, 1, 2), workers=2, plant="mujoco", context=False)
 metrics = write_run(result, "runs/example-hybrid", video=False)

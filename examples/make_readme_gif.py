@@ -5,8 +5,8 @@
 import sys
 from pathlib import Path
 
-from lhl_mujoco.record import Record
-from lhl_mujoco.rendering import render_switch_clip
+from lhl_mujoco.runs.record import Record
+from lhl_mujoco.analysis.rendering import render_switch_clip
 
 run = Path(sys.argv[1] if len(sys.argv) > 1 else "docs/results/lifelong")
 recs = {name: Record.load_npz(run / "records" / f"stable_{name}_seed0.npz") for name in ("stable", "stable-no-lhl")}

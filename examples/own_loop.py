@@ -2,10 +2,10 @@
 callback (latched once per 10 ms sample), learning after each step."""
 import numpy as np
 
-from lhl_mujoco.controller import LHLController
-from lhl_mujoco.plants import MujocoPlant
-from lhl_mujoco.presets import get_preset
-from lhl_mujoco.trajectories import single_task
+from lhl_mujoco.core.controller import LHLController
+from lhl_mujoco.plants.plant import MujocoPlant
+from lhl_mujoco.core.presets import get_preset
+from lhl_mujoco.runs.schedule import single_task
 
 plant = MujocoPlant()  # models/two_link_arm.xml, RK4 at 10 ms
 ctrl = LHLController(get_preset("stable"), plant.n, plant.m, plant.input_matrix, seed=0)

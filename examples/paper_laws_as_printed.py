@@ -9,7 +9,7 @@ import argparse
 
 import numpy as np
 
-from lhl_mujoco.studies import RunSpec, run_spec
+from lhl_mujoco.runs.spec import RunSpec, run_spec
 
 VARIANTS = [
     ("as printed (21), (23), (29)", ()),

@@ -1,6 +1,23 @@
-"""lhl-mujoco: lifelong hybrid learning optimal adaptive tracking (LHL-OAT) on MuJoCo arms."""
+"""lhl-mujoco: lifelong hybrid learning optimal adaptive tracking (LHL-OAT) on MuJoCo arms.
+
+The package is layered; data flows down this list and never back:
+
+* :mod:`lhl_mujoco.core`: configurations, presets, the update laws, features, replay,
+  consolidation and :class:`LHLController` (numpy only, no MuJoCo);
+* :mod:`lhl_mujoco.backends`: the controller step, as numpy reference or compiled kernels;
+* :mod:`lhl_mujoco.plants`: the analytic arm, the MuJoCo plant and the control-callback owner;
+* :mod:`lhl_mujoco.runs`: reference schedules, run specs, the rollout, baselines, studies,
+  scenarios and the benchmark;
+* :mod:`lhl_mujoco.analysis`: metrics, figures, the report and rendering;
+* :mod:`lhl_mujoco.envs`: the dm_control environments;
+* :mod:`lhl_mujoco.cli`: the ``lhl-mujoco`` command.
+
+The names most users need are importable from here (lazily, so that ``import lhl_mujoco.core``
+stays free of MuJoCo).
+"""
 from __future__ import annotations
 
+import importlib as _importlib
 import os as _os
 
 # Off-screen rendering: EGL unless the user chose otherwise.  Must precede `import mujoco`.
@@ -8,11 +25,34 @@ _os.environ.setdefault("MUJOCO_GL", "egl")
 
 __version__ = "0.1.0"
 
-from pathlib import Path as _Path
+_EXPORTS = {
+    "LHLController": "lhl_mujoco.core.controller",
+    "ControllerConfig": "lhl_mujoco.core.config",
+    "get_preset": "lhl_mujoco.core.presets",
+    "PRESETS": "lhl_mujoco.core.presets",
+    "MujocoPlant": "lhl_mujoco.plants.plant",
+    "AnalyticPlant": "lhl_mujoco.plants.plant",
+    "make_plant": "lhl_mujoco.plants.plant",
+    "ARM_XML": "lhl_mujoco.plants.model",
+    "MODELS_DIR": "lhl_mujoco.plants.model",
+    "PDController": "lhl_mujoco.runs.baselines",
+    "rollout": "lhl_mujoco.runs.rollout",
+    "paper_multitask": "lhl_mujoco.runs.schedule",
+    "single_task": "lhl_mujoco.runs.schedule",
+    "Record": "lhl_mujoco.runs.record",
+    "run_study": "lhl_mujoco.runs.studies",
+}
 
-MODELS_DIR = _Path(__file__).resolve().parent / "models"
-if not MODELS_DIR.is_dir():  # source checkout: models/ lives at the top level
-    MODELS_DIR = _Path(__file__).resolve().parent.parent / "models"
-ARM_XML = MODELS_DIR / "two_link_arm.xml"
+__all__ = ["__version__", *_EXPORTS]
 
-__all__ = ["__version__", "MODELS_DIR", "ARM_XML"]
+
+def __getattr__(name: str):
+    if name in _EXPORTS:
+        value = getattr(_importlib.import_module(_EXPORTS[name]), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'lhl_mujoco' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_EXPORTS))

@@ -1,4 +1,4 @@
-"""Shared test guard: MuJoCo's control callback is process-global (see lhl_mujoco.callback).
+"""Shared test guard: MuJoCo's control callback is process-global (see lhl_mujoco.plants.callback).
 
 Every test must start and end with no callback installed; a test that leaves one set fails
 here and the callback is cleared so that later tests (and model compilation) still work."""

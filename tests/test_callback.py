@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from lhl_mujoco import ARM_XML
-from lhl_mujoco.callback import control_callback, installed
-from lhl_mujoco.plants import MujocoPlant
+from lhl_mujoco.plants.callback import control_callback, installed
+from lhl_mujoco.plants.plant import MujocoPlant
 
 X0 = np.array([0.0, 1.0, 1.0, 0.0])
 STEPS = 300

@@ -1,12 +1,12 @@
 import numpy as np
 import pytest
 
-from lhl_mujoco.consolidation import OnlineEWC
-from lhl_mujoco.controller import LHLController
-from lhl_mujoco.plants import AnalyticPlant
-from lhl_mujoco.presets import get_preset
-from lhl_mujoco.rollout import rollout
-from lhl_mujoco.trajectories import ReferenceSchedule, Task, paper_reference
+from lhl_mujoco.core.consolidation import OnlineEWC
+from lhl_mujoco.core.controller import LHLController
+from lhl_mujoco.plants.plant import AnalyticPlant
+from lhl_mujoco.core.presets import get_preset
+from lhl_mujoco.runs.rollout import rollout
+from lhl_mujoco.runs.schedule import ReferenceSchedule, Task, paper_reference
 
 
 def test_fisher_anchor_and_penalty():

@@ -1,12 +1,13 @@
 import numpy as np
 import pytest
 
-from lhl_mujoco.config import ControllerConfig, CriticConfig
-from lhl_mujoco.controller import ControllerDiverged, LHLController
-from lhl_mujoco.plants import AnalyticPlant, MujocoPlant
-from lhl_mujoco.presets import PRESETS, get_preset
-from lhl_mujoco.rollout import rollout
-from lhl_mujoco.trajectories import paper_multitask, single_task
+from lhl_mujoco.core.config import ControllerConfig, CriticConfig
+from lhl_mujoco.core.controller import LHLController
+from lhl_mujoco.errors import ControllerDiverged
+from lhl_mujoco.plants.plant import AnalyticPlant, MujocoPlant
+from lhl_mujoco.core.presets import PRESETS, get_preset
+from lhl_mujoco.runs.rollout import rollout
+from lhl_mujoco.runs.schedule import paper_multitask, single_task
 
 
 def make(name="stable", seed=0, plant=None, **over):
@@ -157,7 +158,7 @@ def test_diverged_controller_raises_with_step():
 def test_stable_preset_on_the_mujoco_arm_beats_u0_and_stays_bounded():
     """The bar of issue 3: on the MuJoCo arm and the paper's reference (task 1 of Section IV-B),
     `stable` stays bounded on every seed and tracks better than u0 alone."""
-    from lhl_mujoco.studies import RunSpec, run_spec
+    from lhl_mujoco.runs.spec import RunSpec, run_spec
 
     u0 = run_spec(RunSpec(label="u0", controller="u0", cost_preset="stable", seed=0, steps=(3000,)))
     u0_rms = np.sqrt(np.mean(np.sum(u0.e[:-1] ** 2, 1)))

@@ -3,7 +3,8 @@ import json
 
 import pytest
 
-from lhl_mujoco import crosscheck as cc
+from lhl_mujoco.cli import main
+from lhl_mujoco.runs import crosscheck as cc
 
 
 @pytest.fixture(scope="module")
@@ -38,7 +39,7 @@ def test_tolerances_are_read_only():
 
 def test_main_writes_json(tmp_path, capsys):
     path = tmp_path / "out" / "crosscheck.json"
-    assert cc.main(["--json", str(path), "--seed", "3", "--n-states", "50"]) == 0
+    assert main(["crosscheck", "--json", str(path), "--seed", "3", "--n-states", "50"]) == 0
     data = json.loads(path.read_text())
     assert data["passed"] is True and data["seed"] == 3 and data["n_states"] == 50
     assert "passed: yes" in capsys.readouterr().out
@@ -46,7 +47,7 @@ def test_main_writes_json(tmp_path, capsys):
 
 def test_main_exit_code_1_when_a_tolerance_breaks(monkeypatch, capsys):
     monkeypatch.setattr(cc, "tolerances", {**cc.tolerances, "mass_matrix": 1e-20})
-    assert cc.main(["--n-states", "20"]) == 1
+    assert main(["crosscheck", "--n-states", "20"]) == 1
     assert "FAIL" in capsys.readouterr().out
 
 

@@ -3,7 +3,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from lhl_mujoco import ARM_XML, dynamics as D
+from lhl_mujoco import ARM_XML
+from lhl_mujoco.plants import dynamics as D
 
 
 def random_states(n, seed=0):

@@ -3,8 +3,9 @@ import numpy as np
 import pytest
 from dm_control.rl import control
 
-from lhl_mujoco import envs, trajectories
-from lhl_mujoco.plants import MujocoPlant
+from lhl_mujoco import envs
+from lhl_mujoco.runs import schedule as trajectories
+from lhl_mujoco.plants.plant import MujocoPlant
 
 
 def run(env, actions):

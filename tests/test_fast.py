@@ -1,4 +1,4 @@
-"""The numba backend (lhl_mujoco/fast.py) against the numpy reference path.
+"""The numba backend (lhl_mujoco/backends/numba_step.py) against the numpy reference path.
 
 No timing assertions here: speed is measured by ``lhl-mujoco bench``."""
 import warnings
@@ -6,12 +6,12 @@ import warnings
 import numpy as np
 import pytest
 
-from lhl_mujoco.bench import BENCH_OVERRIDES
-from lhl_mujoco.controller import LHLController
-from lhl_mujoco.plants import AnalyticPlant
-from lhl_mujoco.presets import get_preset
-from lhl_mujoco.replay import ReplayBuffer
-from lhl_mujoco.trajectories import single_task
+from lhl_mujoco.runs.bench import BENCH_OVERRIDES
+from lhl_mujoco.core.controller import LHLController
+from lhl_mujoco.plants.plant import AnalyticPlant
+from lhl_mujoco.core.presets import get_preset
+from lhl_mujoco.core.replay import ReplayBuffer
+from lhl_mujoco.runs.schedule import single_task
 
 PH = BENCH_OVERRIDES["paper-hybrid"]
 
@@ -172,7 +172,7 @@ def test_checkpoint_crosses_backends(tmp_path, preset, ov):
 
 
 def test_unsupported_option_falls_back_with_warning():
-    from lhl_mujoco import fast
+    from lhl_mujoco.backends import numba_step as fast
 
     cfg = get_preset("paper-lifelong").replace(backend="numba")  # MLP critic with EWC
     fast._WARNED.clear()
@@ -192,7 +192,7 @@ def test_backend_validated():
 
 
 def test_divergence_and_bad_input_same_errors():
-    from lhl_mujoco.controller import ControllerDiverged
+    from lhl_mujoco.errors import ControllerDiverged
 
     c0, c1 = _pair("paper-hybrid", {"critic.inner_iterations": 10})  # literal laws: diverge fast
     rng = np.random.default_rng(0)
@@ -243,7 +243,7 @@ def test_learn_rejects_wrong_shapes_on_both_backends():
 def test_noise_drawn_in_blocks_is_the_per_step_stream(tmp_path):
     """The compiled path draws the probing noise NOISE_BLOCK steps ahead: its actions, and the RNG
     state a checkpoint records, must be those of one draw per step, across block boundaries."""
-    from lhl_mujoco import fast
+    from lhl_mujoco.backends import numba_step as fast
 
     c0, c1 = _pair("stable", WELL)
     x, xd = np.array([0.1, -0.2, 0.3, 0.0]), np.zeros(4)
@@ -262,7 +262,7 @@ def test_noise_drawn_in_blocks_is_the_per_step_stream(tmp_path):
 def test_bench_smoke():
     """``lhl-mujoco bench`` end to end on a few steps (its numbers are not checked: timings
     belong to the bench, not to tests)."""
-    from lhl_mujoco.bench import format_bench, run_bench
+    from lhl_mujoco.runs.bench import format_bench, run_bench
 
     res = run_bench(presets=("stable",), L_values=(0, 1), steps=20, backends=("numpy", "numba"), repeats=2)
     text = format_bench(res)
@@ -276,7 +276,7 @@ def test_bench_smoke():
 def test_jacobi_singular_values_match_lapack(shape, rank):
     """fast._jacobi_svals, the replay stack's SVD of the compiled path, against np.linalg.svd:
     full rank, rank-deficient, fewer samples than features, and the zero matrix."""
-    from lhl_mujoco import fast
+    from lhl_mujoco.backends import numba_step as fast
 
     rng = np.random.default_rng(sum(shape) + rank)
     r, c = shape
@@ -292,7 +292,7 @@ def test_jacobi_singular_values_match_lapack(shape, rank):
 
 
 def test_householder_r_keeps_the_singular_values():
-    from lhl_mujoco import fast
+    from lhl_mujoco.backends import numba_step as fast
 
     A = np.random.default_rng(5).standard_normal((30, 11))
     R = np.zeros((11, 11))
@@ -305,7 +305,7 @@ def test_householder_r_keeps_the_singular_values():
 def test_cholesky_matches_numpy_and_reports_the_failing_pivot(p):
     """fast._chol_lower against np.linalg.cholesky (even and odd sizes, the 4-row tail), the
     diagonal shift, and LAPACK's info for a matrix that is not positive definite."""
-    from lhl_mujoco import fast
+    from lhl_mujoco.backends import numba_step as fast
 
     rng = np.random.default_rng(p)
     A = rng.standard_normal((p, p + 3))

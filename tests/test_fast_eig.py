@@ -1,10 +1,10 @@
-"""lhl_mujoco/fast_eig.py (eigvalsh_inplace) against np.linalg.eigvalsh (LAPACK dsyevd).
+"""lhl_mujoco/backends/fast_eig.py (eigvalsh_inplace) against np.linalg.eigvalsh (LAPACK dsyevd).
 
-No timing assertions here: ``python -m lhl_mujoco.fast_eig`` prints the timings."""
+No timing assertions here: ``python -m lhl_mujoco.backends.fast_eig`` prints the timings."""
 import numpy as np
 import pytest
 
-from lhl_mujoco.fast_eig import _sweep_fast, _sweep_pwk, eig_work_size, eigvalsh_inplace
+from lhl_mujoco.backends.fast_eig import _sweep_fast, _sweep_pwk, eig_work_size, eigvalsh_inplace
 
 RTOL = 1e-13       # |lambda - lambda_lapack| <= RTOL * max |lambda| (absolute accuracy ~ eps ||A||)
 
@@ -131,7 +131,7 @@ def test_wrong_shapes_are_reported():
 
 def replay_sums(seed):
     """The realistic replay sums of fast_eig's timing demo, one trajectory per seed."""
-    from lhl_mujoco.fast_eig import replay_matrix
+    from lhl_mujoco.backends.fast_eig import replay_matrix
 
     return replay_matrix(seed=seed)
 

@@ -6,9 +6,9 @@ import matplotlib.image
 import numpy as np
 import pytest
 
-from lhl_mujoco import figures as F
-from lhl_mujoco import metrics as M
-from lhl_mujoco.record import Record
+from lhl_mujoco.analysis import figures as F
+from lhl_mujoco.analysis import metrics as M
+from lhl_mujoco.runs.record import Record
 
 PNG = b"\x89PNG\r\n\x1a\n"
 

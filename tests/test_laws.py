@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from lhl_mujoco import laws
+from lhl_mujoco.core import laws
 
 
 def test_utility_eq7():

@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from lhl_mujoco import metrics as M
-from lhl_mujoco.record import OPTIONAL_TRACES, Record, jsonable, pad_nan
+from lhl_mujoco.analysis import metrics as M
+from lhl_mujoco.runs.record import OPTIONAL_TRACES, Record, jsonable, pad_nan
 
 STEPS = (10, 20, 30)
 

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from lhl_mujoco.networks import MLPFeatures, QuadraticFeatures
+from lhl_mujoco.core.networks import MLPFeatures, QuadraticFeatures
 
 
 def fd_jacobian(f, X, h=1e-6):

@@ -2,8 +2,8 @@
 import numpy as np
 import pytest
 
-from lhl_mujoco import dynamics as D
-from lhl_mujoco.plants import (
+from lhl_mujoco.plants import dynamics as D
+from lhl_mujoco.plants.plant import (
     AnalyticPlant, MujocoPlant, Plant, PlantDiverged, load_model, make_plant, mujoco_input_matrix,
 )
 

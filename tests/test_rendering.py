@@ -6,7 +6,8 @@ import os
 import numpy as np
 import pytest
 
-from lhl_mujoco import ARM_XML, rendering as R
+from lhl_mujoco.plants.model import ARM_XML, load_model
+from lhl_mujoco.analysis import rendering as R
 
 W, H, T = 160, 120, 20
 
@@ -20,7 +21,7 @@ def _states(T=T, phase=0.0):
 
 @pytest.fixture(scope="module")
 def model():
-    return R.load_model(ARM_XML)
+    return load_model(ARM_XML)
 
 
 @pytest.fixture(scope="module")

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from lhl_mujoco.replay import ReplayBuffer, ReplaySums
+from lhl_mujoco.core.replay import ReplayBuffer, ReplaySums
 
 
 def test_admits_only_linearly_independent_samples():

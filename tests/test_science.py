@@ -3,12 +3,12 @@ import numpy as np
 import pytest
 from scipy.linalg import solve_discrete_lyapunov
 
-from lhl_mujoco import laws
-from lhl_mujoco.baselines import arm_linearization, augmented_linear_model, discounted_lq
-from lhl_mujoco.consolidation import OnlineEWC
-from lhl_mujoco.networks import QuadraticFeatures
-from lhl_mujoco.replay import ReplaySums
-from lhl_mujoco.trajectories import paper_reference
+from lhl_mujoco.core import laws
+from lhl_mujoco.runs.baselines import arm_linearization, augmented_linear_model, discounted_lq
+from lhl_mujoco.core.consolidation import OnlineEWC
+from lhl_mujoco.core.networks import QuadraticFeatures
+from lhl_mujoco.core.replay import ReplaySums
+from lhl_mujoco.runs.schedule import paper_reference
 
 GAMMA = 0.99
 Q = np.eye(4)

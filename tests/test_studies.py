@@ -5,9 +5,11 @@ import numpy as np
 import pytest
 
 from lhl_mujoco.cli import main
-from lhl_mujoco.report import write_run
-from lhl_mujoco.scenario import ScenarioError, load_scenario
-from lhl_mujoco.studies import RunSpec, run_spec, run_study
+from lhl_mujoco.analysis.report import write_run
+from lhl_mujoco.errors import ScenarioError
+from lhl_mujoco.runs.scenario import load_scenario
+from lhl_mujoco.runs.spec import RunSpec, run_spec
+from lhl_mujoco.runs.studies import run_study
 
 SHORT = (150, 150, 150)
 

@@ -1,8 +1,8 @@
 import numpy as np
-from lhl_mujoco.controller import LHLController
-from lhl_mujoco.plants import AnalyticPlant
-from lhl_mujoco.presets import get_preset
-from lhl_mujoco.trajectories import paper_multitask
+from lhl_mujoco.core.controller import LHLController
+from lhl_mujoco.plants.plant import AnalyticPlant
+from lhl_mujoco.core.presets import get_preset
+from lhl_mujoco.runs.schedule import paper_multitask
 import sys
 ov=dict((k, eval(v)) for k,v in (a.split('=') for a in sys.argv[1:]))
 cfg=get_preset('stable').replace(**ov)

@@ -1,5 +1,5 @@
 import sys, numpy as np
-from lhl_mujoco.studies import RunSpec, run_spec
+from lhl_mujoco.runs.studies import RunSpec, run_spec
 ov=tuple((k, eval(v)) for k,v in (a.split('=') for a in sys.argv[1:]))
 for steps in [(300,300,300),(3000,3000,4000)]:
     rows=[]

@@ -1,11 +1,11 @@
 # critic diagnostic: fixed policy u0 (+noise), compare learned P with exact discounted value on the linearised arm
 import numpy as np, sys, json, scipy.linalg as sl
-from lhl_mujoco import dynamics as dyn
-from lhl_mujoco.controller import LHLController
-from lhl_mujoco.presets import get_preset
-from lhl_mujoco.rollout import rollout
-from lhl_mujoco.trajectories import single_task
-from lhl_mujoco.baselines import arm_linearization, augmented_linear_model
+from lhl_mujoco.plants import dynamics as dyn
+from lhl_mujoco.core.controller import LHLController
+from lhl_mujoco.core.presets import get_preset
+from lhl_mujoco.runs.rollout import rollout
+from lhl_mujoco.runs.schedule import single_task
+from lhl_mujoco.runs.baselines import arm_linearization, augmented_linear_model
 args=sys.argv[1:]
 plant_kind=args[0]; seed=int(args[1])
 over={k:eval(v) for k,v in (a.split('=',1) for a in args[2:])}

@@ -1,9 +1,9 @@
 import numpy as np, sys
-from lhl_mujoco import dynamics as dyn
-from lhl_mujoco.controller import LHLController
-from lhl_mujoco.presets import get_preset
-from lhl_mujoco.rollout import rollout
-from lhl_mujoco.trajectories import single_task
+from lhl_mujoco.plants import dynamics as dyn
+from lhl_mujoco.core.controller import LHLController
+from lhl_mujoco.core.presets import get_preset
+from lhl_mujoco.runs.rollout import rollout
+from lhl_mujoco.runs.schedule import single_task
 exec(open('shim.py').read())
 cfg=get_preset('stable')
 over=dict(a.split('=',1) for a in sys.argv[1:])

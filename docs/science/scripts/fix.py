@@ -1,12 +1,13 @@
 # diagnostic of the actor's fixed point: critic frozen at end of noise (k=2000); which constant b makes
 # mean(u_pol - u*) = 0 over the states visited (steps 1000-2000, same noise) ; also exact-critic fixed point
 import numpy as np, sys, json, scipy.linalg as sl
-from lhl_mujoco import dynamics as dyn, laws
-from lhl_mujoco.controller import LHLController
-from lhl_mujoco.presets import get_preset
-from lhl_mujoco.rollout import rollout
-from lhl_mujoco.trajectories import paper_multitask
-from lhl_mujoco.baselines import arm_linearization, augmented_linear_model
+from lhl_mujoco.plants import dynamics as dyn
+from lhl_mujoco.core import laws
+from lhl_mujoco.core.controller import LHLController
+from lhl_mujoco.core.presets import get_preset
+from lhl_mujoco.runs.rollout import rollout
+from lhl_mujoco.runs.schedule import paper_multitask
+from lhl_mujoco.runs.baselines import arm_linearization, augmented_linear_model
 exec(open('shim.py').read())
 seed=int(sys.argv[1]); over={k:eval(v) for k,v in (a.split('=',1) for a in sys.argv[2:])}
 cfg=get_preset('stable').replace(**over)

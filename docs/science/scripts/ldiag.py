@@ -1,6 +1,6 @@
 import numpy as np, sys, scipy.linalg as sl
 exec(open('lin.py').read().split("for seed in seeds:")[0])
-from lhl_mujoco import laws
+from lhl_mujoco.core import laws
 ctl=LHLController(cfg,4,2,lambda x: B,0)
 N=cfg.actor.pi_block
 def greedyK(Pm):

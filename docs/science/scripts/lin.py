@@ -1,9 +1,9 @@
 import numpy as np, sys, json, time, scipy.linalg as sl
-from lhl_mujoco.baselines import arm_linearization, augmented_linear_model, discounted_lq, LQTracker
-from lhl_mujoco.controller import LHLController
-from lhl_mujoco.presets import get_preset
-from lhl_mujoco.rollout import rollout
-from lhl_mujoco.trajectories import paper_multitask
+from lhl_mujoco.runs.baselines import arm_linearization, augmented_linear_model, discounted_lq, LQTracker
+from lhl_mujoco.core.controller import LHLController
+from lhl_mujoco.core.presets import get_preset
+from lhl_mujoco.runs.rollout import rollout
+from lhl_mujoco.runs.schedule import paper_multitask
 A,B,c=arm_linearization()
 class Lin:
     n,m,dt=4,2,0.01

@@ -1,5 +1,5 @@
 import numpy as np, scipy.linalg as sl
-from lhl_mujoco import dynamics as dyn
+from lhl_mujoco.plants import dynamics as dyn
 x0=np.zeros(4); u0=np.array([29.4,9.8])
 f=lambda x,u: dyn.step_rk4(x,u)
 eps=1e-6

@@ -1,11 +1,11 @@
 import numpy as np, sys, json, time
-from lhl_mujoco import dynamics as dyn
-from lhl_mujoco.controller import LHLController
-from lhl_mujoco.baselines import PDController
-from lhl_mujoco.plants import AnalyticPlant
-from lhl_mujoco.presets import get_preset
-from lhl_mujoco.rollout import rollout
-from lhl_mujoco.trajectories import paper_multitask
+from lhl_mujoco.plants import dynamics as dyn
+from lhl_mujoco.core.controller import LHLController
+from lhl_mujoco.runs.baselines import PDController
+from lhl_mujoco.plants.plant import AnalyticPlant
+from lhl_mujoco.core.presets import get_preset
+from lhl_mujoco.runs.rollout import rollout
+from lhl_mujoco.runs.schedule import paper_multitask
 name=sys.argv[1]; seeds=[int(s) for s in sys.argv[2].split(',')]
 over={k:eval(v) for k,v in (a.split('=',1) for a in sys.argv[3:])}
 sch=paper_multitask((3000,3000,4000))

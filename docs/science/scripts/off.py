@@ -1,13 +1,14 @@
 # offline critic diagnostic: fixed policy u0+noise (trajectory independent of the critic),
 # replay LSPE exactly as the controller does, for many settings; compare with exact V^u0 on linearised arm
 import numpy as np, sys, scipy.linalg as sl
-from lhl_mujoco import dynamics as dyn, laws
-from lhl_mujoco.controller import LHLController
-from lhl_mujoco.presets import get_preset
-from lhl_mujoco.rollout import rollout
-from lhl_mujoco.trajectories import single_task
-from lhl_mujoco.baselines import arm_linearization, augmented_linear_model
-from lhl_mujoco.networks import QuadraticFeatures
+from lhl_mujoco.plants import dynamics as dyn
+from lhl_mujoco.core import laws
+from lhl_mujoco.core.controller import LHLController
+from lhl_mujoco.core.presets import get_preset
+from lhl_mujoco.runs.rollout import rollout
+from lhl_mujoco.runs.schedule import single_task
+from lhl_mujoco.runs.baselines import arm_linearization, augmented_linear_model
+from lhl_mujoco.core.networks import QuadraticFeatures
 A,B,c=arm_linearization()
 sch=single_task(3000); Phi,phi0=sch.tasks[0].reference.transition(0.01)
 Az,Bz=augmented_linear_model(A,B,c,Phi,phi0)

@@ -1,9 +1,9 @@
 import numpy as np, sys, json
-from lhl_mujoco import dynamics as dyn
-from lhl_mujoco.controller import LHLController
-from lhl_mujoco.presets import get_preset
-from lhl_mujoco.rollout import rollout
-from lhl_mujoco.trajectories import paper_multitask
+from lhl_mujoco.plants import dynamics as dyn
+from lhl_mujoco.core.controller import LHLController
+from lhl_mujoco.core.presets import get_preset
+from lhl_mujoco.runs.rollout import rollout
+from lhl_mujoco.runs.schedule import paper_multitask
 exec(open('shim.py').read())
 name=sys.argv[1]; seeds=[int(s) for s in sys.argv[2].split(',')]
 over={k:eval(v) for k,v in (a.split('=',1) for a in sys.argv[3:])}

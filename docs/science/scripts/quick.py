@@ -1,9 +1,9 @@
 import numpy as np, time, sys
-from lhl_mujoco import dynamics as dyn
-from lhl_mujoco.controller import LHLController
-from lhl_mujoco.presets import get_preset
-from lhl_mujoco.rollout import rollout
-from lhl_mujoco.trajectories import paper_multitask, single_task
+from lhl_mujoco.plants import dynamics as dyn
+from lhl_mujoco.core.controller import LHLController
+from lhl_mujoco.core.presets import get_preset
+from lhl_mujoco.runs.rollout import rollout
+from lhl_mujoco.runs.schedule import paper_multitask, single_task
 class P:
     n,m,dt=4,2,0.01
     def reset(self,x0): self.x=np.array(x0,float); return self.x.copy()

@@ -27,13 +27,14 @@ from dm_control import mujoco
 from dm_control.rl import control
 from dm_control.suite import base
 
-from . import ARM_XML
-from . import trajectories
-from .plants import INTEGRATORS, check_vector
+from lhl_mujoco.plants.model import ARM_XML
+from lhl_mujoco.runs import schedule as trajectories
+from lhl_mujoco.core.checks import check_vector
+from lhl_mujoco.core.problem import PAPER_X0, stage_cost
+from lhl_mujoco.plants.model import INTEGRATORS
 
 __all__ = ["ArmPhysics", "TrackingTask", "load", "ENV_NAMES", "PAPER_X0"]
 
-PAPER_X0 = (0.0, 1.0, 1.0, 0.0)
 ENV_NAMES = ("track", "multitask")
 
 
@@ -115,8 +116,7 @@ class TrackingTask(base.Task):
 
     def stage_cost(self, e, u) -> float:
         """L(X_a, u) = e'Qe + u'Ru."""
-        e, u = np.asarray(e, float), np.asarray(u, float)
-        return float(e @ self.Q @ e + u @ self.R @ u)
+        return stage_cost(e, u, self.Q, self.R)
 
     def get_reward(self, physics: ArmPhysics) -> float:
         return -self.stage_cost(self._e, self._u)

@@ -64,7 +64,7 @@ tests/test_fast_eig.py).  Eigenvalues much smaller than ||A||, e.g. the rounding
 a rank-deficient PSD matrix, are accurate only to that absolute level, as with LAPACK; that is
 what the rank test (lambda > 1e-8 lambda_max) needs.
 
-Timing: ``python -m lhl_mujoco.fast_eig`` (see the end of this file).
+Timing: ``python -m lhl_mujoco.backends.fast_eig`` (see the end of this file).
 """
 from __future__ import annotations
 
@@ -859,7 +859,7 @@ def eigvalsh_inplace(A, w, work):
 
 
 # ---------------------------------------------------------------------------------------------
-# timing: python -m lhl_mujoco.fast_eig
+# timing: python -m lhl_mujoco.backends.fast_eig
 # ---------------------------------------------------------------------------------------------
 def replay_matrix(K=300, rho=0.995, noise=1e-3, seed=0):
     """A realistic S_phiphi / n_eff (PSD, ill-conditioned): the forgetting-weighted sum of

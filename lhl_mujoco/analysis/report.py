@@ -4,17 +4,18 @@ Everything here reads the records; nothing reaches back into a controller.
 """
 from __future__ import annotations
 
-import dataclasses
 from pathlib import Path
 
 import numpy as np
 
-from . import figures
-from .metrics import (claims_markdown, claims_table, convergence, record_metrics, seed_summary, steps_to_fraction_of_floor,
+from lhl_mujoco.analysis import figures
+from lhl_mujoco.analysis.rendering import render_side_by_side, render_switch_clip
+from lhl_mujoco.analysis.metrics import (claims_markdown, claims_table, convergence, record_metrics, seed_summary, steps_to_fraction_of_floor,
                       steps_to_level, summarize)
-from .presets import get_preset
-from .record import jsonable
-from .studies import CONTEXT, StudyResult, recost, versions, write_json
+from lhl_mujoco.core.config import ControllerConfig
+from lhl_mujoco.core.presets import get_preset
+from lhl_mujoco.runs.record import jsonable
+from lhl_mujoco.runs.studies import CONTEXT, StudyResult, recost, versions, write_json
 
 DEVIATIONS = "docs/deviations.md"
 DEVIATIONS_PATH = Path(__file__).resolve().parent.parent / DEVIATIONS
@@ -233,8 +234,6 @@ def build_report(result: StudyResult, metrics: dict, figs: list, video: str | No
         link = os.path.relpath(DEVIATIONS_PATH, Path(out).resolve()) if out is not None else str(DEVIATIONS_PATH)
         L += ["## Deviations from the paper in effect", ""]
         for label, cfgd in metrics["configs"].items():
-            from .config import ControllerConfig
-
             ids = deviations_for(ControllerConfig.from_dict(cfgd), opts.get("plant", "mujoco"), opts.get("restart_clock", True))
             L.append(f"- `{label}`: " + ", ".join(f"[{d}]({link}#{titles[d][1]})" for d in ids if d in titles))
         L += ["", "Titles: " + "; ".join(titles[d][0] for d in sorted(titles, key=lambda d: int(d[1:]))), ""]
@@ -273,8 +272,6 @@ def write_run(result: StudyResult, out, video: bool = True, command: str = "") -
 
 
 def render_video(result: StudyResult, out: Path):
-    from .rendering import render_side_by_side, render_switch_clip
-
     fam, info = next(iter(result.families.items()))
     first = min(s.seed for s in result.specs)
     pick = {r.label: r for r in result.records if r.seed == first}

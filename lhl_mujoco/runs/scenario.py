@@ -15,12 +15,12 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-from .presets import PRESETS, get_preset
-from .trajectories import DecayingSinusoid, ReferenceSchedule, Setpoint, Task
-
-
-class ScenarioError(ValueError):
-    """A scenario file that cannot be run; the message names the offending key."""
+from lhl_mujoco.core.presets import PRESETS, get_preset
+from lhl_mujoco.core.problem import PAPER_X0
+from lhl_mujoco.errors import ScenarioError
+from lhl_mujoco.plants.model import check_model, is_paper_arm, load_model
+from lhl_mujoco.runs.schedule import build_schedule
+from lhl_mujoco.runs.spec import RunSpec
 
 
 TOP_KEYS = {"name", "seeds", "x0", "gamma", "Q", "R", "noise", "plant", "controller", "task", "compare", "dt"}
@@ -62,19 +62,6 @@ def _vec(v, where, n=None):
     return out
 
 
-def build_schedule(tasks, dt: float = 0.01) -> ReferenceSchedule:
-    out = []
-    for t in tasks:
-        t = dict(t)
-        kind = t.pop("reference")
-        steps = t.pop("steps")
-        restart = t.pop("restart_clock", True)
-        name = t.pop("name", "")
-        ref = DecayingSinusoid(**t) if kind == "sinusoid" else Setpoint(**t)
-        out.append(Task(ref, steps, restart, name or f"{kind}"))
-    return ReferenceSchedule(tuple(out), dt)
-
-
 def load_scenario(path) -> dict:
     """Parse and validate a scenario; returns a dict ready for :func:`scenario_specs`."""
     path = Path(path)
@@ -105,17 +92,13 @@ def load_scenario(path) -> dict:
         model = str(mp)
     n, m = 4, 2
     if model:
-        from .plants import check_model, load_model
-
         try:
             mj = load_model(model)
             check_model(mj)
         except (ValueError, FileNotFoundError) as exc:
             raise ScenarioError(f"plant.model: {exc}") from None
         n, m = 2 * mj.nq, mj.nu
-        from .plants import _is_paper_arm
-
-        if not _is_paper_arm(model):
+        if not is_paper_arm(model):
             if engine == "analytic":
                 raise ScenarioError("plant.engine = 'analytic' needs the paper's arm; use 'mujoco' for another model")
             if g_source == "analytic":
@@ -170,7 +153,7 @@ def load_scenario(path) -> dict:
     if not isinstance(seeds, list) or not seeds:
         raise ScenarioError(f"seeds must be a count or a non-empty list of integers, got {seeds!r}")
     sc["seeds"] = [_num(s, f"seeds[{i}]", integer=True) for i, s in enumerate(seeds)]
-    sc["x0"] = _vec(raw["x0"], "x0", n) if "x0" in raw else ((0.0, 1.0, 1.0, 0.0) if n == 4 else (0.0,) * n)
+    sc["x0"] = _vec(raw["x0"], "x0", n) if "x0" in raw else (PAPER_X0 if n == 4 else (0.0,) * n)
     # tasks
     tasks = raw.get("task")
     if not isinstance(tasks, list) or not tasks:
@@ -214,8 +197,6 @@ def load_scenario(path) -> dict:
 
 def scenario_specs(sc: dict, seeds=None, plant: str | None = None):
     """RunSpecs of a scenario: its controller, the compared presets (with the same overrides) and u0."""
-    from .studies import RunSpec
-
     seeds = sc["seeds"] if seeds is None else list(seeds)
     engine = plant or sc["engine"]
     common = dict(plant=engine, model_path=sc["model"], g_source=sc["g_source"], tasks=sc["tasks"], x0=sc["x0"],

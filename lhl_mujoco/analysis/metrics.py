@@ -27,7 +27,8 @@ from typing import Iterable, Mapping, Sequence
 
 import numpy as np
 
-from .record import Record, jsonable
+from lhl_mujoco.core.problem import stage_cost
+from lhl_mujoco.runs.record import Record, jsonable
 
 __all__ = [
     "utility",
@@ -62,19 +63,7 @@ DEFAULT_FINAL_WINDOW = 1000
 
 
 # ---------------------------------------------------------------------------- utility
-def utility(e, u, Q, R):
-    """L = e'Qe + u'Ru, vectorised over leading axes.
-
-    ``e``: (..., n), ``u``: (..., m); ``Q`` (n, n) or its diagonal (n,), ``R`` likewise.
-    Returns an ndarray of shape (...) (a float for single vectors)."""
-    e = np.asarray(e, dtype=float)
-    u = np.asarray(u, dtype=float)
-    Q = np.asarray(Q, dtype=float)
-    R = np.asarray(R, dtype=float)
-    qe = np.sum(e * e * Q, axis=-1) if Q.ndim == 1 else np.einsum("...i,ij,...j->...", e, Q, e)
-    ru = np.sum(u * u * R, axis=-1) if R.ndim == 1 else np.einsum("...i,ij,...j->...", u, R, u)
-    out = qe + ru
-    return float(out) if np.ndim(out) == 0 else out
+utility = stage_cost  # eq (7), defined once in core/problem.py
 
 
 # ---------------------------------------------------------------------------- tracking metrics

@@ -11,15 +11,13 @@ from __future__ import annotations
 
 import numpy as np
 
+from lhl_mujoco.core.problem import stage_cost
+
 HIDDEN_FORMS = ("literal", "normalized")
 
 
 # --------------------------------------------------------------------------- cost, TD error
-def utility(e: np.ndarray, u: np.ndarray, Q: np.ndarray, R: np.ndarray) -> np.ndarray:
-    """L(X_a, u) = X_a^T Qbar X_a + u^T R u = e^T Q e + u^T R u, eq (7) (Qbar is zero on x_d)."""
-    e = np.asarray(e, float)
-    u = np.asarray(u, float)
-    return np.einsum("...i,ij,...j->...", e, Q, e) + np.einsum("...i,ij,...j->...", u, R, u)
+utility = stage_cost  # L(X_a, u) of eq (7), defined once in core/problem.py
 
 
 def td_error(L_prev, w, phi_prev, phi_now, gamma: float):

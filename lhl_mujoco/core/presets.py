@@ -17,7 +17,7 @@ by u_hat after the 200-step probing period; the ``stable`` family adds u_hat to 
 """
 from __future__ import annotations
 
-from .config import ActorConfig, ControllerConfig, CriticConfig
+from lhl_mujoco.core.config import ActorConfig, ControllerConfig, CriticConfig
 
 PAPER_HYBRID = ControllerConfig(
     name="paper-hybrid",

@@ -23,8 +23,8 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.transforms import blended_transform_factory
 
-from .metrics import moving_rms, seed_summary
-from .record import Record
+from lhl_mujoco.analysis.metrics import moving_rms, seed_summary
+from lhl_mujoco.runs.record import Record
 
 __all__ = [
     "plot_states",

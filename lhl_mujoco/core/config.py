@@ -202,7 +202,7 @@ class ControllerConfig:
     actor: ActorConfig = field(default_factory=ActorConfig)
     divergence_state: float = 1e3  # |x| above which a run is declared diverged
     divergence_weights: float = 1e8
-    # 'numpy': the reference implementation; 'numba': compiled kernels of lhl_mujoco/fast.py for
+    # 'numpy': the reference implementation; 'numba': compiled kernels of lhl_mujoco/backends/numba_step.py for
     # the hot path (act + learn), same results to ~1e-10; unsupported options fall back to numpy
     backend: str = "numpy"
 

@@ -19,20 +19,12 @@ import json
 
 import numpy as np
 
-from . import laws
-from .config import ControllerConfig
-from .consolidation import OnlineEWC
-from .networks import AffineFeatures, MLPFeatures, QuadraticFeatures
-from .replay import ReplayBuffer, ReplaySums
-
-
-class ControllerDiverged(RuntimeError):
-    """The learning diverged: weights or outputs left the finite / bounded range."""
-
-    def __init__(self, step: int, what: str):
-        super().__init__(f"controller diverged at step {step}: {what}")
-        self.step = step
-        self.what = what
+from lhl_mujoco.core import laws
+from lhl_mujoco.core.config import ControllerConfig
+from lhl_mujoco.core.consolidation import OnlineEWC
+from lhl_mujoco.core.networks import AffineFeatures, MLPFeatures, QuadraticFeatures
+from lhl_mujoco.core.replay import ReplayBuffer, ReplaySums
+from lhl_mujoco.errors import ControllerDiverged
 
 
 class LHLController:
@@ -85,9 +77,9 @@ class LHLController:
         self._W_sum, self._W_cnt = None, 0  # actor.average_from: running sum of W_a in the window
         self._pi_data = []  # actor.pi_block: (X_a, X_a(k+1), G, u_applied) of the current evaluation block
         self._epoch = 0  # bumped whenever state arrays may be replaced (task switch, load): fast.py rebinds
-        self._fast = None  # backend='numba': the compiled hot path (lhl_mujoco/fast.py)
+        self._fast = None  # backend='numba': the compiled hot path (lhl_mujoco/backends/numba_step.py)
         if c.backend == "numba":
-            from . import fast
+            from lhl_mujoco.backends import numba_step as fast
 
             why = fast.unsupported(c)
             if why:

@@ -2,14 +2,14 @@
 
 One interface, :class:`Plant`, two engines:
 
-* :class:`AnalyticPlant` steps the closed-form model of :mod:`lhl_mujoco.dynamics`.
+* :class:`AnalyticPlant` steps the closed-form model of :mod:`lhl_mujoco.plants.dynamics`.
 * :class:`MujocoPlant` steps an MJCF model with ``mj_step`` (the paper arm by default).
 
 Every plant samples at ``dt`` (10 ms) and holds ``u`` over the sample (zero-order hold).
 The state is ``x = [qpos, qvel]`` (for the arm ``[q1, q2, q1_dot, q2_dot]``, the paper's
 x1..x4).  ``input_matrix(x)`` is the *known* g(x) of (1) that the controller uses:
 ``[dt^2 M^-1 B; dt M^-1 B]`` (B = I for the arm), exact for semi-implicit Euler and
-first-order for RK4 (see :func:`lhl_mujoco.dynamics.input_matrix`).
+first-order for RK4 (see :func:`lhl_mujoco.plants.dynamics.input_matrix`).
 
 A plant never returns a non-finite or runaway state: if the physics diverges (NaN/inf, or a
 value beyond MuJoCo's ``mjMAXVAL`` = 1e10, where MuJoCo itself would silently reset the
@@ -25,34 +25,14 @@ from typing import Callable
 import mujoco
 import numpy as np
 
-from . import ARM_XML
-from . import dynamics
+from lhl_mujoco.core.checks import check_vector
+from lhl_mujoco.errors import PlantDiverged
+from lhl_mujoco.plants import dynamics
+from lhl_mujoco.plants.callback import control_callback
+from lhl_mujoco.plants.model import (ARM_XML, INTEGRATORS, MAX_VALUE, _INTEGRATOR_NAMES, check_model, is_paper_arm, load_model,
+                                     mujoco_input_matrix, _check_actuators_affine)
 
-__all__ = [
-    "Plant",
-    "PlantDiverged",
-    "AnalyticPlant",
-    "MujocoPlant",
-    "INTEGRATORS",
-    "load_model",
-    "check_model",
-    "is_paper_arm",
-    "mujoco_input_matrix",
-    "make_plant",
-    "check_vector",
-]
-
-#: MuJoCo integrators by name (``MujocoPlant(integrator=...)``).
-INTEGRATORS = {
-    "euler": mujoco.mjtIntegrator.mjINT_EULER,
-    "rk4": mujoco.mjtIntegrator.mjINT_RK4,
-    "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
-    "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
-}
-_INTEGRATOR_NAMES = {int(v): k for k, v in INTEGRATORS.items()}
-
-#: Beyond this magnitude MuJoCo declares qpos/qvel/qacc/ctrl "bad" (mjMAXVAL).
-MAX_VALUE = float(mujoco.mjMAXVAL)
+__all__ = ["Plant", "AnalyticPlant", "MujocoPlant", "make_plant"]
 
 _BAD_WARNINGS = {
     "BADQPOS": int(mujoco.mjtWarning.mjWARN_BADQPOS),
@@ -60,33 +40,6 @@ _BAD_WARNINGS = {
     "BADQACC": int(mujoco.mjtWarning.mjWARN_BADQACC),
     "BADCTRL": int(mujoco.mjtWarning.mjWARN_BADCTRL),
 }
-
-
-class PlantDiverged(RuntimeError):
-    """The physics produced a non-finite or runaway state.  ``state``/``time``: the last good sample."""
-
-    def __init__(self, message: str, state: np.ndarray | None = None, time: float | None = None):
-        super().__init__(message)
-        self.state = None if state is None else np.array(state, dtype=float)
-        self.time = time
-
-
-def check_vector(v, size: int, name: str) -> np.ndarray:
-    """A float copy of ``v`` with shape (size,); ValueError naming ``name`` otherwise."""
-    a = np.array(v, dtype=float)
-    if a.ndim == 0:
-        raise ValueError(f"{name} must be a vector of {size} entries, got a scalar")
-    if a.ndim > 1:
-        if a.size != size:
-            raise ValueError(f"{name} must be a vector of {size} entries, got shape {a.shape}")
-        a = a.reshape(-1)  # a row or column vector is fine
-    if a.size != size:
-        raise ValueError(f"{name} must have {size} entries, got {a.size}")
-    bad = ~np.isfinite(a)
-    if bad.any():
-        kind = "NaN" if np.isnan(a).any() else "inf"
-        raise ValueError(f"{name} contains {kind} at index {int(np.flatnonzero(bad)[0])}: {a}")
-    return a
 
 
 def _runaway(x: np.ndarray) -> bool:
@@ -126,7 +79,7 @@ class Plant(abc.ABC):
 
     def paper_arm_input_dt(self) -> float | None:
         """dt when :meth:`input_matrix` is the paper arm's analytic g(x) = [dt^2 M^-1; dt M^-1]
-        (M of eq (39), :func:`lhl_mujoco.dynamics.input_matrix`), else None: a compiled
+        (M of eq (39), :func:`lhl_mujoco.plants.dynamics.input_matrix`), else None: a compiled
         controller (backend='numba') then evaluates g(x) itself instead of calling back."""
         return None
 
@@ -145,7 +98,7 @@ class Plant(abc.ABC):
 
 
 class AnalyticPlant(Plant):
-    """The closed-form arm of eqs (38)-(40), stepped by :func:`lhl_mujoco.dynamics.step`.
+    """The closed-form arm of eqs (38)-(40), stepped by :func:`lhl_mujoco.plants.dynamics.step`.
 
     ``integrator='rk4'`` reproduces MuJoCo's RK4 (one step per sample); ``'euler'`` is
     semi-implicit Euler, what MuJoCo's Euler and implicitfast compute for this arm."""
@@ -199,88 +152,6 @@ class AnalyticPlant(Plant):
 
 
 # ----------------------------------------------------------------------------- MuJoCo
-
-
-def load_model(path) -> mujoco.MjModel:
-    """Compile an MJCF file; FileNotFoundError / ValueError that name the file."""
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"MJCF model file not found: {path}")
-    if mujoco.get_mjcb_control() is not None:  # MuJoCo would fail with "Python exception raised"
-        raise RuntimeError(f"cannot compile {path} while a MuJoCo control callback is installed; compile before `controlled_by`")
-    try:
-        return mujoco.MjModel.from_xml_path(str(path))
-    except ValueError as exc:  # MuJoCo reports parse and compile errors as ValueError
-        raise ValueError(f"cannot load MJCF model {path}: {exc}") from exc
-
-
-def check_model(model: mujoco.MjModel, expect_joints: int | None = None, name: str = "model") -> None:
-    """Require a fully actuated chain of hinge/slide joints (nq == nv == nu).
-
-    ``expect_joints``: also require exactly that many joints (the paper arm: 2)."""
-    joint_ok = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
-    for j in range(model.njnt):
-        if int(model.jnt_type[j]) not in joint_ok:
-            jname = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j) or f"#{j}"
-            kind = mujoco.mjtJoint(int(model.jnt_type[j])).name.removeprefix("mjJNT_").lower()
-            raise ValueError(f"{name}: joint {jname!r} is a {kind} joint; only hinge and slide joints are supported")
-    if model.nq != model.nv:
-        raise ValueError(f"{name}: nq={model.nq} != nv={model.nv}; the state [qpos, qvel] needs nq == nv")
-    if model.nv == 0:
-        raise ValueError(f"{name}: model has no degrees of freedom")
-    if model.nu != model.nv:
-        raise ValueError(
-            f"{name}: model is not fully actuated: {model.nu} actuator(s) for {model.nv} degree(s) of freedom (need nu == nv)"
-        )
-    if expect_joints is not None and model.njnt != expect_joints:
-        raise ValueError(f"{name}: expected {expect_joints} joints, got {model.njnt}")
-
-
-def _check_actuators_affine(model: mujoco.MjModel) -> None:
-    for i in range(model.nu):
-        aname = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_ACTUATOR, i) or f"#{i}"
-        if int(model.actuator_dyntype[i]) != int(mujoco.mjtDyn.mjDYN_NONE):
-            raise ValueError(f"actuator {aname!r} has activation dynamics; g(x) needs force = gain * ctrl (dyntype none)")
-        if int(model.actuator_gaintype[i]) != int(mujoco.mjtGain.mjGAIN_FIXED):
-            raise ValueError(f"actuator {aname!r} has a state-dependent gain; g(x) needs a fixed gain")
-
-
-def mujoco_input_matrix(model: mujoco.MjModel, data: mujoco.MjData | None, x, dt: float) -> np.ndarray:
-    """g(x) = [dt^2 M^-1 B; dt M^-1 B] (shape (2 nv, nu)) for any fully actuated MJCF, from MuJoCo.
-
-    ``data`` is scratch: its qpos/qvel are overwritten (None: a fresh MjData).  B = moment^T
-    diag(gain) maps ctrl to joint torques (it carries the actuator gear).  Only position
-    stages run (``mj_fwdPosition``), so no control callback fires and the call is safe from
-    inside one.  Control clamping (ctrlrange/forcerange) is ignored: g is the unclamped slope.
-    """
-    if model.nq != model.nv:
-        raise ValueError(f"mujoco_input_matrix needs nq == nv, got nq={model.nq}, nv={model.nv}")
-    _check_actuators_affine(model)
-    nv, nu = model.nv, model.nu
-    x = check_vector(x, 2 * nv, "state")
-    if data is None:
-        data = mujoco.MjData(model)
-    data.qpos[:] = x[:nv]
-    data.qvel[:] = x[nv:]
-    mujoco.mj_fwdPosition(model, data)  # kinematics, M, its factorisation, actuator moments
-    moment = np.zeros((nu, nv))
-    mujoco.mju_sparse2dense(moment, data.actuator_moment, data.moment_rownnz, data.moment_rowadr, data.moment_colind)
-    Bt = np.ascontiguousarray(moment * model.actuator_gainprm[:, :1])  # rows: dqfrc/dctrl_i
-    MinvB_t = np.zeros((nu, nv))
-    mujoco.mj_solveM(model, data, MinvB_t, Bt)  # rows of (M^-1 B)^T (M is symmetric)
-    MinvB = MinvB_t.T
-    return np.vstack([dt * dt * MinvB, dt * MinvB])
-
-
-def is_paper_arm(path) -> bool:
-    """Whether ``path`` is the packaged paper arm (models/two_link_arm.xml)."""
-    try:
-        return Path(path).resolve() == Path(ARM_XML).resolve()
-    except OSError:
-        return False
-
-
-_is_paper_arm = is_paper_arm  # older spelling, used by scenario.py
 
 
 class MujocoPlant(Plant):
@@ -424,13 +295,11 @@ class MujocoPlant(Plant):
     # -- control callback route
     @contextlib.contextmanager
     def controlled_by(self, policy: Callable[[float, np.ndarray], np.ndarray]):
-        """Run ``policy(time, x) -> u`` as MuJoCo's control callback (see :mod:`lhl_mujoco.callback`).
+        """Run ``policy(time, x) -> u`` as MuJoCo's control callback (see :mod:`lhl_mujoco.plants.callback`).
 
         ``with plant.controlled_by(policy) as cb: cb.step()`` (or ``plant.step()``) does one
         sample with ``u`` computed once from the state at its start and held.  Divergence
         raises PlantDiverged with the data restored to the pre-step state."""
-        from .callback import control_callback
-
         if self._controller is not None:
             raise RuntimeError("this plant is already controlled by a callback")
         with control_callback(self._model, self._data, policy, advance=self.advance) as cb:

@@ -2,7 +2,7 @@
 
 Per 10 ms sample k:  u(k) = controller.act(x(k), x_d(k));  x(k+1) = plant.step(u(k));
 controller.learn(...);  at the first step of a new task, controller.task_switch() first.
-Everything is written into a :class:`~lhl_mujoco.record.Record`; a divergence (a non-finite or
+Everything is written into a :class:`~lhl_mujoco.runs.record.Record`; a divergence (a non-finite or
 runaway state, a diverged controller, a plant that blew up) ends the run early with
 ``diverged_at`` set and the arrays NaN-padded, so what was computed before is kept.
 """
@@ -12,10 +12,9 @@ import contextlib
 
 import numpy as np
 
-from .controller import ControllerDiverged
-from .record import Record
-
-PAPER_X0 = np.array([0.0, 1.0, 1.0, 0.0])  # Section IV: x0 = [0 1 1 0]^T
+from lhl_mujoco.core.problem import PAPER_X0, stage_cost
+from lhl_mujoco.errors import DIVERGED
+from lhl_mujoco.runs.record import Record
 
 
 def rollout(plant, controller, schedule, x0=None, *, label: str = "", seed: int = 0, progress=None,
@@ -31,7 +30,7 @@ def rollout(plant, controller, schedule, x0=None, *, label: str = "", seed: int 
     xd = schedule.xd_array()
     xd_next = schedule.xd_next_array()  # the reference each transition continues (differs at switches)
     task = schedule.task_array()
-    x0 = PAPER_X0 if x0 is None else np.asarray(x0, float)
+    x0 = np.array(PAPER_X0 if x0 is None else x0, dtype=float)
     X = np.full((K + 1, n), np.nan)
     U = np.full((K, m), np.nan)
     td = np.full(K, np.nan)
@@ -75,14 +74,7 @@ def rollout(plant, controller, schedule, x0=None, *, label: str = "", seed: int 
                         cn[k], an[k] = d["critic_norm"], d["actor_norm"]
                         rank[k], smin[k] = d["replay_rank"], d["replay_sigma_min"]
                         iters[k] = d["inner_iterations"]
-                except (ControllerDiverged, FloatingPointError, np.linalg.LinAlgError) as exc:
-                    diverged_at, reason = k, str(exc)
-                    X[k + 1:] = np.nan
-                    U[k:] = np.nan
-                    break
-                except Exception as exc:  # a plant that blew up (e.g. PlantDiverged) ends the run the same way
-                    if type(exc).__name__ != "PlantDiverged":
-                        raise
+                except DIVERGED as exc:
                     diverged_at, reason = k, str(exc)
                     X[k + 1:] = np.nan
                     U[k:] = np.nan
@@ -92,7 +84,7 @@ def rollout(plant, controller, schedule, x0=None, *, label: str = "", seed: int 
     e = X[:-1] - xd[:-1]
     Q = getattr(controller, "Q", np.eye(n)) if Q is None else np.asarray(Q, float)
     R = getattr(controller, "R", 0.01 * np.eye(m)) if R is None else np.asarray(R, float)
-    cost = np.einsum("ki,ij,kj->k", e, Q, e) + np.einsum("ki,ij,kj->k", U, R, U)
+    cost = stage_cost(e, U, Q, R)
     return Record(label=label, seed=seed, dt=schedule.dt, x=X, xd=xd, u=U, cost=cost, task=task,
                   td=td, u_tilde=ut, critic_norm=cn, actor_norm=an, replay_rank=rank, replay_sigma_min=smin,
                   feedforward=ff, inner_iterations=iters, diverged_at=diverged_at,

@@ -35,6 +35,8 @@ from typing import Callable
 import mujoco
 import numpy as np
 
+from lhl_mujoco.core.checks import check_vector
+
 __all__ = ["ControlCallback", "control_callback", "installed"]
 
 Policy = Callable[[float, np.ndarray], np.ndarray]
@@ -142,8 +144,6 @@ class ControlCallback:
 
 
 def _check_control(u, nu: int) -> np.ndarray:
-    from .plants import check_vector
-
     return check_vector(u, nu, "policy control")
 
 

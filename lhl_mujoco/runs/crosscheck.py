@@ -5,7 +5,7 @@
 
 * the mass matrix M(q) of (39) and the bias N(q, q_dot) of (40) (MuJoCo's ``qfrc_bias``);
 * the known input matrix g(x) of (1), [dt^2 M^-1; dt M^-1], from MuJoCo
-  (:func:`lhl_mujoco.plants.mujoco_input_matrix`) and in closed form;
+  (:func:`lhl_mujoco.plants.plant.mujoco_input_matrix`) and in closed form;
 * one 10 ms step from each random state with a random torque in [-20, 20]^2, for each
   integrator pairing (``one_step_random``, held to 1e-12);
 
@@ -26,19 +26,18 @@ after 1 s open loop).
 """
 from __future__ import annotations
 
-import argparse
-import json
-import sys
-from pathlib import Path
 from types import MappingProxyType
 
 import mujoco
 import numpy as np
 
-from . import ARM_XML, dynamics, trajectories
-from .plants import AnalyticPlant, MujocoPlant, load_model, mujoco_input_matrix
+from lhl_mujoco.core.problem import DT, PAPER_X0
+from lhl_mujoco.plants.model import ARM_XML
+from lhl_mujoco.plants import dynamics
+from lhl_mujoco.runs import schedule as trajectories
+from lhl_mujoco.plants.plant import AnalyticPlant, MujocoPlant, load_model, mujoco_input_matrix
 
-__all__ = ["crosscheck", "format_table", "tolerances", "PAIRS", "PD_GAIN", "main"]
+__all__ = ["crosscheck", "format_table", "tolerances", "PAIRS", "PD_GAIN"]
 
 #: Tolerances (max abs difference) held by :func:`crosscheck`.
 tolerances = MappingProxyType({
@@ -61,8 +60,7 @@ PAIRS = (
 )
 
 PD_GAIN = np.array([[100.0, 0.0, 20.0, 0.0], [0.0, 100.0, 0.0, 20.0]])
-X0 = np.array([0.0, 1.0, 1.0, 0.0])
-DT = dynamics.DT
+X0 = np.array(PAPER_X0)
 
 
 def _random_states(rng: np.random.Generator, n: int) -> np.ndarray:
@@ -189,23 +187,3 @@ def format_table(result: dict) -> str:
               "   pendulum is chaotic, so round-off differences grow without bound)",
               f"passed: {'yes' if result['passed'] else 'NO'}"]
     return "\n".join(lines)
-
-
-def main(argv=None) -> int:
-    """``lhl-mujoco crosscheck [--json PATH] [--seed N] [--n-states N]``; exit code 0 or 1."""
-    parser = argparse.ArgumentParser(prog="lhl-mujoco crosscheck", description=__doc__.splitlines()[0])
-    parser.add_argument("--json", type=Path, default=None, metavar="PATH", help="also write the result as JSON")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the random states (default 0)")
-    parser.add_argument("--n-states", type=int, default=1000, help="number of random states (default 1000)")
-    args = parser.parse_args(argv)
-    result = crosscheck(seed=args.seed, n_states=args.n_states)
-    print(format_table(result))
-    if args.json is not None:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(result, indent=2) + "\n")
-        print(f"wrote {args.json}")
-    return 0 if result["passed"] else 1
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -29,10 +29,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from lhl_mujoco.core.problem import DT
+
 N_STATE = 4
 N_INPUT = 2
 GRAVITY = 9.8
-DT = 0.01
 
 INTEGRATORS = ("rk4", "euler")
 

@@ -21,6 +21,8 @@ from typing import Sequence
 
 import numpy as np
 
+from lhl_mujoco.core.problem import DT
+
 
 @dataclass(frozen=True)
 class DecayingSinusoid:
@@ -121,7 +123,7 @@ class ReferenceSchedule:
     reference too); ``task_array()`` gives the task index of steps 0..K-1."""
 
     tasks: tuple[Task, ...]
-    dt: float = 0.01
+    dt: float = DT
 
     def __post_init__(self):
         if not self.tasks:
@@ -193,3 +195,18 @@ def paper_multitask(steps: Sequence[int] = (3000, 3000, 4000), restart_clock: bo
         tuple(Task(paper_reference(f), int(s), restart_clock, f"task {i + 1} (w={f:g})") for i, (f, s) in enumerate(zip(freqs, steps))),
         dt,
     )
+
+
+def build_schedule(tasks, dt: float = DT) -> ReferenceSchedule:
+    """A schedule from validated task dicts (``reference`` = 'sinusoid' | 'setpoint', ``steps``,
+    ``restart_clock``, ``name`` and the reference's parameters), as a scenario file gives them."""
+    out = []
+    for t in tasks:
+        t = dict(t)
+        kind = t.pop("reference")
+        steps = t.pop("steps")
+        restart = t.pop("restart_clock", True)
+        name = t.pop("name", "")
+        ref = DecayingSinusoid(**t) if kind == "sinusoid" else Setpoint(**t)
+        out.append(Task(ref, steps, restart, name or f"{kind}"))
+    return ReferenceSchedule(tuple(out), dt)

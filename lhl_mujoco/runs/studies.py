@@ -12,97 +12,24 @@ import dataclasses
 import json
 import os
 import time
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from tqdm import tqdm
 
-from . import __version__
-from .baselines import ComputedTorque, LQTracker, PDController
-from .controller import LHLController
-from .presets import get_preset
-from .record import Record, jsonable
-from .rollout import rollout
-from .trajectories import paper_multitask, single_task
-
-CONTEXT = ("u0", "computed-torque", "lq")
-
-
-@dataclass(frozen=True)
-class RunSpec:
-    label: str  # unique name of the variant in the study
-    controller: str  # a preset name or one of CONTEXT
-    seed: int = 0
-    overrides: tuple = ()  # (("critic.inner_iterations", 3), ...)
-    cost_preset: str = ""  # whose (gamma, Q, R) the context rows use
-    plant: str = "mujoco"  # 'mujoco' | 'analytic'
-    model_path: str = ""
-    g_source: str = "analytic"
-    callback_route: bool = True
-    steps: tuple = (3000, 3000, 4000)
-    restart_clock: bool = True
-    x0: tuple = (0.0, 1.0, 1.0, 0.0)
-    tasks: tuple = ()  # scenario tasks: dicts with kind, steps, restart_clock and reference parameters
-
-    def schedule(self):
-        if self.tasks:
-            from .scenario import build_schedule
-
-            return build_schedule(self.tasks)
-        if len(self.steps) == 1:
-            return single_task(int(self.steps[0]))
-        return paper_multitask(self.steps, self.restart_clock)
-
-    def config(self):
-        return get_preset(self.controller).replace(**dict(self.overrides))
-
-
-def make_plant(spec: RunSpec):
-    from .plants import make_plant as _make
-
-    if spec.plant == "analytic":
-        return _make("analytic")
-    kw = {"g_source": spec.g_source}
-    if spec.model_path:
-        kw["model_path"] = spec.model_path
-    return _make("mujoco", **kw)
-
-
-def make_controller(spec: RunSpec, plant, schedule):
-    if spec.controller in CONTEXT:
-        cfg = get_preset(spec.cost_preset or "stable").replace(**dict(spec.overrides))
-        Q, R = np.diag(cfg.Q), np.diag(cfg.R)
-        if spec.controller == "u0":
-            return PDController(plant.n, plant.m, cfg.kp, cfg.kd, Q, R)
-        if spec.controller == "computed-torque":
-            return ComputedTorque(cfg.kp, cfg.kd, plant.dt, Q, R)
-        return LQTracker(schedule, cfg.gamma, Q, R, plant.dt)
-    return LHLController(spec.config(), plant.n, plant.m, plant.input_matrix, spec.seed)
-
-
-def run_spec(spec: RunSpec) -> Record:
-    """One rollout; a top-level function so that worker processes can run it."""
-    schedule = spec.schedule()
-    plant = make_plant(spec)
-    ctrl = make_controller(spec, plant, schedule)
-    t0 = time.perf_counter()
-    rec = rollout(plant, ctrl, schedule, np.array(spec.x0), label=spec.label, seed=spec.seed,
-                  callback_route=spec.callback_route and spec.plant == "mujoco")
-    rec.meta.update({"controller": spec.controller, "overrides": [list(o) for o in spec.overrides],
-                     "wall_s": time.perf_counter() - t0, "plant": spec.plant,
-                     "task_names": [t.name for t in schedule.tasks]})
-    if isinstance(ctrl, LHLController):
-        rec.meta["final_feedforward"] = ctrl.feedforward(np.zeros(ctrl.d)).tolist()
-    return rec
-
+from lhl_mujoco import __version__
+from lhl_mujoco.core.presets import get_preset
+from lhl_mujoco.core.problem import stage_cost
+from lhl_mujoco.runs.record import Record, jsonable
+from lhl_mujoco.runs.spec import CONTEXT, RunSpec, run_spec
+from lhl_mujoco.runs.schedule import paper_multitask, single_task
 
 def run_many(specs, workers: int = 1, progress: bool = True) -> list[Record]:
     """Run every spec (in ``workers`` processes when > 1), keeping the input order."""
     bar = None
     if progress:
-        from tqdm import tqdm
-
         bar = tqdm(total=len(specs), desc="rollouts", unit="run", dynamic_ncols=True)
     out: list = [None] * len(specs)
     try:
@@ -115,8 +42,6 @@ def run_many(specs, workers: int = 1, progress: bool = True) -> list[Record]:
         else:
             with ProcessPoolExecutor(max_workers=workers) as ex:
                 futs = {ex.submit(run_spec, s): i for i, s in enumerate(specs)}
-                from concurrent.futures import as_completed
-
                 for f in as_completed(futs):
                     out[futs[f]] = f.result()
                     if bar:
@@ -198,7 +123,7 @@ def run_study(kind: str, families=("stable", "paper"), seeds=(0,), workers: int 
 def recost(record: Record, Q, R) -> Record:
     """The same rollout scored with another (Q, R) (context rows shared across families)."""
     e = record.x[:-1] - record.xd[:-1]
-    cost = np.einsum("ki,ij,kj->k", e, Q, e) + np.einsum("ki,ij,kj->k", record.u, R, record.u)
+    cost = stage_cost(e, record.u, Q, R)
     return dataclasses.replace(record, cost=cost)
 
 

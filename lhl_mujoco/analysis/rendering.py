@@ -25,16 +25,15 @@ import time
 from pathlib import Path
 from typing import Callable, Iterable, Iterator, Sequence, Union
 
+import mujoco  # the package __init__ has chosen MUJOCO_GL before this
 import numpy as np
 
-from . import ARM_XML
-
-import mujoco  # noqa: E402  (after the package __init__ has chosen MUJOCO_GL)
+from lhl_mujoco.core.problem import DT
+from lhl_mujoco.plants.model import ARM_XML, load_model
 
 __all__ = [
     "GHOST_RGBA",
     "configure_ffmpeg",
-    "load_model",
     "render_frames",
     "render_video",
     "render_side_by_side",
@@ -46,7 +45,6 @@ __all__ = [
     "benchmark",
 ]
 
-DT = 0.01
 GHOST_RGBA = (0.6, 0.9, 0.6, 0.35)
 # The ghost's radii are inflated so that a perfectly tracking arm shows as a coloured arm
 # inside a translucent green sleeve instead of z-fighting with it.
@@ -83,14 +81,9 @@ def configure_ffmpeg() -> str:
     return exe
 
 
-def load_model(model: ModelLike = ARM_XML) -> mujoco.MjModel:
-    """An MjModel as given, or compiled from an MJCF path."""
-    if isinstance(model, mujoco.MjModel):
-        return model
-    path = Path(model)
-    if not path.is_file():
-        raise FileNotFoundError(f"model file not found: {path}")
-    return mujoco.MjModel.from_xml_path(str(path))
+def _as_model(model: ModelLike = ARM_XML) -> mujoco.MjModel:
+    """An MjModel as given, or compiled from an MJCF path (:func:`~lhl_mujoco.plants.model.load_model`)."""
+    return model if isinstance(model, mujoco.MjModel) else load_model(model)
 
 
 @functools.lru_cache(maxsize=8)
@@ -341,7 +334,7 @@ def render_frames(
     ignored).  ``reference_qpos`` (same length) adds a translucent ghost of the arm at the
     reference pose.  ``captions``: one string per frame (None or '' for none), drawn top
     left."""
-    model = load_model(model)
+    model = _as_model(model)
     nq = model.nq
     q = _as_qpos("qpos_traj", qpos_traj, nq, allow_state=True)
     g = None
@@ -413,7 +406,7 @@ def render_video(
     or a list with one string per rendered frame or per sample.  Returns the path.
 
     GIF note: browsers slow down GIFs faster than 50 fps; use stride >= 2 for GIFs."""
-    model = load_model(model_path)
+    model = _as_model(model_path)
     nq = model.nq
     q = _as_states("states", states, nq)
     g = None
@@ -457,7 +450,7 @@ def render_side_by_side(
     the shared per-frame ``captions`` (e.g. "LHL  task 2  t = 31.20 s")."""
     if isinstance(panels, (str, bytes)) or not isinstance(panels, Sequence) or len(panels) == 0:
         raise ValueError("panels must be a non-empty list of (label, states, reference) tuples")
-    model = load_model(model_path)
+    model = _as_model(model_path)
     nq = model.nq
     parsed = []
     n = None
@@ -586,7 +579,7 @@ def render_switch_clip(
 def benchmark(sizes=((320, 240), (640, 360)), n_frames: int = 60, *, camera="front", ghost: bool = True,
               fast: bool = False, model_path: ModelLike = ARM_XML) -> dict:
     """Frames per second of render (+ ghost + caption) at each (width, height)."""
-    model = load_model(model_path)
+    model = _as_model(model_path)
     t = np.arange(n_frames) * DT * 5
     q = np.stack([np.sin(t), np.cos(t)], axis=1)
     g = q + 0.3 if ghost else None

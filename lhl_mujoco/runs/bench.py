@@ -21,8 +21,13 @@ import time
 
 import numpy as np
 
-from .controller import ControllerDiverged, LHLController
-from .presets import get_preset
+from lhl_mujoco.core.controller import LHLController
+from lhl_mujoco.core.presets import get_preset
+from lhl_mujoco.core.problem import PAPER_X0
+from lhl_mujoco.errors import ControllerDiverged, PlantDiverged
+from lhl_mujoco.plants.plant import AnalyticPlant, make_plant
+from lhl_mujoco.runs.schedule import single_task
+from lhl_mujoco.runs.spec import RunSpec, run_spec
 
 BENCH_OVERRIDES = {
     "paper-hybrid": {"critic.hidden_law": "normalized", "critic.inner_td": "recompute", "actor.hidden_law": "normalized"},
@@ -47,14 +52,11 @@ def time_controller(preset: str, L: int, steps: int = 2000, seed: int = 0, warmu
     * ``us_per_step_replay``: the transitions of that loop replayed through a fresh controller
       with nothing in between: the controller's own cost.  The replay repeats the loop's
       arithmetic exactly (same seed, same noise, act() returns the recorded u)."""
-    from .plants import PlantDiverged, make_plant
-    from .trajectories import single_task
-
     cfg = bench_config(preset, L, backend)
     plant_kind = plant
     plant = make_plant(plant_kind)
     xd = single_task(steps + warmup + 1).xd_array()
-    x0 = np.array([0.0, 1.0, 1.0, 0.0])
+    x0 = np.array(PAPER_X0)
     errors = (ControllerDiverged, PlantDiverged, FloatingPointError)
 
     def fresh():
@@ -125,8 +127,6 @@ def time_controller(preset: str, L: int, steps: int = 2000, seed: int = 0, warmu
 
 
 def realtime_factor(preset: str, plant_kind: str, steps: int = 3000, seed: int = 0, backend: str = "numpy") -> dict:
-    from .studies import RunSpec, run_spec
-
     ov = tuple(sorted(BENCH_OVERRIDES.get(preset, {}).items())) + (("backend", backend),)
     spec = RunSpec(label=preset, controller=preset, seed=seed, plant=plant_kind, steps=(steps,), overrides=ov)
     run_spec(RunSpec(label=preset, controller=preset, seed=seed, plant=plant_kind, steps=(50,), overrides=ov))  # warm-up / compile
@@ -141,12 +141,10 @@ def realtime_factor(preset: str, plant_kind: str, steps: int = 3000, seed: int =
 def compile_time() -> dict:
     """First-call cost of the numba kernels in this process (a cache load when fast.py's on-disk
     cache is warm, a full compile otherwise)."""
-    from .plants import AnalyticPlant
-
     out = {}
     for preset in ("stable", "paper-hybrid"):
         plant = AnalyticPlant()
-        x = plant.reset(np.array([0.0, 1.0, 1.0, 0.0]))
+        x = plant.reset(np.array(PAPER_X0))
         t0 = time.perf_counter()  # the controller binds (and compiles) its kernels when it is built
         ctrl = LHLController(bench_config(preset, 1, "numba"), plant.n, plant.m, plant.input_matrix, 0)
         u = ctrl.act(x, np.zeros(4))
@@ -215,12 +213,3 @@ def format_bench(res: dict) -> str:
         dv = "" if r.get("diverged_at") is None else f"  (diverged at step {r['diverged_at']})"
         lines.append(f"  {r['preset']:<14}{r['plant']:<10}{r['backend']:<8}{r['steps']:>7}{r['wall_s']:>9.2f}{r['realtime_factor']:>13.1f}{dv}")
     return "\n".join(lines)
-
-
-def main(args) -> int:
-    res = run_bench(steps=args.steps)
-    print(format_bench(res))
-    if args.json:
-        with open(args.json, "w") as f:
-            json.dump(res, f, indent=2)
-    return 0

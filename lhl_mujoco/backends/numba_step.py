@@ -47,8 +47,8 @@ from numba import njit, types
 from numba import typeof as numba_typeof
 from numba.experimental import structref
 
-from .fast_eig import eig_work_size, eigvalsh_inplace
-from .replay import RANK_RTOL
+from lhl_mujoco.backends.fast_eig import eig_work_size, eigvalsh_inplace
+from lhl_mujoco.core.replay import RANK_RTOL
 
 ACT_CODES = {"sigmoid": 0, "tanh": 1, "linear": 2, "square": 3}
 _JIT = dict(cache=True, fastmath=False, error_model="numpy", nogil=True)
@@ -337,7 +337,7 @@ def _gemv_rows(A, w, b, r):
 @njit(**_JIT)
 def _sums_rank(Sff, n_eff, W, w, work):
     """ReplaySums.rank_check: (rank, sigma_min, ok) of S_phiphi / n_eff, the eigenvalues by
-    :func:`lhl_mujoco.fast_eig.eigvalsh_inplace` (~11 us at p = 45 against LAPACK dsyevd's ~51);
+    :func:`lhl_mujoco.backends.fast_eig.eigvalsh_inplace` (~11 us at p = 45 against LAPACK dsyevd's ~51);
     ok False when that failed or the sums are not finite (the caller then runs the numpy check)."""
     if n_eff == 0:
         return 0, 0.0, True
@@ -1355,7 +1355,7 @@ def _c(a):
 
 
 class FastStep:
-    """act() and learn() of an :class:`~lhl_mujoco.controller.LHLController` through the kernels.
+    """act() and learn() of an :class:`~lhl_mujoco.core.controller.LHLController` through the kernels.
 
     It holds no learning state of its own: the kernels read the controller's current arrays
     (weights, sums, buffer, Fisher, anchors) and update them in place, so checkpoints, task

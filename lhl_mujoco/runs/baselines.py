@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.linalg import solve_discrete_are
 
-from . import dynamics as dyn
+from lhl_mujoco.plants import dynamics as dyn
 
 
 class PDController:

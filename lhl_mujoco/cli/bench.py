@@ -1,0 +1,22 @@
+"""``lhl-mujoco bench``: controller speed and real-time factors."""
+from __future__ import annotations
+
+import json
+
+from lhl_mujoco.runs.bench import format_bench, run_bench
+
+
+def add_parser(sub) -> None:
+    be = sub.add_parser("bench", help="controller speed and real-time factors")
+    be.add_argument("--json", default=None, metavar="PATH", help="also write the result as JSON")
+    be.add_argument("--steps", type=int, default=2000, help="timed controller steps per configuration (default 2000)")
+    be.set_defaults(handler=run)
+
+
+def run(args) -> int:
+    res = run_bench(steps=args.steps)
+    print(format_bench(res))
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(res, f, indent=2)
+    return 0

@@ -1,0 +1,20 @@
+"""``lhl-mujoco presets [NAME]``: list the presets, or print one in full."""
+from __future__ import annotations
+
+from lhl_mujoco.core.presets import PRESETS, get_preset
+
+
+def add_parser(sub) -> None:
+    pr = sub.add_parser("presets", help="list presets or print one")
+    pr.add_argument("name", nargs="?", help="a preset to print in full (default: list them all)")
+    pr.set_defaults(handler=run)
+
+
+def run(args) -> int:
+    if args.name:
+        print(get_preset(args.name).pretty())
+    else:
+        for name, c in PRESETS.items():
+            print(f"{name:<34} gamma={c.gamma:g} R={c.R[0]:g} critic={c.critic.kind}/{c.critic.law} L={c.critic.inner_iterations} "
+                  f"critic-ewc={c.critic.ewc} actor-consolidation={c.actor.consolidation} policy={c.policy}")
+    return 0

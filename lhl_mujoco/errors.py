@@ -1,0 +1,67 @@
+"""The package's exceptions, in one place.
+
+Every error that lhl-mujoco raises on purpose derives from :class:`LHLError`:
+
+* :class:`ConfigError` (also a ``ValueError``): a configuration, scenario or argument that
+  cannot be run; the message names the offending key.  :class:`ScenarioError` is its
+  scenario-file form.
+* :class:`ControllerDiverged`: the learning left the finite / bounded range.
+* :class:`PlantDiverged`: the physics produced a non-finite or runaway state (MuJoCo's
+  ``mjMAXVAL``); the plant is restored to the last good sample.  dm_control's
+  ``PhysicsError`` plays the same role inside :mod:`lhl_mujoco.envs`.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["LHLError", "ConfigError", "ScenarioError", "ControllerDiverged", "PlantDiverged", "DIVERGED"]
+
+
+class LHLError(Exception):
+    """Base class of the package's own errors."""
+
+
+class ConfigError(LHLError, ValueError):
+    """A configuration or argument that cannot be run; the message names the key."""
+
+
+class ScenarioError(ConfigError):
+    """A scenario file that cannot be run; the message names the offending key."""
+
+
+class ControllerDiverged(LHLError, RuntimeError):
+    """The learning diverged: weights or outputs left the finite / bounded range.
+
+    Parameters
+    ----------
+    step : int
+        The controller's sample counter when it diverged.
+    what : str
+        Which quantity left its range.
+    """
+
+    def __init__(self, step: int, what: str):
+        super().__init__(f"controller diverged at step {step}: {what}")
+        self.step = step
+        self.what = what
+
+
+class PlantDiverged(LHLError, RuntimeError):
+    """The physics produced a non-finite or runaway state.
+
+    Parameters
+    ----------
+    message : str
+        What diverged.
+    state, time : array_like or None, float or None
+        The last good sample, to which the plant was restored.
+    """
+
+    def __init__(self, message: str, state: np.ndarray | None = None, time: float | None = None):
+        super().__init__(message)
+        self.state = None if state is None else np.array(state, dtype=float)
+        self.time = time
+
+
+#: What ends a rollout as "diverged" (the record is kept, NaN-padded) rather than as a bug.
+DIVERGED = (ControllerDiverged, PlantDiverged, FloatingPointError, np.linalg.LinAlgError)
