@@ -28,6 +28,8 @@ VARIANTS = {
     "stable-explicit-measured": ("stable", dict(WELL, **{"actor.consolidation_form": "explicit", "actor.lambda_a": 0.5,
                                                          "actor.greedy": "measured", "actor.hidden_law": "normalized"}), 1e-10),
     "stable-replace-noclip": ("stable", dict(WELL, **{"policy": "replace", "u0_steps": 5, "actor.error_clip": float("inf")}), 1e-10),
+    "stable-clip-norm": ("stable", dict(WELL, **{"actor.error_clip_mode": "norm", "actor.error_clip": 1.0}), 1e-10),
+    "stable-clip-elementwise": ("stable", dict(WELL, **{"actor.error_clip_mode": "elementwise", "actor.error_clip": 1.0}), 1e-10),
     "stable-critic-stops": ("stable", dict(WELL, **{"noise_steps": 20, "critic.learn_only_with_noise": True}), 1e-10),
     "paper-hybrid-repaired": ("paper-hybrid", PH, 1e-10),
     "paper-hybrid-critic-stops": ("paper-hybrid", dict(PH, **{"noise_steps": 20, "critic.learn_only_with_noise": True}), 1e-10),

@@ -96,6 +96,34 @@ def test_actor_error_and_output_step_eq25_29():
     assert np.allclose(out, -0.3 * np.outer(phi, [3.0, 0.0]) / 3.0)
 
 
+def test_actor_error_norm_clip_keeps_direction_elementwise_does_not():
+    """D16: the norm clip scales u~ of (25) to |u~| = clip along its own direction; the elementwise
+    clip saturates each component and so turns u~ toward the diagonal."""
+    u_hat, u_star = np.array([2.0, 0.5]), np.array([-10.0, -1.0])
+    raw = u_hat - u_star  # (12, 1.5)
+    n = laws.actor_error(u_hat, u_star, clip=3.0, mode="norm")
+    assert np.isclose(np.linalg.norm(n), 3.0)
+    assert np.allclose(n / np.linalg.norm(n), raw / np.linalg.norm(raw))
+    e = laws.actor_error(u_hat, u_star, clip=3.0, mode="elementwise")
+    assert np.allclose(e, [3.0, 1.5])
+    assert not np.allclose(e / np.linalg.norm(e), raw / np.linalg.norm(raw), atol=1e-3)
+    # inside the ball, or without a clip, both leave u~ alone
+    small = np.array([1.0, -2.0])
+    for mode in ("norm", "elementwise"):
+        assert np.allclose(laws.actor_error(small, 0 * small, clip=3.0, mode=mode), small)
+        assert np.allclose(laws.actor_error(u_hat, u_star, clip=None, mode=mode), raw)
+    with pytest.raises(ValueError, match="clip mode"):
+        laws.actor_error(u_hat, u_star, clip=3.0, mode="max")
+
+
+def test_actor_error_clip_mode_is_validated_in_the_config():
+    from lhl_mujoco.core.config import ActorConfig
+
+    with pytest.raises(ValueError, match="error_clip_mode"):
+        ActorConfig(error_clip_mode="max")
+    assert ActorConfig(error_clip_mode="norm").error_clip_mode == "norm"
+
+
 def test_lspe_converges_to_the_lstd_fixed_point():
     rng = np.random.default_rng(6)
     p = 5

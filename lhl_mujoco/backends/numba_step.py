@@ -11,11 +11,14 @@ Kernels (compiled once, cached on disk with ``cache=True``):
                                 the probing noise;
 * :func:`learn_lspe_entry`      the quadratic LSPE critic (D13): features, TD error (14), the
                                 forgetting sums, Cholesky of the preconditioner, 1 + L inner
-                                steps with early stop, (EWC term), the actor step, and every
-                                ``critic.rank_every`` steps the rank / sigma_min check;
+                                steps with early stop, (EWC term), the actor step;
 * :func:`learn_gradient_kernel` the MLP critic with the normalised residual-gradient law (21),
                                 replay TD errors (20), hidden-layer laws, 1 + L iterations (23),
                                 the replay admission test (22), then the actor step.
+
+The rank / sigma_min check of the replay stack is not compiled: every ``critic.rank_every``
+steps (every step under ``critic.replay_gate = 'full-rank'``, where the rank gates the replay)
+both backends call the numpy reference :meth:`LHLController.rank_check` (LAPACK).
 
 How a step is kept cheap (each measured with ``lhl-mujoco bench``, docs/results/bench.txt):
 
@@ -47,8 +50,6 @@ from numba import njit, types
 from numba import typeof as numba_typeof
 from numba.experimental import structref
 
-from lhl_mujoco.backends.fast_eig import eig_work_size, eigvalsh_inplace
-from lhl_mujoco.core.replay import RANK_RTOL
 
 ACT_CODES = {"sigmoid": 0, "tanh": 1, "linear": 2, "square": 3}
 _JIT = dict(cache=True, fastmath=False, error_model="numpy", nogil=True)
@@ -68,7 +69,7 @@ _KNOWN = {
                      "replay_tolerance", "replay_gate", "replay_rho", "lspe_eta", "lspe_delta", "ewc", "lambda_w",
                      "lambda_v", "ewc_decay", "rank_every", "learn_only_with_noise"},
     "ActorConfig": {"kind", "hidden", "activation", "input_bias", "init_range", "output_init_range", "alpha_u",
-                    "hidden_law", "B", "k_v", "greedy", "error_clip", "learn_window", "consolidation", "lambda_a",
+                    "hidden_law", "B", "k_v", "greedy", "error_clip", "error_clip_mode", "learn_window", "consolidation", "lambda_a",
                     "consolidation_decay", "consolidation_form"},
 }
 
@@ -101,11 +102,6 @@ def warn_fallback(option: str):
 
 
 _JITTER = np.array([10.0 ** -k for k in range(12, 0, -1)])  # laws.stable_cholesky's jitter ladder
-
-
-def rank_work(p):
-    """(W (p, p), w (p), work) scratch for :func:`_sums_rank` (W also holds the Cholesky factor)."""
-    return np.zeros((p, p)), np.zeros(p), np.zeros(eig_work_size(p))
 
 
 @njit(**_JIT)
@@ -332,33 +328,6 @@ def _gemv_rows(A, w, b, r):
             s += A[i, j] * w[j]
         r[i] = b[i] + s
         i += 1
-
-
-@njit(**_JIT)
-def _sums_rank(Sff, n_eff, W, w, work):
-    """ReplaySums.rank_check: (rank, sigma_min, ok) of S_phiphi / n_eff, the eigenvalues by
-    :func:`lhl_mujoco.backends.fast_eig.eigvalsh_inplace` (~11 us at p = 45 against LAPACK dsyevd's ~51);
-    ok False when that failed or the sums are not finite (the caller then runs the numpy check)."""
-    if n_eff == 0:
-        return 0, 0.0, True
-    p = Sff.shape[0]
-    for i in range(p):
-        for j in range(p):
-            v = Sff[i, j] / n_eff
-            if not math.isfinite(v):
-                return 0, 0.0, False
-            W[i, j] = v
-    if eigvalsh_inplace(W, w, work) != 0:
-        return 0, 0.0, False
-    top = w[p - 1]
-    if not top > 1e-300:
-        top = 1e-300
-    thr = 1e-8 * top
-    rank = 0
-    for i in range(p):
-        if w[i] > thr:
-            rank += 1
-    return rank, math.sqrt(max(w[0], 0.0)), True
 
 
 @njit(**_JIT)
@@ -677,14 +646,21 @@ def _actor_step(X, X1, u, n, g, P_or_w, iu0, iu1, quad_const, implicit, Vc, nlc,
                 delta[r] = s
         _greedy_measured(G, delta[:d], R_inv, gamma, ustar)
     _policy(X, n, K0, W_a, phi, q, residual, False, uh, upol)
+    # u~ clip (D16): error_clip > 0 clips each component, error_clip < 0 clips the norm to -error_clip
+    nu = 0.0
     for c in range(m):
         e = upol[c] - ustar[c]
-        if math.isfinite(error_clip):
+        if math.isfinite(error_clip) and error_clip > 0.0:
             if e > error_clip:
                 e = error_clip
             elif e < -error_clip:
                 e = -error_clip
         ut[c] = e
+        nu += e * e
+    if math.isfinite(error_clip) and error_clip < 0.0 and nu > error_clip * error_clip:
+        sc = -error_clip / math.sqrt(nu)
+        for c in range(m):
+            ut[c] = ut[c] * sc
     if not learn:
         return
     nrm = 0.0
@@ -890,15 +866,14 @@ def learn_lspe_kernel(x, xd, u, x1, xd1, g, g_dt, Q, R, R_inv, gamma, K0, residu
                       ewc_observe, acc_c, ewc_on, lam_w, F_c, anchor_c,
                       implicit, W_a, Va, nla, acts_a, bias_a, Ha, Aa, B_a, sign_a, form_a,
                       learn, alpha_u, error_clip, cons_observe, acc_a, cons_mode, F_a, W_star, lam_a, k_v_a,
-                      lim, ut, rank_now, M, Wk, ev, work, have_phi, vnorm2, cscr, ascr, Lp, FWp):
+                      lim, ut, M, Wk, have_phi, vnorm2, cscr, ascr, Lp, FWp):
     """One learn() step with the LSPE critic.  Returns (E0, iterations, n_eff, critic_norm,
-    actor_norm, status, rank, sigma_min); status 0 ok, 1 Cholesky failed (nothing after the sums
-    ran), 2 a weight left the finite / bounded range (the caller raises ControllerDiverged with the
-    numpy check), 3 x is not finite with ``g_dt > 0`` (nothing ran; the caller asks the plant),
-    4 the in-kernel rank check could not run (the caller runs the numpy one).
+    actor_norm, status); status 0 ok, 1 Cholesky failed (nothing after the sums ran), 2 a weight
+    left the finite / bounded range (the caller raises ControllerDiverged with the numpy check),
+    3 x is not finite with ``g_dt > 0`` (nothing ran; the caller asks the plant).
 
     ``g_dt > 0``: g(x) is the paper arm's analytic input matrix with that dt, computed here into
-    ``g``; else ``g`` is the plant's.  ``rank_now``: also the rank / sigma_min check of the sums.
+    ``g``; else ``g`` is the plant's.
     ``have_phi``: Ha holds the actor's layers at X(k) (from act()).  ``vnorm2 >= 0``: the actor's
     hidden layers are frozen, finite and bounded, with this sum of squares (not re-summed).
     ``cscr``, ``ascr``: float scratch (:func:`critic_scratch_len`, :func:`_actor_scratch_len`)."""
@@ -907,7 +882,7 @@ def learn_lspe_kernel(x, xd, u, x1, xd1, g, g_dt, Q, R, R_inv, gamma, K0, residu
     if g_dt > 0.0:
         for i in range(n):
             if not math.isfinite(x[i]):
-                return 0.0, 0, n_eff, 0.0, 0.0, 3, 0, 0.0
+                return 0.0, 0, n_eff, 0.0, 0.0, 3
         _paper_arm_g(x, g_dt, g)
     p = iu0.shape[0]
     dz = d + 1 if quad_const else d
@@ -941,7 +916,7 @@ def learn_lspe_kernel(x, xd, u, x1, xd1, g, g_dt, Q, R, R_inv, gamma, K0, residu
         n_eff, ok = _lspe_critic(phi, dphi, L, w_c, Sff, Sfd, SfL, n_eff, rho, delta, eta, n_inner,
                                  ewc_observe, acc_c, ewc_on, lam_w, F_c, anchor_c, M, Wk, cscr[o + 2 * p:])
         if ok < 0:
-            return E0, 0, n_eff, 0.0, 0.0, 1, 0, 0.0
+            return E0, 0, n_eff, 0.0, 0.0, 1
         iters = ok
     _actor_step(X, X1, u, n, g, w_c, iu0, iu1, quad_const, implicit, Va, -1, acts_a, bias_a, Ha, Aa,
                 R, R_inv, gamma, K0, residual, W_a, Va, nla, acts_a, bias_a, Ha, Aa, B_a, sign_a, form_a,
@@ -952,14 +927,7 @@ def learn_lspe_kernel(x, xd, u, x1, xd1, g, g_dt, Q, R, R_inv, gamma, K0, residu
         an = math.sqrt(an * an + vnorm2)
     else:
         cn, an, ok = _norms_ok(w_c, Va, -1, W_a, Va, nla, lim)
-    status = 0 if ok else 2
-    rank = 0
-    smin = 0.0
-    if rank_now:
-        rank, smin, rok = _sums_rank(Sff, n_eff, Wk, ev, work)
-        if not rok and status == 0:
-            status = 4
-    return E0, iters, n_eff, cn, an, status, rank, smin
+    return E0, iters, n_eff, cn, an, 0 if ok else 2
 
 
 # ----------------------------------------------------------------------------- gradient MLP critic
@@ -1120,124 +1088,6 @@ def learn_gradient_kernel(x, xd, u, x1, xd1, g, Q, R, R_inv, gamma, K0, residual
     return E0, L, admit, cn, an, 0 if ok else 2
 
 
-# ----------------------------------------------------------------------------- replay stack rank
-@njit(**_JIT_LA)
-def _jacobi_svals(B, s):
-    """Singular values (descending, into s) of B (r, c), destroyed, by one-sided Jacobi on its
-    rows (Hestenes): rotate row pairs until every pair is orthogonal to eps, then s = the row
-    norms.  Rows shorter than eps ||B||_F are left alone (numerically zero).  Accurate to
-    ~eps * s_max like LAPACK's SVD; False if 60 sweeps did not converge (or B is not finite)."""
-    r, c = B.shape
-    eps = 2.220446049250313e-16
-    f2 = 0.0
-    for i in range(r):
-        for k in range(_U(0), _U(c)):
-            f2 += B[i, k] * B[i, k]
-    floor = eps * eps * f2  # a row shorter than eps ||B||_F is numerically zero: leave it
-    for sweep in range(60):
-        rotated = False
-        for i in range(r - 1):
-            for j in range(i + 1, r):
-                a = 0.0
-                b = 0.0
-                g = 0.0
-                for k in range(_U(0), _U(c)):
-                    a += B[i, k] * B[i, k]
-                    b += B[j, k] * B[j, k]
-                    g += B[i, k] * B[j, k]
-                if a <= floor or b <= floor or abs(g) <= eps * math.sqrt(a * b):
-                    continue
-                rotated = True
-                zeta = (b - a) / (2.0 * g)
-                t = (1.0 if zeta >= 0.0 else -1.0) / (abs(zeta) + math.sqrt(1.0 + zeta * zeta))
-                cs = 1.0 / math.sqrt(1.0 + t * t)
-                sn = cs * t
-                for k in range(_U(0), _U(c)):
-                    x = B[i, k]
-                    y = B[j, k]
-                    B[i, k] = cs * x - sn * y
-                    B[j, k] = sn * x + cs * y
-        if not rotated:
-            for i in range(r):
-                a = 0.0
-                for k in range(_U(0), _U(c)):
-                    a += B[i, k] * B[i, k]
-                s[i] = math.sqrt(a)
-            for i in range(1, r):  # insertion sort, descending
-                x = s[i]
-                j = i - 1
-                while j >= 0 and s[j] < x:
-                    s[j + 1] = s[j]
-                    j -= 1
-                s[j + 1] = x
-            return True
-    return False
-
-
-@njit(**_JIT_LA)
-def _qr_r(A, R):
-    """The triangular factor R (c, c) of A (r, c), r >= c, destroyed, by Householder reflections
-    (the same singular values as A, at a fraction of the Jacobi sweeps' cost)."""
-    r, c = A.shape
-    for j in range(c):
-        nrm2 = 0.0
-        for i in range(j, r):
-            nrm2 += A[i, j] * A[i, j]
-        if nrm2 > 0.0:
-            alpha = A[j, j]
-            beta = -math.sqrt(nrm2) if alpha >= 0.0 else math.sqrt(nrm2)
-            A[j, j] = alpha - beta  # v = A[j:, j] now; H = I - v v^T / (beta (beta - alpha))
-            vv = -beta * (alpha - beta)
-            for k in range(j + 1, c):
-                t = 0.0
-                for i in range(j, r):
-                    t += A[i, j] * A[i, k]
-                t = t / vv
-                for i in range(j, r):
-                    A[i, k] -= t * A[i, j]
-            A[j, j] = beta
-        for k in range(c):
-            R[j, k] = A[j, k] if k >= j else 0.0
-
-
-@njit(**_JIT)
-def replay_rank_kernel(Xp, Xn, Vc, nlc, acts_c, bias_c, gamma, Hp, Hn, B, R, s, rtol):
-    """ReplayBuffer.rank_check of the MLP critic's stack Psi (22) with the current hidden layers:
-    rows gamma phi(X_j(k+1)) - phi(X_j(k)), each divided by 1 + its squared norm; returns
-    (rank, sigma_min, ok), sigma_min the p-th singular value (0 with fewer than p samples).
-    The singular values: Householder R of Psi, then one-sided Jacobi on R."""
-    l = Xp.shape[0]
-    if l == 0:
-        return 0, 0.0, True
-    _replay_forward(Xp, Vc, nlc, acts_c, bias_c, Hp)
-    _replay_forward(Xn, Vc, nlc, acts_c, bias_c, Hn)
-    p = Vc[nlc - 1].shape[1]
-    Psi = B[:l, :p]
-    for j in range(l):
-        nrm = 0.0
-        for f in range(p):
-            v = gamma * Hn[j, nlc, f] - Hp[j, nlc, f]
-            Psi[j, f] = v
-            nrm += v * v
-        if not math.isfinite(nrm):
-            return 0, 0.0, False
-        for f in range(p):
-            Psi[j, f] = Psi[j, f] / (nrm + 1.0)
-    if l >= p:
-        _qr_r(Psi, R)
-        ok = _jacobi_svals(R, s)
-    else:
-        ok = _jacobi_svals(np.ascontiguousarray(Psi), s)
-    if not ok:
-        return 0, 0.0, False
-    top = s[0] if s[0] > 1e-300 else 1e-300
-    rank = 0
-    for i in range(min(l, p)):
-        if s[i] > rtol * top:
-            rank += 1
-    return rank, (s[p - 1] if l >= p else 0.0), True
-
-
 # ----------------------------------------------------------------------------- bound state
 # The entry points below take the controller's arrays through two structrefs built once (and
 # again after a task switch or a checkpoint load): passing ~40 arrays one by one costs ~75 ns
@@ -1271,8 +1121,7 @@ class CriticState(structref.StructRefProxy):
 
 ACTOR_FIELDS = ("K0", "W_a", "Va", "acts", "B_a", "Ha", "Aa", "X", "ci", "cf", "acc", "F", "W_star", "R", "R_inv",
                 "scr", "Lp", "FWp")
-CRITIC_FIELDS = ("Q", "iu0", "iu1", "w_c", "Sff", "Sfd", "SfL", "acc", "F", "anchor", "M", "Wk", "ev", "work", "g",
-                 "ci", "cf", "scr")
+CRITIC_FIELDS = ("Q", "iu0", "iu1", "w_c", "Sff", "Sfd", "SfL", "acc", "F", "anchor", "M", "Wk", "g", "ci", "cf", "scr")
 structref.define_proxy(ActorState, _ActorStateType, list(ACTOR_FIELDS))
 structref.define_proxy(CriticState, _CriticStateType, list(CRITIC_FIELDS))
 
@@ -1284,8 +1133,8 @@ def _new_actor_state(K0, W_a, Va, acts, B_a, Ha, Aa, X, ci, cf, acc, F, W_star, 
 
 
 @njit(cache=True)
-def _new_critic_state(Q, iu0, iu1, w_c, Sff, Sfd, SfL, acc, F, anchor, M, Wk, ev, work, g, ci, cf, scr):
-    return CriticState(Q, iu0, iu1, w_c, Sff, Sfd, SfL, acc, F, anchor, M, Wk, ev, work, g, ci, cf, scr)
+def _new_critic_state(Q, iu0, iu1, w_c, Sff, Sfd, SfL, acc, F, anchor, M, Wk, g, ci, cf, scr):
+    return CriticState(Q, iu0, iu1, w_c, Sff, Sfd, SfL, acc, F, anchor, M, Wk, g, ci, cf, scr)
 
 
 @njit(**_JIT)
@@ -1312,12 +1161,12 @@ def act_entry(a, x, xd, use_u0, noise, i_noise, scale, u, uh):
 
 
 @njit(**_JIT)
-def learn_lspe_entry(a, c, x, xd, u, x1, xd1, n_eff, critic_on, learn, rank_now, ut):
+def learn_lspe_entry(a, c, x, xd, u, x1, xd1, n_eff, critic_on, learn, ut):
     """learn() with the LSPE critic through the bound state: :func:`learn_lspe_kernel`'s
     results, or status 5 when an argument has the wrong size."""
     n = a.K0.shape[1]
     if x.shape[0] != n or xd.shape[0] != n or x1.shape[0] != n or xd1.shape[0] != n or u.shape[0] != a.K0.shape[0]:
-        return 0.0, 0, n_eff, 0.0, 0.0, 5, 0, 0.0
+        return 0.0, 0, n_eff, 0.0, 0.0, 5
     ai, af, ci, cf = a.ci, a.cf, c.ci, c.cf
     have_phi = ai[7] == 1
     if have_phi:
@@ -1331,7 +1180,7 @@ def learn_lspe_entry(a, c, x, xd, u, x1, xd1, n_eff, critic_on, learn, rank_now,
         ci[2] != 0, c.acc, ci[3] != 0, cf[4], c.F, c.anchor,
         ai[4] != 0, a.W_a, a.Va, ai[0], a.acts, ai[1] != 0, a.Ha, a.Aa, a.B_a, af[0], ai[3],
         learn, af[1], af[2], ai[6] != 0, a.acc, ai[5], a.F, a.W_star, af[3], af[4],
-        cf[5], ut, rank_now, c.M, c.Wk, c.ev, c.work, have_phi, af[5], c.scr, a.scr, a.Lp, a.FWp)
+        cf[5], ut, c.M, c.Wk, have_phi, af[5], c.scr, a.scr, a.Lp, a.FWp)
 
 
 # ----------------------------------------------------------------------------- the dispatcher
@@ -1385,7 +1234,9 @@ class FastStep:
         self.form_a = {"frozen": -1, "literal": 0, "normalized": 1}[ac.hidden_law]
         self.sign_a = 1.0 if ac.hidden_law == "literal" else -1.0
         self.implicit = ac.greedy == "implicit"
-        self._alpha_u, self._error_clip = float(ac.alpha_u), float(ac.error_clip)
+        self._alpha_u = float(ac.alpha_u)
+        # the kernel reads a negative clip as the norm clip (error_clip_mode "norm", D16)
+        self._error_clip = -float(ac.error_clip) if ac.error_clip_mode == "norm" else float(ac.error_clip)
         self._cons, self._k_v_a = bool(ac.consolidation), float(ac.k_v)
         self.R_inv = _c(np.linalg.inv(ctrl.R) if self.implicit else ctrl.R_inv)
         # g(x): the paper arm's analytic input matrix is evaluated in the learn kernel
@@ -1400,8 +1251,7 @@ class FastStep:
             self.iu1 = np.ascontiguousarray(ctrl.cfeat.iu[1], dtype=np.int64)
             self.quad_const = bool(ctrl.cfeat.constant)
             p = ctrl.cfeat.dim
-            self.M = np.zeros((p, p))
-            self.Wk, self.ev, self.work = rank_work(p)
+            self.M, self.Wk = np.zeros((p, p)), np.zeros((p, p))
         else:
             self.nlc = len(ctrl.cfeat.weights)
             self.bias_c = bool(ctrl.cfeat.input_bias)
@@ -1413,8 +1263,6 @@ class FastStep:
             self.Hp = np.zeros((cap, self.nlc + 1, max(wc)))
             self.Hn = np.zeros((cap, self.nlc + 1, max(wc)))
             self.form_c = {"frozen": -1, "literal": 0, "normalized": 1}[cc.hidden_law]
-            pc = ctrl.cfeat.dim
-            self.Bs, self.Rs, self.sv = np.zeros((cap, pc)), np.zeros((pc, pc)), np.zeros(max(pc, cap))
         self.X = np.zeros(d)
         self._shape_n = (ctrl.n,)
         self._shape_m = (ctrl.m,)
@@ -1425,7 +1273,7 @@ class FastStep:
         self._only_noise = bool(getattr(cc, "learn_only_with_noise", False))
         self._window = tuple(ac.learn_window) if ac.learn_window else ()
         self._alpha_nz = ac.alpha_u != 0
-        self._rank_every = int(cc.rank_every)
+        self._rank_every = int(ctrl.rank_every)
         self._critic_always = not self._only_noise
         self._ewc_count = bool(cc.ewc)
         self._cons_count = bool(ac.consolidation)
@@ -1463,12 +1311,12 @@ class FastStep:
             cf = np.array([cfg.gamma, S.rho, cc.lspe_delta, cc.lspe_eta, cc.lambda_w, cfg.divergence_weights,
                            0.0 if g_dt is None else g_dt])
             self.cst = _new_critic_state(ctrl.Q, self.iu0, self.iu1, ctrl.w_c, S.Sff, S.Sfd, S.SfL, ew.acc[0].sum, ew.fisher[0],
-                                   ew.anchors[0] if ewc_on else self.dummy1, self.M, self.Wk, self.ev, self.work,
+                                   ew.anchors[0] if ewc_on else self.dummy1, self.M, self.Wk,
                                    self.g, ci, cf, np.zeros(critic_scratch_len(ctrl.d, len(self.iu0), ctrl.d + 1)))
         v, f = np.zeros(ctrl.n), np.zeros(ctrl.m)
         self._act = _direct(act_entry, self.ast, v, v, True, np.zeros((NOISE_BLOCK, ctrl.m)), 0, 1.0, f, f)
         if self.lspe:
-            self._learn = _direct(learn_lspe_entry, self.ast, self.cst, v, v, f, v, v, 1.0, True, True, True, f)
+            self._learn = _direct(learn_lspe_entry, self.ast, self.cst, v, v, f, v, v, 1.0, True, True, f)
         self._key = (ctrl._epoch, ctrl.w_c, ctrl.W_a, ctrl.sums)
 
     # copy.deepcopy / pickle: the structrefs and compiled entry points do not copy; the copy
@@ -1585,8 +1433,7 @@ class FastStep:
             self.g[...] = self._g(x)
         S = ctrl.sums
         ut = np.empty(ctrl.m)
-        E0, iters, n_eff, cn, an, status, rank, smin = self._learn(
-            self.ast, self.cst, x, xd, u, x1, xd1, S.n_eff, critic_on, learn, rank_now, ut)
+        E0, iters, n_eff, cn, an, status = self._learn(self.ast, self.cst, x, xd, u, x1, xd1, S.n_eff, critic_on, learn, ut)
         if status == 5:  # the kernel's own size check; the check above makes it unreachable
             self._check_shapes(x, xd, u, x1, xd1)
             raise ValueError("learn(): argument sizes do not match the controller")
@@ -1595,8 +1442,7 @@ class FastStep:
             self.g[...] = self._g(x)
             dt, cf[6] = cf[6], 0.0
             try:
-                E0, iters, n_eff, cn, an, status, rank, smin = self._learn(
-                    self.ast, self.cst, x, xd, u, x1, xd1, S.n_eff, critic_on, learn, rank_now, ut)
+                E0, iters, n_eff, cn, an, status = self._learn(self.ast, self.cst, x, xd, u, x1, xd1, S.n_eff, critic_on, learn, ut)
             finally:
                 cf[6] = dt
         S.n_eff = n_eff
@@ -1607,7 +1453,7 @@ class FastStep:
         if self._cons_count:
             ctrl.actor_ewc.acc[0].count += 1
         if rank_now:
-            ctrl._rank = (rank, smin) if status == 0 else ctrl._rank_check()
+            ctrl._rank = ctrl.rank_check()  # the numpy reference (LAPACK), every rank_every steps
         r = ctrl._rank
         ff = ctrl._last.get("feedforward")
         diag = {"td": E0, "u_tilde": ut, "inner_iterations": iters, "critic_norm": cn, "actor_norm": an,
@@ -1663,10 +1509,7 @@ class FastStep:
         if cfg.actor.consolidation:
             ctrl.actor_ewc.acc[0].count += 1
         if rank_now:
-            Xp, Xn, _ = buf.samples()
-            rank, smin, ok = replay_rank_kernel(Xp, Xn, tuple(ctrl.cfeat.weights), self.nlc, self.acts_c, self.bias_c,
-                                                float(cfg.gamma), self.Hp, self.Hn, self.Bs, self.Rs, self.sv, RANK_RTOL)
-            ctrl._rank = (rank, smin) if ok else ctrl._rank_check()
+            ctrl._rank = ctrl.rank_check()  # the numpy reference (LAPACK), every rank_every steps
         diag = {
             "td": float(E0), "u_tilde": ut, "inner_iterations": int(iters),
             "critic_norm": cn, "actor_norm": an,

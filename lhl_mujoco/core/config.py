@@ -18,6 +18,7 @@ REPLAY_GATES = ("none", "full-rank")
 GREEDY = ("measured", "implicit")
 POLICIES = ("replace", "residual")
 CONSOLIDATION_FORMS = ("explicit", "proximal")
+CLIP_MODES = ("elementwise", "norm")  # ActorConfig.error_clip_mode (D16)
 BACKENDS = ("numpy", "numba")
 
 
@@ -80,7 +81,9 @@ class CriticConfig:
     lambda_w: float = 0.05
     lambda_v: float = 0.05
     ewc_decay: float = 1.0
-    rank_every: int = 1  # steps between online rank checks of the replay stack
+    # steps between the online rank / sigma_min checks of the replay stack (LAPACK, both backends);
+    # the traced values hold in between.  Forced to 1 under replay_gate='full-rank' (the rank gates replay)
+    rank_every: int = 100
     # True: the critic (sums and steps) learns only while the probing noise is on; without
     # excitation the least-squares TD problem is ill-posed and a small lspe_delta lets P drift (D13)
     learn_only_with_noise: bool = False
@@ -131,6 +134,7 @@ class ActorConfig:
     k_v: float = 1.0
     greedy: str = "measured"  # u* of (10) at the measured X_a(k+1) | 'implicit' (D15)
     error_clip: float = float("inf")  # clip of u~ (D16)
+    error_clip_mode: str = "elementwise"  # 'elementwise': each component to +-clip | 'norm': |u~| to clip, direction kept (D16)
     learn_window: tuple = ()  # task-local [start, stop) steps in which the actor learns; () = always (D17)
     consolidation: bool = False  # Fisher-weighted consolidation of the actor (extension, D18)
     lambda_a: float = 10.0
@@ -160,6 +164,7 @@ class ActorConfig:
     def __post_init__(self):
         act = _normalize_network_fields(self)
         _choice(self, "consolidation_form", CONSOLIDATION_FORMS)
+        _choice(self, "error_clip_mode", CLIP_MODES)
         if self.average_from != -1 and (int(self.average_from) != self.average_from or not self.learn_window
                                         or not self.learn_window[0] <= self.average_from < self.learn_window[1]):
             raise ValueError(f"ActorConfig.average_from must be -1 (off) or a step inside learn_window, got {self.average_from!r}")

@@ -73,6 +73,9 @@ class LHLController:
         self.task_k = 0  # step within the current task
         self.task = 0
         self._rank = (0, 0.0)
+        # steps between rank checks of the replay stack; every step where the rank gates the replay
+        # (replay_gate 'full-rank', Theorem 1), so a held value never decides whether to replay
+        self.rank_every = 1 if cc.replay_gate == "full-rank" else int(cc.rank_every)
         self._last = {}
         self._W_sum, self._W_cnt = None, 0  # actor.average_from: running sum of W_a in the window
         self._pi_data = []  # actor.pi_block: (X_a, X_a(k+1), G, u_applied) of the current evaluation block
@@ -178,8 +181,8 @@ class LHLController:
             self._pi_data.append((X, X1, self.G(np.asarray(x, float)), u.copy()))
             if pos == c.actor.pi_block - 1:
                 self._pi_improve()
-        if self.k % c.critic.rank_every == 0:
-            self._rank = self._rank_check()
+        if self.k % self.rank_every == 0:
+            self._rank = self.rank_check()
         diag = {
             "td": E, "u_tilde": ut, "inner_iterations": iters,
             "critic_norm": float(np.sqrt(self.w_c @ self.w_c + sum(np.sum(V * V) for V in self.cfeat.weights))),
@@ -303,7 +306,7 @@ class LHLController:
             u_star = laws.greedy_control(G, self.value_gradient(X1), self.R_inv, c.gamma)
         u_hat = self.feedforward(X)  # (25): the actor's own output against u*
         u_pol = self.u0(X[: self.n]) + u_hat if c.policy == "residual" else u_hat
-        ut = laws.actor_error(u_pol, u_star, ac.error_clip)
+        ut = laws.actor_error(u_pol, u_star, ac.error_clip, ac.error_clip_mode)
         if not self._actor_learns() or ac.alpha_u == 0 or ac.pi_block > 0:
             return ut
         hs = self.afeat.forward(X)[0]
@@ -358,7 +361,8 @@ class LHLController:
         self.W_a = self.W_a + ac.pi_beta * (W_ls - self.W_a)
         self._pi_data = []
 
-    def _rank_check(self):
+    def rank_check(self):
+        """(rank, sigma_min) of the replay stack now (LAPACK); learn() runs it every ``rank_every`` steps."""
         if self.sums is not None:
             return self.sums.rank_check()
         if self.buffer is None or self.buffer.size == 0:

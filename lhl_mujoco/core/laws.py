@@ -109,12 +109,28 @@ def greedy_control_implicit_quadratic(P, X_next, G, u_applied, R, gamma: float):
 
 
 # --------------------------------------------------------------------------- actor, (25)/(29)
-def actor_error(u_hat, u_star, clip: float | None = None):
-    """Control-input error u~ = u_hat - u*, eq (25) (u* from (10)); optionally clipped
-    elementwise to +-clip against transient targets (D16)."""
+CLIP_MODES = ("elementwise", "norm")
+
+
+def actor_error(u_hat, u_star, clip: float | None = None, mode: str = "elementwise"):
+    """Control-input error u~ = u_hat - u*, eq (25) (u* from (10)), optionally clipped against
+    transient targets (D16):
+
+    elementwise:  each component to +-clip (the literal reading; once both saturate, both joints
+                  move at the same rate whatever the direction of u~);
+    norm:         u~ <- u~ min(1, clip / |u~|), the direction of u~ kept (D16, issue 13).
+
+    Pure: returns a new array."""
+    if mode not in CLIP_MODES:
+        raise ValueError(f"unknown clip mode {mode!r}; expected one of {CLIP_MODES}")
     ut = np.asarray(u_hat, float) - np.asarray(u_star, float)
     if clip is not None and np.isfinite(clip):
-        ut = np.clip(ut, -clip, clip)
+        if mode == "elementwise":
+            ut = np.clip(ut, -clip, clip)
+        else:
+            nrm = float(np.sqrt(ut @ ut))
+            if nrm > clip:
+                ut = ut * (clip / nrm)
     return ut
 
 
