@@ -34,7 +34,9 @@ def test_run_directory_has_every_file(lifelong_run):
     frames = mediapy.read_video(str(video))
     assert frames.shape[0] > 10 and frames.std() > 5
     report = (out / "report.md").read_text()
-    assert "task3_rms_reduction" in report and "docs/deviations.md" in report and "| 44 % |" in report
+    assert "task3_rms_reduction" in report and "| 44 % |" in report
+    # the deviation catalogue travels with the run directory, and the report links into it
+    assert (out / "deviations.md").is_file() and "](deviations.md#d12-" in report
 
 
 def test_metrics_json_holds_what_users_need(lifelong_run):

@@ -4,6 +4,8 @@ Everything here reads the records; nothing reaches back into a controller.
 """
 from __future__ import annotations
 
+import re
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -17,14 +19,20 @@ from lhl_mujoco.core.presets import get_preset
 from lhl_mujoco.runs.record import jsonable
 from lhl_mujoco.runs.studies import CONTEXT, StudyResult, recost, versions, write_json
 
-DEVIATIONS = "docs/deviations.md"
-DEVIATIONS_PATH = Path(__file__).resolve().parent.parent / DEVIATIONS
+#: The deviation catalogue: package data in a wheel (``lhl_mujoco/docs``), ``docs/`` in a checkout.
+DEVIATIONS_PATH = next((p for p in (Path(__file__).resolve().parent.parent / "docs" / "deviations.md",
+                                    Path(__file__).resolve().parent.parent.parent / "docs" / "deviations.md") if p.is_file()),
+                       Path(__file__).resolve().parent.parent / "docs" / "deviations.md")
 
 
 def deviation_titles() -> dict:
-    """{"D4": ("D4. Critic hidden-layer law ...", anchor)} from docs/deviations.md's headings."""
-    import re
+    """The catalogue's headings.
 
+    Returns
+    -------
+    dict
+        ``{"D4": ("D4. Critic hidden-layer law ...", anchor)}``; empty when the catalogue is missing.
+    """
     if not DEVIATIONS_PATH.is_file():
         return {}
     out = {}
@@ -227,18 +235,43 @@ def build_report(result: StudyResult, metrics: dict, figs: list, video: str | No
     if video:
         L += ["## Video", "", f"[{Path(video).name}]({Path(video).name}): the MuJoCo arm with a translucent ghost of the "
               "reference pose, method and baseline side by side, a few seconds around each task switch.", ""]
-    titles = deviation_titles()
-    if titles:
-        import os
-
-        link = os.path.relpath(DEVIATIONS_PATH, Path(out).resolve()) if out is not None else str(DEVIATIONS_PATH)
-        L += ["## Deviations from the paper in effect", ""]
-        for label, cfgd in metrics["configs"].items():
-            ids = deviations_for(ControllerConfig.from_dict(cfgd), opts.get("plant", "mujoco"), opts.get("restart_clock", True))
-            L.append(f"- `{label}`: " + ", ".join(f"[{d}]({link}#{titles[d][1]})" for d in ids if d in titles))
-        L += ["", "Titles: " + "; ".join(titles[d][0] for d in sorted(titles, key=lambda d: int(d[1:]))), ""]
+    L += deviation_matrix(metrics["configs"], opts.get("plant", "mujoco"), opts.get("restart_clock", True))
     L += ["## Configurations", "", "Every learning controller's configuration is printed in full in `metrics.json` (`configs`)."]
     return "\n".join(L) + "\n"
+
+
+def deviation_matrix(configs: dict, plant: str = "mujoco", restart_clock: bool = True) -> list[str]:
+    """The report's deviation section: one row per deviation in effect, one column per controller.
+
+    Links point at ``deviations.md`` in the run directory itself (:func:`write_run` copies the
+    catalogue there), so a run directory stays readable when it is moved or shared.
+
+    Parameters
+    ----------
+    configs : dict
+        ``{label: ControllerConfig.to_dict()}`` of the learning controllers.
+    plant, restart_clock
+        The run options that decide D28 and D9.
+
+    Returns
+    -------
+    list of str
+        Markdown lines (empty when the catalogue is missing).
+    """
+    titles = deviation_titles()
+    if not titles or not configs:
+        return []
+    labels = list(configs)
+    used = {lab: set(deviations_for(ControllerConfig.from_dict(c), plant, restart_clock)) for lab, c in configs.items()}
+    ids = sorted(set().union(*used.values()) & set(titles), key=lambda d: int(d[1:]))
+    L = ["## Deviations from the paper in effect", "",
+         "Each row is a departure from the paper as printed (`deviations.md` in this directory gives the reason and the "
+         "numbers); a mark means the controller runs with it.", "",
+         "| deviation | " + " | ".join(f"`{lab}`" for lab in labels) + " |",
+         "|---|" + "---|" * len(labels)]
+    for d in ids:
+        L.append(f"| [{titles[d][0]}](deviations.md#{titles[d][1]}) | " + " | ".join("✓" if d in used[lab] else "" for lab in labels) + " |")
+    return L + [""]
 
 
 def write_run(result: StudyResult, out, video: bool = True, command: str = "") -> dict:
@@ -267,6 +300,8 @@ def write_run(result: StudyResult, out, video: bool = True, command: str = "") -
     vid = None
     if video:
         vid = render_video(result, out)
+    if DEVIATIONS_PATH.is_file():
+        shutil.copyfile(DEVIATIONS_PATH, out / "deviations.md")
     (out / "report.md").write_text(build_report(result, metrics, [str(f) for f in figs], vid, out))
     return metrics
 

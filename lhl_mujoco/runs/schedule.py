@@ -181,12 +181,12 @@ class ReferenceSchedule:
         return np.concatenate(out, axis=0)
 
 
-def single_task(steps: int = 3000, frequency: float = 1.0, dt: float = 0.01) -> ReferenceSchedule:
+def single_task(steps: int = 3000, frequency: float = 1.0, dt: float = DT) -> ReferenceSchedule:
     """Section IV-A: one task on eq (41)."""
     return ReferenceSchedule((Task(paper_reference(frequency), steps, True, f"w={frequency:g}"),), dt)
 
 
-def paper_multitask(steps: Sequence[int] = (3000, 3000, 4000), restart_clock: bool = True, dt: float = 0.01) -> ReferenceSchedule:
+def paper_multitask(steps: Sequence[int] = (3000, 3000, 4000), restart_clock: bool = True, dt: float = DT) -> ReferenceSchedule:
     """Section IV-B: tasks 1, 2, 3 = eq (41), its doubled frequency, eq (41) again."""
     freqs = (1.0, 2.0, 1.0)
     if len(steps) != 3:
