@@ -101,14 +101,14 @@ def test_random_transitions_match_numpy(name):
                 assert err <= tol, f"td at step {k}: difference {err:.3g} of max(|E|, L(k)) > {tol:g}"
                 continue
             if key == "replay_sigma_min" and c0.sums is not None:
-                # two eigenvalue solvers agree to ~eps * lambda_max in lambda = sigma^2 (below that,
-                # a rank-deficient stack's smallest eigenvalue is rounding noise in both)
+                # one LAPACK call on sums that agree to tol: lambda = sigma^2 agrees to ~eps * lambda_max
+                # (below that, a rank-deficient stack's smallest eigenvalue is rounding noise in both)
                 lmax = float(np.linalg.eigvalsh(c0.sums.Sff / max(c0.sums.n_eff, 1e-300))[-1])
                 err = abs(d0[key] ** 2 - d1[key] ** 2)
                 assert err <= tol * d0[key] ** 2 + 1e3 * np.finfo(float).eps * lmax, f"sigma_min at step {k}"
                 continue
             if key == "replay_sigma_min" and c0.buffer is not None and c0.buffer.size:
-                # two SVDs (LAPACK, fast.py's Jacobi) agree to ~eps * s_max
+                # one LAPACK SVD on stacks that agree to tol: ~eps * s_max
                 Xp, Xn, _ = c0.buffer.samples()
                 stack = c0.config.gamma * c0.cfeat(Xn) - c0.cfeat(Xp)
                 smax = float(np.linalg.svd(ReplayBuffer.normalized(stack), compute_uv=False)[0])
@@ -274,35 +274,6 @@ def test_bench_smoke():
     assert "replay" in text and "MuJoCo arm" in text
 
 
-@pytest.mark.parametrize("shape,rank", [((11, 30), 11), ((11, 30), 6), ((11, 5), 5), ((4, 4), 4), ((3, 7), 0)])
-def test_jacobi_singular_values_match_lapack(shape, rank):
-    """fast._jacobi_svals, the replay stack's SVD of the compiled path, against np.linalg.svd:
-    full rank, rank-deficient, fewer samples than features, and the zero matrix."""
-    from lhl_mujoco.backends import numba_step as fast
-
-    rng = np.random.default_rng(sum(shape) + rank)
-    r, c = shape
-    B = (rng.standard_normal((r, rank)) @ rng.standard_normal((rank, c))) if rank else np.zeros(shape)
-    ref = np.linalg.svd(B, compute_uv=False)
-    s = np.zeros(r)
-    assert fast._jacobi_svals(B.copy(), s)
-    k = min(r, c)
-    smax = max(ref[0], 1e-300)
-    assert np.max(np.abs(s[:k] - ref)) <= 100 * np.finfo(float).eps * smax
-    assert np.all(s[k:] <= 100 * np.finfo(float).eps * smax)
-    assert np.sum(s > 1e-6 * smax) == np.sum(ref > 1e-6 * smax)
-
-
-def test_householder_r_keeps_the_singular_values():
-    from lhl_mujoco.backends import numba_step as fast
-
-    A = np.random.default_rng(5).standard_normal((30, 11))
-    R = np.zeros((11, 11))
-    fast._qr_r(A.copy(), R)
-    assert np.allclose(np.tril(R, -1), 0.0)
-    assert np.allclose(R.T @ R, A.T @ A, rtol=0, atol=1e-12 * np.abs(A.T @ A).max())
-
-
 @pytest.mark.parametrize("p", [1, 2, 3, 5, 8, 45, 46])
 def test_cholesky_matches_numpy_and_reports_the_failing_pivot(p):
     """fast._chol_lower against np.linalg.cholesky (even and odd sizes, the 4-row tail), the
@@ -361,3 +332,42 @@ def test_deepcopy_of_a_compiled_controller_continues_identically(preset, ov):
         _close(a.act(x, xd), b.act(x, xd), 0.0, "act of the copy")
         _close(a.learn(x, xd, u, x1, xd1)["td"], b.learn(x, xd, u, x1, xd1)["td"], 0.0, "td of the copy")
     _state_close(a, b, 0.0)
+
+
+def _traces(ctrl, steps=45, seed=5):
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(steps):
+        x, xd, x1, xd1 = (rng.uniform(-1, 1, 4) for _ in range(4))
+        u = ctrl.act(x, xd)
+        d = ctrl.learn(x, xd, u, x1, xd1)
+        out.append((d["replay_rank"], d["replay_sigma_min"], d["td"]))
+    return np.array(out)
+
+
+@pytest.mark.parametrize("preset,ov", [("stable", WELL), ("paper-hybrid", PH)], ids=["lspe", "gradient"])
+def test_rank_check_every_n_steps_holds_in_between(preset, ov):
+    """critic.rank_every = N: the traced rank / sigma_min are the per-step check's values at the
+    steps k % N == 0 and hold them in between, on both backends; N = 1 is the per-step check."""
+    ref = {}
+    for be in ("numpy", "numba"):
+        c1, cN = (_pair(preset, dict(ov, **{"critic.rank_every": N}))[be == "numba"] for N in (1, 7))
+        t1, tN = _traces(c1), _traces(cN)
+        assert np.array_equal(t1[:, 2], tN[:, 2])  # the check is a diagnostic: learning is unchanged
+        held = t1[(np.arange(len(t1)) // 7) * 7, :2]
+        assert np.array_equal(tN[:, :2], held)
+        ref[be] = t1
+    _close(ref["numpy"][:, 0], ref["numba"][:, 0], 0.0, "rank, N = 1")
+
+
+def test_full_rank_gate_checks_every_step():
+    """Under critic.replay_gate = 'full-rank' the rank decides whether to replay, so it is checked
+    every step whatever rank_every says: the run is the one with rank_every = 1."""
+    gate = dict(PH, **{"critic.replay_gate": "full-rank"})
+    for be in (0, 1):
+        a = _pair("paper-hybrid", dict(gate, **{"critic.rank_every": 1}))[be]
+        b = _pair("paper-hybrid", dict(gate, **{"critic.rank_every": 100}))[be]
+        assert a.rank_every == b.rank_every == 1
+        ta, tb = _traces(a), _traces(b)
+        assert np.array_equal(ta, tb)
+        _state_close(a, b, 0.0)
