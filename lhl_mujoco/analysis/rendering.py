@@ -116,9 +116,27 @@ def _font(size: int):
         return ImageFont.load_default()
 
 
-def draw_caption(frame: np.ndarray, text: str | None, *, font_size: int | None = None) -> np.ndarray:
-    """Draw ``text`` (may contain newlines) at the top left of an (H, W, 3) uint8 frame,
-    white on a dark translucent box; returns a new array (the input is untouched)."""
+def draw_caption(frame: np.ndarray, text: str | None, *, font_size: int | None = None, where: str = "top") -> np.ndarray:
+    """Draw ``text`` on a frame, white on a dark translucent box.
+
+    Parameters
+    ----------
+    frame : numpy.ndarray
+        An (H, W, 3) uint8 image; it is not modified.
+    text : str or None
+        The caption (may contain newlines); nothing is drawn for None or ''.
+    font_size : int, optional
+        Pixels; default 5 % of the frame height.
+    where : {'top', 'bottom'}
+        The left corner the box sits in.
+
+    Returns
+    -------
+    numpy.ndarray
+        A new (H, W, 3) uint8 image.
+    """
+    if where not in ("top", "bottom"):
+        raise ValueError(f"where must be 'top' or 'bottom', got {where!r}")
     if not text:
         return frame
     from PIL import Image, ImageDraw
@@ -132,6 +150,9 @@ def draw_caption(frame: np.ndarray, text: str | None, *, font_size: int | None =
     draw = ImageDraw.Draw(overlay)
     x0 = y0 = pad
     left, top, right, bottom = draw.multiline_textbbox((x0 + pad, y0 + pad), text, font=font, spacing=pad // 2)
+    if where == "bottom":
+        shift = h - (bottom + 2 * pad)
+        y0, top, bottom = y0 + shift, top + shift, bottom + shift
     draw.rectangle((x0, y0, right + pad, bottom + pad), fill=(0, 0, 0, 150))
     draw.multiline_text((x0 + pad, y0 + pad), text, font=font, fill=(255, 255, 255, 255), spacing=pad // 2)
     return np.asarray(Image.alpha_composite(img, overlay).convert("RGB"))
@@ -298,8 +319,10 @@ class _ArmScene:
         return r.render()
 
 
-def _iter_frames(model, panels, steps, *, camera, width, height, fast, ghost_rgba) -> Iterator[np.ndarray]:
-    """Yield hstacked frames; ``panels`` is a list of (qpos, ghost_qpos or None, captions)."""
+def _iter_frames(model, panels, steps, *, camera, width, height, fast, ghost_rgba, legend=None) -> Iterator[np.ndarray]:
+    """Yield hstacked frames; ``panels`` is a list of (qpos, ghost_qpos or None, captions).
+
+    ``legend``: a line drawn at the bottom left of the first panel of every frame."""
     scene = _ArmScene(model, width, height, camera, fast=fast, ghost_rgba=ghost_rgba)
     try:
         for i, k in enumerate(steps):
@@ -307,6 +330,8 @@ def _iter_frames(model, panels, steps, *, camera, width, height, fast, ghost_rgb
             for j, (q, g, caps) in enumerate(panels):
                 img = scene.render(q[k], None if g is None else g[k])
                 img = draw_caption(img, caps[i])
+                if legend and j == 0:
+                    img = draw_caption(img, legend, where="bottom", font_size=max(9, int(round(height * 0.04))))
                 if j > 0:  # thin divider inside the panel: widths still add up
                     img = img.copy()
                     img[:, :2] = (10, 10, 12)
@@ -441,13 +466,16 @@ def render_side_by_side(
     fast: bool = False,
     ghost_rgba=GHOST_RGBA,
     qp: int | None = 20,
+    legend: str | None = None,
 ) -> Path:
     """Several trajectories next to each other (e.g. LHL vs no-LHL), one video.
 
     ``panels``: ``[(label, states, reference), ...]`` (reference may be None or left
     out); all states must have the same length.  ``width``/``height`` are per panel, so the
     video is ``len(panels) * width`` wide.  Each panel's caption is its label followed by
-    the shared per-frame ``captions`` (e.g. "LHL  task 2  t = 31.20 s")."""
+    the shared per-frame ``captions`` (e.g. "LHL  task 2  t = 31.20 s").  ``legend``: one line
+    at the bottom of the first panel (e.g. what the ghost shows).  ``fast=True`` turns shadows
+    and reflections off, about 2-4x faster to render."""
     if isinstance(panels, (str, bytes)) or not isinstance(panels, Sequence) or len(panels) == 0:
         raise ValueError("panels must be a non-empty list of (label, states, reference) tuples")
     model = _as_model(model_path)
@@ -481,7 +509,7 @@ def render_side_by_side(
         items.append((q, g, caps))
     p = _check_path(p)
     frames = _iter_frames(model, items, sel, camera=camera, width=width, height=height, fast=fast,
-                          ghost_rgba=ghost_rgba)
+                          ghost_rgba=ghost_rgba, legend=legend)
     return _write(p, frames, fps, qp=qp)
 
 

@@ -274,7 +274,7 @@ def deviation_matrix(configs: dict, plant: str = "mujoco", restart_clock: bool =
     return L + [""]
 
 
-def write_run(result: StudyResult, out, video: bool = True, command: str = "") -> dict:
+def write_run(result: StudyResult, out, video: bool = True, command: str = "", video_quality: str = "draft") -> dict:
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     metrics = build_metrics(result, command)
@@ -299,23 +299,52 @@ def write_run(result: StudyResult, out, video: bool = True, command: str = "") -
             r.save_npz(out / "records" / f"{fam}_{r.label.replace(' ', '_').replace('[', '').replace(']', '').replace('=', '')}_seed{r.seed}.npz")
     vid = None
     if video:
-        vid = render_video(result, out)
+        vid = render_video(result, out, video_quality)
     if DEVIATIONS_PATH.is_file():
         shutil.copyfile(DEVIATIONS_PATH, out / "deviations.md")
     (out / "report.md").write_text(build_report(result, metrics, [str(f) for f in figs], vid, out))
     return metrics
 
 
-def render_video(result: StudyResult, out: Path):
+#: Video settings: ``draft`` (the default: no shadows or reflections, 360x270 per panel, every
+#: third sample) keeps the video a small share of a study's wall time; ``full`` is the old look.
+VIDEO_QUALITY = {
+    "draft": dict(stride=3, width=360, height=270, fast=True),
+    "full": dict(stride=2, width=480, height=360, fast=False),
+}
+GHOST_LEGEND = "green ghost: the reference pose x_d"
+
+
+def render_video(result: StudyResult, out: Path, quality: str = "draft"):
+    """The method beside its baseline around each task switch, for the first family and seed.
+
+    Parameters
+    ----------
+    result : StudyResult
+        The study.
+    out : pathlib.Path
+        The run directory.
+    quality : {'draft', 'full'}
+        See :data:`VIDEO_QUALITY`.
+
+    Returns
+    -------
+    str or None
+        The video's path, or None when neither controller was run.
+    """
+    if quality not in VIDEO_QUALITY:
+        raise ValueError(f"video quality must be one of {sorted(VIDEO_QUALITY)}, got {quality!r}")
+    opts = VIDEO_QUALITY[quality]
     fam, info = next(iter(result.families.items()))
     first = min(s.seed for s in result.specs)
     pick = {r.label: r for r in result.records if r.seed == first}
     panels = []
-    for lab in (info["method"], info["baseline"]):
+    roles = (("LHL", info["method"]), ("no-LHL", info["baseline"])) if result.kind == "lifelong" else ((None, info["method"]), (None, info["baseline"]))
+    for role, lab in dict.fromkeys(roles):
         r = pick.get(lab)
         if r is not None:
             n = r.valid_steps + 1
-            panels.append((lab, r.x[:n], r.xd[:n]))
+            panels.append((f"{role} ({lab})" if role and info["method"] != info["baseline"] else lab, r.x[:n], r.xd[:n]))
     if not panels:
         return None
     n = min(len(p[1]) for p in panels)
@@ -323,7 +352,7 @@ def render_video(result: StudyResult, out: Path):
     switches = [k for k in pick[info["method"]].switch_steps if k < n]
     path = out / f"{result.kind}_switches.mp4"
     if switches:
-        render_switch_clip(path, panels, switches, before_s=3, after_s=3, stride=2, width=480, height=360)
+        render_switch_clip(path, panels, switches, before_s=3, after_s=3, legend=GHOST_LEGEND, **opts)
     else:
-        render_side_by_side(path, panels, steps=np.arange(0, min(n, 600), 2), stride=2, width=480, height=360)
+        render_side_by_side(path, panels, steps=np.arange(0, min(n, 600), opts["stride"]), legend=GHOST_LEGEND, **opts)
     return str(path)
