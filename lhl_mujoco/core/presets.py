@@ -88,6 +88,23 @@ PRESETS = {
 
 
 def get_preset(name: str) -> ControllerConfig:
+    """A named configuration (``lhl-mujoco presets`` lists them).
+
+    Parameters
+    ----------
+    name : str
+        A key of :data:`PRESETS`, e.g. ``'stable'`` or ``'paper-lifelong'``.
+
+    Returns
+    -------
+    ControllerConfig
+        Frozen; derive variants with ``.replace(**{"critic.inner_iterations": 3})``.
+
+    Raises
+    ------
+    ValueError
+        An unknown name; the message lists the known ones.
+    """
     try:
         return PRESETS[name]
     except KeyError:

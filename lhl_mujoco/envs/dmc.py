@@ -162,11 +162,22 @@ _BUILDERS = {"track": _track, "multitask": _multitask}
 
 
 def load(name: str, seed=None, **kw) -> control.Environment:
-    """A ``dm_control.rl.control.Environment`` by name ('track' | 'multitask').
+    """A dm_control environment by name.
 
-    ``seed``: int / RandomState / None for the task's random state.  Keywords: ``steps``,
-    ``frequency`` (track), ``restart_clock`` (multitask), ``Q``, ``R``, ``x0``,
-    ``perturbation``, ``integrator`` (None keeps the XML's RK4), ``model_path``."""
+    Parameters
+    ----------
+    name : {'track', 'multitask'}
+        Section IV-A's single task or Section IV-B's three tasks.
+    seed : int, numpy.random.RandomState or None
+        The task's random state (the x0 perturbation).
+    **kw
+        ``steps``, ``frequency`` (track), ``restart_clock`` (multitask), ``Q``, ``R``, ``x0``,
+        ``perturbation``, ``integrator`` (None keeps the XML's RK4), ``model_path``.
+
+    Returns
+    -------
+    dm_control.rl.control.Environment
+    """
     if name not in _BUILDERS:
         raise ValueError(f"unknown environment {name!r}; available: {', '.join(ENV_NAMES)}")
     return _BUILDERS[name](seed, **kw)

@@ -33,7 +33,22 @@ MAX_VALUE = float(mujoco.mjMAXVAL)
 
 
 def load_model(path) -> mujoco.MjModel:
-    """Compile an MJCF file; FileNotFoundError / ValueError that name the file."""
+    """Compile an MJCF file.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The MJCF file.
+
+    Returns
+    -------
+    mujoco.MjModel
+
+    Raises
+    ------
+    FileNotFoundError, ValueError
+        A missing file, or one MuJoCo cannot parse or compile; the message names the file.
+    """
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"MJCF model file not found: {path}")
@@ -48,7 +63,20 @@ def load_model(path) -> mujoco.MjModel:
 def check_model(model: mujoco.MjModel, expect_joints: int | None = None, name: str = "model") -> None:
     """Require a fully actuated chain of hinge/slide joints (nq == nv == nu).
 
-    ``expect_joints``: also require exactly that many joints (the paper arm: 2)."""
+    Parameters
+    ----------
+    model : mujoco.MjModel
+        The model to check.
+    expect_joints : int, optional
+        Also require exactly that many joints (the paper arm: 2).
+    name : str
+        How the error message names the model.
+
+    Raises
+    ------
+    ValueError
+        Naming the first joint or count that fails.
+    """
     joint_ok = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
     for j in range(model.njnt):
         if int(model.jnt_type[j]) not in joint_ok:
@@ -83,6 +111,21 @@ def mujoco_input_matrix(model: mujoco.MjModel, data: mujoco.MjData | None, x, dt
     diag(gain) maps ctrl to joint torques (it carries the actuator gear).  Only position
     stages run (``mj_fwdPosition``), so no control callback fires and the call is safe from
     inside one.  Control clamping (ctrlrange/forcerange) is ignored: g is the unclamped slope.
+
+    Parameters
+    ----------
+    model : mujoco.MjModel
+        A fully actuated model with nq == nv and affine actuators.
+    data : mujoco.MjData or None
+        Scratch data.
+    x : array_like, shape (2 nv,)
+        The state [qpos, qvel].
+    dt : float
+        Sampling period, s.
+
+    Returns
+    -------
+    numpy.ndarray, shape (2 nv, nu)
     """
     if model.nq != model.nv:
         raise ValueError(f"mujoco_input_matrix needs nq == nv, got nq={model.nq}, nv={model.nv}")

@@ -19,6 +19,18 @@ from lhl_mujoco.plants import dynamics as dyn
 
 
 class PDController:
+    """The paper's initial admissible policy u0 = -K e, K = [kp I, kd I] (Section IV).
+
+    Parameters
+    ----------
+    n, m : int
+        State and input sizes (n = 2 m for a fully actuated arm).
+    kp, kd : float
+        Position and velocity gains, N m / rad and N m s / rad.
+    Q, R : array_like, optional
+        Weights its cost is scored with (default I and 0.01 I).
+    """
+
     name = "u0 (PD)"
 
     def __init__(self, n: int = 4, m: int = 2, kp: float = 100.0, kd: float = 20.0, Q=None, R=None):
@@ -34,6 +46,21 @@ class PDController:
 
 
 class ComputedTorque:
+    """Computed torque with the true model of (38)-(40): u = M(q) (q''_d - kp e - kd e') + N(q, q').
+
+    A context row that knows what the learner must not: f, M and the reference's acceleration
+    (a finite difference of x_d over one sample).
+
+    Parameters
+    ----------
+    kp, kd : float
+        Gains of the error dynamics.
+    dt : float
+        Sampling period, s.
+    Q, R : array_like, optional
+        Weights its cost is scored with.
+    """
+
     name = "computed torque (true model)"
 
     def __init__(self, kp: float = 100.0, kd: float = 20.0, dt: float = dyn.DT, Q=None, R=None):

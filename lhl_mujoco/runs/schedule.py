@@ -182,12 +182,40 @@ class ReferenceSchedule:
 
 
 def single_task(steps: int = 3000, frequency: float = 1.0, dt: float = DT) -> ReferenceSchedule:
-    """Section IV-A: one task on eq (41)."""
+    """Section IV-A: one task on eq (41).
+
+    Parameters
+    ----------
+    steps : int
+        Samples in the task (3000 = 30 s at 10 ms).
+    frequency : float
+        The sinusoid's frequency, rad/s (eq (41): 1).
+    dt : float
+        Sampling period, s.
+
+    Returns
+    -------
+    ReferenceSchedule
+    """
     return ReferenceSchedule((Task(paper_reference(frequency), steps, True, f"w={frequency:g}"),), dt)
 
 
 def paper_multitask(steps: Sequence[int] = (3000, 3000, 4000), restart_clock: bool = True, dt: float = DT) -> ReferenceSchedule:
-    """Section IV-B: tasks 1, 2, 3 = eq (41), its doubled frequency, eq (41) again."""
+    """Section IV-B: tasks 1, 2, 3 = eq (41), its doubled frequency, eq (41) again.
+
+    Parameters
+    ----------
+    steps : sequence of 3 int
+        Samples per task.
+    restart_clock : bool
+        Restart each task's clock at its onset (D9); False reads the global clock, as printed.
+    dt : float
+        Sampling period, s.
+
+    Returns
+    -------
+    ReferenceSchedule
+    """
     freqs = (1.0, 2.0, 1.0)
     if len(steps) != 3:
         raise ValueError(f"the paper's schedule has three tasks, got {len(steps)} step counts")
@@ -198,8 +226,20 @@ def paper_multitask(steps: Sequence[int] = (3000, 3000, 4000), restart_clock: bo
 
 
 def build_schedule(tasks, dt: float = DT) -> ReferenceSchedule:
-    """A schedule from validated task dicts (``reference`` = 'sinusoid' | 'setpoint', ``steps``,
-    ``restart_clock``, ``name`` and the reference's parameters), as a scenario file gives them."""
+    """A schedule from task dicts, as a scenario file gives them.
+
+    Parameters
+    ----------
+    tasks : sequence of dict
+        Each with ``reference`` ('sinusoid' | 'setpoint'), ``steps``, optionally
+        ``restart_clock`` and ``name``, and the reference's parameters.
+    dt : float
+        Sampling period, s.
+
+    Returns
+    -------
+    ReferenceSchedule
+    """
     out = []
     for t in tasks:
         t = dict(t)
