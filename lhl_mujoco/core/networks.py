@@ -14,7 +14,7 @@ Two kinds:
   ``h_{i+1} = act_i(V_i^T h_i)`` with ``h_0 = X`` (no biases, as printed; an optional constant
   input can be appended).  ``V_i`` are the hidden weights ``v_ci`` / ``v_ai``.
 * :class:`QuadraticFeatures` -- all monomials of degree <= 2 of ``z = [X; 1]``: a critic linear
-  in its weights that can hold an affine-quadratic (LQ) value exactly (issue 5; deviation D12).
+  in its weights that can hold an affine-quadratic (LQ) value exactly (deviation D12).
 """
 from __future__ import annotations
 

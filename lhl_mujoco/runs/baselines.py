@@ -6,7 +6,7 @@
 * :class:`LQTracker` -- the discounted LQ optimum of the arm linearised at rest (q = 0), posed on
   the affine augmented state Z = [e; x_d; 1] with the reference generator's exact transition:
   the model-based answer to the paper's own cost (7) with a given (gamma, Q, R); gravity enters
-  through the constant state, so the gain includes a feed-forward (issue 5).
+  through the constant state, so the gain includes a feed-forward.
 
 All expose ``act(x, x_d, x_d_next)``, ``task_switch()`` and the cost matrices ``Q``, ``R``.
 """
