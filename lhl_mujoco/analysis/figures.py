@@ -25,6 +25,7 @@ from matplotlib.transforms import blended_transform_factory
 
 from lhl_mujoco.analysis.metrics import moving_rms, seed_summary
 from lhl_mujoco.runs.record import Record
+from lhl_mujoco.runs.rundir import atomic_path
 
 __all__ = [
     "plot_states",
@@ -114,8 +115,8 @@ def _new_figure(nrows: int, ncols: int, sharex: bool = True):
 
 def _save(fig: Figure, path) -> Path:
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=DPI, format="png")
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=DPI, format="png")
     return path
 
 

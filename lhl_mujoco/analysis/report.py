@@ -5,7 +5,6 @@ Everything here reads the records; nothing reaches back into a controller.
 from __future__ import annotations
 
 import re
-import shutil
 from pathlib import Path
 
 import numpy as np
@@ -17,7 +16,8 @@ from lhl_mujoco.analysis.metrics import (claims_markdown, claims_table, converge
 from lhl_mujoco.core.config import ControllerConfig
 from lhl_mujoco.core.presets import get_preset
 from lhl_mujoco.runs.record import jsonable
-from lhl_mujoco.runs.studies import CONTEXT, StudyResult, recost, versions, write_json
+from lhl_mujoco.runs.rundir import RunDirectory, safe_stem
+from lhl_mujoco.runs.studies import CONTEXT, StudyResult, recost, versions
 
 #: The deviation catalogue: package data in a wheel (``lhl_mujoco/docs``), ``docs/`` in a checkout.
 DEVIATIONS_PATH = next((p for p in (Path(__file__).resolve().parent.parent / "docs" / "deviations.md",
@@ -274,35 +274,69 @@ def deviation_matrix(configs: dict, plant: str = "mujoco", restart_clock: bool =
     return L + [""]
 
 
-def write_run(result: StudyResult, out, video: bool = True, command: str = "", video_quality: str = "draft") -> dict:
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    metrics = build_metrics(result, command)
-    write_json(metrics, out / "metrics.json")
-    figs = []
-    first = min(s.seed for s in result.specs)
-    for fam, info in result.families.items():
-        groups = family_records(result, fam)
-        one_seed = [recs[[r.seed for r in recs].index(first)] for lab, recs in groups.items() if first in [r.seed for r in recs]]
-        learners = [r for r in one_seed if r.meta.get("controller") not in CONTEXT]
-        ctx = [r for r in one_seed if r.meta.get("controller") in CONTEXT]
-        main = [r for r in learners if r.label in (info["method"], info["baseline"])] + ctx
-        figs += figures.make_all(main, out, prefix=f"{fam}_")
-        if len(learners) > 2:  # the ablation: every learning variant's tracking error and feed-forward
-            figs.append(figures.plot_errors(learners, out / f"{fam}_ablation_errors.png"))
-            if any(r.has_trace("feedforward") for r in learners):
-                figs.append(figures.plot_feedforward(learners, out / f"{fam}_ablation_feedforward.png"))
-        allrecs = [r for recs in groups.values() for r in recs]
-        if len({r.seed for r in allrecs}) > 1:
-            figs.append(figures.plot_seed_bars(seed_summary(groups), out / f"{fam}_seed_bars.png"))
-        for r in one_seed:
-            r.save_npz(out / "records" / f"{fam}_{r.label.replace(' ', '_').replace('[', '').replace(']', '').replace('=', '')}_seed{r.seed}.npz")
-    vid = None
-    if video:
-        vid = render_video(result, out, video_quality)
-    if DEVIATIONS_PATH.is_file():
-        shutil.copyfile(DEVIATIONS_PATH, out / "deviations.md")
-    (out / "report.md").write_text(build_report(result, metrics, [str(f) for f in figs], vid, out))
+def write_run(result: StudyResult, out, video: bool = True, command: str = "", video_quality: str = "draft", *,
+              overwrite: bool = False) -> dict:
+    """Write a study's run directory: metrics.json, figures, records, report.md, then the video.
+
+    The directory is all or nothing (:mod:`lhl_mujoco.runs.rundir`): every file is renamed into
+    place when complete, ``manifest.json`` (files, hashes, command, versions) is written last,
+    and until then ``INCOMPLETE`` says why the directory does not hold a whole run.  The report
+    and metrics come before the video, so a failed or interrupted video costs only the video.
+
+    Parameters
+    ----------
+    result : StudyResult
+        The finished study.
+    out : str, os.PathLike or RunDirectory
+        The run directory; a path is opened (and checked) here, a :class:`RunDirectory` opened
+        before the computation is used as it is.
+    video : bool
+        Render the task-switch video.
+    command : str
+        The command line, recorded in metrics.json, the report and the manifest.
+    video_quality : {'draft', 'full'}
+        See :data:`VIDEO_QUALITY`.
+    overwrite : bool
+        When ``out`` is a path: replace a non-empty directory's old run.
+
+    Returns
+    -------
+    dict
+        The metrics written to metrics.json.
+    """
+    rd = out if isinstance(out, RunDirectory) else RunDirectory.open(out, overwrite=overwrite)
+    out = rd.path
+    with rd:
+        metrics = build_metrics(result, command)
+        rd.write_json("metrics.json", jsonable(metrics))
+        figs = []
+        first = min(s.seed for s in result.specs)
+        for fam, info in result.families.items():
+            groups = family_records(result, fam)
+            one_seed = [recs[[r.seed for r in recs].index(first)] for lab, recs in groups.items() if first in [r.seed for r in recs]]
+            learners = [r for r in one_seed if r.meta.get("controller") not in CONTEXT]
+            ctx = [r for r in one_seed if r.meta.get("controller") in CONTEXT]
+            main = [r for r in learners if r.label in (info["method"], info["baseline"])] + ctx
+            stem = safe_stem(fam)
+            figs += figures.make_all(main, out, prefix=f"{stem}_")
+            if len(learners) > 2:  # the ablation: every learning variant's tracking error and feed-forward
+                figs.append(figures.plot_errors(learners, rd.file(f"{stem}_ablation_errors.png")))
+                if any(r.has_trace("feedforward") for r in learners):
+                    figs.append(figures.plot_feedforward(learners, rd.file(f"{stem}_ablation_feedforward.png")))
+            allrecs = [r for recs in groups.values() for r in recs]
+            if len({r.seed for r in allrecs}) > 1:
+                figs.append(figures.plot_seed_bars(seed_summary(groups), rd.file(f"{stem}_seed_bars.png")))
+            for r in one_seed:
+                r.save_npz(rd.file(f"records/{stem}_{safe_stem(r.label)}_seed{r.seed}.npz"))
+        if DEVIATIONS_PATH.is_file():
+            rd.write_text("deviations.md", DEVIATIONS_PATH.read_text())
+        figs = [str(f) for f in figs]
+        rd.write_text("report.md", build_report(result, metrics, figs, None, out))
+        if video:
+            rd.mark_incomplete("the video is being rendered; report.md and metrics.json are complete")
+            vid = render_video(result, out, video_quality)
+            rd.write_text("report.md", build_report(result, metrics, figs, vid, out))
+        rd.finish(command=command, versions=versions())
     return metrics
 
 
