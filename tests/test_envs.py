@@ -98,3 +98,23 @@ def test_errors_are_named():
         env.step(np.zeros(3))
     with pytest.raises(ValueError, match="action contains NaN"):
         env.step([np.nan, 0.0])
+
+
+@pytest.mark.parametrize("name", envs.ENV_NAMES)
+def test_physics_error_ends_the_episode(name):
+    env = envs.load(name, steps=(20, 20, 20) if name == "multitask" else 20)
+    env.reset()
+    env.step(np.zeros(2))
+    with pytest.raises(envs.PhysicsError):
+        env.step(np.array([1e12, -1e12]))  # beyond mjMAXVAL: MuJoCo flags BADCTRL and resets its data
+    ts = env.step(np.zeros(2))  # never continues from the reset state: a new episode starts
+    assert ts.first() and np.allclose(ts.observation["position"], [0.0, 1.0])
+
+
+@pytest.mark.parametrize("key,value,match", [("R", [-1, -1], "R must be positive definite"), ("R", [0, 1], "R must be positive definite"),
+                                             ("Q", [1, 1, -1, 1], "Q must be positive semidefinite"),
+                                             ("Q", [[1, 2, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]], "Q must be symmetric"),
+                                             ("R", [1.0, np.nan], "NaN")])
+def test_bad_weights_refused(key, value, match):
+    with pytest.raises(ValueError, match=match):
+        envs.load("track", **{key: value})

@@ -42,3 +42,43 @@ def check_vector(v, size: int, name: str) -> np.ndarray:
         kind = "NaN" if np.isnan(a).any() else "inf"
         raise ValueError(f"{name} contains {kind} at index {int(np.flatnonzero(bad)[0])}: {a}")
     return a
+
+
+def check_weight(A, size: int, name: str, *, definite: bool) -> np.ndarray:
+    """A cost weight of eq (7): symmetric, positive semidefinite (Q) or definite (R).
+
+    Parameters
+    ----------
+    A : array_like
+        A (size, size) matrix, or its diagonal of ``size`` entries.
+    size : int
+        The required dimension.
+    name : str
+        The name the error message gives the weight (``Q``, ``R``).
+    definite : bool
+        Require positive definite (R) rather than semidefinite (Q).
+
+    Returns
+    -------
+    numpy.ndarray
+        The (size, size) float matrix.
+
+    Raises
+    ------
+    ValueError
+        Wrong shape, non-finite, asymmetric or indefinite; the message names ``name``.
+    """
+    a = np.array(A, dtype=float)
+    if a.ndim == 1:
+        a = np.diag(check_vector(a, size, f"{name} diagonal"))
+    if a.shape != (size, size):
+        raise ValueError(f"{name} must be {size}x{size} (or its diagonal), got shape {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} contains NaN or inf")
+    if not np.allclose(a, a.T, rtol=1e-12, atol=1e-12 * max(1.0, float(np.abs(a).max()))):
+        raise ValueError(f"{name} must be symmetric")
+    lo = float(np.linalg.eigvalsh(a).min())
+    tol = 1e-12 * max(1.0, float(np.abs(a).max()))
+    if (definite and lo <= tol) or (not definite and lo < -tol):
+        raise ValueError(f"{name} must be positive {'definite' if definite else 'semidefinite'}; its smallest eigenvalue is {lo:g}")
+    return a

@@ -25,15 +25,16 @@ import collections
 import numpy as np
 from dm_control import mujoco
 from dm_control.rl import control
+from dm_control.rl.control import PhysicsError
 from dm_control.suite import base
 
 from lhl_mujoco.plants.model import ARM_XML
 from lhl_mujoco.runs import schedule as trajectories
-from lhl_mujoco.core.checks import check_vector
+from lhl_mujoco.core.checks import check_vector, check_weight
 from lhl_mujoco.core.problem import PAPER_X0, stage_cost
 from lhl_mujoco.plants.model import INTEGRATORS
 
-__all__ = ["ArmPhysics", "TrackingTask", "load", "ENV_NAMES", "PAPER_X0"]
+__all__ = ["ArmPhysics", "TrackingTask", "TrackingEnvironment", "PhysicsError", "load", "ENV_NAMES", "PAPER_X0"]
 
 ENV_NAMES = ("track", "multitask")
 
@@ -69,8 +70,8 @@ class TrackingTask(base.Task):
         super().__init__(random=random)
         self.schedule = schedule
         n = schedule.n_state
-        self.Q = np.eye(n) if Q is None else _matrix(Q, n, "Q")
-        self.R = 0.01 * np.eye(n // 2) if R is None else _matrix(R, n // 2, "R")
+        self.Q = np.eye(n) if Q is None else check_weight(Q, n, "Q", definite=False)
+        self.R = 0.01 * np.eye(n // 2) if R is None else check_weight(R, n // 2, "R", definite=True)
         self.x0 = check_vector(x0, n, "x0")
         if not (np.isfinite(perturbation) and perturbation >= 0):
             raise ValueError(f"perturbation must be a non-negative number, got {perturbation}")
@@ -125,15 +126,22 @@ class TrackingTask(base.Task):
         return 1.0 if self._k >= self.schedule.total_steps else None
 
 
-def _matrix(A, n: int, name: str) -> np.ndarray:
-    A = np.array(A, dtype=float)
-    if A.ndim == 1:
-        A = np.diag(check_vector(A, n, f"{name} diagonal"))
-    if A.shape != (n, n):
-        raise ValueError(f"{name} must be {n}x{n} (or its diagonal), got shape {A.shape}")
-    if not np.all(np.isfinite(A)):
-        raise ValueError(f"{name} contains NaN or inf")
-    return A
+
+
+class TrackingEnvironment(control.Environment):
+    """``control.Environment`` that ends the episode on a physics error.
+
+    A ``PhysicsError`` (MuJoCo flagged a NaN, inf or huge value and reset its data) propagates
+    to the caller, and the next :meth:`step` starts a new episode: the episode never
+    continues silently from the state MuJoCo reset to.
+    """
+
+    def step(self, action):
+        try:
+            return super().step(action)
+        except PhysicsError:
+            self._reset_next_step = True
+            raise
 
 
 def _environment(schedule, seed, integrator=None, model_path=ARM_XML, **task_kw) -> control.Environment:
@@ -143,7 +151,7 @@ def _environment(schedule, seed, integrator=None, model_path=ARM_XML, **task_kw)
             raise ValueError(f"unknown MuJoCo integrator {integrator!r}; expected None or one of {tuple(INTEGRATORS)}")
         physics.model.opt.integrator = INTEGRATORS[integrator]
     task = TrackingTask(schedule, random=seed, **task_kw)
-    return control.Environment(
+    return TrackingEnvironment(
         physics, task,
         time_limit=schedule.total_steps * schedule.dt,
         control_timestep=schedule.dt,
