@@ -6,6 +6,7 @@ Every error that lhl-mujoco raises on purpose derives from :class:`LHLError`:
   cannot be run; the message names the offending key.  :class:`ScenarioError` is its
   scenario-file form.
 * :class:`ControllerDiverged`: the learning left the finite / bounded range.
+* :class:`RenderError`: off-screen rendering is unavailable on this machine.
 * :class:`PlantDiverged`: the physics produced a non-finite or runaway state (MuJoCo's
   ``mjMAXVAL``); the plant is restored to the last good sample.  dm_control's
   ``PhysicsError`` plays the same role inside :mod:`lhl_mujoco.envs`.
@@ -14,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["LHLError", "ConfigError", "ScenarioError", "ControllerDiverged", "PlantDiverged", "DIVERGED"]
+__all__ = ["LHLError", "ConfigError", "ScenarioError", "ControllerDiverged", "PlantDiverged", "RenderError", "DIVERGED"]
 
 
 class LHLError(Exception):
@@ -61,6 +62,10 @@ class PlantDiverged(LHLError, RuntimeError):
         super().__init__(message)
         self.state = None if state is None else np.array(state, dtype=float)
         self.time = time
+
+
+class RenderError(LHLError, RuntimeError):
+    """Off-screen rendering is not available (no usable OpenGL for ``MUJOCO_GL``)."""
 
 
 #: What ends a rollout as "diverged" (the record is kept, NaN-padded) rather than as a bug.

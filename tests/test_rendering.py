@@ -8,6 +8,7 @@ import pytest
 
 from lhl_mujoco.plants.model import ARM_XML, load_model
 from lhl_mujoco.analysis import rendering as R
+from lhl_mujoco.errors import RenderError
 
 W, H, T = 160, 120, 20
 
@@ -213,3 +214,16 @@ def test_configure_ffmpeg_is_idempotent(mediapy):
     assert os.path.isfile(exe)
     assert R.configure_ffmpeg() == exe
     assert mediapy.video_is_available()
+
+
+def test_check_rendering_passes_here():
+    R.check_rendering()
+
+
+def test_check_rendering_names_the_backend(monkeypatch):
+    def broken(*a, **k):
+        raise RuntimeError("no OpenGL context")
+
+    monkeypatch.setattr(R.mujoco, "Renderer", broken)
+    with pytest.raises(RenderError, match=r"MUJOCO_GL=.*no OpenGL context; pass --no-video"):
+        R.check_rendering()

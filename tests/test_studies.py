@@ -178,3 +178,22 @@ steps = 100
     m = json.loads((tmp_path / "out" / "metrics.json").read_text())
     assert {r["label"] for r in m["runs"]} == {"stable", "u0"}
     assert all(r["diverged_at"] is None for r in m["runs"])
+
+
+def test_cli_internal_error_is_one_line_not_a_traceback(monkeypatch, capsys):
+    def boom(args):
+        raise KeyError("a bug")
+
+    monkeypatch.delenv("LHL_MUJOCO_TRACEBACK", raising=False)
+    from lhl_mujoco.cli import build_parser
+
+    monkeypatch.setattr("lhl_mujoco.cli.build_parser", lambda: _with_handler(build_parser(), "presets", boom))
+    assert main(["presets"]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("lhl-mujoco: internal error: KeyError") and "Traceback" not in err and "report it" in err
+
+
+def _with_handler(parser, cmd, handler):
+    for action in parser._subparsers._group_actions:
+        action.choices[cmd].set_defaults(handler=handler)
+    return parser

@@ -29,6 +29,7 @@ import mujoco  # the package __init__ has chosen MUJOCO_GL before this
 import numpy as np
 
 from lhl_mujoco.core.problem import DT
+from lhl_mujoco.errors import RenderError
 from lhl_mujoco.plants.model import ARM_XML, load_model
 
 __all__ = [
@@ -42,6 +43,7 @@ __all__ = [
     "step_captions",
     "render_switch_clip",
     "draw_caption",
+    "check_rendering",
     "benchmark",
 ]
 
@@ -84,6 +86,32 @@ def configure_ffmpeg() -> str:
 def _as_model(model: ModelLike = ARM_XML) -> mujoco.MjModel:
     """An MjModel as given, or compiled from an MJCF path (:func:`~lhl_mujoco.plants.model.load_model`)."""
     return model if isinstance(model, mujoco.MjModel) else load_model(model)
+
+
+def check_rendering(model: ModelLike = ARM_XML) -> None:
+    """Open an off-screen renderer and draw one small frame, so a machine without usable
+    OpenGL is found before any computing, not after it.
+
+    Parameters
+    ----------
+    model : mujoco.MjModel or path
+        The model to draw.
+
+    Raises
+    ------
+    RenderError
+        Naming ``MUJOCO_GL`` and the backend's message.
+    """
+    try:
+        m = _as_model(model)
+        with mujoco.Renderer(m, height=48, width=64) as r:
+            r.update_scene(mujoco.MjData(m))
+            r.render()
+    except Exception as exc:  # mujoco.FatalError, RuntimeError from the GL backend
+        gl = os.environ.get("MUJOCO_GL", "(unset)")
+        msg = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise RenderError(f"off-screen rendering is not available (MUJOCO_GL={gl}): {msg}; pass --no-video, "
+                          "or set MUJOCO_GL to a backend this machine has (egl, osmesa)") from None
 
 
 @functools.lru_cache(maxsize=8)

@@ -11,10 +11,12 @@ Bad input prints one line ``lhl-mujoco: error: ...`` and exits 2.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 
 from lhl_mujoco import __version__
 from lhl_mujoco.cli import bench, crosscheck, presets, reproduce, run
+from lhl_mujoco.errors import ConfigError, RenderError
 
 COMMANDS = (reproduce, run, crosscheck, bench, presets)
 
@@ -41,13 +43,24 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     try:
         return args.handler(args) or 0
-    except (ValueError, FileNotFoundError, OSError) as exc:
-        msg = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        print(f"lhl-mujoco: error: {msg}", file=sys.stderr)
+    except (ValueError, FileNotFoundError, OSError, ConfigError, RenderError) as exc:
+        print(f"lhl-mujoco: error: {_one_line(exc)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("lhl-mujoco: interrupted", file=sys.stderr)
         return 130
+    except Exception as exc:  # a bug, not bad input: say so, with what a report needs
+        if os.environ.get("LHL_MUJOCO_TRACEBACK"):
+            raise
+        print(f"lhl-mujoco: internal error: {type(exc).__name__}: {_one_line(exc)}\n"
+              f"  This is a bug in lhl-mujoco {__version__}. Rerun with LHL_MUJOCO_TRACEBACK=1 for the traceback and\n"
+              "  report it with the command line and that traceback.", file=sys.stderr)
+        return 1
+
+
+def _one_line(exc: BaseException) -> str:
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else type(exc).__name__
 
 
 if __name__ == "__main__":
