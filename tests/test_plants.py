@@ -1,10 +1,18 @@
 """Plants: MuJoCo and analytic engines agree; bad models and inputs are rejected by name."""
+import re
+
 import numpy as np
 import pytest
 
 from lhl_mujoco.plants import dynamics as D
 from lhl_mujoco.plants.plant import (
-    AnalyticPlant, MujocoPlant, Plant, PlantDiverged, load_model, make_plant, mujoco_input_matrix,
+    AnalyticPlant,
+    MujocoPlant,
+    Plant,
+    PlantDiverged,
+    load_model,
+    make_plant,
+    mujoco_input_matrix,
 )
 
 X0 = np.array([0.0, 1.0, 1.0, 0.0])
@@ -212,3 +220,53 @@ def test_divergence_raises_and_keeps_the_last_good_state(make):
 def test_mujoco_step_without_control_needs_a_callback():
     with pytest.raises(ValueError, match="control is required"):
         MujocoPlant().step()
+
+
+def test_a_copied_mujoco_plant_steps_on_its_own_data():
+    """The plant caches views of its MjData (qpos, qvel, ctrl, warnings) for the step; a deep copy
+    or a pickle binds them to its own data: it continues identically and leaves the original alone."""
+    import copy
+    import pickle
+
+    a = MujocoPlant(x0=X0)
+    a.step([1.0, -1.0])
+    for b in (copy.deepcopy(a), pickle.loads(pickle.dumps(a))):
+        before = a.state
+        xb = [b.step([0.5, 0.2]) for _ in range(5)]
+        assert np.array_equal(a.state, before)
+        ref = MujocoPlant(x0=X0)
+        ref.step([1.0, -1.0])
+        assert np.array_equal(np.array(xb), np.array([ref.step([0.5, 0.2]) for _ in range(5)]))
+        with pytest.raises(PlantDiverged):
+            b.step([1e300, 1e300])
+        assert np.array_equal(b.state, xb[-1])
+
+
+@pytest.mark.parametrize("v", [np.array([1.0, 2.0]), [1.0, 2.0], np.array([1, 2]), np.array([[1.0], [2.0]]),
+                               np.array([np.nan, 0.0]), np.array([0.0, -np.inf]), np.array([1e308, 1e308]),
+                               np.array([1.0, 2.0, 3.0]), np.float32([1.0, 2.0]), 3.0])
+def test_the_fast_vector_check_is_check_vector(v):
+    """checked_vector (the plant's and the callback's fast path) returns what check_vector returns
+    and raises what it raises, for every kind of input."""
+    from lhl_mujoco.core.checks import check_vector
+    from lhl_mujoco.plants.callback import checked_vector, is_finite_vector
+
+    try:
+        want = check_vector(v, 2, "control")
+    except ValueError as exc:
+        with pytest.raises(ValueError, match=re.escape(str(exc))):
+            checked_vector(v, (2,), "control")
+        assert not is_finite_vector(v, (2,))
+        return
+    got = checked_vector(v, (2,), "control")
+    assert got.dtype == want.dtype and np.array_equal(got, want) and got is not v
+
+
+def test_the_runaway_test_matches_numpy():
+    from lhl_mujoco.plants.model import MAX_VALUE
+    from lhl_mujoco.plants.plant import _runaway
+
+    for x in ([0.0, 1.0], [np.nan, 1.0], [1.0, np.nan], [np.inf, 0.0], [0.0, -np.inf], [MAX_VALUE, -MAX_VALUE],
+              [np.nextafter(MAX_VALUE, np.inf), 0.0], [0.0, -np.nextafter(MAX_VALUE, np.inf)], [1e308, 1e308], [5e9] * 4):
+        x = np.array(x)
+        assert _runaway(x) == (not np.all(np.isfinite(x)) or bool(np.any(np.abs(x) > MAX_VALUE))), x

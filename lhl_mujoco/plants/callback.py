@@ -30,6 +30,7 @@ Nesting is refused: installing while any control callback is set raises RuntimeE
 """
 from __future__ import annotations
 
+import math
 from typing import Callable
 
 import mujoco
@@ -37,10 +38,29 @@ import numpy as np
 
 from lhl_mujoco.core.checks import check_vector
 
-__all__ = ["ControlCallback", "control_callback", "installed"]
+__all__ = ["ControlCallback", "checked_vector", "control_callback", "installed", "is_finite_vector"]
 
 Policy = Callable[[float, np.ndarray], np.ndarray]
 _SPEC = mujoco.mjtState.mjSTATE_INTEGRATION
+_SPEC_INT = int(_SPEC)  # mj_getState takes ~0.35 us less with an int than with the enum
+_F64 = np.dtype(np.float64)
+_isfinite = math.isfinite
+
+
+def is_finite_vector(v, shape: tuple) -> bool:
+    """True when ``v`` is a float64 ndarray of ``shape`` = (size,) with finite entries: what
+    :func:`~lhl_mujoco.core.checks.check_vector` accepts as is.  A sufficient test, in ~0.3 us
+    (against ~3 us): a finite sum of plain floats has no NaN/inf term; False sends the caller
+    to check_vector, which decides and words the error."""
+    return type(v) is np.ndarray and v.dtype is _F64 and v.shape == shape and _isfinite(sum(v.tolist()))
+
+
+def checked_vector(v, shape: tuple, name: str) -> np.ndarray:
+    """``check_vector(v, shape[0], name)`` (a finite float copy of shape ``shape`` = (size,)), with
+    :func:`is_finite_vector` as its fast path: the same results and the same errors."""
+    if is_finite_vector(v, shape):
+        return v.copy()
+    return check_vector(v, shape[0], name)
 
 
 def installed() -> bool:
@@ -51,12 +71,16 @@ def installed() -> bool:
 class ControlCallback:
     """Context manager that installs ``policy`` as MuJoCo's control callback for one MjData.
 
-    ``advance`` runs one sample with the current ctrl (default: ``substeps`` x ``mj_step``).
+    ``advance`` runs one sample with the current ctrl (default: ``substeps`` x ``mj_step``); it
+    may return the new state [qpos, qvel] (a new array), which :meth:`step` then returns as is.
+    ``state_buffer``: the float64 array of ``mj_stateSize(model, mjSTATE_INTEGRATION)`` entries
+    that :meth:`step` saves the pre-step state into (default: its own), e.g. to share it with
+    ``advance``.
     Attributes after each :meth:`step`: ``last_control`` (the held u), ``n_calls`` (policy
     evaluations so far), ``samples`` (completed samples), ``active``."""
 
     def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, policy: Policy,
-                 advance: Callable[[], None] | None = None, substeps: int = 1):
+                 advance: Callable[[], None] | None = None, substeps: int = 1, state_buffer: np.ndarray | None = None):
         if not callable(policy):
             raise TypeError(f"policy must be callable as policy(time, state) -> u, got {type(policy).__name__}")
         if int(substeps) != substeps or substeps < 1:
@@ -64,6 +88,12 @@ class ControlCallback:
         self._model, self._data, self._policy = model, data, policy
         self._advance = advance if advance is not None else self._mj_steps
         self._substeps = int(substeps)
+        self._shape_u = (model.nu,)
+        size = mujoco.mj_stateSize(model, _SPEC)
+        if state_buffer is not None and (not isinstance(state_buffer, np.ndarray) or state_buffer.dtype != np.float64
+                                         or state_buffer.shape != (size,) or not state_buffer.flags.c_contiguous):
+            raise ValueError(f"state_buffer must be a contiguous float64 array of shape ({size},)")
+        self._saved = np.empty(size) if state_buffer is None else state_buffer  # the pre-step state, reused
         self._fn = self._callback  # one bound-method object, so we can recognise it later
         self._entered = False
         self.active = False
@@ -76,7 +106,7 @@ class ControlCallback:
         self.samples = 0
 
     # -- install / remove
-    def __enter__(self) -> "ControlCallback":
+    def __enter__(self) -> ControlCallback:
         if self._entered:
             raise RuntimeError("a ControlCallback can be entered only once; make a new one")
         current = mujoco.get_mjcb_control()
@@ -102,8 +132,8 @@ class ControlCallback:
             self._pending = False
             try:
                 self.n_calls += 1
-                u = self._policy(float(d.time), np.concatenate([d.qpos, d.qvel]))
-                self._latched = _check_control(u, m.nu)
+                u = self._policy(float(d.time), np.concatenate((d.qpos, d.qvel)))
+                self._latched = checked_vector(u, self._shape_u, "policy control")
             except BaseException as exc:  # raised from step() once MuJoCo is done
                 self._error = exc
                 return
@@ -118,13 +148,13 @@ class ControlCallback:
         """One sample with u = policy(time, x(k)) held; returns x(k+1) = [qpos, qvel]."""
         if not self.active:
             raise RuntimeError("the control callback is not installed (use it inside its `with` block; it is removed after an error)")
-        m, d = self._model, self._data
-        saved = np.empty(mujoco.mj_stateSize(m, _SPEC))
-        mujoco.mj_getState(m, d, saved, _SPEC)
+        m, d, saved = self._model, self._data, self._saved
+        mujoco.mj_getState(m, d, saved, _SPEC_INT)
         self._error, self._pending, self._in_step = None, True, True
         failure: BaseException | None = None
+        x = None
         try:
-            self._advance()
+            x = self._advance()
         except BaseException as exc:
             failure = exc
         finally:
@@ -140,14 +170,11 @@ class ControlCallback:
             raise failure
         self.last_control = self._latched.copy()
         self.samples += 1
-        return np.concatenate([d.qpos, d.qvel])
-
-
-def _check_control(u, nu: int) -> np.ndarray:
-    return check_vector(u, nu, "policy control")
+        return x if type(x) is np.ndarray else np.concatenate((d.qpos, d.qvel))
 
 
 def control_callback(model: mujoco.MjModel, data: mujoco.MjData, policy: Policy,
-                     advance: Callable[[], None] | None = None, substeps: int = 1) -> ControlCallback:
+                     advance: Callable[[], None] | None = None, substeps: int = 1,
+                     state_buffer: np.ndarray | None = None) -> ControlCallback:
     """``with control_callback(model, data, policy) as cb: cb.step()`` -- see :class:`ControlCallback`."""
-    return ControlCallback(model, data, policy, advance=advance, substeps=substeps)
+    return ControlCallback(model, data, policy, advance=advance, substeps=substeps, state_buffer=state_buffer)

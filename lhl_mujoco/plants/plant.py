@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import abc
 import contextlib
+import math
 from pathlib import Path
 from typing import Callable
 
@@ -28,9 +29,18 @@ import numpy as np
 from lhl_mujoco.core.checks import check_vector
 from lhl_mujoco.errors import PlantDiverged
 from lhl_mujoco.plants import dynamics
-from lhl_mujoco.plants.callback import control_callback
-from lhl_mujoco.plants.model import (ARM_XML, INTEGRATORS, MAX_VALUE, _INTEGRATOR_NAMES, check_model, is_paper_arm, load_model,
-                                     mujoco_input_matrix, _check_actuators_affine)
+from lhl_mujoco.plants.callback import control_callback, is_finite_vector
+from lhl_mujoco.plants.model import (
+    _INTEGRATOR_NAMES,
+    ARM_XML,
+    INTEGRATORS,
+    MAX_VALUE,
+    _check_actuators_affine,
+    check_model,
+    is_paper_arm,
+    load_model,
+    mujoco_input_matrix,
+)
 
 __all__ = ["Plant", "AnalyticPlant", "MujocoPlant", "make_plant"]
 
@@ -42,7 +52,17 @@ _BAD_WARNINGS = {
 }
 
 
+def _bounded(v: list) -> bool:
+    """A sufficient test that the plain floats ``v`` (non-empty) are finite and within mjMAXVAL,
+    ~0.3 us against ~3 us for the numpy reductions of :func:`_runaway` on a 4-vector: a finite
+    sum has no NaN/inf term, and then max / min bound every entry."""
+    return math.isfinite(sum(v)) and max(v) <= MAX_VALUE and min(v) >= -MAX_VALUE
+
+
 def _runaway(x: np.ndarray) -> bool:
+    """Whether ``x`` holds a NaN/inf or a value beyond MuJoCo's ``mjMAXVAL``."""
+    if isinstance(x, np.ndarray) and x.ndim == 1 and x.size and _bounded(x.tolist()):
+        return False
     return not np.all(np.isfinite(x)) or bool(np.any(np.abs(x) > MAX_VALUE))
 
 
@@ -207,7 +227,31 @@ class MujocoPlant(Plant):
         self._scratch = mujoco.MjData(model)
         self._snapshot_spec = mujoco.mjtState.mjSTATE_INTEGRATION
         self._controller = None
+        self._shape_m = (self.m,)
+        self._bad_idx = tuple(_BAD_WARNINGS.values())
+        self._bind_views()
         self.reset(x0)
+
+    def _bind_views(self) -> None:
+        """Per-step handles, fetched once: ``d.warning.number`` builds a new array view on every
+        access (~0.8 us) and the pre-step snapshot has a fixed size.  The warning view aliases
+        this plant's MjData, so it is dropped from pickles / deep copies and bound again."""
+        m, d, spec = self._model, self._data, int(self._snapshot_spec)
+        self._spec_int = spec  # mj_getState takes ~0.35 us less with an int than with the enum
+        self._qpos, self._qvel, self._ctrl, self._warnings = d.qpos, d.qvel, d.ctrl, d.warning.number
+        self._saved = np.empty(mujoco.mj_stateSize(m, spec))
+        # where [qpos, qvel] sits in a snapshot: the components are stored in the order of their bits
+        start = mujoco.mj_stateSize(m, spec & (int(mujoco.mjtState.mjSTATE_QPOS) - 1))
+        self._x_in_snapshot = slice(start, start + self.n)
+
+    _VIEWS = ("_qpos", "_qvel", "_ctrl", "_warnings", "_saved", "_x_in_snapshot", "_spec_int")
+
+    def __getstate__(self):
+        return {k: v for k, v in self.__dict__.items() if k not in self._VIEWS}
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+        self._bind_views()
 
     # -- views
     @property
@@ -224,7 +268,7 @@ class MujocoPlant(Plant):
 
     @property
     def state(self) -> np.ndarray:
-        return np.concatenate([self._data.qpos, self._data.qvel])
+        return np.concatenate((self._qpos, self._qvel))
 
     @property
     def time(self) -> float:
@@ -248,30 +292,45 @@ class MujocoPlant(Plant):
             if self._controller is None:
                 raise ValueError("control is required (or step inside `with plant.controlled_by(policy)`)")
             return self._controller.step()
-        u = check_vector(u, self.m, "control")
-        saved = self.snapshot()
-        self._data.ctrl[:] = u
+        if not is_finite_vector(u, self._shape_m):
+            u = check_vector(u, self.m, "control")
+        saved = self._saved
+        mujoco.mj_getState(self._model, self._data, saved, self._spec_int)  # = self.snapshot(), into a reused buffer
+        self._ctrl[:] = u
         try:
-            self.advance()
+            return self._advance(saved)
         except PlantDiverged:
             self.restore(saved)
             raise
-        return self.state
 
     def advance(self) -> None:
         """Run one sample (``substeps`` mj_step calls) with the current ctrl; PlantDiverged on blow-up.
 
         On divergence the data is left as MuJoCo left it; :meth:`step` restores it."""
-        m, d = self._model, self._data
-        t0, x0 = float(d.time), self.state
-        before = [d.warning[i].number for i in _BAD_WARNINGS.values()]
-        for _ in range(self.substeps):
+        self._advance()
+
+    def _advance(self, pre: np.ndarray | None = None) -> np.ndarray:
+        """:meth:`advance`, returning the new state [qpos, qvel] (a new array).  ``pre``: a snapshot
+        of the data taken just before (where the error reads the pre-step state from), or None."""
+        m, d, w = self._model, self._data, self._warnings
+        t0 = d.time
+        x0 = self.state if pre is None else None
+        before = w.tolist()
+        if self.substeps == 1:
             mujoco.mj_step(m, d)
-        after = [d.warning[i].number for i in _BAD_WARNINGS.values()]
-        flagged = [name for name, b, a in zip(_BAD_WARNINGS, before, after) if a > b]
-        if flagged or _runaway(self.state):
-            why = f"MuJoCo flagged {', '.join(flagged)} (and reset the data)" if flagged else f"state {self.state}"
-            raise PlantDiverged(f"MuJoCo step diverged at t={t0:.4f} s (ctrl={np.array(d.ctrl)}): {why}", x0, t0)
+        else:
+            for _ in range(self.substeps):
+                mujoco.mj_step(m, d)
+        after = w.tolist()
+        v = self._qpos.tolist() + self._qvel.tolist()  # plain floats: the test, then the state (exact)
+        x = np.array(v)
+        if after != before or not (v and _bounded(v)):
+            flagged = [name for name, i in zip(_BAD_WARNINGS, self._bad_idx) if after[i] > before[i]]
+            if flagged or _runaway(x):
+                why = f"MuJoCo flagged {', '.join(flagged)} (and reset the data)" if flagged else f"state {x}"
+                x0 = pre[self._x_in_snapshot].copy() if x0 is None else x0
+                raise PlantDiverged(f"MuJoCo step diverged at t={float(t0):.4f} s (ctrl={np.array(d.ctrl)}): {why}", x0, float(t0))
+        return x
 
     def snapshot(self) -> np.ndarray:
         """The full integration state (qpos, qvel, act, time, ctrl, warmstart, ...)."""
@@ -302,7 +361,8 @@ class MujocoPlant(Plant):
         raises PlantDiverged with the data restored to the pre-step state."""
         if self._controller is not None:
             raise RuntimeError("this plant is already controlled by a callback")
-        with control_callback(self._model, self._data, policy, advance=self.advance) as cb:
+        saved = self._saved  # the callback saves the pre-step state here; _advance reads it on an error
+        with control_callback(self._model, self._data, policy, advance=lambda: self._advance(saved), state_buffer=saved) as cb:
             self._controller = cb
             try:
                 yield cb
