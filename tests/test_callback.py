@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from lhl_mujoco import ARM_XML
+from lhl_mujoco.errors import PlantDiverged
 from lhl_mujoco.plants.callback import control_callback, installed
 from lhl_mujoco.plants.plant import MujocoPlant
 
@@ -106,7 +107,7 @@ def test_exception_in_the_with_body_still_removes_the_callback():
     plant = MujocoPlant()
     with pytest.raises(ZeroDivisionError):
         with plant.controlled_by(CountingPolicy()):
-            1 / 0
+            raise ZeroDivisionError("in the body")
     assert mujoco.get_mjcb_control() is None
 
 
@@ -164,3 +165,83 @@ def test_conftest_guard_catches_and_clears_a_leaked_callback(pytester):
     outcome.assert_outcomes(passed=2, errors=1)
     outcome.stdout.fnmatch_lines(["*left a MuJoCo control callback installed*"])
     assert mujoco.get_mjcb_control() is None
+
+
+def test_divergence_inside_the_callback_route_keeps_the_last_good_state():
+    """A blow-up under the callback: PlantDiverged with the pre-step state and time (read from the
+    snapshot the callback shares with the plant), the data restored, as on the data.ctrl route."""
+    plant = MujocoPlant(x0=X0)
+    calls = []
+
+    def policy(t, x):
+        calls.append(t)
+        return np.array([1.0, 1.0]) if len(calls) < 3 else np.array([1e300, 1e300])
+
+    with plant.controlled_by(policy) as cb:
+        cb.step()
+        cb.step()
+        good, t = plant.state, plant.time
+        with pytest.raises(PlantDiverged, match="diverged") as info:
+            cb.step()
+    assert np.array_equal(plant.state, good) and plant.time == t
+    assert np.array_equal(info.value.state, good) and info.value.time == t
+    assert not installed()
+
+
+def test_state_buffer_is_checked():
+    plant = MujocoPlant()
+    with pytest.raises(ValueError, match="state_buffer"):
+        control_callback(plant.model, plant.data, lambda t, x: np.zeros(2), state_buffer=np.zeros(3))
+
+
+class _NoTrace:
+    """The same controller seen through a learn() without ``trace=``: rollout's dict route."""
+
+    def __init__(self, ctrl):
+        self._c = ctrl
+        self.Q, self.R = ctrl.Q, ctrl.R
+
+    def act(self, x, xd, xd_next=None):
+        return self._c.act(x, xd, xd_next)
+
+    def learn(self, x, xd, u, x_next, xd_next):
+        return self._c.learn(x, xd, u, x_next, xd_next)
+
+    def task_switch(self):
+        self._c.task_switch()
+
+
+def _records_equal(a, b):
+    from lhl_mujoco.runs.record import OPTIONAL_TRACES
+
+    for f in ("x", "xd", "u", "cost", "task") + OPTIONAL_TRACES:
+        assert np.array_equal(getattr(a, f), getattr(b, f), equal_nan=True), f
+    assert a.diverged_at == b.diverged_at and a.meta == b.meta
+
+
+@pytest.mark.parametrize("preset, steps", [("stable", (120, 120, 120)), ("paper-hybrid", (60, 60, 60))])
+def test_rollout_routes_record_the_same_bits(preset, steps):
+    """rollout's lean loop: learn(..., trace=) and the returned dict, data.ctrl and the callback,
+    give the same trajectories and traces bit for bit (paper-hybrid also diverges, at the same
+    step with the same reason); every trace is recorded."""
+    from lhl_mujoco.core.controller import LHLController
+    from lhl_mujoco.core.presets import get_preset
+    from lhl_mujoco.runs.rollout import rollout
+    from lhl_mujoco.runs.schedule import paper_multitask
+
+    sched = paper_multitask(steps)
+    cfg = get_preset(preset)
+    recs = []
+    for wrap, cb in ((False, False), (True, False), (False, True), (True, True)):
+        plant = MujocoPlant()
+        ctrl = LHLController(cfg, plant.n, plant.m, plant.input_matrix, 0)
+        recs.append(rollout(plant, _NoTrace(ctrl) if wrap else ctrl, sched, callback_route=cb))
+    for r in recs[1:]:
+        _records_equal(recs[0], r)
+    r = recs[0]
+    valid = r.valid_steps
+    assert valid > 0
+    for name in ("td", "critic_norm", "actor_norm", "replay_rank", "inner_iterations", "u_tilde", "feedforward"):
+        assert np.all(np.isfinite(getattr(r, name)[:valid])), name
+    if preset == "paper-hybrid":
+        assert r.diverged_at is not None and r.meta["divergence_reason"]

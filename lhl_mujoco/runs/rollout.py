@@ -9,12 +9,22 @@ runaway state, a diverged controller, a plant that blew up) ends the run early w
 from __future__ import annotations
 
 import contextlib
+import inspect
+import math
 
 import numpy as np
 
 from lhl_mujoco.core.problem import PAPER_X0, stage_cost
 from lhl_mujoco.errors import DIVERGED
 from lhl_mujoco.runs.record import Record
+
+
+def _takes_trace(learn) -> bool:
+    """Whether ``learn`` accepts ``trace=`` (LHLController.learn does; a user's learner may not)."""
+    try:
+        return "trace" in inspect.signature(learn).parameters
+    except (TypeError, ValueError):
+        return False
 
 
 def rollout(plant, controller, schedule, x0=None, *, label: str = "", seed: int = 0, progress=None,
@@ -45,29 +55,63 @@ def rollout(plant, controller, schedule, x0=None, *, label: str = "", seed: int 
     diverged_at = None
     reason = None
     learn = getattr(controller, "learn", None)
-    switch = set(schedule.switch_steps)
+    act = controller.act
+    task_switch = getattr(controller, "task_switch", None)
+    switch = sorted(s for s in set(schedule.switch_steps) if 0 <= s < K)
+    next_switch = switch.pop(0) if switch else -1
+    # per-step row views made once (indexing a 2-D array builds a new view every time)
+    xd_rows, xdn_rows = list(xd[:K]), list(xd_next[:K])
+    isfinite = math.isfinite
+    lim = divergence_state
+    k = 0
+    put = None
+    if learn is not None and _takes_trace(learn):
+        def put(E, u_tilde, iterations, critic_norm, actor_norm, replay_rank, replay_sigma_min, feedforward):
+            # learn(..., trace=put): the diagnostics of step k straight into the record's arrays
+            td[k] = E
+            ut[k] = u_tilde
+            ff[k] = feedforward
+            cn[k] = critic_norm
+            an[k] = actor_norm
+            rank[k] = replay_rank
+            smin[k] = replay_sigma_min
+            iters[k] = iterations
     stack = contextlib.ExitStack()
     cb = None
+    xdk = xdn = None
     if callback_route:
         if not hasattr(plant, "controlled_by"):
             raise ValueError(f"callback_route needs a MuJoCo plant, got {type(plant).__name__}")
         # the controller runs inside mj_step as MuJoCo's control callback, latched per sample
-        cb = stack.enter_context(plant.controlled_by(lambda t, x: controller.act(x, xd[k], xd_next[k])))
+        cb = stack.enter_context(plant.controlled_by(lambda t, x: act(x, xdk, xdn)))
+    x = X[0]
     with stack:
             for k in range(K):
-                if k in switch and hasattr(controller, "task_switch"):
-                    controller.task_switch()
+                xdk, xdn = xd_rows[k], xdn_rows[k]
+                if k == next_switch:
+                    next_switch = switch.pop(0) if switch else -1
+                    if task_switch is not None:
+                        task_switch()
                 try:
                     if cb is not None:
                         X[k + 1] = cb.step()
                         U[k] = cb.last_control
+                        u = U[k]
                     else:
-                        U[k] = controller.act(X[k], xd[k], xd_next[k])
-                        X[k + 1] = plant.step(U[k])
-                    if not np.all(np.isfinite(X[k + 1])) or np.max(np.abs(X[k + 1])) > divergence_state:
-                        raise FloatingPointError(f"state left |x| <= {divergence_state:g}: {X[k + 1]}")
-                    if learn is not None:
-                        d = learn(X[k], xd[k], U[k], X[k + 1], xd_next[k])
+                        U[k] = act(x, xdk, xdn)
+                        u = U[k]
+                        X[k + 1] = plant.step(u)
+                    x1 = X[k + 1]
+                    # the numpy test decides; a sufficient one on plain floats goes first (~0.4 us
+                    # against ~4 us): a finite sum has no NaN/inf term, then max/min bound every entry
+                    v = x1.tolist()
+                    if not (isfinite(sum(v)) and max(v) <= lim and min(v) >= -lim) and (
+                            not np.all(np.isfinite(x1)) or np.max(np.abs(x1)) > lim):
+                        raise FloatingPointError(f"state left |x| <= {divergence_state:g}: {x1}")
+                    if put is not None:
+                        learn(x, xdk, u, x1, xdn, trace=put)
+                    elif learn is not None:
+                        d = learn(x, xdk, u, x1, xdn)
                         td[k] = d["td"]
                         ut[k] = d["u_tilde"]
                         ff[k] = d["feedforward"]
@@ -79,6 +123,7 @@ def rollout(plant, controller, schedule, x0=None, *, label: str = "", seed: int 
                     X[k + 1:] = np.nan
                     U[k:] = np.nan
                     break
+                x = x1
                 if progress is not None:
                     progress(1)
     e = X[:-1] - xd[:-1]
