@@ -327,7 +327,7 @@ def test_claims_table_known_reductions():
     np.testing.assert_allclose(c["total_cost_reduction"]["values"], want_total)
     assert c["total_cost_reduction"]["mean"] == pytest.approx(np.mean(want_total))
     md = M.claims_markdown(t)
-    assert "task3_rms_reduction" in md and "44 %" in md and "3/3" in md
+    assert "| task-3 RMS reduction | 44 % | 50.0 ± 0.0 % (n = 3) |" in md and "3/3" in md and "task3_rms_reduction" not in md
     json.dumps(t, allow_nan=False)
 
 

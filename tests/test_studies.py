@@ -34,7 +34,8 @@ def test_run_directory_has_every_file(lifelong_run):
     frames = mediapy.read_video(str(video))
     assert frames.shape[0] > 10 and frames.std() > 5
     report = (out / "report.md").read_text()
-    assert "task3_rms_reduction" in report and "| 44 % |" in report
+    assert "| task-3 RMS reduction | 44 % |" in report and "(n = 2)" in report
+    assert "**Warning.** Only 2 seeds" in report  # fewer than 3 seeds: the report says the spread means nothing
     # the deviation catalogue travels with the run directory, and the report links into it
     assert (out / "deviations.md").is_file() and "](deviations.md#d12-" in report
 
@@ -197,3 +198,10 @@ def _with_handler(parser, cmd, handler):
     for action in parser._subparsers._group_actions:
         action.choices[cmd].set_defaults(handler=handler)
     return parser
+
+
+def test_seed_warning_threshold():
+    from lhl_mujoco.analysis.report import seed_warning
+
+    assert "Only 1 seed:" in seed_warning(1) and "n = 1" in seed_warning(1)
+    assert seed_warning(2) and seed_warning(3) is None and seed_warning(10) is None

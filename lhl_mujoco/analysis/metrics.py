@@ -493,16 +493,35 @@ def _fmt(v, spec=".1f"):
     return "n/a" if v is None else format(v, spec)
 
 
+#: The paper's three claims, in words.
+CLAIM_NAMES = {
+    "task3_rms_reduction": "task-3 RMS reduction",
+    "task3_cost_reduction": "task-3 cost reduction",
+    "total_cost_reduction": "total cost reduction",
+}
+
+
 def claims_markdown(table: dict) -> str:
-    """A Markdown table of ``claims_table``'s result."""
+    """A Markdown table of :func:`claims_table`'s result, one row per claim in words.
+
+    Parameters
+    ----------
+    table : dict
+        The output of :func:`claims_table`.
+
+    Returns
+    -------
+    str
+        The table; each measured cell carries its n (paired seeds).
+    """
     lines = [
-        f"| claim ({table['method']} vs {table['baseline']}) | paper | measured mean ± sd (%) | reduction of means (%) | improved seeds | diverged (method / baseline) |",
+        f"| claim (`{table['method']}` vs `{table['baseline']}`) | paper | measured, mean ± sd over paired seeds | reduction of the means | seeds improved | diverged (method / baseline) |",
         "|---|---|---|---|---|---|",
     ]
     for key, c in table["claims"].items():
         lines.append(
-            f"| {key} | {_fmt(c['paper_percent'], '.0f')} % | {_fmt(c['mean'])} ± {_fmt(c['sd'])} | "
-            f"{_fmt(c['reduction_of_means'])} | {c['n_improved']}/{c['n']} | "
+            f"| {CLAIM_NAMES.get(key, key)} | {_fmt(c['paper_percent'], '.0f')} % | {_fmt(c['mean'])} ± {_fmt(c['sd'])} % (n = {c['n']}) | "
+            f"{_fmt(c['reduction_of_means'])} % | {c['n_improved']}/{c['n']} | "
             f"{len(c['diverged_seeds']['method'])} / {len(c['diverged_seeds']['baseline'])} |"
         )
     return "\n".join(lines)

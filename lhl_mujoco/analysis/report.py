@@ -172,9 +172,22 @@ def _faster(c) -> str:
 
 
 def _pm(s, spec=".3f"):
+    """``mean ± sd (n = N)``: every spread in the report says how many seeds it is over."""
     if not s or s.get("mean") is None:
         return "n/a"
-    return f"{s['mean']:{spec}} ± {s['sd']:{spec}}"
+    return f"{s['mean']:{spec}} ± {s['sd']:{spec}} (n = {s['n']})"
+
+
+#: Fewer seeds than this and a mean ± sd says nothing about the spread.
+MIN_SEEDS = 3
+
+
+def seed_warning(n_seeds: int) -> str | None:
+    """The warning a report (and the CLI) prints when a study has fewer than :data:`MIN_SEEDS` seeds."""
+    if n_seeds >= MIN_SEEDS:
+        return None
+    return (f"Only {n_seeds} seed{'s' if n_seeds != 1 else ''}: every ± below is over n = {n_seeds}, which says nothing about the "
+            f"spread between seeds, and one seed can point either way. Run with --seeds 5 or more before reading a comparison.")
 
 
 def build_report(result: StudyResult, metrics: dict, figs: list, video: str | None, out=None) -> str:
@@ -182,10 +195,13 @@ def build_report(result: StudyResult, metrics: dict, figs: list, video: str | No
     seeds = metrics["seeds"]
     v = metrics["versions"]
     L = [f"# LHL-OAT on the MuJoCo arm: {result.kind} study", ""]
+    warn = seed_warning(len(seeds))
+    if warn:
+        L += [f"> **Warning.** {warn}", ""]
     if metrics.get("command"):
         L += ["Reproduce with:", "", f"    {metrics['command']}", ""]
     L += [f"Plant `{opts.get('plant', 'mujoco')}`, seeds {seeds}, lhl_mujoco {v['lhl_mujoco']}, mujoco {v['mujoco']}.",
-          "Every known departure from the paper is listed in docs/deviations.md; the ones in effect for each controller are linked at the end.", ""]
+          "Every known departure from the paper is listed in deviations.md (in this directory); the ones in effect for each controller are marked at the end.", ""]
     if result.kind == "lifelong":
         clock = "restarted at each task's onset" if opts.get("restart_clock", True) else "global, as printed"
         L += [f"Reference clock: **{clock}**. As printed, eq (41) uses the global time, so by k = 3000 the reference has "
@@ -200,7 +216,7 @@ def build_report(result: StudyResult, metrics: dict, figs: list, video: str | No
                   "Pairs where either side diverged are excluded (and counted).", ""]
         if entry.get("ablation_claims"):
             L += ["### Ablation against the same baseline", "",
-                  "| variant | task-3 RMS red. (%) | task-3 cost red. (%) | total cost red. (%) | seeds improved (task-3 RMS) |", "|---|---|---|---|---|"]
+                  "| variant | task-3 RMS reduction (%) | task-3 cost reduction (%) | total cost reduction (%) | seeds improved (task-3 RMS) |", "|---|---|---|---|---|"]
             for lab, t in entry["ablation_claims"].items():
                 c = t["claims"]
                 L.append(f"| {lab} | {_pm(c['task3_rms_reduction'], '.1f')} | {_pm(c['task3_cost_reduction'], '.1f')} | "
