@@ -22,8 +22,8 @@ ALLOWED = {
     "envs": {"core", "plants", "runs"},
     "cli": {"core", "backends", "plants", "runs", "analysis", "envs"},
 }
-#: The one place the numpy core hands a step to a compiled backend (the backend contract).
-LAZY_OK = {("core/controller.py", "lhl_mujoco.backends.numba_step")}
+#: Lazy imports across layers allowed (the numpy core hands its step to a backend without importing one).
+LAZY_OK: set = set()  # none: core never imports a backend; runs attach one (lhl_mujoco.backends.attach)
 
 
 def _modules():

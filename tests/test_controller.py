@@ -3,9 +3,9 @@ import pytest
 
 from lhl_mujoco.core.config import ControllerConfig, CriticConfig
 from lhl_mujoco.core.controller import LHLController
+from lhl_mujoco.core.presets import PRESETS, get_preset
 from lhl_mujoco.errors import ControllerDiverged
 from lhl_mujoco.plants.plant import AnalyticPlant, MujocoPlant
-from lhl_mujoco.core.presets import PRESETS, get_preset
 from lhl_mujoco.runs.rollout import rollout
 from lhl_mujoco.runs.schedule import paper_multitask, single_task
 
@@ -152,7 +152,7 @@ def test_diverged_controller_raises_with_step():
     plant, ctrl = make("stable")
     ctrl.w_c[:] = np.nan
     with pytest.raises(ControllerDiverged, match="NaN"):
-        ctrl._check_divergence()
+        ctrl.check_divergence()
 
 
 def test_stable_preset_on_the_mujoco_arm_beats_u0_and_stays_bounded():

@@ -6,11 +6,13 @@ import warnings
 import numpy as np
 import pytest
 
-from lhl_mujoco.runs.bench import BENCH_OVERRIDES
+from lhl_mujoco import backends
+from lhl_mujoco.backends import attach
 from lhl_mujoco.core.controller import LHLController
-from lhl_mujoco.plants.plant import AnalyticPlant
 from lhl_mujoco.core.presets import get_preset
 from lhl_mujoco.core.replay import ReplayBuffer
+from lhl_mujoco.plants.plant import AnalyticPlant
+from lhl_mujoco.runs.bench import BENCH_OVERRIDES
 from lhl_mujoco.runs.schedule import single_task
 
 PH = BENCH_OVERRIDES["paper-hybrid"]
@@ -41,13 +43,15 @@ VARIANTS = {
 }
 
 
+def _build(cfg, be, seed=0, plant=None):
+    plant = plant or AnalyticPlant()
+    return attach(LHLController(cfg, plant.n, plant.m, plant.input_matrix, seed), be)
+
+
 def _pair(preset, ov, seed=3):
-    plant = AnalyticPlant()
-    out = []
-    for be in ("numpy", "numba"):
-        cfg = get_preset(preset).replace(backend=be, **ov)
-        out.append(LHLController(cfg, plant.n, plant.m, plant.input_matrix, seed))
-    assert out[0]._fast is None and out[1]._fast is not None
+    cfg = get_preset(preset).replace(**ov)
+    out = [_build(cfg, be, seed) for be in ("numpy", "numba")]
+    assert out[0].backend_step is None and out[1].backend_step is not None and out[1].backend == "numba"
     return out
 
 
@@ -126,7 +130,7 @@ def test_closed_loop_300_steps(preset, ov):
     traj = []
     for be in ("numpy", "numba"):
         plant = AnalyticPlant()
-        ctrl = LHLController(get_preset(preset).replace(backend=be, **ov), plant.n, plant.m, plant.input_matrix, 0)
+        ctrl = _build(get_preset(preset).replace(**ov), be, 0, plant)
         x = plant.reset(np.array([0.0, 1.0, 1.0, 0.0]))
         xs, us = [x], []
         for k in range(300):
@@ -155,17 +159,17 @@ def test_checkpoint_crosses_backends(tmp_path, preset, ov):
     rng = np.random.default_rng(1)
     data = [tuple(rng.uniform(-1, 1, 4) for _ in range(4)) + (rng.uniform(-2, 2, 2),) for _ in range(40)]
     for save_be, load_be in (("numpy", "numba"), ("numba", "numpy")):
-        a = LHLController(get_preset(preset).replace(backend=save_be, **ov), plant.n, plant.m, plant.input_matrix, 2)
+        a = _build(get_preset(preset).replace(**ov), save_be, 2, plant)
         for x, xd, x1, xd1, u in data[:20]:
             a.act(x, xd)
             a.learn(x, xd, u, x1, xd1)
         path = a.save(tmp_path / f"{save_be}.npz")
         b = LHLController.load(path, plant.input_matrix)
-        assert b.config.backend == save_be
+        assert b.backend == "numpy" and "backend" not in b.config.to_dict()  # the backend is not saved
         # the same state, continued under the other backend
-        c = LHLController(b.config.replace(backend=load_be), plant.n, plant.m, plant.input_matrix, 2)
+        c = _build(b.config, load_be, 2, plant)
         c.load_state_dict({**b.state_dict()})
-        assert (c._fast is not None) == (load_be == "numba")
+        assert (c.backend_step is not None) == (load_be == "numba")
         for x, xd, x1, xd1, u in data[20:]:
             _close(a.act(x, xd), c.act(x, xd), 1e-10, "act after load")
             da, dc = a.learn(x, xd, u, x1, xd1), c.learn(x, xd, u, x1, xd1)
@@ -174,23 +178,49 @@ def test_checkpoint_crosses_backends(tmp_path, preset, ov):
 
 
 def test_unsupported_option_falls_back_with_warning():
-    from lhl_mujoco.backends import numba_step as fast
-
-    cfg = get_preset("paper-lifelong").replace(backend="numba")  # MLP critic with EWC
-    fast._WARNED.clear()
-    plant = AnalyticPlant()
+    cfg = get_preset("paper-lifelong")  # MLP critic with EWC
+    assert backends.unsupported("numba", cfg) == ["critic.ewc=True with critic.kind='mlp' (hidden-layer Fisher by backpropagation)"]
+    assert backends.unsupported("numpy", cfg) == []
+    backends._WARNED.clear()
     with pytest.warns(RuntimeWarning, match="critic.ewc"):
-        c = LHLController(cfg, plant.n, plant.m, plant.input_matrix, 0)
-    assert c._fast is None
+        c = _build(cfg, "numba")
+    assert c.backend_step is None and c.backend == "numpy"
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # one-time: no second warning
-        LHLController(cfg, plant.n, plant.m, plant.input_matrix, 0)
+        _build(cfg, "numba")
+    # every reason is named, from the one declaration (numba_step.unsupported)
+    two = cfg.replace(**{"actor.pi_ridge": 2.0})
+    assert len(backends.unsupported("numba", two)) == 2
 
 
-def test_backend_validated():
-    with pytest.raises(ValueError, match="backend"):
-        get_preset("stable").replace(backend="cuda")
-    assert get_preset("stable").backend == "numpy"
+def test_backend_is_a_run_option_not_a_config_key():
+    from lhl_mujoco.core.config import ControllerConfig
+    from lhl_mujoco.runs.spec import RunSpec
+
+    with pytest.raises(ValueError, match="run option"):
+        get_preset("stable").replace(backend="numba")
+    with pytest.raises(ValueError, match="unknown backend"):
+        attach(LHLController(get_preset("stable"), 4, 2, AnalyticPlant().input_matrix), "cuda")
+    with pytest.raises(ValueError, match="unknown backend"):
+        RunSpec(label="s", controller="stable", backend="cuda")
+    assert RunSpec(label="s", controller="stable").backend == "numba"  # fast by default
+    # a config saved with the old backend field still loads (the key is dropped)
+    d = get_preset("stable").to_dict()
+    assert "backend" not in d
+    assert ControllerConfig.from_dict(dict(d, backend="numba")) == get_preset("stable")
+    assert LHLController(get_preset("stable"), 4, 2, AnalyticPlant().input_matrix).backend == "numpy"
+
+
+def test_run_spec_records_the_backend_that_ran():
+    from lhl_mujoco.runs.spec import RunSpec, run_spec
+
+    backends._WARNED.clear()
+    for ctrl, be, ran in (("stable", "numba", "numba"), ("stable", "numpy", "numpy"), ("u0", "numba", "numpy")):
+        rec = run_spec(RunSpec(label="s", controller=ctrl, cost_preset="stable", plant="analytic", steps=(20,), backend=be))
+        assert rec.meta["backend"] == ran
+    with pytest.warns(RuntimeWarning, match="critic.ewc"):
+        rec = run_spec(RunSpec(label="s", controller="paper-lifelong", plant="analytic", steps=(5,), backend="numba"))
+    assert rec.meta["backend"] == "numpy"
 
 
 def test_divergence_and_bad_input_same_errors():
@@ -298,7 +328,7 @@ def test_compiled_path_converts_lists_float32_and_strided_inputs():
     """The compiled entry points trust their argument types, so act() / learn() must convert
     whatever they are given: lists, float32 and non-contiguous views give the float64 result."""
     c1 = _pair("stable", WELL)[1]
-    c0 = LHLController(c1.config, 4, 2, AnalyticPlant().input_matrix, 3)  # a second numba controller
+    c0 = _build(c1.config, "numba", 3)  # a second numba controller
     rng = np.random.default_rng(4)
     for k in range(12):
         x, xd, x1, xd1 = (rng.uniform(-1, 1, 4).astype(np.float32).astype(np.float64) for _ in range(4))
@@ -327,7 +357,7 @@ def test_deepcopy_of_a_compiled_controller_continues_identically(preset, ov):
         a.act(x, xd)
         a.learn(x, xd, u, x1, xd1)
     b = copy.deepcopy(a)
-    assert b._fast is not None and b.w_c is not a.w_c
+    assert b.backend_step is not None and b.w_c is not a.w_c and b.backend_step.st is b.state
     for x, xd, x1, xd1, u in data[20:]:
         _close(a.act(x, xd), b.act(x, xd), 0.0, "act of the copy")
         _close(a.learn(x, xd, u, x1, xd1)["td"], b.learn(x, xd, u, x1, xd1)["td"], 0.0, "td of the copy")
@@ -371,3 +401,53 @@ def test_full_rank_gate_checks_every_step():
         ta, tb = _traces(a), _traces(b)
         assert np.array_equal(ta, tb)
         _state_close(a, b, 0.0)
+
+
+SCENARIO = """
+name = "be"
+seeds = [0]
+{top}
+[plant]
+engine = "analytic"
+[controller]
+preset = "stable"
+{ctrl}
+[[task]]
+reference = "sinusoid"
+steps = 30
+"""
+
+
+def test_scenario_backend_key_and_cli_option(tmp_path):
+    from lhl_mujoco.cli import main
+    from lhl_mujoco.errors import ScenarioError
+    from lhl_mujoco.runs.scenario import load_scenario, scenario_specs
+
+    def load(top="", ctrl=""):
+        p = tmp_path / "s.toml"
+        p.write_text(SCENARIO.format(top=top, ctrl=ctrl))
+        return p, load_scenario(p)
+
+    _, sc = load()
+    assert {s.backend for s in scenario_specs(sc)[0]} == {"numba"}  # fast by default
+    _, sc = load(top='backend = "numpy"')
+    assert {s.backend for s in scenario_specs(sc)[0]} == {"numpy"}
+    p, sc = load(ctrl='backend = "numpy"')
+    assert {s.backend for s in scenario_specs(sc)[0]} == {"numpy"}
+    assert {s.backend for s in scenario_specs(sc, backend="numba")[0]} == {"numba"}  # --backend wins
+    with pytest.raises(ScenarioError, match="controller.backend"):
+        load(ctrl='backend = "cuda"')
+    with pytest.raises(ScenarioError, match="twice"):
+        load(top='backend = "numpy"', ctrl='backend = "numba"')
+    p, _ = load(ctrl='backend = "numpy"')
+    assert main(["run", str(p), "--out", str(tmp_path / "out"), "--no-video", "--quiet", "--workers", "1", "--backend", "numba"]) == 0
+
+
+def test_studies_pass_the_backend_to_every_spec():
+    from lhl_mujoco.runs.studies import build_specs
+
+    for be in ("numpy", "numba"):
+        specs, _ = build_specs("hybrid", ["stable"], [0], plant="analytic", steps=(10,), backend=be)
+        assert {s.backend for s in specs} == {be}
+        assert all("backend" not in dict(s.overrides) for s in specs)
+    assert {s.backend for s in build_specs("lifelong", ["stable"], [0])[0]} == {"numba"}

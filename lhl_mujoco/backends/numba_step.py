@@ -1,4 +1,4 @@
-"""Numba kernels for the controller's hot path (``ControllerConfig.backend = 'numba'``).
+"""Numba kernels for the controller's hot path: the ``numba`` backend (``lhl_mujoco.backends``).
 
 The numpy code in controller.py / laws.py / networks.py / replay.py is the readable reference;
 this module fuses one controller step into a few compiled loops, because at these sizes
@@ -37,19 +37,21 @@ multiply-adds in the dot products and a different (equally backward-stable) Chol
 agree to ~cond(M) * eps relative per step (tests/test_fast.py checks 1e-10 per step on
 well-conditioned data, and closed loops at the accuracy the conditioning allows).
 
-What the kernels support is decided by :func:`unsupported`; anything else runs the numpy path
-(with a one-time warning naming the option).
+What the kernels support is declared in one place, :func:`unsupported`; for anything else
+:func:`lhl_mujoco.backends.attach` keeps the numpy path (with a one-time warning naming the options).
+
+The kernels read and write the controller's :class:`~lhl_mujoco.core.controller.ControllerState`
+(``ctrl.state``) through its public attributes; nothing here touches the controller's private ones.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
-import warnings
 
 import numpy as np
 from numba import njit, types
 from numba import typeof as numba_typeof
 from numba.experimental import structref
-
 
 ACT_CODES = {"sigmoid": 0, "tanh": 1, "linear": 2, "square": 3}
 _JIT = dict(cache=True, fastmath=False, error_model="numpy", nogil=True)
@@ -57,13 +59,12 @@ _JIT = dict(cache=True, fastmath=False, error_model="numpy", nogil=True)
 # index may be negative, and numba's wraparound of negative indices blocks LLVM's vectoriser).
 _U = np.uint64
 _JIT_LA = dict(_JIT, fastmath={"contract", "reassoc"})  # linear algebra: dot products in any order, fused multiply-adds
-_WARNED: set = set()
 
 
 # options the kernels implement; any other option set away from its default falls back to numpy
 _KNOWN = {
     "ControllerConfig": {"name", "gamma", "Q", "R", "kp", "kd", "policy", "u0_steps", "noise_std", "noise_steps",
-                         "noise_per_task", "critic", "actor", "divergence_state", "divergence_weights", "backend"},
+                         "noise_per_task", "critic", "actor", "divergence_state", "divergence_weights"},
     "CriticConfig": {"kind", "hidden", "activation", "input_bias", "init_range", "output_init_range", "law", "alpha_J",
                      "hidden_law", "B", "k_v", "inner_iterations", "inner_td", "replay", "replay_capacity",
                      "replay_tolerance", "replay_gate", "replay_rho", "lspe_eta", "lspe_delta", "ewc", "lambda_w",
@@ -74,31 +75,25 @@ _KNOWN = {
 }
 
 
-def unsupported(config) -> str:
-    """'' if the numba kernels cover this configuration, else the option that does not."""
-    import dataclasses
-
+def unsupported(config) -> list[str]:
+    """The options of ``config`` the numba kernels do not cover (empty: they cover it all).  The one
+    place the backend's limits are declared: :func:`lhl_mujoco.backends.attach` falls back on it."""
+    out = []
     for obj, prefix in ((config, ""), (config.critic, "critic."), (config.actor, "actor.")):
         known = _KNOWN[type(obj).__name__]
         default = type(obj)()
         for f in dataclasses.fields(obj):
             if f.name not in known and getattr(obj, f.name) != getattr(default, f.name):
-                return f"{prefix}{f.name}={getattr(obj, f.name)!r}"
-    cc, ac = config.critic, config.actor
+                out.append(f"{prefix}{f.name}={getattr(obj, f.name)!r}")
+    cc = config.critic
     if cc.kind == "mlp":
         if cc.law != "gradient":
-            return f"critic.law={cc.law!r} with critic.kind='mlp'"
+            out.append(f"critic.law={cc.law!r} with critic.kind='mlp'")
         if cc.ewc:
-            return "critic.ewc=True with critic.kind='mlp' (hidden-layer Fisher by backpropagation)"
+            out.append("critic.ewc=True with critic.kind='mlp' (hidden-layer Fisher by backpropagation)")
     elif cc.law != "lspe":
-        return f"critic.law={cc.law!r} with critic.kind='quadratic'"
-    return ""
-
-
-def warn_fallback(option: str):
-    if option not in _WARNED:
-        _WARNED.add(option)
-        warnings.warn(f"backend='numba' does not cover {option}; this controller runs the numpy path", RuntimeWarning, stacklevel=3)
+        out.append(f"critic.law={cc.law!r} with critic.kind='quadratic'")
+    return out
 
 
 _JITTER = np.array([10.0 ** -k for k in range(12, 0, -1)])  # laws.stable_cholesky's jitter ladder
@@ -828,7 +823,7 @@ def _lspe_critic(phi, dphi, L, w_c, Sff, Sfd, SfL, n_eff, rho, delta, eta, n_inn
     dinv = _inv_diag(Wk, scr[3 * p:4 * p])
     iters = 0
     prev = np.inf
-    for it in range(1 + n_inner):
+    for _it in range(1 + n_inner):
         if ewc_on:
             for i in range(p):
                 dw[i] = w_c[i] - anchor_c[i]
@@ -951,7 +946,6 @@ def learn_gradient_kernel(x, xd, u, x1, xd1, g, Q, R, R_inv, gamma, K0, residual
     0 literal, 1 normalised; ``use_replay``: replay the ``Xp, Xn, Lj`` samples in the laws.
     Returns (E0, L_utility, admit, critic_norm, actor_norm, status), status 0 ok, 2 diverged."""
     n = x.shape[0]
-    d = 2 * n
     X = _augmented(x, xd)
     X1 = _augmented(x1, xd1)
     L = _utility(X, n, u, Q, R)
@@ -1206,17 +1200,21 @@ def _c(a):
 class FastStep:
     """act() and learn() of an :class:`~lhl_mujoco.core.controller.LHLController` through the kernels.
 
-    It holds no learning state of its own: the kernels read the controller's current arrays
-    (weights, sums, buffer, Fisher, anchors) and update them in place, so checkpoints, task
-    switches and the numpy helpers (rank check, divergence messages) see one and the same state.
+    It holds no learning state of its own: the kernels read the arrays of ``ctrl.state`` (a
+    :class:`~lhl_mujoco.core.controller.ControllerState`: weights, sums, buffer, Fisher, anchors)
+    and update them in place, and the counters, rank and feed-forward are written back there, so
+    checkpoints, task switches and the numpy helpers (rank check, divergence messages) see one and
+    the same state.  Besides the state it reads only the controller's public constants (config,
+    network structure, K0, Q, R, g(x), the noise generator) and calls its public helpers.
 
     The references to those arrays and the per-controller constants are bound once into an
     :class:`ActorState` and a :class:`CriticState`; act() / learn() bind them again whenever the
-    controller may have replaced an array: after ``task_switch()`` / ``load_state_dict()`` (they
-    bump ``ctrl._epoch``) or when ``w_c``, ``W_a`` or the sums object were reassigned."""
+    state may have replaced an array: after ``task_switch()`` / ``load_state_dict()`` (they bump
+    ``state.epoch``) or when ``w_c``, ``W_a`` or the sums object were reassigned."""
 
     def __init__(self, ctrl):
         self.ctrl = ctrl
+        self.st = ctrl.state
         cfg = self.cfg = ctrl.config
         cc, ac = cfg.critic, cfg.actor
         d = ctrl.d
@@ -1225,10 +1223,10 @@ class FastStep:
         self.dummy2 = np.zeros((1, 1))
         self.dummy1 = np.zeros(1)
         # actor layers
-        self.nla = len(ctrl.afeat.weights)
+        self.nla = len(self.st.V_a)
         self.bias_a = bool(getattr(ctrl.afeat, "input_bias", False))
         self.acts_a = np.array([ACT_CODES[a] for a in ac.activation[: self.nla]] or [0], np.int64)
-        wa = [d + 1] + [V.shape[1] for V in ctrl.afeat.weights]
+        wa = [d + 1] + [V.shape[1] for V in self.st.V_a]
         self.Ha = np.zeros((self.nla + 1, max(wa)))
         self.Aa = np.zeros((max(self.nla, 1), max(wa)))
         self.form_a = {"frozen": -1, "literal": 0, "normalized": 1}[ac.hidden_law]
@@ -1253,13 +1251,13 @@ class FastStep:
             p = ctrl.cfeat.dim
             self.M, self.Wk = np.zeros((p, p)), np.zeros((p, p))
         else:
-            self.nlc = len(ctrl.cfeat.weights)
+            self.nlc = len(self.st.V_c)
             self.bias_c = bool(ctrl.cfeat.input_bias)
             self.acts_c = np.array([ACT_CODES[a] for a in cc.activation], np.int64)
-            wc = [d + 1] + [V.shape[1] for V in ctrl.cfeat.weights]
+            wc = [d + 1] + [V.shape[1] for V in self.st.V_c]
             self.Hc = np.zeros((self.nlc + 1, max(wc)))
             self.Ac = np.zeros((self.nlc, max(wc)))
-            cap = ctrl.buffer.capacity
+            cap = self.st.buffer.capacity
             self.Hp = np.zeros((cap, self.nlc + 1, max(wc)))
             self.Hn = np.zeros((cap, self.nlc + 1, max(wc)))
             self.form_c = {"frozen": -1, "literal": 0, "normalized": 1}[cc.hidden_law]
@@ -1290,11 +1288,12 @@ class FastStep:
         ci = np.array([nla, bias_a, self.residual, form_a, self.implicit, mode, cons, 0], np.int64)
         vnorm2 = -1.0  # frozen hidden layers (actor.hidden_law 'frozen'): their sum of squares, once
         if form_a < 0 and self.nla:
-            vs = [V for V in ctrl.afeat.weights]
+            vs = list(self.st.V_a)
             if all(np.all(np.isfinite(V)) and np.max(np.abs(V), initial=0.0) <= cfg.divergence_weights for V in vs):
                 vnorm2 = float(sum(float(np.sum(V * V)) for V in vs))
         cf = np.array([sign_a, alpha_u, error_clip, lam, k_v_a, vnorm2])
-        d, m, q = ctrl.d, ctrl.m, ctrl.W_a.shape[0]
+        st = self.st
+        d, m, q = ctrl.d, ctrl.m, st.W_a.shape[0]
         ascr = np.zeros(_actor_scratch_len(d, m, ctrl.n, q, d + 1))
         Lp = FWp = np.zeros((0, 0))
         if mode == 2:  # F_a, lambda_a and the anchor are fixed until the next task switch
@@ -1303,21 +1302,21 @@ class FastStep:
         self.ast = _new_actor_state(ctrl.K0, W_a, Va, acts_a, B_a, Ha, Aa, self.X, ci, cf, acc_a, F_a, W_star, ctrl.R, self.R_inv,
                               ascr, Lp, FWp)
         if self.lspe:
-            S, ew = ctrl.sums, ctrl.critic_ewc
+            S, ew = st.sums, st.critic_ewc
             ewc_on = ew.active and cc.lambda_w > 0
             g_dt = self._g_dt() if self._g_dt is not None else None
             self._plant_g = g_dt is None
             ci = np.array([self.quad_const, cc.inner_iterations, bool(cc.ewc), ewc_on], np.int64)
             cf = np.array([cfg.gamma, S.rho, cc.lspe_delta, cc.lspe_eta, cc.lambda_w, cfg.divergence_weights,
                            0.0 if g_dt is None else g_dt])
-            self.cst = _new_critic_state(ctrl.Q, self.iu0, self.iu1, ctrl.w_c, S.Sff, S.Sfd, S.SfL, ew.acc[0].sum, ew.fisher[0],
+            self.cst = _new_critic_state(ctrl.Q, self.iu0, self.iu1, st.w_c, S.Sff, S.Sfd, S.SfL, ew.acc[0].sum, ew.fisher[0],
                                    ew.anchors[0] if ewc_on else self.dummy1, self.M, self.Wk,
                                    self.g, ci, cf, np.zeros(critic_scratch_len(ctrl.d, len(self.iu0), ctrl.d + 1)))
         v, f = np.zeros(ctrl.n), np.zeros(ctrl.m)
         self._act = _direct(act_entry, self.ast, v, v, True, np.zeros((NOISE_BLOCK, ctrl.m)), 0, 1.0, f, f)
         if self.lspe:
             self._learn = _direct(learn_lspe_entry, self.ast, self.cst, v, v, f, v, v, 1.0, True, True, f)
-        self._key = (ctrl._epoch, ctrl.w_c, ctrl.W_a, ctrl.sums)
+        self._key = (st.epoch, st.w_c, st.W_a, st.sums)
 
     # copy.deepcopy / pickle: the structrefs and compiled entry points do not copy; the copy
     # binds its own on first use (its _key matches no controller state)
@@ -1327,15 +1326,16 @@ class FastStep:
         return {k: v for k, v in self.__dict__.items() if k not in self._UNBOUND}
 
     def __setstate__(self, state):
-        self.__dict__.update(state)
+        self.__dict__.update(state)  # st: the copy's own ControllerState (copied once, with the controller)
         self._key = (-1, None, None, None)
 
     def _actor_args(self, ctrl):
         ac = self.cfg.actor
-        Va = tuple(ctrl.afeat.weights) if self.nla else (self.dummy2,)
+        st = self.st
+        Va = tuple(st.V_a) if self.nla else (self.dummy2,)
         B_a = tuple(ctrl.B_a) if self.nla else (self.dummy2,)
-        ew = ctrl.actor_ewc
-        learn = bool(ctrl._actor_learns() and ac.alpha_u != 0)
+        ew = st.actor_ewc
+        learn = bool(ctrl.actor_learns() and ac.alpha_u != 0)
         prox = ac.consolidation and ac.consolidation_form == "proximal"
         lam = ew.lam[0]
         if ac.consolidation and not prox and ew.active and lam != 0.0:
@@ -1345,13 +1345,13 @@ class FastStep:
         else:
             mode = 0
         W_star = ew.anchors[0] if mode else self.dummy2
-        return (ctrl.W_a, Va, self.nla, self.acts_a, self.bias_a, self.Ha, self.Aa, B_a, self.sign_a, self.form_a,
+        return (st.W_a, Va, self.nla, self.acts_a, self.bias_a, self.Ha, self.Aa, B_a, self.sign_a, self.form_a,
                 learn, self._alpha_u, self._error_clip, self._cons, ew.acc[0].sum, mode,
                 ew.fisher[0], W_star, float(lam), self._k_v_a)
 
     def act(self, x, xd):
-        ctrl = self.ctrl
-        if ctrl._epoch != self._key[0] or ctrl.W_a is not self._key[2]:
+        ctrl, st = self.ctrl, self.st
+        if st.epoch != self._key[0] or st.W_a is not self._key[2]:
             self._bind()
         x = np.ascontiguousarray(x, np.float64)
         xd = np.ascontiguousarray(xd, np.float64)
@@ -1364,15 +1364,15 @@ class FastStep:
         if i == NOISE_BLOCK:
             i = self._draw_noise()
         self._nz_i = i + 1
-        kk = ctrl.task_k if self._noise_per_task else ctrl.k
+        kk = st.task_k if self._noise_per_task else st.k
         scale = self._noise_std if kk < self._noise_steps else 0.0
         sn = self._shape_n
-        st = self._act(self.ast, x, xd, ctrl.k < self._u0_steps, self._nz, i, scale, u, uh) if x.shape == sn and xd.shape == sn else 1
-        if st:
+        status = self._act(self.ast, x, xd, st.k < self._u0_steps, self._nz, i, scale, u, uh) if x.shape == sn and xd.shape == sn else 1
+        if status:
             if x.shape != self._shape_n or xd.shape != self._shape_n:
                 raise ValueError(f"state and reference must have shape ({ctrl.n},), got {x.shape} and {xd.shape}")
-            raise ValueError(f"state or reference contains NaN/inf at step {ctrl.k}: x={x}, x_d={xd}")
-        ctrl._last = {"feedforward": uh}
+            raise ValueError(f"state or reference contains NaN/inf at step {st.k}: x={x}, x_d={xd}")
+        st.feedforward = uh
         return u
 
     def _draw_noise(self) -> int:
@@ -1410,28 +1410,29 @@ class FastStep:
             raise ValueError(f"input_matrix(x) must return shape ({ctrl.n}, {ctrl.m}), got {g.shape}")
         return _c(g)
 
-    def learn(self, x, xd, u, x_next, xd_next) -> dict:
+    def learn(self, x, xd, u, x_next, xd_next, trace=None) -> dict | None:
+        """LHLController.learn: the diagnostics dict, or None after ``trace(*values)`` (DIAGNOSTICS order)."""
         if self.lspe:
-            return self._learn_lspe(x, xd, u, x_next, xd_next)
-        return self._learn_gradient(x, xd, u, x_next, xd_next)
+            return self._learn_lspe(x, xd, u, x_next, xd_next, trace)
+        return self._learn_gradient(x, xd, u, x_next, xd_next, trace)
 
-    def _learn_lspe(self, x, xd, u, x1, xd1) -> dict:
-        ctrl = self.ctrl
+    def _learn_lspe(self, x, xd, u, x1, xd1, trace=None) -> dict | None:
+        ctrl, st = self.ctrl, self.st
         key = self._key
-        if ctrl._epoch != key[0] or ctrl.w_c is not key[1] or ctrl.W_a is not key[2] or ctrl.sums is not key[3]:
+        if st.epoch != key[0] or st.w_c is not key[1] or st.W_a is not key[2] or st.sums is not key[3]:
             self._bind()
         c, f64, sn = np.ascontiguousarray, np.float64, self._shape_n
         x, xd, u, x1, xd1 = c(x, f64), c(xd, f64), c(u, f64), c(x1, f64), c(xd1, f64)
         if not (x.shape == sn and xd.shape == sn and x1.shape == sn and xd1.shape == sn and u.shape == self._shape_m):
             self._check_shapes(x, xd, u, x1, xd1)
-        k, tk = ctrl.k, ctrl.task_k
+        k, tk = st.k, st.task_k
         win = self._window
         learn = self._alpha_nz and (not win or win[0] <= tk < win[1])
         rank_now = k % self._rank_every == 0
         critic_on = self._critic_always or (self._noise_std > 0 and (tk if self._noise_per_task else k) < self._noise_steps)
         if self._plant_g:
             self.g[...] = self._g(x)
-        S = ctrl.sums
+        S = st.sums
         ut = np.empty(ctrl.m)
         E0, iters, n_eff, cn, an, status = self._learn(self.ast, self.cst, x, xd, u, x1, xd1, S.n_eff, critic_on, learn, ut)
         if status == 5:  # the kernel's own size check; the check above makes it unreachable
@@ -1447,30 +1448,32 @@ class FastStep:
                 cf[6] = dt
         S.n_eff = n_eff
         if critic_on and self._ewc_count:
-            ctrl.critic_ewc.acc[0].count += 1
+            st.critic_ewc.acc[0].count += 1
         if status == 1:
             raise np.linalg.LinAlgError("critic normal matrix is not positive definite even with jitter")
         if self._cons_count:
-            ctrl.actor_ewc.acc[0].count += 1
+            st.actor_ewc.acc[0].count += 1
         if rank_now:
-            ctrl._rank = ctrl.rank_check()  # the numpy reference (LAPACK), every rank_every steps
-        r = ctrl._rank
-        ff = ctrl._last.get("feedforward")
-        diag = {"td": E0, "u_tilde": ut, "inner_iterations": iters, "critic_norm": cn, "actor_norm": an,
-                "replay_rank": r[0], "replay_sigma_min": r[1],
-                "feedforward": ff if ff is not None else np.full(ctrl.m, np.nan)}
+            st.rank = ctrl.rank_check()  # the numpy reference (LAPACK), every rank_every steps
+        r = st.rank
+        ff = st.feedforward
+        ff = ff if ff is not None else np.full(ctrl.m, np.nan)
         if status == 2:
-            ctrl._check_divergence()
-        ctrl.k = k + 1
-        ctrl.task_k = tk + 1
-        return diag
+            ctrl.check_divergence()
+        st.k = k + 1
+        st.task_k = tk + 1
+        if trace is not None:
+            trace(E0, ut, iters, cn, an, r[0], r[1], ff)
+            return None
+        return {"td": E0, "u_tilde": ut, "inner_iterations": iters, "critic_norm": cn, "actor_norm": an,
+                "replay_rank": r[0], "replay_sigma_min": r[1], "feedforward": ff}
 
-    def _learn_gradient(self, x, xd, u, x_next, xd_next) -> dict:
-        ctrl, cfg = self.ctrl, self.cfg
+    def _learn_gradient(self, x, xd, u, x_next, xd_next, trace=None) -> dict | None:
+        ctrl, cfg, st = self.ctrl, self.cfg, self.st
         key = self._key
-        if ctrl._epoch != key[0] or ctrl.w_c is not key[1] or ctrl.W_a is not key[2] or ctrl.sums is not key[3]:
+        if st.epoch != key[0] or st.w_c is not key[1] or st.W_a is not key[2] or st.sums is not key[3]:
             self._bind()
-        k, tk = ctrl.k, ctrl.task_k
+        k, tk = st.k, st.task_k
         ut = np.empty(ctrl.m)
         win = self._window
         learn = self._alpha_nz and (not win or win[0] <= tk < win[1])
@@ -1487,37 +1490,34 @@ class FastStep:
             _paper_arm_g(x, dt, g)  # the paper arm's analytic g(x), compiled
         else:
             g = self._g(x)
-        buf = ctrl.buffer
+        buf = st.buffer
         Xp, Xn, Lj = buf.samples()
-        critic_on = not (getattr(cc, "learn_only_with_noise", False) and not ctrl._noise_active())
-        use_replay = cc.replay and buf.size > 0 and not (cc.replay_gate == "full-rank" and ctrl._rank[0] < ctrl.cfeat.dim)
+        critic_on = not (cc.learn_only_with_noise and not ctrl.noise_active())
+        use_replay = cc.replay and buf.size > 0 and not (cc.replay_gate == "full-rank" and st.rank[0] < ctrl.cfeat.dim)
         E0, Lu, admit, cn, an, status = learn_gradient_kernel(
             x, xd, u, x1, xd1, g, ctrl.Q, ctrl.R, self.R_inv, float(cfg.gamma), ctrl.K0, self.residual,
-            ctrl.w_c, tuple(ctrl.cfeat.weights), self.nlc, self.acts_c, self.bias_c, tuple(ctrl.B_c),
+            st.w_c, tuple(st.V_c), self.nlc, self.acts_c, self.bias_c, tuple(ctrl.B_c),
             float(cc.alpha_J), float(cc.k_v), self.form_c, int(cc.inner_iterations), cc.inner_td == "recompute", critic_on,
             bool(use_replay), Xp, Xn, Lj, bool(cc.replay), float(buf.tolerance), self.Hc, self.Ac, self.Hp, self.Hn,
             *actor, lim, ut)
         iters = 1 + cc.inner_iterations if critic_on else 0
         if admit:
-            i = buf.next_slot
-            buf.X_prev[i] = np.concatenate([x - xd, xd])
-            buf.X_now[i] = np.concatenate([x1 - xd1, xd1])
-            buf.L[i] = Lu
-            buf.next_slot = (i + 1) % buf.capacity
-            buf.size = min(buf.size + 1, buf.capacity)
-            buf.admitted += 1
+            buf.admit(np.concatenate([x - xd, xd]), np.concatenate([x1 - xd1, xd1]), Lu)
         if cfg.actor.consolidation:
-            ctrl.actor_ewc.acc[0].count += 1
+            st.actor_ewc.acc[0].count += 1
         if rank_now:
-            ctrl._rank = ctrl.rank_check()  # the numpy reference (LAPACK), every rank_every steps
+            st.rank = ctrl.rank_check()  # the numpy reference (LAPACK), every rank_every steps
         diag = {
             "td": float(E0), "u_tilde": ut, "inner_iterations": int(iters),
             "critic_norm": cn, "actor_norm": an,
-            "replay_rank": ctrl._rank[0], "replay_sigma_min": ctrl._rank[1],
-            "feedforward": ff if (ff := ctrl._last.get("feedforward")) is not None else np.full(ctrl.m, np.nan),
+            "replay_rank": st.rank[0], "replay_sigma_min": st.rank[1],
+            "feedforward": st.feedforward if st.feedforward is not None else np.full(ctrl.m, np.nan),
         }
         if status == 2:
-            ctrl._check_divergence()
-        ctrl.k += 1
-        ctrl.task_k += 1
+            ctrl.check_divergence()
+        st.k += 1
+        st.task_k += 1
+        if trace is not None:
+            trace(*diag.values())  # DIAGNOSTICS order
+            return None
         return diag

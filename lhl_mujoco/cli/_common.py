@@ -5,6 +5,7 @@ import argparse
 import time
 
 from lhl_mujoco.analysis.report import write_run
+from lhl_mujoco.backends import BACKENDS, DEFAULT_BACKEND
 from lhl_mujoco.core.presets import PRESETS
 
 
@@ -60,8 +61,9 @@ def add_run_options(p: argparse.ArgumentParser, default_out: str):
     p.add_argument("--plant", choices=("mujoco", "analytic"), default=None, help="MuJoCo physics (default) or the analytic model")
     p.add_argument("--no-video", action="store_true", help="skip the off-screen task-switch video")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.add_argument("--backend", choices=("numpy", "numba"), default=None,
-                   help="controller hot path: numpy (reference, default) or numba (compiled; stable ~25x, paper presets ~7x faster per step; the same arithmetic up to rounding, ~cond(M) * eps per step)")
+    p.add_argument("--backend", choices=tuple(BACKENDS), default=None,
+                   help=f"controller hot path: numba (compiled, the default: {DEFAULT_BACKEND}) or numpy (the reference); "
+                        "the same arithmetic up to rounding (~cond(M) * eps per step); options numba does not cover run numpy, with a warning")
 
 
 def finish(result, out, video, command):
@@ -72,7 +74,7 @@ def finish(result, out, video, command):
         claims = entry.get("claims")
         if claims:
             c = claims["claims"]
-            def f(k):
+            def f(k, c=c):
                 v = c[k]["mean"]
                 return "n/a" if v is None else f"{v:+.1f} %"
             print(f"  {fam}: {entry['method']} vs {entry['baseline']} (reductions, positive = lower): "

@@ -6,6 +6,7 @@ import sys
 from pathlib import Path
 
 from lhl_mujoco import __version__
+from lhl_mujoco.backends import DEFAULT_BACKEND
 from lhl_mujoco.cli._common import add_run_options, families, finish, steps_arg
 from lhl_mujoco.core.presets import get_preset
 from lhl_mujoco.runs.studies import default_workers, run_study
@@ -29,11 +30,13 @@ def run(args) -> int:
     workers = args.workers or min(default_workers(), max(1, len(seeds) * 4))
     out = Path(args.out or f"runs/{args.study}")
     L_values = tuple(int(v) for v in args.L.split(","))
-    print(f"lhl-mujoco {__version__}: reproduce {args.study}, families {fams}, seeds {seeds}, plant {args.plant or 'mujoco'}, workers {workers}")
+    print(f"lhl-mujoco {__version__}: reproduce {args.study}, families {fams}, seeds {seeds}, plant {args.plant or 'mujoco'}, workers {workers}, "
+          f"backend {args.backend or DEFAULT_BACKEND}")
     for fam in fams:
         name = {"paper": "paper-lifelong" if args.study == "lifelong" else "paper-hybrid"}.get(fam, fam)
         print(get_preset(name).pretty())
-    res = run_study(args.study, fams, seeds, workers, progress=not args.quiet, plant=args.plant or "mujoco", backend=args.backend,
+    res = run_study(args.study, fams, seeds, workers, progress=not args.quiet, plant=args.plant or "mujoco",
+                    backend=args.backend or DEFAULT_BACKEND,
                     steps=args.steps, restart_clock=not args.global_clock, context=not args.no_context,
                     **({"L_values": L_values} if args.study == "hybrid" else {}))
     finish(res, out, not args.no_video, "lhl-mujoco " + " ".join(shlex.quote(a) for a in sys.argv[1:]))

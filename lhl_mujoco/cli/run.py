@@ -1,7 +1,6 @@
 """``lhl-mujoco run SCENARIO.toml``: a user's own scenario."""
 from __future__ import annotations
 
-import dataclasses
 from pathlib import Path
 
 from lhl_mujoco import __version__
@@ -19,11 +18,10 @@ def add_parser(sub) -> None:
 
 def run(args) -> int:
     sc = load_scenario(args.scenario)
-    specs, fam = scenario_specs(sc, args.seeds, args.plant)
-    if args.backend:
-        specs = [dataclasses.replace(s, overrides=tuple(s.overrides) + (("backend", args.backend),)) if s.controller != "u0" else s for s in specs]
+    specs, fam = scenario_specs(sc, args.seeds, args.plant, args.backend)
     workers = args.workers or default_workers()
-    print(f"lhl-mujoco {__version__}: scenario {sc['name']} ({args.scenario}), {len(specs)} rollouts, workers {workers}")
+    print(f"lhl-mujoco {__version__}: scenario {sc['name']} ({args.scenario}), {len(specs)} rollouts, workers {workers}, "
+          f"backend {specs[0].backend}")
     print(sc["config"].pretty())
     records = run_many(specs, workers, progress=not args.quiet)
     res = StudyResult("scenario", records, specs, fam, {"plant": args.plant or sc["engine"], "scenario": sc["source"], "seeds": sorted({s.seed for s in specs})})

@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 CRITIC_KINDS = ("mlp", "quadratic")
+CRITIC_FEATURES = ("quadratic", "quadratic+trig")  # CriticConfig.features (docs/lifelong-suite.md)
 CRITIC_LAWS = ("gradient", "lspe")
 HIDDEN_LAWS = ("literal", "normalized", "frozen")
 INNER_TD = ("frozen", "recompute")
@@ -19,7 +20,6 @@ GREEDY = ("measured", "implicit")
 POLICIES = ("replace", "residual")
 CONSOLIDATION_FORMS = ("explicit", "proximal")
 CLIP_MODES = ("elementwise", "norm")  # ActorConfig.error_clip_mode (D16)
-BACKENDS = ("numpy", "numba")
 
 
 def _choice(obj, name, options):
@@ -55,6 +55,9 @@ def _range(obj, name):
 @dataclass(frozen=True)
 class CriticConfig:
     kind: str = "mlp"  # 'mlp': the paper's MNN (34); 'quadratic': linear in weights on monomials of [X_a; 1] (D12)
+    # kind 'quadratic' only: 'quadratic' = the 45 monomials; 'quadratic+trig' adds e_i sin/cos(a_j) and sin/cos(a_j),
+    # a_j the absolute link angles of q_d, so the feed-forward in the value can follow gravity (docs/lifelong-suite.md)
+    features: str = "quadratic"
     hidden: tuple = (11, 11)
     activation: tuple = ("sigmoid", "sigmoid")
     input_bias: bool = False
@@ -91,6 +94,9 @@ class CriticConfig:
     def __post_init__(self):
         act = _normalize_network_fields(self)
         _choice(self, "kind", CRITIC_KINDS)
+        _choice(self, "features", CRITIC_FEATURES)
+        if self.features != "quadratic" and self.kind != "quadratic":
+            raise ValueError("CriticConfig.features other than 'quadratic' needs kind='quadratic'")
         _choice(self, "law", CRITIC_LAWS)
         _choice(self, "hidden_law", HIDDEN_LAWS)
         _choice(self, "inner_td", INNER_TD)
@@ -207,13 +213,9 @@ class ControllerConfig:
     actor: ActorConfig = field(default_factory=ActorConfig)
     divergence_state: float = 1e3  # |x| above which a run is declared diverged
     divergence_weights: float = 1e8
-    # 'numpy': the reference implementation; 'numba': compiled kernels of lhl_mujoco/backends/numba_step.py for
-    # the hot path (act + learn), same results to ~1e-10; unsupported options fall back to numpy
-    backend: str = "numpy"
 
     def __post_init__(self):
         object.__setattr__(self, "Q", tuple(float(v) for v in np.atleast_1d(self.Q)))
-        _choice(self, "backend", BACKENDS)
         object.__setattr__(self, "R", tuple(float(v) for v in np.atleast_1d(self.R)))
         _choice(self, "policy", POLICIES)
         if not 0 < self.gamma <= 1:
@@ -247,6 +249,9 @@ class ControllerConfig:
                 nested[head][sub] = v
             else:
                 valid = {f.name for f in dataclasses.fields(self)}
+                if k == "backend":
+                    raise ValueError("'backend' is a run option, not a config key: RunSpec(backend=...), --backend, "
+                                     "or lhl_mujoco.backends.attach(controller, name)")
                 if k not in valid:
                     raise ValueError(f"unknown config key {k!r}; expected one of {sorted(valid)}")
                 top[k] = v
@@ -273,6 +278,7 @@ class ControllerConfig:
             return float(v) if isinstance(v, str) and v in ("inf", "-inf", "nan") else v
 
         d = dict(d)
+        d.pop("backend", None)  # saved before the backend became a run option (RunSpec.backend)
         critic = CriticConfig(**{k: num(v) for k, v in d.pop("critic", {}).items()})
         actor = ActorConfig(**{k: num(v) for k, v in d.pop("actor", {}).items()})
         return ControllerConfig(critic=critic, actor=actor, **{k: num(v) for k, v in d.items()})

@@ -12,22 +12,72 @@ One sample k of the closed loop (see rollout.py):
 
 The state size n and input size m come from the plant; ``input_matrix(x) -> g(x)`` (n, m) is
 the only model knowledge the controller gets (eq (1): f unknown, g known).
+
+The backend contract.  Everything the controller learns and counts lives in one
+:class:`ControllerState` (``controller.state``): weights, replay stack / sums, consolidation
+accumulators, counters, the last rank check, the epoch.  The numpy code below is the reference
+step; a compiled backend (``lhl_mujoco.backends.attach(controller, name)``) takes over act() and
+learn() through :meth:`LHLController.attach_step` and reads and writes the same state object
+through its public attributes (and the public helpers ``noise_active``, ``actor_learns``,
+``rank_check``, ``check_divergence``), so checkpoints, task switches and diagnostics see one
+state whichever backend runs.  The backend is a run option, not part of the science config.
 """
 from __future__ import annotations
 
 import json
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from lhl_mujoco.core import laws
 from lhl_mujoco.core.config import ControllerConfig
 from lhl_mujoco.core.consolidation import OnlineEWC
-from lhl_mujoco.core.networks import AffineFeatures, MLPFeatures, QuadraticFeatures
+from lhl_mujoco.core.networks import AffineFeatures, MLPFeatures, QuadraticFeatures, QuadraticTrigFeatures
 from lhl_mujoco.core.replay import ReplayBuffer, ReplaySums
 from lhl_mujoco.errors import ControllerDiverged
 
 
+@dataclass(eq=False)
+class ControllerState:
+    """The controller's learnable state and counters: what every backend reads and writes.
+
+    Arrays are updated in place or replaced; whoever may have replaced one wholesale (a task
+    switch, a checkpoint load) bumps ``epoch``, so a backend holding references rebinds."""
+
+    w_c: np.ndarray  # critic output weights, (13)/(34)
+    W_a: np.ndarray  # actor output weights, (24)/(36)
+    V_c: list  # critic hidden weights: the critic network's own list (cfeat.weights)
+    V_a: list  # actor hidden weights (afeat.weights)
+    buffer: ReplayBuffer | None  # the replay stack (19)-(22) of the gradient critic
+    sums: ReplaySums | None  # the forgetting sums of the LSPE critic (D13)
+    critic_ewc: OnlineEWC  # consolidation (31)-(33)
+    actor_ewc: OnlineEWC  # the actor's consolidation (D18)
+    k: int = 0  # global step
+    task_k: int = 0  # step within the current task
+    task: int = 0
+    rank: tuple = (0, 0.0)  # (rank, sigma_min) of the replay stack at the last check
+    feedforward: np.ndarray | None = None  # u_hat of the last act()
+    epoch: int = 0
+    W_sum: np.ndarray | None = None  # actor.average_from: running sum of W_a in the window
+    W_cnt: int = 0
+    pi_data: list = field(default_factory=list)  # actor.pi_block: (X_a, X_a(k+1), G, u_applied) of the block
+
+
+def _state_attr(name: str):
+    return property(lambda self: getattr(self.state, name), lambda self, v: setattr(self.state, name, v),
+                    doc=f"``self.state.{name}``")
+
+
+#: learn()'s diagnostics, in the order learn(..., trace=f) passes them to f.
+DIAGNOSTICS = ("td", "u_tilde", "inner_iterations", "critic_norm", "actor_norm", "replay_rank", "replay_sigma_min",
+               "feedforward")
+
+
 class LHLController:
+    w_c, W_a, buffer, sums = _state_attr("w_c"), _state_attr("W_a"), _state_attr("buffer"), _state_attr("sums")
+    critic_ewc, actor_ewc = _state_attr("critic_ewc"), _state_attr("actor_ewc")
+    k, task_k, task = _state_attr("k"), _state_attr("task_k"), _state_attr("task")
+
     def __init__(self, config: ControllerConfig, n: int, m: int, input_matrix, seed: int = 0):
         if not isinstance(config, ControllerConfig):
             raise TypeError(f"config must be a ControllerConfig, got {type(config).__name__}")
@@ -50,45 +100,40 @@ class LHLController:
         cc, ac = c.critic, c.actor
         # critic (13)/(34): J = w_c^T phi_c(X_a)
         if cc.kind == "quadratic":
-            self.cfeat = QuadraticFeatures(self.d, constant=True)
+            self.cfeat = (QuadraticTrigFeatures if cc.features == "quadratic+trig" else QuadraticFeatures)(self.d, constant=True)
         else:
             self.cfeat = MLPFeatures(self.d, cc.hidden, cc.activation, rng, cc.init_range, cc.input_bias)
-        self.w_c = rng.uniform(*cc.output_init_range, size=self.cfeat.dim)
+        w_c = rng.uniform(*cc.output_init_range, size=self.cfeat.dim)
         # actor (24)/(36): u_hat = W_a^T phi_a(X_a)
         if ac.kind == "affine":
             self.afeat = AffineFeatures(self.d)
         else:
             self.afeat = MLPFeatures(self.d, ac.hidden, ac.activation, rng, ac.init_range, ac.input_bias)
-        self.W_a = rng.uniform(*ac.output_init_range, size=(self.afeat.dim, m))
+        W_a = rng.uniform(*ac.output_init_range, size=(self.afeat.dim, m))
         self.B_c = [np.full(V.shape[1], cc.B) for V in self.cfeat.weights]
         self.B_a = [np.full((V.shape[1], m), ac.B) for V in self.afeat.weights]
         # replay (19)-(22)
-        self.buffer = ReplayBuffer(cc.replay_capacity, self.d, cc.replay_tolerance) if cc.law == "gradient" else None
-        self.sums = ReplaySums(self.cfeat.dim, cc.replay_rho if cc.replay else 0.0) if cc.law == "lspe" else None
+        buffer = ReplayBuffer(cc.replay_capacity, self.d, cc.replay_tolerance) if cc.law == "gradient" else None
+        sums = ReplaySums(self.cfeat.dim, cc.replay_rho if cc.replay else 0.0) if cc.law == "lspe" else None
         # consolidation (31)-(33) and the actor extension
-        shapes = [self.w_c.shape] + [V.shape for V in self.cfeat.weights]
-        self.critic_ewc = OnlineEWC(shapes, [True] + [False] * len(self.cfeat.weights), [cc.lambda_w] + [cc.lambda_v] * len(self.cfeat.weights), cc.ewc_decay)
-        self.actor_ewc = OnlineEWC([self.W_a.shape], [True], [ac.lambda_a], ac.consolidation_decay)
-        self.k = 0  # global step
-        self.task_k = 0  # step within the current task
-        self.task = 0
-        self._rank = (0, 0.0)
+        nv = len(self.cfeat.weights)
+        critic_ewc = OnlineEWC([w_c.shape] + [V.shape for V in self.cfeat.weights], [True] + [False] * nv,
+                               [cc.lambda_w] + [cc.lambda_v] * nv, cc.ewc_decay)
+        actor_ewc = OnlineEWC([W_a.shape], [True], [ac.lambda_a], ac.consolidation_decay)
+        self.state = ControllerState(w_c, W_a, self.cfeat.weights, self.afeat.weights, buffer, sums, critic_ewc, actor_ewc)
         # steps between rank checks of the replay stack; every step where the rank gates the replay
         # (replay_gate 'full-rank', Theorem 1), so a held value never decides whether to replay
         self.rank_every = 1 if cc.replay_gate == "full-rank" else int(cc.rank_every)
-        self._last = {}
-        self._W_sum, self._W_cnt = None, 0  # actor.average_from: running sum of W_a in the window
-        self._pi_data = []  # actor.pi_block: (X_a, X_a(k+1), G, u_applied) of the current evaluation block
-        self._epoch = 0  # bumped whenever state arrays may be replaced (task switch, load): fast.py rebinds
-        self._fast = None  # backend='numba': the compiled hot path (lhl_mujoco/backends/numba_step.py)
-        if c.backend == "numba":
-            from lhl_mujoco.backends import numba_step as fast
+        self.backend = "numpy"  # the backend running act() / learn(): lhl_mujoco.backends.attach
+        self.backend_step = None  # that backend's step object (None: the numpy reference below)
 
-            why = fast.unsupported(c)
-            if why:
-                fast.warn_fallback(why)
-            else:
-                self._fast = fast.FastStep(self)
+    def attach_step(self, step, name: str):
+        """Hand act() / learn() to a backend's step object (``step.act(x, xd)``, ``step.learn(...)``,
+        ``step.noise_state()``, ``step.drop_noise()``), or back to the numpy reference (None).
+        Called by :func:`lhl_mujoco.backends.attach`."""
+        self.backend_step = step
+        self.backend = "numpy" if step is None else str(name)
+        return self
 
     # ------------------------------------------------------------------ helpers
     def augmented(self, x, xd):
@@ -117,11 +162,11 @@ class LHLController:
             raise ValueError(f"input_matrix(x) must return shape ({self.n}, {self.m}), got {g.shape}")
         return np.vstack([g, np.zeros((self.n, self.m))])  # G(X_a) = [g; 0], eq (6)
 
-    def _noise_active(self) -> bool:
+    def noise_active(self) -> bool:
         kk = self.task_k if self.config.noise_per_task else self.k
         return self.config.noise_std > 0 and kk < self.config.noise_steps
 
-    def _actor_learns(self) -> bool:
+    def actor_learns(self) -> bool:
         w = self.config.actor.learn_window
         return not w or w[0] <= self.task_k < w[1]
 
@@ -138,8 +183,8 @@ class LHLController:
 
     # ------------------------------------------------------------------ acting
     def act(self, x, xd, xd_next=None):
-        if self._fast is not None:
-            return self._fast.act(x, xd)
+        if self.backend_step is not None:
+            return self.backend_step.act(x, xd)
         x = np.asarray(x, float)
         xd = np.asarray(xd, float)
         if x.shape != (self.n,) or xd.shape != (self.n,):
@@ -148,15 +193,19 @@ class LHLController:
             raise ValueError(f"state or reference contains NaN/inf at step {self.k}: x={x}, x_d={xd}")
         u, uh = self.policy(x, xd)
         noise = self.noise_rng.standard_normal(self.m)  # drawn every step: same sequence for all variants
-        if self._noise_active():
+        if self.noise_active():
             u = u + self.config.noise_std * noise
-        self._last = {"feedforward": uh}
+        self.state.feedforward = uh
         return u
 
     # ------------------------------------------------------------------ learning
-    def learn(self, x, xd, u, x_next, xd_next) -> dict:
-        if self._fast is not None:
-            return self._fast.learn(x, xd, u, x_next, xd_next)
+    def learn(self, x, xd, u, x_next, xd_next, trace=None) -> dict | None:
+        """One learning step on the transition (x, x_d) -u-> (x_next, x_d_next); returns the step's
+        diagnostics as a dict keyed by :data:`DIAGNOSTICS`.  With ``trace`` (a callable) they are
+        instead passed to ``trace(*values)`` in that order, after the divergence check, and learn
+        returns None: a loop that records every step then builds no dict (rollout.py does this)."""
+        if self.backend_step is not None:
+            return self.backend_step.learn(x, xd, u, x_next, xd_next, trace)
         c = self.config
         x, xd, u, x_next, xd_next = (np.asarray(v, float) for v in (x, xd, u, x_next, xd_next))
         for name, v, size in (("x", x, self.n), ("x_d", xd, self.n), ("u", u, self.m), ("x_next", x_next, self.n),
@@ -169,8 +218,8 @@ class LHLController:
         pos = self._pi_position()
         if pos == 0:  # a new evaluation block: the critic's sums restart on the current policy
             self.sums = ReplaySums(self.cfeat.dim, self.sums.rho)
-            self._pi_data = []
-        if c.critic.learn_only_with_noise and not self._noise_active():
+            self.state.pi_data = []
+        if c.critic.learn_only_with_noise and not self.noise_active():
             E, iters = float(laws.td_error(L, self.w_c, self.cfeat(X), self.cfeat(X1), c.gamma)[0]), 0
         elif c.critic.law == "lspe":
             E, iters = self._learn_critic_lspe(X, X1, L, hold=pos is not None and pos < c.actor.pi_warmup)
@@ -178,21 +227,24 @@ class LHLController:
             E, iters = self._learn_critic_gradient(X, X1, L)
         ut = self._learn_actor(x, xd, X, X1, u)
         if pos is not None:
-            self._pi_data.append((X, X1, self.G(np.asarray(x, float)), u.copy()))
+            self.state.pi_data.append((X, X1, self.G(np.asarray(x, float)), u.copy()))
             if pos == c.actor.pi_block - 1:
                 self._pi_improve()
         if self.k % self.rank_every == 0:
-            self._rank = self.rank_check()
+            self.state.rank = self.rank_check()
         diag = {
             "td": E, "u_tilde": ut, "inner_iterations": iters,
             "critic_norm": float(np.sqrt(self.w_c @ self.w_c + sum(np.sum(V * V) for V in self.cfeat.weights))),
             "actor_norm": float(np.sqrt(np.sum(self.W_a**2) + sum(np.sum(V * V) for V in self.afeat.weights))),
-            "replay_rank": self._rank[0], "replay_sigma_min": self._rank[1],
-            "feedforward": self._last.get("feedforward", np.full(self.m, np.nan)),
+            "replay_rank": self.state.rank[0], "replay_sigma_min": self.state.rank[1],
+            "feedforward": self.state.feedforward if self.state.feedforward is not None else np.full(self.m, np.nan),
         }
-        self._check_divergence()
+        self.check_divergence()
         self.k += 1
         self.task_k += 1
+        if trace is not None:
+            trace(*diag.values())  # the dict's order is DIAGNOSTICS
+            return None
         return diag
 
     def _replay_features(self):
@@ -216,7 +268,7 @@ class LHLController:
                 hs1, _ = self.cfeat.forward(X1)
                 E, dphi = laws.td_error(L, self.w_c, hs0[-1], hs1[-1], gamma)
                 rep = self._replay_features() if use_replay else None
-                if rep is not None and cc.replay_gate == "full-rank" and self._rank[0] < self.cfeat.dim:
+                if rep is not None and cc.replay_gate == "full-rank" and self.state.rank[0] < self.cfeat.dim:
                     rep = None
                 if rep is not None:
                     Xp, Xn, Lj, hs_p, hs_n = rep
@@ -300,14 +352,14 @@ class LHLController:
             self.actor_ewc.observe([phi_a])
         G = self.G(np.asarray(x, float))
         if ac.greedy == "implicit":
-            P = self.cfeat.to_matrix(self.w_c)
+            P = self.cfeat.local_matrix(self.w_c, X1)  # to_matrix(w_c) for the plain quadratic critic
             u_star, _ = laws.greedy_control_implicit_quadratic(P, X1, G, u, self.R, c.gamma)
         else:
             u_star = laws.greedy_control(G, self.value_gradient(X1), self.R_inv, c.gamma)
         u_hat = self.feedforward(X)  # (25): the actor's own output against u*
         u_pol = self.u0(X[: self.n]) + u_hat if c.policy == "residual" else u_hat
         ut = laws.actor_error(u_pol, u_star, ac.error_clip, ac.error_clip_mode)
-        if not self._actor_learns() or ac.alpha_u == 0 or ac.pi_block > 0:
+        if not self.actor_learns() or ac.alpha_u == 0 or ac.pi_block > 0:
             return ut
         hs = self.afeat.forward(X)[0]
         prox = ac.consolidation and ac.consolidation_form == "proximal"
@@ -322,11 +374,12 @@ class LHLController:
         self.W_a = W_new
         if ac.average_from >= 0 and self.task_k >= ac.average_from:
             # iterate averaging over [average_from, learn_window stop): W_a <- the average at the end
-            self._W_sum = self.W_a.copy() if self._W_cnt == 0 else self._W_sum + self.W_a
-            self._W_cnt += 1
-            if self.task_k == ac.learn_window[1] - 1:
-                self.W_a = self._W_sum / self._W_cnt
-                self._W_cnt = 0
+            st = self.state
+            st.W_sum = st.W_a.copy() if st.W_cnt == 0 else st.W_sum + st.W_a
+            st.W_cnt += 1
+            if st.task_k == ac.learn_window[1] - 1:
+                st.W_a = st.W_sum / st.W_cnt
+                st.W_cnt = 0
         return ut
 
     def _pi_position(self):
@@ -347,10 +400,9 @@ class LHLController:
         """Policy improvement at the end of an evaluation block: batch (29) toward the greedy targets
         of the block's final critic, damped by pi_beta, Fisher-weighted pull toward the previous task."""
         c, ac = self.config, self.config.actor
-        P = self.cfeat.to_matrix(self.w_c)
         Phi, T = [], []
-        for X, X1, G, u in self._pi_data:
-            us, _ = laws.greedy_control_implicit_quadratic(P, X1, G, u, self.R, c.gamma)
+        for X, X1, G, u in self.state.pi_data:
+            us, _ = laws.greedy_control_implicit_quadratic(self.cfeat.local_matrix(self.w_c, X1), X1, G, u, self.R, c.gamma)
             base = self.u0(X[: self.n]) if c.policy == "residual" else 0.0
             Phi.append(self.afeat.forward(X)[0][-1])
             T.append(us - base)
@@ -359,7 +411,7 @@ class LHLController:
         Ws = self.actor_ewc.anchors[0] if cons else None
         W_ls = laws.actor_batch_fit(Phi, T, self.W_a, ac.pi_ridge, F, Ws, ac.lambda_a if cons else 0.0)
         self.W_a = self.W_a + ac.pi_beta * (W_ls - self.W_a)
-        self._pi_data = []
+        self.state.pi_data = []
 
     def rank_check(self):
         """(rank, sigma_min) of the replay stack now (LAPACK); learn() runs it every ``rank_every`` steps."""
@@ -371,7 +423,8 @@ class LHLController:
         stack = self.config.gamma * self.cfeat(Xn) - self.cfeat(Xp)
         return ReplayBuffer.rank_check(stack)
 
-    def _check_divergence(self):
+    def check_divergence(self):
+        """Raise ControllerDiverged if a weight is not finite or above divergence_weights."""
         lim = self.config.divergence_weights
         for name, arr in [("critic output weights w_c", self.w_c), ("actor output weights W_a", self.W_a)] + \
                 [(f"critic hidden layer {i + 1}", V) for i, V in enumerate(self.cfeat.weights)] + \
@@ -391,21 +444,21 @@ class LHLController:
             self.actor_ewc.consolidate([self.W_a])
         self.task += 1
         self.task_k = 0
-        self._epoch += 1
+        self.state.epoch += 1
 
     # ------------------------------------------------------------------ checkpoints
     def _noise_state(self) -> dict:
         """The probing-noise RNG state after the draws made so far (the compiled path draws ahead
-        in blocks: fast.FastStep.noise_state)."""
-        if self._fast is not None:
-            return self._fast.noise_state()
+        in blocks: backends.numba_step.FastStep.noise_state)."""
+        if self.backend_step is not None:
+            return self.backend_step.noise_state()
         return self.noise_rng.bit_generator.state
 
     def state_dict(self) -> dict:
         s = {
             "config": json.dumps(self.config.to_dict()), "n": self.n, "m": self.m, "seed": self.seed,
             "k": self.k, "task_k": self.task_k, "task": self.task,
-            "rank": np.array(self._rank, float),
+            "rank": np.array(self.state.rank, float),
             "noise_rng": json.dumps(self._noise_state()),
             "w_c": self.w_c.copy(), "W_a": self.W_a.copy(),
         }
@@ -422,16 +475,18 @@ class LHLController:
     def load_state_dict(self, s: dict):
         if int(s["n"]) != self.n or int(s["m"]) != self.m:
             raise ValueError(f"checkpoint is for n={int(s['n'])}, m={int(s['m'])}, controller has n={self.n}, m={self.m}")
-        self._epoch += 1
-        self.k, self.task_k, self.task = int(s["k"]), int(s["task_k"]), int(s["task"])
-        self._rank = (int(s["rank"][0]), float(s["rank"][1]))
+        st = self.state
+        st.epoch += 1
+        st.k, st.task_k, st.task = int(s["k"]), int(s["task_k"]), int(s["task"])
+        st.rank = (int(s["rank"][0]), float(s["rank"][1]))
         self.noise_rng.bit_generator.state = json.loads(str(s["noise_rng"]))
-        if self._fast is not None:
-            self._fast.drop_noise()  # draws made ahead from the replaced stream
+        if self.backend_step is not None:
+            self.backend_step.drop_noise()  # draws made ahead from the replaced stream
         self.w_c = np.array(s["w_c"], float)
         self.W_a = np.array(s["W_a"], float)
         self.cfeat.set_params([np.array(s[f"V_c{i}"], float) for i in range(len(self.cfeat.weights))])
         self.afeat.set_params([np.array(s[f"V_a{i}"], float) for i in range(len(self.afeat.weights))])
+        st.V_c, st.V_a = self.cfeat.weights, self.afeat.weights  # set_params replaced the networks' lists
         for prefix, obj in (("buffer", self.buffer), ("sums", self.sums), ("critic_ewc", self.critic_ewc), ("actor_ewc", self.actor_ewc)):
             if obj is not None:
                 sub = {k.split("/", 1)[1]: v for k, v in s.items() if k.startswith(prefix + "/")}
@@ -454,7 +509,7 @@ class LHLController:
         return path
 
     @classmethod
-    def load(cls, path, input_matrix) -> "LHLController":
+    def load(cls, path, input_matrix) -> LHLController:
         with np.load(path, allow_pickle=False) as z:
             s = {}
             for k in z.files:

@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import numpy as np
 
-
 RANK_RTOL = 1e-6  # singular values below RANK_RTOL * s_max count as zero in the rank of Psi (22)
 
 
@@ -62,12 +61,16 @@ class ReplayBuffer:
         """Admit the transition if it is linearly independent of the stack; returns whether it was."""
         if not self.is_independent(dphi_new, dphi_stack):
             return False
+        self.admit(X_prev, X_now, L)
+        return True
+
+    def admit(self, X_prev, X_now, L):
+        """Store a transition already judged independent (the compiled backend tests it in its kernel)."""
         i = self.next_slot
         self.X_prev[i], self.X_now[i], self.L[i] = X_prev, X_now, L
         self.next_slot = (i + 1) % self.capacity
         self.size = min(self.size + 1, self.capacity)
         self.admitted += 1
-        return True
 
     @staticmethod
     def rank_check(dphi_stack, rtol: float = RANK_RTOL):

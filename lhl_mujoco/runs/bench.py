@@ -21,6 +21,7 @@ import time
 
 import numpy as np
 
+from lhl_mujoco.backends import attach
 from lhl_mujoco.core.controller import LHLController
 from lhl_mujoco.core.presets import get_preset
 from lhl_mujoco.core.problem import PAPER_X0
@@ -35,11 +36,11 @@ BENCH_OVERRIDES = {
 BACKENDS = ("numpy", "numba")
 
 
-def bench_config(preset: str, L: int | None = None, backend: str = "numpy"):
+def bench_config(preset: str, L: int | None = None):
     ov = dict(BENCH_OVERRIDES.get(preset, {}))
     if L is not None:
         ov["critic.inner_iterations"] = int(L)
-    return get_preset(preset).replace(backend=backend, **ov)
+    return get_preset(preset).replace(**ov)
 
 
 def time_controller(preset: str, L: int, steps: int = 2000, seed: int = 0, warmup: int = 200, backend: str = "numpy",
@@ -52,7 +53,7 @@ def time_controller(preset: str, L: int, steps: int = 2000, seed: int = 0, warmu
     * ``us_per_step_replay``: the transitions of that loop replayed through a fresh controller
       with nothing in between: the controller's own cost.  The replay repeats the loop's
       arithmetic exactly (same seed, same noise, act() returns the recorded u)."""
-    cfg = bench_config(preset, L, backend)
+    cfg = bench_config(preset, L)
     plant_kind = plant
     plant = make_plant(plant_kind)
     xd = single_task(steps + warmup + 1).xd_array()
@@ -60,10 +61,10 @@ def time_controller(preset: str, L: int, steps: int = 2000, seed: int = 0, warmu
     errors = (ControllerDiverged, PlantDiverged, FloatingPointError)
 
     def fresh():
-        return LHLController(cfg, plant.n, plant.m, plant.input_matrix, seed)
+        return attach(LHLController(cfg, plant.n, plant.m, plant.input_matrix, seed), backend)
 
     ctrl, x = fresh(), plant.reset(x0)
-    fast = ctrl._fast is not None
+    fast = ctrl.backend != "numpy"
     block = max(steps // repeats, 1)
     n_steps = block * repeats + warmup
     per_block, restarts, t_ctrl, n_in = [], 0, 0.0, 0
@@ -127,9 +128,9 @@ def time_controller(preset: str, L: int, steps: int = 2000, seed: int = 0, warmu
 
 
 def realtime_factor(preset: str, plant_kind: str, steps: int = 3000, seed: int = 0, backend: str = "numpy") -> dict:
-    ov = tuple(sorted(BENCH_OVERRIDES.get(preset, {}).items())) + (("backend", backend),)
-    spec = RunSpec(label=preset, controller=preset, seed=seed, plant=plant_kind, steps=(steps,), overrides=ov)
-    run_spec(RunSpec(label=preset, controller=preset, seed=seed, plant=plant_kind, steps=(50,), overrides=ov))  # warm-up / compile
+    ov = tuple(sorted(BENCH_OVERRIDES.get(preset, {}).items()))
+    spec = RunSpec(label=preset, controller=preset, seed=seed, plant=plant_kind, steps=(steps,), overrides=ov, backend=backend)
+    run_spec(RunSpec(label=preset, controller=preset, seed=seed, plant=plant_kind, steps=(50,), overrides=ov, backend=backend))  # warm-up / compile
     t0 = time.perf_counter()
     rec = run_spec(spec)
     wall = time.perf_counter() - t0
@@ -146,7 +147,7 @@ def compile_time() -> dict:
         plant = AnalyticPlant()
         x = plant.reset(np.array(PAPER_X0))
         t0 = time.perf_counter()  # the controller binds (and compiles) its kernels when it is built
-        ctrl = LHLController(bench_config(preset, 1, "numba"), plant.n, plant.m, plant.input_matrix, 0)
+        ctrl = attach(LHLController(bench_config(preset, 1), plant.n, plant.m, plant.input_matrix, 0), "numba")
         u = ctrl.act(x, np.zeros(4))
         ctrl.learn(x, np.zeros(4), u, plant.step(u), np.zeros(4))
         out[preset] = time.perf_counter() - t0

@@ -15,6 +15,7 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
+from lhl_mujoco.backends import BACKENDS, DEFAULT_BACKEND
 from lhl_mujoco.core.presets import PRESETS, get_preset
 from lhl_mujoco.core.problem import PAPER_X0
 from lhl_mujoco.errors import ScenarioError
@@ -22,10 +23,9 @@ from lhl_mujoco.plants.model import check_model, is_paper_arm, load_model
 from lhl_mujoco.runs.schedule import build_schedule
 from lhl_mujoco.runs.spec import RunSpec
 
-
-TOP_KEYS = {"name", "seeds", "x0", "gamma", "Q", "R", "noise", "plant", "controller", "task", "compare", "dt"}
+TOP_KEYS = {"name", "seeds", "x0", "gamma", "Q", "R", "noise", "plant", "controller", "task", "compare", "dt", "backend"}
 PLANT_KEYS = {"model", "engine", "g_source"}
-CONTROLLER_KEYS = {"preset", "overrides", "critic", "actor", "kp", "kd", "policy"}
+CONTROLLER_KEYS = {"preset", "overrides", "critic", "actor", "kp", "kd", "policy", "backend"}
 NOISE_KEYS = {"std", "steps", "per_task"}
 COMPARE_KEYS = {"presets", "context"}
 TASK_COMMON = {"reference", "steps", "restart_clock", "name"}
@@ -146,6 +146,13 @@ def load_scenario(path) -> dict:
     except (ValueError, TypeError) as exc:
         raise ScenarioError(f"controller: {exc}") from None
     sc.update(preset=preset, overrides=tuple(sorted(overrides.items())), config=cfg)
+    # the backend (a run option, lhl_mujoco.backends): top level or [controller]; --backend overrides it
+    if "backend" in raw and "backend" in ctrl:
+        raise ScenarioError("backend is given twice (top level and [controller]); keep one")
+    where, backend = ("backend", raw["backend"]) if "backend" in raw else ("controller.backend", ctrl.get("backend", DEFAULT_BACKEND))
+    if backend not in BACKENDS:
+        raise ScenarioError(f"{where} must be one of {', '.join(map(repr, BACKENDS))}, got {backend!r}")
+    sc["backend"] = backend
     # seeds and x0
     seeds = raw.get("seeds", [0])
     if isinstance(seeds, int) and not isinstance(seeds, bool):
@@ -195,12 +202,13 @@ def load_scenario(path) -> dict:
     return sc
 
 
-def scenario_specs(sc: dict, seeds=None, plant: str | None = None):
-    """RunSpecs of a scenario: its controller, the compared presets (with the same overrides) and u0."""
+def scenario_specs(sc: dict, seeds=None, plant: str | None = None, backend: str | None = None):
+    """RunSpecs of a scenario: its controller, the compared presets (with the same overrides) and u0.
+    ``backend`` (e.g. from --backend) replaces the scenario's own."""
     seeds = sc["seeds"] if seeds is None else list(seeds)
     engine = plant or sc["engine"]
     common = dict(plant=engine, model_path=sc["model"], g_source=sc["g_source"], tasks=sc["tasks"], x0=sc["x0"],
-                  steps=tuple(t["steps"] for t in sc["tasks"]))
+                  steps=tuple(t["steps"] for t in sc["tasks"]), backend=backend or sc.get("backend", DEFAULT_BACKEND))
     rows = [(sc["preset"], sc["preset"])] + [(p, p) for p in sc["compare"]]
     labels = [r[0] for r in rows]
     specs = []

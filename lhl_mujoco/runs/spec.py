@@ -10,6 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from lhl_mujoco.backends import DEFAULT_BACKEND, attach, check_backend
 from lhl_mujoco.core.controller import LHLController
 from lhl_mujoco.core.presets import get_preset
 from lhl_mujoco.core.problem import PAPER_X0
@@ -18,6 +19,7 @@ from lhl_mujoco.runs.baselines import ComputedTorque, LQTracker, PDController
 from lhl_mujoco.runs.record import Record
 from lhl_mujoco.runs.rollout import rollout
 from lhl_mujoco.runs.schedule import build_schedule, paper_multitask, single_task
+from lhl_mujoco.runs.suites import suite_schedule
 
 __all__ = ["CONTEXT", "RunSpec", "make_plant", "make_controller", "run_spec"]
 
@@ -39,10 +41,19 @@ class RunSpec:
     restart_clock: bool = True
     x0: tuple = PAPER_X0
     tasks: tuple = ()  # scenario tasks: dicts with kind, steps, restart_clock and reference parameters
+    suite: str = ""  # a lifelong suite of runs/suites.py (SUITES); '' = the paper's schedule
+    # who runs the learning controller's step (lhl_mujoco.backends): 'numba' (compiled, default) or
+    # 'numpy' (the reference); a run option, not part of the config.  The context rows ignore it
+    backend: str = DEFAULT_BACKEND
+
+    def __post_init__(self):
+        check_backend(self.backend)
 
     def schedule(self):
         if self.tasks:
             return build_schedule(self.tasks)
+        if self.suite:
+            return suite_schedule(self.suite, self.steps)
         if len(self.steps) == 1:
             return single_task(int(self.steps[0]))
         return paper_multitask(self.steps, self.restart_clock)
@@ -69,7 +80,7 @@ def make_controller(spec: RunSpec, plant, schedule):
         if spec.controller == "computed-torque":
             return ComputedTorque(cfg.kp, cfg.kd, plant.dt, Q, R)
         return LQTracker(schedule, cfg.gamma, Q, R, plant.dt)
-    return LHLController(spec.config(), plant.n, plant.m, plant.input_matrix, spec.seed)
+    return attach(LHLController(spec.config(), plant.n, plant.m, plant.input_matrix, spec.seed), spec.backend)
 
 
 def run_spec(spec: RunSpec) -> Record:
@@ -82,7 +93,9 @@ def run_spec(spec: RunSpec) -> Record:
                   callback_route=spec.callback_route and spec.plant == "mujoco")
     rec.meta.update({"controller": spec.controller, "overrides": [list(o) for o in spec.overrides],
                      "wall_s": time.perf_counter() - t0, "plant": spec.plant,
-                     "task_names": [t.name for t in schedule.tasks]})
+                     "task_names": [t.name for t in schedule.tasks],
+                     # the backend that ran: numpy where numba does not cover the config (and for the context rows)
+                     "backend": ctrl.backend if isinstance(ctrl, LHLController) else "numpy"})
     if isinstance(ctrl, LHLController):
         rec.meta["final_feedforward"] = ctrl.feedforward(np.zeros(ctrl.d)).tolist()
     return rec

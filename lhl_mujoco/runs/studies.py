@@ -11,7 +11,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
-import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -20,11 +19,11 @@ import numpy as np
 from tqdm import tqdm
 
 from lhl_mujoco import __version__
-from lhl_mujoco.core.presets import get_preset
+from lhl_mujoco.backends import DEFAULT_BACKEND
 from lhl_mujoco.core.problem import stage_cost
 from lhl_mujoco.runs.record import Record, jsonable
 from lhl_mujoco.runs.spec import CONTEXT, RunSpec, run_spec
-from lhl_mujoco.runs.schedule import paper_multitask, single_task
+
 
 def run_many(specs, workers: int = 1, progress: bool = True) -> list[Record]:
     """Run every spec (in ``workers`` processes when > 1), keeping the input order."""
@@ -82,7 +81,7 @@ class StudyResult:
 
 
 def build_specs(kind: str, families, seeds, plant="mujoco", steps=None, restart_clock=True, model_path="",
-                g_source="analytic", callback_route=True, context=True, L_values=(0, 1, 3, 10), backend=None):
+                g_source="analytic", callback_route=True, context=True, L_values=(0, 1, 3, 10), backend=DEFAULT_BACKEND):
     if kind == "lifelong":
         steps = tuple(steps or (3000, 3000, 4000))
     elif kind == "hybrid":
@@ -90,7 +89,7 @@ def build_specs(kind: str, families, seeds, plant="mujoco", steps=None, restart_
     else:
         raise ValueError(f"unknown study {kind!r}; expected 'lifelong' or 'hybrid'")
     common = dict(plant=plant, steps=steps, restart_clock=restart_clock, model_path=model_path,
-                  g_source=g_source, callback_route=callback_route)
+                  g_source=g_source, callback_route=callback_route, backend=backend or DEFAULT_BACKEND)
     specs, fam_info = [], {}
     for fam in families:
         rows = lifelong_variants(fam) if kind == "lifelong" else hybrid_variants(fam, L_values)
@@ -107,8 +106,6 @@ def build_specs(kind: str, families, seeds, plant="mujoco", steps=None, restart_
                 rows.append((f"{c} [{cost_preset}]", c, ()))
         fam_info[fam] = {"method": method, "baseline": baseline, "labels": [r[0] for r in rows], "cost_preset": cost_preset}
         for label, ctrl, ov in rows:
-            if backend and ctrl not in CONTEXT:
-                ov = tuple(ov) + (("backend", backend),)
             for s in seeds:
                 specs.append(RunSpec(label=label, controller=ctrl, seed=int(s), overrides=ov, cost_preset=cost_preset, **common))
     return specs, fam_info
