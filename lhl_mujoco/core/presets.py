@@ -9,7 +9,8 @@
 * ``no-lhl``         paper-lifelong without EWC and inner iterations: the baseline [21].
 * ``stable``         the well-posed configuration of issue 5 (docs/deviations.md D10-D18): the
                       full method (hybrid L = 10, replay, actor consolidation in its proximal
-                      form); probing sigma 3 N m and LSPE forgetting rho 0.995 (docs/science-notes.md).
+                      form); probing sigma 1 N m, the norm clip of u~ (D16), LSPE ridge delta 1e-5 and
+                      forgetting rho 0.98 (docs/science-notes.md, round 5).
 * ``stable-*``       its ablations, each differing from ``stable`` in one feature.
 
 The paper never says how u0 enters once the actor runs (D3): the ``paper-*`` presets replace u0
@@ -50,10 +51,10 @@ STABLE = ControllerConfig(
     gamma=0.99, Q=(1.0, 1.0, 1.0, 1.0), R=(1e-4, 1e-4),
     policy="residual", noise_std=1.0, noise_steps=2000, noise_per_task=True,
     critic=CriticConfig(kind="quadratic", output_init_range=(0.0, 0.0), law="lspe", inner_iterations=10,
-                        replay=True, replay_rho=0.995, lspe_eta=0.5, lspe_delta=1e-8, learn_only_with_noise=True,
+                        replay=True, replay_rho=0.98, lspe_eta=0.5, lspe_delta=1e-5, learn_only_with_noise=True,
                         ewc=False, lambda_w=0.05, rank_every=10),
     actor=ActorConfig(hidden=(20, 20), activation="sigmoid", init_range=(-0.1, 0.1), output_init_range=(0.0, 0.0),
-                      alpha_u=0.02, hidden_law="frozen", greedy="implicit", error_clip=3.0,
+                      alpha_u=0.02, hidden_law="frozen", greedy="implicit", error_clip=3.0, error_clip_mode="norm",
                       learn_window=(1000, 2000), consolidation=True, lambda_a=10.0,
                       consolidation_form="proximal"),
 )
