@@ -205,8 +205,9 @@ class QuadraticFeatures(_FixedFeatures):
         z = self._z(X)
         i, j = self.iu
         d = self.dim_in
-        J = np.zeros((self.dim, len(z)))
-        rows = np.arange(self.dim)
+        nq = len(i)
+        J = np.zeros((nq, len(z)))
+        rows = np.arange(nq)
         np.add.at(J, (rows, i), z[j])
         np.add.at(J, (rows, j), z[i])
         return J[:, :d]
@@ -223,3 +224,93 @@ class QuadraticFeatures(_FixedFeatures):
         Ps = P + P.T - np.diag(np.diag(P))
         return Ps[self.iu]
 
+
+    def local_matrix(self, w, X):
+        """P of the quadratic z^T P z that equals w^T phi(.) in e at the x_d of X (here: to_matrix(w);
+        features whose x_d part is not quadratic override it).  The implicit greedy control (D15) uses it."""
+        return self.to_matrix(w)
+
+
+class QuadraticTrigFeatures(QuadraticFeatures):
+    """The quadratic monomials of z = [e; x_d; 1] plus gravity-like terms in the reference pose:
+    t(q_d) = [sin a_1, cos a_1, sin a_2, cos a_2, ...] with a_j = q_d,1 + ... + q_d,j (the absolute
+    link angles of a serial arm), appended as e_i t_j (all i, j) and t_j.
+
+    The value of a tracking problem carries a term linear in e whose coefficient is the feed-forward
+    the plant needs at q_d; for the arm that is g(q_d) ~ cos a_1, cos a_2, which the 45 quadratic
+    monomials (affine in x_d) cannot hold across operating points (docs/lifelong-suite.md).  The added
+    features are linear in e, so at fixed x_d the value stays a quadratic in e: ``local_matrix``
+    folds them into P and the implicit greedy control (D15) stays exact."""
+
+    def __init__(self, dim_in: int, constant: bool = True):
+        super().__init__(dim_in, constant)
+        if self.dim_in % 4:
+            raise ValueError(f"quadratic+trig features need X_a = [e; x_d] with x = [q; q_dot], got dim {self.dim_in}")
+        self.n_e = self.dim_in // 2  # e, then x_d = [q_d; q_d_dot]
+        self.n_q = self.dim_in // 4
+        self.n_quad = len(self.iu[0])
+        self.n_t = 2 * self.n_q
+
+    @property
+    def dim(self) -> int:
+        return self.n_quad + self.n_e * self.n_t + self.n_t
+
+    def _trig(self, X):
+        """t(q_d) (..., n_t) and d t / d q_d (..., n_t, n_q)."""
+        qd = X[..., self.n_e: self.n_e + self.n_q]
+        a = np.cumsum(qd, axis=-1)
+        s, c = np.sin(a), np.cos(a)
+        t = np.stack([s, c], axis=-1).reshape(X.shape[:-1] + (self.n_t,))  # sin a1, cos a1, sin a2, ...
+        dt_da = np.stack([c, -s], axis=-1).reshape(X.shape[:-1] + (self.n_t,))  # d t_j / d a_(j // 2)
+        tri = np.tril(np.ones((self.n_q, self.n_q)))  # d a_k / d q_d,l = 1 for l <= k
+        D = dt_da[..., :, None] * tri[np.arange(self.n_t) // 2][None, :, :] if X.ndim > 1 else dt_da[:, None] * tri[np.arange(self.n_t) // 2]
+        return t, D
+
+    def __call__(self, X):
+        X = np.asarray(X, dtype=float)
+        quad = super().__call__(X)
+        t, _ = self._trig(X)
+        e = X[..., : self.n_e]
+        cross = (e[..., :, None] * t[..., None, :]).reshape(X.shape[:-1] + (self.n_e * self.n_t,))
+        return np.concatenate([quad, cross, t], axis=-1)
+
+    def forward(self, X):
+        return [self._z(X), self(X)], []
+
+    def jacobian(self, X):
+        X = np.asarray(X, dtype=float)
+        if X.ndim != 1:
+            raise ValueError("jacobian takes one input")
+        Jq = super().jacobian(X)
+        t, D = self._trig(X)
+        e = X[: self.n_e]
+        ne, nt, nq = self.n_e, self.n_t, self.n_q
+        Jc = np.zeros((ne * nt, self.dim_in))
+        Jt = np.zeros((nt, self.dim_in))
+        for i in range(ne):
+            Jc[i * nt:(i + 1) * nt, i] = t
+            Jc[i * nt:(i + 1) * nt, ne: ne + nq] = e[i] * D
+        Jt[:, ne: ne + nq] = D
+        return np.vstack([Jq, Jc, Jt])
+
+    def to_matrix(self, w):
+        """P of the quadratic part alone (the trig weights are left out; see local_matrix)."""
+        return super().to_matrix(np.asarray(w)[: self.n_quad])
+
+    def from_matrix(self, P):
+        return np.concatenate([super().from_matrix(P), np.zeros(self.dim - self.n_quad)])
+
+    def local_matrix(self, w, X):
+        w = np.asarray(w, dtype=float)
+        X = np.asarray(X, dtype=float)
+        if not self.constant:
+            raise ValueError("local_matrix needs the constant feature")
+        P = super().to_matrix(w[: self.n_quad])
+        t, _ = self._trig(X)
+        ne, nt = self.n_e, self.n_t
+        b = w[self.n_quad: self.n_quad + ne * nt].reshape(ne, nt) @ t  # the coefficient of e in w^T phi
+        d = self.dim_in
+        P[:ne, d] += 0.5 * b
+        P[d, :ne] += 0.5 * b
+        P[d, d] += float(w[self.n_quad + ne * nt:] @ t)
+        return P

@@ -1,0 +1,157 @@
+"""Lifelong suites whose tasks conflict: references at different operating points (docs/lifelong-suite.md).
+
+On the paper's schedule (eq (41), doubled frequency, eq (41) again) every task decays to regulation
+near the same pose, so the gravity feed-forward a learner needs is the same in all three tasks and
+there is nothing to forget.  A suite here places each task's reference around its own operating
+point q_p, so the feed-forward g(q_p) differs between tasks (with opposite sign in ``conflict``),
+and task 3 returns to task 1's point:
+
+    q_d(t) = q_start + s(t / T_b) (q_p - q_start) + A sin(w t + phase),    s = 10 t^3 - 15 t^4 + 6 t^5
+
+``q_start`` is the previous task's point (the first task starts from the initial pose), so the
+reference blends between points over ``T_b`` seconds instead of jumping (a 1.3-1.5 rad jump into
+task 3 swamps every controller's error, PD included).  With ``phase`` 0 and a task length of a
+whole number of periods, position and velocity are continuous across a switch.
+
+Suites are registered by name in :data:`SUITES`; :func:`suite_schedule` builds the schedule.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from lhl_mujoco.core.problem import DT, PAPER_X0
+from lhl_mujoco.runs.schedule import ReferenceSchedule, Task
+
+__all__ = ["BlendedSinusoid", "SuiteTask", "Suite", "SUITES", "suite_schedule", "get_suite"]
+
+
+def _smoothstep(tau):
+    """Quintic s(tau) on [0, 1] (0 and 1 outside), with s' = s'' = 0 at both ends; and s'."""
+    tau = np.clip(tau, 0.0, 1.0)
+    s = tau**3 * (10.0 - 15.0 * tau + 6.0 * tau * tau)
+    ds = 30.0 * tau * tau * (1.0 - tau) ** 2
+    return s, ds
+
+
+@dataclass(frozen=True)
+class BlendedSinusoid:
+    """A sinusoid around the operating point ``point``, blended in from ``start`` over ``blend`` s.
+
+    ``q_d,i(t) = start_i + s(t / blend) (point_i - start_i) + amplitude_i sin(frequency t + phase_i)``,
+    velocities its exact derivative.  ``blend`` 0 jumps to the point at t = 0."""
+
+    point: tuple[float, ...] = (0.0, 0.0)
+    start: tuple[float, ...] = (0.0, 0.0)
+    blend: float = 3.0  # s
+    amplitude: tuple[float, ...] = (0.2, 0.2)
+    frequency: float = 1.0  # rad/s
+    phase: tuple[float, ...] = (0.0, 0.0)
+
+    def __post_init__(self):
+        n = len(self.point)
+        if not (len(self.start) == len(self.amplitude) == len(self.phase) == n):
+            raise ValueError(f"point, start, amplitude and phase must have the same length, got "
+                             f"{len(self.point)}, {len(self.start)}, {len(self.amplitude)}, {len(self.phase)}")
+        if not (np.isfinite(self.blend) and self.blend >= 0 and np.isfinite(self.frequency)):
+            raise ValueError(f"blend must be finite and >= 0 and frequency finite, got {self.blend}, {self.frequency}")
+
+    @property
+    def n_joints(self) -> int:
+        return len(self.point)
+
+    def __call__(self, t) -> np.ndarray:
+        t = np.asarray(t, dtype=float)[..., None]
+        p, q0 = np.asarray(self.point, float), np.asarray(self.start, float)
+        A, ph, w = np.asarray(self.amplitude, float), np.asarray(self.phase, float), self.frequency
+        if self.blend > 0:
+            s, ds = _smoothstep(t / self.blend)
+            ds = ds / self.blend
+        else:
+            s, ds = np.ones_like(t), np.zeros_like(t)
+        q = q0 + s * (p - q0) + A * np.sin(w * t + ph)
+        qd = ds * (p - q0) + A * w * np.cos(w * t + ph)
+        return np.concatenate([q, qd], axis=-1)
+
+
+@dataclass(frozen=True)
+class SuiteTask:
+    point: tuple[float, float]  # operating point q_p, rad
+    frequency: float  # of the sinusoid around it, rad/s
+    name: str = ""
+
+
+@dataclass(frozen=True)
+class Suite:
+    """A named list of tasks at operating points, with one amplitude and blend time for all."""
+
+    name: str
+    tasks: tuple[SuiteTask, ...]
+    amplitude: tuple[float, float] = (0.2, 0.2)
+    blend: float = 3.0
+    description: str = ""
+
+    def schedule(self, steps: Sequence[int] = (3000, 3000, 4000), dt: float = DT, q0=None) -> ReferenceSchedule:
+        """The schedule: task i blends from task i-1's point (task 1 from ``q0``, default the
+        paper's initial pose) to its own, then circles it; each task's clock restarts."""
+        steps = tuple(int(s) for s in steps)
+        if len(steps) != len(self.tasks):
+            raise ValueError(f"suite {self.name!r} has {len(self.tasks)} tasks, got {len(steps)} step counts")
+        start = tuple(float(v) for v in (PAPER_X0[:2] if q0 is None else q0))
+        out = []
+        for i, (t, k) in enumerate(zip(self.tasks, steps)):
+            ref = BlendedSinusoid(point=tuple(t.point), start=start, blend=self.blend, amplitude=tuple(self.amplitude),
+                                  frequency=float(t.frequency))
+            out.append(Task(ref, k, True, t.name or f"task {i + 1} (q={t.point[0]:g},{t.point[1]:g})"))
+            start = tuple(t.point)
+        return ReferenceSchedule(tuple(out), dt)
+
+    @property
+    def points(self) -> np.ndarray:
+        return np.array([t.point for t in self.tasks], float)
+
+
+# 5 periods in 30 s: a 3000-step task ends where it began (phase 0), so a switch is continuous
+W1 = 2.0 * np.pi * 5 / 30.0
+
+SUITES = {
+    s.name: s
+    for s in (
+        # gravity (28.5, 9.8) N m at A, (-9.8, -9.2) at B: the feed-forward changes sign between tasks
+        Suite("conflict", (SuiteTask((0.3, -0.3), W1, "task 1 (A)"), SuiteTask((1.6, 1.2), W1, "task 2 (B)"),
+                           SuiteTask((0.3, -0.3), W1, "task 3 (A again)")),
+              description="opposite gravity at the two operating points; task 3 returns to task 1"),
+        # gravity (18.1, 4.4) and (22.7, 9.0) N m: different poses, similar feed-forward (a control suite)
+        Suite("similar", (SuiteTask((0.8, 0.3), W1, "task 1 (A)"), SuiteTask((-0.8, 1.2), W1, "task 2 (B)"),
+                          SuiteTask((0.8, 0.3), W1, "task 3 (A again)")),
+              description="different poses, similar gravity feed-forward; little to forget"),
+    )
+}
+
+
+def get_suite(name: str) -> Suite:
+    try:
+        return SUITES[name]
+    except KeyError:
+        raise ValueError(f"unknown suite {name!r}; available: {', '.join(SUITES)}") from None
+
+
+def suite_schedule(name: str, steps: Sequence[int] = (3000, 3000, 4000), dt: float = DT) -> ReferenceSchedule:
+    """The schedule of suite ``name`` (a key of :data:`SUITES`).
+
+    Parameters
+    ----------
+    name : str
+        ``'conflict'`` or ``'similar'``.
+    steps : sequence of int
+        Samples per task, one per task of the suite.
+    dt : float
+        Sampling period, s.
+
+    Returns
+    -------
+    ReferenceSchedule
+    """
+    return get_suite(name).schedule(steps, dt)

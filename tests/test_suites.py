@@ -1,0 +1,114 @@
+"""Lifelong suites (runs/suites.py), the quadratic+trig critic features, and the continual metrics."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from lhl_mujoco.analysis.continual import continual_metrics, continual_summary
+from lhl_mujoco.core.networks import QuadraticTrigFeatures
+from lhl_mujoco.plants.dynamics import gravity_torque
+from lhl_mujoco.runs.record import Record
+from lhl_mujoco.runs.suites import SUITES, BlendedSinusoid, suite_schedule
+
+
+def _task_gravity(schedule):
+    """Mean gravity torque (the feed-forward a tracker needs, from the model) over each task after its blend."""
+    xd = schedule.xd_array()
+    out = []
+    for (a, b), task in zip(schedule.bounds, schedule.tasks):
+        skip = int(round(task.reference.blend / schedule.dt))
+        out.append(gravity_torque(xd[a + skip:b, :2]).mean(axis=0))
+    return np.array(out)
+
+
+def test_conflict_tasks_demand_opposite_feedforward():
+    g = _task_gravity(suite_schedule("conflict"))
+    # task 1 and task 3 need the same feed-forward, task 2 one of the opposite sign on both joints
+    np.testing.assert_allclose(g[0], g[2], atol=0.5)
+    assert np.all(g[0] > 5) and np.all(g[1] < -5), g
+    assert np.linalg.norm(g[0] - g[1]) > 30.0
+
+
+def test_similar_suite_demands_similar_feedforward():
+    g = _task_gravity(suite_schedule("similar"))
+    assert np.linalg.norm(g[0] - g[1]) < 0.3 * np.linalg.norm(_task_gravity(suite_schedule("conflict"))[0] - _task_gravity(suite_schedule("conflict"))[1])
+    assert np.all(np.sign(g[0]) == np.sign(g[1]))
+
+
+@pytest.mark.parametrize("name", sorted(SUITES))
+def test_suite_reference_is_continuous_and_returns(name):
+    s = suite_schedule(name)
+    xd = s.xd_array()
+    assert s.n_state == 4 and s.total_steps == 10000
+    # no jump anywhere, switches included (the blend): per-sample change well below 0.02 rad, 0.02 rad/s
+    assert np.max(np.abs(np.diff(xd[:, :2], axis=0))) < 0.02
+    assert np.max(np.abs(np.diff(xd[:, 2:], axis=0))) < 0.02
+    # task 3 revisits task 1's operating point
+    np.testing.assert_allclose(SUITES[name].points[0], SUITES[name].points[2])
+    # xd_next at the last step of a task is that task's continuation, and here equals the next task's start
+    np.testing.assert_allclose(s.xd_next_array()[2999], xd[3000], atol=1e-9)
+
+
+def test_blended_sinusoid_velocity_is_the_derivative():
+    ref = BlendedSinusoid(point=(1.0, -0.5), start=(0.0, 1.0), blend=2.0, amplitude=(0.2, 0.1), frequency=1.3)
+    t = np.linspace(0.0, 6.0, 601)
+    x = ref(t)
+    h = 1e-6
+    num = (ref(t + h)[:, :2] - ref(t - h)[:, :2]) / (2 * h)
+    np.testing.assert_allclose(x[:, 2:], num, atol=1e-6)
+    np.testing.assert_allclose(ref(0.0)[:2], (0.0, 1.0))
+    np.testing.assert_allclose(ref(2.0)[:2], (1.0, -0.5) + np.array((0.2, 0.1)) * np.sin(2.6))
+
+
+def test_trig_features_jacobian_and_local_matrix():
+    f = QuadraticTrigFeatures(8)
+    rng = np.random.default_rng(0)
+    X = rng.normal(size=8)
+    assert f.dim == 45 + 16 + 4
+    eps = 1e-6
+    num = np.stack([(f(X + eps * np.eye(8)[i]) - f(X - eps * np.eye(8)[i])) / (2 * eps) for i in range(8)], axis=1)
+    np.testing.assert_allclose(f.jacobian(X), num, atol=1e-7)
+    B = rng.normal(size=(3, 8))
+    np.testing.assert_allclose(f(B)[2], f(B[2]))
+    # at a fixed x_d the value is a quadratic in e, and local_matrix is it
+    w = rng.normal(size=f.dim)
+    P = f.local_matrix(w, X)
+    for _ in range(5):
+        Y = X.copy()
+        Y[:4] = rng.normal(size=4)
+        z = np.r_[Y, 1.0]
+        assert abs(z @ P @ z - w @ f(Y)) < 1e-10
+    # the coefficient of e follows gravity: a weight on e_1 cos(a_1) gives a cos q_d1 linear term
+    w = np.zeros(f.dim)
+    w[45 + 0 * 4 + 1] = 1.0  # e_1 * cos a_1
+    for q1 in (0.3, 1.6):
+        X = np.r_[np.zeros(4), q1, 0.2, 0.0, 0.0]
+        assert f.local_matrix(w, X)[0, 8] == pytest.approx(0.5 * np.cos(q1))
+
+
+def _record(e_task, ff_task, steps=(1000, 1000, 1000)):
+    """A synthetic record whose error norm (first state) and feed-forward are constant per task."""
+    K = sum(steps)
+    task = np.concatenate([np.full(s, i) for i, s in enumerate(steps)])
+    x = np.zeros((K + 1, 4))
+    x[:K, 0] = np.asarray(e_task, float)[task]
+    ff = np.asarray(ff_task, float)[task]
+    return Record(label="r", seed=0, dt=0.01, x=x, xd=np.zeros((K + 1, 4)), u=np.zeros((K, 2)), cost=np.ones(K),
+                  task=task, feedforward=ff)
+
+
+def test_continual_metrics_on_a_synthetic_record():
+    r = _record([0.1, 0.5, 0.3], [[20.0, 5.0], [-10.0, -5.0], [-4.0, 3.0]])
+    m = continual_metrics(r, window=200, skip=100)
+    assert m["end_rms"] == pytest.approx(0.1)
+    assert m["return_rms"] == pytest.approx(0.3)
+    assert m["forgetting"] == pytest.approx(0.2)
+    assert m["backward_transfer"] == pytest.approx(-0.2)
+    assert m["ff_drift"] == pytest.approx(np.hypot(24.0, 2.0))
+    assert m["total_cost"] == pytest.approx(3000.0)
+    better = _record([0.1, 0.5, 0.15], [[20.0, 5.0], [-10.0, -5.0], [19.0, 5.0]])
+    better.label = "lhl"
+    s = continual_summary([better, r], method="lhl", baselines=("r",), window=200, skip=100)
+    assert s["paired"]["r"]["rms_t3"]["mean"] == pytest.approx(50.0)
+    assert s["paired"]["r"]["rms_t3"]["n_improved"] == 1
+    assert s["per_controller"]["lhl"]["ff_drift"]["mean"] == pytest.approx(1.0)
