@@ -451,3 +451,26 @@ def test_studies_pass_the_backend_to_every_spec():
         assert {s.backend for s in specs} == {be}
         assert all("backend" not in dict(s.overrides) for s in specs)
     assert {s.backend for s in build_specs("lifelong", ["stable"], [0])[0]} == {"numba"}
+
+
+def test_backends_use_only_the_public_contract():
+    """No backend reads or writes a private attribute of the controller (or of its state): the
+    contract is ControllerState's fields and the controller's public helpers.  And core imports
+    no numba (the numpy reference runs without it)."""
+    import ast
+    from pathlib import Path
+
+    import lhl_mujoco
+
+    pkg = Path(lhl_mujoco.__file__).parent
+    for path in (pkg / "backends").glob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Attribute) and node.attr.startswith("_") and not node.attr.startswith("__"):
+                base = node.value
+                owner = base.attr if isinstance(base, ast.Attribute) else getattr(base, "id", "")
+                assert owner not in ("ctrl", "controller", "st", "state"), f"{path.name}:{node.lineno} uses {owner}.{node.attr}"
+    for path in (pkg / "core").glob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, (ast.Import, ast.ImportFrom)):
+                names = [a.name for a in node.names] if isinstance(node, ast.Import) else [node.module or ""]
+                assert not any(n.split(".")[0] == "numba" for n in names), f"core/{path.name} imports numba"
