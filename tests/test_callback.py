@@ -245,3 +245,21 @@ def test_rollout_routes_record_the_same_bits(preset, steps):
         assert np.all(np.isfinite(getattr(r, name)[:valid])), name
     if preset == "paper-hybrid":
         assert r.diverged_at is not None and r.meta["divergence_reason"]
+
+
+def test_the_callback_unsets_itself_only_for_the_rest_of_a_sample():
+    """After latching, the callback unsets itself (ctrl holds u through the later RK4 stages) and
+    step() sets it again: installed between samples and while the policy runs."""
+    plant = MujocoPlant(integrator="rk4", x0=X0)
+    seen = []
+
+    def policy(t, x):
+        seen.append(installed())
+        return np.array([1.0, -1.0])
+
+    with plant.controlled_by(policy) as cb:
+        for _ in range(3):
+            cb.step()
+            assert installed()
+            assert np.array_equal(plant.data.ctrl, [1.0, -1.0])
+    assert seen == [True] * 3 and not installed()

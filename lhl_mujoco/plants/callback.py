@@ -16,7 +16,11 @@ Facts about MuJoCo 4.0.1 this module is built around:
   per ``mj_step`` for each of several substeps.  The control is therefore *latched*: the
   policy runs on the first firing of each :meth:`ControlCallback.step` (a flag set by that
   call, not a comparison of float times), sees the state at the start of the sample, and
-  the same ``u`` is written to ``data.ctrl`` at every later firing (zero-order hold).
+  its ``u`` is written to ``data.ctrl``, which then holds it (zero-order hold): MuJoCo reads
+  ctrl but does not write it between the stages or the substeps of a sample.  The callback
+  therefore unsets itself once it has latched (the 3 later RK4 firings would cost ~1.5 us each
+  and write the same bits) and :meth:`ControlCallback.step` sets it again when the sample is
+  done, so between samples, and for anything run by the policy, it is installed.
 * An exception raised in a callback comes out of ``mj_step`` (4.0.1 re-raises the Python
   exception itself) and aborts the step where it was: raised at the third RK4 stage it
   leaves ``time`` at t + h/2 and qpos/qvel at an intermediate stage.  Here the policy's
@@ -101,6 +105,7 @@ class ControlCallback:
         self._pending = False
         self._error: BaseException | None = None
         self._latched: np.ndarray | None = None
+        self._unhooked = False  # unset by the firing that latched, set again by step()
         self.last_control: np.ndarray | None = None
         self.n_calls = 0
         self.samples = 0
@@ -136,8 +141,22 @@ class ControlCallback:
                 self._latched = checked_vector(u, self._shape_u, "policy control")
             except BaseException as exc:  # raised from step() once MuJoCo is done
                 self._error = exc
+            self._unhook()
+            if self._error is not None:
                 return
         d.ctrl[:] = self._latched
+
+    def _unhook(self) -> None:
+        """Unset the callback for the rest of the sample (ctrl holds the latched u)."""
+        if mujoco.get_mjcb_control() is self._fn:
+            mujoco.set_mjcb_control(None)
+            self._unhooked = True
+
+    def _rehook(self) -> None:
+        if self._unhooked:
+            self._unhooked = False
+            if mujoco.get_mjcb_control() is None:
+                mujoco.set_mjcb_control(self._fn)
 
     def _mj_steps(self) -> None:
         for _ in range(self._substeps):
@@ -159,6 +178,7 @@ class ControlCallback:
             failure = exc
         finally:
             self._in_step = False
+            self._rehook()
         if self._error is not None:
             failure = self._error
         elif failure is None and self._pending:
