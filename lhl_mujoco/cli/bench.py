@@ -1,15 +1,28 @@
 """``lhl-mujoco bench``: controller speed and real-time factors."""
 from __future__ import annotations
 
+import argparse
 import json
 
 from lhl_mujoco.runs.bench import format_bench, run_bench
 
 
+def positive_int(text: str) -> int:
+    """argparse type: an integer >= 1 (else a one-line usage error, exit status 2)."""
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return v
+
+
 def add_parser(sub) -> None:
     be = sub.add_parser("bench", help="controller speed and real-time factors")
     be.add_argument("--json", default=None, metavar="PATH", help="also write the result as JSON")
-    be.add_argument("--steps", type=int, default=2000, help="timed controller steps per configuration (default 2000)")
+    be.add_argument("--steps", type=positive_int, default=2000,
+                    help="timed steps per configuration and per block of the loop section (default 2000)")
     be.set_defaults(handler=run)
 
 

@@ -8,6 +8,12 @@ Each figure is the median over ``repeats`` timed blocks (and the best block: noi
 load only adds time, so the minimum estimates the cost itself).  The real-time factor is simulated
 time / wall time of a whole rollout (plant + controller + recording) on each plant.
 
+The loop section (:func:`time_loop`) prices what runs around the controller: a bare Python loop of
+``mj_step`` with the PD torque on the MuJoCo arm, :func:`~lhl_mujoco.runs.rollout.rollout` with
+that PD controller (u0), and the ``stable`` closed loop at L = 10 (numba, callback route, every
+trace recorded), interleaved block by block in one process; the figures are medians over the
+blocks of each block's ratio to the bare loop, so load shared with other work cancels out.
+
 ``paper-hybrid`` with its literal laws diverges within a few steps (docs/deviations.md D4, D5,
 D7), so it is benched with the repaired laws (BENCH_OVERRIDES); if the closed loop still
 diverges (the 'replace' policy on the analytic arm does after ~770 steps) the episode restarts
@@ -15,7 +21,6 @@ from x0 with a fresh controller, and the restarts are reported.
 """
 from __future__ import annotations
 
-import json
 import platform
 import time
 
@@ -26,7 +31,9 @@ from lhl_mujoco.core.controller import LHLController
 from lhl_mujoco.core.presets import get_preset
 from lhl_mujoco.core.problem import PAPER_X0
 from lhl_mujoco.errors import ControllerDiverged, PlantDiverged
-from lhl_mujoco.plants.plant import AnalyticPlant, make_plant
+from lhl_mujoco.plants.plant import AnalyticPlant, MujocoPlant, make_plant
+from lhl_mujoco.runs.baselines import PDController
+from lhl_mujoco.runs.rollout import rollout
 from lhl_mujoco.runs.schedule import single_task
 from lhl_mujoco.runs.spec import RunSpec, run_spec
 
@@ -154,11 +161,119 @@ def compile_time() -> dict:
     return out
 
 
+#: the loop section's aims, as ratios to the bare mj_step + PD loop (issue 9)
+LOOP_AIMS = {"u0": 1.5, "stable": 2.5}
+LOOP_L = 10
+
+
+def _bare_pd_loop(plant: MujocoPlant, xd: np.ndarray, K0: np.ndarray) -> np.ndarray:
+    """The floor: u = -K0 (x - x_d) written to data.ctrl, one mj_step, the state recorded."""
+    import mujoco
+
+    m, d = plant.model, plant.data
+    plant.reset(np.array(PAPER_X0))
+    steps = len(xd) - 1
+    X = np.empty((steps + 1, plant.n))
+    X[0] = np.concatenate((d.qpos, d.qvel))
+    for k in range(steps):
+        d.ctrl[:] = -K0 @ (X[k] - xd[k])
+        mujoco.mj_step(m, d)
+        X[k + 1] = np.concatenate((d.qpos, d.qvel))
+    return X
+
+
+def time_loop(steps: int = 2000, blocks: int = 9, seed: int = 0, L: int = LOOP_L) -> dict:
+    """Microseconds per 10 ms sample of three loops on the MuJoCo arm, interleaved in ``blocks``
+    rounds of ``steps`` samples each (after one untimed round: numba's compile / cache load):
+
+    * ``bare``: a Python loop of ``mj_step`` with the PD torque u0 (:func:`_bare_pd_loop`);
+    * ``u0``: :func:`rollout` with :class:`~lhl_mujoco.runs.baselines.PDController` (data.ctrl route);
+    * ``stable``: :func:`rollout` of the ``stable`` preset at L inner iterations on the numba
+      backend, through the control callback, every trace recorded.
+
+    Returns the per-block figures, their medians, and the median over blocks of each block's
+    ratio to the bare loop (``ratio``), with the aims of :data:`LOOP_AIMS`."""
+    if int(steps) != steps or steps < 1 or int(blocks) != blocks or blocks < 1:
+        raise ValueError(f"steps and blocks must be positive integers, got {steps!r} and {blocks!r}")
+    steps, blocks = int(steps), int(blocks)
+    sched = single_task(steps)
+    xd = sched.xd_array()
+    cfg = bench_config("stable", L)
+    pd = PDController()
+    plant = MujocoPlant()
+    backend = []
+
+    def bare():
+        t0 = time.perf_counter()
+        _bare_pd_loop(plant, xd, pd.K)
+        return time.perf_counter() - t0, None
+
+    def u0():
+        ctrl = PDController()
+        t0 = time.perf_counter()
+        rec = rollout(plant, ctrl, sched, seed=seed)
+        return time.perf_counter() - t0, rec
+
+    def stable():
+        ctrl = attach(LHLController(cfg, plant.n, plant.m, plant.input_matrix, seed), "numba")
+        backend.append(ctrl.backend)
+        t0 = time.perf_counter()
+        rec = rollout(plant, ctrl, sched, seed=seed, callback_route=True)
+        return time.perf_counter() - t0, rec
+
+    loops = {"bare": bare, "u0": u0, "stable": stable}
+    for f in loops.values():  # warm-up: compile / cache load, first touches
+        f()
+    us = {k: [] for k in loops}
+    diverged = {}
+    for b in range(blocks):
+        names = list(loops)
+        names = names[b % 3:] + names[:b % 3]  # rotate the order: no loop always runs first
+        for name in names:
+            wall, rec = loops[name]()
+            us[name].append(1e6 * wall / steps)
+            if rec is not None and rec.diverged_at is not None:
+                diverged[name] = int(rec.diverged_at)
+    ratio = {k: float(np.median([v / b for v, b in zip(us[k], us["bare"])])) for k in ("u0", "stable")}
+    return {"steps": steps, "blocks": blocks, "L": int(L), "backend": backend[-1] if backend else None,
+            "us_per_step": {k: float(np.median(v)) for k, v in us.items()},
+            "us_per_step_best": {k: float(np.min(v)) for k, v in us.items()},
+            "us_per_step_blocks": us, "ratio": ratio, "aims": dict(LOOP_AIMS),
+            "met": {k: ratio[k] <= LOOP_AIMS[k] for k in ratio}, "diverged_at": diverged}
+
+
+def format_loop(r: dict) -> list[str]:
+    """The loop section of :func:`format_bench`."""
+    us, best = r["us_per_step"], r["us_per_step_best"]
+    be = r.get("backend") or "numba"
+    fb = "" if be == "numba" else f"  (numba not available: ran on {be})"
+    lines = [f"loop around the controller, MuJoCo arm, us per 10 ms sample (median of {r['blocks']} interleaved blocks of",
+             f"{r['steps']} samples [best block]); ratio = median over blocks of loop / bare in the same block:",
+             f"  {'loop':<58}{'us/step':>9}{'[best]':>9}{'ratio':>8}{'aim':>8}"]
+    desc = {"bare": "bare Python loop: mj_step + PD torque, state recorded",
+            "u0": "rollout, u0 PD controller (data.ctrl route)",
+            "stable": f"rollout, stable L={r['L']} {be}, callback route, all traces" + fb}
+    for k in ("bare", "u0", "stable"):
+        if k == "bare":
+            tail = f"{1.0:>7.2f}x{'':>8}"
+        else:
+            ok = "met" if r["met"][k] else "NOT met"
+            tail = f"{r['ratio'][k]:>7.2f}x{'<= ' + format(r['aims'][k], 'g') + 'x':>8}  {ok}"
+        dv = f"  (diverged at step {r['diverged_at'][k]})" if k in r.get("diverged_at", {}) else ""
+        lines.append(f"  {desc[k]:<58}{us[k]:>9.1f}{best[k]:>9.1f}{tail}{dv}")
+    return lines
+
+
 def run_bench(presets=("stable", "paper-hybrid"), L_values=(0, 1, 3, 10), steps: int = 2000, backends=BACKENDS,
               repeats: int = 9) -> dict:
+    if isinstance(steps, bool) or int(steps) != steps or steps < 1:
+        raise ValueError(f"steps must be a positive integer, got {steps!r}")
+    if isinstance(repeats, bool) or int(repeats) != repeats or repeats < 1:
+        raise ValueError(f"repeats must be a positive integer, got {repeats!r}")
     out = {"machine": platform.processor() or platform.machine(), "python": platform.python_version(),
            "overrides": BENCH_OVERRIDES, "first_call_s": compile_time() if "numba" in backends else {},
            "controller": [], "closed_loop": []}
+    out["loop"] = time_loop(steps, repeats)
     for p in presets:
         for L in L_values:
             for be in backends:
@@ -208,6 +323,8 @@ def format_bench(res: dict) -> str:
         for r in res["controller_mujoco"]:
             lines.append(f"  {r['preset']:<14}{r['L']:>4}  {r['backend']:<6} loop {r['us_per_step']:>8.1f} [{r.get('us_per_step_best', float('nan')):.1f}]"
                          f"   replay {r['us_per_step_replay']:>8.1f} [{r.get('us_per_step_replay_best', float('nan')):.1f}]   restarts {r['restarts']}")
+    if res.get("loop"):
+        lines += format_loop(res["loop"])
     lines += ["closed loop (plant + controller + record, default L of the preset):",
               f"  {'preset':<14}{'plant':<10}{'backend':<8}{'steps':>7}{'wall s':>9}{'x real time':>13}"]
     for r in res["closed_loop"]:

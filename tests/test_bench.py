@@ -1,0 +1,43 @@
+"""The bench's loop section and argument checks, on a few hundred steps.  No timing assertions:
+the figures are checked by ``lhl-mujoco bench``, not by tests."""
+import numpy as np
+import pytest
+
+from lhl_mujoco.cli import main
+from lhl_mujoco.runs.bench import LOOP_AIMS, format_loop, run_bench, time_loop
+
+
+def test_loop_section_smoke():
+    r = time_loop(steps=200, blocks=2)
+    assert r["steps"] == 200 and r["blocks"] == 2 and r["L"] == 10
+    assert r["backend"] in ("numba", "numpy") and r["diverged_at"] == {}
+    for k in ("bare", "u0", "stable"):
+        assert len(r["us_per_step_blocks"][k]) == 2
+        assert r["us_per_step"][k] > 0 and 0 < r["us_per_step_best"][k] <= r["us_per_step"][k]
+    for k in ("u0", "stable"):
+        assert np.isfinite(r["ratio"][k]) and r["ratio"][k] > 0
+        assert r["aims"][k] == LOOP_AIMS[k] and r["met"][k] == (r["ratio"][k] <= LOOP_AIMS[k])
+    text = "\n".join(format_loop(r))
+    for word in ("bare Python loop", "u0 PD controller", "stable L=10", "callback route", "<= 1.5x", "<= 2.5x"):
+        assert word in text
+
+
+@pytest.mark.parametrize("kw", [{"steps": 0}, {"steps": -3}, {"blocks": 0}, {"steps": 2.5}])
+def test_loop_section_rejects_bad_sizes(kw):
+    with pytest.raises(ValueError, match="positive integers"):
+        time_loop(**{"steps": 10, "blocks": 1, **kw})
+
+
+@pytest.mark.parametrize("kw", [{"steps": 0}, {"steps": -1}, {"repeats": 0}])
+def test_run_bench_rejects_bad_sizes(kw):
+    with pytest.raises(ValueError, match="positive integer"):
+        run_bench(**kw)
+
+
+@pytest.mark.parametrize("value", ["0", "-5", "abc", "1.5"])
+def test_cli_bench_steps_must_be_positive(value, capsys):
+    with pytest.raises(SystemExit) as info:
+        main(["bench", "--steps", value])
+    assert info.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "positive integer" in err and "--steps" in err
