@@ -20,8 +20,10 @@ PH = BENCH_OVERRIDES["paper-hybrid"]
 # The stable preset's lspe_delta = 1e-8 makes S_phiphi + delta I nearly singular on the first
 # steps of random data (condition ~1e10): two correct Cholesky implementations then differ by
 # ~cond * eps ~ 1e-6.  The exact-arithmetic checks use delta = 1e-3 (the 'stable-ridge' value);
-# 'stable-delta-1e-8' checks the preset as it is, at a tolerance that conditioning allows.
-WELL = {"critic.lspe_delta": 1e-3}
+# 'stable-delta-1e-8' checks the preset as it is (delta 1e-5 since issue 13), at a tolerance that conditioning allows.
+# rho 0.995 (the value before issue 13): with stable's rho 0.98 the ~50-sample memory of *random*
+# transitions lets w_c pass the divergence bound by step ~58 (numpy), which ends the comparison
+WELL = {"critic.lspe_delta": 1e-3, "critic.replay_rho": 0.995}
 VARIANTS = {
     "stable": ("stable", WELL, 1e-10),
     "stable-delta-1e-8": ("stable", {}, 1e-4),

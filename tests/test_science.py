@@ -111,3 +111,28 @@ def test_consolidation_keeps_the_actor_feed_forward_through_a_switch():
     assert np.allclose(b0, ff_true, atol=1.0) and np.allclose(b1, ff_true, atol=1.0)
     assert np.all(np.abs(a0 - ff_true) > 15.0)  # forgotten
     assert np.all(np.abs(a1 - ff_true) < 0.5 * np.abs(a0 - ff_true))  # kept
+
+
+def test_stable_norm_clip_learns_gravity_on_the_mujoco_arm():
+    """Issue 13 (D16, docs/science-notes.md round 5): on the MuJoCo arm, task 1 of the paper's
+    schedule, `stable` (norm clip of u~, delta 1e-5, rho 0.98) reaches a noise-free tail within
+    twice the LQ tracker's 0.018 and a feed-forward within 25 % of gravity at rest on both joints
+    (seeds 0-2 measured: tails 0.012-0.026, ff (28.4-31.5, 7.7-11.3) N m).  The same preset with
+    the elementwise clip over-compensates joint 2 (19-23 N m) and stays near 0.11-0.14."""
+    from lhl_mujoco.plants.dynamics import gravity_torque
+    from lhl_mujoco.runs.spec import RunSpec, run_spec
+
+    g = gravity_torque(np.zeros(2))
+    for seed in (0, 1, 2):
+        res = {}
+        for mode in ("norm", "elementwise"):
+            r = run_spec(RunSpec(label=mode, controller="stable", seed=seed, steps=(3000,),
+                                 overrides=(("actor.error_clip_mode", mode),)))
+            assert r.diverged_at is None
+            tail = float(np.sqrt(np.mean(np.sum(r.e[:-1][-1000:] ** 2, 1))))
+            res[mode] = tail, np.asarray(r.meta["final_feedforward"])
+        tail, ff = res["norm"]
+        assert tail < 0.036, (seed, tail)
+        assert np.all(np.abs(ff - g) < 0.25 * g), (seed, ff)
+        assert res["elementwise"][0] > 2 * tail
+        assert abs(res["elementwise"][1][1] - g[1]) > abs(ff[1] - g[1])
