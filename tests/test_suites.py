@@ -112,3 +112,31 @@ def test_continual_metrics_on_a_synthetic_record():
     assert s["paired"]["r"]["rms_t3"]["mean"] == pytest.approx(50.0)
     assert s["paired"]["r"]["rms_t3"]["n_improved"] == 1
     assert s["per_controller"]["lhl"]["ff_drift"]["mean"] == pytest.approx(1.0)
+
+
+def test_build_specs_with_a_suite():
+    from lhl_mujoco.core.presets_lifelong import LIFELONG_CONFLICT_ROWS
+    from lhl_mujoco.runs.studies import build_specs
+
+    specs, fam = build_specs("lifelong", ["lifelong-conflict"], [0, 1], suite="conflict")
+    labels = fam["lifelong-conflict"]["labels"]
+    assert labels[: len(LIFELONG_CONFLICT_ROWS)] == list(LIFELONG_CONFLICT_ROWS)
+    assert fam["lifelong-conflict"]["method"] == "lifelong-conflict"
+    assert fam["lifelong-conflict"]["baseline"] == "lifelong-conflict-no-lhl"
+    assert not any(s.controller == "lq" for s in specs)  # posed at q = 0 for eq (41): left out
+    assert all(s.suite == "conflict" for s in specs) and len(specs) == 2 * len(labels)
+    np.testing.assert_allclose(specs[0].schedule().xd_array(), suite_schedule("conflict").xd_array())
+    with pytest.raises(ValueError, match="lifelong"):
+        build_specs("hybrid", ["stable"], [0], suite="conflict")
+
+
+def test_suite_presets_differ_from_their_method_in_one_feature():
+    from lhl_mujoco.core.presets import get_preset
+
+    m = get_preset("lifelong-conflict")
+    assert m.critic.features == "quadratic+trig" and m.actor.activation == ("tanh", "tanh") and m.actor.input_bias
+    assert m.critic.inner_iterations == 10 and m.actor.consolidation
+    nl = get_preset("lifelong-conflict-no-lhl")
+    assert nl.critic.inner_iterations == 0 and not nl.actor.consolidation
+    assert nl.replace(name=m.name, **{"critic.inner_iterations": 10, "actor.consolidation": True}) == m
+    assert get_preset("lifelong-conflict-hybrid-only").replace(name=m.name, **{"actor.consolidation": True}) == m

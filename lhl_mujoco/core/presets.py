@@ -19,6 +19,7 @@ by u_hat after the 200-step probing period; the ``stable`` family adds u_hat to 
 from __future__ import annotations
 
 from lhl_mujoco.core.config import ActorConfig, ControllerConfig, CriticConfig
+from lhl_mujoco.core.presets_lifelong import LIFELONG_PRESETS
 
 PAPER_HYBRID = ControllerConfig(
     name="paper-hybrid",
@@ -86,6 +87,8 @@ PRESETS = {
         STABLE_PI.replace(name="stable-pi-no-lhl", **{"critic.inner_iterations": 0, "actor.consolidation": False}),
     )
 }
+
+PRESETS.update(LIFELONG_PRESETS)  # the lifelong-conflict family of the suite study (docs/lifelong-suite.md)
 
 
 def get_preset(name: str) -> ControllerConfig:

@@ -20,6 +20,7 @@ from tqdm import tqdm
 
 from lhl_mujoco import __version__
 from lhl_mujoco.backends import DEFAULT_BACKEND
+from lhl_mujoco.core.presets_lifelong import LIFELONG_CONFLICT_ROWS
 from lhl_mujoco.core.problem import stage_cost
 from lhl_mujoco.runs.record import Record, jsonable
 from lhl_mujoco.runs.spec import CONTEXT, RunSpec, run_spec
@@ -59,6 +60,8 @@ def lifelong_variants(family: str) -> list[tuple[str, str, tuple]]:
     if family == "stable":
         return [(n, n, ()) for n in ("stable", "stable-no-lhl", "stable-hybrid-only", "stable-critic-ewc-only",
                                       "stable-actor-consolidation-only", "stable-replay-off")]
+    if family == "lifelong-conflict":  # the suite study's rows (core/presets_lifelong.py)
+        return [(n, n, ()) for n in LIFELONG_CONFLICT_ROWS]
     return [(family, family, ())]
 
 
@@ -81,7 +84,12 @@ class StudyResult:
 
 
 def build_specs(kind: str, families, seeds, plant="mujoco", steps=None, restart_clock=True, model_path="",
-                g_source="analytic", callback_route=True, context=True, L_values=(0, 1, 3, 10), backend=DEFAULT_BACKEND):
+                g_source="analytic", callback_route=True, context=True, L_values=(0, 1, 3, 10), backend=DEFAULT_BACKEND,
+                suite=""):
+    """The specs of a study; ``suite`` (lifelong only): a suite of runs/suites.py instead of the paper's
+    schedule (its context rows leave out the LQ tracker, which is posed at q = 0 for eq (41))."""
+    if suite and kind != "lifelong":
+        raise ValueError("a suite is a lifelong schedule; use it with the lifelong study")
     if kind == "lifelong":
         steps = tuple(steps or (3000, 3000, 4000))
     elif kind == "hybrid":
@@ -89,7 +97,7 @@ def build_specs(kind: str, families, seeds, plant="mujoco", steps=None, restart_
     else:
         raise ValueError(f"unknown study {kind!r}; expected 'lifelong' or 'hybrid'")
     common = dict(plant=plant, steps=steps, restart_clock=restart_clock, model_path=model_path,
-                  g_source=g_source, callback_route=callback_route, backend=backend or DEFAULT_BACKEND)
+                  g_source=g_source, callback_route=callback_route, backend=backend or DEFAULT_BACKEND, suite=suite)
     specs, fam_info = [], {}
     for fam in families:
         rows = lifelong_variants(fam) if kind == "lifelong" else hybrid_variants(fam, L_values)
@@ -101,7 +109,7 @@ def build_specs(kind: str, families, seeds, plant="mujoco", steps=None, restart_
             method, baseline = labels[-1], labels[0]
         if context:
             for c in CONTEXT:
-                if c == "computed-torque" and fam != families[0]:
+                if (c == "computed-torque" and fam != families[0]) or (c == "lq" and suite):
                     continue
                 rows.append((f"{c} [{cost_preset}]", c, ()))
         fam_info[fam] = {"method": method, "baseline": baseline, "labels": [r[0] for r in rows], "cost_preset": cost_preset}

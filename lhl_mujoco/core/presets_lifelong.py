@@ -1,0 +1,65 @@
+"""The ``lifelong-conflict`` preset family: the lifelong study on a suite whose tasks conflict
+(runs/suites.py, docs/lifelong-suite.md).
+
+Pinned in full (not derived from ``stable``, which is still being re-tuned), so the suite's numbers
+stay reproducible.  Relative to ``stable`` as of 2026-12-16 (rho 0.98, delta 1e-5, norm clip):
+
+* ``critic.features = 'quadratic+trig'``: the value's linear-in-e term can follow g(q_d) ~ cos q_d,
+  which the 45 quadratic monomials (affine in x_d) cannot across operating points;
+* the actor's hidden units are tanh with an input bias, weights in [-1, 1]: sigmoid units with
+  weights in [-0.1, 0.1] are ~0.5 everywhere, so the actor is one constant and cannot hold a
+  feed-forward per operating point (feature cosine similarity of the two points 1.00 vs 0.34);
+* ``critic.rank_every = 100`` (a diagnostic only; the numpy path runs these features).
+
+Rows, as the ``stable`` ablations: ``lifelong-conflict`` (hybrid L = 10 + actor consolidation, the
+method), ``-no-lhl`` (L = 0, no consolidation), ``-hybrid-only`` (L = 10, no consolidation: the fair
+test of consolidation), ``-critic-ewc`` (the method + critic EWC (31)-(33)), ``-actor-consolidation-only``
+(L = 0 + actor consolidation), and the design ablations ``-quadratic`` / ``-quadratic-no-lhl`` (the
+plain 45-monomial critic) and ``-sigmoid`` / ``-sigmoid-no-lhl`` (stable's actor units).
+"""
+from __future__ import annotations
+
+from lhl_mujoco.core.config import ActorConfig, ControllerConfig, CriticConfig
+
+LIFELONG_CONFLICT = ControllerConfig(
+    name="lifelong-conflict",
+    gamma=0.99, Q=(1.0, 1.0, 1.0, 1.0), R=(1e-4, 1e-4),
+    policy="residual", noise_std=1.0, noise_steps=2000, noise_per_task=True,
+    critic=CriticConfig(kind="quadratic", features="quadratic+trig", output_init_range=(0.0, 0.0), law="lspe",
+                        inner_iterations=10, replay=True, replay_rho=0.98, lspe_eta=0.5, lspe_delta=1e-5,
+                        learn_only_with_noise=True, ewc=False, lambda_w=0.05, rank_every=100),
+    actor=ActorConfig(hidden=(20, 20), activation="tanh", input_bias=True, init_range=(-1.0, 1.0),
+                      output_init_range=(0.0, 0.0), alpha_u=0.02, hidden_law="frozen", greedy="implicit",
+                      error_clip=3.0, error_clip_mode="norm", learn_window=(1000, 2000), consolidation=True,
+                      lambda_a=10.0, consolidation_form="proximal"),
+)
+
+_NO_LHL = {"critic.inner_iterations": 0, "actor.consolidation": False}
+_QUAD = {"critic.features": "quadratic"}
+_SIG = {"actor.activation": "sigmoid", "actor.input_bias": False, "actor.init_range": (-0.1, 0.1)}
+
+
+def _v(suffix: str, **changes) -> ControllerConfig:
+    return LIFELONG_CONFLICT.replace(name=f"lifelong-conflict{suffix}", **changes)
+
+
+LIFELONG_PRESETS = {
+    c.name: c
+    for c in (
+        LIFELONG_CONFLICT,
+        _v("-no-lhl", **_NO_LHL),
+        _v("-hybrid-only", **{"actor.consolidation": False}),
+        _v("-critic-ewc", **{"critic.ewc": True}),
+        _v("-actor-consolidation-only", **{"critic.inner_iterations": 0}),
+        _v("-quadratic", **_QUAD),
+        _v("-quadratic-no-lhl", **_QUAD, **_NO_LHL),
+        _v("-sigmoid", **_SIG),
+        _v("-sigmoid-no-lhl", **_SIG, **_NO_LHL),
+    )
+}
+
+#: the rows of ``reproduce lifelong --suite``: (label, preset); the first is the method, the second its no-LHL baseline
+LIFELONG_CONFLICT_ROWS = ("lifelong-conflict", "lifelong-conflict-no-lhl", "lifelong-conflict-hybrid-only",
+                          "lifelong-conflict-critic-ewc", "lifelong-conflict-actor-consolidation-only",
+                          "lifelong-conflict-quadratic", "lifelong-conflict-quadratic-no-lhl",
+                          "lifelong-conflict-sigmoid", "lifelong-conflict-sigmoid-no-lhl")
