@@ -4,8 +4,8 @@ import pytest
 from dm_control.rl import control
 
 from lhl_mujoco import envs
-from lhl_mujoco.runs import schedule as trajectories
 from lhl_mujoco.plants.plant import MujocoPlant
+from lhl_mujoco.runs import schedule as trajectories
 
 
 def run(env, actions):
@@ -118,3 +118,34 @@ def test_physics_error_ends_the_episode(name):
 def test_bad_weights_refused(key, value, match):
     with pytest.raises(ValueError, match=match):
         envs.load("track", **{key: value})
+
+
+def test_tracking_episode():
+    sched = trajectories.paper_multitask((2, 2, 2))
+    ep = envs.TrackingEpisode(sched, R=[0.5, 0.25], perturbation=0.1)
+    assert ep.n == 4 and ep.m == 2 and ep.total_steps == 6 and np.array_equal(ep.R, np.diag([0.5, 0.25]))
+    e, u = np.array([0.1, -0.2, 0.3, 0.4]), np.array([2.0, -1.0])
+    qe, ru = ep.cost_terms(e, u)
+    assert qe + ru == ep.stage_cost(e, u) and ru == pytest.approx(0.5 * 4 + 0.25)
+    # the perturbation comes from the adapter's random source: RandomState (dm_control) or Generator (Gymnasium)
+    for make_rng in (np.random.RandomState, np.random.default_rng):
+        a, b = ep.initial_state(make_rng(3)), ep.initial_state(make_rng(3))
+        assert np.array_equal(a, b) and 0 < np.max(np.abs(a - np.array(envs.PAPER_X0))) <= 0.1
+    with pytest.raises(ValueError, match="random source"):
+        ep.initial_state(None)
+    tasks = []
+    ep.reset()
+    while not ep.time_up:
+        tr = ep.transition(ep.reference(), u)
+        assert np.array_equal(tr.e, np.zeros(4)) and tr.step == ep.step_index
+        tasks.append(tr.task)
+        ep.advance()
+    assert tasks == [0, 0, 1, 1, 2, 2] and ep.task_index() == 2 and np.array_equal(ep.reference(), sched.xd_array()[-1])
+    ep.diverge("boom")
+    assert ep.terminated and ep.diverged == "boom"
+    ep.reset()
+    assert not ep.terminated and ep.step_index == 0
+    with pytest.raises(ValueError, match="perturbation must be a non-negative number"):
+        envs.TrackingEpisode(sched, perturbation=-1)
+    with pytest.raises(TypeError, match="ReferenceSchedule"):
+        envs.TrackingEpisode("paper")

@@ -1,6 +1,11 @@
-"""Environments for the tracking problem: dm_control (``load("track")``, ``load("multitask")``).
+"""Environments for the tracking problem: one task, two adapters.
 
-See :mod:`lhl_mujoco.envs.dmc`."""
+* :mod:`lhl_mujoco.envs.task`: the task itself, :class:`TrackingEpisode` (schedule, Q, R, x0
+  and its perturbation, the counter, the observation, the reward and its terms, the end);
+* :mod:`lhl_mujoco.envs.dmc`: dm_control, ``load("track")``, ``load("multitask")``.
+"""
 from lhl_mujoco.envs.dmc import ENV_NAMES, PAPER_X0, ArmPhysics, PhysicsError, TrackingEnvironment, TrackingTask, load
+from lhl_mujoco.envs.task import TrackingEpisode, Transition
 
-__all__ = ["ArmPhysics", "TrackingTask", "TrackingEnvironment", "PhysicsError", "load", "ENV_NAMES", "PAPER_X0"]
+__all__ = ["ArmPhysics", "TrackingTask", "TrackingEnvironment", "PhysicsError", "load", "ENV_NAMES", "PAPER_X0",
+           "TrackingEpisode", "Transition"]

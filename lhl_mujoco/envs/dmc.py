@@ -28,11 +28,11 @@ from dm_control.rl import control
 from dm_control.rl.control import PhysicsError
 from dm_control.suite import base
 
-from lhl_mujoco.plants.model import ARM_XML
+from lhl_mujoco.core.checks import check_vector
+from lhl_mujoco.core.problem import PAPER_X0
+from lhl_mujoco.envs.task import TrackingEpisode, Transition
+from lhl_mujoco.plants.model import ARM_XML, INTEGRATORS
 from lhl_mujoco.runs import schedule as trajectories
-from lhl_mujoco.core.checks import check_vector, check_weight
-from lhl_mujoco.core.problem import PAPER_X0, stage_cost
-from lhl_mujoco.plants.model import INTEGRATORS
 
 __all__ = ["ArmPhysics", "TrackingTask", "TrackingEnvironment", "PhysicsError", "load", "ENV_NAMES", "PAPER_X0"]
 
@@ -63,69 +63,69 @@ class ArmPhysics(mujoco.Physics):
 
 
 class TrackingTask(base.Task):
-    """Track ``schedule``'s x_d with reward -L(X_a, u) (see the module docstring)."""
+    """Track ``schedule``'s x_d with reward -L(X_a, u) (see the module docstring).
+
+    The task itself (schedule, weights, x0 and its perturbation, the sample counter, the
+    reward and its terms) is a :class:`~lhl_mujoco.envs.task.TrackingEpisode`, shared with the
+    Gymnasium environment; this class adapts it to dm_control's ``base.Task``."""
 
     def __init__(self, schedule: trajectories.ReferenceSchedule, Q=None, R=None, x0=PAPER_X0,
                  perturbation: float = 0.0, random=None):
         super().__init__(random=random)
-        self.schedule = schedule
-        n = schedule.n_state
-        self.Q = np.eye(n) if Q is None else check_weight(Q, n, "Q", definite=False)
-        self.R = 0.01 * np.eye(n // 2) if R is None else check_weight(R, n // 2, "R", definite=True)
-        self.x0 = check_vector(x0, n, "x0")
-        if not (np.isfinite(perturbation) and perturbation >= 0):
-            raise ValueError(f"perturbation must be a non-negative number, got {perturbation}")
-        self.perturbation = float(perturbation)
-        self._xd = schedule.xd_array()  # x_d(0..K)
-        self._k = 0
-        self._e = np.zeros(n)  # e(k) of the step in progress
-        self._u = np.zeros(n // 2)
+        self.episode = TrackingEpisode(schedule, Q=Q, R=R, x0=x0, perturbation=perturbation)
+        self._last: Transition | None = None  # the step in progress (before_step -> get_reward)
+
+    schedule = property(lambda self: self.episode.schedule)
+    Q = property(lambda self: self.episode.Q)
+    R = property(lambda self: self.episode.R)
+    x0 = property(lambda self: self.episode.x0)
+    perturbation = property(lambda self: self.episode.perturbation)
 
     @property
     def step_index(self) -> int:
-        return self._k
+        return self.episode.step_index
+
+    @property
+    def last_transition(self) -> Transition | None:
+        """The step just taken: its error, action, cost terms and task (None before the first)."""
+        return self._last
 
     def reference(self) -> np.ndarray:
-        return self._xd[min(self._k, len(self._xd) - 1)].copy()
+        return self.episode.reference()
 
     def initialize_episode(self, physics: ArmPhysics) -> None:
-        x = self.x0.copy()
-        if self.perturbation > 0:
-            x += self.perturbation * self.random.uniform(-1.0, 1.0, size=x.shape)
-        physics.set_state_vector(x)
+        physics.set_state_vector(self.episode.initial_state(self.random))
         super().initialize_episode(physics)  # base.Task calls after_step() here ...
-        self._k = 0  # ... so the sample counter is reset afterwards
+        self.episode.reset()  # ... so the sample counter is reset afterwards
+        self._last = None
 
     def before_step(self, action, physics: ArmPhysics) -> None:
         u = check_vector(getattr(action, "continuous_actions", action), physics.model.nu, "action")
-        self._e = physics.state_vector() - self.reference()
-        self._u = u
+        self._last = self.episode.transition(physics.state_vector(), u)
         super().before_step(u, physics)
 
     def after_step(self, physics: ArmPhysics) -> None:
-        self._k += 1
+        self.episode.advance()
         super().after_step(physics)
 
     def get_observation(self, physics: ArmPhysics) -> collections.OrderedDict:
-        xd = self.reference()
+        o = self.episode.observation(physics.state_vector())
         obs = collections.OrderedDict()
         obs["position"] = physics.position()
         obs["velocity"] = physics.velocity()
-        obs["reference"] = xd
-        obs["error"] = physics.state_vector() - xd
+        obs["reference"] = o["x_d"]
+        obs["error"] = o["e"]
         return obs
 
     def stage_cost(self, e, u) -> float:
         """L(X_a, u) = e'Qe + u'Ru."""
-        return stage_cost(e, u, self.Q, self.R)
+        return self.episode.stage_cost(e, u)
 
     def get_reward(self, physics: ArmPhysics) -> float:
-        return -self.stage_cost(self._e, self._u)
+        return 0.0 if self._last is None else self._last.reward
 
     def get_termination(self, physics: ArmPhysics):
-        return 1.0 if self._k >= self.schedule.total_steps else None
-
-
+        return 1.0 if self.episode.time_up else None
 
 
 class TrackingEnvironment(control.Environment):
@@ -139,8 +139,10 @@ class TrackingEnvironment(control.Environment):
     def step(self, action):
         try:
             return super().step(action)
-        except PhysicsError:
+        except PhysicsError as exc:
             self._reset_next_step = True
+            if isinstance(self.task, TrackingTask):
+                self.task.episode.diverge(str(exc))
             raise
 
 

@@ -1,0 +1,162 @@
+"""The tracking task, once: what the dm_control and the Gymnasium environments both delegate to.
+
+A :class:`TrackingEpisode` holds everything about the task that is not physics or an API:
+
+* the reference schedule (x_d(0..K), the task index of every step) and its length K;
+* the weights Q (on e) and R (on u) of the stage cost (7), checked by ``check_weight``;
+* the initial state x0 and its seeded perturbation ``perturbation * U(-1, 1)^n``, drawn from
+  the random source the adapter passes (dm_control's ``RandomState``, Gymnasium's ``np_random``);
+* the sample counter k, the observation ``{x, x_d, e}`` at sample k;
+* the reward of a transition, ``-(e(k)' Q e(k) + u(k)' R u(k))`` (the error at the *start* of
+  the step, the one observed before the action), and its two terms;
+* the termination: the schedule is over (``time_up``), or the physics blew up (``diverged``).
+
+The adapters (:mod:`lhl_mujoco.envs.dmc`, :mod:`lhl_mujoco.envs.gym`) own the physics and turn
+these into their API's observation, reward and episode end.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from lhl_mujoco.core.checks import check_vector, check_weight
+from lhl_mujoco.core.problem import PAPER_X0, stage_cost
+from lhl_mujoco.runs.schedule import ReferenceSchedule
+
+__all__ = ["TrackingEpisode", "Transition", "default_x0"]
+
+
+def default_x0(n: int) -> tuple:
+    """The paper's x0 = [0, 1, 1, 0] for a two-link arm (n = 4), zeros otherwise (as scenarios do)."""
+    return PAPER_X0 if n == len(PAPER_X0) else (0.0,) * n
+
+
+@dataclass(frozen=True)
+class Transition:
+    """What one step k -> k+1 is scored with: the error e(k) and the action u(k), the stage cost
+    L = e'Qe + u'Ru and its terms, and the task the step belongs to."""
+
+    step: int
+    task: int
+    e: np.ndarray
+    u: np.ndarray
+    tracking_cost: float  # e' Q e
+    control_cost: float  # u' R u
+
+    @property
+    def stage_cost(self) -> float:
+        return self.tracking_cost + self.control_cost
+
+    @property
+    def reward(self) -> float:
+        """-L(X_a(k), u(k)), the paper's utility with the sign flipped."""
+        return -(self.tracking_cost + self.control_cost)
+
+
+class TrackingEpisode:
+    """One episode of tracking ``schedule`` (see the module docstring).
+
+    Parameters
+    ----------
+    schedule : ReferenceSchedule
+        The reference tasks; the episode has ``schedule.total_steps`` steps.
+    Q, R : array_like, optional
+        Weights of (7), matrices or diagonals; default I_n and 0.01 I_m (m = n / 2).
+    x0 : array_like, optional
+        Initial state [qpos, qvel]; default the paper's x0 for n = 4, zeros otherwise.
+    perturbation : float
+        Half-width of the uniform perturbation added to x0 at every reset (0: none).
+    """
+
+    def __init__(self, schedule: ReferenceSchedule, Q=None, R=None, x0=None, perturbation: float = 0.0):
+        if not isinstance(schedule, ReferenceSchedule):
+            raise TypeError(f"schedule must be a ReferenceSchedule, got {type(schedule).__name__}")
+        self.schedule = schedule
+        n = schedule.n_state
+        self.n, self.m = n, n // 2
+        self.Q = np.eye(n) if Q is None else check_weight(Q, n, "Q", definite=False)
+        self.R = 0.01 * np.eye(self.m) if R is None else check_weight(R, self.m, "R", definite=True)
+        self.x0 = check_vector(default_x0(n) if x0 is None else x0, n, "x0")
+        if not (np.isfinite(perturbation) and perturbation >= 0):
+            raise ValueError(f"perturbation must be a non-negative number, got {perturbation}")
+        self.perturbation = float(perturbation)
+        self.total_steps = schedule.total_steps
+        self._xd = schedule.xd_array()  # x_d(0..K)
+        self._task = schedule.task_array()  # task of steps 0..K-1
+        self._zero_e, self._zero_u = np.zeros(n), np.zeros(self.m)
+        self.k = 0
+        self.diverged: str | None = None
+
+    # -- the episode's course
+    def initial_state(self, random=None) -> np.ndarray:
+        """x0, plus ``perturbation * random.uniform(-1, 1, n)`` when the perturbation is on.
+
+        ``random``: anything with ``uniform(low, high, size)`` (``numpy.random.RandomState`` or
+        ``Generator``); required only when ``perturbation > 0``."""
+        x = self.x0.copy()
+        if self.perturbation > 0:
+            if random is None:
+                raise ValueError("a random source is needed to perturb x0")
+            x += self.perturbation * random.uniform(-1.0, 1.0, size=x.shape)
+        return x
+
+    def reset(self) -> None:
+        """Back to sample 0, not diverged."""
+        self.k = 0
+        self.diverged = None
+
+    @property
+    def step_index(self) -> int:
+        """k: the sample the current state belongs to (0 after a reset, +1 per step)."""
+        return self.k
+
+    @property
+    def time_up(self) -> bool:
+        """All ``total_steps`` steps of the schedule have been taken."""
+        return self.k >= self.total_steps
+
+    @property
+    def terminated(self) -> bool:
+        """The physics blew up (``diverged`` says why); the episode cannot go on."""
+        return self.diverged is not None
+
+    def reference(self) -> np.ndarray:
+        """x_d(k); past the end of the schedule, its last sample x_d(K)."""
+        return self._xd[min(self.k, self.total_steps)].copy()
+
+    def task_index(self) -> int:
+        """The task (from 0) of step k; past the end, the last task."""
+        return int(self._task[min(self.k, self.total_steps - 1)])
+
+    def observation(self, x) -> dict:
+        """``{"x": x(k), "x_d": x_d(k), "e": x(k) - x_d(k)}`` (new arrays)."""
+        x = np.array(x, dtype=float)
+        xd = self.reference()
+        return {"x": x, "x_d": xd, "e": x - xd}
+
+    # -- scoring a step
+    def cost_terms(self, e, u) -> tuple[float, float]:
+        """(e'Qe, u'Ru), each by :func:`~lhl_mujoco.core.problem.stage_cost` with the other
+        argument zero, so their sum is the stage cost to the last bit."""
+        return stage_cost(e, self._zero_u, self.Q, self.R), stage_cost(self._zero_e, u, self.Q, self.R)
+
+    def stage_cost(self, e, u) -> float:
+        """L(X_a, u) = e'Qe + u'Ru of eq (7)."""
+        return stage_cost(e, u, self.Q, self.R)
+
+    def transition(self, x, u) -> Transition:
+        """Score the step about to be taken from state ``x`` = x(k) with action ``u`` = u(k)
+        (checked: m finite entries).  The counter moves on with :meth:`advance`."""
+        u = check_vector(u, self.m, "action")
+        e = np.asarray(x, dtype=float) - self.reference()
+        qe, ru = self.cost_terms(e, u)
+        return Transition(self.k, self.task_index(), e, u, qe, ru)
+
+    def advance(self) -> None:
+        """The physics took the step: k -> k + 1."""
+        self.k += 1
+
+    def diverge(self, reason: str) -> None:
+        """The physics blew up on this step: the episode ends, for ``reason``."""
+        self.diverged = str(reason)
