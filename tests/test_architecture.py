@@ -19,7 +19,7 @@ ALLOWED = {
     "plants": {"core"},
     "runs": {"core", "backends", "plants"},
     "analysis": {"core", "plants", "runs"},
-    "envs": {"core", "plants", "runs"},
+    "envs": {"core", "plants", "runs", "analysis"},  # analysis: the rendering scene of the Gymnasium env
     "cli": {"core", "backends", "plants", "runs", "analysis", "envs"},
 }
 #: Lazy imports across layers allowed (the numpy core hands its step to a backend without importing one).

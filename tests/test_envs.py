@@ -120,6 +120,23 @@ def test_bad_weights_refused(key, value, match):
         envs.load("track", **{key: value})
 
 
+def test_one_task_two_adapters():
+    """dm_control's TrackingTask and the Gymnasium env both run a TrackingEpisode: same reward,
+    same terms."""
+    dmc = envs.load("track", steps=5, Q=np.diag([1.0, 2.0, 3.0, 4.0]))
+    gym_env = envs.ArmTrackEnv(schedule="single", steps=5, Q=np.diag([1.0, 2.0, 3.0, 4.0]))
+    assert isinstance(dmc.task.episode, envs.TrackingEpisode) and isinstance(gym_env.episode, envs.TrackingEpisode)
+    assert dmc.task.last_transition is None
+    dmc.reset()
+    gym_env.reset()
+    for u in ([3.0, -1.0], [0.5, 2.0]):
+        ts = dmc.step(u)
+        _, r, _, _, info = gym_env.step(u)
+        tr = dmc.task.last_transition
+        assert ts.reward == r == tr.reward and info["tracking_cost"] == tr.tracking_cost and info["control_cost"] == tr.control_cost
+    assert dmc.task.step_index == gym_env.episode.step_index == 2
+
+
 def test_tracking_episode():
     sched = trajectories.paper_multitask((2, 2, 2))
     ep = envs.TrackingEpisode(sched, R=[0.5, 0.25], perturbation=0.1)
