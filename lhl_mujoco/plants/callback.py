@@ -93,6 +93,7 @@ class ControlCallback:
         self._advance = advance if advance is not None else self._mj_steps
         self._substeps = int(substeps)
         self._shape_u = (model.nu,)
+        self._qpos, self._qvel = data.qpos, data.qvel  # views, fetched once (each access builds one)
         size = mujoco.mj_stateSize(model, _SPEC)
         if state_buffer is not None and (not isinstance(state_buffer, np.ndarray) or state_buffer.dtype != np.float64
                                          or state_buffer.shape != (size,) or not state_buffer.flags.c_contiguous):
@@ -137,7 +138,8 @@ class ControlCallback:
             self._pending = False
             try:
                 self.n_calls += 1
-                u = self._policy(float(d.time), np.concatenate((d.qpos, d.qvel)))
+                # x = [qpos, qvel] as a new array, via plain floats (exact; ~0.3 us less than concatenate)
+                u = self._policy(float(d.time), np.array(self._qpos.tolist() + self._qvel.tolist()))
                 self._latched = checked_vector(u, self._shape_u, "policy control")
             except BaseException as exc:  # raised from step() once MuJoCo is done
                 self._error = exc
@@ -188,9 +190,9 @@ class ControlCallback:
             self._error = None
             self._remove()
             raise failure
-        self.last_control = self._latched.copy()
+        self.last_control = self._latched  # a new array each sample (checked_vector copies)
         self.samples += 1
-        return x if type(x) is np.ndarray else np.concatenate((d.qpos, d.qvel))
+        return x if type(x) is np.ndarray else np.concatenate((self._qpos, self._qvel))
 
 
 def control_callback(model: mujoco.MjModel, data: mujoco.MjData, policy: Policy,
