@@ -11,14 +11,16 @@ def test_loop_section_smoke():
     r = time_loop(steps=200, blocks=2)
     assert r["steps"] == 200 and r["blocks"] == 2 and r["L"] == 10
     assert r["backend"] in ("numba", "numpy") and r["diverged_at"] == {}
-    for k in ("bare", "u0", "stable"):
+    for k in ("bare", "u0", "stable", "controller"):
         assert len(r["us_per_step_blocks"][k]) == 2
         assert r["us_per_step"][k] > 0 and 0 < r["us_per_step_best"][k] <= r["us_per_step"][k]
     for k in ("u0", "stable"):
         assert np.isfinite(r["ratio"][k]) and r["ratio"][k] > 0
         assert r["aims"][k] == LOOP_AIMS[k] and r["met"][k] == (r["ratio"][k] <= LOOP_AIMS[k])
     text = "\n".join(format_loop(r))
-    for word in ("bare Python loop", "u0 PD controller", "stable L=10", "callback route", "<= 1.5x", "<= 2.5x"):
+    assert r["ratio"]["controller"] > 0 and set(r["met"]) == {"u0", "stable"}
+    for word in ("bare Python loop", "u0 PD controller", "stable L=10", "callback route", "<= 1.5x", "<= 2.5x",
+                 "controller alone", "floor"):
         assert word in text
 
 

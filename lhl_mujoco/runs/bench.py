@@ -189,7 +189,9 @@ def time_loop(steps: int = 2000, blocks: int = 9, seed: int = 0, L: int = LOOP_L
     * ``bare``: a Python loop of ``mj_step`` with the PD torque u0 (:func:`_bare_pd_loop`);
     * ``u0``: :func:`rollout` with :class:`~lhl_mujoco.runs.baselines.PDController` (data.ctrl route);
     * ``stable``: :func:`rollout` of the ``stable`` preset at L inner iterations on the numba
-      backend, through the control callback, every trace recorded.
+      backend, through the control callback, every trace recorded;
+    * ``controller``: that closed loop's act() + learn() replayed through a fresh controller with
+      nothing in between (the same arithmetic): 1 + its ratio is the floor of ``stable``'s ratio.
 
     Returns the per-block figures, their medians, and the median over blocks of each block's
     ratio to the bare loop (``ratio``), with the aims of :data:`LOOP_AIMS`."""
@@ -202,6 +204,7 @@ def time_loop(steps: int = 2000, blocks: int = 9, seed: int = 0, L: int = LOOP_L
     pd = PDController()
     plant = MujocoPlant()
     backend = []
+    last = {}
 
     def bare():
         t0 = time.perf_counter()
@@ -219,27 +222,41 @@ def time_loop(steps: int = 2000, blocks: int = 9, seed: int = 0, L: int = LOOP_L
         backend.append(ctrl.backend)
         t0 = time.perf_counter()
         rec = rollout(plant, ctrl, sched, seed=seed, callback_route=True)
-        return time.perf_counter() - t0, rec
+        wall = time.perf_counter() - t0
+        last["rec"] = rec
+        return wall, rec
 
-    loops = {"bare": bare, "u0": u0, "stable": stable}
+    def controller():
+        rec = last["rec"]
+        X, U = rec.x, rec.u
+        n = rec.valid_steps
+        ctrl = attach(LHLController(cfg, plant.n, plant.m, plant.input_matrix, seed), "numba")
+        xdn = sched.xd_next_array()
+        t0 = time.perf_counter()
+        for k in range(n):
+            ctrl.act(X[k], xd[k], xdn[k])
+            ctrl.learn(X[k], xd[k], U[k], X[k + 1], xdn[k])
+        return (time.perf_counter() - t0) * steps / max(n, 1), None
+
+    loops = {"bare": bare, "u0": u0, "stable": stable, "controller": controller}
     for f in loops.values():  # warm-up: compile / cache load, first touches
         f()
     us = {k: [] for k in loops}
     diverged = {}
     for b in range(blocks):
-        names = list(loops)
-        names = names[b % 3:] + names[:b % 3]  # rotate the order: no loop always runs first
+        names = ["bare", "u0", "stable"]
+        names = names[b % 3:] + names[:b % 3] + ["controller"]  # rotate the order: no loop always runs first
         for name in names:
             wall, rec = loops[name]()
             us[name].append(1e6 * wall / steps)
             if rec is not None and rec.diverged_at is not None:
                 diverged[name] = int(rec.diverged_at)
-    ratio = {k: float(np.median([v / b for v, b in zip(us[k], us["bare"])])) for k in ("u0", "stable")}
+    ratio = {k: float(np.median([v / b for v, b in zip(us[k], us["bare"])])) for k in ("u0", "stable", "controller")}
     return {"steps": steps, "blocks": blocks, "L": int(L), "backend": backend[-1] if backend else None,
             "us_per_step": {k: float(np.median(v)) for k, v in us.items()},
             "us_per_step_best": {k: float(np.min(v)) for k, v in us.items()},
             "us_per_step_blocks": us, "ratio": ratio, "aims": dict(LOOP_AIMS),
-            "met": {k: ratio[k] <= LOOP_AIMS[k] for k in ratio}, "diverged_at": diverged}
+            "met": {k: ratio[k] <= LOOP_AIMS[k] for k in LOOP_AIMS}, "diverged_at": diverged}
 
 
 def format_loop(r: dict) -> list[str]:
@@ -252,10 +269,15 @@ def format_loop(r: dict) -> list[str]:
              f"  {'loop':<58}{'us/step':>9}{'[best]':>9}{'ratio':>8}{'aim':>8}"]
     desc = {"bare": "bare Python loop: mj_step + PD torque, state recorded",
             "u0": "rollout, u0 PD controller (data.ctrl route)",
-            "stable": f"rollout, stable L={r['L']} {be}, callback route, all traces" + fb}
-    for k in ("bare", "u0", "stable"):
+            "stable": f"rollout, stable L={r['L']} {be}, callback route, all traces" + fb,
+            "controller": "  of which the controller alone (act + learn replayed)"}
+    for k in ("bare", "u0", "stable", "controller"):
+        if k not in us:
+            continue
         if k == "bare":
             tail = f"{1.0:>7.2f}x{'':>8}"
+        elif k == "controller":
+            tail = f"{r['ratio'][k]:>7.2f}x{'':>8}  (stable's floor: {1 + r['ratio'][k]:.2f}x)"
         else:
             ok = "met" if r["met"][k] else "NOT met"
             tail = f"{r['ratio'][k]:>7.2f}x{'<= ' + format(r['aims'][k], 'g') + 'x':>8}  {ok}"
