@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lhl_mujoco.backends import DEFAULT_BACKEND, attach, check_backend
+from lhl_mujoco.backends import BACKENDS, DEFAULT_BACKEND, attach, check_backend
 from lhl_mujoco.core.controller import LHLController
 from lhl_mujoco.core.presets import get_preset
 from lhl_mujoco.core.problem import PAPER_X0
@@ -21,7 +21,8 @@ from lhl_mujoco.runs.rollout import rollout
 from lhl_mujoco.runs.schedule import build_schedule, paper_multitask, single_task
 from lhl_mujoco.runs.suites import suite_schedule
 
-__all__ = ["CONTEXT", "RunSpec", "make_plant", "make_controller", "run_spec"]
+# BACKENDS / DEFAULT_BACKEND re-exported for the layers above runs (analysis, envs), which may not import backends
+__all__ = ["BACKENDS", "CONTEXT", "DEFAULT_BACKEND", "RunSpec", "make_plant", "make_controller", "run_spec"]
 
 CONTEXT = ("u0", "computed-torque", "lq")
 
