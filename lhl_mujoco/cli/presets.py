@@ -1,5 +1,8 @@
-"""``lhl-mujoco presets [NAME]``: list the presets, or print one in full."""
+"""``lhl-mujoco presets [NAME] [--json]``: list the presets, or print one in full; ``--json``
+prints them (all, or NAME) as JSON through ``ControllerConfig.to_dict`` for other tools."""
 from __future__ import annotations
+
+import json
 
 from lhl_mujoco.core.presets import PRESETS, get_preset
 
@@ -7,11 +10,16 @@ from lhl_mujoco.core.presets import PRESETS, get_preset
 def add_parser(sub) -> None:
     pr = sub.add_parser("presets", help="list presets or print one")
     pr.add_argument("name", nargs="?", help="a preset to print in full (default: list them all)")
+    pr.add_argument("--json", action="store_true",
+                    help="print JSON: {name: config} for all presets, or NAME's config (ControllerConfig.to_dict)")
     pr.set_defaults(handler=run)
 
 
 def run(args) -> int:
-    if args.name:
+    if args.json:
+        out = get_preset(args.name).to_dict() if args.name else {name: c.to_dict() for name, c in PRESETS.items()}
+        print(json.dumps(out, indent=2, allow_nan=False))
+    elif args.name:
         print(get_preset(args.name).pretty())
     else:
         for name, c in PRESETS.items():
