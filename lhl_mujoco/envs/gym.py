@@ -250,7 +250,23 @@ class ArmTrackEnv(gymnasium.Env):
 
 def make_env(time_limit: bool = True, **kwargs) -> gymnasium.Env:
     """The registered entry point: an :class:`ArmTrackEnv` in a ``TimeLimit`` of its schedule's
-    total steps (``time_limit=False``: the bare environment).  ``kwargs`` go to ArmTrackEnv."""
+    total steps.
+
+    ``gymnasium.make(ENV_ID, ...)`` calls it with its keyword arguments.  (Re-making from a made
+    environment's ``spec``, whose ``max_episode_steps`` is that limit, adds a second, equal
+    TimeLimit: harmless.)
+
+    Parameters
+    ----------
+    time_limit : bool
+        Wrap in ``TimeLimit(max_episode_steps=total_steps)``; False gives the bare environment.
+    **kwargs
+        :class:`ArmTrackEnv`'s options.
+
+    Returns
+    -------
+    gymnasium.Env
+    """
     env = ArmTrackEnv(**kwargs)
     return TimeLimit(env, max_episode_steps=env.total_steps) if time_limit else env
 
