@@ -120,3 +120,192 @@ def test_decimate_keeps_extremes():
     assert yd.max() == 50.0 and yd.min() == -50.0
     tt, yy = F._decimate(t[:10], y[:10])
     assert len(tt) == 10
+
+
+# ---------------------------------------------------------------------------- what a reader sees
+from lhl_mujoco.core.presets import get_preset  # noqa: E402
+from lhl_mujoco.plants.dynamics import gravity_torque  # noqa: E402
+
+
+@pytest.fixture
+def figs(monkeypatch):
+    """The Figure objects the plot functions save, in order."""
+    out = []
+    save = F._save
+
+    def keep(fig, path):
+        out.append(fig)
+        return save(fig, path)
+
+    monkeypatch.setattr(F, "_save", keep)
+    return out
+
+
+def context(kind="computed-torque", seed=0, spike=None):
+    r = synth(f"{kind} [lhl]", seed, traces=False)
+    r.meta["controller"] = kind
+    if spike is not None:
+        r.u[150, 0] = spike
+    return r
+
+
+def legend_texts(fig):
+    return [t.get_text() for leg in fig.legends for t in leg.get_texts()]
+
+
+def gid_artists(fig, prefix):
+    return [a for ax in fig.axes for a in ax.get_children() if (a.get_gid() or "").startswith(prefix)]
+
+
+def main_axes(fig, T):
+    return [ax for ax in fig.axes if ax.get_xlim()[1] == pytest.approx(T)]
+
+
+def test_legend_lists_only_what_is_drawn(figs, tmp_path):
+    lhl, ctx = synth("lhl", 0), context("u0")
+    F.plot_td([lhl, ctx], tmp_path / "td.png")  # u0 has no TD error
+    texts = legend_texts(figs[-1])
+    assert "lhl" in texts and not any(t.startswith("u0") for t in texts)
+    F.plot_controls([lhl, ctx], tmp_path / "u.png")
+    texts = legend_texts(figs[-1])
+    assert "lhl" in texts and "u0 [lhl]" in texts
+    assert not any("off-scale" in t for t in texts)  # nothing was clipped
+    nan = synth("nan", 0)
+    nan.feedforward[:] = np.nan
+    F.plot_feedforward([lhl, nan], tmp_path / "ff.png", gravity=False)
+    assert not any(t.startswith("nan") for t in legend_texts(figs[-1]))
+
+
+def test_legends_stay_off_the_data(records, figs, tmp_path):
+    F.plot_states(records, tmp_path / "s.png")
+    F.plot_seed_bars(records, tmp_path / "b.png")
+    for fig in figs:
+        fig.canvas.draw()
+        renderer = fig.canvas.get_renderer()
+        assert fig.legends and not any(ax.get_legend() for ax in fig.axes)
+        for leg in fig.legends:
+            box = leg.get_window_extent(renderer)
+            for ax in fig.axes:
+                assert not box.overlaps(ax.get_window_extent(renderer)), "a legend covers an axes"
+
+
+def test_diverged_run_gets_a_marked_zoom_panel(figs, tmp_path):
+    ok, bad = synth("lhl", 0), synth("no-lhl", 1, diverged_at=20)
+    T = ok.n_steps * ok.dt
+    F.plot_errors([ok, bad], tmp_path / "e.png")
+    fig = figs[-1]
+    mains = main_axes(fig, T)
+    zooms = [ax for ax in fig.axes if ax not in mains]
+    assert len(mains) == 2 and len(zooms) == 2  # one zoom per panel
+    for z in zooms:
+        assert 20 * bad.dt < z.get_xlim()[1] < 0.2 * T
+        assert any(a.get_gid() == "divergence:no-lhl" for a in z.get_children())
+    assert any("diverged at step 20" in t for t in legend_texts(fig))
+    for ax in mains:  # the whole schedule, every task label inside it
+        assert ax.get_xlim() == pytest.approx((0.0, T))
+    labels = gid_artists(fig, "task-label")
+    assert len(labels) == 3 and all(0 < lab.get_position()[0] < T for lab in labels)
+    F.plot_errors([ok, synth("lhl", 1)], tmp_path / "e2.png")  # nobody diverged: no zoom
+    assert len(figs[-1].axes) == 2
+
+
+def test_late_divergence_is_marked_without_zoom(figs, tmp_path):
+    ok, bad = synth("lhl", 0), synth("no-lhl", 1, diverged_at=250)
+    F.plot_controls([ok, bad], tmp_path / "u.png")
+    fig = figs[-1]
+    assert len(fig.axes) == 2
+    assert all(any(a.get_gid() == "divergence:no-lhl" for a in ax.get_children()) for ax in fig.axes)
+
+
+def test_learners_set_the_scale_and_spikes_are_marked(figs, tmp_path):
+    lhl, ct = synth("lhl", 0), context("computed-torque", spike=400.0)
+    F.plot_controls([lhl, ct], tmp_path / "u.png")
+    fig = figs[-1]
+    ax = fig.axes[0]
+    lo, hi = ax.get_ylim()
+    assert hi < 50 and lo <= np.nanmin(lhl.u[:, 0]) and hi >= np.nanmax(lhl.u[:, 0])
+    values = [a.get_text() for a in gid_artists(fig, "peak-value")]
+    assert any(v.startswith("400") for v in values)
+    assert any("off-scale" in t for t in legend_texts(fig))
+
+
+def test_feedforward_has_the_true_gravity_line(figs, tmp_path):
+    r = synth("lhl", 0)
+    F.plot_feedforward(r, tmp_path / "ff.png", gravity=True)
+    fig = figs[-1]
+    lines = gid_artists(fig, "gravity")
+    lines = [ln for ln in lines if isinstance(ln, matplotlib.lines.Line2D)]
+    assert len(lines) == 2  # one per joint
+    want = gravity_torque(r.xd[:, :2])
+    for j, ln in enumerate(lines):
+        t, y = ln.get_data()
+        assert np.allclose(y, np.interp(t, r.time, want[:, j]))
+        lo, hi = fig.axes[j].get_ylim()
+        assert lo <= y.min() and y.max() <= hi  # in view
+    assert any("gravity" in t for t in legend_texts(fig))
+    for gravity, meta, n in ((False, {"plant": "mujoco"}, 0), (None, {"plant": "mujoco"}, 2), (None, {}, 0),
+                             (None, {"plant": "mujoco", "model_path": "my_arm.xml"}, 0)):
+        r.meta = dict(meta)
+        F.plot_feedforward(r, tmp_path / "ff.png", gravity=gravity)
+        assert len([a for a in gid_artists(figs[-1], "gravity") if isinstance(a, matplotlib.lines.Line2D)]) == n
+
+
+def test_u_tilde_shows_the_clip_band(figs, tmp_path):
+    r = synth("lhl", 0)
+    cfg = get_preset("stable").replace(**{"actor.error_clip": 0.2, "actor.error_clip_mode": "elementwise"})
+    F.plot_u_tilde(r, tmp_path / "ut.png", configs={"lhl": cfg})
+    fig = figs[-1]
+    assert len(fig.axes) == 2
+    for ax in fig.axes:
+        bands = [a for a in ax.get_children() if a.get_gid() == "clip-band"]
+        assert len(bands) == 1
+        ys = bands[0].get_path().vertices[:, 1]
+        assert bands[0].get_transform().transform((0, ys.min()))[1] == pytest.approx(ax.transData.transform((0, -0.2))[1])
+        assert bands[0].get_transform().transform((0, ys.max()))[1] == pytest.approx(ax.transData.transform((0, 0.2))[1])
+        assert "\\tilde u" in ax.get_ylabel() and "N m" in ax.get_ylabel()
+    F.plot_u_tilde(r, tmp_path / "ut.png", configs={"lhl": cfg.replace(**{"actor.error_clip_mode": "norm"}).to_dict()})
+    fig = figs[-1]
+    assert len(fig.axes) == 3 and "\\|\\tilde u\\|" in fig.axes[0].get_ylabel()
+    assert [a.get_gid() for a in fig.axes[0].get_children()].count("clip-band") == 1
+    assert "clip-band" not in [a.get_gid() for a in fig.axes[1].get_children()]
+    F.plot_u_tilde(r, tmp_path / "ut.png")  # no configuration: no band
+    assert not gid_artists(figs[-1], "clip-band")
+
+
+def test_replay_diagnostics_are_readable(figs, tmp_path):
+    r = synth("lhl", 0)
+    r.replay_sigma_min[:200] = 0.0  # rank below p at first
+    r.inner_iterations = np.where(np.arange(r.n_steps) % 2, 11.0, 1.0)  # the old 'solid block'
+    F.plot_replay_rank(r, tmp_path / "rr.png", configs={"lhl": get_preset("stable")})
+    fig = figs[-1]
+    rank_ax, sig_ax, it_ax = fig.axes
+    rank_line = next(a for a in rank_ax.get_lines() if a.get_gid() == "data:lhl")
+    assert rank_line.get_drawstyle() == "steps-post"
+    p = next(a for a in rank_ax.get_lines() if a.get_gid() == "feature-dim")
+    assert p.get_ydata()[0] == 45
+    assert sig_ax.get_yscale() == "log" and gid_artists(fig, "sigma-zero-band")
+    lo, hi = sig_ax.get_ylim()
+    pos = r.replay_sigma_min[200:]
+    assert lo < pos.min() and pos.max() < hi and hi / lo < 1e8  # the meaningful range, not 1e-300
+    y = next(a for a in it_ax.get_lines() if a.get_gid() == "data:lhl").get_ydata()
+    assert np.nanstd(y[100:]) < 0.5 and np.nanmean(y[100:]) == pytest.approx(6.0, abs=0.1)
+
+
+def test_every_figure_is_also_written_as_svg(records, tmp_path):
+    for p in F.make_all(records, tmp_path, prefix="x_"):
+        assert p.suffix == ".png"
+        svg = p.with_suffix(".svg").read_text()
+        assert svg.lstrip().startswith("<?xml") and "<svg" in svg
+    assert not list(tmp_path.glob(".*"))  # no temporary files left (atomic writes)
+    first = (tmp_path / "x_errors.svg").read_bytes()
+    F.plot_errors(records, tmp_path / "x_errors.png")
+    assert (tmp_path / "x_errors.svg").read_bytes() == first  # reproducible bytes
+
+
+def test_seed_bars_leave_out_all_diverged_controllers(figs, tmp_path):
+    recs = [synth("lhl", 0), synth("lhl", 1), synth("dead", 0, diverged_at=5), synth("dead", 1, diverged_at=5)]
+    F.plot_seed_bars(recs, tmp_path / "b.png")
+    fig = figs[-1]
+    texts = legend_texts(fig)
+    assert any(t.startswith("lhl") for t in texts) and not any(t.startswith("dead") for t in texts)
+    assert "dead" in fig.legends[0].get_title().get_text()

@@ -1,31 +1,47 @@
 """Figures from rollout records (the paper's Figs 3-9 analogues).
 
 Every ``plot_*`` function takes one Record or a list of them and an output path, writes a
-1200 x 700 px PNG and returns the path.  Figures are drawn on ``matplotlib.figure.Figure``
-with the Agg canvas directly: pyplot, the global backend and the global rcParams are left
-untouched (styling is applied inside ``matplotlib.rc_context`` only).
+1200 x 700 px PNG and, beside it, the same figure as SVG (for papers), and returns the PNG's
+path.  Figures are drawn on ``matplotlib.figure.Figure`` with the Agg canvas directly:
+pyplot, the global backend and the global rcParams are left untouched (styling is applied
+inside ``matplotlib.rc_context`` only).
 
-Records sharing a ``label`` (seeds of one controller) share a colour and one legend entry.
-Task switches are grey dashed vertical lines; a diverged run gets a dotted line in its
-colour at its divergence time.  Long traces are decimated to at most ``MAX_POINTS`` points
-per line by a min/max envelope, so spikes survive decimation.
+Conventions a reader can rely on:
+
+* Records sharing a ``label`` (seeds of one controller) share a colour and one legend entry;
+  a legend lists only what is drawn, and sits below the axes, never on the data.
+* The time axis always spans the whole task schedule; task switches are grey dashed lines and
+  the task names stand above the top panels.
+* A diverged run is drawn up to its divergence and ends in an X.  When it stops early
+  (before ``ZOOM_FRACTION`` of the schedule), every panel gets a zoom panel of its own on the
+  left, covering the first moments, so the run is visible at all.
+* The learning controllers set the y-scale.  A context controller (u0, computed torque, LQ)
+  that leaves it is clipped at the axis edge, where a triangle and the peak value mark it.
+* Long traces are decimated to at most ``MAX_POINTS`` points per line by a min/max envelope,
+  so spikes survive decimation.
 """
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Iterable, Sequence
+from typing import Callable, Mapping, Sequence
 
 import matplotlib
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
+from matplotlib.patches import Patch
 from matplotlib.transforms import blended_transform_factory
 
 from lhl_mujoco.analysis.metrics import moving_rms, seed_summary
+from lhl_mujoco.core.config import ControllerConfig
+from lhl_mujoco.core.networks import QuadraticFeatures, QuadraticTrigFeatures
+from lhl_mujoco.plants.dynamics import gravity_torque
 from lhl_mujoco.runs.record import Record
 from lhl_mujoco.runs.rundir import atomic_path
+from lhl_mujoco.runs.spec import CONTEXT
 
 __all__ = [
     "plot_states",
@@ -42,23 +58,31 @@ __all__ = [
     "MAX_POINTS",
     "FIGSIZE",
     "DPI",
+    "ZOOM_FRACTION",
 ]
 
 FIGSIZE = (12.0, 7.0)
 DPI = 100  # -> 1200 x 700 px
 MAX_POINTS = 4000
+#: A run that diverges before this fraction of the schedule gets zoom panels of its own.
+ZOOM_FRACTION = 0.2
+#: At most this many off-scale peaks are marked per record, panel and edge.
+MAX_PEAKS = 3
 
 _STYLE = {
     "font.size": 11,
-    "axes.titlesize": 12,
-    "axes.labelsize": 11,
-    "legend.fontsize": 10,
-    "xtick.labelsize": 10,
-    "ytick.labelsize": 10,
+    "axes.titlesize": 11,
+    "axes.labelsize": 10.5,
+    "legend.fontsize": 9.5,
+    "xtick.labelsize": 9.5,
+    "ytick.labelsize": 9.5,
     "axes.grid": True,
     "grid.alpha": 0.3,
     "lines.linewidth": 1.2,
+    "svg.fonttype": "none",  # text stays text in the SVG (editable, small)
+    "svg.hashsalt": "lhl-mujoco",  # the same figure gives the same SVG bytes
 }
+_TIME_LABEL = "time t = k dt (s)"
 
 
 # ---------------------------------------------------------------------------- helpers
@@ -88,6 +112,14 @@ def _legend_label(label: str, count: int) -> str:
     return label if count == 1 else f"{label} ({count} seeds)"
 
 
+def _is_context(r: Record) -> bool:
+    """A context controller (u0, computed torque, LQ): drawn for comparison, not for scale."""
+    ctrl = r.meta.get("controller") if isinstance(r.meta, dict) else None
+    if ctrl:
+        return ctrl in CONTEXT
+    return r.label.split(" [")[0] in CONTEXT
+
+
 def _decimate(t: np.ndarray, y: np.ndarray, max_points: int = MAX_POINTS):
     """Min/max envelope decimation of one line (t, y) to about ``max_points`` points."""
     t = np.asarray(t, dtype=float)
@@ -106,102 +138,327 @@ def _decimate(t: np.ndarray, y: np.ndarray, max_points: int = MAX_POINTS):
     return t[idx], y[idx]
 
 
-def _new_figure(nrows: int, ncols: int, sharex: bool = True):
-    fig = Figure(figsize=FIGSIZE, dpi=DPI)
+def _moving_mean(y: np.ndarray, window: int) -> np.ndarray:
+    """Causal moving mean over ``window`` samples; NaNs ignored (NaN where a window has none)."""
+    y = np.asarray(y, dtype=float)
+    ok = np.isfinite(y)
+    c = np.concatenate([[0.0], np.cumsum(np.where(ok, y, 0.0))])
+    n = np.concatenate([[0], np.cumsum(ok)])
+    i = np.arange(1, y.size + 1)
+    j = np.maximum(0, i - int(window))
+    cnt = n[i] - n[j]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        out = (c[i] - c[j]) / cnt
+    out[cnt == 0] = np.nan
+    out[~ok] = np.nan  # no value where the trace itself has none (e.g. after divergence)
+    return out
+
+
+def _new_figure() -> Figure:
+    fig = Figure(figsize=FIGSIZE, dpi=DPI, layout="constrained")
     FigureCanvasAgg(fig)
-    axes = fig.subplots(nrows, ncols, sharex=sharex, squeeze=False)
-    return fig, axes
+    return fig
 
 
 def _save(fig: Figure, path) -> Path:
+    """Write ``path`` (PNG) and the same figure as SVG beside it, each atomically."""
     path = Path(path)
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=DPI, format="png")
+    with matplotlib.rc_context(_STYLE):
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, dpi=DPI, format="png")
+        with atomic_path(path.with_suffix(".svg")) as tmp:
+            fig.savefig(tmp, format="svg", metadata={"Date": None})
     return path
 
 
-def _mark_tasks(axes: Iterable, recs: Sequence[Record], colors: dict, label_tasks: bool = True):
-    """Dashed lines at task switches (union over records), task names on the top axes,
-    dotted lines at divergence."""
-    axes = list(axes)
-    ref = recs[0]
-    switches = sorted({k * float(r.dt) for r in recs for k in r.switch_steps})
-    for ax in axes:
-        for ts in switches:
-            ax.axvline(ts, color="0.35", ls="--", lw=1.0, zorder=1)
-        for r in recs:
-            if r.diverged_at is not None:
-                ax.axvline(r.diverged_at * float(r.dt), color=colors[r.label], ls=":", lw=1.5, zorder=1)
-    if label_tasks and len(ref.task_bounds) > 1:
-        names = ref.meta.get("task_names") if isinstance(ref.meta, dict) else None
-        top = [ax for ax in axes if ax.get_subplotspec() is None or ax.get_subplotspec().is_first_row()]
-        for ax in top:
-            tr = blended_transform_factory(ax.transData, ax.transAxes)
-            for i, (s, e) in enumerate(ref.task_bounds):
-                tid = int(ref.task[s])
-                name = names[tid] if isinstance(names, (list, tuple)) and tid < len(names) else f"task {tid + 1}"
-                ax.text(0.5 * (s + e) * float(ref.dt), 1.01, name, transform=tr, ha="center", va="bottom", fontsize=9, color="0.3")
+def _config(cfg) -> ControllerConfig | None:
+    if cfg is None or isinstance(cfg, ControllerConfig):
+        return cfg
+    if isinstance(cfg, Mapping):
+        return ControllerConfig.from_dict(dict(cfg))
+    raise TypeError(f"a controller configuration must be a ControllerConfig or its dict, got {type(cfg).__name__}")
 
 
-def _legend(fig_or_ax, recs, colors, extra: Sequence[Line2D] = (), loc="upper right"):
-    counts = _counts(recs)
-    handles = [Line2D([], [], color=colors[lab], lw=2, label=_legend_label(lab, c)) for lab, c in counts.items()]
-    handles = list(extra) + handles
-    if any(r.diverged_at is not None for r in recs):
-        handles.append(Line2D([], [], color="0.2", ls=":", lw=1.5, label="divergence (run stopped)"))
-    fig_or_ax.legend(handles=handles, loc=loc, framealpha=0.85)
+def _configs(configs) -> dict[str, ControllerConfig]:
+    return {str(k): c for k, c in ((k, _config(v)) for k, v in (configs or {}).items()) if c is not None}
 
 
-def _line_kw(recs: Sequence[Record], label: str) -> dict:
-    many = _counts(recs)[label] > 1
-    return {"lw": 0.9 if many else 1.3, "alpha": 0.65 if many else 0.95}
+def _title(title: str, recs: Sequence[Record], subtitle: str = "") -> str:
+    seeds = sorted({int(r.seed) for r in recs})
+    parts = [title]
+    if subtitle:
+        parts.append(subtitle)
+    elif len(seeds) == 1:
+        parts.append(f"seed {seeds[0]}")
+    return " | ".join(parts)
 
 
-def _time_panels(
-    recs: Sequence[Record],
-    path,
-    panels: Sequence[tuple[str, str, Callable[[Record], np.ndarray | None]]],
-    title: str,
-    logy: Sequence[bool] | bool = False,
-    ncols: int = 1,
-    samples: str = "steps",
-    extra_legend: Sequence[Line2D] = (),
-    extra_draw: Callable | None = None,
-) -> Path:
-    """Generic figure: one panel per (title, ylabel, getter(record) -> (N,) array or None)."""
-    colors = _colors(recs)
-    nrows = int(math.ceil(len(panels) / ncols))
-    logs = [logy] * len(panels) if isinstance(logy, bool) else list(logy)
+def _valid(r: Record, y) -> np.ndarray:
+    """``y`` (aligned with the steps, K or K+1 long) as float with steps >= divergence blanked."""
+    y = np.array(y, dtype=float)
+    if r.diverged_at is not None:
+        y[int(r.diverged_at):] = np.nan
+    return y
+
+
+@dataclass
+class _Panel:
+    title: str
+    ylabel: str
+    get: Callable[[Record], np.ndarray | None]
+    log: bool | str = False  # True | False | 'auto' (log when positive and spanning > 3 decades)
+    robust: bool = True  # the learners set the scale; others are clipped and marked
+    step: bool = False  # draw as a step line
+    extra: Callable | None = None  # extra(ax, t0, t1) -> (legend handles, y values that must be in view)
+    ylim: tuple | None = None  # fixed limits (then no clipping marks either)
+
+
+def _divergence_text(recs: Sequence[Record]) -> str:
+    ks = sorted({int(r.diverged_at) for r in recs if r.diverged_at is not None})
+    if not ks:
+        return ""
+    dt = float(recs[0].dt)
+    n_div = sum(r.diverged_at is not None for r in recs)
+    who = "" if n_div == len(recs) else f"{n_div} of {len(recs)} "
+    steps = ", ".join(str(k) for k in ks[:4]) + (", ..." if len(ks) > 4 else "")
+    return f": {who}diverged at step {steps} (t = {ks[0] * dt:.3g} s)"
+
+
+def _limits(vals: list[np.ndarray], log: bool):
+    v = np.concatenate([np.ravel(a) for a in vals]) if vals else np.array([])
+    v = v[np.isfinite(v)]
+    if log:
+        v = v[v > 0]
+    if v.size == 0:
+        return None
+    lo, hi = float(v.min()), float(v.max())
+    if log:
+        a, b = math.log10(lo), math.log10(hi)
+        pad = max(0.06 * (b - a), 0.15)
+        return 10 ** (a - pad), 10 ** (b + pad)
+    span = hi - lo
+    if span <= 1e-12 * max(1.0, abs(hi)):
+        span = max(abs(hi), 1.0) * 0.2
+        return lo - span, hi + span
+    return lo - 0.06 * span, hi + 0.06 * span
+
+
+def _robust(v: np.ndarray, q: float = 0.5) -> np.ndarray:
+    v = v[np.isfinite(v)]
+    if v.size < 20:
+        return v
+    return np.percentile(v, [q, 100 - q])
+
+
+class _PeakMarks:
+    """Triangles with the peak value at the axis edge where a line leaves the y-range."""
+
+    def __init__(self, ax, window):
+        self.ax = ax
+        self.t0, self.t1 = window
+        self.placed: list[tuple[float, int, int]] = []  # (x fraction, side, level)
+        self.count = 0
+
+    def _level(self, frac: float, side: int) -> int:
+        used = {lv for f, s, lv in self.placed if s == side and abs(f - frac) < 0.07}
+        lv = 0
+        while lv in used:
+            lv += 1
+        self.placed.append((frac, side, lv))
+        return lv
+
+    def mark(self, t, y, lo, hi, color, unit: str = ""):
+        span_steps = max(1, int(0.02 * len(t)))
+        tr = blended_transform_factory(self.ax.transData, self.ax.transAxes)
+        for side in (1, -1):
+            out = (y > hi) if side > 0 else (y < lo)
+            out &= np.isfinite(y)
+            if not out.any():
+                continue
+            idx = np.flatnonzero(out)
+            groups = np.split(idx, np.flatnonzero(np.diff(idx) > span_steps) + 1)
+            peaks = [int(g[np.argmax(side * y[g])]) for g in groups]
+            peaks = sorted(peaks, key=lambda k: -side * y[k])[:MAX_PEAKS]
+            for k in sorted(peaks):
+                frac = (t[k] - self.t0) / max(self.t1 - self.t0, 1e-300)
+                lv = self._level(frac, side)
+                ya = 0.99 if side > 0 else 0.01
+                self.ax.plot([t[k]], [ya], transform=tr, ls="none", marker="^" if side > 0 else "v", ms=7,
+                             color=color, mec="0.15", mew=0.6, clip_on=False, zorder=6, gid="peak-marker")
+                right = frac > 0.8  # near the right edge the value goes to the left of the mark
+                self.ax.annotate(f"{y[k]:.3g}{unit}", xy=(t[k], ya), xycoords=tr,
+                                 xytext=(-5 if right else 5, (-3 - 10 * lv) if side > 0 else (3 + 10 * lv)),
+                                 textcoords="offset points", ha="right" if right else "left", va="top" if side > 0 else "bottom", fontsize=7.5, color=color,
+                                 bbox=dict(boxstyle="round,pad=0.1", fc="white", ec="none", alpha=0.75),
+                                 zorder=7, gid="peak-value", annotation_clip=False)
+                self.count += 1
+
+
+def _task_names(ref: Record) -> list[str]:
+    names = ref.meta.get("task_names") if isinstance(ref.meta, dict) else None
+    out = []
+    for s, _ in ref.task_bounds:
+        tid = int(ref.task[s])
+        out.append(names[tid] if isinstance(names, (list, tuple)) and tid < len(names) else f"task {tid + 1}")
+    return out
+
+
+def _time_figure(recs: Sequence[Record], panels: Sequence[_Panel], title: str, **kw) -> Figure:
     with matplotlib.rc_context(_STYLE):
-        fig, axes = _new_figure(nrows, ncols)
-        flat = axes.ravel()
-        for i, (ptitle, ylabel, getter) in enumerate(panels):
-            ax = flat[i]
-            for r in recs:
-                y = getter(r)
-                if y is None:
+        return _draw_time_figure(recs, panels, title, **kw)
+
+
+def _draw_time_figure(recs: Sequence[Record], panels: Sequence[_Panel], title: str, *, ncols: int = 1,
+                      subtitle: str = "", unit: Sequence[str] | str = "") -> Figure:
+    """The engine of every time-series figure: one axes per panel (plus a zoom axes per panel
+    when a run diverged early), robust y-limits, off-scale marks, a legend below the axes."""
+    colors = _colors(recs)
+    counts = _counts(recs)
+    dt = float(recs[0].dt)
+    T = max(r.n_steps * float(r.dt) for r in recs) or dt
+    units = [unit] * len(panels) if isinstance(unit, str) else list(unit)
+
+    # ---- the data of every panel: (record, t, y), blanked after divergence, only rows with data
+    series, logs = [], []
+    for p in panels:
+        rows = []
+        for r in recs:
+            y = p.get(r)
+            if y is None:
+                continue
+            y = _valid(r, y)
+            rows.append((r, np.arange(y.shape[0]) * float(r.dt), y))
+        lg = p.log
+        if lg == "auto":
+            v = np.concatenate([y[np.isfinite(y)] for _, _, y in rows]) if rows else np.array([])
+            lg = bool(v.size and v.min() > 0 and v.max() > 1e3 * v.min())
+        if lg:
+            rows = [(r, t, np.where(y > 0, y, np.nan)) for r, t, y in rows]
+        series.append([row for row in rows if np.any(np.isfinite(row[2]))])
+        logs.append(bool(lg))
+    drawn = {id(r) for rows in series for r, _, _ in rows}
+    has_data = {lab for lab in counts if any(id(r) in drawn for r in recs if r.label == lab)}
+    short = [r for r in recs if id(r) in drawn and r.diverged_at is not None and r.diverged_at * float(r.dt) < ZOOM_FRACTION * T]
+    t_zoom = max(1.3 * max(r.diverged_at * float(r.dt) for r in short), 10 * dt) if short else None
+
+    # ---- layout: [zoom | main] per panel when a run diverged early
+    fig = _new_figure()
+    nrows = int(math.ceil(len(panels) / ncols))
+    per = 2 if short else 1
+    gs = fig.add_gridspec(nrows, ncols * per, width_ratios=[1, 3] * ncols if short else None)
+    mains, zooms = [], []
+    for i in range(len(panels)):
+        row, col = divmod(i, ncols)
+        ax = fig.add_subplot(gs[row, col * per + per - 1], sharex=mains[0] if mains else None)
+        mains.append(ax)
+        if short:
+            zooms.append(fig.add_subplot(gs[row, col * per], sharex=zooms[0] if zooms else None))
+    switches = sorted({k * float(r.dt) for r in recs for k in r.switch_steps})
+    task_names = _task_names(recs[0]) if len(recs[0].task_bounds) > 1 else []
+
+    extra_handles: dict[str, object] = {}
+    any_peaks = False
+    for i, (p, rows) in enumerate(zip(panels, series)):
+        below = i + ncols < len(panels)
+        targets = [(mains[i], (0.0, T), False)] + ([(zooms[i], (0.0, t_zoom), True)] if short else [])
+        for ax, (t0, t1), is_zoom in targets:
+            scale, context, fixed = [], [], []
+            for r, t, y in rows:
+                sel = (t >= t0) & (t <= t1 * (1 + 1e-9))
+                ts, ys = t[sel], y[sel]
+                if not np.any(np.isfinite(ys)):
                     continue
-                y = np.asarray(y, dtype=float)
-                t = np.arange(y.shape[0]) * float(r.dt)
-                if logs[i]:
-                    y = np.where(y > 0, y, np.nan)
-                td, yd = _decimate(t, y)
-                ax.plot(td, yd, color=colors[r.label], **_line_kw(recs, r.label))
-            if extra_draw is not None:
-                extra_draw(ax, i)
+                td, yd = _decimate(ts, ys)
+                ax.plot(td, yd, color=colors[r.label], drawstyle="steps-post" if p.step else "default",
+                        lw=0.9 if counts[r.label] > 1 else 1.3, alpha=0.7 if counts[r.label] > 1 else 0.95,
+                        gid=f"data:{r.label}", zorder=3 if not _is_context(r) else 2)
+                if not p.robust:
+                    scale.append(ys)
+                elif _is_context(r):
+                    context.append(ys)
+                elif r.diverged_at is None or is_zoom:
+                    scale.append(ys)
+                elif r not in short:  # a late divergence: its last blow-up must not set the scale
+                    scale.append(_robust(ys, 1.0))
+            if p.extra is not None:
+                handles, vals = p.extra(ax, t0, t1)
+                for h in handles:
+                    extra_handles.setdefault(h.get_label(), h)
+                fixed = [np.asarray(v, dtype=float) for v in vals]
+            if not scale and context:  # no learner here: the context's bulk sets the scale
+                scale = [_robust(np.concatenate(context))]
+            scale += fixed
+            lim = p.ylim or _limits(scale, logs[i])
             if logs[i]:
                 ax.set_yscale("log")
-            ax.set_title(ptitle, pad=14 if (i < ncols and len(recs[0].task_bounds) > 1) else 6)
-            ax.set_ylabel(ylabel)
-        for ax in flat[len(panels) :]:
-            ax.set_visible(False)
-        for ax in axes[-1]:
-            ax.set_xlabel("time t = k dt (s)")
-        _mark_tasks(flat[: len(panels)], recs, colors)
-        _legend(flat[0], recs, colors, extra_legend)
-        fig.suptitle(title, fontsize=13)
-        fig.tight_layout()
-        return _save(fig, path)
+            if lim is not None:
+                ax.set_ylim(*lim)
+                if p.ylim is None:
+                    marks = _PeakMarks(ax, (t0, t1))
+                    for r, t, y in rows:
+                        if r in short and not is_zoom:
+                            continue  # drawn whole in the zoom panel
+                        sel = (t >= t0) & (t <= t1 * (1 + 1e-9))
+                        marks.mark(t[sel], y[sel], lim[0], lim[1], colors[r.label], units[i])
+                    any_peaks |= marks.count > 0
+            # divergence: an X at the last valid sample, a dotted line at the divergence time
+            for r, t, y in rows:
+                if r.diverged_at is None or not (t0 <= r.diverged_at * float(r.dt) <= t1):
+                    continue
+                ok = np.flatnonzero(np.isfinite(y))
+                if ok.size:
+                    j = ok[-1]
+                    yj = float(np.clip(y[j], *ax.get_ylim()))
+                    ax.plot([t[j]], [yj], ls="none", marker="X", ms=8, color=colors[r.label], mec="0.1", mew=0.7,
+                            zorder=8, gid=f"divergence:{r.label}")
+                ax.axvline(r.diverged_at * float(r.dt), color=colors[r.label], ls=":", lw=1.4, zorder=1)
+            for ts in switches:
+                if t0 < ts < t1:
+                    ax.axvline(ts, color="0.4", ls="--", lw=1.0, zorder=1)
+            ax.set_xlim(t0, t1)
+            ax.set_ylabel(p.ylabel if not is_zoom or not short else p.ylabel)
+            if below:
+                ax.tick_params(labelbottom=False)
+            else:
+                ax.set_xlabel(_TIME_LABEL)
+            if short and not is_zoom and rows and all(r in short for r, _, _ in rows):
+                ax.text(0.5, 0.5, f"every run here stopped (diverged) by t = {max(r.diverged_at for r in short) * dt:.3g} s:"
+                        "\nsee the zoom on the left", transform=ax.transAxes, ha="center", va="center", fontsize=10,
+                        color="0.35", gid="all-diverged-note")
+            if is_zoom:
+                ax.set_title(f"zoom: first {t1:.3g} s", fontsize=9.5, pad=14 if (i < ncols and task_names) else 6)
+                ax.set_ylabel("")
+            else:
+                ax.set_title(p.title, pad=14 if (i < ncols and task_names) else 6)
+        if i < ncols and task_names:  # task names above the top row, inside the time range
+            ax = mains[i]
+            tr = blended_transform_factory(ax.transData, ax.transAxes)
+            for (s, e), name in zip(recs[0].task_bounds, task_names):
+                ax.text(0.5 * (s + e) * dt, 1.005, name, transform=tr, ha="center", va="bottom", fontsize=8.5,
+                        color="0.3", clip_on=False, gid="task-label")
+    if short:
+        for z in zooms:
+            z.set_ylabel(z.get_ylabel())
+
+    # ---- the legend: only what is drawn
+    handles = list(extra_handles.values())
+    for lab, c in counts.items():
+        if lab not in has_data:
+            continue
+        group = [r for r in recs if r.label == lab]
+        div = _divergence_text(group)
+        handles.append(Line2D([], [], color=colors[lab], lw=2, marker="X" if div else None, ms=7, mec="0.1",
+                              label=_legend_label(lab, c) + div))
+    if switches:
+        handles.append(Line2D([], [], color="0.4", ls="--", lw=1.0, label="task switch"))
+    if any_peaks:
+        handles.append(Line2D([], [], color="0.3", ls="none", marker="^", ms=7, mec="0.15",
+                              label="off-scale (value of the peak beside it)"))
+    if handles:
+        fig.legend(handles=handles, loc="outside lower center", ncol=min(len(handles), 4 if len(handles) != 5 else 3),
+                   frameon=False)
+    fig.suptitle(_title(title, recs, subtitle), fontsize=12.5)
+    return fig
 
 
 def _col(name: str, j: int | None = None):
@@ -218,217 +475,624 @@ def _any(recs: Sequence[Record], name: str) -> bool:
     return any(r.has_trace(name) for r in recs)
 
 
-def _state_names(n: int) -> list[tuple[str, str]]:
+def _sym(n: int, j: int) -> tuple[str, str, str]:
+    """(name, symbol, unit) of state component j of an n-state arm."""
     nq = n // 2
-    out = [(f"joint {i + 1} angle q{i + 1}", "rad") for i in range(nq)]
-    out += [(f"joint {i + 1} velocity dq{i + 1}/dt", "rad/s") for i in range(n - nq)]
-    return out
+    if j < nq:
+        return f"joint {j + 1} angle", f"$q_{{{j + 1}}}$", "rad"
+    return f"joint {j - nq + 1} velocity", f"$\\dot q_{{{j - nq + 1}}}$", "rad/s"
 
 
 # ---------------------------------------------------------------------------- time-series figures
-def plot_states(records, path) -> Path:
-    """States x(k) (solid, one colour per controller) against references x_d(k) (black
-    dashed), one panel per state component: angles on top, velocities below (Fig 6)."""
+def plot_states(records, path, *, subtitle: str = "") -> Path:
+    """States x(k) (solid, one colour per controller) against the references x_d(k) (black
+    dashed), one panel per state component: angles on top, velocities below (Fig 6).
+
+    Parameters
+    ----------
+    records : Record or list of Record
+        The runs to draw.
+    path : str or os.PathLike
+        The PNG to write (the SVG goes beside it).
+    subtitle : str
+        Appended to the figure title (e.g. the family and seed).
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+    """
     recs = _as_list(records)
     n = recs[0].n_state
-    names = _state_names(n)
+    def same(a, b):
+        if a.shape != b.shape:
+            return False
+        ok = np.isfinite(a) & np.isfinite(b)
+        return bool(np.allclose(a[ok], b[ok]))
+
     refs: list[Record] = []  # records whose reference differs from those already drawn
-    for r in recs:
-        if not any(q.xd.shape == r.xd.shape and np.allclose(q.xd, r.xd, equal_nan=True) for q in refs):
+    for r in sorted(recs, key=lambda q: q.diverged_at is not None):  # a whole reference first
+        xd = _valid(r, r.xd)
+        if np.any(np.isfinite(xd)) and not any(same(_valid(q, q.xd), xd) for q in refs):
             refs.append(r)
 
-    def draw_ref(ax, j):
-        for i, q in enumerate(refs):
-            td, yd = _decimate(q.time, q.xd[:, j])
-            ax.plot(td, yd, color="k", ls="--", lw=1.1, alpha=0.8 if i == 0 else 0.5, zorder=3)
+    def ref_extra(j):
+        def draw(ax, t0, t1):
+            vals = []
+            for i, q in enumerate(refs):
+                t = q.time
+                sel = (t >= t0) & (t <= t1)
+                y = _valid(q, q.xd[:, j])[sel]
+                td, yd = _decimate(t[sel], y)
+                ax.plot(td, yd, color="k", ls="--", lw=1.1, alpha=0.85 if i == 0 else 0.5, zorder=4, gid="reference")
+                vals.append(y)
+            h = Line2D([], [], color="k", ls="--", lw=1.1, label="reference $x_d$")
+            return ([h] if refs else []), vals
+        return draw
 
-    panels = [(f"{nm}", unit, (lambda r, j=j: r.x[:, j])) for j, (nm, unit) in enumerate(names)]
-    ref_handle = Line2D([], [], color="k", ls="--", lw=1.1, label="reference x_d")
-    return _time_panels(
-        recs, path, panels, "States and references", ncols=max(1, n // 2) if n % 2 == 0 else 1,
-        extra_legend=[ref_handle], extra_draw=draw_ref,
-    )
+    panels = []
+    for j in range(n):
+        name, sym, u = _sym(n, j)
+        panels.append(_Panel(f"{name} {sym}", f"{sym} ({u})", (lambda r, j=j: r.x[:, j]), extra=ref_extra(j)))
+    return _save(_time_figure(recs, panels, "Joint angles and velocities against the reference x_d",
+                              ncols=max(1, n // 2) if n % 2 == 0 else 1, subtitle=subtitle), path)
 
 
-def plot_errors(records, path) -> Path:
-    """Tracking error norms ||e(k)|| (all states) and ||e_q(k)|| (joint angles), log y (Figs 4/7)."""
+def plot_errors(records, path, *, subtitle: str = "") -> Path:
+    """Tracking error norms ||e(k)|| (all states) and ||e_q(k)|| (joint angles), log y (Figs 4/7).
+
+    Parameters
+    ----------
+    records : Record or list of Record
+        The runs to draw.
+    path : str or os.PathLike
+        The PNG to write (the SVG goes beside it).
+    subtitle : str
+        Appended to the figure title.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+    """
     recs = _as_list(records)
     nq = recs[0].n_state // 2
     panels = [
-        ("tracking error norm ||x - x_d|| (all states)", "||e|| (rad, rad/s)", lambda r: np.linalg.norm(r.e, axis=1)),
-        ("joint-angle error norm ||q - q_d||", "||e_q|| (rad)", lambda r: np.linalg.norm(r.e[:, :nq], axis=1)),
+        _Panel("tracking error norm of all states $\\|x - x_d\\|$", "$\\|e\\|$ (rad and rad/s)",
+               lambda r: np.linalg.norm(r.e, axis=1), log=True),
+        _Panel("joint-angle error norm $\\|q - q_d\\|$", "$\\|e_q\\|$ (rad)",
+               lambda r: np.linalg.norm(r.e[:, :nq], axis=1), log=True),
     ]
-    return _time_panels(recs, path, panels, "Tracking error", logy=True)
+    return _save(_time_figure(recs, panels, "Tracking error (log scale)", subtitle=subtitle), path)
 
 
-def plot_controls(records, path) -> Path:
-    """Applied control inputs u_i(k), one panel per input (Figs 3/8)."""
+def plot_controls(records, path, *, subtitle: str = "") -> Path:
+    """Applied joint torques u_i(k), one panel per input (Figs 3/8); the learners set the
+    scale, context controllers' spikes are clipped and their peak written at the edge.
+
+    Parameters
+    ----------
+    records : Record or list of Record
+        The runs to draw.
+    path : str or os.PathLike
+        The PNG to write (the SVG goes beside it).
+    subtitle : str
+        Appended to the figure title.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+    """
     recs = _as_list(records)
-    panels = [(f"control input u{j + 1}", f"u{j + 1} (N m)", _col("u", j)) for j in range(recs[0].n_input)]
-    return _time_panels(recs, path, panels, "Control inputs")
+    panels = [_Panel(f"torque applied at joint {j + 1}, $u_{{{j + 1}}}$", f"$u_{{{j + 1}}}$ (N m)", _col("u", j))
+              for j in range(recs[0].n_input)]
+    return _save(_time_figure(recs, panels, "Applied control torques u(k)", subtitle=subtitle, unit=" N m"), path)
 
 
-def plot_td(records, path, window: int = 50) -> Path:
-    """Moving RMS of the TD error (eq 14) over ``window`` steps, log y (Fig 5a)."""
+def plot_td(records, path, window: int = 50, *, subtitle: str = "") -> Path:
+    """Moving RMS of the TD error (eq 14) over ``window`` steps, log y (Fig 5a).
+
+    Parameters
+    ----------
+    records : Record or list of Record
+        The runs to draw.
+    path : str or os.PathLike
+        The PNG to write (the SVG goes beside it).
+    window : int
+        The moving-RMS window in steps.
+    subtitle : str
+        Appended to the figure title.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+    """
     recs = _as_list(records)
     dt = float(recs[0].dt)
     panels = [
-        (f"|TD error| moving RMS (window {window} steps = {window * dt:g} s)", "RMS |TD error|",
-         lambda r: None if r.td is None else moving_rms(r.td, window)),
+        _Panel(f"moving RMS of the TD error over {window} steps ({window * dt:g} s)", "RMS TD error (cost units)",
+               lambda r: None if r.td is None else moving_rms(_valid(r, r.td), window), log=True),
     ]
-    return _time_panels(recs, path, panels, "Temporal-difference error", logy=True)
+    return _save(_time_figure(recs, panels, "Critic's temporal-difference error (eq 14)", subtitle=subtitle), path)
 
 
-def plot_cumulative_cost(records, path, window: int = 50) -> Path:
+def plot_cumulative_cost(records, path, window: int = 50, *, subtitle: str = "") -> Path:
     """Cumulative cost sum_{j<=k} L(j) (linear) and the per-step utility L(k) moving mean,
-    log y (Figs 5b/9).  A diverged run's curves stop at divergence."""
+    log y (Figs 5b/9).  A diverged run's curves stop at divergence.
+
+    Parameters
+    ----------
+    records : Record or list of Record
+        The runs to draw.
+    path : str or os.PathLike
+        The PNG to write (the SVG goes beside it).
+    window : int
+        The moving-mean window of the per-step cost, in steps.
+    subtitle : str
+        Appended to the figure title.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+    """
     recs = _as_list(records)
 
     def cum(r: Record):
-        c = np.cumsum(r.cost)
-        c[r.valid_steps :] = np.nan
-        return c
+        c = np.cumsum(np.nan_to_num(_valid(r, r.cost)))
+        return _valid(r, c)
 
     def per_step(r: Record):
-        c = np.array(r.cost, dtype=float)
-        c[r.valid_steps :] = np.nan
-        return moving_rms(np.sqrt(np.abs(c)), window) ** 2  # moving mean of c >= 0
+        c = _valid(r, r.cost)
+        return _valid(r, moving_rms(np.sqrt(np.abs(c)), window) ** 2)  # moving mean of c >= 0
 
+    dt = float(recs[0].dt)
     panels = [
-        ("cumulative cost  sum_j L(j)", "cumulative cost", cum),
-        (f"utility L(k) = e'Qe + u'Ru, moving mean over {window} steps", "L(k)", per_step),
+        _Panel("cumulative cost $\\Sigma_{j \\leq k} L(j)$", "cumulative cost (cost units)", cum, robust=False),
+        _Panel(f"utility $L(k) = e^T Q e + u^T R u$, moving mean over {window} steps ({window * dt:g} s)",
+               "$L(k)$ (cost units)", per_step, log=True),
     ]
-    return _time_panels(recs, path, panels, "Cost", logy=[False, True])
+    return _save(_time_figure(recs, panels, "Cost: cumulative and per step", subtitle=subtitle), path)
 
 
-def plot_u_tilde(records, path) -> Path:
-    """Control-input error u_tilde (eq 25), one panel per input (Fig 5c,d)."""
+def _clip_of(cfg: ControllerConfig | None) -> tuple[float, str] | None:
+    if cfg is None:
+        return None
+    clip = float(cfg.actor.error_clip)
+    if not math.isfinite(clip):
+        return None
+    return clip, str(getattr(cfg.actor, "error_clip_mode", "elementwise"))
+
+
+def plot_u_tilde(records, path, configs: Mapping | None = None, *, subtitle: str = "") -> Path:
+    """The actor's control-input error u~ = u_hat - u* (eq 25) with its clip band (D16).
+
+    With an elementwise clip each component is drawn against the band |u~_j| <= clip; with a
+    norm clip the norm ||u~|| is drawn against the clip first, then the components.
+
+    Parameters
+    ----------
+    records : Record or list of Record
+        The runs to draw.
+    path : str or os.PathLike
+        The PNG to write (the SVG goes beside it).
+    configs : mapping, optional
+        ``{label: ControllerConfig or its dict}``: where ``actor.error_clip`` (and
+        ``actor.error_clip_mode``) come from.  Without it no band is drawn.
+    subtitle : str
+        Appended to the figure title.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+    """
     recs = _as_list(records)
+    cfgs = _configs(configs)
     m = recs[0].n_input
-    panels = [(f"control-input error u~{j + 1}", f"u~{j + 1} (N m)", _col("u_tilde", j)) for j in range(m)]
-    return _time_panels(recs, path, panels, "Control-input error (eq 25)")
+    clips = {r.label: _clip_of(cfgs.get(r.label)) for r in recs if r.has_trace("u_tilde")}
+    known = {c for c in clips.values() if c is not None}
+    modes = {mode for _, mode in known}
+    colors = _colors(recs)
+    one = len(known) == 1
+
+    def band(which: str, j: int | None):
+        def draw(ax, t0, t1):
+            handles, vals = [], []
+            for lab, c in clips.items():
+                if c is None:
+                    continue
+                clip, mode = c
+                if (which == "norm") != (mode == "norm"):
+                    continue
+                lo = 0.0 if which == "norm" else -clip
+                if one:
+                    ax.axhspan(lo, clip, color="0.5", alpha=0.12, lw=0, zorder=0, gid="clip-band")
+                    for v in ([clip] if which == "norm" else [-clip, clip]):
+                        ax.axhline(v, color="0.25", ls="-.", lw=1.0, zorder=1, gid="clip-line")
+                    what = "$\\|\\tilde u\\| \\leq$" if which == "norm" else "$|\\tilde u_j| \\leq$"
+                    handles.append(Patch(fc="0.5", alpha=0.25, ec="0.25", ls="-.",
+                                         label=f"clip band {what} {clip:g} N m ({mode} clip, D16)"))
+                    vals.append([lo, clip])
+                    break
+                for v in ([clip] if which == "norm" else [-clip, clip]):
+                    ax.axhline(v, color=colors[lab], ls="-.", lw=1.0, zorder=1, gid="clip-line")
+                handles.append(Line2D([], [], color="0.3", ls="-.", label="clip of each controller (its colour; D16)"))
+                vals.append([lo, clip])
+            return handles, vals
+        return draw
+
+    panels = []
+    if "norm" in modes:
+        panels.append(_Panel("norm of the control-input error $\\|\\tilde u\\|$ against the clip",
+                             "$\\|\\tilde u\\|$ (N m)",
+                             lambda r: None if r.u_tilde is None else np.linalg.norm(r.u_tilde, axis=1),
+                             extra=band("norm", None)))
+    for j in range(m):
+        s = j + 1
+        panels.append(_Panel(f"control-input error of joint {s}",
+                             f"$\\tilde u_{{{s}}} = \\hat u_{{{s}}} - u^*_{{{s}}}$ (N m)", _col("u_tilde", j),
+                             extra=band("elementwise", j) if "elementwise" in modes else None))
+    if not known:
+        note = "clip not known"
+    elif one:
+        clip, mode = next(iter(known))
+        note = f"{mode} clip at {clip:g} N m"
+    else:
+        note = "clips differ by controller"
+    return _save(_time_figure(recs, panels, f"Actor's control-input error (eq 25), {note}", subtitle=subtitle), path)
 
 
-def plot_weight_norms(records, path) -> Path:
-    """Critic and actor weight norms over time (Fig 9); a panel per norm that was recorded."""
+def plot_weight_norms(records, path, *, subtitle: str = "") -> Path:
+    """Critic and actor weight norms over time (Fig 9); a panel per norm that was recorded.
+
+    Parameters
+    ----------
+    records : Record or list of Record
+        The runs to draw.
+    path : str or os.PathLike
+        The PNG to write (the SVG goes beside it).
+    subtitle : str
+        Appended to the figure title.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+    """
     recs = _as_list(records)
     panels = []
     if _any(recs, "critic_norm"):
-        panels.append(("critic weight norm ||W_c||", "||W_c||", _col("critic_norm")))
+        panels.append(_Panel("critic: norm of all weights (hidden and output)", "$\\|W_c\\|$ (dimensionless)",
+                             _col("critic_norm"), log="auto"))
     if _any(recs, "actor_norm"):
-        panels.append(("actor weight norm ||W_a||", "||W_a||", _col("actor_norm")))
+        panels.append(_Panel("actor: norm of all weights (hidden and output)", "$\\|W_a\\|$ (dimensionless)",
+                             _col("actor_norm"), log="auto"))
     if not panels:
-        panels.append(("critic weight norm ||W_c|| (not recorded)", "||W_c||", _col("critic_norm")))
-    return _time_panels(recs, path, panels, "Weight norms")
+        panels.append(_Panel("critic weight norm (not recorded)", "$\\|W_c\\|$", _col("critic_norm")))
+    return _save(_time_figure(recs, panels, "Weight norms of the critic and the actor", subtitle=subtitle), path)
 
 
-def plot_replay_rank(records, path) -> Path:
-    """Rank and smallest singular value of the replay (experience) stack, and the critic
-    iterations per step when recorded."""
+def _feature_dim(cfg: ControllerConfig | None, n: int) -> int | None:
+    """p, the number of critic output weights (full rank of the replay stack, Theorem 1)."""
+    if cfg is None:
+        return None
+    cc = cfg.critic
+    d = 2 * n
+    if cc.kind == "quadratic":
+        return int((QuadraticTrigFeatures if cc.features == "quadratic+trig" else QuadraticFeatures)(d, constant=True).dim)
+    return int(cc.hidden[-1]) if cc.hidden else None
+
+
+def plot_replay_rank(records, path, configs: Mapping | None = None, window_s: float = 1.0, *, subtitle: str = "") -> Path:
+    """The replay (experience) stack: its rank against the feature dimension p, its smallest
+    singular value (log; 0 while the rank is below p), and the critic iterations per step as a
+    moving mean.
+
+    Parameters
+    ----------
+    records : Record or list of Record
+        The runs to draw.
+    path : str or os.PathLike
+        The PNG to write (the SVG goes beside it).
+    configs : mapping, optional
+        ``{label: ControllerConfig or its dict}``: gives p (the critic's output weights).
+    window_s : float
+        The moving-mean window of the iteration count, in seconds.
+    subtitle : str
+        Appended to the figure title.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+    """
     recs = _as_list(records)
+    cfgs = _configs(configs)
+    n = recs[0].n_state
+    dims = {r.label: _feature_dim(cfgs.get(r.label), n) for r in recs if r.has_trace("replay_rank")}
+    ps = sorted({p for p in dims.values() if p})
+    colors = _colors(recs)
+
+    def rank_extra(ax, t0, t1):
+        hs = []
+        for p in ps:
+            who = [lab for lab, q in dims.items() if q == p]
+            ax.axhline(p, color="0.2" if len(ps) == 1 else colors[who[0]], ls="-.", lw=1.1, zorder=1, gid="feature-dim")
+            hs.append(Line2D([], [], color="0.2" if len(ps) == 1 else colors[who[0]], ls="-.",
+                             label=f"full rank: p = {p} critic features" + ("" if len(ps) == 1 else f" ({', '.join(who)})")))
+        return hs, [[0.0] + list(ps)]
+
+    # sigma_min is exactly 0 while the stack has fewer than p independent rows: show those steps
+    # in a grey band at the bottom of the log axis instead of dropping them
+    sig = {id(r): _valid(r, r.replay_sigma_min) for r in recs if r.replay_sigma_min is not None}
+    pos = np.concatenate([v[np.isfinite(v) & (v > 0)] for v in sig.values()]) if sig else np.array([])
+    any_zero = any(np.any(v == 0) for v in sig.values())
+    if pos.size:
+        a, b = math.log10(pos.min()), math.log10(pos.max())
+        lo, hi = 10 ** (math.floor(a) - 1), 10 ** (max(math.ceil(b), math.floor(a) + 1) + 0.3)
+    else:
+        lo, hi = 1e-12, 1e1
+    floor = lo * (hi / lo) ** 0.045
+    band_top = lo * (hi / lo) ** 0.09
+
+    def sig_get(r: Record):
+        v = sig.get(id(r))
+        return None if v is None else np.where(v == 0, floor, v)
+
+    def sig_extra(ax, t0, t1):
+        if not any_zero:
+            return [], []
+        ax.axhspan(lo, band_top, color="0.5", alpha=0.18, lw=0, zorder=0, gid="sigma-zero-band")
+        h = Patch(fc="0.5", alpha=0.3, label="grey band: $\\sigma_{min} = 0$ (rank below p)")
+        if not pos.size:
+            ax.text(0.5, 0.5, "$\\sigma_{min} = 0$ at every step: the stack never reached full rank p",
+                    transform=ax.transAxes, ha="center", va="center", fontsize=10, color="0.3")
+        return [h], []
+
+    dt = float(recs[0].dt)
+    w = max(1, int(round(window_s / dt)))
     panels = [
-        ("rank of the replay stack", "rank", _col("replay_rank")),
-        ("smallest singular value of the replay stack", "sigma_min", _col("replay_sigma_min")),
+        _Panel("rank of the replay stack $\\Psi$ (eq 22)", "rank (rows)", _col("replay_rank"), step=True, extra=rank_extra),
+        _Panel("smallest singular value of the replay stack (the p-th)", "$\\sigma_{min}(\\Psi)$ (log scale)",
+               sig_get, log=True, extra=sig_extra, ylim=(lo, hi)),
     ]
-    logs = [False, True]
     if _any(recs, "inner_iterations"):
-        panels.append(("critic iterations per step", "iterations", _col("inner_iterations")))
-        logs.append(False)
-    return _time_panels(recs, path, panels, "Replay stack", logy=logs)
+        panels.append(_Panel(f"critic iterations per step, moving mean over {w} steps ({w * dt:g} s)",
+                             "iterations per step", lambda r: None if r.inner_iterations is None else
+                             _moving_mean(_valid(r, r.inner_iterations), w)))
+    return _save(_time_figure(recs, panels, "Experience replay: rank, conditioning and critic iterations",
+                              subtitle=subtitle), path)
 
 
-def plot_feedforward(records, path) -> Path:
-    """Learned feed-forward part of the control, one panel per input."""
+def _reference_gravity(recs: Sequence[Record], gravity) -> tuple[np.ndarray, np.ndarray] | None:
+    """(t, G(q_d(t))): the true gravity torque at the reference pose, the torque that holds the
+    arm still there (at rest, the feed-forward a perfect controller needs).  None when not drawn."""
+    if gravity is None:
+        gravity = all(isinstance(r.meta, dict) and r.meta.get("plant") in ("analytic", "mujoco")
+                      and not r.meta.get("model_path") for r in recs)
+    if gravity is False:
+        return None
+    fn = gravity_torque if gravity is True else gravity
+    ref = min(recs, key=lambda r: (r.diverged_at is not None, -r.n_steps))  # a whole reference if there is one
+    nq = ref.n_state // 2
+    if ref.n_input != nq:
+        return None
+    qd = ref.xd[:, :nq]
+    ok = np.all(np.isfinite(qd), axis=1)
+    if not ok.any():
+        return None
+    G = np.full((qd.shape[0], ref.n_input), np.nan)
+    G[ok] = np.asarray(fn(qd[ok]), dtype=float).reshape(-1, ref.n_input)
+    return ref.time, G
+
+
+def plot_feedforward(records, path, gravity=None, *, subtitle: str = "") -> Path:
+    """The learned feed-forward part of the control u_hat, one panel per input, against the
+    true gravity torque at the reference's rest pose (the torque that holds the arm there).
+
+    Parameters
+    ----------
+    records : Record or list of Record
+        The runs to draw.
+    path : str or os.PathLike
+        The PNG to write (the SVG goes beside it).
+    gravity : None, bool or callable
+        ``True``: the paper arm's G(q) (:func:`lhl_mujoco.plants.dynamics.gravity_torque`);
+        a callable ``q -> torque`` for another arm; ``False``: no line; ``None`` (default):
+        the paper arm's when every record's meta names the analytic or MuJoCo paper plant.
+    subtitle : str
+        Appended to the figure title.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+    """
     recs = _as_list(records)
-    panels = [(f"feed-forward part of u{j + 1}", f"u_ff{j + 1} (N m)", _col("feedforward", j)) for j in range(recs[0].n_input)]
-    return _time_panels(recs, path, panels, "Learned feed-forward control")
+    rest = _reference_gravity(recs, gravity)
+
+    def grav(j):
+        def draw(ax, t0, t1):
+            t, G = rest
+            sel = (t >= t0) & (t <= t1) & np.isfinite(G[:, j])
+            if not sel.any():
+                return [], []
+            td, gd = _decimate(t[sel], G[sel, j])
+            ax.plot(td, gd, color="k", ls="--", lw=1.5, zorder=5, gid="gravity")
+            last = np.flatnonzero(sel)[-1]
+            ax.annotate(f"{G[last, j]:.3g} N m", xy=(t[last], G[last, j]), xytext=(-3, 3), textcoords="offset points",
+                        ha="right", va="bottom", fontsize=8, color="k", gid="gravity-value")
+            h = Line2D([], [], color="k", ls="--", lw=1.5,
+                       label="true gravity torque $G(q_d)$ at the reference pose (what holds the arm at rest)")
+            return [h], [G[sel, j]]
+        return draw
+
+    panels = [_Panel(f"learned feed-forward torque of joint {j + 1}", f"$\\hat u_{{{j + 1}}}$ (N m)",
+                     _col("feedforward", j), extra=grav(j) if rest else None)
+              for j in range(recs[0].n_input)]
+    what = " against the true gravity torque" if rest else ""
+    return _save(_time_figure(recs, panels, f"Learned feed-forward torque $\\hat u${what}", subtitle=subtitle,
+                              unit=" N m"), path)
 
 
 # ---------------------------------------------------------------------------- seed bars
-def plot_seed_bars(summary, path) -> Path:
+def plot_seed_bars(summary, path, *, subtitle: str = "") -> Path:
     """Per-task RMS tracking error and cost, mean ± sd across seeds, per controller.
 
-    ``summary``: the result of ``metrics.seed_summary`` ({controller: {tasks, total, ...}}),
-    or records ({controller: [Record]} or a list) from which it is computed.  Diverged
-    seeds are left out of the bars; their count is written above the bar."""
+    Diverged seeds are left out of the bars and counted above them; a controller none of whose
+    seeds finished a segment has no bar and no legend entry there, and is named below the axes.
+
+    Parameters
+    ----------
+    summary : dict or list of Record
+        The result of ``metrics.seed_summary`` ({controller: {tasks, total, ...}}), or records
+        ({controller: [Record]} or a list) from which it is computed.
+    path : str or os.PathLike
+        The PNG to write (the SVG goes beside it).
+    subtitle : str
+        Appended to the figure title.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+    """
     if isinstance(summary, Record) or (not isinstance(summary, dict)) or (
         summary and all(isinstance(v, (list, tuple)) for v in summary.values())
     ):
         summary = seed_summary(summary if not isinstance(summary, Record) else [summary])
     if not summary:
         raise ValueError("empty summary")
-    names = list(summary)
+    allnames = list(summary)
     cmap = matplotlib.colormaps["tab10"]
+    color = {nm: cmap(i % 10) for i, nm in enumerate(allnames)}
+
+    def entries(s):
+        return list(s["tasks"]) + [None] * (n_tasks - len(s["tasks"])) + [s["total"]]
+
+    def mean_of(e, key):
+        return np.nan if e is None or e[key]["mean"] is None else float(e[key]["mean"])
+
     n_tasks = max(len(s["tasks"]) for s in summary.values())
-    groups = [f"task {summary[names[0]]['tasks'][i]['task'] + 1}" if i < len(summary[names[0]]["tasks"]) else f"segment {i + 1}" for i in range(n_tasks)]
-    panels = [("rms_error", "RMS tracking error ||e|| (rad, rad/s)", "all"), ("cost", "summed cost", "total")]
+    first = summary[allnames[0]]["tasks"]
+    groups = [f"task {first[i]['task'] + 1}" if i < len(first) else f"segment {i + 1}" for i in range(n_tasks)]
+    panels = [("rms_error", "RMS tracking error $\\|e\\|$ (rad and rad/s)", "all tasks", "RMS tracking error"),
+              ("cost", "summed cost (cost units)", "total", "summed cost")]
+    # controllers with a bar somewhere; the rest (every seed diverged everywhere) are named in a note
+    names = [nm for nm in allnames if any(np.isfinite(mean_of(e, k)) for e in entries(summary[nm]) for k, *_ in panels)]
+    gone = [nm for nm in allnames if nm not in names]
     width = 0.8 / max(1, len(names))
     with matplotlib.rc_context(_STYLE):
-        fig, axes = _new_figure(1, 2, sharex=False)
-        for ax, (key, ylabel, total_name) in zip(axes[0], panels):
+        fig = _new_figure()
+        axes = fig.subplots(1, 2)
+        handles = {}
+        n_div_marks = 0
+        for ax, (key, ylabel, total_name, what) in zip(axes, panels):
             xs = np.arange(n_tasks + 1)
             heights = []
             for ci, name in enumerate(names):
                 s = summary[name]
-                entries = list(s["tasks"]) + [None] * (n_tasks - len(s["tasks"])) + [s["total"]]
-                means = [np.nan if e is None or e[key]["mean"] is None else e[key]["mean"] for e in entries]
-                sds = [0.0 if e is None or e[key]["sd"] is None else e[key]["sd"] for e in entries]
-                ns = [0 if e is None else e[key]["n"] for e in entries]
-                nmax = max(ns) if ns else 0
+                es = entries(s)
+                means = [mean_of(e, key) for e in es]
+                sds = [0.0 if e is None or e[key]["sd"] is None else e[key]["sd"] for e in es]
+                ns = [0 if e is None else e[key]["n"] for e in es]
                 pos = xs - 0.4 + width * (ci + 0.5)
-                heights += [m for m in means if np.isfinite(m) and m > 0]
-                ax.bar(pos, means, width * 0.92, yerr=sds, capsize=3, color=cmap(ci % 10),
-                       label=f"{name} (n={nmax})", error_kw={"lw": 1.0})
-                for p, mval, sd, e in zip(pos, means, sds, entries):
+                heights += [m + sd for m, sd in zip(means, sds) if np.isfinite(m) and m > 0]
+                bars = ax.bar(pos, means, width * 0.92, yerr=sds, capsize=3, color=color[name], error_kw={"lw": 1.0},
+                              gid=f"bars:{name}")
+                handles.setdefault(name, Patch(fc=color[name], label=f"{name} (n = {max(ns) if ns else 0} seeds)"))
+                del bars
+                for p, mval, sd, e in zip(pos, means, sds, entries(s)):
                     nd = 0 if e is None else e.get("n_diverged", 0)
-                    if nd:
-                        if np.isfinite(mval):
-                            ax.text(p, mval + sd, f"{nd} div.", ha="center", va="bottom", fontsize=8, color="firebrick")
-                        else:  # no seed left: write it at the bottom of the axes
-                            ax.text(p, 0.02, f"{nd} div.", ha="center", va="bottom", fontsize=8, color="firebrick",
-                                    transform=blended_transform_factory(ax.transData, ax.transAxes))
+                    n_div_marks += bool(nd)
+                    if nd and np.isfinite(mval):
+                        ax.annotate(f"{nd} div.", xy=(p, mval + sd), xytext=(0, 2), textcoords="offset points",
+                                    ha="center", va="bottom", fontsize=7.5, color="firebrick", rotation=90)
+                    elif nd:
+                        ax.text(p, 0.01, f"{nd} div.", ha="center", va="bottom", fontsize=7.5, color="firebrick", rotation=90,
+                                transform=blended_transform_factory(ax.transData, ax.transAxes))
             ax.set_xticks(xs, groups + [total_name])
-            ax.set_ylabel(ylabel)
-            ax.set_title(f"{'RMS tracking error' if key == 'rms_error' else 'cost'} per task (mean ± sd over seeds)")
-            if heights and max(heights) > 30 * min(heights):  # values spanning decades
+            log = bool(heights) and max(heights) > 30 * min(heights)
+            if log:
                 ax.set_yscale("log")
-                ylabel += " (log scale)"
-                ax.set_ylabel(ylabel)
+            ax.set_ylabel(ylabel + (" (log scale)" if log else ""))
+            ax.set_title(f"{what} per task (mean ± sd over seeds)")
+            if heights:
+                top = max(heights)
+                ax.set_ylim(top=top * (3.0 if log else 1.18))  # room for the divergence counts
             ax.grid(True, axis="y", alpha=0.3)
             ax.grid(False, axis="x")
-            ax.legend(loc="upper left", framealpha=0.85)
-        fig.suptitle("Across-seed comparison", fontsize=13)
-        fig.tight_layout()
+        hs = list(handles.values())
+        if n_div_marks:
+            hs.append(Patch(fc="white", ec="none", label="red 'k div.': k seeds diverged, left out of that bar"))
+        note = ("no bar, every seed diverged: " + ", ".join(f"{nm} ({summary[nm]['n_records']} seeds)" for nm in gone)
+                if gone else None)
+        if hs:
+            leg = fig.legend(handles=hs, loc="outside lower center", ncol=min(len(hs), 3), frameon=False,
+                             title=note, title_fontsize=9.5)
+            if note:
+                leg.get_title().set_color("firebrick")
+        elif note:
+            fig.suptitle(note)
+        fig.suptitle(_title("Across-seed comparison: RMS tracking error and cost per task", [], subtitle), fontsize=12.5)
         return _save(fig, path)
 
 
 # ---------------------------------------------------------------------------- all figures
 _FIGURES = (
-    ("states", plot_states, ()),
-    ("errors", plot_errors, ()),
-    ("controls", plot_controls, ()),
-    ("td", plot_td, ("td",)),
-    ("cumulative_cost", plot_cumulative_cost, ()),
-    ("u_tilde", plot_u_tilde, ("u_tilde",)),
-    ("weight_norms", plot_weight_norms, ("critic_norm", "actor_norm")),
-    ("replay_rank", plot_replay_rank, ("replay_rank", "replay_sigma_min")),
-    ("feedforward", plot_feedforward, ("feedforward",)),
+    ("states", plot_states, (), ()),
+    ("errors", plot_errors, (), ()),
+    ("controls", plot_controls, (), ()),
+    ("td", plot_td, ("td",), ()),
+    ("cumulative_cost", plot_cumulative_cost, (), ()),
+    ("u_tilde", plot_u_tilde, ("u_tilde",), ("configs",)),
+    ("weight_norms", plot_weight_norms, ("critic_norm", "actor_norm"), ()),
+    ("replay_rank", plot_replay_rank, ("replay_rank", "replay_sigma_min"), ("configs",)),
+    ("feedforward", plot_feedforward, ("feedforward",), ("gravity",)),
 )
 
 
-def make_all(records, outdir, prefix: str = "") -> list[Path]:
-    """Write every figure that has data to ``outdir/{prefix}{name}.png``; return the paths.
+def make_all(records, outdir, prefix: str = "", *, configs: Mapping | None = None, gravity=None,
+             subtitle: str = "") -> list[Path]:
+    """Write every figure that has data to ``outdir/{prefix}{name}.png`` (and ``.svg``).
 
     A diagnostic figure is skipped when its traces are missing or all-NaN in every record.
-    ``seed_bars`` is drawn when some label has more than one record (several seeds)."""
+    ``seed_bars`` is drawn when some label has more than one record (several seeds).
+
+    Parameters
+    ----------
+    records : Record or list of Record
+        The runs to draw.
+    outdir : str or os.PathLike
+        The directory (created if missing).
+    prefix : str
+        Prefix of every file name.
+    configs : mapping, optional
+        ``{label: ControllerConfig or its dict}``: the clip band of u~ and the feature dimension
+        of the replay figure.
+    gravity : None, bool or callable
+        The true gravity torque line of the feed-forward figure (see :func:`plot_feedforward`).
+    subtitle : str
+        Appended to every figure title (e.g. the family and seed).
+
+    Returns
+    -------
+    list of pathlib.Path
+        The PNGs written.
+    """
     recs = _as_list(records)
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)
+    opts = {"configs": configs, "gravity": gravity}
     paths = []
-    for name, fn, needs in _FIGURES:
-        if needs and not any(_any(recs, n) for n in needs):
-            continue
-        paths.append(fn(recs, outdir / f"{prefix}{name}.png"))
-    if any(c > 1 for c in _counts(recs).values()):
-        paths.append(plot_seed_bars(recs, outdir / f"{prefix}seed_bars.png"))
+    with matplotlib.rc_context(_STYLE):
+        for name, fn, needs, kws in _FIGURES:
+            if needs and not any(_any(recs, n) for n in needs):
+                continue
+            paths.append(fn(recs, outdir / f"{prefix}{name}.png", subtitle=subtitle, **{k: opts[k] for k in kws}))
+        if any(c > 1 for c in _counts(recs).values()):
+            paths.append(plot_seed_bars(recs, outdir / f"{prefix}seed_bars.png", subtitle=subtitle))
     return paths

@@ -334,14 +334,17 @@ def write_run(result: StudyResult, out, video: bool = True, command: str = "", v
             ctx = [r for r in one_seed if r.meta.get("controller") in CONTEXT]
             main = [r for r in learners if r.label in (info["method"], info["baseline"])] + ctx
             stem = safe_stem(fam)
-            figs += figures.make_all(main, out, prefix=f"{stem}_")
+            figs += figures.make_all(main, out, prefix=f"{stem}_", configs=metrics["configs"], gravity=not result.options.get("model_path"),
+                                     subtitle=f"family {fam}, seed {first}")
             if len(learners) > 2:  # the ablation: every learning variant's tracking error and feed-forward
-                figs.append(figures.plot_errors(learners, rd.file(f"{stem}_ablation_errors.png")))
+                figs.append(figures.plot_errors(learners, rd.file(f"{stem}_ablation_errors.png"), subtitle=f"ablation of {fam}, seed {first}"))
                 if any(r.has_trace("feedforward") for r in learners):
-                    figs.append(figures.plot_feedforward(learners, rd.file(f"{stem}_ablation_feedforward.png")))
+                    figs.append(figures.plot_feedforward(learners, rd.file(f"{stem}_ablation_feedforward.png"),
+                                                          gravity=not result.options.get("model_path"),
+                                                          subtitle=f"ablation of {fam}, seed {first}"))
             allrecs = [r for recs in groups.values() for r in recs]
             if len({r.seed for r in allrecs}) > 1:
-                figs.append(figures.plot_seed_bars(seed_summary(groups), rd.file(f"{stem}_seed_bars.png")))
+                figs.append(figures.plot_seed_bars(seed_summary(groups), rd.file(f"{stem}_seed_bars.png"), subtitle=f"family {fam}"))
             for r in one_seed:
                 r.save_npz(rd.file(f"records/{stem}_{safe_stem(r.label)}_seed{r.seed}.npz"))
         if DEVIATIONS_PATH.is_file():
