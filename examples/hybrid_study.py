@@ -1,11 +1,21 @@
-"""Section IV-A in a few lines: L = 0, 1, 3, 10 critic iterations within each sample."""
+"""Section IV-A in a few lines: L = 0, 1, 3, 10 critic iterations within each sample.
+
+    python examples/hybrid_study.py [--short] [--out runs/example-hybrid]
+"""
+from _short import parser
+
 from lhl_mujoco.analysis.report import write_run
 from lhl_mujoco.runs.studies import run_study
 
-result = run_study("hybrid", families=("stable",), seeds=(0, 1, 2), workers=2, plant="mujoco", context=False)
-metrics = write_run(result, "runs/example-hybrid", video=False, overwrite=True)
+ap = parser(__doc__)
+ap.add_argument("--out", default="runs/example-hybrid", help="run directory (replaced if it exists)")
+args = ap.parse_args()
+seeds, steps = ((0, 1), (300,)) if args.short else ((0, 1, 2), None)
+result = run_study("hybrid", families=("stable",), seeds=seeds, workers=2, plant="mujoco", context=False, steps=steps,
+                   progress=not args.short)
+metrics = write_run(result, args.out, video=False, overwrite=True)
 for label, c in metrics["summary"]["stable"]["convergence"].items():
     s = c["steps_to_baseline_level"]
     faster = c.get("faster_than_baseline")
-    print(f"{label:<14} steps to the L=0 TDE level: {s['mean']:.0f} ± {s['sd']:.0f}"
-          + (f"  (faster on {faster['n_faster']}/{faster['n']} seeds)" if faster else ""))
+    level = "not reached" if s["mean"] is None else f"{s['mean']:.0f} ± {s['sd']:.0f} (n = {s['n']})"
+    print(f"{label:<14} steps to the L=0 TDE level: {level}" + (f"  (faster on {faster['n_faster']}/{faster['n']} seeds)" if faster else ""))

@@ -1,22 +1,28 @@
 """The controller on the MuJoCo arm with your own loop: the controller runs as MuJoCo's control
-callback (latched once per 10 ms sample), learning after each step."""
+callback (latched once per 10 ms sample), learning after each step.
+
+    python examples/own_loop.py [--short]
+"""
 import numpy as np
+from _short import parser
 
-from lhl_mujoco.core.controller import LHLController
-from lhl_mujoco.plants.plant import MujocoPlant
-from lhl_mujoco.core.presets import get_preset
-from lhl_mujoco.runs.schedule import single_task
+from lhl_mujoco import LHLController, MujocoPlant, get_preset, single_task
+from lhl_mujoco.backends import attach
+from lhl_mujoco.core.problem import PAPER_X0
 
+args = parser(__doc__).parse_args()
+steps = 300 if args.short else 3000
 plant = MujocoPlant()  # models/two_link_arm.xml, RK4 at 10 ms
-ctrl = LHLController(get_preset("stable"), plant.n, plant.m, plant.input_matrix, seed=0)
-xd = single_task(3000).xd_array()
-x = plant.reset(np.array([0.0, 1.0, 1.0, 0.0]))
+ctrl = attach(LHLController(get_preset("stable"), plant.n, plant.m, plant.input_matrix, seed=0), "numba")  # compiled step
+xd = single_task(steps).xd_array()
+x = plant.reset(np.array(PAPER_X0))
 k = 0
 with plant.controlled_by(lambda t, state: ctrl.act(state, xd[k])) as cb:
-    for k in range(3000):
+    for k in range(steps):
         x_next = cb.step()
         ctrl.learn(x, xd[k], cb.last_control, x_next, xd[k + 1])
         x = x_next
-e = x - xd[3000]
+e = x - xd[steps]
 print(f"final |e| = {np.linalg.norm(e):.4f}, learned feed-forward at rest = {ctrl.feedforward(np.zeros(8)).round(2)} N m")
-ctrl.save("runs/own_loop_checkpoint.npz")  # continue later with LHLController.load(path, plant.input_matrix)
+path = ctrl.save("runs/own_loop_checkpoint.npz")  # continue later with LHLController.load(path, plant.input_matrix)
+print(f"checkpoint: {path}")
