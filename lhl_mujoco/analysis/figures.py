@@ -389,6 +389,12 @@ def _draw_time_figure(recs: Sequence[Record], panels: Sequence[_Panel], title: s
                 scale = [_robust(np.concatenate(context))]
             scale += fixed
             lim = p.ylim or _limits(scale, logs[i])
+            if lim is not None and logs[i] and p.ylim is None and context:
+                # on a log axis a context controller's dips are not spikes: show them, down to 3 decades below
+                c = np.concatenate(context)
+                c = c[np.isfinite(c) & (c > 0)]
+                if c.size:
+                    lim = (max(min(lim[0], c.min() / 1.3), lim[0] * 1e-3), lim[1])
             if logs[i]:
                 ax.set_yscale("log")
             if lim is not None:
@@ -421,15 +427,14 @@ def _draw_time_figure(recs: Sequence[Record], panels: Sequence[_Panel], title: s
                 ax.tick_params(labelbottom=False)
             else:
                 ax.set_xlabel(_TIME_LABEL)
-            if short and not is_zoom and rows and all(r in short for r, _, _ in rows):
-                ax.text(0.5, 0.5, f"every run here stopped (diverged) by t = {max(r.diverged_at for r in short) * dt:.3g} s:"
-                        "\nsee the zoom on the left", transform=ax.transAxes, ha="center", va="center", fontsize=10,
-                        color="0.35", gid="all-diverged-note")
             if is_zoom:
                 ax.set_title(f"zoom: first {t1:.3g} s", fontsize=9.5, pad=14 if (i < ncols and task_names) else 6)
                 ax.set_ylabel("")
             else:
-                ax.set_title(p.title, pad=14 if (i < ncols and task_names) else 6)
+                ptitle = p.title
+                if short and rows and all(r in short for r, _, _ in rows):
+                    ptitle += f" (all diverged by {max(r.diverged_at for r in short) * dt:.3g} s)"
+                ax.set_title(ptitle, pad=14 if (i < ncols and task_names) else 6)
         if i < ncols and task_names:  # task names above the top row, inside the time range
             ax = mains[i]
             tr = blended_transform_factory(ax.transData, ax.transAxes)
@@ -455,10 +460,15 @@ def _draw_time_figure(recs: Sequence[Record], panels: Sequence[_Panel], title: s
         handles.append(Line2D([], [], color="0.3", ls="none", marker="^", ms=7, mec="0.15",
                               label="off-scale (value of the peak beside it)"))
     if handles:
-        fig.legend(handles=handles, loc="outside lower center", ncol=min(len(handles), 4 if len(handles) != 5 else 3),
-                   frameon=False)
+        fig.legend(handles=handles, loc="outside lower center", ncol=_ncol(handles), frameon=False)
     fig.suptitle(_title(title, recs, subtitle), fontsize=12.5)
     return fig
+
+
+def _ncol(handles) -> int:
+    """Legend columns so that a row fits the figure's width (about 170 characters at this size)."""
+    widest = max(len(h.get_label()) for h in handles) + 6
+    return max(1, min(len(handles), 4, 170 // widest))
 
 
 def _col(name: str, j: int | None = None):
@@ -736,7 +746,7 @@ def plot_u_tilde(records, path, configs: Mapping | None = None, *, subtitle: str
                              f"$\\tilde u_{{{s}}} = \\hat u_{{{s}}} - u^*_{{{s}}}$ (N m)", _col("u_tilde", j),
                              extra=band("elementwise", j) if "elementwise" in modes else None))
     if not known:
-        note = "clip not known"
+        note = "unclipped (no error_clip)" if clips and all(lab in cfgs for lab in clips) else "clip not known"
     elif one:
         clip, mode = next(iter(known))
         note = f"{mode} clip at {clip:g} N m"
@@ -847,16 +857,15 @@ def plot_replay_rank(records, path, configs: Mapping | None = None, window_s: fl
             return [], []
         ax.axhspan(lo, band_top, color="0.5", alpha=0.18, lw=0, zorder=0, gid="sigma-zero-band")
         h = Patch(fc="0.5", alpha=0.3, label="grey band: $\\sigma_{min} = 0$ (rank below p)")
-        if not pos.size:
-            ax.text(0.5, 0.5, "$\\sigma_{min} = 0$ at every step: the stack never reached full rank p",
-                    transform=ax.transAxes, ha="center", va="center", fontsize=10, color="0.3")
         return [h], []
 
     dt = float(recs[0].dt)
     w = max(1, int(round(window_s / dt)))
     panels = [
         _Panel("rank of the replay stack $\\Psi$ (eq 22)", "rank (rows)", _col("replay_rank"), step=True, extra=rank_extra),
-        _Panel("smallest singular value of the replay stack (the p-th)", "$\\sigma_{min}(\\Psi)$ (log scale)",
+        _Panel("$\\sigma_{min}$, the p-th singular value of $\\Psi$"
+               + ("" if pos.size or not any_zero else ": 0 at every step"),
+               "$\\sigma_{min}(\\Psi)$ (log scale)",
                sig_get, log=True, extra=sig_extra, ylim=(lo, hi)),
     ]
     if _any(recs, "inner_iterations"):
@@ -926,7 +935,7 @@ def plot_feedforward(records, path, gravity=None, *, subtitle: str = "") -> Path
             ax.annotate(f"{G[last, j]:.3g} N m", xy=(t[last], G[last, j]), xytext=(-3, 3), textcoords="offset points",
                         ha="right", va="bottom", fontsize=8, color="k", gid="gravity-value")
             h = Line2D([], [], color="k", ls="--", lw=1.5,
-                       label="true gravity torque $G(q_d)$ at the reference pose (what holds the arm at rest)")
+                       label="true gravity torque $G(q_d)$ at the reference pose")
             return [h], [G[sel, j]]
         return draw
 
@@ -1031,12 +1040,12 @@ def plot_seed_bars(summary, path, *, subtitle: str = "") -> Path:
         note = ("no bar, every seed diverged: " + ", ".join(f"{nm} ({summary[nm]['n_records']} seeds)" for nm in gone)
                 if gone else None)
         if hs:
-            leg = fig.legend(handles=hs, loc="outside lower center", ncol=min(len(hs), 3), frameon=False,
+            leg = fig.legend(handles=hs, loc="outside lower center", ncol=min(3, _ncol(hs)), frameon=False,
                              title=note, title_fontsize=9.5)
             if note:
                 leg.get_title().set_color("firebrick")
         elif note:
-            fig.suptitle(note)
+            fig.text(0.5, 0.01, note, ha="center", va="bottom", color="firebrick", fontsize=9.5)
         fig.suptitle(_title("Across-seed comparison: RMS tracking error and cost per task", [], subtitle), fontsize=12.5)
         return _save(fig, path)
 
