@@ -51,12 +51,11 @@ from tqdm import tqdm
 
 from lhl_mujoco import __version__
 from lhl_mujoco.analysis.metrics import percent_reduction, record_metrics, summarize
-from lhl_mujoco.backends import BACKENDS, DEFAULT_BACKEND
 from lhl_mujoco.core.presets import PRESETS, get_preset
 from lhl_mujoco.errors import ConfigError
 from lhl_mujoco.runs.rundir import atomic_path, check_name
 from lhl_mujoco.runs.scenario import load_scenario
-from lhl_mujoco.runs.spec import RunSpec, run_spec
+from lhl_mujoco.runs.spec import BACKENDS, DEFAULT_BACKEND, RunSpec, run_spec
 
 if sys.version_info >= (3, 11):
     import tomllib
