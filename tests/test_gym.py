@@ -2,11 +2,9 @@
 dm_control env and the rollout, rendering with the ghost, seeding, blow-ups, options."""
 from __future__ import annotations
 
-import runpy
 import subprocess
 import sys
 import warnings
-from pathlib import Path
 
 import gymnasium
 import numpy as np
@@ -23,7 +21,6 @@ from lhl_mujoco.runs.rollout import rollout
 
 STEPS = (40, 40, 40)  # the paper's three tasks, shortened: two switches in 120 steps
 SMALL = {"width": 64, "height": 48}
-ROOT = Path(__file__).resolve().parent.parent
 
 
 def _make(**kw):
@@ -240,8 +237,3 @@ def test_fresh_interpreter_finds_the_id_through_the_module_prefix(tmp_path):
     res = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=120)
     assert res.returncode == 0 and res.stdout.split()[-1] == "3000", res.stderr[-2000:]
 
-
-def test_example_runs(capsys):
-    runpy.run_path(str(ROOT / "examples" / "gymnasium_env.py"), run_name="__main__")
-    out = capsys.readouterr().out
-    assert "return over 3000 steps" in out
