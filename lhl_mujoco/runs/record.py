@@ -183,7 +183,7 @@ class Record:
         return a is not None and a.size > 0 and bool(np.any(np.isfinite(a)))
 
     # ------------------------------------------------------------------ checks
-    def validate(self) -> "Record":
+    def validate(self) -> Record:
         """Check shapes and types; raise ValueError naming the offending field.  Returns self."""
         if not isinstance(self.label, str):
             raise ValueError(f"label must be a str, got {type(self.label).__name__}")
@@ -251,7 +251,7 @@ class Record:
         return path
 
     @classmethod
-    def load_npz(cls, path) -> "Record":
+    def load_npz(cls, path) -> Record:
         """Read a record written by ``save_npz`` (validated)."""
         with np.load(Path(path), allow_pickle=False) as z:
             keys = set(z.files)
