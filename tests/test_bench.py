@@ -43,3 +43,13 @@ def test_cli_bench_steps_must_be_positive(value, capsys):
     assert info.value.code == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "positive integer" in err and "--steps" in err
+
+
+def test_cli_bench_loop_only(tmp_path, capsys):
+    out = tmp_path / "loop.json"
+    assert main(["bench", "--loop", "--steps", "50", "--json", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "bare Python loop" in text and "controller alone" in text and "closed loop (plant" not in text
+    import json
+
+    assert set(json.loads(out.read_text())) == {"loop"}

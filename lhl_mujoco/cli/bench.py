@@ -4,7 +4,7 @@ from __future__ import annotations
 import argparse
 import json
 
-from lhl_mujoco.runs.bench import format_bench, run_bench
+from lhl_mujoco.runs.bench import format_bench, format_loop, run_bench, time_loop
 
 
 def positive_int(text: str) -> int:
@@ -23,12 +23,18 @@ def add_parser(sub) -> None:
     be.add_argument("--json", default=None, metavar="PATH", help="also write the result as JSON")
     be.add_argument("--steps", type=positive_int, default=2000,
                     help="timed steps per configuration and per block of the loop section (default 2000)")
+    be.add_argument("--loop", action="store_true",
+                    help="only the loop section (bare mj_step + PD, rollout u0, stable L=10: ratios and aims; ~10 s)")
     be.set_defaults(handler=run)
 
 
 def run(args) -> int:
-    res = run_bench(steps=args.steps)
-    print(format_bench(res))
+    if args.loop:
+        res = {"loop": time_loop(args.steps)}
+        print("\n".join(format_loop(res["loop"])))
+    else:
+        res = run_bench(steps=args.steps)
+        print(format_bench(res))
     if args.json:
         with open(args.json, "w") as f:
             json.dump(res, f, indent=2)
