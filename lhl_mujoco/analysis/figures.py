@@ -336,6 +336,8 @@ def _draw_time_figure(recs: Sequence[Record], panels: Sequence[_Panel], title: s
             rows = [(r, t, np.where(y > 0, y, np.nan)) for r, t, y in rows]
         series.append([row for row in rows if np.any(np.isfinite(row[2]))])
         logs.append(bool(lg))
+    # learners above the context, and the first listed (the method) on top of the rest
+    order = {id(r): (2.0 if _is_context(r) else 3.0) + 0.001 * (len(recs) - i) for i, r in enumerate(recs)}
     drawn = {id(r) for rows in series for r, _, _ in rows}
     has_data = {lab for lab in counts if any(id(r) in drawn for r in recs if r.label == lab)}
     short = [r for r in recs if id(r) in drawn and r.diverged_at is not None and r.diverged_at * float(r.dt) < ZOOM_FRACTION * T]
@@ -371,7 +373,7 @@ def _draw_time_figure(recs: Sequence[Record], panels: Sequence[_Panel], title: s
                 td, yd = _decimate(ts, ys)
                 ax.plot(td, yd, color=colors[r.label], drawstyle="steps-post" if p.step else "default",
                         lw=0.9 if counts[r.label] > 1 else 1.3, alpha=0.7 if counts[r.label] > 1 else 0.95,
-                        gid=f"data:{r.label}", zorder=3 if not _is_context(r) else 2)
+                        gid=f"data:{r.label}", zorder=order[id(r)])
                 if not p.robust:
                     scale.append(ys)
                 elif _is_context(r):
