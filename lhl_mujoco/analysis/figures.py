@@ -864,7 +864,7 @@ def plot_replay_rank(records, path, configs: Mapping | None = None, window_s: fl
     dt = float(recs[0].dt)
     w = max(1, int(round(window_s / dt)))
     panels = [
-        _Panel("rank of the replay stack $\\Psi$ (eq 22)", "rank (rows)", _col("replay_rank"), step=True, extra=rank_extra),
+        _Panel("rank of the replay stack $\\Psi$ (eq 22)", "rank (independent samples)", _col("replay_rank"), step=True, extra=rank_extra),
         _Panel("$\\sigma_{min}$, the p-th singular value of $\\Psi$"
                + ("" if pos.size or not any_zero else ": 0 at every step"),
                "$\\sigma_{min}(\\Psi)$ (log scale)",
