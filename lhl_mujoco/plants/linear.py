@@ -25,7 +25,7 @@ import mujoco
 import numpy as np
 
 from lhl_mujoco.core.problem import DT
-from lhl_mujoco.plants.model import check_model, load_model
+from lhl_mujoco.plants.model import ARM_XML, check_model, load_model
 
 __all__ = ["PDCheck", "holding_control", "sample_linearization", "pd_closed_loop", "check_pd", "u0_warning"]
 
@@ -240,7 +240,7 @@ def u0_warning(model_path, kp: float, kd: float, xd=None, x0=None, dt: float = D
     Parameters
     ----------
     model_path : str or os.PathLike
-        The MJCF arm.
+        The MJCF arm ('' or None: the paper's arm).
     kp, kd : float
         u0's gains.
     xd : array_like, shape (K, 2 nq), optional
@@ -258,6 +258,7 @@ def u0_warning(model_path, kp: float, kd: float, xd=None, x0=None, dt: float = D
         e.g. ``"warning: u0 (kp=100, kd=20) makes the sampled loop unstable at the linearisation of
         three_link_arm.xml: |lambda| = 3.85 on joint 3 (j3) at q = (0, 0, 0) (try kd <= 5.2)"``.
     """
+    model_path = model_path or ARM_XML
     model = load_model(model_path)
     nq = model.nq
     poses = []
