@@ -140,3 +140,45 @@ def test_suite_presets_differ_from_their_method_in_one_feature():
     assert nl.critic.inner_iterations == 0 and not nl.actor.consolidation
     assert nl.replace(name=m.name, **{"critic.inner_iterations": 10, "actor.consolidation": True}) == m
     assert get_preset("lifelong-conflict-hybrid-only").replace(name=m.name, **{"actor.consolidation": True}) == m
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_consolidation_keeps_task_1_actor_on_the_return(seed):
+    """Deliverable 5 of issue 13: on the conflict suite, with actor features shared by both operating points
+    (stable's sigmoid units, here on the fast quadratic critic), the actor without consolidation leaves
+    task 2 holding task 2's feed-forward, which is of the opposite sign at task 1's point; with actor
+    consolidation (everything else equal, hybrid L = 10 in both) the feed-forward on the return is task 1's.
+    Measured as the drift of the mean feed-forward between task 1's last period and task 3's first period
+    after the blend (analysis.continual, window 600 = one period)."""
+    from lhl_mujoco.runs.spec import RunSpec, run_spec
+
+    ov = (("critic.features", "quadratic"),)
+    out = {}
+    for label, cons in (("lhl", True), ("hybrid-only", False)):
+        spec = RunSpec(label=label, controller="lifelong-conflict-sigmoid", seed=seed, suite="conflict", steps=(3000, 3000, 900),
+                       overrides=ov + (("actor.consolidation", cons),))
+        out[label] = continual_metrics(run_spec(spec), window=600, skip=300)
+    kept, lost = out["lhl"], out["hybrid-only"]
+    assert kept["diverged_at"] is None and lost["diverged_at"] is None
+    g1 = gravity_torque(np.array(SUITES["conflict"].points[0]))
+    assert kept["ff_end"][0] > 0.5 * g1[0] and lost["ff_end"][0] > 0.5 * g1[0]  # both learned task 1's sign
+    assert kept["ff_drift"] < 2.0  # N m: kept
+    assert lost["ff_drift"] > 20.0  # N m: lost ...
+    assert lost["ff_recall"][0] < 0.5 * lost["ff_end"][0]  # ... toward task 2's (negative) feed-forward
+
+
+def test_reference_actor_features_ignore_e():
+    from lhl_mujoco.core.networks import ReferenceMLPFeatures
+
+    f = ReferenceMLPFeatures(8, (20, 20), "tanh", np.random.default_rng(0), (-1.0, 1.0), True)
+    rng = np.random.default_rng(1)
+    X = rng.normal(size=8)
+    Y = X.copy()
+    Y[:4] = rng.normal(size=4)
+    np.testing.assert_allclose(f(X), f(Y))
+    eps = 1e-6
+    num = np.stack([(f(X + eps * np.eye(8)[i]) - f(X - eps * np.eye(8)[i])) / (2 * eps) for i in range(8)], axis=1)
+    np.testing.assert_allclose(f.jacobian(X), num, atol=1e-7)
+    assert [V.shape for V in f.weights] == [(5, 20), (20, 20)]
+    with pytest.raises(ValueError, match="8 entries"):
+        f(np.zeros(4))

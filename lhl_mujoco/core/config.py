@@ -129,6 +129,9 @@ ACTOR_KINDS = ("mlp", "affine")
 @dataclass(frozen=True)
 class ActorConfig:
     kind: str = "mlp"  # 'mlp': the paper's MNN (24)/(36); 'affine': u_hat = W^T [X_a; 1] (D20)
+    # kind 'mlp' only: 'augmented' = the MLP of X_a = [e; x_d] (24); 'reference' = of x_d alone, a feed-forward
+    # map u_hat(x_d) that adds no feedback on e (docs/lifelong-suite.md)
+    inputs: str = "augmented"
     hidden: tuple = (20, 20)
     activation: tuple = ("sigmoid", "sigmoid")
     input_bias: bool = False
@@ -178,6 +181,9 @@ class ActorConfig:
         if not self.hidden or len(act) != len(self.hidden):
             raise ValueError(f"ActorConfig.activation needs one entry per hidden layer ({len(self.hidden)}), got {act}")
         _choice(self, "kind", ACTOR_KINDS)
+        _choice(self, "inputs", ("augmented", "reference"))
+        if self.inputs != "augmented" and self.kind != "mlp":
+            raise ValueError("ActorConfig.inputs='reference' needs kind='mlp'")
         _choice(self, "hidden_law", HIDDEN_LAWS)
         _choice(self, "greedy", GREEDY)
         for n in ("alpha_u", "B", "k_v", "lambda_a"):

@@ -32,7 +32,7 @@ import numpy as np
 from lhl_mujoco.core import laws
 from lhl_mujoco.core.config import ControllerConfig
 from lhl_mujoco.core.consolidation import OnlineEWC
-from lhl_mujoco.core.networks import AffineFeatures, MLPFeatures, QuadraticFeatures, QuadraticTrigFeatures
+from lhl_mujoco.core.networks import AffineFeatures, MLPFeatures, QuadraticFeatures, QuadraticTrigFeatures, ReferenceMLPFeatures
 from lhl_mujoco.core.replay import ReplayBuffer, ReplaySums
 from lhl_mujoco.errors import ControllerDiverged
 
@@ -108,7 +108,8 @@ class LHLController:
         if ac.kind == "affine":
             self.afeat = AffineFeatures(self.d)
         else:
-            self.afeat = MLPFeatures(self.d, ac.hidden, ac.activation, rng, ac.init_range, ac.input_bias)
+            net = ReferenceMLPFeatures if ac.inputs == "reference" else MLPFeatures
+            self.afeat = net(self.d, ac.hidden, ac.activation, rng, ac.init_range, ac.input_bias)
         W_a = rng.uniform(*ac.output_init_range, size=(self.afeat.dim, m))
         self.B_c = [np.full(V.shape[1], cc.B) for V in self.cfeat.weights]
         self.B_a = [np.full((V.shape[1], m), ac.B) for V in self.afeat.weights]

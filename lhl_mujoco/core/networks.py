@@ -314,3 +314,27 @@ class QuadraticTrigFeatures(QuadraticFeatures):
         P[d, :ne] += 0.5 * b
         P[d, d] += float(w[self.n_quad + ne * nt:] @ t)
         return P
+
+
+class ReferenceMLPFeatures(MLPFeatures):
+    """An MLP of the reference x_d alone: X_a = [e; x_d] is taken, e is dropped (ActorConfig.inputs =
+    'reference').  An actor on these features is a feed-forward map u_hat(x_d) -- what gravity and
+    inertia compensation needs at each operating point -- and adds no feedback on e to u0's
+    (docs/lifelong-suite.md).  ``jacobian`` is d phi / d X_a with zero columns for e."""
+
+    def __init__(self, dim_in: int, widths, activations, rng: np.random.Generator, init_range=(-0.1, 0.1), input_bias: bool = False):
+        if int(dim_in) % 2:
+            raise ValueError(f"reference features need X_a = [e; x_d] of even size, got {dim_in}")
+        self.n_skip = int(dim_in) // 2
+        super().__init__(int(dim_in) - self.n_skip, widths, activations, rng, init_range, input_bias)
+        self.dim_in_augmented = int(dim_in)
+
+    def _input(self, X):
+        X = np.asarray(X, dtype=float)
+        if X.shape[-1] != self.dim_in_augmented:
+            raise ValueError(f"network input must have {self.dim_in_augmented} entries, got shape {X.shape}")
+        return _checked_input(X[..., self.n_skip:], self.dim_in, self.input_bias)
+
+    def jacobian(self, X):
+        J = super().jacobian(X)
+        return np.hstack([np.zeros((J.shape[0], self.n_skip)), J])

@@ -36,6 +36,7 @@ LIFELONG_CONFLICT = ControllerConfig(
 
 _NO_LHL = {"critic.inner_iterations": 0, "actor.consolidation": False}
 _QUAD = {"critic.features": "quadratic"}
+_XD = {"actor.inputs": "reference"}
 _SIG = {"actor.activation": "sigmoid", "actor.input_bias": False, "actor.init_range": (-0.1, 0.1)}
 
 
@@ -55,6 +56,11 @@ LIFELONG_PRESETS = {
         _v("-quadratic-no-lhl", **_QUAD, **_NO_LHL),
         _v("-sigmoid", **_SIG),
         _v("-sigmoid-no-lhl", **_SIG, **_NO_LHL),
+        # round 2: the actor on x_d alone (a feed-forward map), the same rows
+        _v("-xd", **_XD),
+        _v("-xd-no-lhl", **_XD, **_NO_LHL),
+        _v("-xd-hybrid-only", **_XD, **{"actor.consolidation": False}),
+        _v("-xd-critic-ewc", **_XD, **{"critic.ewc": True}),
     )
 }
 
