@@ -2,9 +2,10 @@
 
 Every test must start and end with no callback installed; a test that leaves one set fails
 here and the callback is cleared so that later tests (and model compilation) still work."""
-import lhl_mujoco  # noqa: F401  -- first: it sets MUJOCO_GL (egl) before mujoco is imported
 import mujoco
 import pytest
+
+import lhl_mujoco  # noqa: F401  -- first: it sets MUJOCO_GL (egl) before mujoco is imported
 
 pytest_plugins = ["pytester"]  # tests/test_callback.py checks this guard itself
 

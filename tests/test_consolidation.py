@@ -3,8 +3,8 @@ import pytest
 
 from lhl_mujoco.core.consolidation import OnlineEWC
 from lhl_mujoco.core.controller import LHLController
-from lhl_mujoco.plants.plant import AnalyticPlant
 from lhl_mujoco.core.presets import get_preset
+from lhl_mujoco.plants.plant import AnalyticPlant
 from lhl_mujoco.runs.rollout import rollout
 from lhl_mujoco.runs.schedule import ReferenceSchedule, Task, paper_reference
 

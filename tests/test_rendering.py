@@ -6,9 +6,9 @@ import os
 import numpy as np
 import pytest
 
-from lhl_mujoco.plants.model import ARM_XML, load_model
 from lhl_mujoco.analysis import rendering as R
 from lhl_mujoco.errors import RenderError
+from lhl_mujoco.plants.model import ARM_XML, load_model
 
 W, H, T = 160, 120, 20
 

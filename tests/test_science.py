@@ -4,10 +4,10 @@ import pytest
 from scipy.linalg import solve_discrete_lyapunov
 
 from lhl_mujoco.core import laws
-from lhl_mujoco.runs.baselines import arm_linearization, augmented_linear_model, discounted_lq
 from lhl_mujoco.core.consolidation import OnlineEWC
 from lhl_mujoco.core.networks import QuadraticFeatures
 from lhl_mujoco.core.replay import ReplaySums
+from lhl_mujoco.runs.baselines import arm_linearization, augmented_linear_model, discounted_lq
 from lhl_mujoco.runs.schedule import paper_reference
 
 GAMMA = 0.99

@@ -19,9 +19,9 @@ code("""
 import os
 os.environ.setdefault("MUJOCO_GL", "egl")   # off-screen rendering; set before mujoco is imported
 
-import numpy as np
 import matplotlib.pyplot as plt
 import mediapy
+import numpy as np
 
 from lhl_mujoco import LHLController, MujocoPlant, get_preset, paper_multitask, rollout
 from lhl_mujoco.plants import dynamics

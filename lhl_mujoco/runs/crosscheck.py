@@ -32,10 +32,10 @@ import mujoco
 import numpy as np
 
 from lhl_mujoco.core.problem import DT, PAPER_X0
-from lhl_mujoco.plants.model import ARM_XML
 from lhl_mujoco.plants import dynamics
-from lhl_mujoco.runs import schedule as trajectories
+from lhl_mujoco.plants.model import ARM_XML
 from lhl_mujoco.plants.plant import AnalyticPlant, MujocoPlant, load_model, mujoco_input_matrix
+from lhl_mujoco.runs import schedule as trajectories
 
 __all__ = ["crosscheck", "format_table", "tolerances", "PAIRS", "PD_GAIN"]
 

@@ -132,7 +132,7 @@ class RunDirectory:
 
     # ----------------------------------------------------------------------------- lifecycle
     @classmethod
-    def open(cls, path, overwrite: bool = False) -> "RunDirectory":
+    def open(cls, path, overwrite: bool = False) -> RunDirectory:
         """Check the directory, take its lock and mark it incomplete; see :meth:`check`."""
         rd = cls(path, overwrite)
         rd.check()

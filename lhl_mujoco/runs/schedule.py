@@ -16,7 +16,7 @@ jump at each switch (D9).  Both are supported; the studies default to restarting
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
