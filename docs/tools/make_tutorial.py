@@ -17,6 +17,7 @@ doi:10.1109/TNNLS.2023.3301383). Equation numbers below are the paper's. Every c
 """)
 code("""
 import os
+
 os.environ.setdefault("MUJOCO_GL", "egl")   # off-screen rendering; set before mujoco is imported
 
 import matplotlib.pyplot as plt
