@@ -184,18 +184,30 @@ def _worst(lins, kp, kd):
     return best
 
 
+def _radii(lins, kps, kds) -> np.ndarray:
+    """max |lambda| over the poses for each (kp, kd) pair, batched: shape (G,)."""
+    A = np.stack([a for a, _ in lins])  # (P, n, n)
+    B = np.stack([b for _, b in lins])  # (P, n, m)
+    nv = A.shape[1] // 2
+    kps, kds = np.asarray(kps, float), np.asarray(kds, float)
+    K = np.concatenate([kps[:, None, None] * np.eye(nv), kds[:, None, None] * np.eye(nv)], axis=2)  # (G, m, n)
+    Acl = A[None] - np.einsum("pij,gjk->gpik", B, K)
+    return np.abs(np.linalg.eigvals(Acl)).max(axis=(1, 2))
+
+
 def _hint(lins, kp, kd) -> str:
-    for name, grid, fmt in (("kd", np.linspace(0.0, 2 * kd, 401) if kd > 0 else np.linspace(0, 50, 401), "kd"),
-                            ("kp", np.geomspace(max(kp, 1e-3) / 100, max(kp, 1e-3) * 10, 401), "kp")):
-        ok = np.array([_worst(lins, kp if name == "kd" else g, g if name == "kd" else kd)[0] < 1.0 for g in grid])
+    kd_grid = np.linspace(0.0, 2 * kd, 201) if kd > 0 else np.linspace(0.0, 50.0, 201)
+    kp_grid = np.geomspace(max(kp, 1e-3) / 100, max(kp, 1e-3) * 10, 201)
+    for name, grid, now, radii in (("kd", kd_grid, kd, lambda g: _radii(lins, np.full_like(g, kp), g)),
+                                   ("kp", kp_grid, kp, lambda g: _radii(lins, g, np.full_like(g, kd)))):
+        ok = radii(grid) < 1.0
         if ok.any():
-            now = kd if name == "kd" else kp
             lo, hi = grid[ok].min(), grid[ok].max()
             if now > hi:
-                return f"try {fmt} <= {hi:.3g}"
+                return f"try {name} <= {hi:.3g}"
             if now < lo:
-                return f"try {fmt} >= {lo:.3g}"
-            return f"try {fmt} in [{lo:.3g}, {hi:.3g}]"
+                return f"try {name} >= {lo:.3g}"
+            return f"try {name} in [{lo:.3g}, {hi:.3g}]"
     return "no kd in [0, 2 kd] or kp in [kp/100, 10 kp] stabilises it"
 
 
