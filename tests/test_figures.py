@@ -309,3 +309,10 @@ def test_seed_bars_leave_out_all_diverged_controllers(figs, tmp_path):
     texts = legend_texts(fig)
     assert any(t.startswith("lhl") for t in texts) and not any(t.startswith("dead") for t in texts)
     assert "dead" in fig.legends[0].get_title().get_text()
+
+
+def test_same_label_and_seed_twice_is_drawn(figs, tmp_path):
+    # Records compare by value; the figure code must tell two equal-keyed runs apart by identity
+    a, b = synth("lhl", 0), synth("lhl", 0, diverged_at=20)
+    F.plot_errors([a, b], tmp_path / "e.png")
+    assert any("1 of 2 diverged at step 20" in t for t in legend_texts(figs[-1]))

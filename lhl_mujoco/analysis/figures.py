@@ -341,6 +341,7 @@ def _draw_time_figure(recs: Sequence[Record], panels: Sequence[_Panel], title: s
     drawn = {id(r) for rows in series for r, _, _ in rows}
     has_data = {lab for lab in counts if any(id(r) in drawn for r in recs if r.label == lab)}
     short = [r for r in recs if id(r) in drawn and r.diverged_at is not None and r.diverged_at * float(r.dt) < ZOOM_FRACTION * T]
+    short_ids = {id(r) for r in short}  # by identity: Records compare by value (arrays)
     t_zoom = max(1.3 * max(r.diverged_at * float(r.dt) for r in short), 10 * dt) if short else None
 
     # ---- layout: [zoom | main] per panel when a run diverged early
@@ -380,7 +381,7 @@ def _draw_time_figure(recs: Sequence[Record], panels: Sequence[_Panel], title: s
                     context.append(ys)
                 elif r.diverged_at is None or is_zoom:
                     scale.append(ys)
-                elif r not in short:  # a late divergence: its last blow-up must not set the scale
+                elif id(r) not in short_ids:  # a late divergence: its last blow-up must not set the scale
                     scale.append(_robust(ys, 1.0))
             if p.extra is not None:
                 handles, vals = p.extra(ax, t0, t1)
@@ -404,7 +405,7 @@ def _draw_time_figure(recs: Sequence[Record], panels: Sequence[_Panel], title: s
                 if p.ylim is None:
                     marks = _PeakMarks(ax, (t0, t1))
                     for r, t, y in rows:
-                        if r in short and not is_zoom:
+                        if id(r) in short_ids and not is_zoom:
                             continue  # drawn whole in the zoom panel
                         sel = (t >= t0) & (t <= t1 * (1 + 1e-9))
                         marks.mark(t[sel], y[sel], lim[0], lim[1], colors[r.label], units[i])
@@ -434,7 +435,7 @@ def _draw_time_figure(recs: Sequence[Record], panels: Sequence[_Panel], title: s
                 ax.set_ylabel("")
             else:
                 ptitle = p.title
-                if short and rows and all(r in short for r, _, _ in rows):
+                if short and rows and all(id(r) in short_ids for r, _, _ in rows):
                     ptitle += f" (all diverged by {max(r.diverged_at for r in short) * dt:.3g} s)"
                 ax.set_title(ptitle, pad=14 if (i < ncols and task_names) else 6)
         if i < ncols and task_names:  # task names above the top row, inside the time range

@@ -334,13 +334,13 @@ def write_run(result: StudyResult, out, video: bool = True, command: str = "", v
             ctx = [r for r in one_seed if r.meta.get("controller") in CONTEXT]
             main = [r for r in learners if r.label in (info["method"], info["baseline"])] + ctx
             stem = safe_stem(fam)
-            figs += figures.make_all(main, out, prefix=f"{stem}_", configs=metrics["configs"], gravity=not result.options.get("model_path"),
+            figs += figures.make_all(main, out, prefix=f"{stem}_", configs=metrics["configs"], gravity=not any(s.model_path for s in result.specs),
                                      subtitle=f"family {fam}, seed {first}")
             if len(learners) > 2:  # the ablation: every learning variant's tracking error and feed-forward
                 figs.append(figures.plot_errors(learners, rd.file(f"{stem}_ablation_errors.png"), subtitle=f"ablation of {fam}, seed {first}"))
                 if any(r.has_trace("feedforward") for r in learners):
                     figs.append(figures.plot_feedforward(learners, rd.file(f"{stem}_ablation_feedforward.png"),
-                                                          gravity=not result.options.get("model_path"),
+                                                          gravity=not any(s.model_path for s in result.specs),
                                                           subtitle=f"ablation of {fam}, seed {first}"))
             allrecs = [r for recs in groups.values() for r in recs]
             if len({r.seed for r in allrecs}) > 1:
