@@ -15,7 +15,10 @@ Rows, as the ``stable`` ablations: ``lifelong-conflict`` (hybrid L = 10 + actor 
 method), ``-no-lhl`` (L = 0, no consolidation), ``-hybrid-only`` (L = 10, no consolidation: the fair
 test of consolidation), ``-critic-ewc`` (the method + critic EWC (31)-(33)), ``-actor-consolidation-only``
 (L = 0 + actor consolidation), and the design ablations ``-quadratic`` / ``-quadratic-no-lhl`` (the
-plain 45-monomial critic) and ``-sigmoid`` / ``-sigmoid-no-lhl`` (stable's actor units).
+plain 45-monomial critic), ``-sigmoid`` / ``-sigmoid-no-lhl`` (stable's actor units), and round 2's
+``-xd*``: the same rows with an actor of x_d alone (``actor.inputs = 'reference'``, a feed-forward map).
+Measured results: docs/lifelong-suite.md (consolidation keeps task 1's feed-forward but costs task 2;
+LHL beats no-LHL on task 3 through the hybrid iterations, not through consolidation).
 """
 from __future__ import annotations
 
@@ -68,4 +71,6 @@ LIFELONG_PRESETS = {
 LIFELONG_CONFLICT_ROWS = ("lifelong-conflict", "lifelong-conflict-no-lhl", "lifelong-conflict-hybrid-only",
                           "lifelong-conflict-critic-ewc", "lifelong-conflict-actor-consolidation-only",
                           "lifelong-conflict-quadratic", "lifelong-conflict-quadratic-no-lhl",
-                          "lifelong-conflict-sigmoid", "lifelong-conflict-sigmoid-no-lhl")
+                          "lifelong-conflict-sigmoid", "lifelong-conflict-sigmoid-no-lhl",
+                          "lifelong-conflict-xd", "lifelong-conflict-xd-no-lhl", "lifelong-conflict-xd-hybrid-only",
+                          "lifelong-conflict-xd-critic-ewc")
