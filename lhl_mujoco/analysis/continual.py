@@ -72,22 +72,28 @@ def continual_metrics(record: Record, window: int = 500, skip: int = 300, first:
     bounds = record.task_bounds
     if len(bounds) < 2:
         raise ValueError(f"continual metrics need at least two tasks, the record has {len(bounds)}")
-    (_, b1), (a3, b3) = bounds[first], bounds[ret]
+    (a1, b1), (a3, b3) = bounds[first], bounds[ret]
     e = record.e[:-1]
     valid = record.valid_steps
     w = int(window)
+    # every window is clipped to its task (short tasks give shorter windows, none past the task)
+    end_w = (max(a1, b1 - w), b1)
+    ret_w = (a3, min(b3, a3 + w))
+    rec_w = (min(b3, a3 + skip), min(b3, a3 + skip + w))
+    fin_w = (max(a3, b3 - w), b3)
 
-    def rms(a, b):
+    def rms(win):
+        a, b = win
         return _rms(e[a:b]) if b <= valid else None
 
-    end = rms(b1 - w, b1)
-    recall = rms(a3 + skip, a3 + skip + w)
-    final = rms(b3 - w, b3)
-    f_end = _mean_ff(record, b1 - w, b1) if b1 <= valid else None
-    f_rec = _mean_ff(record, a3 + skip, a3 + skip + w) if a3 + skip + w <= valid else None
+    def ff(win):
+        return _mean_ff(record, *win) if win[1] <= valid else None
+
+    end, recall, final = rms(end_w), rms(rec_w), rms(fin_w)
+    f_end, f_rec = ff(end_w), ff(rec_w)
     out = {
         "label": record.label, "seed": int(record.seed), "diverged_at": record.diverged_at,
-        "end_rms": end, "return_rms": rms(a3, a3 + w), "recall_rms": recall, "final_rms": final,
+        "end_rms": end, "return_rms": rms(ret_w), "recall_rms": recall, "final_rms": final,
         "forgetting": None if end is None or recall is None else recall - end,
         "backward_transfer": None if end is None or final is None else end - final,
         "ff_end": None if f_end is None else f_end.tolist(),
@@ -96,7 +102,7 @@ def continual_metrics(record: Record, window: int = 500, skip: int = 300, first:
         "total_cost": float(np.sum(record.cost)) if record.diverged_at is None else None,
     }
     for i, (a, b) in enumerate(bounds[:3]):
-        out[f"rms_t{i + 1}"] = rms(a, b)
+        out[f"rms_t{i + 1}"] = rms((a, b))
         out[f"cost_t{i + 1}"] = float(np.sum(record.cost[a:b])) if b <= valid else None
     return jsonable(out)
 
