@@ -2,10 +2,14 @@
 
 Every test must start and end with no callback installed; a test that leaves one set fails
 here and the callback is cleared so that later tests (and model compilation) still work."""
-import mujoco
-import pytest
+import os
 
-import lhl_mujoco  # noqa: F401  -- first: it sets MUJOCO_GL (egl) before mujoco is imported
+# Off-screen rendering: EGL unless the user chose otherwise, before mujoco is first imported
+# (lhl_mujoco's __init__ does the same; a test module may import mujoco first).
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import mujoco  # noqa: E402
+import pytest  # noqa: E402
 
 pytest_plugins = ["pytester"]  # tests/test_callback.py checks this guard itself
 
