@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["LHLError", "ConfigError", "ScenarioError", "ControllerDiverged", "PlantDiverged", "RenderError", "DIVERGED"]
+__all__ = ["LHLError", "ConfigError", "ScenarioError", "ControllerDiverged", "PlantDiverged", "RenderError", "RunInterrupted", "DIVERGED"]
 
 
 class LHLError(Exception):
@@ -70,3 +70,26 @@ class RenderError(LHLError, RuntimeError):
 
 #: What ends a rollout as "diverged" (the record is kept, NaN-padded) rather than as a bug.
 DIVERGED = (ControllerDiverged, PlantDiverged, FloatingPointError, np.linalg.LinAlgError)
+
+
+class RunInterrupted(KeyboardInterrupt):
+    """Ctrl-C during a multi-run study: the workers were stopped at once.
+
+    Parameters
+    ----------
+    records : list
+        One entry per spec: its Record, or None where the run did not finish.
+    specs : list
+        The specs, in the same order.
+
+    Attributes
+    ----------
+    result : StudyResult or None
+        Set by ``run_study``: the finished part of the study, to be written as an incomplete run.
+    """
+
+    def __init__(self, records, specs):
+        super().__init__(f"interrupted after {sum(r is not None for r in records)} of {len(specs)} runs")
+        self.records = list(records)
+        self.specs = list(specs)
+        self.result = None

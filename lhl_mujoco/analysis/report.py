@@ -10,9 +10,17 @@ from pathlib import Path
 import numpy as np
 
 from lhl_mujoco.analysis import figures
+from lhl_mujoco.analysis.metrics import (
+    claims_markdown,
+    claims_table,
+    convergence,
+    record_metrics,
+    seed_summary,
+    steps_to_fraction_of_floor,
+    steps_to_level,
+    summarize,
+)
 from lhl_mujoco.analysis.rendering import render_side_by_side, render_switch_clip
-from lhl_mujoco.analysis.metrics import (claims_markdown, claims_table, convergence, record_metrics, seed_summary, steps_to_fraction_of_floor,
-                      steps_to_level, summarize)
 from lhl_mujoco.core.config import ControllerConfig
 from lhl_mujoco.core.presets import get_preset
 from lhl_mujoco.runs.record import jsonable
@@ -198,6 +206,9 @@ def build_report(result: StudyResult, metrics: dict, figs: list, video: str | No
     warn = seed_warning(len(seeds))
     if warn:
         L += [f"> **Warning.** {warn}", ""]
+    if opts.get("interrupted"):
+        L += [f"> **Incomplete run.** Interrupted: {opts.get('n_finished')} of {opts.get('n_planned')} rollouts finished; "
+              "only those are reported here (see INCOMPLETE).", ""]
     if metrics.get("command"):
         L += ["Reproduce with:", "", f"    {metrics['command']}", ""]
     L += [f"Plant `{opts.get('plant', 'mujoco')}`, seeds {seeds}, lhl_mujoco {v['lhl_mujoco']}, mujoco {v['mujoco']}.",
@@ -291,7 +302,7 @@ def deviation_matrix(configs: dict, plant: str = "mujoco", restart_clock: bool =
 
 
 def write_run(result: StudyResult, out, video: bool = True, command: str = "", video_quality: str = "draft", *,
-              overwrite: bool = False) -> dict:
+              overwrite: bool = False, incomplete: str = "") -> dict:
     """Write a study's run directory: metrics.json, figures, records, report.md, then the video.
 
     The directory is all or nothing (:mod:`lhl_mujoco.runs.rundir`): every file is renamed into
@@ -314,6 +325,9 @@ def write_run(result: StudyResult, out, video: bool = True, command: str = "", v
         See :data:`VIDEO_QUALITY`.
     overwrite : bool
         When ``out`` is a path: replace a non-empty directory's old run.
+    incomplete : str
+        Non-empty: the run did not finish (e.g. interrupted); the directory is written as an
+        incomplete run with this reason (``INCOMPLETE`` stays, the manifest says so).
 
     Returns
     -------
@@ -355,7 +369,7 @@ def write_run(result: StudyResult, out, video: bool = True, command: str = "", v
             rd.mark_incomplete("the video is being rendered; report.md and metrics.json are complete")
             vid = render_video(result, out, video_quality)
             rd.write_text("report.md", build_report(result, metrics, figs, vid, out))
-        rd.finish(command=command, versions=versions())
+        rd.finish(command=command, versions=versions(), complete=not incomplete, reason=incomplete)
     return metrics
 
 

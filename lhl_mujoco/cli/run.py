@@ -4,29 +4,43 @@ from __future__ import annotations
 from pathlib import Path
 
 from lhl_mujoco import __version__
-from lhl_mujoco.cli._common import add_run_options, finish
+from lhl_mujoco.cli._common import add_run_options, command_line, finish, format_seeds, open_run, write_interrupted
+from lhl_mujoco.errors import RunInterrupted
 from lhl_mujoco.plants.linear import u0_warning
 from lhl_mujoco.runs.scenario import load_scenario, scenario_specs
-from lhl_mujoco.runs.studies import StudyResult, default_workers, run_many
+from lhl_mujoco.runs.studies import StudyResult, default_workers, partial_result, run_many
 
 
 def add_parser(sub) -> None:
     rn = sub.add_parser("run", help="run a TOML scenario")
-    rn.add_argument("scenario")
-    add_run_options(rn, "")
+    rn.add_argument("scenario", help="the scenario file (TOML; see examples/scenario.toml)")
+    add_run_options(rn, "runs/NAME, NAME the scenario's name")
     rn.set_defaults(handler=run)
 
 
 def run(args) -> int:
     sc = load_scenario(args.scenario)
-    specs, fam = scenario_specs(sc, args.seeds, args.plant, args.backend)
+    specs, fam = scenario_specs(sc, args.seeds, args.plant, args.backend)  # refuses --plant analytic on another arm
     workers = args.workers or default_workers()
-    print(f"lhl-mujoco {__version__}: scenario {sc['name']} ({args.scenario}), {len(specs)} rollouts, workers {workers}, "
-          f"backend {specs[0].backend}")
-    print(sc["config"].pretty())
-    if warning := u0_warning(sc["model"], sc["config"].kp, sc["config"].kd, specs[0].schedule().xd_array(), sc["x0"]):
-        print(warning)  # u0's sampled loop at the reference's poses is unstable (plants/linear.py)
-    records = run_many(specs, workers, progress=not args.quiet)
-    res = StudyResult("scenario", records, specs, fam, {"plant": args.plant or sc["engine"], "scenario": sc["source"], "seeds": sorted({s.seed for s in specs})})
-    finish(res, Path(args.out or f"runs/{sc['name']}"), not args.no_video and sc["n"] == 4 and not sc["model"], "lhl-mujoco run " + args.scenario)
+    seeds = sorted({s.seed for s in specs})
+    plant, backend = specs[0].plant, specs[0].backend
+    out = Path(args.out or f"runs/{sc['name']}")
+    video = not args.no_video and sc["n"] == 4 and not sc["model"]
+    command = command_line(["run", args.scenario], [
+        ("--seeds", format_seeds(seeds)), ("--plant", plant), ("--backend", backend),
+        ("--no-video", args.no_video), ("--out", str(out))])
+    rd = open_run(out, args.overwrite, video)  # before any computation
+    with rd:
+        print(f"lhl-mujoco {__version__}: scenario {sc['name']} ({args.scenario}), {len(specs)} rollouts, workers {workers}, "
+              f"backend {backend}, out {out}")
+        if args.verbose:
+            print(sc["config"].pretty())
+        if warning := u0_warning(sc["model"], sc["config"].kp, sc["config"].kd, specs[0].schedule().xd_array(), sc["x0"]):
+            print(warning)  # u0's sampled loop at the reference's poses is unstable (plants/linear.py)
+        options = {"plant": plant, "scenario": sc["source"], "seeds": seeds, "backend": backend}
+        try:
+            records = run_many(specs, workers, progress=not args.quiet)
+        except RunInterrupted as exc:
+            return write_interrupted(exc, partial_result(StudyResult("scenario", exc.records, specs, fam, options)), rd, command)
+        finish(StudyResult("scenario", records, specs, fam, options), rd, video, command)
     return 0

@@ -8,9 +8,11 @@ by the seed alone), so a comparison differs only in the feature under study.
 """
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import os
+import signal
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -22,30 +24,72 @@ from lhl_mujoco import __version__
 from lhl_mujoco.backends import DEFAULT_BACKEND
 from lhl_mujoco.core.presets_lifelong import LIFELONG_CONFLICT_ROWS
 from lhl_mujoco.core.problem import stage_cost
+from lhl_mujoco.errors import ConfigError, RunInterrupted
 from lhl_mujoco.runs.record import Record, jsonable
+from lhl_mujoco.runs.scenario import check_size
 from lhl_mujoco.runs.spec import CONTEXT, RunSpec, run_spec
 
 
+def _ignore_sigint() -> None:
+    """Worker initializer: Ctrl-C goes to the parent, which stops the workers itself (a worker that
+    caught it would die mid-rollout and break the pool before the parent could collect)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _stop_pool(ex: ProcessPoolExecutor) -> None:
+    """Stop a pool now: cancel what has not started and terminate the worker processes
+    (``shutdown`` alone waits for every running rollout to finish)."""
+    procs = list((getattr(ex, "_processes", None) or {}).values())
+    for p in procs:
+        with contextlib.suppress(Exception):
+            p.terminate()
+    ex.shutdown(wait=False, cancel_futures=True)
+    for p in procs:
+        with contextlib.suppress(Exception):
+            p.join(2.0)
+            if p.is_alive():
+                p.kill()
+
+
 def run_many(specs, workers: int = 1, progress: bool = True) -> list[Record]:
-    """Run every spec (in ``workers`` processes when > 1), keeping the input order."""
+    """Run every spec (in ``workers`` processes when > 1), keeping the input order.
+
+    Raises
+    ------
+    RunInterrupted
+        On Ctrl-C (SIGINT): the workers are terminated at once, and the exception holds the
+        records finished so far (``records``, None where a spec did not finish) and the specs.
+    """
+    specs = list(specs)
+    if int(workers) != workers or workers < 1:
+        raise ConfigError(f"workers must be a positive integer, got {workers!r}")
     bar = None
     if progress:
         bar = tqdm(total=len(specs), desc="rollouts", unit="run", dynamic_ncols=True)
     out: list = [None] * len(specs)
     try:
-        if workers <= 1:
+        if workers <= 1 or len(specs) <= 1:
             for i, s in enumerate(specs):
                 out[i] = run_spec(s)
                 if bar:
                     bar.set_postfix_str(f"{s.label} seed {s.seed}")
                     bar.update(1)
         else:
-            with ProcessPoolExecutor(max_workers=workers) as ex:
+            ex = ProcessPoolExecutor(max_workers=min(int(workers), len(specs)), initializer=_ignore_sigint)
+            try:
                 futs = {ex.submit(run_spec, s): i for i, s in enumerate(specs)}
                 for f in as_completed(futs):
                     out[futs[f]] = f.result()
                     if bar:
                         bar.update(1)
+            except BaseException:
+                _stop_pool(ex)
+                raise
+            ex.shutdown(wait=True)
+    except KeyboardInterrupt as exc:
+        if isinstance(exc, RunInterrupted):
+            raise
+        raise RunInterrupted(out, specs) from None
     finally:
         if bar:
             bar.close()
@@ -96,6 +140,7 @@ def build_specs(kind: str, families, seeds, plant="mujoco", steps=None, restart_
         steps = tuple(steps or (3000,))
     else:
         raise ValueError(f"unknown study {kind!r}; expected 'lifelong' or 'hybrid'")
+    check_size(sum(int(k) for k in steps), 4, 2, len(list(seeds)) * 12 * max(1, len(list(families))), "--steps")
     common = dict(plant=plant, steps=steps, restart_clock=restart_clock, model_path=model_path,
                   g_source=g_source, callback_route=callback_route, backend=backend or DEFAULT_BACKEND, suite=suite)
     specs, fam_info = [], {}
@@ -121,8 +166,33 @@ def build_specs(kind: str, families, seeds, plant="mujoco", steps=None, restart_
 
 def run_study(kind: str, families=("stable", "paper"), seeds=(0,), workers: int = 1, progress: bool = True, **kw) -> StudyResult:
     specs, fam = build_specs(kind, list(families), list(seeds), **kw)
-    records = run_many(specs, workers, progress)
-    return StudyResult(kind, records, specs, fam, {"seeds": list(seeds), **kw})
+    options = {"seeds": list(seeds), **kw}
+    try:
+        records = run_many(specs, workers, progress)
+    except RunInterrupted as exc:
+        exc.result = partial_result(StudyResult(kind, exc.records, specs, fam, options))
+        raise
+    return StudyResult(kind, records, specs, fam, options)
+
+
+def partial_result(result: StudyResult) -> StudyResult | None:
+    """What an interrupted study finished: the records that completed (and their specs), each
+    family keeping the labels that have records; None when nothing (or no family) finished."""
+    done = [(r, s) for r, s in zip(result.records, result.specs) if r is not None]
+    if not done:
+        return None
+    have = {s.label for _, s in done}
+    fams = {}
+    for name, info in result.families.items():
+        labels = [lab for lab in info["labels"] if lab in have]
+        if info["method"] in have and info["baseline"] in have:
+            fams[name] = {**info, "labels": labels}
+    if not fams:
+        return None
+    keep = {lab for info in fams.values() for lab in info["labels"]}
+    done = [(r, s) for r, s in done if s.label in keep]
+    return StudyResult(result.kind, [r for r, _ in done], [s for _, s in done], fams,
+                       {**result.options, "interrupted": True, "n_finished": len(done), "n_planned": len(result.specs)})
 
 
 def recost(record: Record, Q, R) -> Record:
