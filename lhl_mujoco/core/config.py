@@ -6,9 +6,15 @@ Every field that departs from the paper names the deviation (D-number) of docs/d
 from __future__ import annotations
 
 import dataclasses
+import functools
+import math
+import typing
 from dataclasses import dataclass, field
 
 import numpy as np
+from pydantic import ConfigDict, TypeAdapter, ValidationError
+
+from lhl_mujoco.errors import ConfigError
 
 CRITIC_KINDS = ("mlp", "quadratic")
 CRITIC_FEATURES = ("quadratic", "quadratic+trig")  # CriticConfig.features (docs/lifelong-suite.md)
@@ -52,6 +58,89 @@ def _range(obj, name):
         raise ValueError(f"{type(obj).__name__}.{name} must be (low, high) with low <= high, got {v!r}")
 
 
+# ----------------------------------------------------------------------------- type validation
+# One validator for every config field (and so for every scenario / sweep / CLI override that
+# reaches a config): pydantic in strict mode against the field's type, so a boolean is a boolean
+# ("false" is not False), an integer an integer (2.5 and True are not), a float a number.  A bare
+# ``tuple`` annotation takes its element type from the field's default ((11, 11): integers,
+# (0.0, 1.0): numbers, ("sigmoid",): names, which also accept one name for every layer).
+_STRICT = ConfigDict(strict=True)
+MAX_LAYER_WIDTH = 4096  # hidden units per layer
+MAX_PARAMETERS = 50_000_000  # weights of one network (8 bytes each: 400 MB)
+
+
+def _plain(v):
+    """Lists / arrays to tuples and numpy scalars to Python scalars (TOML and JSON give lists)."""
+    if isinstance(v, np.generic):
+        return v.item()
+    if isinstance(v, (list, tuple, np.ndarray)):
+        return tuple(_plain(x) for x in (v.tolist() if isinstance(v, np.ndarray) else v))
+    return v
+
+
+def _tuple_type(default):
+    elems = tuple(default)
+    if elems and all(isinstance(e, str) for e in elems):
+        return typing.Union[str, tuple[str, ...]]
+    if elems and all(isinstance(e, int) and not isinstance(e, bool) for e in elems):
+        return tuple[int, ...]
+    if elems:
+        return tuple[float, ...]
+    return tuple[int, ...]
+
+
+@functools.cache
+def _adapters(cls) -> dict:
+    """field name -> (TypeAdapter or the dataclass the field must be, a readable type)."""
+    hints = typing.get_type_hints(cls)
+    out = {}
+    for f in dataclasses.fields(cls):
+        t = hints[f.name]
+        if dataclasses.is_dataclass(t):
+            out[f.name] = (t, t.__name__)
+            continue
+        default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
+        if t is tuple:
+            t = _tuple_type(default)
+        words = {bool: "a boolean (true / false)", int: "an integer", float: "a number", str: "a string",
+                 tuple[int, ...]: "a list of integers", tuple[float, ...]: "a list of numbers"}
+        out[f.name] = (TypeAdapter(t, config=_STRICT), words.get(t, "a name or a list of names"))
+    return out
+
+
+def check_types(obj) -> None:
+    """Check (strictly) every field of a config dataclass against its type, and store lists as
+    tuples; raises ConfigError naming ``Class.field``, the expected type and the value."""
+    for name, (adapter, words) in _adapters(type(obj)).items():
+        v = getattr(obj, name)
+        if isinstance(adapter, type):
+            if not isinstance(v, adapter):
+                raise ConfigError(f"{type(obj).__name__}.{name} must be a {words} (a table of its keys), got {v!r}")
+            continue
+        pv = _plain(v)
+        try:
+            adapter.validate_python(pv)
+        except ValidationError as exc:
+            err = exc.errors()[0]
+            where = "".join(f"[{i}]" for i in err["loc"] if isinstance(i, int))
+            raise ConfigError(f"{type(obj).__name__}.{name}{where} must be {words}: {err['msg'].lower()}, got {v!r}") from None
+        if pv is not v:
+            object.__setattr__(obj, name, pv)
+
+
+def _check_network_size(obj, inputs: int = 9):
+    """Bound the hidden widths and the weight count, with the memory they would take."""
+    hidden = tuple(obj.hidden)
+    for i, h in enumerate(hidden):
+        if not 1 <= h <= MAX_LAYER_WIDTH:
+            raise ConfigError(f"{type(obj).__name__}.hidden[{i}] must be in 1..{MAX_LAYER_WIDTH}, got {h!r}")
+    widths = (inputs,) + hidden
+    params = sum(a * b for a, b in zip(widths, widths[1:])) + widths[-1] * 8
+    if params > MAX_PARAMETERS:
+        raise ConfigError(f"{type(obj).__name__}.hidden {hidden} has ~{params:.3g} weights (~{params * 8 / 2**30:.1f} GiB with "
+                          f"its gradients); at most {MAX_PARAMETERS:.0e}")
+
+
 @dataclass(frozen=True)
 class CriticConfig:
     kind: str = "mlp"  # 'mlp': the paper's MNN (34); 'quadratic': linear in weights on monomials of [X_a; 1] (D12)
@@ -92,6 +181,7 @@ class CriticConfig:
     learn_only_with_noise: bool = False
 
     def __post_init__(self):
+        check_types(self)
         act = _normalize_network_fields(self)
         _choice(self, "kind", CRITIC_KINDS)
         _choice(self, "features", CRITIC_FEATURES)
@@ -171,6 +261,7 @@ class ActorConfig:
     pi_warmup: int = 0
 
     def __post_init__(self):
+        check_types(self)
         act = _normalize_network_fields(self)
         _choice(self, "consolidation_form", CONSOLIDATION_FORMS)
         _choice(self, "error_clip_mode", CLIP_MODES)
@@ -221,6 +312,7 @@ class ControllerConfig:
     divergence_weights: float = 1e8
 
     def __post_init__(self):
+        check_types(self)
         object.__setattr__(self, "Q", tuple(float(v) for v in np.atleast_1d(self.Q)))
         object.__setattr__(self, "R", tuple(float(v) for v in np.atleast_1d(self.R)))
         _choice(self, "policy", POLICIES)
@@ -240,8 +332,24 @@ class ControllerConfig:
             raise ValueError("ActorConfig.pi_block > 0 needs actor.greedy='implicit', critic.law='lspe' and actor.hidden_law='frozen'")
         if self.actor.greedy == "implicit" and self.critic.kind != "quadratic":
             raise ValueError("ActorConfig.greedy='implicit' needs a quadratic critic (CriticConfig.kind='quadratic')")
+        # the divergence detection: a NaN or inf threshold would switch it off
+        for n in ("divergence_state", "divergence_weights"):
+            v = getattr(self, n)
+            if not (math.isfinite(v) and v > 0):
+                raise ConfigError(f"ControllerConfig.{n} must be a finite positive number, got {v!r}")
+        if any(ord(ch) < 32 or ord(ch) == 127 for ch in self.name):
+            raise ConfigError(f"ControllerConfig.name contains a control character: {self.name!r}")
+        inputs = 2 * len(self.Q) + 1
+        for part in (self.critic, self.actor):
+            if part.kind == "mlp":
+                _check_network_size(part, inputs)
+        for n, lim in (("replay_capacity", 100_000), ("inner_iterations", 10_000), ("rank_every", 10**9)):
+            if getattr(self.critic, n) > lim:
+                raise ConfigError(f"CriticConfig.{n} must be at most {lim}, got {getattr(self.critic, n)!r}")
+        if self.actor.pi_block > 10**6:
+            raise ConfigError(f"ActorConfig.pi_block must be at most 1000000, got {self.actor.pi_block!r}")
 
-    def replace(self, **changes) -> "ControllerConfig":
+    def replace(self, **changes) -> ControllerConfig:
         """A copy with top-level fields or nested ones ('critic.inner_iterations') changed."""
         top, nested = {}, {"critic": {}, "actor": {}}
         for k, v in changes.items():
@@ -279,7 +387,7 @@ class ControllerConfig:
         return conv(dataclasses.asdict(self))
 
     @staticmethod
-    def from_dict(d: dict) -> "ControllerConfig":
+    def from_dict(d: dict) -> ControllerConfig:
         def num(v):
             return float(v) if isinstance(v, str) and v in ("inf", "-inf", "nan") else v
 

@@ -90,7 +90,10 @@ def run_spec(spec: RunSpec) -> Record:
     plant = make_plant(spec)
     ctrl = make_controller(spec, plant, schedule)
     t0 = time.perf_counter()
-    rec = rollout(plant, ctrl, schedule, np.array(spec.x0), label=spec.label, seed=spec.seed,
+    # the config's divergence_state bounds |x| (the context rows: their cost preset's)
+    lim = ctrl.config.divergence_state if isinstance(ctrl, LHLController) else \
+        get_preset(spec.cost_preset or "stable").replace(**dict(spec.overrides)).divergence_state
+    rec = rollout(plant, ctrl, schedule, np.array(spec.x0), label=spec.label, seed=spec.seed, divergence_state=lim,
                   callback_route=spec.callback_route and spec.plant == "mujoco")
     rec.meta.update({"controller": spec.controller, "overrides": [list(o) for o in spec.overrides],
                      "wall_s": time.perf_counter() - t0, "plant": spec.plant,

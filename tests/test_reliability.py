@@ -1,0 +1,250 @@
+"""Hostile and careless input, interrupts and run directories (issue 10): every outcome is a
+valid run or a one-line error that names the key, and a run directory is never a mix."""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+
+from lhl_mujoco.cli import main
+from lhl_mujoco.cli._common import write_interrupted
+from lhl_mujoco.errors import RunInterrupted, ScenarioError
+from lhl_mujoco.runs.rundir import RunDirectory
+from lhl_mujoco.runs.scenario import load_scenario, scenario_specs
+from lhl_mujoco.runs.spec import RunSpec
+from lhl_mujoco.runs.studies import StudyResult, partial_result, run_many
+
+ROOT = Path(__file__).resolve().parent.parent
+SCEN = """
+name = "t"
+seeds = [0]
+[plant]
+engine = "analytic"
+[[task]]
+reference = "sinusoid"
+steps = 40
+"""
+
+
+def _scenario(tmp_path, text=SCEN, name="s.toml"):
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+def _one_line_error(capsys, argv, *needles):
+    """main(argv) exits 2 (a SystemExit from argparse or a return) with one stderr line naming ``needles``."""
+    try:
+        rc = main(argv)
+    except SystemExit as e:
+        rc = e.code
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2, err
+    assert len(err) == 1 and err[0].startswith("lhl-mujoco: error:"), err
+    for n in needles:
+        assert n in err[0], err[0]
+    return err[0]
+
+
+# ----------------------------------------------------------------------------- 1. CLI and run directories
+def test_out_is_checked_before_any_computation(tmp_path, capsys, monkeypatch):
+    p = _scenario(tmp_path)
+    calls = []
+    monkeypatch.setattr("lhl_mujoco.cli.run.run_many", lambda *a, **k: calls.append(1))
+    (tmp_path / "afile").write_text("x")
+    _one_line_error(capsys, ["run", str(p), "--out", str(tmp_path / "afile"), "--no-video"], "is a file")
+    full = tmp_path / "full"
+    full.mkdir()
+    (full / "old.txt").write_text("old")
+    _one_line_error(capsys, ["run", str(p), "--out", str(full), "--no-video"], "not empty", "--overwrite")
+    assert not calls
+
+
+def test_overwrite_replaces_the_old_run_and_reproduce_line_records_options(tmp_path, capsys):
+    p = _scenario(tmp_path, SCEN.replace("seeds = [0]", "seeds = [0, 1]"))
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "stale.npz").write_text("old")
+    assert main(["run", str(p), "--out", str(out), "--no-video", "--quiet", "--workers", "1", "--overwrite",
+                 "--backend", "numpy", "--seeds", "0,2"]) == 0
+    assert not (out / "stale.npz").exists() and not (out / "INCOMPLETE").exists()
+    m = json.loads((out / "metrics.json").read_text())
+    for opt in ("--seeds 0,2", "--plant analytic", "--backend numpy", "--no-video", "--out"):
+        assert opt in m["command"], m["command"]
+    assert m["command"] in (out / "report.md").read_text()
+    man = json.loads((out / "manifest.json").read_text())
+    assert man["complete"] and "metrics.json" in man["files"]
+
+
+@pytest.mark.parametrize("argv,needle", [
+    (["--workers", "0"], "--workers"), (["--workers", "two"], "--workers"), (["--workers", "-3"], "--workers"),
+    (["--seeds", "0,0"], "more than once"), (["--seeds", "3-1"], "--seeds"), (["--seeds", "-1"], "--seeds"),
+])
+def test_bad_run_options_are_one_line(tmp_path, capsys, argv, needle):
+    _one_line_error(capsys, ["run", str(_scenario(tmp_path)), "--out", str(tmp_path / "o"), *argv], needle)
+
+
+def test_every_option_has_help_with_its_default():
+    from lhl_mujoco.cli import build_parser
+
+    ap = build_parser()
+    for action in ap._subparsers._group_actions:
+        for name in ("run", "reproduce"):
+            for a in action.choices[name]._actions:
+                if a.dest in ("help",):
+                    continue
+                assert a.help and ("default" in a.help or not a.option_strings), (name, a.dest, a.help)
+
+
+def test_preset_families_are_accepted_by_presets_and_preset(capsys):
+    assert main(["presets", "paper"]) == 0
+    out = capsys.readouterr().out
+    assert "paper-lifelong" in out and "no-lhl" in out
+    from lhl_mujoco.cli._common import families
+
+    assert families("paper", "lifelong") == ["paper"]
+
+
+def test_preset_dump_only_with_verbose(tmp_path, capsys):
+    p = _scenario(tmp_path)
+    assert main(["run", str(p), "--out", str(tmp_path / "a"), "--no-video", "--quiet", "--workers", "1"]) == 0
+    assert "critic:" not in capsys.readouterr().out
+    assert main(["run", str(p), "--out", str(tmp_path / "b"), "--no-video", "--quiet", "--workers", "1", "--verbose"]) == 0
+    assert "critic:" in capsys.readouterr().out
+
+
+def test_analytic_plant_on_another_model_is_refused(tmp_path, capsys):
+    model = ROOT / "models" / "three_link_arm.xml"
+    p = _scenario(tmp_path, f'name = "three"\n[plant]\nmodel = "{model}"\n[[task]]\nreference = "setpoint"\n'
+                            'position = [0.1, 0.1, 0.1]\nsteps = 20\n')
+    _one_line_error(capsys, ["run", str(p), "--plant", "analytic", "--out", str(tmp_path / "o"), "--no-video"], "analytic")
+    with pytest.raises(ScenarioError, match="analytic"):
+        scenario_specs(load_scenario(p), plant="analytic")
+
+
+@pytest.mark.parametrize("name", ["../../x", "/abs/x", "a/b", "..", "bad\x00name", "tab\tname"])
+def test_scenario_names_cannot_leave_the_run_directory(tmp_path, name):
+    p = _scenario(tmp_path, SCEN.replace('name = "t"', f"name = {json.dumps(name)}"))
+    with pytest.raises(ScenarioError, match="name"):
+        load_scenario(p)
+
+
+def test_render_check_comes_before_computation(tmp_path, capsys, monkeypatch):
+    from lhl_mujoco.errors import RenderError
+
+    def no_gl(*a, **k):
+        raise RenderError("off-screen rendering is not available (MUJOCO_GL=none): test")
+
+    monkeypatch.setattr("lhl_mujoco.cli._common.check_rendering", no_gl)
+    calls = []
+    monkeypatch.setattr("lhl_mujoco.cli.reproduce.run_study", lambda *a, **k: calls.append(1))
+    _one_line_error(capsys, ["reproduce", "hybrid", "--out", str(tmp_path / "o")], "rendering")
+    assert not calls and not (tmp_path / "o").exists()
+
+
+# ----------------------------------------------------------------------------- 2. interrupts
+def _short(label, seed, steps=30, controller="u0"):
+    return RunSpec(label=label, controller=controller, seed=seed, plant="analytic", steps=(steps,), cost_preset="stable",
+                   backend="numpy")
+
+
+def test_interrupted_study_is_written_as_an_incomplete_run(tmp_path):
+    specs = [_short("stable", 0, controller="stable"), _short("stable", 1, controller="stable"), _short("u0", 0), _short("u0", 1)]
+    fam = {"t": {"method": "stable", "baseline": "stable", "labels": ["stable", "u0"], "cost_preset": "stable", "overrides": ()}}
+    done = run_many(specs[:1] + specs[2:3], 1, progress=False)
+    recs = [done[0], None, done[1], None]
+    exc = RunInterrupted(recs, specs)
+    rd = RunDirectory.open(tmp_path / "o")
+    part = partial_result(StudyResult("scenario", recs, specs, fam, {"plant": "analytic", "seeds": [0, 1]}))
+    assert len(part.records) == 2
+    assert write_interrupted(exc, part, rd, "lhl-mujoco run x") == 130
+    out = tmp_path / "o"
+    man = json.loads((out / "manifest.json").read_text())
+    assert man["complete"] is False and "2 of 4" in man["incomplete_reason"]
+    assert "interrupted" in (out / "INCOMPLETE").read_text()
+    assert "Incomplete run" in (out / "report.md").read_text()
+    assert not (out / ".lock").exists()
+
+
+INTERRUPT_SCRIPT = textwrap.dedent("""
+    import sys, time
+    from lhl_mujoco.errors import RunInterrupted
+    from lhl_mujoco.runs.spec import RunSpec
+    from lhl_mujoco.runs.studies import run_many
+    def spec(seed, steps):
+        return RunSpec(label="u0", controller="u0", seed=seed, plant="analytic", steps=(steps,), cost_preset="stable")
+    specs = [spec(0, 20), spec(1, 20), spec(2, 10_000_000), spec(3, 10_000_000)]
+    print("STARTED", flush=True)
+    try:
+        run_many(specs, 2, progress=False)
+    except RunInterrupted as exc:
+        print("INTERRUPTED", [r is not None for r in exc.records], flush=True)
+        sys.exit(130)
+    print("FINISHED", flush=True)
+""")
+
+
+def _children(pid):
+    try:
+        out = subprocess.run(["pgrep", "-P", str(pid)], capture_output=True, text=True).stdout.split()
+    except FileNotFoundError:  # pragma: no cover
+        return []
+    return [int(p) for p in out]
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
+def test_ctrl_c_stops_every_worker_and_keeps_finished_runs(tmp_path):
+    proc = subprocess.Popen([sys.executable, "-c", INTERRUPT_SCRIPT], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, cwd=tmp_path)
+    try:
+        assert proc.stdout.readline().strip() == "STARTED"
+        time.sleep(10)  # the two short rollouts finish, the two long ones run
+        workers = _children(proc.pid)
+        time.sleep(0.5)
+        t0 = time.time()
+        proc.send_signal(signal.SIGINT)
+        out, _ = proc.communicate(timeout=20)
+        elapsed = time.time() - t0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, out
+    assert "INTERRUPTED [True, True, False, False]" in out
+    assert elapsed < 5, elapsed
+    time.sleep(0.5)
+    alive = [p for p in workers if os.path.exists(f"/proc/{p}") and "Z" not in Path(f"/proc/{p}/stat").read_text().split()[2]]
+    assert not alive, alive
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
+def test_ctrl_c_on_the_cli_leaves_an_incomplete_run_that_says_so(tmp_path):
+    p = _scenario(tmp_path, SCEN.replace("steps = 40", "steps = 300000").replace("seeds = [0]", "seeds = [0, 1]"))
+    out = tmp_path / "o"
+    proc = subprocess.Popen([sys.executable, "-m", "lhl_mujoco", "run", str(p), "--out", str(out), "--no-video",
+                             "--workers", "2", "--backend", "numpy"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        t_end = time.time() + 120
+        while len(_children(proc.pid)) < 2 and time.time() < t_end:  # the workers run
+            time.sleep(0.2)
+        time.sleep(1)
+        t0 = time.time()
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=30)
+        elapsed = time.time() - t0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, err
+    assert elapsed < 8, elapsed
+    assert "interrupted" in err and "Traceback" not in err
+    assert (out / "manifest.json").is_file(), (err, sorted(os.listdir(out)))
+    man = json.loads((out / "manifest.json").read_text())
+    assert man["complete"] is False and "interrupted" in (out / "INCOMPLETE").read_text()
+    assert not (out / ".lock").exists()
