@@ -23,6 +23,7 @@ Conventions a reader can rely on:
 from __future__ import annotations
 
 import math
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Mapping, Sequence
@@ -1067,8 +1068,63 @@ _FIGURES = (
 )
 
 
+def plan_all(records, outdir, prefix: str = "", *, configs: Mapping | None = None, gravity=None,
+             subtitle: str = "") -> list[tuple]:
+    """The figures :func:`make_all` would draw, as ``(function, args, kwargs)`` jobs for :func:`draw`.
+
+    Parameters and selection as in :func:`make_all`.
+
+    Returns
+    -------
+    list of tuple
+        One ``(function, args, kwargs)`` per figure.
+    """
+    recs = _as_list(records)
+    outdir = Path(outdir)
+    opts = {"configs": configs, "gravity": gravity}
+    jobs = []
+    for name, fn, needs, kws in _FIGURES:
+        if needs and not any(_any(recs, n) for n in needs):
+            continue
+        jobs.append((fn, (recs, outdir / f"{prefix}{name}.png"), {"subtitle": subtitle, **{k: opts[k] for k in kws}}))
+    if any(c > 1 for c in _counts(recs).values()):
+        jobs.append((plot_seed_bars, (recs, outdir / f"{prefix}seed_bars.png"), {"subtitle": subtitle}))
+    return jobs
+
+
+def _run_job(job) -> Path:
+    fn, args, kwargs = job
+    with matplotlib.rc_context(_STYLE):
+        return fn(*args, **kwargs)
+
+
+def draw(jobs, workers: int = 1) -> list[Path]:
+    """Draw figure jobs (from :func:`plan_all`, or any ``(plot_function, args, kwargs)``).
+
+    Parameters
+    ----------
+    jobs : list of tuple
+        ``(function, args, kwargs)``; each function writes one figure and returns its path.
+    workers : int
+        Processes to draw in; each figure is independent, so a study's dozens of figures take
+        about 1 / workers of the time (matplotlib's layout and text dominate, not I/O).
+
+    Returns
+    -------
+    list of pathlib.Path
+        The paths, in the order of ``jobs``.
+    """
+    jobs = list(jobs)
+    for job in jobs:
+        Path(job[1][1]).parent.mkdir(parents=True, exist_ok=True)
+    if workers <= 1 or len(jobs) < 2:
+        return [_run_job(j) for j in jobs]
+    with ProcessPoolExecutor(max_workers=min(workers, len(jobs))) as ex:
+        return list(ex.map(_run_job, jobs))
+
+
 def make_all(records, outdir, prefix: str = "", *, configs: Mapping | None = None, gravity=None,
-             subtitle: str = "") -> list[Path]:
+             subtitle: str = "", workers: int = 1) -> list[Path]:
     """Write every figure that has data to ``outdir/{prefix}{name}.png`` (and ``.svg``).
 
     A diagnostic figure is skipped when its traces are missing or all-NaN in every record.
@@ -1089,22 +1145,13 @@ def make_all(records, outdir, prefix: str = "", *, configs: Mapping | None = Non
         The true gravity torque line of the feed-forward figure (see :func:`plot_feedforward`).
     subtitle : str
         Appended to every figure title (e.g. the family and seed).
+    workers : int
+        Processes to draw in (see :func:`draw`).
 
     Returns
     -------
     list of pathlib.Path
         The PNGs written.
     """
-    recs = _as_list(records)
-    outdir = Path(outdir)
-    outdir.mkdir(parents=True, exist_ok=True)
-    opts = {"configs": configs, "gravity": gravity}
-    paths = []
-    with matplotlib.rc_context(_STYLE):
-        for name, fn, needs, kws in _FIGURES:
-            if needs and not any(_any(recs, n) for n in needs):
-                continue
-            paths.append(fn(recs, outdir / f"{prefix}{name}.png", subtitle=subtitle, **{k: opts[k] for k in kws}))
-        if any(c > 1 for c in _counts(recs).values()):
-            paths.append(plot_seed_bars(recs, outdir / f"{prefix}seed_bars.png", subtitle=subtitle))
-    return paths
+    Path(outdir).mkdir(parents=True, exist_ok=True)
+    return draw(plan_all(records, outdir, prefix, configs=configs, gravity=gravity, subtitle=subtitle), workers)

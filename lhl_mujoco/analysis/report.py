@@ -4,6 +4,7 @@ Everything here reads the records; nothing reaches back into a controller.
 """
 from __future__ import annotations
 
+import os
 import re
 from pathlib import Path
 
@@ -302,7 +303,7 @@ def deviation_matrix(configs: dict, plant: str = "mujoco", restart_clock: bool =
 
 
 def write_run(result: StudyResult, out, video: bool = True, command: str = "", video_quality: str = "draft", *,
-              overwrite: bool = False, incomplete: str = "") -> dict:
+              overwrite: bool = False, incomplete: str = "", figure_workers: int | None = None) -> dict:
     """Write a study's run directory: metrics.json, figures, records, report.md, then the video.
 
     The directory is all or nothing (:mod:`lhl_mujoco.runs.rundir`): every file is renamed into
@@ -325,6 +326,8 @@ def write_run(result: StudyResult, out, video: bool = True, command: str = "", v
         See :data:`VIDEO_QUALITY`.
     overwrite : bool
         When ``out`` is a path: replace a non-empty directory's old run.
+    figure_workers : int, optional
+        Processes that draw the figures (default: 2 where the machine has them).
     incomplete : str
         Non-empty: the run did not finish (e.g. interrupted); the directory is written as an
         incomplete run with this reason (``INCOMPLETE`` stays, the manifest says so).
@@ -335,12 +338,14 @@ def write_run(result: StudyResult, out, video: bool = True, command: str = "", v
         The metrics written to metrics.json.
     """
     rd = out if isinstance(out, RunDirectory) else RunDirectory.open(out, overwrite=overwrite)
+    figure_workers = min(2, os.cpu_count() or 1) if figure_workers is None else int(figure_workers)
     out = rd.path
     with rd:
         metrics = build_metrics(result, command)
         rd.write_json("metrics.json", jsonable(metrics))
-        figs = []
+        jobs = []  # every figure of the run, drawn together (in parallel) below
         first = min(s.seed for s in result.specs)
+        gravity = not any(s.model_path for s in result.specs)
         for fam, info in result.families.items():
             groups = family_records(result, fam)
             one_seed = [recs[[r.seed for r in recs].index(first)] for lab, recs in groups.items() if first in [r.seed for r in recs]]
@@ -348,19 +353,19 @@ def write_run(result: StudyResult, out, video: bool = True, command: str = "", v
             ctx = [r for r in one_seed if r.meta.get("controller") in CONTEXT]
             main = [r for r in learners if r.label in (info["method"], info["baseline"])] + ctx
             stem = safe_stem(fam)
-            figs += figures.make_all(main, out, prefix=f"{stem}_", configs=metrics["configs"], gravity=not any(s.model_path for s in result.specs),
+            jobs += figures.plan_all(main, out, prefix=f"{stem}_", configs=metrics["configs"], gravity=gravity,
                                      subtitle=f"family {fam}, seed {first}")
             if len(learners) > 2:  # the ablation: every learning variant's tracking error and feed-forward
-                figs.append(figures.plot_errors(learners, rd.file(f"{stem}_ablation_errors.png"), subtitle=f"ablation of {fam}, seed {first}"))
+                sub = {"subtitle": f"ablation of {fam}, seed {first}"}
+                jobs.append((figures.plot_errors, (learners, rd.file(f"{stem}_ablation_errors.png")), sub))
                 if any(r.has_trace("feedforward") for r in learners):
-                    figs.append(figures.plot_feedforward(learners, rd.file(f"{stem}_ablation_feedforward.png"),
-                                                          gravity=not any(s.model_path for s in result.specs),
-                                                          subtitle=f"ablation of {fam}, seed {first}"))
+                    jobs.append((figures.plot_feedforward, (learners, rd.file(f"{stem}_ablation_feedforward.png")), {**sub, "gravity": gravity}))
             allrecs = [r for recs in groups.values() for r in recs]
             if len({r.seed for r in allrecs}) > 1:
-                figs.append(figures.plot_seed_bars(seed_summary(groups), rd.file(f"{stem}_seed_bars.png"), subtitle=f"family {fam}"))
+                jobs.append((figures.plot_seed_bars, (seed_summary(groups), rd.file(f"{stem}_seed_bars.png")), {"subtitle": f"family {fam}"}))
             for r in one_seed:
                 r.save_npz(rd.file(f"records/{stem}_{safe_stem(r.label)}_seed{r.seed}.npz"))
+        figs = figures.draw(jobs, workers=figure_workers)
         if DEVIATIONS_PATH.is_file():
             rd.write_text("deviations.md", DEVIATIONS_PATH.read_text())
         figs = [str(f) for f in figs]
