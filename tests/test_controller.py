@@ -168,3 +168,106 @@ def test_stable_preset_on_the_mujoco_arm_beats_u0_and_stays_bounded():
         e = r.e[:-1]
         assert np.sqrt(np.mean(np.sum(e**2, 1))) < u0_rms
         assert np.sqrt(np.mean(np.sum(e[-1000:] ** 2, 1))) < 0.8 * np.sqrt(np.mean(np.sum(u0.e[-1001:-1] ** 2, 1)))
+
+
+# ----------------------------------------------------------------------------- issue 10: inputs, divergence, checkpoints
+def _ctrl(backend="numpy"):
+    from lhl_mujoco.backends import attach
+    from lhl_mujoco.core.presets import get_preset
+    from lhl_mujoco.plants.plant import AnalyticPlant
+
+    p = AnalyticPlant()
+    return attach(LHLController(get_preset("stable"), 4, 2, p.input_matrix, 0), backend), p
+
+
+@pytest.mark.parametrize("backend", ["numpy", "numba"])
+@pytest.mark.parametrize("bad", ["x", "u", "x_next"])
+def test_learn_refuses_non_finite_inputs_before_touching_state(backend, bad):
+    c, _ = _ctrl(backend)
+    x = xd = np.zeros(4)
+    u = c.act(x, xd)
+    before = {k: np.copy(v) for k, v in c.state_dict().items() if isinstance(v, np.ndarray)}
+    args = {"x": x, "u": u, "x_next": x}
+    args[bad] = np.full_like(args[bad], np.nan if bad != "x" else np.inf)
+    with pytest.raises(ValueError, match=bad):
+        c.learn(args["x"], xd, args["u"], args["x_next"], xd)
+    after = c.state_dict()
+    assert all(np.array_equal(v, after[k], equal_nan=True) for k, v in before.items())
+    assert c.k == 0
+    c.act(x, xd)  # still healthy
+
+
+@pytest.mark.parametrize("backend", ["numpy", "numba"])
+def test_a_diverged_step_marks_the_controller_broken(backend):
+    from lhl_mujoco.errors import ControllerDiverged
+
+    c, _ = _ctrl(backend)
+    x = xd = np.zeros(4)
+    u = c.act(x, xd)
+    with pytest.raises(ControllerDiverged):
+        c.learn(x, xd, np.full(2, 1e150), np.full(4, 1e150), xd)
+    with pytest.raises(ControllerDiverged, match="diverged earlier"):
+        c.act(x, xd)
+
+
+def test_save_returns_the_path_it_wrote(tmp_path):
+    c, p = _ctrl()
+    path = c.save(tmp_path / "ck" / "noext")
+    assert path == tmp_path / "ck" / "noext.npz" and path.is_file()
+    assert LHLController.load(path, p.input_matrix).k == c.k
+
+
+def _tamper(tmp_path, **changes):
+    c, p = _ctrl()
+    s = c.state_dict()
+    s.update(changes)
+    path = tmp_path / "t.npz"
+    np.savez(path, **{k: np.asarray(v) for k, v in s.items() if v is not None})
+    return path, p
+
+
+@pytest.mark.parametrize("changes,needle", [
+    ({"k": -5}, "k = -5"),
+    ({"W_a": np.zeros((3, 2))}, "W_a has shape"),
+    ({"w_c": np.full(46, np.nan)}, "NaN"),
+    ({"format_version": 1}, "format version"),
+    ({"config_fingerprint": "0" * 64}, "fingerprint"),
+])
+def test_checkpoints_are_checked_on_load(tmp_path, changes, needle):
+    from lhl_mujoco.errors import ConfigError
+
+    c, _ = _ctrl()
+    if "w_c" in changes:
+        changes = {"w_c": np.full(c.w_c.shape, np.nan)}
+    path, p = _tamper(tmp_path, **changes)
+    with pytest.raises(ConfigError, match=needle):
+        LHLController.load(path, p.input_matrix)
+
+
+def test_checkpoint_weights_past_the_threshold_and_truncated_files(tmp_path):
+    from lhl_mujoco.errors import ConfigError
+
+    c, p = _ctrl()
+    path, _ = _tamper(tmp_path, W_a=np.full(c.W_a.shape, 1e13))
+    with pytest.raises(ConfigError, match="divergence_weights"):
+        LHLController.load(path, p.input_matrix)
+    good = c.save(tmp_path / "good.npz")
+    cut = tmp_path / "cut.npz"
+    cut.write_bytes(good.read_bytes()[: good.stat().st_size // 2])
+    with pytest.raises(ConfigError, match="checkpoint"):
+        LHLController.load(cut, p.input_matrix)
+    # a state of another configuration
+    from lhl_mujoco.core.presets import get_preset
+
+    other = LHLController(get_preset("stable").replace(gamma=0.9), 4, 2, p.input_matrix, 0)
+    with pytest.raises(ConfigError, match="another configuration"):
+        other.load_state_dict(c.state_dict())
+
+
+def test_numba_status3_branch_asks_the_plant():
+    """learn(inf x) straight into the compiled step: the plant's own error, not AttributeError 'cf'."""
+    c, _ = _ctrl("numba")
+    x = xd = np.zeros(4)
+    u = c.act(x, xd)
+    with pytest.raises(ValueError, match="inf"):
+        c.backend_step.learn(np.array([np.inf, 0, 0, 0.0]), xd, u, x, xd)

@@ -68,7 +68,7 @@ def _state_close(c0, c1, rtol):
     s0, s1 = c0.state_dict(), c1.state_dict()
     assert s0.keys() == s1.keys()
     for k in s0:
-        if k in ("config",):
+        if k in ("config", "config_fingerprint"):  # the fingerprint is the config's
             continue
         v0, v1 = s0[k], s1[k]
         if v0 is None or isinstance(v0, str):
@@ -238,7 +238,7 @@ def test_divergence_and_bad_input_same_errors():
                 x, xd, x1, xd1 = (r.uniform(-1, 1, 4) for _ in range(4))
                 c.learn(x, xd, c.act(x, xd), x1, xd1)
         msgs.append((ei.value.step, ei.value.what.split(" reached")[0].split(" became")[0]))
-        with pytest.raises(ValueError, match="NaN"):
+        with pytest.raises(ControllerDiverged, match="diverged earlier"):  # a diverged controller is not used again
             c.act(np.array([np.nan, 0, 0, 0]), np.zeros(4))
     assert msgs[0] == msgs[1]
     del rng

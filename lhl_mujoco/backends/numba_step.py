@@ -1309,6 +1309,7 @@ class FastStep:
             ci = np.array([self.quad_const, cc.inner_iterations, bool(cc.ewc), ewc_on], np.int64)
             cf = np.array([cfg.gamma, S.rho, cc.lspe_delta, cc.lspe_eta, cc.lambda_w, cfg.divergence_weights,
                            0.0 if g_dt is None else g_dt])
+            self._cst_cf = cf  # the structref's cf, by reference (a proxy does not expose its fields)
             self.cst = _new_critic_state(ctrl.Q, self.iu0, self.iu1, st.w_c, S.Sff, S.Sfd, S.SfL, ew.acc[0].sum, ew.fisher[0],
                                    ew.anchors[0] if ewc_on else self.dummy1, self.M, self.Wk,
                                    self.g, ci, cf, np.zeros(critic_scratch_len(ctrl.d, len(self.iu0), ctrl.d + 1)))
@@ -1320,7 +1321,7 @@ class FastStep:
 
     # copy.deepcopy / pickle: the structrefs and compiled entry points do not copy; the copy
     # binds its own on first use (its _key matches no controller state)
-    _UNBOUND = ("ast", "cst", "_act", "_learn")
+    _UNBOUND = ("ast", "cst", "_act", "_learn", "_cst_cf")
 
     def __getstate__(self):
         return {k: v for k, v in self.__dict__.items() if k not in self._UNBOUND}
@@ -1439,7 +1440,7 @@ class FastStep:
             self._check_shapes(x, xd, u, x1, xd1)
             raise ValueError("learn(): argument sizes do not match the controller")
         if status == 3:  # x not finite: the plant's own g(x) (and its error)
-            cf = self.cst.cf
+            cf = self._cst_cf
             self.g[...] = self._g(x)
             dt, cf[6] = cf[6], 0.0
             try:

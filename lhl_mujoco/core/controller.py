@@ -24,8 +24,12 @@ state whichever backend runs.  The backend is a run option, not part of the scie
 """
 from __future__ import annotations
 
+import hashlib
 import json
+import math
+import zipfile
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -34,7 +38,8 @@ from lhl_mujoco.core.config import ControllerConfig
 from lhl_mujoco.core.consolidation import OnlineEWC
 from lhl_mujoco.core.networks import AffineFeatures, MLPFeatures, QuadraticFeatures, QuadraticTrigFeatures, ReferenceMLPFeatures
 from lhl_mujoco.core.replay import ReplayBuffer, ReplaySums
-from lhl_mujoco.errors import ControllerDiverged
+from lhl_mujoco.core.checks import check_weight
+from lhl_mujoco.errors import ConfigError, ControllerDiverged
 
 
 @dataclass(eq=False)
@@ -69,8 +74,14 @@ def _state_attr(name: str):
 
 
 #: learn()'s diagnostics, in the order learn(..., trace=f) passes them to f.
+#: The checkpoint format written by :meth:`LHLController.save` (2: version and config fingerprint stored).
+CHECKPOINT_VERSION = 2
+
 DIAGNOSTICS = ("td", "u_tilde", "inner_iterations", "critic_norm", "actor_norm", "replay_rank", "replay_sigma_min",
                "feedforward")
+
+
+isfinite = math.isfinite
 
 
 class LHLController:
@@ -91,8 +102,9 @@ class LHLController:
         self.n, self.m, self.d = n, m, 2 * n
         self.input_matrix = input_matrix
         self.seed = int(seed)
-        self.Q = np.diag(c.Q)
-        self.R = np.diag(c.R)
+        self.Q = check_weight(c.Q, n, "Q", definite=False)
+        self.R = check_weight(c.R, m, "R", definite=True)
+        self.broken = None  # why the controller diverged (act / learn then refuse), None while healthy
         self.R_inv = np.diag(1.0 / np.asarray(c.R))
         self.K0 = np.hstack([c.kp * np.eye(m, n // 2), c.kd * np.eye(m, n // 2)])  # u0 = -K0 e
         rng = np.random.default_rng([self.seed, 0])
@@ -184,6 +196,8 @@ class LHLController:
 
     # ------------------------------------------------------------------ acting
     def act(self, x, xd, xd_next=None):
+        if self.broken is not None:
+            self._refuse()
         if self.backend_step is not None:
             return self.backend_step.act(x, xd)
         x = np.asarray(x, float)
@@ -205,8 +219,36 @@ class LHLController:
         diagnostics as a dict keyed by :data:`DIAGNOSTICS`.  With ``trace`` (a callable) they are
         instead passed to ``trace(*values)`` in that order, after the divergence check, and learn
         returns None: a loop that records every step then builds no dict (rollout.py does this)."""
-        if self.backend_step is not None:
-            return self.backend_step.learn(x, xd, u, x_next, xd_next, trace)
+        if self.broken is not None:
+            self._refuse()
+        self._check_finite(x, xd, u, x_next, xd_next)  # before anything touches the state
+        try:
+            if self.backend_step is not None:
+                return self.backend_step.learn(x, xd, u, x_next, xd_next, trace)
+            return self._learn_reference(x, xd, u, x_next, xd_next, trace)
+        except (ControllerDiverged, FloatingPointError, np.linalg.LinAlgError) as exc:
+            # the step stopped half way: its weights are not to be used (act / learn refuse from now on)
+            self.broken = getattr(exc, "what", None) or f"{type(exc).__name__}: {exc}"
+            raise
+
+    def _refuse(self):
+        raise ControllerDiverged(self.k, f"the controller diverged earlier ({self.broken}) and is not used again; "
+                                 "load a checkpoint or build a new controller")
+
+    def _check_finite(self, x, xd, u, x_next, xd_next):
+        """learn()'s inputs are finite (a sum of plain floats first, the exact test when it fails)."""
+        try:
+            if isfinite(sum(x.tolist()) + sum(xd.tolist()) + sum(u.tolist()) + sum(x_next.tolist()) + sum(xd_next.tolist())):
+                return
+        except (AttributeError, TypeError):
+            pass
+        for name, v in (("x", x), ("x_d", xd), ("u", u), ("x_next", x_next), ("x_d_next", xd_next)):
+            a = np.asarray(v, dtype=float)
+            if not np.all(np.isfinite(a)):
+                raise ValueError(f"learn(): {name} contains NaN/inf at step {self.k}: {a}")
+
+    def _learn_reference(self, x, xd, u, x_next, xd_next, trace=None) -> dict | None:
+        """The numpy reference step of :meth:`learn` (inputs checked finite)."""
         c = self.config
         x, xd, u, x_next, xd_next = (np.asarray(v, float) for v in (x, xd, u, x_next, xd_next))
         for name, v, size in (("x", x, self.n), ("x_d", xd, self.n), ("u", u, self.m), ("x_next", x_next, self.n),
@@ -456,8 +498,10 @@ class LHLController:
         return self.noise_rng.bit_generator.state
 
     def state_dict(self) -> dict:
+        cfg = json.dumps(self.config.to_dict(), sort_keys=True)
         s = {
-            "config": json.dumps(self.config.to_dict()), "n": self.n, "m": self.m, "seed": self.seed,
+            "format_version": CHECKPOINT_VERSION, "config_fingerprint": _fingerprint(cfg),
+            "config": cfg, "n": self.n, "m": self.m, "seed": self.seed,
             "k": self.k, "task_k": self.task_k, "task": self.task,
             "rank": np.array(self.state.rank, float),
             "noise_rng": json.dumps(self._noise_state()),
@@ -473,9 +517,52 @@ class LHLController:
                     s[f"{prefix}/{key}"] = val
         return s
 
-    def load_state_dict(self, s: dict):
+    def check_state_dict(self, s: dict) -> None:
+        """Refuse a state this controller cannot continue from: another format version or
+        configuration (fingerprint), other shapes, non-finite or out-of-bound weights, negative
+        counters.  Raises ConfigError (one line, naming what is wrong)."""
+        ref = self.state_dict()
+        missing = [k for k in ("format_version", "config_fingerprint", "n", "m", "k", "task_k", "task", "w_c", "W_a", "noise_rng")
+                   if k not in s]
+        if missing:
+            raise ConfigError(f"checkpoint: missing {missing[0]!r} (not a checkpoint of this version, or truncated)")
+        try:
+            version = int(np.asarray(s["format_version"]))
+            counters = {k: np.asarray(s[k]) for k in ("n", "m", "k", "task_k", "task")}
+        except (TypeError, ValueError):
+            raise ConfigError("checkpoint: format_version and the counters must be integers") from None
+        if version != CHECKPOINT_VERSION:
+            raise ConfigError(f"checkpoint: format version {version}, this lhl_mujoco reads {CHECKPOINT_VERSION}")
+        if str(s["config_fingerprint"]) != ref["config_fingerprint"]:
+            raise ConfigError("checkpoint: written by a controller of another configuration (config fingerprint differs)")
+        for k, v in counters.items():
+            if v.ndim or v.dtype.kind not in "iu":
+                raise ConfigError(f"checkpoint: {k} must be an integer, got {v!r}")
         if int(s["n"]) != self.n or int(s["m"]) != self.m:
-            raise ValueError(f"checkpoint is for n={int(s['n'])}, m={int(s['m'])}, controller has n={self.n}, m={self.m}")
+            raise ConfigError(f"checkpoint is for n={int(s['n'])}, m={int(s['m'])}, controller has n={self.n}, m={self.m}")
+        for k in ("k", "task_k", "task"):
+            if int(s[k]) < 0:
+                raise ConfigError(f"checkpoint: step counter {k} = {int(s[k])} must be >= 0")
+        lim = self.config.divergence_weights
+        for k, r in ref.items():
+            if not isinstance(r, np.ndarray) or r.dtype.kind != "f":
+                continue
+            v = s.get(k)
+            if v is None:
+                if k in ("w_c", "W_a") or k.startswith("V_"):
+                    raise ConfigError(f"checkpoint: missing {k!r}")
+                continue
+            v = np.asarray(v)
+            if v.dtype.kind not in "fiu" or (k in ("w_c", "W_a", "rank") or k.startswith("V_")) and v.shape != r.shape:
+                raise ConfigError(f"checkpoint: {k} has shape {v.shape} (dtype {v.dtype}), the controller needs {r.shape}")
+            if np.all(np.isfinite(r)) and not np.all(np.isfinite(v)):
+                raise ConfigError(f"checkpoint: {k} contains NaN/inf")
+            if (k in ("w_c", "W_a") or k.startswith("V_")) and v.size and float(np.max(np.abs(v))) > lim:
+                raise ConfigError(f"checkpoint: {k} reaches |w| = {float(np.max(np.abs(v))):.3g} > divergence_weights {lim:.3g}")
+
+    def load_state_dict(self, s: dict):
+        self.check_state_dict(s)
+        self.broken = None
         st = self.state
         st.epoch += 1
         st.k, st.task_k, st.task = int(s["k"]), int(s["task_k"]), int(s["task"])
@@ -494,11 +581,14 @@ class LHLController:
                 sub = {k: (None if (isinstance(v, np.ndarray) and v.dtype == object) else v) for k, v in sub.items()}
                 obj.load(sub)
 
-    def save(self, path):
-        """Write the whole controller state (weights, anchors, Fisher, replay, counters, RNG)."""
-        from pathlib import Path
-
-        Path(path).parent.mkdir(parents=True, exist_ok=True)
+    def save(self, path) -> Path:
+        """Write the whole controller state (weights, anchors, Fisher, replay, counters, RNG, the
+        format version and the configuration's fingerprint); returns the path written (``.npz``
+        is appended when ``path`` lacks it, as numpy does)."""
+        path = Path(path)
+        if path.suffix != ".npz":
+            path = path.with_name(path.name + ".npz")
+        path.parent.mkdir(parents=True, exist_ok=True)
         s = self.state_dict()
         flat = {}
         for k, v in s.items():
@@ -511,15 +601,35 @@ class LHLController:
 
     @classmethod
     def load(cls, path, input_matrix) -> LHLController:
-        with np.load(path, allow_pickle=False) as z:
-            s = {}
-            for k in z.files:
-                if k.endswith("#none"):
-                    s[k[:-5]] = None
-                else:
-                    v = z[k]
-                    s[k] = v.item() if v.ndim == 0 and v.dtype.kind in "iuU" else v
-        cfg = ControllerConfig.from_dict(json.loads(str(s["config"])))
-        ctrl = cls(cfg, int(s["n"]), int(s["m"]), input_matrix, int(s["seed"]))
+        """A controller from :meth:`save`'s file, checked (:meth:`check_state_dict`); a truncated,
+        tampered or foreign file is a one-line ConfigError."""
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                s = {}
+                for k in z.files:
+                    if k.endswith("#none"):
+                        s[k[:-5]] = None
+                    else:
+                        v = z[k]
+                        s[k] = v.item() if v.ndim == 0 and v.dtype.kind in "iuU" else v
+        except FileNotFoundError:
+            raise ConfigError(f"checkpoint {path}: no such file") from None
+        except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile) as exc:
+            raise ConfigError(f"checkpoint {path}: not a readable checkpoint ({type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''})") from None
+        for k in ("config", "config_fingerprint", "n", "m", "seed"):
+            if k not in s:
+                raise ConfigError(f"checkpoint {path}: missing {k!r} (not a checkpoint of this version, or truncated)")
+        if _fingerprint(str(s["config"])) != str(s["config_fingerprint"]):
+            raise ConfigError(f"checkpoint {path}: the stored configuration does not match its fingerprint (edited or corrupted)")
+        try:
+            cfg = ControllerConfig.from_dict(json.loads(str(s["config"])))
+            ctrl = cls(cfg, int(s["n"]), int(s["m"]), input_matrix, int(s["seed"]))
+        except (ValueError, TypeError) as exc:
+            raise ConfigError(f"checkpoint {path}: {exc}") from None
         ctrl.load_state_dict(s)
         return ctrl
+
+
+def _fingerprint(config_json: str) -> str:
+    """The configuration's fingerprint: SHA-256 of its canonical JSON."""
+    return hashlib.sha256(config_json.encode()).hexdigest()
