@@ -182,3 +182,22 @@ def test_reference_actor_features_ignore_e():
     assert [V.shape for V in f.weights] == [(5, 20), (20, 20)]
     with pytest.raises(ValueError, match="8 entries"):
         f(np.zeros(4))
+
+
+def test_continual_windows_stay_inside_short_tasks():
+    r = _record([0.1, 0.5, 0.3], [[20.0, 5.0], [-10.0, -5.0], [-4.0, 3.0]], steps=(150, 150, 150))
+    m = continual_metrics(r)  # window 500, skip 300: longer than the tasks
+    assert m["end_rms"] == pytest.approx(0.1) and m["return_rms"] == pytest.approx(0.3)
+    assert m["recall_rms"] is None and m["forgetting"] is None  # the recall window is past the task
+    assert m["backward_transfer"] == pytest.approx(-0.2)
+
+
+def test_cli_reproduce_lifelong_suite(tmp_path, capsys):
+    from lhl_mujoco.cli import main
+
+    out = tmp_path / "suite"
+    assert main(["reproduce", "lifelong", "--suite", "conflict", "--steps", "150,150,150", "--seeds", "1", "--workers", "1",
+                 "--no-video", "--quiet", "--plant", "analytic", "--out", str(out)]) == 0
+    text = (out / "continual.md").read_text()
+    assert "suite conflict" in text and "| lifelong-conflict-no-lhl |" in text and "| lifelong-conflict-hybrid-only |" in text
+    assert (out / "report.md").is_file()
