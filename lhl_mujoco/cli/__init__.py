@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import warnings
 
 from lhl_mujoco import __version__
 from lhl_mujoco.cli import bench, crosscheck, presets, reproduce, run, sweep
@@ -39,7 +40,13 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
+def _one_line_warning(message, category, filename, lineno, line=None) -> str:
+    """Warnings as the CLI prints them: one line, no source line (``python -W`` still applies)."""
+    return f"lhl-mujoco: warning: {message}\n"
+
+
 def main(argv=None) -> int:
+    warnings.formatwarning = _one_line_warning
     ap = build_parser()
     args = ap.parse_args(argv)
     try:
