@@ -169,7 +169,8 @@ def build_metrics(result: StudyResult, command: str = "") -> dict:
     for r in result.records:
         m = record_metrics(r)
         m.update({"controller": r.meta.get("controller"), "divergence_reason": r.meta.get("divergence_reason"),
-                  "final_feedforward": r.meta.get("final_feedforward"), "wall_s": r.meta.get("wall_s")})
+                  "final_feedforward": r.meta.get("final_feedforward"), "wall_s": r.meta.get("wall_s"),
+                  "actuator_clipped_samples": r.meta.get("actuator_clipped_samples", 0)})
         runs.append(m)
     return jsonable({"study": result.kind, "command": command, "versions": versions(), "options": result.options,
                      "seeds": sorted({s.seed for s in result.specs}), "configs": configs, "runs": runs, "summary": summary})
@@ -242,7 +243,7 @@ def build_report(result: StudyResult, metrics: dict, figs: list, video: str | No
                   "A missing value means the level was not reached (and kept) within the phase.", "",
                   "| variant | steps to baseline's level | steps to own floor | seeds faster than baseline |", "|---|---|---|---|"]
             for lab, c in entry["convergence"].items():
-                L.append(f"| {lab} | {_pm(c['steps_to_baseline_level'], '.0f')} (n={c['steps_to_baseline_level']['n']}) | "
+                L.append(f"| {lab} | {_pm(c['steps_to_baseline_level'], '.0f')} | "
                          f"{_pm(c['steps_to_own_floor'], '.0f')} | {_faster(c)} |")
             L.append("")
         L += ["### Per task (mean ± sd over seeds)", "",
