@@ -20,6 +20,7 @@ from __future__ import annotations
 import abc
 import contextlib
 import math
+import warnings
 from pathlib import Path
 from typing import Callable
 
@@ -42,7 +43,7 @@ from lhl_mujoco.plants.model import (
     mujoco_input_matrix,
 )
 
-__all__ = ["Plant", "AnalyticPlant", "MujocoPlant", "make_plant"]
+__all__ = ["Plant", "AnalyticPlant", "MujocoPlant", "control_limits", "has_contacts", "make_plant"]
 
 _BAD_WARNINGS = {
     "BADQPOS": int(mujoco.mjtWarning.mjWARN_BADQPOS),
@@ -64,6 +65,42 @@ def _runaway(x: np.ndarray) -> bool:
     if isinstance(x, np.ndarray) and x.ndim == 1 and x.size and _bounded(x.tolist()):
         return False
     return not np.all(np.isfinite(x)) or bool(np.any(np.abs(x) > MAX_VALUE))
+
+
+def control_limits(model: mujoco.MjModel):
+    """The control range MuJoCo applies, per actuator, in control units: ``ctrlrange`` where
+    ctrl-limited, intersected with ``forcerange / gain`` where force-limited (an affine motor's
+    force is gain * ctrl).  Returns (low, high) arrays, or None when nothing is limited."""
+    nu = model.nu
+    lo, hi = np.full(nu, -np.inf), np.full(nu, np.inf)
+    for k in range(nu):
+        if model.actuator_ctrllimited[k]:
+            lo[k], hi[k] = model.actuator_ctrlrange[k]
+        gain = float(model.actuator_gainprm[k, 0])
+        if model.actuator_forcelimited[k] and gain > 0:
+            flo, fhi = model.actuator_forcerange[k] / gain
+            lo[k], hi[k] = max(lo[k], flo), min(hi[k], fhi)
+    if np.all(np.isinf(lo)) and np.all(np.isinf(hi)):
+        return None
+    return lo, hi
+
+
+def has_contacts(model: mujoco.MjModel) -> bool:
+    """Whether MuJoCo may generate contacts: contact not disabled, and an explicit pair or two geoms
+    of different, non-parent-child bodies whose contype / conaffinity match."""
+    if model.opt.disableflags & int(mujoco.mjtDisableBit.mjDSBL_CONTACT):
+        return False
+    if model.npair:
+        return True
+    parent = model.body_parentid
+    for i in range(model.ngeom):
+        for j in range(i + 1, model.ngeom):
+            bi, bj = model.geom_bodyid[i], model.geom_bodyid[j]
+            if bi == bj or parent[bi] == bj or parent[bj] == bi:
+                continue
+            if (model.geom_contype[i] & model.geom_conaffinity[j]) or (model.geom_contype[j] & model.geom_conaffinity[i]):
+                return True
+    return False
 
 
 class Plant(abc.ABC):
@@ -229,8 +266,37 @@ class MujocoPlant(Plant):
         self._controller = None
         self._shape_m = (self.m,)
         self._bad_idx = tuple(_BAD_WARNINGS.values())
+        # actuator limits: the record and the cost hold the control MuJoCo applies (clipped), and
+        # ``clipped`` counts the samples in which a control was clipped
+        self._limits = control_limits(model)
+        self.clipped = 0
+        if has_contacts(model):
+            warnings.warn(f"{self.model_path.name} can make contacts; the controller's g(x) and the analytic model "
+                          "ignore them (disable them with <flag contact=\"disable\"/>)", stacklevel=2)
         self._bind_views()
         self.reset(x0)
+
+    @property
+    def control_limits(self):
+        """(low, high) of the applied control per actuator, or None when unlimited (:func:`control_limits`)."""
+        return self._limits
+
+    def clip_control(self, u) -> np.ndarray:
+        """``u`` as MuJoCo applies it (within ctrlrange / forcerange), counting clipped samples."""
+        if self._limits is None:
+            return u
+        c = np.minimum(np.maximum(u, self._limits[0]), self._limits[1])
+        if not np.array_equal(c, u):
+            self.clipped += 1
+        return c
+
+    def limit_policy(self, act):
+        """``act`` (a policy returning u), returning the applied (clipped) control instead; ``act``
+        itself when the actuators are unlimited."""
+        if self._limits is None:
+            return act
+        clip = self.clip_control
+        return lambda *a: clip(act(*a))
 
     def _bind_views(self) -> None:
         """Per-step handles, fetched once: ``d.warning.number`` builds a new array view on every
@@ -296,6 +362,8 @@ class MujocoPlant(Plant):
             u = check_vector(u, self.m, "control")
         saved = self._saved
         mujoco.mj_getState(self._model, self._data, saved, self._spec_int)  # = self.snapshot(), into a reused buffer
+        if self._limits is not None:
+            u = self.clip_control(u)
         self._ctrl[:] = u
         try:
             return self._advance(saved)
@@ -362,6 +430,7 @@ class MujocoPlant(Plant):
         if self._controller is not None:
             raise RuntimeError("this plant is already controlled by a callback")
         saved = self._saved  # the callback saves the pre-step state here; _advance reads it on an error
+        policy = self.limit_policy(policy)  # last_control: the applied (clipped) u
         with control_callback(self._model, self._data, policy, advance=lambda: self._advance(saved), state_buffer=saved) as cb:
             self._controller = cb
             try:

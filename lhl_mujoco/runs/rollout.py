@@ -56,6 +56,9 @@ def rollout(plant, controller, schedule, x0=None, *, label: str = "", seed: int 
     reason = None
     learn = getattr(controller, "learn", None)
     act = controller.act
+    limit = getattr(plant, "limit_policy", None)
+    if limit is not None:  # actuator limits: record, cost and learning see the control MuJoCo applied
+        act = limit(act)
     task_switch = getattr(controller, "task_switch", None)
     switch = sorted(s for s in set(schedule.switch_steps) if 0 <= s < K)
     next_switch = switch.pop(0) if switch else -1

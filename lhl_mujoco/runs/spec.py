@@ -97,6 +97,7 @@ def run_spec(spec: RunSpec) -> Record:
                   callback_route=spec.callback_route and spec.plant == "mujoco")
     rec.meta.update({"controller": spec.controller, "overrides": [list(o) for o in spec.overrides],
                      "wall_s": time.perf_counter() - t0, "plant": spec.plant,
+                     "actuator_clipped_samples": int(getattr(plant, "clipped", 0)),
                      "task_names": [t.name for t in schedule.tasks],
                      # the backend that ran: numpy where numba does not cover the config (and for the context rows)
                      "backend": ctrl.backend if isinstance(ctrl, LHLController) else "numpy"})
