@@ -205,7 +205,7 @@ class LHLController:
         if x.shape != (self.n,) or xd.shape != (self.n,):
             raise ValueError(f"state and reference must have shape ({self.n},), got {x.shape} and {xd.shape}")
         if not (np.all(np.isfinite(x)) and np.all(np.isfinite(xd))):
-            raise ValueError(f"state or reference contains NaN/inf at step {self.k}: x={x}, x_d={xd}")
+            raise ValueError(f"state or reference contains NaN/inf at step {self.k}: x={_one_line(x)}, x_d={_one_line(xd)}")
         u, uh = self.policy(x, xd)
         noise = self.noise_rng.standard_normal(self.m)  # drawn every step: same sequence for all variants
         if self.noise_active():
@@ -245,7 +245,7 @@ class LHLController:
         for name, v in (("x", x), ("x_d", xd), ("u", u), ("x_next", x_next), ("x_d_next", xd_next)):
             a = np.asarray(v, dtype=float)
             if not np.all(np.isfinite(a)):
-                raise ValueError(f"learn(): {name} contains NaN/inf at step {self.k}: {a}")
+                raise ValueError(f"learn(): {name} contains NaN/inf at step {self.k}: {_one_line(a)}")
 
     def _learn_reference(self, x, xd, u, x_next, xd_next, trace=None) -> dict | None:
         """The numpy reference step of :meth:`learn` (inputs checked finite)."""
@@ -633,3 +633,8 @@ class LHLController:
 def _fingerprint(config_json: str) -> str:
     """The configuration's fingerprint: SHA-256 of its canonical JSON."""
     return hashlib.sha256(config_json.encode()).hexdigest()
+
+
+def _one_line(a) -> str:
+    """An array for a one-line error message."""
+    return np.array2string(np.asarray(a), max_line_width=10**6, threshold=20)
