@@ -520,8 +520,10 @@ def claims_markdown(table: dict) -> str:
     ]
     for key, c in table["claims"].items():
         lines.append(
-            f"| {CLAIM_NAMES.get(key, key)} | {_fmt(c['paper_percent'], '.0f')} % | {_fmt(c['mean'])} ± {_fmt(c['sd'])} % (n = {c['n']}) | "
-            f"{_fmt(c['reduction_of_means'])} % | {c['n_improved']}/{c['n']} | "
+            f"| {CLAIM_NAMES.get(key, key)} | {_fmt(c['paper_percent'], '.0f')} % | "
+            + (f"{_fmt(c['mean'])} ± {_fmt(c['sd'])} % (n = {c['n']})" if c["mean"] is not None else "n/a (no pair where both ran to the end)")
+            + " | "
+            + ("n/a" if c["reduction_of_means"] is None else f"{_fmt(c['reduction_of_means'])} %") + f" | {c['n_improved']}/{c['n']} | "
             f"{len(c['diverged_seeds']['method'])} / {len(c['diverged_seeds']['baseline'])} |"
         )
     return "\n".join(lines)
