@@ -203,7 +203,7 @@ def test_a_diverged_step_marks_the_controller_broken(backend):
 
     c, _ = _ctrl(backend)
     x = xd = np.zeros(4)
-    u = c.act(x, xd)
+    c.act(x, xd)
     with pytest.raises(ControllerDiverged):
         c.learn(x, xd, np.full(2, 1e150), np.full(4, 1e150), xd)
     with pytest.raises(ControllerDiverged, match="diverged earlier"):

@@ -19,7 +19,6 @@ hypothesis = pytest.importorskip("hypothesis")
 from hypothesis import HealthCheck, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
-from lhl_mujoco.backends import attach  # noqa: E402
 from lhl_mujoco.core.controller import LHLController  # noqa: E402
 from lhl_mujoco.core.presets import PRESETS, get_preset  # noqa: E402
 from lhl_mujoco.errors import ControllerDiverged, ScenarioError  # noqa: E402

@@ -34,11 +34,11 @@ from pathlib import Path
 import numpy as np
 
 from lhl_mujoco.core import laws
+from lhl_mujoco.core.checks import check_weight
 from lhl_mujoco.core.config import ControllerConfig
 from lhl_mujoco.core.consolidation import OnlineEWC
 from lhl_mujoco.core.networks import AffineFeatures, MLPFeatures, QuadraticFeatures, QuadraticTrigFeatures, ReferenceMLPFeatures
 from lhl_mujoco.core.replay import ReplayBuffer, ReplaySums
-from lhl_mujoco.core.checks import check_weight
 from lhl_mujoco.errors import ConfigError, ControllerDiverged
 
 
