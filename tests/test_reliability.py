@@ -248,3 +248,11 @@ def test_ctrl_c_on_the_cli_leaves_an_incomplete_run_that_says_so(tmp_path):
     man = json.loads((out / "manifest.json").read_text())
     assert man["complete"] is False and "interrupted" in (out / "INCOMPLETE").read_text()
     assert not (out / ".lock").exists()
+
+
+def test_reliability_doc_has_the_probe_table():
+    """docs/reliability.md is written by docs/tools/probes.py: at least 40 probes, all as asked."""
+    text = (ROOT / "docs" / "reliability.md").read_text()
+    rows = [ln for ln in text.splitlines() if ln.startswith("| ") and ln.split("|")[1].strip().isdigit()]
+    assert len(rows) >= 40 and all(ln.rstrip().endswith("| yes |") for ln in rows)
+    assert (ROOT / "docs" / "tools" / "probes.py").is_file()

@@ -189,8 +189,8 @@ def load_scenario(path) -> dict:
         try:
             mj = load_model(model)
             check_model(mj)
-        except (ValueError, FileNotFoundError) as exc:
-            raise ScenarioError(f"plant.model: {exc}") from None
+        except (ValueError, FileNotFoundError) as exc:  # MuJoCo's parse errors span lines: keep them all, on one
+            raise ScenarioError(f"plant.model: {' '.join(str(exc).split())}") from None
         n, m = 2 * mj.nq, mj.nu
         if not is_paper_arm(model):
             if engine == "analytic":
