@@ -312,6 +312,9 @@ def run_bench(presets=("stable", "paper-hybrid"), L_values=(0, 1, 3, 10), steps:
 
 def format_bench(res: dict) -> str:
     lines = []
+    if any(r.get("restarts") for r in res.get("controller", []) + res.get("controller_mujoco", [])):
+        lines.append("note: MuJoCo's 'Nan, Inf or huge value in QACC' warnings, if printed above, are the repaired paper-hybrid "
+                     "episodes diverging; each is counted under 'restarts' and its episode restarts from x0")
     for p, ov in res.get("overrides", {}).items():
         lines.append(f"note: {p} benched with " + ", ".join(f"{k}={v!r}" for k, v in ov.items())
                      + " (the literal laws diverge within a few steps)")
