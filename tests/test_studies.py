@@ -4,8 +4,8 @@ import json
 import numpy as np
 import pytest
 
-from lhl_mujoco.cli import main
 from lhl_mujoco.analysis.report import write_run
+from lhl_mujoco.cli import main
 from lhl_mujoco.errors import ScenarioError
 from lhl_mujoco.runs.scenario import load_scenario
 from lhl_mujoco.runs.spec import RunSpec, run_spec
