@@ -256,3 +256,18 @@ def test_reliability_doc_has_the_probe_table():
     rows = [ln for ln in text.splitlines() if ln.startswith("| ") and ln.split("|")[1].strip().isdigit()]
     assert len(rows) >= 40 and all(ln.rstrip().endswith("| yes |") for ln in rows)
     assert (ROOT / "docs" / "tools" / "probes.py").is_file()
+
+
+def test_reproduce_records_every_option_that_shaped_the_run(tmp_path, monkeypatch, capsys):
+    """The Reproduce-with line comes from the parsed, resolved options (defaults written out)."""
+    def interrupted(kind, fams, seeds, workers, **kw):
+        raise RunInterrupted([None], [None])
+
+    monkeypatch.setattr("lhl_mujoco.cli.reproduce.run_study", interrupted)
+    out = tmp_path / "o"
+    assert main(["reproduce", "hybrid", "--out", str(out), "--no-video", "--plant", "analytic", "--seeds", "0,3",
+                 "--steps", "50", "--L", "0,2", "--preset", "stable"]) == 130
+    cmd = json.loads((out / "manifest.json").read_text())["command"]
+    for opt in ("reproduce hybrid", "--preset stable", "--seeds 0,3", "--plant analytic", "--backend numba", "--steps 50",
+                "--L 0,2", "--no-video"):
+        assert opt in cmd, cmd
