@@ -148,3 +148,21 @@ def test_kill_9_never_leaves_a_mix(tmp_path):
                 if name in files and name in old:
                     assert _sha256(out / name) != old[name]["sha256"], f"{name} of the old run left in an incomplete new one"
     assert seen  # every kill left one of the two legal states
+
+
+def test_ctrl_c_during_the_video_keeps_the_rest(tmp_path, monkeypatch):
+    from lhl_mujoco.analysis import report
+    from lhl_mujoco.runs.studies import run_study
+
+    res = run_study("lifelong", ["stable"], [0], 1, progress=False, steps=(30, 30, 30), context=False)
+
+    def interrupted(*a, **k):
+        raise RuntimeError("ffmpeg exited: broken pipe")  # what mediapy raises when Ctrl-C killed ffmpeg
+
+    monkeypatch.setattr(report, "render_video", interrupted)
+    out = tmp_path / "run"
+    with pytest.raises(KeyboardInterrupt):
+        report.write_run(res, out, video=True)
+    assert (out / "report.md").is_file() and (out / "metrics.json").is_file()
+    assert "video interrupted" in (out / INCOMPLETE).read_text()
+    assert json.loads((out / MANIFEST).read_text())["complete"] is False and not (out / LOCK).exists()

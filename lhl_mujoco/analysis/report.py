@@ -24,6 +24,7 @@ from lhl_mujoco.analysis.metrics import (
 from lhl_mujoco.analysis.rendering import render_side_by_side, render_switch_clip
 from lhl_mujoco.core.config import ControllerConfig
 from lhl_mujoco.core.presets import get_preset
+from lhl_mujoco.errors import RenderError
 from lhl_mujoco.runs.record import jsonable
 from lhl_mujoco.runs.rundir import RunDirectory, safe_stem
 from lhl_mujoco.runs.studies import CONTEXT, StudyResult, recost, versions
@@ -373,7 +374,17 @@ def write_run(result: StudyResult, out, video: bool = True, command: str = "", v
         rd.write_text("report.md", build_report(result, metrics, figs, None, out))
         if video:
             rd.mark_incomplete("the video is being rendered; report.md and metrics.json are complete")
-            vid = render_video(result, out, video_quality)
+            try:
+                vid = render_video(result, out, video_quality)
+            except (KeyboardInterrupt, RuntimeError) as exc:
+                # Ctrl-C reaches ffmpeg too, and mediapy then reports a broken pipe as RuntimeError:
+                # either way everything but the video is written, and the directory says so
+                why = "interrupted (Ctrl-C)" if isinstance(exc, KeyboardInterrupt) or "ffmpeg" in str(exc).lower() else f"failed: {exc}"
+                rd.finish(command=command, versions=versions(), complete=False,
+                          reason=f"the video {why}; report.md, metrics.json and the figures are complete")
+                if isinstance(exc, KeyboardInterrupt) or why.startswith("interrupted"):
+                    raise KeyboardInterrupt from exc
+                raise RenderError(f"the task-switch video failed ({exc}); everything else is in {out}; rerun with --no-video") from exc
             rd.write_text("report.md", build_report(result, metrics, figs, vid, out))
         rd.finish(command=command, versions=versions(), complete=not incomplete, reason=incomplete)
     return metrics
