@@ -180,7 +180,7 @@ INTERRUPT_SCRIPT = textwrap.dedent("""
     from lhl_mujoco.runs.studies import run_many
     def spec(seed, steps):
         return RunSpec(label="u0", controller="u0", seed=seed, plant="analytic", steps=(steps,), cost_preset="stable")
-    specs = [spec(0, 20), spec(1, 20), spec(2, 10_000_000), spec(3, 10_000_000)]
+    specs = [spec(0, 20), spec(1, 20), spec(2, 1_500_000), spec(3, 1_500_000)]
     print("STARTED", flush=True)
     try:
         run_many(specs, 2, progress=False)
@@ -189,6 +189,15 @@ INTERRUPT_SCRIPT = textwrap.dedent("""
         sys.exit(130)
     print("FINISHED", flush=True)
 """)
+
+
+def _kill_group(proc):
+    """Whatever happened, leave no process of the test behind (workers ignore SIGINT)."""
+    try:
+        os.killpg(proc.pid, signal.SIGKILL)
+    except (ProcessLookupError, PermissionError):
+        pass
+    proc.wait()
 
 
 def _children(pid):
@@ -202,24 +211,26 @@ def _children(pid):
 @pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
 def test_ctrl_c_stops_every_worker_and_keeps_finished_runs(tmp_path):
     proc = subprocess.Popen([sys.executable, "-c", INTERRUPT_SCRIPT], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, cwd=tmp_path)
+                            text=True, cwd=tmp_path, start_new_session=True)
     try:
         assert proc.stdout.readline().strip() == "STARTED"
-        time.sleep(10)  # the two short rollouts finish, the two long ones run
+        t_end = time.time() + 120
+        while len(_children(proc.pid)) < 2 and time.time() < t_end:  # the workers run
+            time.sleep(0.2)
+        time.sleep(8)  # the two short rollouts finish, the two long ones run
         workers = _children(proc.pid)
         time.sleep(0.5)
         t0 = time.time()
         proc.send_signal(signal.SIGINT)
         out, _ = proc.communicate(timeout=20)
         elapsed = time.time() - t0
+        time.sleep(0.5)
+        alive = [p for p in workers if os.path.exists(f"/proc/{p}") and "Z" not in Path(f"/proc/{p}/stat").read_text().split()[2]]
     finally:
-        if proc.poll() is None:
-            proc.kill()
+        _kill_group(proc)  # after the checks: whatever happened, no worker outlives the test
     assert proc.returncode == 130, out
     assert "INTERRUPTED [True, True, False, False]" in out
     assert elapsed < 5, elapsed
-    time.sleep(0.5)
-    alive = [p for p in workers if os.path.exists(f"/proc/{p}") and "Z" not in Path(f"/proc/{p}/stat").read_text().split()[2]]
     assert not alive, alive
 
 
@@ -228,7 +239,8 @@ def test_ctrl_c_on_the_cli_leaves_an_incomplete_run_that_says_so(tmp_path):
     p = _scenario(tmp_path, SCEN.replace("steps = 40", "steps = 300000").replace("seeds = [0]", "seeds = [0, 1]"))
     out = tmp_path / "o"
     proc = subprocess.Popen([sys.executable, "-m", "lhl_mujoco", "run", str(p), "--out", str(out), "--no-video",
-                             "--workers", "2", "--backend", "numpy"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                             "--workers", "2", "--backend", "numpy"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
     try:
         t_end = time.time() + 120
         while len(_children(proc.pid)) < 2 and time.time() < t_end:  # the workers run
@@ -239,8 +251,7 @@ def test_ctrl_c_on_the_cli_leaves_an_incomplete_run_that_says_so(tmp_path):
         _, err = proc.communicate(timeout=30)
         elapsed = time.time() - t0
     finally:
-        if proc.poll() is None:
-            proc.kill()
+        _kill_group(proc)
     assert proc.returncode == 130, err
     assert elapsed < 8, elapsed
     assert "interrupted" in err and "Traceback" not in err
@@ -271,3 +282,28 @@ def test_reproduce_records_every_option_that_shaped_the_run(tmp_path, monkeypatc
     for opt in ("reproduce hybrid", "--preset stable", "--seeds 0,3", "--plant analytic", "--backend numba", "--steps 50",
                 "--L 0,2", "--no-video"):
         assert opt in cmd, cmd
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="PR_SET_PDEATHSIG is Linux's")
+def test_workers_do_not_outlive_a_killed_parent(tmp_path):
+    """kill -9 of the parent (which cannot stop its workers) still ends them: they ignore SIGINT,
+    so the kernel's parent-death signal is what keeps them from running on as orphans."""
+    proc = subprocess.Popen([sys.executable, "-c", INTERRUPT_SCRIPT], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, cwd=tmp_path, start_new_session=True)
+    try:
+        assert proc.stdout.readline().strip() == "STARTED"
+        t_end = time.time() + 120
+        while len(_children(proc.pid)) < 2 and time.time() < t_end:
+            time.sleep(0.2)
+        workers = _children(proc.pid)
+        assert workers
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+        t_end = time.time() + 10
+        alive = workers
+        while alive and time.time() < t_end:
+            time.sleep(0.2)
+            alive = [p for p in workers if os.path.exists(f"/proc/{p}") and "Z" not in Path(f"/proc/{p}/stat").read_text().split()[2]]
+    finally:
+        _kill_group(proc)
+    assert not alive, alive

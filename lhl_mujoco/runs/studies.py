@@ -9,10 +9,12 @@ by the seed alone), so a comparison differs only in the feature under study.
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import dataclasses
 import json
 import os
 import signal
+import sys
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -32,8 +34,17 @@ from lhl_mujoco.runs.spec import CONTEXT, RunSpec, run_spec
 
 def _ignore_sigint() -> None:
     """Worker initializer: Ctrl-C goes to the parent, which stops the workers itself (a worker that
-    caught it would die mid-rollout and break the pool before the parent could collect)."""
+    caught it would die mid-rollout and break the pool before the parent could collect).
+
+    A worker that ignores SIGINT must still never outlive its parent (a parent killed with
+    SIGKILL cannot stop it): on Linux the kernel sends it SIGTERM when the parent dies."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if sys.platform.startswith("linux"):
+        try:
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+        except (OSError, AttributeError):  # pragma: no cover - no prctl
+            pass
 
 
 def _stop_pool(ex: ProcessPoolExecutor) -> None:
