@@ -1,21 +1,11 @@
 """``lhl-mujoco sweep SWEEP.toml``: a grid of seeds x presets x overrides x scenarios, resumable."""
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 
 from lhl_mujoco.analysis.sweep import load_sweep, run_sweep
+from lhl_mujoco.cli._common import workers_arg
 from lhl_mujoco.runs.studies import default_workers
-
-
-def _positive(text: str) -> int:
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--workers takes a positive integer, got {text!r}") from None
-    if n < 1:
-        raise argparse.ArgumentTypeError(f"--workers takes a positive integer, got {n}")
-    return n
 
 
 def add_parser(sub) -> None:
@@ -25,7 +15,7 @@ def add_parser(sub) -> None:
     sw.add_argument("--engine", choices=("local", "ray"), default="local",
                     help="local process pool (default) or Ray, for a cluster (pip install 'lhl-mujoco[ray]')")
     sw.add_argument("--address", default=None, help="with --engine ray: a running cluster, 'auto' or HOST:PORT (default: start a local Ray)")
-    sw.add_argument("--workers", type=_positive, default=None, help="worker processes, or CPUs of a local Ray (default: CPU count, at most 8)")
+    sw.add_argument("--workers", type=workers_arg, default=None, help="worker processes, or CPUs of a local Ray (default: CPU count, at most 8)")
     sw.add_argument("--quiet", action="store_true", help="no progress bar")
     sw.set_defaults(handler=run)
 
