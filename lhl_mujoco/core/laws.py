@@ -118,7 +118,7 @@ def actor_error(u_hat, u_star, clip: float | None = None, mode: str = "elementwi
 
     elementwise:  each component to +-clip (the literal reading; once both saturate, both joints
                   move at the same rate whatever the direction of u~);
-    norm:         u~ <- u~ min(1, clip / |u~|), the direction of u~ kept (D16, issue 13).
+    norm:         u~ <- u~ min(1, clip / |u~|), the direction of u~ kept (D16).
 
     Pure: returns a new array."""
     if mode not in CLIP_MODES:
@@ -177,7 +177,7 @@ def actor_batch_fit(Phi, T, W, ridge: float = 0.0, F=None, W_star=None, lam: flo
 
 # --------------------------------------------------------------------------- least-squares critic
 def lspe_step(w, chol, b, C, eta: float, ewc_grad=None):
-    """One preconditioned TD step of the least-squares critic (issue 5, D13):
+    """One preconditioned TD step of the least-squares critic (D13):
 
         w+ = w + eta (S_phiphi + delta I)^-1 [ S_phiL + S_phidphi w - ewc_grad ]
 

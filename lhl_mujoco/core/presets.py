@@ -7,7 +7,7 @@
                       output, alpha_J 0.01, lambda 0.05, L = 10, EWC on the critic.
 * ``aotc``           paper-hybrid without inner iterations (L = 0): the AOTC baseline [2].
 * ``no-lhl``         paper-lifelong without EWC and inner iterations: the baseline [21].
-* ``stable``         the well-posed configuration of issue 5 (docs/deviations.md D10-D18): the
+* ``stable``         the well-posed configuration (docs/deviations.md D10-D18): the
                       full method (hybrid L = 10, replay, actor consolidation in its proximal
                       form); probing sigma 1 N m, the norm clip of u~ (D16), LSPE ridge delta 1e-5 and
                       forgetting rho 0.98 (docs/science-notes.md, round 5).

@@ -161,7 +161,7 @@ def compile_time() -> dict:
     return out
 
 
-#: the loop section's aims, as ratios to the bare mj_step + PD loop (issue 9)
+#: the loop section's aims, as ratios to the bare mj_step + PD loop
 LOOP_AIMS = {"u0": 1.5, "stable": 2.5}
 LOOP_L = 10
 
