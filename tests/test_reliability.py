@@ -209,6 +209,7 @@ def _children(pid):
 
 
 @pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
+@pytest.mark.signals
 def test_ctrl_c_stops_every_worker_and_keeps_finished_runs(tmp_path):
     proc = subprocess.Popen([sys.executable, "-c", INTERRUPT_SCRIPT], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True, cwd=tmp_path, start_new_session=True)
@@ -235,6 +236,7 @@ def test_ctrl_c_stops_every_worker_and_keeps_finished_runs(tmp_path):
 
 
 @pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
+@pytest.mark.signals
 def test_ctrl_c_on_the_cli_leaves_an_incomplete_run_that_says_so(tmp_path):
     p = _scenario(tmp_path, SCEN.replace("steps = 40", "steps = 300000").replace("seeds = [0]", "seeds = [0, 1]"))
     out = tmp_path / "o"
@@ -285,6 +287,7 @@ def test_reproduce_records_every_option_that_shaped_the_run(tmp_path, monkeypatc
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="PR_SET_PDEATHSIG is Linux's")
+@pytest.mark.signals
 def test_workers_do_not_outlive_a_killed_parent(tmp_path):
     """kill -9 of the parent (which cannot stop its workers) still ends them: they ignore SIGINT,
     so the kernel's parent-death signal is what keeps them from running on as orphans."""
