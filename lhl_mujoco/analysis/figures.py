@@ -43,6 +43,7 @@ from lhl_mujoco.plants.dynamics import gravity_torque
 from lhl_mujoco.runs.record import Record
 from lhl_mujoco.runs.rundir import atomic_path
 from lhl_mujoco.runs.spec import CONTEXT
+from lhl_mujoco.runs.studies import die_with_parent
 
 __all__ = [
     "plot_states",
@@ -1119,7 +1120,7 @@ def draw(jobs, workers: int = 1) -> list[Path]:
         Path(job[1][1]).parent.mkdir(parents=True, exist_ok=True)
     if workers <= 1 or len(jobs) < 2:
         return [_run_job(j) for j in jobs]
-    with ProcessPoolExecutor(max_workers=min(workers, len(jobs))) as ex:
+    with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), initializer=die_with_parent) as ex:
         return list(ex.map(_run_job, jobs))
 
 

@@ -39,6 +39,12 @@ def _ignore_sigint() -> None:
     A worker that ignores SIGINT must still never outlive its parent (a parent killed with
     SIGKILL cannot stop it): on Linux the kernel sends it SIGTERM when the parent dies."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    die_with_parent()
+
+
+def die_with_parent() -> None:
+    """Pool-worker initializer: on Linux, ask the kernel for SIGTERM when the parent process dies,
+    so a parent killed with SIGKILL leaves no worker behind (elsewhere: nothing)."""
     if sys.platform.startswith("linux"):
         try:
             libc = ctypes.CDLL(None, use_errno=True)
