@@ -54,13 +54,13 @@ from lhl_mujoco.analysis.metrics import percent_reduction, record_metrics, summa
 from lhl_mujoco.core.presets import PRESETS, get_preset
 from lhl_mujoco.errors import ConfigError
 from lhl_mujoco.runs.rundir import atomic_path, check_name
-from lhl_mujoco.runs.scenario import load_scenario
+from lhl_mujoco.runs.scenario import load_scenario, read_toml
 from lhl_mujoco.runs.spec import BACKENDS, DEFAULT_BACKEND, RunSpec, run_spec
 
 if sys.version_info >= (3, 11):
-    import tomllib
+    pass
 else:  # pragma: no cover
-    import tomli as tomllib
+    pass
 
 __all__ = ["SweepSpec", "load_sweep", "sweep_units", "run_sweep", "merge"]
 
@@ -185,12 +185,7 @@ def load_sweep(path) -> tuple[SweepSpec, Path]:
         One line naming the key.
     """
     path = Path(path)
-    if not path.is_file():
-        raise ConfigError(f"sweep file not found: {path}")
-    try:
-        raw = tomllib.loads(path.read_text())
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"{path}: not valid TOML: {exc}") from None
+    raw = read_toml(path, "sweep", ConfigError)
     try:
         spec = SweepSpec.model_validate(raw)
     except ValidationError as exc:

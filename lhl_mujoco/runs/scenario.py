@@ -150,6 +150,31 @@ def check_size(total_steps: int, n: int, m: int, rollouts: int, where: str = "ta
                             f"(limit {MAX_RECORD_BYTES / 2**30:.0f} GiB); use fewer steps or seeds")
 
 
+def read_toml(path, what: str, error=ScenarioError) -> dict:
+    """Parse a TOML file (a scenario or a sweep), or raise ``error`` in one line naming the file.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The file.
+    what : str
+        What the file is, for the message (``"scenario"``, ``"sweep"``).
+    error : type
+        The exception class to raise (a :class:`ConfigError`).
+
+    Returns
+    -------
+    dict
+        The parsed document.
+    """
+    if not path.is_file():
+        raise error(f"{what} file not found: {path}")
+    try:
+        return tomllib.loads(path.read_text())
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise error(f"{path}: not valid TOML: {exc}") from None
+
+
 def load_scenario(path) -> dict:
     """Parse and validate a scenario; returns a dict ready for :func:`scenario_specs`.
 
@@ -158,12 +183,7 @@ def load_scenario(path) -> dict:
     large for memory is a :class:`ScenarioError` naming the key; the controller keys then go through
     the config's own validator (:func:`lhl_mujoco.core.config.check_types`)."""
     path = Path(path)
-    if not path.is_file():
-        raise ScenarioError(f"scenario file not found: {path}")
-    try:
-        raw = tomllib.loads(path.read_text())
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ScenarioError(f"{path}: not valid TOML: {exc}") from None
+    raw = read_toml(path, "scenario", ScenarioError)
     try:
         doc = _Scenario.model_validate(raw)
     except ValidationError as exc:
