@@ -1,0 +1,455 @@
+"""A deep-RL context row: stable-baselines3 SAC on lhl_mujoco/ArmTrack-v0, the paper's three tasks.
+
+    pip install -e ".[rl]"
+    python examples/sac_context.py [--short] [--policy residual|torque] [--seeds 0,1,2]
+                                   [--steps 100000] [--eval-every 10000] [--workers 2] [--out DIR]
+    python examples/sac_context.py --summarise DIR     # the table from whatever DIR holds
+
+The task is the one of ``lhl-mujoco reproduce lifelong`` with the ``stable`` cost: the MuJoCo
+arm, x0 = [0, 1, 1, 0], Section IV-B's schedule (3000 / 3000 / 4000 steps, each task's clock
+restarted), Q = I, R = 1e-4 I.  One training episode is one 10 000-step pass through the three
+tasks (Gymnasium's TimeLimit truncates it; SAC bootstraps through the truncation).
+
+How SAC acts (``--policy``):
+
+* ``residual`` (the main row): u = u0(e) + 50 a with a in [-1, 1]^2, u0 = -[100 I, 20 I] e the PD
+  policy LHL starts from.  LHL's ``stable`` preset learns the same kind of residual on top of the
+  same u0; 50 N m per joint covers the gravity torques (29.4 / 9.8 N m at rest) that its learned
+  part converges to.
+* ``torque``: u = 150 a, no u0 (u0 peaks near 105 N m at the task switches).
+
+SAC sees what LHL's actor sees, X_a = [e; x_d] (8 numbers, float32).  The reward is the env's
+-(stage cost), unscaled, with SAC's gamma = 0.99 (the ``stable`` preset's gamma).  Every other
+SAC setting is stable-baselines3's default except the network (``--net``, default 64, 64 for
+the actor and each critic; the library's default is 256, 256).
+
+Evaluation: every ``--eval-every`` environment steps (and at 0), the deterministic policy runs
+one noise-free 10 000-step episode from x0 on a separate env; its RMS ||e|| per task is scored
+as ``metrics.json`` scores LHL (sqrt of the mean over the task's steps k of ||e(k)||^2).  The
+training episodes' own RMS per task (the stochastic policy while it learns: SAC's *online*
+numbers, the analogue of LHL's single life) is recorded too.  Each run writes
+``DIR/<policy>-seed<s>.json`` after every evaluation, so a run stopped early still counts up to
+its last checkpoint; ``--summarise`` (and the end of every run) writes ``results.json``,
+``results.csv`` and ``table.md`` beside them, with the LHL / no-LHL / u0 rows of
+``docs/results/lifelong/metrics.json``.
+"""
+from __future__ import annotations
+
+import csv
+import json
+import os
+import platform
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import gymnasium
+import mujoco
+import numpy as np
+from _short import parser
+from gymnasium import spaces
+
+from lhl_mujoco.core.problem import PAPER_X0
+from lhl_mujoco.envs.gym import make_env  # the entry point of lhl_mujoco/ArmTrack-v0
+
+try:  # the [rl] extra
+    import stable_baselines3
+    import torch
+    from stable_baselines3 import SAC
+    from stable_baselines3.common.callbacks import BaseCallback
+except ImportError:  # pragma: no cover - exercised where the extra is missing
+    SAC = None
+
+ROOT = Path(__file__).resolve().parent.parent
+LIFELONG_METRICS = ROOT / "docs" / "results" / "lifelong" / "metrics.json"
+Q = (1.0, 1.0, 1.0, 1.0)  # the stable preset's cost
+R = (1e-4, 1e-4)
+KP, KD = 100.0, 20.0  # u0
+BOUNDS = {"residual": 50.0, "torque": 150.0}  # N m per joint for a = +-1
+TASK_STEPS = (3000, 3000, 4000)
+SHORT_STEPS = (40, 30, 30)
+LHL_STEPS = 10_000  # one life of the lifelong study
+TAIL = 1000  # the noise-free tail window of metrics.json
+
+
+class SACArm(gymnasium.Wrapper):
+    """ArmTrack-v0 as SAC sees it: observation X_a = [e; x_d], action a in [-1, 1]^m.
+
+    Parameters
+    ----------
+    env : gymnasium.Env
+        ``make_env(...)``'s environment (with its TimeLimit).
+    policy : {'residual', 'torque'}
+        u = u0(e) + bound a, or u = bound a.
+    bound : float, optional
+        N m per joint for a = +-1 (default ``BOUNDS[policy]``).
+
+    Notes
+    -----
+    ``lives`` collects, per finished episode, the RMS ||e(k)|| and the cost per task over the
+    steps taken (e(k) is the error at the start of step k, as the metrics score it).
+    """
+
+    def __init__(self, env, policy: str = "residual", bound: float | None = None):
+        super().__init__(env)
+        if policy not in BOUNDS:
+            raise ValueError(f"policy must be one of {sorted(BOUNDS)}, got {policy!r}")
+        self.policy, self.bound = policy, float(BOUNDS[policy] if bound is None else bound)
+        n = env.observation_space["e"].shape[0]
+        self.n, self.m = n, n // 2
+        self.K = np.hstack([KP * np.eye(self.m), KD * np.eye(self.m)])
+        self.observation_space = spaces.Box(-np.inf, np.inf, shape=(2 * n,), dtype=np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(self.m,), dtype=np.float32)
+        self.lives: list[dict] = []
+        self._e = np.zeros(n)
+        self._sums = None
+
+    def _flat(self, obs):
+        self._e = np.asarray(obs["e"], float)
+        return np.concatenate([obs["e"], obs["x_d"]]).astype(np.float32)
+
+    def control(self, action) -> np.ndarray:
+        """The torque u (N m) the env is given for the agent's action ``a``."""
+        a = np.clip(np.asarray(action, float), -1.0, 1.0) * self.bound
+        return a - self.K @ self._e if self.policy == "residual" else a
+
+    def reset(self, **kwargs):
+        obs, info = self.env.reset(**kwargs)
+        self._sums = {}
+        return self._flat(obs), info
+
+    def step(self, action):
+        e, u = self._e, self.control(action)
+        obs, reward, terminated, truncated, info = self.env.step(u)
+        s = self._sums.setdefault(int(info["task"]), [0.0, 0.0, 0])
+        s[0] += float(e @ e)
+        s[1] += float(info["stage_cost"])
+        s[2] += 1
+        if terminated or truncated:
+            self.lives.append({"diverged": bool(terminated), "tasks": [
+                {"task": t, "n_steps": v[2], "rms_error": float(np.sqrt(v[0] / v[2])), "cost": v[1]} for t, v in sorted(self._sums.items())]})
+        return self._flat(obs), float(reward), terminated, truncated, info
+
+
+def make_arm(policy: str = "residual", steps=TASK_STEPS) -> SACArm:
+    """The environment of this study: the paper's schedule, x0, the stable cost, wrapped for SAC.
+
+    Parameters
+    ----------
+    policy : {'residual', 'torque'}
+    steps : sequence of 3 int
+        Steps per task.
+
+    Returns
+    -------
+    SACArm
+    """
+    return SACArm(make_env(schedule="paper", steps=tuple(steps), Q=Q, R=R, x0=PAPER_X0), policy)
+
+
+def evaluate(act, policy: str = "residual", steps=TASK_STEPS) -> dict:
+    """One noise-free episode from x0 under ``act(obs) -> a``; RMS ||e||, cost and the final-1000-step RMS per task.
+
+    Parameters
+    ----------
+    act : callable
+        Maps the flat observation [e; x_d] to an action in [-1, 1]^m.
+    policy : {'residual', 'torque'}
+    steps : sequence of 3 int
+
+    Returns
+    -------
+    dict
+        ``tasks`` (per task: rms_error, cost, final_rms_error, n_steps), ``total_cost``, ``diverged``.
+    """
+    env = make_arm(policy, steps)
+    obs, _ = env.reset(seed=0)
+    errs, costs, tasks, done, term = [], [], [], False, False
+    while not done:
+        errs.append(env._e.copy())
+        obs, r, term, trunc, info = env.step(act(obs))
+        costs.append(-r)
+        tasks.append(info["task"])
+        done = term or trunc
+    env.close()
+    E, C, T = np.array(errs), np.array(costs), np.array(tasks)
+    out = []
+    for t in range(len(steps)):
+        sel = T == t
+        e = E[sel]
+        if len(e) == 0:
+            out.append({"task": t, "n_steps": 0, "rms_error": None, "cost": None, "final_rms_error": None})
+            continue
+        tail = e[-min(TAIL, len(e)):]
+        out.append({"task": t, "n_steps": int(sel.sum()), "rms_error": float(np.sqrt(np.mean(np.sum(e * e, 1)))),
+                    "cost": float(C[sel].sum()), "final_rms_error": float(np.sqrt(np.mean(np.sum(tail * tail, 1))))})
+    return {"tasks": out, "total_cost": float(C.sum()), "diverged": bool(term)}
+
+
+def lhl_rows(path=LIFELONG_METRICS) -> dict:
+    """The context rows from the lifelong study's ``metrics.json``: per controller, mean / sd / n of RMS ||e|| per task.
+
+    Parameters
+    ----------
+    path : path
+        ``docs/results/lifelong/metrics.json`` (``lhl-mujoco reproduce lifelong --seeds 10``).
+
+    Returns
+    -------
+    dict
+        ``{label: {"tasks": [{"mean", "sd", "n"}, ...], "total_cost": {...}}}`` for ``stable``,
+        ``stable-hybrid-only``, ``stable-no-lhl`` and ``u0``; empty if the file is missing.
+    """
+    path = Path(path)
+    if not path.is_file():
+        return {}
+    pc = json.loads(path.read_text())["summary"]["stable"]["per_controller"]
+    out = {}
+    for label, key in (("stable", "stable"), ("stable-hybrid-only", "stable-hybrid-only"), ("stable-no-lhl", "stable-no-lhl"), ("u0", "u0 [stable]")):
+        if key in pc:
+            rows = [{k: t["rms_error"][k] for k in ("mean", "sd", "n")} for t in pc[key]["tasks"]]
+            out[label] = {"tasks": rows}
+    return out
+
+
+def numpy_actor(model):
+    """SAC's deterministic action tanh(mu(obs)) as a numpy function (the same numbers as
+    ``model.predict(obs, deterministic=True)``, without its per-call overhead).
+
+    Parameters
+    ----------
+    model : stable_baselines3.SAC
+        With the default ``MlpPolicy`` (Flatten, Linear + ReLU layers, a linear mu head).
+
+    Returns
+    -------
+    callable
+        ``act(obs) -> a``, a float32 observation to an action in [-1, 1]^m.
+    """
+    layers = [(m.weight.detach().cpu().numpy().astype(np.float64), m.bias.detach().cpu().numpy().astype(np.float64))
+              for m in model.actor.latent_pi if isinstance(m, torch.nn.Linear)]
+    if any(not isinstance(m, (torch.nn.Linear, torch.nn.ReLU)) for m in model.actor.latent_pi):
+        raise ValueError("numpy_actor handles Linear + ReLU actors only")
+    W, b = model.actor.mu.weight.detach().cpu().numpy().astype(np.float64), model.actor.mu.bias.detach().cpu().numpy().astype(np.float64)
+
+    def act(obs):
+        h = np.asarray(obs, np.float64)
+        for Wi, bi in layers:
+            h = np.maximum(Wi @ h + bi, 0.0)
+        return np.tanh(W @ h + b)
+
+    return act
+
+
+def _atomic_json(path: Path, obj) -> None:
+    tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
+    tmp.write_text(json.dumps(obj, indent=1))
+    os.replace(tmp, path)
+
+
+def _versions() -> dict:
+    return {"python": platform.python_version(), "stable_baselines3": stable_baselines3.__version__, "torch": torch.__version__,
+            "gymnasium": gymnasium.__version__, "mujoco": mujoco.__version__, "numpy": np.__version__}
+
+
+def train(policy: str, seed: int, total_steps: int, eval_every: int, out: str, net=(64, 64), task_steps=TASK_STEPS,
+          learning_starts: int = 100, stop_at: float | None = None) -> dict:
+    """Train SAC for ``total_steps`` env steps, evaluating (and writing ``out/<policy>-seed<seed>.json``) every ``eval_every``.
+
+    Parameters
+    ----------
+    policy : {'residual', 'torque'}
+    seed : int
+        SAC's seed (network initialisation, exploration, replay sampling).
+    total_steps, eval_every : int
+        Environment steps to train for; the evaluation period (also evaluated at 0 and at the end).
+    out : path
+        Directory of the per-run json.
+    net : sequence of int
+        Hidden layers of the actor and of each critic.
+    task_steps : sequence of 3 int
+    learning_starts : int
+        Uniform-random actions before SAC starts learning (stable-baselines3's default, 100).
+    stop_at : float, optional
+        A wall-clock time (``time.time()``) after which the run stops at its next evaluation.
+
+    Returns
+    -------
+    dict
+        What the json holds.
+    """
+    torch.set_num_threads(1)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / f"{policy}-seed{seed}.json"
+    env = make_arm(policy, task_steps)
+    model = SAC("MlpPolicy", env, gamma=0.99, seed=seed, learning_starts=learning_starts, policy_kwargs={"net_arch": list(net)}, verbose=0)
+    rec = {"policy": policy, "seed": seed, "bound_Nm": BOUNDS[policy], "target_steps": total_steps, "eval_every": eval_every,
+           "task_steps": list(task_steps), "net": list(net), "gamma": 0.99, "learning_starts": learning_starts, "reward": "-(stage cost), unscaled",
+           "Q": list(Q), "R": list(R), "x0": list(PAPER_X0), "versions": _versions(), "machine": f"{platform.node()} ({os.cpu_count()} CPUs)",
+           "command": " ".join(sys.argv), "steps_done": 0, "finished": False, "evals": [], "lives": []}
+    t0 = time.perf_counter()
+
+    def checkpoint(steps):
+        ev = evaluate(numpy_actor(model), policy, task_steps)
+        rec.update(steps_done=int(steps), train_wall_s=time.perf_counter() - t0, lives=env.lives)
+        rec["evals"].append({"steps": int(steps), "wall_s": rec["train_wall_s"], **ev})
+        _atomic_json(path, rec)
+
+    class Every(BaseCallback):
+        def _on_step(self):
+            if self.num_timesteps % eval_every == 0:
+                checkpoint(self.num_timesteps)
+                if stop_at is not None and time.time() >= stop_at:
+                    rec["stopped"] = f"the wall-clock limit, at {self.num_timesteps} steps"
+                    return False
+            return True
+
+    checkpoint(0)
+    model.learn(total_timesteps=total_steps, callback=Every())
+    if rec["evals"][-1]["steps"] != model.num_timesteps:
+        checkpoint(model.num_timesteps)
+    rec["finished"] = model.num_timesteps >= total_steps
+    _atomic_json(path, rec)
+    env.close()
+    return rec
+
+
+def _first_match(evals, task, target):
+    """The first evaluated step count whose task RMS is <= target, else None."""
+    for ev in evals:
+        v = ev["tasks"][task]["rms_error"]
+        if v is not None and v <= target:
+            return ev["steps"]
+    return None
+
+
+def summarise(out) -> dict:
+    """Gather ``out/*-seed*.json`` into ``results.json``, ``results.csv`` and ``table.md``; print the table.
+
+    Parameters
+    ----------
+    out : path
+
+    Returns
+    -------
+    dict
+        The content of ``results.json``.
+    """
+    out = Path(out)
+    runs = [json.loads(p.read_text()) for p in sorted(out.glob("*-seed*.json"))]
+    ctx = lhl_rows()
+    targets = {k: [t["mean"] for t in ctx[k]["tasks"]] for k in ("u0", "stable") if k in ctx}
+    res = {"context": ctx, "targets": targets, "policies": {}}
+    rows, lines = [], []
+    for policy in sorted({r["policy"] for r in runs}):
+        rs = [r for r in runs if r["policy"] == policy]
+        common = sorted(set.intersection(*(set(e["steps"] for e in r["evals"]) for r in rs)))
+        curve = []
+        for s in common:
+            per = [next(e for e in r["evals"] if e["steps"] == s) for r in rs]
+            tasks = []
+            for t in range(len(per[0]["tasks"])):
+                v = np.array([p["tasks"][t]["rms_error"] if p["tasks"][t]["rms_error"] is not None else np.nan for p in per])
+                tasks.append({"mean": float(np.mean(v)), "sd": float(np.std(v, ddof=1)) if len(v) > 1 else 0.0, "values": v.tolist()})
+            curve.append({"steps": s, "n": len(rs), "tasks": tasks, "total_cost": float(np.mean([p["total_cost"] for p in per])),
+                          "n_diverged": sum(p["diverged"] for p in per)})
+        match = {}
+        for name, tgt in targets.items():
+            match[name] = []
+            for t, level in enumerate(tgt):
+                per_seed = [_first_match(r["evals"], t, level) for r in rs]
+                mean_curve = [{"steps": c["steps"], "tasks": [{"rms_error": x["mean"]} for x in c["tasks"]]} for c in curve]
+                match[name].append({"task": t, "level": level, "seed_mean": _first_match(mean_curve, t, level), "per_seed": per_seed,
+                                    "max_steps": max(r["steps_done"] for r in rs)})
+        online = []
+        for r in rs:
+            for i, life in enumerate(r["lives"]):
+                online.append({"seed": r["seed"], "episode": i + 1, "diverged": life["diverged"], "rms_error": [t["rms_error"] for t in life["tasks"]]})
+        res["policies"][policy] = {"seeds": [r["seed"] for r in rs], "steps_done": [r["steps_done"] for r in rs], "finished": [r["finished"] for r in rs],
+                                   "train_wall_s": [r.get("train_wall_s") for r in rs], "net": rs[0]["net"], "bound_Nm": rs[0]["bound_Nm"],
+                                   "curve": curve, "match": match, "online": online, "machine": rs[0]["machine"], "versions": rs[0]["versions"]}
+        for c in curve:
+            rows.append({"policy": policy, "steps": c["steps"], "n": c["n"], "n_diverged": c["n_diverged"], "total_cost": c["total_cost"],
+                         **{f"rms_task{t + 1}_mean": x["mean"] for t, x in enumerate(c["tasks"])},
+                         **{f"rms_task{t + 1}_sd": x["sd"] for t, x in enumerate(c["tasks"])}})
+        lines.append(f"\n### SAC, {policy} (seeds {', '.join(str(r['seed']) for r in rs)}), deterministic policy, noise-free episode\n")
+        lines.append("| env steps | × LHL's 10k | RMS ‖e‖ task 1 / 2 / 3 (mean ± sd) | total cost | diverged |")
+        lines.append("|---|---|---|---|---|")
+        for c in curve:
+            cells = " / ".join(f"{x['mean']:.3f} ± {x['sd']:.3f}" for x in c["tasks"])
+            lines.append(f"| {c['steps']} | {c['steps'] / LHL_STEPS:g} | {cells} | {c['total_cost']:.0f} | {c['n_diverged']}/{c['n']} |")
+        lines.append("\n| steps to reach | task 1 | task 2 | task 3 |")
+        lines.append("|---|---|---|---|")
+        for name, ms in match.items():
+            def fmt(m):
+                seeds = ", ".join("–" if s is None else str(s) for s in m["per_seed"])
+                head = f"not within {m['max_steps']}" if m["seed_mean"] is None else f"{m['seed_mean']}"
+                return f"{head} (per seed: {seeds})"
+            lines.append(f"| {name} ({' / '.join(format(m['level'], '.3f') for m in ms)}) | " + " | ".join(fmt(m) for m in ms) + " |")
+    if ctx:
+        lines.append("\n### Context: `docs/results/lifelong/metrics.json` (online, one 10 000-step life with probing noise, 10 seeds)\n")
+        lines.append("| controller | RMS ‖e‖ task 1 / 2 / 3 (mean ± sd) |")
+        lines.append("|---|---|")
+        for k, v in ctx.items():
+            lines.append(f"| {k} | " + " / ".join(f"{t['mean']:.3f} ± {t['sd']:.3f}" for t in v["tasks"]) + " |")
+    table = "\n".join(lines).strip() + "\n"
+    _atomic_json(out / "results.json", res)
+    (out / "table.md").write_text(table)
+    if rows:
+        with open(out / "results.csv", "w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=list(rows[0]))
+            w.writeheader()
+            w.writerows(rows)
+    print(table)
+    return res
+
+
+def _run(args):
+    return train(*args)
+
+
+def main() -> int:
+    ap = parser(__doc__)
+    ap.add_argument("--policy", choices=sorted(BOUNDS), default="residual")
+    ap.add_argument("--seeds", default="0,1,2", help="comma-separated SAC seeds")
+    ap.add_argument("--steps", type=int, default=100_000, help="env steps per seed")
+    ap.add_argument("--eval-every", type=int, default=10_000)
+    ap.add_argument("--net", default="64,64", help="hidden layers of the actor and of each critic")
+    ap.add_argument("--workers", type=int, default=2, help="seeds trained at once (one torch thread each)")
+    ap.add_argument("--out", default="runs/sac")
+    ap.add_argument("--summarise", metavar="DIR", help="only gather the runs in DIR into the table")
+    ap.add_argument("--stop-at", metavar="HH:MM", help="UTC time of day after which each run stops at its next evaluation")
+    args = ap.parse_args()
+    if SAC is None:
+        print('sac_context: the [rl] extra is not installed (pip install -e ".[rl]"); nothing to do')
+        return 0
+    if args.summarise:
+        summarise(args.summarise)
+        return 0
+    seeds = [int(s) for s in args.seeds.split(",")]
+    net = tuple(int(h) for h in args.net.split(","))
+    steps, every, task_steps, starts = args.steps, args.eval_every, TASK_STEPS, 100
+    if args.short:
+        steps, every, task_steps, starts, seeds = 100, 50, SHORT_STEPS, 50, seeds[:1]
+    stop_at = None
+    if args.stop_at:
+        hh, mm = (int(v) for v in args.stop_at.split(":"))
+        now = time.gmtime()
+        stop_at = time.time() + ((hh * 60 + mm) - (now.tm_hour * 60 + now.tm_min)) * 60 - now.tm_sec
+    jobs = [(args.policy, s, steps, every, args.out, net, task_steps, starts, stop_at) for s in seeds]
+    t0 = time.perf_counter()
+    if args.workers > 1 and len(jobs) > 1:
+        with ProcessPoolExecutor(min(args.workers, len(jobs))) as pool:
+            list(pool.map(_run, jobs))
+    else:
+        for j in jobs:
+            _run(j)
+    summarise(args.out)
+    print(f"SAC ({args.policy}) trained {steps} env steps on {len(seeds)} seed(s) in {time.perf_counter() - t0:.1f} s; results in {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
