@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["check_vector"]
+__all__ = ["check_vector", "check_weight", "gain_vector", "pd_gain"]
 
 
 def check_vector(v, size: int, name: str) -> np.ndarray:
@@ -82,3 +82,61 @@ def check_weight(A, size: int, name: str, *, definite: bool) -> np.ndarray:
     if (definite and lo <= tol) or (not definite and lo < -tol):
         raise ValueError(f"{name} must be positive {'definite' if definite else 'semidefinite'}; its smallest eigenvalue is {lo:g}")
     return a
+
+
+def gain_vector(k, m: int, name: str) -> np.ndarray:
+    """A PD gain of u0 (Sec. IV) as one entry per joint: a scalar is the same on every joint.
+
+    Parameters
+    ----------
+    k : float or sequence of float
+        One gain for every joint, or one per joint.
+    m : int
+        The number of joints (inputs).
+    name : str
+        The name the error message gives the gain (``kp``, ``kd``).
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape ``(m,)``, finite and non-negative.
+
+    Raises
+    ------
+    ValueError
+        A sequence of another length than ``m``, or a negative or non-finite entry; the message
+        names ``name``.
+    """
+    a = np.array(k, dtype=float)
+    if a.ndim == 0:
+        a = np.full(m, float(a))
+    elif a.ndim != 1 or a.size != m:
+        raise ValueError(f"{name} must be one number or {m} numbers (one per joint), got {k!r}")
+    if not (np.isfinite(a).all() and (a >= 0).all()):
+        raise ValueError(f"{name} must be finite and non-negative, got {k!r}")
+    return a
+
+
+def pd_gain(kp, kd, n: int, m: int) -> np.ndarray:
+    """The gain K of u0 = -K e (Sec. IV): K = [diag(kp), diag(kd)] on e = [e_q; e_q_dot].
+
+    Parameters
+    ----------
+    kp, kd : float or sequence of float
+        Position and velocity gains, one for every joint or one per joint.
+    n : int
+        State size (2 joints' worth: positions then velocities).
+    m : int
+        Input size; ``m == n // 2`` for a fully actuated arm.
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape ``(m, n)``.
+    """
+    nq = n // 2
+    K = np.zeros((m, n))
+    k = min(m, nq)
+    K[:k, :k] = np.diag(gain_vector(kp, nq, "kp")[:k])
+    K[:k, nq:nq + k] = np.diag(gain_vector(kd, nq, "kd")[:k])
+    return K

@@ -103,7 +103,8 @@ def _adapters(cls) -> dict:
         if t is tuple:
             t = _tuple_type(default)
         words = {bool: "a boolean (true / false)", int: "an integer", float: "a number", str: "a string",
-                 tuple[int, ...]: "a list of integers", tuple[float, ...]: "a list of numbers"}
+                 tuple[int, ...]: "a list of integers", tuple[float, ...]: "a list of numbers",
+                 float | tuple[float, ...]: "a number or a list of numbers (one per joint)"}
         out[f.name] = (TypeAdapter(t, config=_STRICT), words.get(t, "a name or a list of names"))
     return out
 
@@ -299,8 +300,9 @@ class ControllerConfig:
     gamma: float = 0.5
     Q: tuple = (1.0, 1.0, 1.0, 1.0)  # diagonal of Q (on e); Qbar is zero on x_d, eq (7)
     R: tuple = (0.01, 0.01)  # diagonal of R
-    kp: float = 100.0  # u0 = -[kp I, kd I] e, Sec. IV
-    kd: float = 20.0
+    # u0 = -[diag(kp), diag(kd)] e, Sec. IV: one gain for every joint (the paper's kp I, kd I) or one per joint
+    kp: float | tuple[float, ...] = 100.0
+    kd: float | tuple[float, ...] = 20.0
     policy: str = "replace"  # 'replace': u = u_hat once the actor runs; 'residual': u = u0(e) + u_hat (D3)
     u0_steps: int = 200  # 'replace': steps (from the start of the run) on u0 before u_hat takes over
     noise_std: float = float(np.sqrt(0.8))  # probing noise, Sec. IV-A "variance 0.8"
@@ -322,8 +324,17 @@ class ControllerConfig:
             raise ValueError(f"ControllerConfig.Q must be a non-negative diagonal, got {self.Q!r}")
         if any(not (np.isfinite(v) and v > 0) for v in self.R):
             raise ValueError(f"ControllerConfig.R must be a positive diagonal (R > 0 in (4)), got {self.R!r}")
-        for n in ("kp", "kd", "noise_std"):
-            _positive(self, n, allow_zero=True)
+        _positive(self, "noise_std", allow_zero=True)
+        for n in ("kp", "kd"):
+            v = getattr(self, n)
+            if isinstance(v, tuple):
+                if not v or any(not (math.isfinite(k) and k >= 0) for k in v):
+                    raise ConfigError(f"ControllerConfig.{n} must be one finite non-negative number or one per joint, got {v!r}")
+                object.__setattr__(self, n, tuple(float(k) for k in v))
+            else:
+                _positive(self, n, allow_zero=True)
+        if isinstance(self.kp, tuple) and isinstance(self.kd, tuple) and len(self.kp) != len(self.kd):
+            raise ConfigError(f"ControllerConfig.kp and kd must have one entry per joint each, got {self.kp!r} and {self.kd!r}")
         for n in ("u0_steps", "noise_steps"):
             v = getattr(self, n)
             if int(v) != v or v < 0:

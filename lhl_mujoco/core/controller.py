@@ -34,7 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from lhl_mujoco.core import laws
-from lhl_mujoco.core.checks import check_weight
+from lhl_mujoco.core.checks import check_weight, pd_gain
 from lhl_mujoco.core.config import ControllerConfig
 from lhl_mujoco.core.consolidation import OnlineEWC
 from lhl_mujoco.core.networks import AffineFeatures, MLPFeatures, QuadraticFeatures, QuadraticTrigFeatures, ReferenceMLPFeatures
@@ -106,7 +106,7 @@ class LHLController:
         self.R = check_weight(c.R, m, "R", definite=True)
         self.broken = None  # why the controller diverged (act / learn then refuse), None while healthy
         self.R_inv = np.diag(1.0 / np.asarray(c.R))
-        self.K0 = np.hstack([c.kp * np.eye(m, n // 2), c.kd * np.eye(m, n // 2)])  # u0 = -K0 e
+        self.K0 = pd_gain(c.kp, c.kd, n, m)  # u0 = -K0 e
         rng = np.random.default_rng([self.seed, 0])
         self.noise_rng = np.random.default_rng([self.seed, 1])  # same noise for every variant of one seed
         cc, ac = c.critic, c.actor
@@ -154,7 +154,7 @@ class LHLController:
         return np.concatenate([x - xd, xd])
 
     def u0(self, e):
-        """The initial admissible policy of Section IV: u0 = -[[kp, 0, kd, 0], [0, kp, 0, kd]] e."""
+        """The initial admissible policy of Section IV: u0 = -[diag(kp), diag(kd)] e."""
         return -self.K0 @ e
 
     def value(self, X):

@@ -24,6 +24,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from lhl_mujoco.core.checks import gain_vector
 from lhl_mujoco.core.problem import DT
 from lhl_mujoco.plants.model import ARM_XML, check_model, load_model
 
@@ -47,8 +48,8 @@ class PDCheck:
         The dominant joint (0-based) of that eigenvalue's eigenvector (|q| + |q_dot| parts).
     q : tuple of float
         The worst pose.
-    kp, kd : float
-        The gains checked.
+    kp, kd : float or tuple of float
+        The gains checked (a tuple: one per joint).
     hint : str
         What to try, e.g. ``"try kd <= 4.7"``; empty when stable.
     """
@@ -57,8 +58,8 @@ class PDCheck:
     rho: float
     joint: int
     q: tuple
-    kp: float
-    kd: float
+    kp: float | tuple
+    kd: float | tuple
     hint: str = ""
 
 
@@ -152,15 +153,15 @@ def sample_linearization(model: mujoco.MjModel, q=None, dt: float = DT, eps: flo
     return A, B
 
 
-def pd_closed_loop(A, B, kp: float, kd: float) -> np.ndarray:
-    """A - B K with K = [kp I, kd I], the sampled loop of u0 = -K e.
+def pd_closed_loop(A, B, kp, kd) -> np.ndarray:
+    """A - B K with K = [diag(kp), diag(kd)], the sampled loop of u0 = -K e.
 
     Parameters
     ----------
     A : array_like, shape (2 nv, 2 nv)
     B : array_like, shape (2 nv, nu), nu == nv
-    kp, kd : float
-        The PD gains.
+    kp, kd : float or sequence of float
+        The PD gains, one for every joint or one per joint.
 
     Returns
     -------
@@ -168,7 +169,7 @@ def pd_closed_loop(A, B, kp: float, kd: float) -> np.ndarray:
     """
     A, B = np.asarray(A, float), np.asarray(B, float)
     nv = A.shape[0] // 2
-    K = np.hstack([kp * np.eye(nv), kd * np.eye(nv)])
+    K = np.hstack([np.diag(gain_vector(kp, nv, "kp")), np.diag(gain_vector(kd, nv, "kd"))])
     return A - B @ K
 
 
@@ -185,41 +186,58 @@ def _worst(lins, kp, kd):
 
 
 def _radii(lins, kps, kds) -> np.ndarray:
-    """max |lambda| over the poses for each (kp, kd) pair, batched: shape (G,)."""
+    """max |lambda| over the poses for each (kp, kd) pair, batched: shape (G,); a pair is two
+    scalars or two per-joint vectors (kps, kds of shape (G,) or (G, nv))."""
     A = np.stack([a for a, _ in lins])  # (P, n, n)
     B = np.stack([b for _, b in lins])  # (P, n, m)
     nv = A.shape[1] // 2
     kps, kds = np.asarray(kps, float), np.asarray(kds, float)
-    K = np.concatenate([kps[:, None, None] * np.eye(nv), kds[:, None, None] * np.eye(nv)], axis=2)  # (G, m, n)
+    kps = kps[:, None] * np.ones(nv) if kps.ndim == 1 else kps
+    kds = kds[:, None] * np.ones(nv) if kds.ndim == 1 else kds
+    eye = np.eye(nv)
+    K = np.concatenate([kps[:, :, None] * eye, kds[:, :, None] * eye], axis=2)  # (G, m, n)
     Acl = A[None] - np.einsum("pij,gjk->gpik", B, K)
     return np.abs(np.linalg.eigvals(Acl)).max(axis=(1, 2))
 
 
 def _hint(lins, kp, kd) -> str:
-    kd_grid = np.linspace(0.0, 2 * kd, 201) if kd > 0 else np.linspace(0.0, 50.0, 201)
-    kp_grid = np.geomspace(max(kp, 1e-3) / 100, max(kp, 1e-3) * 10, 201)
-    for name, grid, now, radii in (("kd", kd_grid, kd, lambda g: _radii(lins, np.full_like(g, kp), g)),
-                                   ("kp", kp_grid, kp, lambda g: _radii(lins, g, np.full_like(g, kd)))):
-        ok = radii(grid) < 1.0
+    """What to change, as a bound on one gain with the other held: scalar gains are searched
+    directly, per-joint gains by one common factor (their ratios kept)."""
+    nv = lins[0][0].shape[0] // 2
+    kpv, kdv = gain_vector(kp, nv, "kp"), gain_vector(kd, nv, "kd")
+    scalar = np.ndim(kp) == 0 and np.ndim(kd) == 0
+    kd_unit = kdv if kdv.any() else np.ones(nv)
+    kp_unit = np.maximum(kpv, 1e-3)
+    kd_scale = np.linspace(0.0, 2.0, 201) if kdv.any() else np.linspace(0.0, 50.0, 201)
+    kp_scale = np.geomspace(1e-2, 10.0, 201)
+    now_kd = 1.0 if kdv.any() else 0.0
+    now_kp = float(np.max(kpv / kp_unit))
+    for name, scale, now, unit, radii in (
+            ("kd", kd_scale, now_kd, kd_unit, lambda g: _radii(lins, np.tile(kpv, (g.size, 1)), g[:, None] * kd_unit)),
+            ("kp", kp_scale, now_kp, kp_unit, lambda g: _radii(lins, g[:, None] * kp_unit, np.tile(kdv, (g.size, 1))))):
+        ok = radii(scale) < 1.0
         if ok.any():
-            lo, hi = grid[ok].min(), grid[ok].max()
+            lo, hi = scale[ok].min(), scale[ok].max()
+            def show(f, unit=unit):
+                return f"{f * unit[0]:.3g}" if scalar else "(" + ", ".join(f"{v:.3g}" for v in f * unit) + ")"
+            tail = "" if scalar else " (the same ratios)"
             if now > hi:
-                return f"try {name} <= {hi:.3g}"
+                return f"try {name} <= {show(hi)}{tail}"
             if now < lo:
-                return f"try {name} >= {lo:.3g}"
-            return f"try {name} in [{lo:.3g}, {hi:.3g}]"
+                return f"try {name} >= {show(lo)}{tail}"
+            return f"try {name} in [{show(lo)}, {show(hi)}]{tail}"
     return "no kd in [0, 2 kd] or kp in [kp/100, 10 kp] stabilises it"
 
 
-def check_pd(model: mujoco.MjModel, kp: float, kd: float, poses=None, dt: float = DT) -> PDCheck:
-    """Whether u0 = -[kp I, kd I] e keeps the sampled loop stable at every pose in ``poses``.
+def check_pd(model: mujoco.MjModel, kp, kd, poses=None, dt: float = DT) -> PDCheck:
+    """Whether u0 = -[diag(kp), diag(kd)] e keeps the sampled loop stable at every pose in ``poses``.
 
     Parameters
     ----------
     model : mujoco.MjModel
         A fully actuated model with nq == nv.
-    kp, kd : float
-        The PD gains.
+    kp, kd : float or sequence of float
+        The PD gains, one for every joint or one per joint.
     poses : array_like, shape (P, nq), optional
         The poses to linearise at (default: ``qpos0`` only).
     dt : float
@@ -234,8 +252,18 @@ def check_pd(model: mujoco.MjModel, kp: float, kd: float, poses=None, dt: float 
     lins = [sample_linearization(model, q, dt) for q in poses]
     rho, i, joint = _worst(lins, kp, kd)
     stable = rho < 1.0
-    return PDCheck(stable, rho, joint, tuple(float(v) for v in poses[i]), float(kp), float(kd),
+    return PDCheck(stable, rho, joint, tuple(float(v) for v in poses[i]), _gain(kp), _gain(kd),
                    "" if stable else _hint(lins, kp, kd))
+
+
+def _gain(k):
+    """A gain as checked: a float, or a tuple of floats (one per joint)."""
+    return float(k) if np.ndim(k) == 0 else tuple(float(v) for v in np.ravel(k))
+
+
+def _show(k) -> str:
+    """``100`` or ``(120, 60, 20)``."""
+    return f"{float(k):g}" if np.ndim(k) == 0 else "(" + ", ".join(f"{float(v):g}" for v in np.ravel(k)) + ")"
 
 
 def _joint_name(model: mujoco.MjModel, j: int) -> str:
@@ -243,7 +271,7 @@ def _joint_name(model: mujoco.MjModel, j: int) -> str:
     return f"joint {j + 1}" + (f" ({name})" if name else "")
 
 
-def u0_warning(model_path, kp: float, kd: float, xd=None, x0=None, dt: float = DT, every: int = 100) -> str | None:
+def u0_warning(model_path, kp, kd, xd=None, x0=None, dt: float = DT, every: int = 100) -> str | None:
     """One line when u0 makes the sampled loop unstable somewhere on the reference, else None.
 
     Linearises at the reference's poses (every ``every``-th sample of ``xd``, held at rest) and at
@@ -253,8 +281,8 @@ def u0_warning(model_path, kp: float, kd: float, xd=None, x0=None, dt: float = D
     ----------
     model_path : str or os.PathLike
         The MJCF arm ('' or None: the paper's arm).
-    kp, kd : float
-        u0's gains.
+    kp, kd : float or sequence of float
+        u0's gains, one for every joint or one per joint.
     xd : array_like, shape (K, 2 nq), optional
         The reference states x_d(k) (``ReferenceSchedule.xd_array()``); None: ``qpos0`` only.
     x0 : array_like, shape (2 nq,), optional
@@ -283,5 +311,5 @@ def u0_warning(model_path, kp: float, kd: float, xd=None, x0=None, dt: float = D
     if res.stable:
         return None
     q = ", ".join(f"{v:.3g}" for v in res.q)
-    return (f"warning: u0 (kp={kp:g}, kd={kd:g}) makes the sampled loop unstable at the linearisation of "
+    return (f"warning: u0 (kp={_show(kp)}, kd={_show(kd)}) makes the sampled loop unstable at the linearisation of "
             f"{Path(model_path).name}: |lambda| = {res.rho:.3g} on {_joint_name(model, res.joint)} at q = ({q}) ({res.hint})")

@@ -15,18 +15,20 @@ from __future__ import annotations
 import numpy as np
 from scipy.linalg import solve_discrete_are
 
+from lhl_mujoco.core.checks import gain_vector, pd_gain
 from lhl_mujoco.plants import dynamics as dyn
 
 
 class PDController:
-    """The paper's initial admissible policy u0 = -K e, K = [kp I, kd I] (Section IV).
+    """The paper's initial admissible policy u0 = -K e, K = [diag(kp), diag(kd)] (Section IV).
 
     Parameters
     ----------
     n, m : int
         State and input sizes (n = 2 m for a fully actuated arm).
-    kp, kd : float
-        Position and velocity gains, N m / rad and N m s / rad.
+    kp, kd : float or sequence of float
+        Position and velocity gains, N m / rad and N m s / rad: one for every joint (the
+        paper's kp I, kd I) or one per joint.
     Q, R : array_like, optional
         Weights its cost is scored with (default I and 0.01 I).
     """
@@ -34,7 +36,7 @@ class PDController:
     name = "u0 (PD)"
 
     def __init__(self, n: int = 4, m: int = 2, kp: float = 100.0, kd: float = 20.0, Q=None, R=None):
-        self.K = np.hstack([kp * np.eye(m, n // 2), kd * np.eye(m, n // 2)])
+        self.K = pd_gain(kp, kd, n, m)
         self.Q = np.eye(n) if Q is None else np.asarray(Q, float)
         self.R = 0.01 * np.eye(m) if R is None else np.asarray(R, float)
 
@@ -64,7 +66,7 @@ class ComputedTorque:
     name = "computed torque (true model)"
 
     def __init__(self, kp: float = 100.0, kd: float = 20.0, dt: float = dyn.DT, Q=None, R=None):
-        self.kp, self.kd, self.dt = kp, kd, dt
+        self.kp, self.kd, self.dt = gain_vector(kp, 2, "kp"), gain_vector(kd, 2, "kd"), dt
         self.Q = np.eye(4) if Q is None else np.asarray(Q, float)
         self.R = 0.01 * np.eye(2) if R is None else np.asarray(R, float)
 

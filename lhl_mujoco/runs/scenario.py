@@ -62,8 +62,8 @@ class _Controller(BaseModel):
     overrides: dict[str, Any] = {}
     critic: dict[str, Any] = {}
     actor: dict[str, Any] = {}
-    kp: Number | None = None
-    kd: Number | None = None
+    kp: Number | list[Number] | None = None  # one gain for every joint, or one per joint
+    kd: Number | list[Number] | None = None
     policy: str | None = None
     backend: str | None = None
 
@@ -229,9 +229,12 @@ def load_scenario(path) -> dict:
             overrides[f"{section}.{k}"] = v
     for k, v in ctrl.overrides.items():
         overrides[k] = v
-    for k in ("kp", "kd", "policy"):
-        if getattr(ctrl, k) is not None:
-            overrides[k] = getattr(ctrl, k)
+    for k in ("kp", "kd"):
+        v = getattr(ctrl, k)
+        if v is not None:
+            overrides[k] = _vec(v, f"controller.{k}", n // 2) if isinstance(v, list) else v
+    if ctrl.policy is not None:
+        overrides["policy"] = ctrl.policy
     if doc.gamma is not None:
         overrides["gamma"] = doc.gamma
     if doc.Q is not None:
