@@ -41,7 +41,7 @@ import os
 import platform
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from pathlib import Path
 
 import gymnasium
@@ -57,7 +57,6 @@ try:  # the [rl] extra
     import stable_baselines3
     import torch
     from stable_baselines3 import SAC
-    from stable_baselines3.common.callbacks import BaseCallback
 except ImportError:  # pragma: no cover - exercised where the extra is missing
     SAC = None
 
@@ -68,7 +67,7 @@ R = (1e-4, 1e-4)
 KP, KD = 100.0, 20.0  # u0
 BOUNDS = {"residual": 50.0, "torque": 150.0}  # N m per joint for a = +-1
 TASK_STEPS = (3000, 3000, 4000)
-SHORT_STEPS = (40, 30, 30)
+SHORT_STEPS = (20, 15, 15)  # 50-step episodes: --short trains two chunks of one episode each
 LHL_STEPS = 10_000  # one life of the lifelong study
 TAIL = 1000  # the noise-free tail window of metrics.json
 
@@ -253,26 +252,40 @@ def _versions() -> dict:
             "gymnasium": gymnasium.__version__, "mujoco": mujoco.__version__, "numpy": np.__version__}
 
 
-def train(policy: str, seed: int, total_steps: int, eval_every: int, out: str, net=(64, 64), task_steps=TASK_STEPS,
-          learning_starts: int = 100, stop_at: float | None = None) -> dict:
-    """Train SAC for ``total_steps`` env steps, evaluating (and writing ``out/<policy>-seed<seed>.json``) every ``eval_every``.
+def _new_record(policy, seed, net, task_steps, learning_starts, buffer_size) -> dict:
+    return {"policy": policy, "seed": seed, "bound_Nm": BOUNDS[policy], "task_steps": list(task_steps), "net": list(net), "gamma": 0.99,
+            "learning_starts": learning_starts, "buffer_size": buffer_size, "reward": "-(stage cost), unscaled", "Q": list(Q), "R": list(R),
+            "x0": list(PAPER_X0), "versions": _versions(), "machine": f"{platform.node()} ({os.cpu_count()} CPUs)", "command": " ".join(sys.argv),
+            "steps_done": 0, "train_wall_s": 0.0, "train_cpu_s": 0.0, "chunks": [], "evals": [], "lives": [], "model_file": None}
+
+
+def train_chunk(policy: str, seed: int, start: int, chunk: int, out, net=(64, 64), task_steps=TASK_STEPS, learning_starts: int = 100,
+                buffer_size: int = 1_000_000) -> dict:
+    """Train one seed's SAC from ``start`` to ``start + chunk`` env steps, then evaluate and save it.
+
+    The model, its replay buffer (with its optimisers) and ``out/<policy>-seed<seed>.json`` are
+    written at the end of every chunk (the json last, naming the model file it goes with), so
+    a stopped run resumes from its last chunk.  With ``chunk`` a multiple of the episode
+    length, chunk boundaries fall on episode boundaries and the training episodes are whole.
+    After a reload the random generators are reseeded with ``(seed, start)``: a run is
+    reproducible for a given chunk size, not equal to one uninterrupted ``learn``.
 
     Parameters
     ----------
     policy : {'residual', 'torque'}
     seed : int
         SAC's seed (network initialisation, exploration, replay sampling).
-    total_steps, eval_every : int
-        Environment steps to train for; the evaluation period (also evaluated at 0 and at the end).
+    start, chunk : int
+        Env steps already trained (0: a new model, evaluated once untrained); steps to add.
     out : path
-        Directory of the per-run json.
+        Directory of the per-run files.
     net : sequence of int
         Hidden layers of the actor and of each critic.
     task_steps : sequence of 3 int
     learning_starts : int
         Uniform-random actions before SAC starts learning (stable-baselines3's default, 100).
-    stop_at : float, optional
-        A wall-clock time (``time.time()``) after which the run stops at its next evaluation.
+    buffer_size : int
+        Replay capacity (stable-baselines3's default, 1e6: larger than every run here).
 
     Returns
     -------
@@ -284,36 +297,95 @@ def train(policy: str, seed: int, total_steps: int, eval_every: int, out: str, n
     out.mkdir(parents=True, exist_ok=True)
     path = out / f"{policy}-seed{seed}.json"
     env = make_arm(policy, task_steps)
-    model = SAC("MlpPolicy", env, gamma=0.99, seed=seed, learning_starts=learning_starts, policy_kwargs={"net_arch": list(net)}, verbose=0)
-    rec = {"policy": policy, "seed": seed, "bound_Nm": BOUNDS[policy], "target_steps": total_steps, "eval_every": eval_every,
-           "task_steps": list(task_steps), "net": list(net), "gamma": 0.99, "learning_starts": learning_starts, "reward": "-(stage cost), unscaled",
-           "Q": list(Q), "R": list(R), "x0": list(PAPER_X0), "versions": _versions(), "machine": f"{platform.node()} ({os.cpu_count()} CPUs)",
-           "command": " ".join(sys.argv), "steps_done": 0, "finished": False, "evals": [], "lives": []}
-    t0 = time.perf_counter()
-
-    def checkpoint(steps):
-        ev = evaluate(numpy_actor(model), policy, task_steps)
-        rec.update(steps_done=int(steps), train_wall_s=time.perf_counter() - t0, lives=env.lives)
-        rec["evals"].append({"steps": int(steps), "wall_s": rec["train_wall_s"], **ev})
-        _atomic_json(path, rec)
-
-    class Every(BaseCallback):
-        def _on_step(self):
-            if self.num_timesteps % eval_every == 0:
-                checkpoint(self.num_timesteps)
-                if stop_at is not None and time.time() >= stop_at:
-                    rec["stopped"] = f"the wall-clock limit, at {self.num_timesteps} steps"
-                    return False
-            return True
-
-    checkpoint(0)
-    model.learn(total_timesteps=total_steps, callback=Every())
-    if rec["evals"][-1]["steps"] != model.num_timesteps:
-        checkpoint(model.num_timesteps)
-    rec["finished"] = model.num_timesteps >= total_steps
+    t0, c0 = time.perf_counter(), time.process_time()
+    if start == 0:
+        rec = _new_record(policy, seed, net, task_steps, learning_starts, buffer_size)
+        model = SAC("MlpPolicy", env, gamma=0.99, seed=seed, learning_starts=learning_starts, buffer_size=buffer_size,
+                    policy_kwargs={"net_arch": list(net)}, verbose=0)
+        rec["evals"].append({"steps": 0, "wall_s": 0.0, **evaluate(numpy_actor(model), policy, task_steps)})
+    else:
+        rec = json.loads(path.read_text())
+        if rec["steps_done"] != start:
+            raise ValueError(f"{path} holds {rec['steps_done']} steps, not {start}")
+        model = SAC.load(out / rec["model_file"], env=env, device="cpu")
+        model.load_replay_buffer(out / rec["model_file"].replace(".zip", "-buffer.pkl"))
+        model.set_random_seed(seed * 1_000_003 + start)
+    model.learn(total_timesteps=chunk, reset_num_timesteps=start == 0)
+    steps = int(model.num_timesteps)
+    stem = f"{policy}-seed{seed}-{steps}"
+    model.save(out / f"{stem}.zip")
+    model.save_replay_buffer(out / f"{stem}-buffer.pkl")
+    ev = evaluate(numpy_actor(model), policy, task_steps)
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    old = rec["model_file"]
+    rec["train_wall_s"] += wall
+    rec["train_cpu_s"] += cpu
+    rec["chunks"].append({"start": start, "stop": steps, "wall_s": wall, "cpu_s": cpu, "at": time.strftime("%H:%M:%S", time.gmtime())})
+    rec["evals"].append({"steps": steps, "wall_s": rec["train_wall_s"], **ev})
+    rec["lives"].extend(env.lives)
+    rec.update(steps_done=steps, model_file=f"{stem}.zip")
     _atomic_json(path, rec)
+    if old:
+        for f in (out / old, out / old.replace(".zip", "-buffer.pkl")):
+            f.unlink(missing_ok=True)
     env.close()
     return rec
+
+
+def train(policy: str, seeds, total_steps: int, chunk: int, out, workers: int = 2, stop_at: float | None = None, **kwargs) -> dict:
+    """Train every seed to ``total_steps`` in chunks, round robin over ``workers`` processes, resuming what ``out`` holds.
+
+    The seed with the fewest steps goes next, so the seeds advance together and a run stopped
+    at any time leaves them within one chunk of each other.
+
+    Parameters
+    ----------
+    policy : {'residual', 'torque'}
+    seeds : sequence of int
+    total_steps, chunk : int
+        Env steps per seed; steps per chunk (one evaluation at the end of each).
+    out : path
+    workers : int
+        Chunks trained at once, each in its own process with one torch thread.
+    stop_at : float, optional
+        A wall-clock time (``time.time()``): no chunk is started that its seed's last chunk
+        says would end after it.
+    **kwargs
+        :func:`train_chunk`'s net, task_steps, learning_starts, buffer_size.
+
+    Returns
+    -------
+    dict
+        Steps done per seed.
+    """
+    out = Path(out)
+    done, last = {}, {}
+    for s in seeds:
+        p = out / f"{policy}-seed{s}.json"
+        rec = json.loads(p.read_text()) if p.is_file() else None
+        done[s] = rec["steps_done"] if rec and rec.get("model_file") else 0
+        last[s] = rec["chunks"][-1]["wall_s"] if rec and rec.get("chunks") else 0.0
+    inflight = {}
+    with ProcessPoolExecutor(max(1, min(workers, len(seeds)))) as pool:
+        while True:
+            while len(inflight) < workers:
+                busy = set(inflight.values())
+                ready = [s for s in seeds if s not in busy and done[s] < total_steps
+                         and (stop_at is None or time.time() + last[s] <= stop_at)]
+                if not ready:
+                    break
+                s = min(ready, key=lambda k: (done[k], seeds.index(k)))
+                inflight[pool.submit(train_chunk, policy, s, done[s], min(chunk, total_steps - done[s]), str(out), **kwargs)] = s
+            if not inflight:
+                break
+            finished, _ = wait(inflight, return_when=FIRST_COMPLETED)
+            for f in finished:
+                s = inflight.pop(f)
+                rec = f.result()
+                done[s], last[s] = rec["steps_done"], rec["chunks"][-1]["wall_s"]
+                print(f"{policy} seed {s}: {done[s]} steps, chunk {last[s]:.0f} s wall; task RMS "
+                      + " / ".join(f"{t['rms_error']:.3f}" for t in rec["evals"][-1]["tasks"]), flush=True)
+    return done
 
 
 def _first_match(evals, task, target):
@@ -338,7 +410,7 @@ def summarise(out) -> dict:
         The content of ``results.json``.
     """
     out = Path(out)
-    runs = [json.loads(p.read_text()) for p in sorted(out.glob("*-seed*.json"))]
+    runs = [json.loads(p.read_text()) for p in sorted(out.glob("*-seed*.json")) if p.stem.split("-seed")[-1].isdigit()]
     ctx = lhl_rows()
     targets = {k: [t["mean"] for t in ctx[k]["tasks"]] for k in ("u0", "stable") if k in ctx}
     res = {"context": ctx, "targets": targets, "policies": {}}
@@ -367,7 +439,7 @@ def summarise(out) -> dict:
         for r in rs:
             for i, life in enumerate(r["lives"]):
                 online.append({"seed": r["seed"], "episode": i + 1, "diverged": life["diverged"], "rms_error": [t["rms_error"] for t in life["tasks"]]})
-        res["policies"][policy] = {"seeds": [r["seed"] for r in rs], "steps_done": [r["steps_done"] for r in rs], "finished": [r["finished"] for r in rs],
+        res["policies"][policy] = {"seeds": [r["seed"] for r in rs], "steps_done": [r["steps_done"] for r in rs], "train_cpu_s": [r.get("train_cpu_s") for r in rs],
                                    "train_wall_s": [r.get("train_wall_s") for r in rs], "net": rs[0]["net"], "bound_Nm": rs[0]["bound_Nm"],
                                    "curve": curve, "match": match, "online": online, "machine": rs[0]["machine"], "versions": rs[0]["versions"]}
         for c in curve:
@@ -406,21 +478,17 @@ def summarise(out) -> dict:
     return res
 
 
-def _run(args):
-    return train(*args)
-
-
 def main() -> int:
     ap = parser(__doc__)
     ap.add_argument("--policy", choices=sorted(BOUNDS), default="residual")
     ap.add_argument("--seeds", default="0,1,2", help="comma-separated SAC seeds")
     ap.add_argument("--steps", type=int, default=100_000, help="env steps per seed")
-    ap.add_argument("--eval-every", type=int, default=10_000)
+    ap.add_argument("--eval-every", type=int, default=10_000, help="env steps per chunk: an evaluation and a checkpoint after each")
     ap.add_argument("--net", default="64,64", help="hidden layers of the actor and of each critic")
     ap.add_argument("--workers", type=int, default=2, help="seeds trained at once (one torch thread each)")
     ap.add_argument("--out", default="runs/sac")
     ap.add_argument("--summarise", metavar="DIR", help="only gather the runs in DIR into the table")
-    ap.add_argument("--stop-at", metavar="HH:MM", help="UTC time of day after which each run stops at its next evaluation")
+    ap.add_argument("--stop-at", metavar="HH:MM", help="UTC time of day: start no chunk expected to end after it")
     args = ap.parse_args()
     if SAC is None:
         print('sac_context: the [rl] extra is not installed (pip install -e ".[rl]"); nothing to do')
@@ -432,20 +500,15 @@ def main() -> int:
     net = tuple(int(h) for h in args.net.split(","))
     steps, every, task_steps, starts = args.steps, args.eval_every, TASK_STEPS, 100
     if args.short:
-        steps, every, task_steps, starts, seeds = 100, 50, SHORT_STEPS, 50, seeds[:1]
+        steps, every, task_steps, starts, seeds = 100, 50, SHORT_STEPS, 25, seeds[:1]
     stop_at = None
     if args.stop_at:
         hh, mm = (int(v) for v in args.stop_at.split(":"))
         now = time.gmtime()
         stop_at = time.time() + ((hh * 60 + mm) - (now.tm_hour * 60 + now.tm_min)) * 60 - now.tm_sec
-    jobs = [(args.policy, s, steps, every, args.out, net, task_steps, starts, stop_at) for s in seeds]
     t0 = time.perf_counter()
-    if args.workers > 1 and len(jobs) > 1:
-        with ProcessPoolExecutor(min(args.workers, len(jobs))) as pool:
-            list(pool.map(_run, jobs))
-    else:
-        for j in jobs:
-            _run(j)
+    train(args.policy, seeds, steps, every, args.out, args.workers, stop_at, net=net, task_steps=task_steps, learning_starts=starts,
+          buffer_size=min(1_000_000, max(steps, 300_000)))  # no transition is evicted within 300k steps, as with the default 1e6
     summarise(args.out)
     print(f"SAC ({args.policy}) trained {steps} env steps on {len(seeds)} seed(s) in {time.perf_counter() - t0:.1f} s; results in {args.out}")
     return 0

@@ -38,22 +38,33 @@ def test_wrapper_spaces_and_control():
     env.close()
 
 
+def test_numpy_actor_is_the_deterministic_policy():
+    from stable_baselines3 import SAC
+
+    model = SAC("MlpPolicy", sac_context.make_arm("residual", sac_context.SHORT_STEPS), policy_kwargs={"net_arch": [16, 16]}, seed=0)
+    act = sac_context.numpy_actor(model)
+    for obs in np.random.default_rng(0).normal(size=(5, 8)).astype(np.float32):
+        assert act(obs) == pytest.approx(model.predict(obs, deterministic=True)[0], abs=1e-5)
+
+
 def test_short_run_writes_the_results(tmp_path):
     env = {**os.environ, "PYTHONPATH": str(ROOT / "examples")}
     res = subprocess.run([sys.executable, str(ROOT / "examples" / "sac_context.py"), "--short", "--out", str(tmp_path)],
                          cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
     assert res.returncode == 0, res.stderr[-3000:]
     run = json.loads((tmp_path / "residual-seed0.json").read_text())
-    assert run["finished"] and run["steps_done"] == 100
+    assert run["steps_done"] == 100
     assert [e["steps"] for e in run["evals"]] == [0, 50, 100]
+    assert [(c["start"], c["stop"]) for c in run["chunks"]] == [(0, 50), (50, 100)]  # the second one reloads the first
+    assert (tmp_path / run["model_file"]).is_file() and not (tmp_path / "residual-seed0-50.zip").exists()
     for ev in run["evals"]:
         assert len(ev["tasks"]) == 3 and math.isfinite(ev["total_cost"])
         assert all(math.isfinite(t["rms_error"]) and t["rms_error"] > 0 for t in ev["tasks"])
-    assert run["lives"], "the training episodes' online RMS is recorded"
+    assert len(run["lives"]) == 2, "each 50-step training episode's online RMS is recorded"
     assert all(math.isfinite(t["rms_error"]) for life in run["lives"] for t in life["tasks"])
     out = json.loads((tmp_path / "results.json").read_text())
     pol = out["policies"]["residual"]
-    assert set(pol) >= {"seeds", "steps_done", "curve", "match", "online", "train_wall_s", "net", "bound_Nm"}
+    assert set(pol) >= {"seeds", "steps_done", "curve", "match", "online", "train_wall_s", "train_cpu_s", "net", "bound_Nm"}
     assert set(out["targets"]) == {"u0", "stable"}
     assert len(pol["match"]["stable"]) == 3
     assert (tmp_path / "results.csv").read_text().startswith("policy,steps,")
