@@ -1,4 +1,4 @@
-"""A study's run directory: metrics.json, report.md, figures (PNG), the task-switch video.
+"""A study's run directory: metrics.json, report.md (and report.html), figures (PNG), the task-switch video.
 
 Everything here reads the records; nothing reaches back into a controller.
 """
@@ -22,6 +22,7 @@ from lhl_mujoco.analysis.metrics import (
     summarize,
 )
 from lhl_mujoco.analysis.rendering import render_side_by_side, render_switch_clip
+from lhl_mujoco.analysis.report_html import write_report_html
 from lhl_mujoco.core.config import ControllerConfig
 from lhl_mujoco.core.presets import get_preset
 from lhl_mujoco.errors import RenderError
@@ -371,7 +372,9 @@ def write_run(result: StudyResult, out, video: bool = True, command: str = "", v
         if DEVIATIONS_PATH.is_file():
             rd.write_text("deviations.md", DEVIATIONS_PATH.read_text())
         figs = [str(f) for f in figs]
-        rd.write_text("report.md", build_report(result, metrics, figs, None, out))
+        md = build_report(result, metrics, figs, None, out)
+        rd.write_text("report.md", md)
+        write_report_html(rd, md)  # the same report as one self-contained page (figures embedded)
         if video:
             rd.mark_incomplete("the video is being rendered; report.md and metrics.json are complete")
             try:
@@ -385,7 +388,9 @@ def write_run(result: StudyResult, out, video: bool = True, command: str = "", v
                 if isinstance(exc, KeyboardInterrupt) or why.startswith("interrupted"):
                     raise KeyboardInterrupt from exc
                 raise RenderError(f"the task-switch video failed ({exc}); everything else is in {out}; rerun with --no-video") from exc
-            rd.write_text("report.md", build_report(result, metrics, figs, vid, out))
+            md = build_report(result, metrics, figs, vid, out)
+            rd.write_text("report.md", md)
+            write_report_html(rd, md)
         rd.finish(command=command, versions=versions(), complete=not incomplete, reason=incomplete)
     return metrics
 
