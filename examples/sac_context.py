@@ -198,17 +198,21 @@ def lhl_rows(path=LIFELONG_METRICS) -> dict:
     -------
     dict
         ``{label: {"tasks": [{"mean", "sd", "n"}, ...], "total_cost": {...}}}`` for ``stable``,
-        ``stable-hybrid-only``, ``stable-no-lhl`` and ``u0``; empty if the file is missing.
+        ``stable-hybrid-only``, ``stable-no-lhl``, ``u0`` and the LQ tracker, with ``tails`` (the
+        RMS over each task's last 1000 steps, noise-free for LHL) beside ``tasks``; empty if the
+        file is missing.
     """
     path = Path(path)
     if not path.is_file():
         return {}
     pc = json.loads(path.read_text())["summary"]["stable"]["per_controller"]
     out = {}
-    for label, key in (("stable", "stable"), ("stable-hybrid-only", "stable-hybrid-only"), ("stable-no-lhl", "stable-no-lhl"), ("u0", "u0 [stable]")):
+    labels = (("stable", "stable"), ("stable-hybrid-only", "stable-hybrid-only"), ("stable-no-lhl", "stable-no-lhl"), ("u0", "u0 [stable]"),
+              ("lq (model-based)", "lq [stable]"))
+    for label, key in labels:
         if key in pc:
-            rows = [{k: t["rms_error"][k] for k in ("mean", "sd", "n")} for t in pc[key]["tasks"]]
-            out[label] = {"tasks": rows}
+            out[label] = {"tasks": [{k: t["rms_error"][k] for k in ("mean", "sd", "n")} for t in pc[key]["tasks"]],
+                          "tails": [{k: t["final_rms_error"][k] for k in ("mean", "sd", "n")} for t in pc[key]["tasks"]]}
     return out
 
 
@@ -388,10 +392,10 @@ def train(policy: str, seeds, total_steps: int, chunk: int, out, workers: int = 
     return done
 
 
-def _first_match(evals, task, target):
-    """The first evaluated step count whose task RMS is <= target, else None."""
+def _first_match(evals, task, target, key="rms_error"):
+    """The first evaluated step count whose task ``key`` is <= target, else None."""
     for ev in evals:
-        v = ev["tasks"][task]["rms_error"]
+        v = ev["tasks"][task][key]
         if v is not None and v <= target:
             return ev["steps"]
     return None
@@ -413,6 +417,8 @@ def summarise(out) -> dict:
     runs = [json.loads(p.read_text()) for p in sorted(out.glob("*-seed*.json")) if p.stem.split("-seed")[-1].isdigit()]
     ctx = lhl_rows()
     targets = {k: [t["mean"] for t in ctx[k]["tasks"]] for k in ("u0", "stable") if k in ctx}
+    if "stable" in ctx:
+        targets["stable tail"] = [t["mean"] for t in ctx["stable"]["tails"]]
     res = {"context": ctx, "targets": targets, "policies": {}}
     rows, lines = [], []
     for policy in sorted({r["policy"] for r in runs}):
@@ -424,16 +430,19 @@ def summarise(out) -> dict:
             tasks = []
             for t in range(len(per[0]["tasks"])):
                 v = np.array([p["tasks"][t]["rms_error"] if p["tasks"][t]["rms_error"] is not None else np.nan for p in per])
-                tasks.append({"mean": float(np.mean(v)), "sd": float(np.std(v, ddof=1)) if len(v) > 1 else 0.0, "values": v.tolist()})
+                w = np.array([p["tasks"][t]["final_rms_error"] if p["tasks"][t]["final_rms_error"] is not None else np.nan for p in per])
+                tasks.append({"mean": float(np.mean(v)), "sd": float(np.std(v, ddof=1)) if len(v) > 1 else 0.0, "values": v.tolist(),
+                              "tail_mean": float(np.mean(w)), "tail_values": w.tolist()})
             curve.append({"steps": s, "n": len(rs), "tasks": tasks, "total_cost": float(np.mean([p["total_cost"] for p in per])),
                           "n_diverged": sum(p["diverged"] for p in per)})
         match = {}
         for name, tgt in targets.items():
             match[name] = []
+            key = "final_rms_error" if name.endswith("tail") else "rms_error"
+            mean_curve = [{"steps": c["steps"], "tasks": [{"rms_error": x["mean"], "final_rms_error": x["tail_mean"]} for x in c["tasks"]]} for c in curve]
             for t, level in enumerate(tgt):
-                per_seed = [_first_match(r["evals"], t, level) for r in rs]
-                mean_curve = [{"steps": c["steps"], "tasks": [{"rms_error": x["mean"]} for x in c["tasks"]]} for c in curve]
-                match[name].append({"task": t, "level": level, "seed_mean": _first_match(mean_curve, t, level), "per_seed": per_seed,
+                per_seed = [_first_match(r["evals"], t, level, key) for r in rs]
+                match[name].append({"task": t, "level": level, "key": key, "seed_mean": _first_match(mean_curve, t, level, key), "per_seed": per_seed,
                                     "max_steps": max(r["steps_done"] for r in rs)})
         online = []
         for r in rs:
@@ -447,12 +456,13 @@ def summarise(out) -> dict:
                          **{f"rms_task{t + 1}_mean": x["mean"] for t, x in enumerate(c["tasks"])},
                          **{f"rms_task{t + 1}_sd": x["sd"] for t, x in enumerate(c["tasks"])}})
         lines.append(f"\n### SAC, {policy} (seeds {', '.join(str(r['seed']) for r in rs)}), deterministic policy, noise-free episode\n")
-        lines.append("| env steps | × LHL's 10k | RMS ‖e‖ task 1 / 2 / 3 (mean ± sd) | total cost | diverged |")
-        lines.append("|---|---|---|---|---|")
+        lines.append("| env steps | × LHL's 10k | RMS ‖e‖ task 1 / 2 / 3 (mean ± sd) | tail (last 1000 steps) 1 / 2 / 3 | total cost | diverged |")
+        lines.append("|---|---|---|---|---|---|")
         for c in curve:
             cells = " / ".join(f"{x['mean']:.3f} ± {x['sd']:.3f}" for x in c["tasks"])
-            lines.append(f"| {c['steps']} | {c['steps'] / LHL_STEPS:g} | {cells} | {c['total_cost']:.0f} | {c['n_diverged']}/{c['n']} |")
-        lines.append("\n| steps to reach | task 1 | task 2 | task 3 |")
+            tails = " / ".join(f"{x['tail_mean']:.3f}" for x in c["tasks"])
+            lines.append(f"| {c['steps']} | {c['steps'] / LHL_STEPS:g} | {cells} | {tails} | {c['total_cost']:.0f} | {c['n_diverged']}/{c['n']} |")
+        lines.append("\n| env steps to reach the level (first evaluation at or below it: seed mean; per seed) | task 1 | task 2 | task 3 |")
         lines.append("|---|---|---|---|")
         for name, ms in match.items():
             def fmt(m):
@@ -460,12 +470,25 @@ def summarise(out) -> dict:
                 head = f"not within {m['max_steps']}" if m["seed_mean"] is None else f"{m['seed_mean']}"
                 return f"{head} (per seed: {seeds})"
             lines.append(f"| {name} ({' / '.join(format(m['level'], '.3f') for m in ms)}) | " + " | ".join(fmt(m) for m in ms) + " |")
+        n_eps = min(len(r["lives"]) for r in rs)
+        if n_eps:
+            ep_len = sum(rs[0]["task_steps"])
+            lines.append(f"\nOnline: the training episodes themselves (stochastic policy while learning; episodes 1-{n_eps}, every seed has them)\n")
+            lines.append("| training episode | env steps | online RMS ‖e‖ task 1 / 2 / 3 (mean ± sd) | diverged |")
+            lines.append("|---|---|---|---|")
+            for i in range(n_eps):
+                per = [r["lives"][i] for r in rs]
+                v = np.array([[t["rms_error"] for t in life["tasks"]] for life in per if len(life["tasks"]) == len(per[0]["tasks"])])
+                sd = v.std(0, ddof=1) if len(v) > 1 else np.zeros(v.shape[1])
+                cells = " / ".join(f"{a:.3f} ± {b:.3f}" for a, b in zip(v.mean(0), sd))
+                lines.append(f"| {i + 1} | {i * ep_len}-{(i + 1) * ep_len} | {cells} | {sum(life['diverged'] for life in per)}/{len(per)} |")
     if ctx:
         lines.append("\n### Context: `docs/results/lifelong/metrics.json` (online, one 10 000-step life with probing noise, 10 seeds)\n")
-        lines.append("| controller | RMS ‖e‖ task 1 / 2 / 3 (mean ± sd) |")
-        lines.append("|---|---|")
+        lines.append("| controller | RMS ‖e‖ task 1 / 2 / 3 (mean ± sd) | tail (last 1000 steps) 1 / 2 / 3 |")
+        lines.append("|---|---|---|")
         for k, v in ctx.items():
-            lines.append(f"| {k} | " + " / ".join(f"{t['mean']:.3f} ± {t['sd']:.3f}" for t in v["tasks"]) + " |")
+            lines.append(f"| {k} | " + " / ".join(f"{t['mean']:.3f} ± {t['sd']:.3f}" for t in v["tasks"]) + " | "
+                         + " / ".join(f"{t['mean']:.3f}" for t in v["tails"]) + " |")
     table = "\n".join(lines).strip() + "\n"
     _atomic_json(out / "results.json", res)
     (out / "table.md").write_text(table)

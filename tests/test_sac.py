@@ -65,7 +65,7 @@ def test_short_run_writes_the_results(tmp_path):
     out = json.loads((tmp_path / "results.json").read_text())
     pol = out["policies"]["residual"]
     assert set(pol) >= {"seeds", "steps_done", "curve", "match", "online", "train_wall_s", "train_cpu_s", "net", "bound_Nm"}
-    assert set(out["targets"]) == {"u0", "stable"}
+    assert set(out["targets"]) == {"u0", "stable", "stable tail"}
     assert len(pol["match"]["stable"]) == 3
     assert (tmp_path / "results.csv").read_text().startswith("policy,steps,")
     assert "steps to reach" in (tmp_path / "table.md").read_text()
