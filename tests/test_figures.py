@@ -316,3 +316,97 @@ def test_same_label_and_seed_twice_is_drawn(figs, tmp_path):
     a, b = synth("lhl", 0), synth("lhl", 0, diverged_at=20)
     F.plot_errors([a, b], tmp_path / "e.png")
     assert any("1 of 2 diverged at step 20" in t for t in legend_texts(figs[-1]))
+
+
+# ---------------------------------------------------------------------------- the probe figures
+from lhl_mujoco.runs.record import Probes  # noqa: E402
+
+
+def probed(label="lhl", seed=0, steps=(100, 100, 150), diverged_at=None, context=False):
+    """A synthetic record with probes: task 1's error rises while task 2 is learned."""
+    r = synth(label, seed, steps, diverged_at=diverged_at)
+    K = sum(steps)
+    ck = np.arange(0, K + 1, 25)
+    rng = np.random.default_rng(seed)
+    rms = np.stack([0.3 - 0.1 * np.tanh(ck / 100) + 0.1 * (ck > 100) * (ck < 200),
+                    0.2 - 0.05 * np.tanh(np.maximum(ck - 100, 0) / 50)], axis=1) + 0.01 * rng.random((ck.size, 2))
+    if context:
+        rms[:] = [0.36, 0.18]
+        r.meta["controller"] = "u0"
+    if diverged_at is not None:
+        keep = ck <= diverged_at
+        ck, rms = ck[keep], rms[keep]
+        rms[-1, 0] = np.nan  # that probe diverged too
+    s = np.linspace(-0.25, 1.25, 13)
+    pts = np.array([[0.3, -0.3], [1.6, 1.2]])
+    q = pts[0] + s[:, None] * (pts[1] - pts[0])
+    G = gravity_torque(q)
+    ends = np.array([100, 200, K])
+    ends = ends[ends <= (diverged_at if diverged_at is not None else K)]
+    ff = np.stack([G * (0.5 + 0.2 * i) + 0.5 * rng.standard_normal(G.shape) for i in range(ends.size)])
+    r.probes = Probes(steps=ck, tasks=[0, 1], names=["task 1 (A)", "task 2 (B)"], same_as=[0, 1, 0], window=[30, 60],
+                      rms=rms, ff_steps=ends, ff_s=s, ff_q=q, ff_points=pts, ff=ff, gravity=G)
+    r.meta["task_names"] = ["task 1 (A)", "task 2 (B)", "task 3 (A again)"]
+    return r.validate()
+
+
+@pytest.fixture(scope="module")
+def probe_records():
+    return ([probed("lhl", s) for s in range(3)] + [probed("no-lhl", s) for s in range(2)]
+            + [probed("no-lhl", 2, diverged_at=180), probed("u0 [lhl]", 0, context=True)])
+
+
+@pytest.mark.parametrize("fn", [F.plot_forgetting, F.plot_workspace_feedforward])
+@pytest.mark.parametrize("band", ["sd", "iqr"])
+def test_probe_figures_write_png_and_svg(fn, band, probe_records, tmp_path):
+    out = fn(probe_records, tmp_path / f"{fn.__name__}.png", band=band)
+    check_png(out)
+    assert out.with_suffix(".svg").is_file()
+    check_png(fn(probe_records[0], tmp_path / "one.png"))  # a lone record: no band
+
+
+def test_forgetting_figure_reads_as_described(probe_records, figs, tmp_path):
+    F.plot_forgetting(probe_records, tmp_path / "f.png")
+    fig = figs[-1]
+    texts = legend_texts(fig)
+    assert "lhl (n = 3 seeds)" in texts
+    assert any(t.startswith("no-lhl (n = 3 seeds)") and "1 probes diverged" in t for t in texts)
+    assert "u0 [lhl] (n = 1 seed)" in texts
+    assert any("band" in t and "sd" in t for t in texts)
+    axes = [a for a in fig.axes if a.get_title()]
+    assert len(axes) == 2  # one panel per distinct task
+    assert "task 1 (A) = task 3" in axes[0].get_title() and "task 2 (B)" in axes[1].get_title()
+    assert len(gid_artists(fig, "band:")) == 4  # lhl and no-lhl in each panel; the context has none
+    assert len(gid_artists(fig, "trained-on-this-task")) == 3  # tasks 1 and 3 on top, task 2 below
+    legend_off_the_data(fig)
+
+
+def test_workspace_feedforward_figure_reads_as_described(probe_records, figs, tmp_path):
+    F.plot_workspace_feedforward(probe_records, tmp_path / "w.png")
+    fig = figs[-1]
+    texts = legend_texts(fig)
+    assert [t for t in texts if t.startswith("end of")] == ["end of task 1 (A) (step 100)", "end of task 2 (B) (step 200)",
+                                                            "end of task 3 (A again) (step 350)"]
+    assert any("gravity" in t for t in texts)
+    titles = [a.get_title() for a in fig.axes]
+    assert titles == ["lhl (n = 3 seeds): joint 1", "lhl (n = 3 seeds): joint 2",
+                      "no-lhl (n = 3 seeds): joint 1", "no-lhl (n = 3 seeds): joint 2"]  # u0 is left out
+    assert len(gid_artists(fig, "gravity")) == 4
+    legend_off_the_data(fig)
+
+
+def legend_off_the_data(fig):
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    assert fig.legends and not any(ax.get_legend() for ax in fig.axes)
+    for ax in fig.axes:
+        assert not fig.legends[0].get_window_extent(renderer).overlaps(ax.get_window_extent(renderer))
+
+
+def test_probe_figures_need_probes(tmp_path):
+    with pytest.raises(ValueError, match="probes"):
+        F.plot_forgetting([synth("a", 0)], tmp_path / "x.png")
+    with pytest.raises(ValueError, match="probes"):
+        F.plot_workspace_feedforward([probed("u0 [x]", 0, context=True)], tmp_path / "x.png")
+    with pytest.raises(ValueError, match="band"):
+        F.plot_forgetting([probed()], tmp_path / "x.png", band="minmax")

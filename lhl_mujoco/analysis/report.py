@@ -202,6 +202,15 @@ def seed_warning(n_seeds: int) -> str | None:
             f"spread between seeds, and one seed can point either way. Run with --seeds 5 or more before reading a comparison.")
 
 
+def _probe_labels(info: dict, groups: dict) -> list:
+    """The rows of the probe figures: the method, its hybrid-only variant (the fair test of
+    consolidation), the no-LHL baseline, and the context rows; only those with probes."""
+    method = info["method"]
+    want = [method, f"{method}-hybrid-only", info["baseline"]]
+    want += [lab for lab in info["labels"] if groups.get(lab) and groups[lab][0].meta.get("controller") in CONTEXT]
+    return [lab for lab in dict.fromkeys(want) if any(r.probes is not None for r in groups.get(lab, []))]
+
+
 def build_report(result: StudyResult, metrics: dict, figs: list, video: str | None, out=None) -> str:
     opts = result.options
     seeds = metrics["seeds"]
@@ -262,7 +271,11 @@ def build_report(result: StudyResult, metrics: dict, figs: list, video: str | No
             L.append(f"| {r['label']} | {r['seed']} | {r['diverged_at']} | {r.get('divergence_reason') or ''} |")
         L.append("")
     if figs:
-        L += ["## Figures", ""] + [f"![{Path(f).stem}]({Path(f).name})" for f in figs] + [""]
+        L += ["## Figures", ""]
+        for f in figs:
+            cap = next((c for k, c in figures.CAPTIONS.items() if Path(f).stem.endswith(k)), None)
+            L += [f"![{Path(f).stem}]({Path(f).name})"] + ([f"*{cap}*", ""] if cap else [])
+        L.append("")
     if video:
         L += ["## Video", "", f"[{Path(video).name}]({Path(video).name}): the MuJoCo arm with a translucent ghost of the "
               "reference pose, method and baseline side by side, a few seconds around each task switch.", ""]
@@ -364,6 +377,13 @@ def write_run(result: StudyResult, out, video: bool = True, command: str = "", v
                 if any(r.has_trace("feedforward") for r in learners):
                     jobs.append((figures.plot_feedforward, (learners, rd.file(f"{stem}_ablation_feedforward.png")), {**sub, "gravity": gravity}))
             allrecs = [r for recs in groups.values() for r in recs]
+            probe_labels = _probe_labels(info, groups)
+            if probe_labels:  # the continual-learning probes (RunSpec.probe_every), every seed
+                probed = [r for lab in probe_labels for r in groups[lab]]
+                sub = {"subtitle": f"family {fam}"}
+                jobs.append((figures.plot_forgetting, (probed, rd.file(f"{stem}_forgetting.png")), sub))
+                if any(r.probes.ff_steps.size for r in probed if r.meta.get("controller") not in CONTEXT):
+                    jobs.append((figures.plot_workspace_feedforward, (probed, rd.file(f"{stem}_workspace_feedforward.png")), sub))
             if len({r.seed for r in allrecs}) > 1:
                 jobs.append((figures.plot_seed_bars, (seed_summary(groups), rd.file(f"{stem}_seed_bars.png")), {"subtitle": f"family {fam}"}))
             for r in one_seed:

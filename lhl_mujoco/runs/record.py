@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 
 __all__ = [
+    "Probes",
     "Record",
     "SCALAR_TRACES",
     "VECTOR_TRACES",
@@ -88,6 +89,79 @@ def _as_float(a):
     return None if a is None else np.asarray(a, dtype=float)
 
 
+#: The arrays of :class:`Probes` and their dtype kind ('i' int, 'f' float), in npz order.
+_PROBE_ARRAYS = (("steps", "i"), ("tasks", "i"), ("same_as", "i"), ("window", "i"), ("rms", "f"), ("ff_steps", "i"),
+                 ("ff_s", "f"), ("ff_q", "f"), ("ff_points", "f"), ("ff", "f"), ("gravity", "f"))
+
+
+@dataclass
+class Probes:
+    """Continual-learning probes of one run (:mod:`lhl_mujoco.runs.probes`; C checkpoints, P probed
+    tasks, S feed-forward snapshots, G poses, m inputs).
+
+    * ``steps`` (C,): the step k of each checkpoint (the controller's weights before step k);
+    * ``tasks`` (P,) and ``names``: the schedule index and name of each probed (distinct) task;
+      ``same_as`` (T,): the probe column of each schedule task (task 3 = task 1 shares one);
+    * ``window`` (2,): the task-local steps [start, stop) each probe tracks;
+    * ``rms`` (C, P): RMS ||e|| of the frozen controller over each window (NaN: that probe diverged);
+    * ``ff_steps`` (S,): the steps at which the feed-forward was snapshot (each task's end);
+    * ``ff_s`` (G,), ``ff_q`` (G, nq), ``ff_points`` (2, nq): the poses q = A + s (B - A);
+    * ``ff`` (S, G, m): u_hat at e = 0, q_d' = 0 there; ``gravity`` (G, m): the torque that holds the
+      plant at rest there.
+    """
+
+    steps: np.ndarray
+    tasks: np.ndarray
+    names: list
+    same_as: np.ndarray
+    window: np.ndarray
+    rms: np.ndarray
+    ff_steps: np.ndarray
+    ff_s: np.ndarray
+    ff_q: np.ndarray
+    ff_points: np.ndarray
+    ff: np.ndarray
+    gravity: np.ndarray
+
+    def __post_init__(self):
+        for name, kind in _PROBE_ARRAYS:
+            setattr(self, name, np.asarray(getattr(self, name), dtype=int if kind == "i" else float))
+        self.names = [str(v) for v in self.names]
+
+    def validate(self) -> Probes:
+        """Check the shapes against each other; raise ValueError naming the field.  Returns self."""
+        C, P, S, G = self.steps.size, self.tasks.size, self.ff_steps.size, self.ff_s.size
+        want = {"steps": (C,), "tasks": (P,), "window": (2,), "rms": (C, P), "ff_steps": (S,), "ff_s": (G,)}
+        for name, shape in want.items():
+            if getattr(self, name).shape != shape:
+                raise ValueError(f"probes.{name} must have shape {shape}, got {getattr(self, name).shape}")
+        if len(self.names) != P:
+            raise ValueError(f"probes.names must have {P} entries, got {len(self.names)}")
+        if self.same_as.ndim != 1 or (self.same_as.size and not (0 <= self.same_as.min() and self.same_as.max() < P)):
+            raise ValueError(f"probes.same_as must map each task to a probe column in [0, {P}), got {self.same_as}")
+        if self.ff_q.ndim != 2 or self.ff_q.shape[0] != G or self.ff_points.shape != (2, self.ff_q.shape[1]):
+            raise ValueError(f"probes.ff_q must be (G, nq) = ({G}, nq) and ff_points (2, nq), got {self.ff_q.shape}, "
+                             f"{self.ff_points.shape}")
+        if self.ff.ndim != 3 or self.ff.shape[:2] != (S, G) or self.gravity.shape != (G, self.ff.shape[2]):
+            raise ValueError(f"probes.ff must be (S, G, m) = ({S}, {G}, m) and gravity (G, m), got {self.ff.shape}, "
+                             f"{self.gravity.shape}")
+        return self
+
+    def arrays(self) -> dict:
+        """The npz entries (``probes/<field>``; the names as a string array)."""
+        out = {f"probes/{name}": getattr(self, name) for name, _ in _PROBE_ARRAYS}
+        out["probes/names"] = np.asarray(self.names, dtype=str)
+        return out
+
+    @classmethod
+    def from_arrays(cls, z) -> Probes | None:
+        """The probes in an npz mapping written from :meth:`arrays`; None when it has none."""
+        if "probes/steps" not in getattr(z, "files", z):
+            return None
+        kw = {name: z[f"probes/{name}"] for name, _ in _PROBE_ARRAYS}
+        return cls(names=[str(v) for v in np.atleast_1d(z["probes/names"])], **kw).validate()
+
+
 @dataclass
 class Record:
     """Arrays of one rollout; see the module docstring for the indexing conventions."""
@@ -108,6 +182,7 @@ class Record:
     replay_sigma_min: np.ndarray | None = None  # (K,)
     feedforward: np.ndarray | None = None  # (K, m) learned feed-forward part of u
     inner_iterations: np.ndarray | None = None  # (K,) critic iterations done at step k
+    probes: Probes | None = None  # continual-learning probes (runs/probes.py), when asked for
     diverged_at: int | None = None
     meta: dict = field(default_factory=dict)
 
@@ -223,6 +298,12 @@ class Record:
             raise ValueError(f"diverged_at must be None or in [0, {K}], got {self.diverged_at}")
         if not isinstance(self.meta, dict):
             raise ValueError(f"meta must be a dict, got {type(self.meta).__name__}")
+        if self.probes is not None:
+            if not isinstance(self.probes, Probes):
+                raise ValueError(f"probes must be None or a Probes, got {type(self.probes).__name__}")
+            self.probes.validate()
+            if self.probes.same_as.size != len(self.task_bounds) and K:
+                raise ValueError(f"probes.same_as has {self.probes.same_as.size} entries for {len(self.task_bounds)} task segments")
         return self
 
     # ------------------------------------------------------------------ persistence
@@ -246,6 +327,8 @@ class Record:
                 arrays[name] = a
         if self.diverged_at is not None:
             arrays["diverged_at"] = np.asarray(int(self.diverged_at))
+        if self.probes is not None:
+            arrays.update(self.probes.arrays())
         with open(path, "wb") as fh:  # keep the exact name (np.savez appends .npz otherwise)
             np.savez_compressed(fh, **arrays)
         return path
@@ -268,6 +351,7 @@ class Record:
                 dt=float(z["dt"][()]),
                 diverged_at=int(z["diverged_at"][()]) if "diverged_at" in keys else None,
                 meta=json.loads(str(z["meta"][()])) if "meta" in keys else {},
+                probes=Probes.from_arrays(z),
                 **kw,
             )
         return rec.validate()

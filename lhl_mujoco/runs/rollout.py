@@ -28,11 +28,13 @@ def _takes_trace(learn) -> bool:
 
 
 def rollout(plant, controller, schedule, x0=None, *, label: str = "", seed: int = 0, progress=None,
-            divergence_state: float = 1e3, callback_route: bool = False, Q=None, R=None) -> Record:
+            divergence_state: float = 1e3, callback_route: bool = False, Q=None, R=None, probe=None) -> Record:
     """Run ``controller`` on ``plant`` over ``schedule`` and return the record.
 
     ``callback_route=True`` drives a MuJoCo plant through its control callback (the controller
-    runs inside mj_step, latched once per sample) instead of writing data.ctrl."""
+    runs inside mj_step, latched once per sample) instead of writing data.ctrl.
+    ``probe``: a :class:`~lhl_mujoco.runs.probes.Prober` (on a plant of its own), called with the
+    controller at its checkpoints and before each switch; its result becomes ``record.probes``."""
     K = schedule.total_steps
     n, m = plant.n, plant.m
     if schedule.n_state != n:
@@ -62,6 +64,9 @@ def rollout(plant, controller, schedule, x0=None, *, label: str = "", seed: int 
     task_switch = getattr(controller, "task_switch", None)
     switch = sorted(s for s in set(schedule.switch_steps) if 0 <= s < K)
     next_switch = switch.pop(0) if switch else -1
+    # probe checkpoints (the frozen controller before step k) and task ends (before each switch, and K)
+    probe_at = probe.checkpoints(K) if probe is not None else []
+    next_probe = probe_at.pop(0) if probe_at else -1
     # per-step row views made once (indexing a 2-D array builds a new view every time)
     xd_rows, xdn_rows = list(xd[:K]), list(xd_next[:K])
     isfinite = math.isfinite
@@ -91,7 +96,12 @@ def rollout(plant, controller, schedule, x0=None, *, label: str = "", seed: int 
     with stack:
             for k in range(K):
                 xdk, xdn = xd_rows[k], xdn_rows[k]
+                if k == next_probe:
+                    next_probe = probe_at.pop(0) if probe_at else -1
+                    probe.checkpoint(k, controller)
                 if k == next_switch:
+                    if probe is not None:
+                        probe.task_end(k, controller)
                     next_switch = switch.pop(0) if switch else -1
                     if task_switch is not None:
                         task_switch()
@@ -129,6 +139,9 @@ def rollout(plant, controller, schedule, x0=None, *, label: str = "", seed: int 
                 x = x1
                 if progress is not None:
                     progress(1)
+            if probe is not None and diverged_at is None:
+                probe.checkpoint(K, controller)
+                probe.task_end(K, controller)
     e = X[:-1] - xd[:-1]
     Q = getattr(controller, "Q", np.eye(n)) if Q is None else np.asarray(Q, float)
     R = getattr(controller, "R", 0.01 * np.eye(m)) if R is None else np.asarray(R, float)
@@ -136,4 +149,4 @@ def rollout(plant, controller, schedule, x0=None, *, label: str = "", seed: int 
     return Record(label=label, seed=seed, dt=schedule.dt, x=X, xd=xd, u=U, cost=cost, task=task,
                   td=td, u_tilde=ut, critic_norm=cn, actor_norm=an, replay_rank=rank, replay_sigma_min=smin,
                   feedforward=ff, inner_iterations=iters, diverged_at=diverged_at,
-                  meta={"divergence_reason": reason})
+                  probes=None if probe is None else probe.result(), meta={"divergence_reason": reason})

@@ -16,10 +16,11 @@ from lhl_mujoco.core.presets import get_preset
 from lhl_mujoco.core.problem import PAPER_X0
 from lhl_mujoco.plants.plant import make_plant as _make_plant
 from lhl_mujoco.runs.baselines import ComputedTorque, LQTracker, PDController
+from lhl_mujoco.runs.probes import DEFAULT_WINDOW, Prober
 from lhl_mujoco.runs.record import Record
 from lhl_mujoco.runs.rollout import rollout
 from lhl_mujoco.runs.schedule import build_schedule, paper_multitask, single_task
-from lhl_mujoco.runs.suites import suite_schedule
+from lhl_mujoco.runs.suites import get_suite, suite_schedule
 
 # BACKENDS / DEFAULT_BACKEND re-exported for the layers above runs (analysis, envs), which may not import backends
 __all__ = ["BACKENDS", "CONTEXT", "DEFAULT_BACKEND", "RunSpec", "make_plant", "make_controller", "run_spec"]
@@ -46,6 +47,11 @@ class RunSpec:
     # who runs the learning controller's step (lhl_mujoco.backends): 'numba' (compiled, default) or
     # 'numpy' (the reference); a run option, not part of the config.  The context rows ignore it
     backend: str = DEFAULT_BACKEND
+    # continual-learning probes (runs/probes.py): a frozen copy evaluated on each distinct task every
+    # probe_every steps over the task-local window probe_window, and the feed-forward at each task's end;
+    # 0 = off (the default: a study that does not plot them pays nothing)
+    probe_every: int = 0
+    probe_window: tuple = DEFAULT_WINDOW
 
     def __post_init__(self):
         check_backend(self.backend)
@@ -93,8 +99,15 @@ def run_spec(spec: RunSpec) -> Record:
     # the config's divergence_state bounds |x| (the context rows: their cost preset's)
     lim = ctrl.config.divergence_state if isinstance(ctrl, LHLController) else \
         get_preset(spec.cost_preset or "stable").replace(**dict(spec.overrides)).divergence_state
+    probe = None
+    if spec.probe_every:  # on a plant of its own, made now (no model compiles inside the control callback)
+        points = None
+        if spec.suite and not spec.tasks:
+            pts = get_suite(spec.suite).points
+            points = [pts[0], next((p for p in pts[1:] if not np.allclose(p, pts[0])), pts[-1])]
+        probe = Prober(schedule, make_plant(spec), spec.probe_every, spec.probe_window, points, divergence_state=lim)
     rec = rollout(plant, ctrl, schedule, np.array(spec.x0), label=spec.label, seed=spec.seed, divergence_state=lim,
-                  callback_route=spec.callback_route and spec.plant == "mujoco")
+                  callback_route=spec.callback_route and spec.plant == "mujoco", probe=probe)
     rec.meta.update({"controller": spec.controller, "overrides": [list(o) for o in spec.overrides],
                      "wall_s": time.perf_counter() - t0, "plant": spec.plant,
                      "actuator_clipped_samples": int(getattr(plant, "clipped", 0)),
