@@ -52,7 +52,7 @@ STABLE = ControllerConfig(
     gamma=0.99, Q=(1.0, 1.0, 1.0, 1.0), R=(1e-4, 1e-4),
     policy="residual", noise_std=1.0, noise_steps=2000, noise_per_task=True,
     critic=CriticConfig(kind="quadratic", output_init_range=(0.0, 0.0), law="lspe", inner_iterations=10,
-                        replay=True, replay_rho=0.98, lspe_eta=0.5, lspe_delta=1e-5, learn_only_with_noise=True,
+                        replay=True, replay_rho=0.98, lspe_eta=0.75, lspe_delta=1e-5, learn_only_with_noise=True,
                         ewc=False, lambda_w=0.05),  # rank_every: the default (100), a LAPACK check
     actor=ActorConfig(hidden=(20, 20), activation="sigmoid", init_range=(-0.1, 0.1), output_init_range=(0.0, 0.0),
                       alpha_u=0.02, hidden_law="frozen", greedy="implicit", error_clip=3.0, error_clip_mode="norm",
