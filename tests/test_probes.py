@@ -103,6 +103,8 @@ def test_prober_scores_a_diverging_probe_nan():
     pr.task_end(600, Wild())
     res = pr.result().validate()
     assert np.all(np.isnan(res.rms)) and res.ff.shape == (1, 61, 2)
+    short = Prober(suite_schedule("conflict", (200, 200, 200)), plant, every=100)  # tasks shorter than the window
+    assert short.window == (100, 200) and short.checkpoints(600) == [0, 100, 200, 300, 400, 500, 600]
 
 
 def test_record_saves_and_loads_probes(probed, tmp_path):

@@ -1062,12 +1062,11 @@ def plot_seed_bars(summary, path, *, subtitle: str = "") -> Path:
 # ---------------------------------------------------------------------------- continual-learning probes
 #: One-line captions of the probe figures, by the end of their file stem (report.md prints them).
 CAPTIONS = {
-    "forgetting": "Forgetting: every few hundred steps a frozen copy of each controller (no learning, no probing noise) "
-                  "tracks each distinct task's reference for a short window; its RMS error, mean and band over seeds. "
-                  "Task 1's error rising while task 2 is learned is forgetting.",
-    "workspace_feedforward": "The actor's learned feed-forward u_hat at zero error and rest, along the segment between "
-                             "the operating points, at the end of each task, beside the torque that holds the arm there "
-                             "(gravity); mean and band over seeds.",
+    "forgetting": "Forgetting: at regular checkpoints a frozen copy of each controller (no learning, no noise) tracks each "
+                  "distinct task for a short window; its RMS error, mean ± sd over seeds. Task 1's error rising in task 2 "
+                  "is forgetting.",
+    "workspace_feedforward": "The learned feed-forward at zero error and rest between the two operating points at the "
+                             "end of each task, against the true gravity torque; mean ± sd over seeds.",
 }
 _BAND = {"sd": "mean ± 1 sd over seeds", "iqr": "median and inter-quartile range over seeds"}
 
@@ -1163,6 +1162,11 @@ def plot_forgetting(records, path, *, band: str = "sd", subtitle: str = "") -> P
                 if len(group) > 1 and not ctx:
                     ax.fill_between(steps, np.maximum(lo, 0.0), hi, color=colors[lab], alpha=0.13, lw=0, zorder=3,
                                     gid=f"band:{lab}")
+                if ctx and np.any(np.isfinite(mid)):  # a flat context line: its value at the right edge
+                    last = float(mid[np.flatnonzero(np.isfinite(mid))[-1]])
+                    ax.annotate(f"{last:.3g}", xy=(1.0, last), xycoords=("axes fraction", "data"), xytext=(3, 0),
+                                textcoords="offset points", ha="left", va="center", fontsize=8, color=colors[lab],
+                                annotation_clip=False, gid=f"context-value:{lab}")
                 div = f", {n_nan} probes diverged (gap)" if n_nan else ""
                 handles.setdefault(lab, Line2D([], [], color=colors[lab], lw=1.0 if ctx else 1.8, ls="--" if ctx else "-",
                                                label=f"{lab} (n = {len(group)} seed{'s' if len(group) != 1 else ''}){div}"))
@@ -1171,7 +1175,7 @@ def plot_forgetting(records, path, *, band: str = "sd", subtitle: str = "") -> P
                          f"[{w0}, {w1})", pad=14 if p == 0 and task_names else 6)
             ax.set_ylabel("RMS $\\|e\\|$ (rad and rad/s)")
             lim = ax.get_ylim()
-            ax.set_ylim(max(0.0, lim[0]), lim[1])
+            ax.set_ylim(-0.02 * lim[1], lim[1])  # from zero, with room for a line at zero (computed torque)
             ax.set_xlim(0, ref.n_steps)
         axes[-1].set_xlabel("training step k (the controller frozen as it is before step k; 10 ms per step)")
         tr = blended_transform_factory(axes[0].transData, axes[0].transAxes)
@@ -1232,7 +1236,7 @@ def plot_workspace_feedforward(records, path, *, band: str = "sd", subtitle: str
     cmap = matplotlib.colormaps["Dark2"]  # the snapshots, not the controllers (one row each), carry the colours
     snap_color = [cmap(i % 8) for i in range(len(ends))]
     # later snapshots thinner and on top: where two coincide (nothing changed) both stay visible
-    snap_lw = [2.6 - 1.4 * i / max(1, len(ends) - 1) for i in range(len(ends))]
+    snap_lw = [3.0 - 2.0 * i / max(1, len(ends) - 1) for i in range(len(ends))]
     pts = pr.ff_points
 
     def pose(q):
@@ -1260,7 +1264,7 @@ def plot_workspace_feedforward(records, path, *, band: str = "sd", subtitle: str
                     mid, lo, hi = _center_band(v, band)
                     ax.plot(s, mid, color=snap_color[i], lw=snap_lw[i], zorder=4 + 0.1 * i, gid=f"ff:{lab}:{i}")
                     if len(group) > 1:
-                        ax.fill_between(s, lo, hi, color=snap_color[i], alpha=0.15, lw=0, zorder=3)
+                        ax.fill_between(s, lo, hi, color=snap_color[i], alpha=0.1, lw=0, zorder=3)
                     handles.setdefault(f"end{i}", Line2D([], [], color=snap_color[i], lw=snap_lw[i],
                                                          label=f"end of {end_name[i]} (step {int(pr.ff_steps[i])})"))
                 if np.any(np.isfinite(pr.gravity[:, j])):

@@ -193,7 +193,7 @@ class Prober:
     every : int
         Steps between checkpoints (> 0).
     window : (int, int)
-        Task-local probe window, see :func:`probe_references`.
+        Task-local probe window, see :func:`probe_references`; cut to the shortest task.
     points : array_like, shape (2, nq), optional
         The ends of the feed-forward segment (a suite's two operating points); default the mean q_d
         of the first two distinct probe windows (the only one's and q = 0 when there is one).
@@ -210,7 +210,10 @@ class Prober:
         if int(every) != every or every < 1:
             raise ValueError(f"probe every must be a positive integer, got {every!r}")
         self.schedule, self.plant, self.every = schedule, plant, int(every)
-        self.window = (int(window[0]), int(window[1]))
+        # tasks shorter than the window (a short --steps): the window ends with the shortest task
+        shortest = min(t.steps for t in schedule.tasks)
+        start, stop = int(window[0]), int(window[1])
+        self.window = (start, stop) if stop <= shortest else (min(start, shortest // 2), shortest)
         self.tasks, self.same_as, refs = probe_references(schedule, self.window)
         self.windows = [_Window(r, list(r), r[0].copy()) for r in refs]
         self.names = [schedule.tasks[i].name or f"task {i + 1}" for i in self.tasks]
