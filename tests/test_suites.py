@@ -201,3 +201,109 @@ def test_cli_reproduce_lifelong_suite(tmp_path, capsys):
     text = (out / "continual.md").read_text()
     assert "suite conflict" in text and "| lifelong-conflict-no-lhl |" in text and "| lifelong-conflict-hybrid-only |" in text
     assert (out / "report.md").is_file()
+
+
+# ------------------------------------------------------------------ round 3: features local in q_d
+def _xa(q, e=(0.0, 0.0, 0.0, 0.0)):
+    return np.r_[np.asarray(e, float), np.asarray(q, float), 0.0, 0.0]
+
+
+def test_rbf_actor_features_are_local_in_q_d_with_tunable_overlap():
+    from lhl_mujoco.core.networks import RBFReferenceFeatures
+
+    A, B = SUITES["conflict"].points[0], SUITES["conflict"].points[1]
+
+    def cosine(width):
+        f = RBFReferenceFeatures(8, 5, -1.0, 2.0, width)
+        a, b = f(_xa(A)), f(_xa(B))
+        return float(a @ b / np.linalg.norm(a) / np.linalg.norm(b))
+
+    assert cosine(0.5) < 0.05  # the two operating points share (almost) nothing
+    assert cosine(1.0) > 0.3  # a wider basis makes them overlap: the width is the knob
+    f = RBFReferenceFeatures(8, 5, -1.0, 2.0, 0.5)
+    assert f.dim == 25 and f.weights == [] and f.centres.shape == (25, 2)
+    rng = np.random.default_rng(0)
+    X = rng.normal(size=8)
+    assert f(X).sum() == pytest.approx(1.0)  # normalized: a partition of unity
+    Y = X.copy()
+    Y[:4] = rng.normal(size=4)
+    Y[6:] = rng.normal(size=2)
+    np.testing.assert_allclose(f(X), f(Y))  # q_d alone
+    eps = 1e-6
+    num = np.stack([(f(X + eps * np.eye(8)[i]) - f(X - eps * np.eye(8)[i])) / (2 * eps) for i in range(8)], axis=1)
+    np.testing.assert_allclose(f.jacobian(X), num, atol=1e-8)
+    np.testing.assert_allclose(f(np.stack([X, Y, X]))[2], f(X))
+
+
+def test_quadratic_rbf_critic_is_quadratic_in_e_and_local_in_q_d():
+    from lhl_mujoco.core.networks import QuadraticRBFFeatures
+
+    f = QuadraticRBFFeatures(8, True, 3, -1.0, 2.0, 0.75)
+    assert f.dim == 45 + 4 * 9 + 9
+    rng = np.random.default_rng(2)
+    X = rng.normal(size=8)
+    eps = 1e-6
+    num = np.stack([(f(X + eps * np.eye(8)[i]) - f(X - eps * np.eye(8)[i])) / (2 * eps) for i in range(8)], axis=1)
+    np.testing.assert_allclose(f.jacobian(X), num, atol=1e-7)
+    w = rng.normal(size=f.dim)
+    P = f.local_matrix(w, X)
+    for _ in range(5):  # D15 stays exact: at fixed x_d the value is z^T P z
+        Y = X.copy()
+        Y[:4] = rng.normal(size=4)
+        z = np.r_[Y, 1.0]
+        assert abs(z @ P @ z - w @ f(Y)) < 1e-10
+    # the e_1 coefficient can take opposite signs at the conflict suite's two points (the 45 monomials
+    # give an affine coefficient; here one weight per centre)
+    A, B = SUITES["conflict"].points[0], SUITES["conflict"].points[1]
+    w = np.zeros(f.dim)
+    ia, ib = (int(np.argmin(np.sum((f.centres - p) ** 2, axis=1))) for p in (A, B))
+    w[45 + ia], w[45 + ib] = 1.0, -1.0  # e_1 r_k, k the centres nearest A and B
+    assert f.local_matrix(w, _xa(A))[0, 8] > 0.1 > -0.1 > f.local_matrix(w, _xa(B))[0, 8]
+
+
+def test_rbf_fields_are_checked_and_run_on_numpy():
+    from lhl_mujoco.backends.numba_step import unsupported
+    from lhl_mujoco.core.config import ActorConfig, CriticConfig
+    from lhl_mujoco.core.presets import get_preset
+
+    with pytest.raises(ValueError, match="rbf_width"):
+        ActorConfig(inputs="rbf", rbf_width=0.0)
+    with pytest.raises(ValueError, match="rbf_range"):
+        CriticConfig(kind="quadratic", features="quadratic+rbf", rbf_range=(1.0, -1.0))
+    with pytest.raises(ValueError, match="needs kind='mlp'"):
+        ActorConfig(kind="affine", inputs="rbf")
+    missing = unsupported(get_preset("lifelong-rbf-qrbf"))
+    assert "actor.inputs='rbf'" in missing and "critic.features='quadratic+rbf'" in missing
+
+
+def test_rbf_presets_differ_from_their_method_in_one_feature():
+    from lhl_mujoco.core.presets import get_preset
+    from lhl_mujoco.core.presets_lifelong import LIFELONG_RBF_ROWS
+
+    m = get_preset("lifelong-rbf")
+    assert m.actor.inputs == "rbf" and m.critic.inner_iterations == 10 and m.actor.consolidation
+    assert m.replace(name="lifelong-conflict", **{"actor.inputs": "reference", "actor.alpha_u": 0.02}) != m
+    assert LIFELONG_RBF_ROWS[:3] == ("lifelong-rbf", "lifelong-rbf-no-lhl", "lifelong-rbf-hybrid-only")
+    nl = get_preset("lifelong-rbf-no-lhl")
+    assert nl.replace(name=m.name, **{"critic.inner_iterations": 10, "actor.consolidation": True}) == m
+    assert get_preset("lifelong-rbf-hybrid-only").replace(name=m.name, **{"actor.consolidation": True}) == m
+    assert get_preset("lifelong-rbf-qrbf").replace(name=m.name, **{"critic.features": "quadratic+trig"}) == m
+
+
+def test_rbf_actor_output_at_task_2_starts_at_u0():
+    """Trained on task 1 only (its learning window [1000, 2000)), the actor's feed-forward on task 2's point,
+    before it learns there, is ~0 with the local RBF features (u = u0, which tracks B better than task 1's
+    gravity compensation of the wrong sign) and large with the tanh MLP of x_d (round 2's actor)."""
+    from lhl_mujoco.runs.spec import RunSpec, run_spec
+
+    ff = {}
+    for ctrl in ("lifelong-rbf-no-lhl", "lifelong-conflict-xd-no-lhl"):
+        r = run_spec(RunSpec(label=ctrl, controller=ctrl, seed=0, suite="conflict", steps=(2000, 450, 50)))
+        assert r.diverged_at is None
+        a, b = r.task_bounds[1]
+        ff[ctrl] = (np.abs(r.feedforward[a - 100:a]).mean(axis=0), np.abs(r.feedforward[a + 350:b]).mean(axis=0))
+    at_a, at_b = ff["lifelong-rbf-no-lhl"]
+    assert at_a[0] > 15.0  # it learned task 1's gravity at A ...
+    assert at_b.max() < 0.1 * at_a[0]  # ... and carries (almost) none of it to B
+    xd_a, xd_b = ff["lifelong-conflict-xd-no-lhl"]
+    assert xd_a[0] > 15.0 and xd_b.max() > 2.0 * at_b.max()  # the tanh MLP of x_d carries more of it to B

@@ -17,7 +17,8 @@ from pydantic import ConfigDict, TypeAdapter, ValidationError
 from lhl_mujoco.errors import ConfigError
 
 CRITIC_KINDS = ("mlp", "quadratic")
-CRITIC_FEATURES = ("quadratic", "quadratic+trig")  # CriticConfig.features (docs/lifelong-suite.md)
+CRITIC_FEATURES = ("quadratic", "quadratic+trig", "quadratic+rbf")  # CriticConfig.features (docs/lifelong-suite.md)
+ACTOR_INPUTS = ("augmented", "reference", "rbf")  # ActorConfig.inputs (docs/lifelong-suite.md)
 CRITIC_LAWS = ("gradient", "lspe")
 HIDDEN_LAWS = ("literal", "normalized", "frozen")
 INNER_TD = ("frozen", "recompute")
@@ -142,6 +143,18 @@ def _check_network_size(obj, inputs: int = 9):
                           f"its gradients); at most {MAX_PARAMETERS:.0e}")
 
 
+def _rbf_fields(obj) -> None:
+    """rbf_grid >= 1, rbf_range (low, high) with low < high, rbf_width > 0 (RBF features, round 3)."""
+    name = type(obj).__name__
+    if int(obj.rbf_grid) != obj.rbf_grid or obj.rbf_grid < 1:
+        raise ValueError(f"{name}.rbf_grid must be a positive integer, got {obj.rbf_grid!r}")
+    r = obj.rbf_range
+    if len(r) != 2 or not (np.isfinite(r[0]) and np.isfinite(r[1]) and r[0] < r[1]):
+        raise ValueError(f"{name}.rbf_range must be (low, high) with low < high, got {r!r}")
+    if not (np.isfinite(obj.rbf_width) and obj.rbf_width > 0):
+        raise ValueError(f"{name}.rbf_width must be a finite number > 0, got {obj.rbf_width!r}")
+
+
 @dataclass(frozen=True)
 class CriticConfig:
     kind: str = "mlp"  # 'mlp': the paper's MNN (34); 'quadratic': linear in weights on monomials of [X_a; 1] (D12)
@@ -180,6 +193,11 @@ class CriticConfig:
     # True: the critic (sums and steps) learns only while the probing noise is on; without
     # excitation the least-squares TD problem is ill-posed and a small lspe_delta lets P drift (D13)
     learn_only_with_noise: bool = False
+    # features='quadratic+rbf' only: Gaussian RBF gates of q_d on a rbf_grid^n_q lattice over rbf_range
+    # (rad, every joint), standard deviation rbf_width rad (docs/lifelong-suite.md, round 3)
+    rbf_grid: int = 3
+    rbf_range: tuple = (-1.0, 2.0)
+    rbf_width: float = 0.75
 
     def __post_init__(self):
         check_types(self)
@@ -212,6 +230,7 @@ class CriticConfig:
             raise ValueError(f"CriticConfig.ewc_decay must be in [0, 1], got {self.ewc_decay!r}")
         if int(self.rank_every) != self.rank_every or self.rank_every < 1:
             raise ValueError(f"CriticConfig.rank_every must be a positive integer, got {self.rank_every!r}")
+        _rbf_fields(self)
 
 
 ACTOR_KINDS = ("mlp", "affine")
@@ -260,6 +279,11 @@ class ActorConfig:
     pi_beta: float = 1.0
     pi_ridge: float = 1e-6
     pi_warmup: int = 0
+    # inputs='rbf' only: normalized Gaussian RBFs of q_d on a rbf_grid^n_q lattice over rbf_range (rad,
+    # every joint), standard deviation rbf_width rad; hidden / activation unused (docs/lifelong-suite.md, round 3)
+    rbf_grid: int = 5
+    rbf_range: tuple = (-1.0, 2.0)
+    rbf_width: float = 0.5
 
     def __post_init__(self):
         check_types(self)
@@ -273,9 +297,10 @@ class ActorConfig:
         if not self.hidden or len(act) != len(self.hidden):
             raise ValueError(f"ActorConfig.activation needs one entry per hidden layer ({len(self.hidden)}), got {act}")
         _choice(self, "kind", ACTOR_KINDS)
-        _choice(self, "inputs", ("augmented", "reference"))
+        _choice(self, "inputs", ACTOR_INPUTS)
         if self.inputs != "augmented" and self.kind != "mlp":
-            raise ValueError("ActorConfig.inputs='reference' needs kind='mlp'")
+            raise ValueError(f"ActorConfig.inputs={self.inputs!r} needs kind='mlp'")
+        _rbf_fields(self)
         _choice(self, "hidden_law", HIDDEN_LAWS)
         _choice(self, "greedy", GREEDY)
         for n in ("alpha_u", "B", "k_v", "lambda_a"):

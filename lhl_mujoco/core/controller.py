@@ -37,7 +37,7 @@ from lhl_mujoco.core import laws
 from lhl_mujoco.core.checks import check_weight, pd_gain
 from lhl_mujoco.core.config import ControllerConfig
 from lhl_mujoco.core.consolidation import OnlineEWC
-from lhl_mujoco.core.networks import AffineFeatures, MLPFeatures, QuadraticFeatures, QuadraticTrigFeatures, ReferenceMLPFeatures
+from lhl_mujoco.core.networks import MLPFeatures, actor_features, critic_features
 from lhl_mujoco.core.replay import ReplayBuffer, ReplaySums
 from lhl_mujoco.errors import ConfigError, ControllerDiverged
 
@@ -112,16 +112,12 @@ class LHLController:
         cc, ac = c.critic, c.actor
         # critic (13)/(34): J = w_c^T phi_c(X_a)
         if cc.kind == "quadratic":
-            self.cfeat = (QuadraticTrigFeatures if cc.features == "quadratic+trig" else QuadraticFeatures)(self.d, constant=True)
+            self.cfeat = critic_features(cc, self.d)
         else:
             self.cfeat = MLPFeatures(self.d, cc.hidden, cc.activation, rng, cc.init_range, cc.input_bias)
         w_c = rng.uniform(*cc.output_init_range, size=self.cfeat.dim)
         # actor (24)/(36): u_hat = W_a^T phi_a(X_a)
-        if ac.kind == "affine":
-            self.afeat = AffineFeatures(self.d)
-        else:
-            net = ReferenceMLPFeatures if ac.inputs == "reference" else MLPFeatures
-            self.afeat = net(self.d, ac.hidden, ac.activation, rng, ac.init_range, ac.input_bias)
+        self.afeat = actor_features(ac, self.d, rng)
         W_a = rng.uniform(*ac.output_init_range, size=(self.afeat.dim, m))
         self.B_c = [np.full(V.shape[1], cc.B) for V in self.cfeat.weights]
         self.B_a = [np.full((V.shape[1], m), ac.B) for V in self.afeat.weights]

@@ -338,3 +338,177 @@ class ReferenceMLPFeatures(MLPFeatures):
     def jacobian(self, X):
         J = super().jacobian(X)
         return np.hstack([np.zeros((J.shape[0], self.n_skip)), J])
+
+
+def rbf_centres(n_q: int, grid: int, low: float, high: float) -> np.ndarray:
+    """Centres of a regular ``grid``^n_q lattice over [low, high] per joint, shape (grid**n_q, n_q).
+
+    Parameters
+    ----------
+    n_q : int
+        Number of joints (dimensions of q_d).
+    grid : int
+        Centres per joint (>= 1; 1 puts one centre at the middle of the range).
+    low, high : float
+        Range of every joint's centres, rad.
+
+    Returns
+    -------
+    numpy.ndarray
+        The centres, last joint fastest.
+    """
+    if int(grid) < 1 or not low < high:
+        raise ValueError(f"an RBF grid needs grid >= 1 and low < high, got {grid}, ({low}, {high})")
+    axis = np.linspace(low, high, int(grid)) if int(grid) > 1 else np.array([0.5 * (low + high)])
+    mesh = np.meshgrid(*([axis] * int(n_q)), indexing="ij")
+    return np.stack([m.ravel() for m in mesh], axis=-1)
+
+
+def gaussian_rbf(q, centres, width: float, normalized: bool = True):
+    """Gaussian radial basis functions of q and their Jacobian.
+
+    ``g_k(q) = exp(-|q - c_k|^2 / (2 width^2))``; normalized, ``phi_k = g_k / sum_j g_j`` (a partition
+    of unity: far from the data the map falls back on the nearest centres, never to 0 everywhere).
+
+    Parameters
+    ----------
+    q : array_like
+        Points, shape (..., n_q).
+    centres : numpy.ndarray
+        Centres, shape (K, n_q).
+    width : float
+        The Gaussian's standard deviation, rad (> 0).
+    normalized : bool
+        Divide by the sum over the centres.
+
+    Returns
+    -------
+    phi : numpy.ndarray
+        Shape (..., K).
+    dphi : numpy.ndarray
+        d phi / d q, shape (..., K, n_q).
+    """
+    if not width > 0:
+        raise ValueError(f"RBF width must be > 0, got {width!r}")
+    q = np.asarray(q, dtype=float)
+    diff = q[..., None, :] - centres  # (..., K, n_q)
+    logg = -0.5 * np.sum(diff * diff, axis=-1) / width**2
+    dlog = -diff / width**2  # d log g_k / d q
+    if not normalized:
+        g = np.exp(logg)
+        return g, g[..., None] * dlog
+    g = np.exp(logg - np.max(logg, axis=-1, keepdims=True))
+    phi = g / np.sum(g, axis=-1, keepdims=True)
+    mean_dlog = np.sum(phi[..., None] * dlog, axis=-2, keepdims=True)
+    return phi, phi[..., None] * (dlog - mean_dlog)
+
+
+class RBFReferenceFeatures(_FixedFeatures):
+    """Normalized Gaussian RBFs of the reference pose q_d alone (ActorConfig.inputs = 'rbf').
+
+    X_a = [e; x_d] with x_d = [q_d; q_d_dot] is taken and only q_d is used: an actor
+    ``u_hat = W_a^T phi(q_d)`` (the output layer of (24) on a fixed local basis, no trainable hidden
+    weights) is a feed-forward map whose value at one operating point is carried by the few centres
+    near it.  Two points a few widths apart then share few features (cosine of their feature vectors
+    ~ exp(-d^2 / (4 width^2)) for well-resolved centres), so the full-Fisher actor consolidation of
+    task 1 (D18) constrains only the directions task 1 used and leaves a distant task free; the width
+    sets how much a new task still overwrites an old one without consolidation
+    (docs/lifelong-suite.md, round 3)."""
+
+    def __init__(self, dim_in: int, grid: int = 5, low: float = -1.0, high: float = 2.0, width: float = 0.5):
+        if int(dim_in) % 4:
+            raise ValueError(f"RBF reference features need X_a = [e; x_d] with x = [q; q_dot], got dim {dim_in}")
+        self.dim_in = int(dim_in)
+        self.n_e = self.dim_in // 2
+        self.n_q = self.dim_in // 4
+        self.centres = rbf_centres(self.n_q, grid, low, high)
+        self.width = float(width)
+        self.weights: list = []
+
+    @property
+    def dim(self) -> int:
+        return len(self.centres)
+
+    def _q(self, X):
+        return _checked_input(X, self.dim_in, False)[..., self.n_e: self.n_e + self.n_q]
+
+    def __call__(self, X):
+        return gaussian_rbf(self._q(X), self.centres, self.width)[0]
+
+    def forward(self, X):
+        return [self(X)], []
+
+    def jacobian(self, X):
+        """d phi / d X_a, shape (K, dim_in): zero but for the q_d columns."""
+        _, D = gaussian_rbf(self._q(X), self.centres, self.width)
+        J = np.zeros((self.dim, self.dim_in))
+        J[:, self.n_e: self.n_e + self.n_q] = D
+        return J
+
+
+class QuadraticRBFFeatures(QuadraticTrigFeatures):
+    """The quadratic monomials of z = [e; x_d; 1] plus a local feed-forward term per region of q_d
+    (CriticConfig.features = 'quadratic+rbf'): Gaussian RBFs r_k(q_d) (not normalized, so they are not
+    collinear with the constant and linear monomials), appended as e_i r_k (all i, k) and r_k.
+
+    The term linear in e then carries a coefficient b(q_d) = sum_k w_ik r_k(q_d), right at every
+    operating point the grid covers (the 45 monomials give an affine b, the trig features a fixed
+    cos/sin shape).  Still linear in e, so ``local_matrix`` (inherited) folds them into P at fixed x_d
+    and the implicit greedy control (D15) stays exact."""
+
+    def __init__(self, dim_in: int, constant: bool = True, grid: int = 3, low: float = -1.0, high: float = 2.0,
+                 width: float = 0.75):
+        super().__init__(dim_in, constant)
+        self.centres = rbf_centres(self.n_q, grid, low, high)
+        self.width = float(width)
+        self.n_t = len(self.centres)
+
+    def _trig(self, X):
+        """r(q_d) (..., K) and d r / d q_d (..., K, n_q) (the gate of the local terms)."""
+        return gaussian_rbf(X[..., self.n_e: self.n_e + self.n_q], self.centres, self.width, normalized=False)
+
+
+def critic_features(cc, dim_in: int):
+    """The critic's fixed feature map for ``CriticConfig`` ``cc`` with kind 'quadratic' (13), D12.
+
+    Parameters
+    ----------
+    cc : CriticConfig
+        Its ``features`` (and, for 'quadratic+rbf', ``rbf_grid``, ``rbf_range``, ``rbf_width``).
+    dim_in : int
+        Size of X_a.
+
+    Returns
+    -------
+    QuadraticFeatures
+        Or a subclass with the same ``local_matrix`` contract.
+    """
+    if cc.features == "quadratic+trig":
+        return QuadraticTrigFeatures(dim_in, constant=True)
+    if cc.features == "quadratic+rbf":
+        return QuadraticRBFFeatures(dim_in, True, cc.rbf_grid, cc.rbf_range[0], cc.rbf_range[1], cc.rbf_width)
+    return QuadraticFeatures(dim_in, constant=True)
+
+
+def actor_features(ac, dim_in: int, rng: np.random.Generator):
+    """The actor's feature map for ``ActorConfig`` ``ac`` (24)/(36), D20.
+
+    Parameters
+    ----------
+    ac : ActorConfig
+        Its ``kind`` and ``inputs`` (and the hidden layers' or the RBF grid's fields).
+    dim_in : int
+        Size of X_a.
+    rng : numpy.random.Generator
+        Draws the hidden weights (MLP only).
+
+    Returns
+    -------
+    AffineFeatures, MLPFeatures, ReferenceMLPFeatures or RBFReferenceFeatures
+    """
+    if ac.kind == "affine":
+        return AffineFeatures(dim_in)
+    if ac.inputs == "rbf":
+        return RBFReferenceFeatures(dim_in, ac.rbf_grid, ac.rbf_range[0], ac.rbf_range[1], ac.rbf_width)
+    net = ReferenceMLPFeatures if ac.inputs == "reference" else MLPFeatures
+    return net(dim_in, ac.hidden, ac.activation, rng, ac.init_range, ac.input_bias)

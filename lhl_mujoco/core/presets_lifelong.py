@@ -74,3 +74,37 @@ LIFELONG_CONFLICT_ROWS = ("lifelong-conflict", "lifelong-conflict-no-lhl", "life
                           "lifelong-conflict-sigmoid", "lifelong-conflict-sigmoid-no-lhl",
                           "lifelong-conflict-xd", "lifelong-conflict-xd-no-lhl", "lifelong-conflict-xd-hybrid-only",
                           "lifelong-conflict-xd-critic-ewc")
+
+# ---------------------------------------------------------------------------------------- round 3
+#: ``lifelong-rbf``: the actor on normalized Gaussian RBFs of q_d (``actor.inputs = 'rbf'``, a 5 x 5 grid
+#: over [-1, 2] rad, width 0.5 rad): task 1's and task 2's points share few features (cosine 0.02), so
+#: the full-Fisher consolidation leaves task 2 free and the actor's output at a new point starts at 0
+#: (u = u0).  alpha_u 0.1: the features' squared norm is ~0.2 (tanh: ~10), so the normalised step (29)
+#: needs a larger gain for the same rate (docs/lifelong-suite.md, round 3)
+LIFELONG_RBF = LIFELONG_CONFLICT.replace(name="lifelong-rbf", **{"actor.inputs": "rbf", "actor.alpha_u": 0.1,
+                                                                "actor.rbf_grid": 5, "actor.rbf_range": (-1.0, 2.0),
+                                                                "actor.rbf_width": 0.5})
+_QRBF = {"critic.features": "quadratic+rbf"}
+
+
+def _r(suffix: str, **changes) -> ControllerConfig:
+    return LIFELONG_RBF.replace(name=f"lifelong-rbf{suffix}", **changes)
+
+
+LIFELONG_RBF_PRESETS = {
+    c.name: c
+    for c in (
+        LIFELONG_RBF,
+        _r("-no-lhl", **_NO_LHL),
+        _r("-hybrid-only", **{"actor.consolidation": False}),
+        _r("-critic-ewc", **{"critic.ewc": True}),
+        _r("-actor-consolidation-only", **{"critic.inner_iterations": 0}),
+        _r("-qrbf", **_QRBF),
+        _r("-qrbf-no-lhl", **_QRBF, **_NO_LHL),
+        _r("-qrbf-hybrid-only", **_QRBF, **{"actor.consolidation": False}),
+    )
+}
+LIFELONG_PRESETS.update(LIFELONG_RBF_PRESETS)
+
+#: the rows of ``reproduce lifelong --suite ... --preset lifelong-rbf``: the method first, its no-LHL baseline second
+LIFELONG_RBF_ROWS = tuple(LIFELONG_RBF_PRESETS)

@@ -24,7 +24,7 @@ from tqdm import tqdm
 
 from lhl_mujoco import __version__
 from lhl_mujoco.backends import DEFAULT_BACKEND
-from lhl_mujoco.core.presets_lifelong import LIFELONG_CONFLICT_ROWS
+from lhl_mujoco.core.presets_lifelong import LIFELONG_CONFLICT_ROWS, LIFELONG_RBF_ROWS
 from lhl_mujoco.core.problem import stage_cost
 from lhl_mujoco.errors import ConfigError, RunInterrupted
 from lhl_mujoco.runs.probes import DEFAULT_EVERY
@@ -124,6 +124,8 @@ def lifelong_variants(family: str) -> list[tuple[str, str, tuple]]:
                                       "stable-actor-consolidation-only", "stable-replay-off")]
     if family == "lifelong-conflict":  # the suite study's rows (core/presets_lifelong.py)
         return [(n, n, ()) for n in LIFELONG_CONFLICT_ROWS]
+    if family == "lifelong-rbf":  # round 3: the actor (and critic) on RBFs of q_d
+        return [(n, n, ()) for n in LIFELONG_RBF_ROWS]
     return [(family, family, ())]
 
 
