@@ -57,6 +57,25 @@ def test_metrics_json_holds_what_users_need(lifelong_run):
     assert all(r["diverged_at"] is not None and r["divergence_reason"] for r in paper_runs)
 
 
+def test_report_tables_the_feedforward_at_rest_against_gravity(lifelong_run):
+    """Issue 13: the learned feed-forward at rest beside the gravity torque, in metrics and report."""
+    out, res, metrics = lifelong_run
+    ff = metrics["summary"]["stable"]["feedforward_at_rest"]
+    assert "u0" not in ff and "stable" in ff and "stable-no-lhl" in ff  # learners only
+    row = ff["stable"]
+    np.testing.assert_allclose(row["gravity"], [29.4, 9.8], rtol=1e-12)
+    finals = np.array([r.meta["final_feedforward"] for r in res.records if r.label == "stable"])
+    np.testing.assert_allclose(row["mean"], finals.mean(0))
+    np.testing.assert_allclose(row["relative_error"], (finals.mean(0) - [29.4, 9.8]) / [29.4, 9.8])
+    within = np.all(np.abs(finals - [29.4, 9.8]) <= 0.1 * np.array([29.4, 9.8]), axis=1).sum()
+    assert row["n"] == 2 and row["n_within"] == within
+    report = (out / "report.md").read_text()
+    assert "### Learned feed-forward at rest" in report
+    section = report.split("### Learned feed-forward at rest", 1)[1].split("###", 1)[0]
+    line = next(ln for ln in section.splitlines() if ln.startswith("| stable | 2 | "))
+    assert "29.4 / 9.8" in line and line.endswith(f"| {within}/2 |")
+
+
 def test_same_seed_gives_identical_metrics():
     spec = RunSpec(label="s", controller="stable", seed=3, plant="analytic", steps=(120, 120, 120))
     a, b = run_spec(spec), run_spec(spec)
@@ -179,6 +198,9 @@ steps = 100
     m = json.loads((tmp_path / "out" / "metrics.json").read_text())
     assert {r["label"] for r in m["runs"]} == {"stable", "u0"}
     assert all(r["diverged_at"] is None for r in m["runs"])
+    # the feed-forward is compared with this arm's own gravity at q = 0 (MuJoCo's qfrc_bias), 3 joints
+    g = m["summary"]["three"]["feedforward_at_rest"]["stable"]["gravity"]
+    assert len(g) == 3 and g[0] > g[1] > g[2] > 0
 
 
 def test_cli_internal_error_is_one_line_not_a_traceback(monkeypatch, capsys):

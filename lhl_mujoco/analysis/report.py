@@ -26,6 +26,9 @@ from lhl_mujoco.analysis.report_html import write_report_html
 from lhl_mujoco.core.config import ControllerConfig
 from lhl_mujoco.core.presets import get_preset
 from lhl_mujoco.errors import RenderError
+from lhl_mujoco.plants.dynamics import gravity_torque
+from lhl_mujoco.plants.linear import holding_control
+from lhl_mujoco.plants.model import is_paper_arm, load_model
 from lhl_mujoco.runs.record import jsonable
 from lhl_mujoco.runs.rundir import RunDirectory, safe_stem
 from lhl_mujoco.runs.studies import CONTEXT, StudyResult, recost, versions
@@ -114,6 +117,52 @@ def family_records(result: StudyResult, fam: str) -> dict:
 
 HYBRID_PHASE = 1000  # steps of the critic-learning phase that the hybrid measure looks at
 
+#: A learned feed-forward within this fraction of the gravity torque counts as right (issue 13's aim).
+FF_TOLERANCE = 0.10
+
+
+def feedforward_at_rest(result: StudyResult, groups: dict) -> dict:
+    """The learners' feed-forward at rest against the torque that holds the arm there.
+
+    The feed-forward is ``final_feedforward``: the actor's u_hat at X_a = 0 (e = 0, x_d = 0, the
+    pose q = 0 at rest) after the run.  The reference is the gravity torque at q = 0: the paper
+    arm's G(0), or MuJoCo's ``qfrc_bias`` at q = 0 for another model.
+
+    Parameters
+    ----------
+    result : StudyResult
+        The study (its specs name each label's model).
+    groups : dict
+        ``{label: [Record]}`` of one family (:func:`family_records`).
+
+    Returns
+    -------
+    dict
+        ``{label: {"n", "mean", "sd", "gravity", "relative_error", "n_within"}}`` for every label
+        whose records carry a feed-forward (lists are per joint; ``relative_error`` is that of the
+        mean, and ``n_within`` counts the seeds within :data:`FF_TOLERANCE` on every joint).
+    """
+    model_of = {s.label: s.model_path for s in result.specs}
+    out = {}
+    for lab, recs in groups.items():
+        ffs = [r.meta.get("final_feedforward") for r in recs if r.diverged_at is None]
+        ffs = np.array([f for f in ffs if f is not None], dtype=float)
+        if ffs.size == 0:
+            continue
+        path = model_of.get(lab, "")
+        if path and not is_paper_arm(path):
+            g = holding_control(load_model(path), np.zeros(ffs.shape[1]))
+        else:
+            g = gravity_torque(np.zeros(2))
+        if g.shape != ffs.shape[1:]:
+            continue
+        rel = (ffs.mean(0) - g) / np.where(g == 0, np.nan, np.abs(g))
+        within = np.all(np.abs(ffs - g) <= FF_TOLERANCE * np.abs(g), axis=1)
+        out[lab] = {"n": int(len(ffs)), "mean": ffs.mean(0).tolist(),
+                    "sd": (ffs.std(0, ddof=1) if len(ffs) > 1 else np.zeros(g.shape)).tolist(),
+                    "gravity": g.tolist(), "relative_error": rel.tolist(), "n_within": int(within.sum())}
+    return out
+
 
 def hybrid_convergence(groups: dict, baseline: str, factor: float = 1.5, window: int = 100, phase: int = HYBRID_PHASE) -> dict:
     """Steps for the |TDE| moving RMS to reach (and stay below) ``factor`` x the baseline's own
@@ -166,6 +215,8 @@ def build_metrics(result: StudyResult, command: str = "") -> dict:
                                             and groups.get(lab) and groups[lab][0].meta.get("controller") not in CONTEXT}
         if result.kind == "hybrid":
             entry["convergence"] = hybrid_convergence(groups, info["baseline"])
+        if not any(s.suite for s in result.specs):  # a suite's tasks never rest at q = 0
+            entry["feedforward_at_rest"] = feedforward_at_rest(result, groups)
         summary[fam] = entry
     runs = []
     for r in result.records:
@@ -264,6 +315,18 @@ def build_report(result: StudyResult, metrics: dict, figs: list, video: str | No
                 L.append(f"| {lab} | {t['task'] + 1} | {_pm(t['rms_error'])} | {_pm(t['final_rms_error'])} | {_pm(t['cost'], '.1f')} | {t['n_diverged']}/{s['n_records']} |")
             L.append(f"| {lab} | all | {_pm(s['total']['rms_error'])} | | {_pm(s['total']['cost'], '.1f')} | {s['total']['n_diverged']}/{s['n_records']} |")
         L.append("")
+        if entry.get("feedforward_at_rest"):
+            L += ["### Learned feed-forward at rest", "",
+                  "The actor's u_hat at e = 0, x_d = 0 after the run, against the torque that holds the arm at q = 0 "
+                  f"(gravity). Error of the mean over seeds; seeds within {FF_TOLERANCE:.0%} of gravity on every joint.", "",
+                  "| controller | n | u_hat per joint (N m), mean ± sd | gravity (N m) | error of the mean | seeds within |",
+                  "|---|---|---|---|---|---|"]
+            for lab, f in entry["feedforward_at_rest"].items():
+                ff = " / ".join(f"{m:.1f} ± {d:.1f}" for m, d in zip(f["mean"], f["sd"]))
+                g = " / ".join(f"{v:.1f}" for v in f["gravity"])
+                rel = " / ".join("n/a" if not np.isfinite(v) else f"{100 * v:+.1f} %" for v in f["relative_error"])
+                L.append(f"| {lab} | {f['n']} | {ff} | {g} | {rel} | {f['n_within']}/{f['n']} |")
+            L.append("")
     div = [r for r in metrics["runs"] if r.get("diverged_at") is not None]
     if div:
         L += ["## Divergence reports", "", "| controller | seed | step | reason |", "|---|---|---|---|"]
