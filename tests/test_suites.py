@@ -307,3 +307,30 @@ def test_rbf_actor_output_at_task_2_starts_at_u0():
     assert at_b.max() < 0.1 * at_a[0]  # ... and carries (almost) none of it to B
     xd_a, xd_b = ff["lifelong-conflict-xd-no-lhl"]
     assert xd_a[0] > 15.0 and xd_b.max() > 2.0 * at_b.max()  # the tanh MLP of x_d carries more of it to B
+
+
+def test_build_specs_with_the_rbf_family():
+    from lhl_mujoco.core.presets_lifelong import LIFELONG_RBF_ROWS
+    from lhl_mujoco.runs.studies import build_specs
+
+    specs, fam = build_specs("lifelong", ["lifelong-rbf"], [0], suite="conflict")
+    info = fam["lifelong-rbf"]
+    assert info["labels"][: len(LIFELONG_RBF_ROWS)] == list(LIFELONG_RBF_ROWS)
+    assert (info["method"], info["baseline"]) == ("lifelong-rbf", "lifelong-rbf-no-lhl")
+    assert {s.config().actor.inputs for s in specs if s.controller.startswith("lifelong-rbf")} == {"rbf"}
+
+
+@pytest.mark.parametrize("in_window", [True, False])
+def test_actor_fisher_in_window_counts_only_the_learning_steps(in_window):
+    from lhl_mujoco.core.controller import LHLController
+    from lhl_mujoco.core.presets import get_preset
+    from lhl_mujoco.plants.plant import AnalyticPlant
+    from lhl_mujoco.runs.rollout import rollout
+
+    plant = AnalyticPlant()
+    cfg = get_preset("lifelong-rbf").replace(**{"actor.learn_window": (20, 30), "actor.fisher_in_window": in_window})
+    ctrl = LHLController(cfg, plant.n, plant.m, plant.input_matrix, 0)
+    rollout(plant, ctrl, suite_schedule("conflict", steps=(40, 40, 40)))
+    assert ctrl.actor_ewc.tasks_consolidated == 2
+    count = ctrl.actor_ewc.acc[0].count  # task 3's samples so far
+    assert count == 10 if in_window else count >= 39

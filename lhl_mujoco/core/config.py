@@ -284,6 +284,9 @@ class ActorConfig:
     rbf_grid: int = 5
     rbf_range: tuple = (-1.0, 2.0)
     rbf_width: float = 0.5
+    # with consolidation: True = the actor's Fisher is accumulated only on the steps inside learn_window (the
+    # samples the task's weights were fitted on, not the blend from the previous point); False = every step (D18)
+    fisher_in_window: bool = False
 
     def __post_init__(self):
         check_types(self)

@@ -385,7 +385,7 @@ class LHLController:
         """u* of (10) (or its implicit form, D15), input error (25), law (29)/(37)."""
         c, ac = self.config, self.config.actor
         phi_a = None
-        if ac.consolidation:
+        if ac.consolidation and (self.actor_learns() or not ac.fisher_in_window):
             hs = self.afeat.forward(X)[0]
             phi_a = hs[-1]
             self.actor_ewc.observe([phi_a])
