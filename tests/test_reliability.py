@@ -191,6 +191,23 @@ INTERRUPT_SCRIPT = textwrap.dedent("""
 """)
 
 
+def _interruptible(args, **kw):
+    """``subprocess.Popen`` whose child Python takes SIGINT as Ctrl-C, whatever this process inherited.
+
+    Started with SIGINT ignored (pytest run as a background job: ``cmd &`` in a script, nohup,
+    a CI runner), this process passes the ignore on through fork and exec, and Python then sets
+    no KeyboardInterrupt handler: the child never sees the test's SIGINT and the test waits out
+    its timeout (this, not the code, failed these tests in background full-suite runs).  The
+    child gets SIGINT's default back; a normal run is left as it is."""
+    if signal.getsignal(signal.SIGINT) is not signal.SIG_IGN:
+        return subprocess.Popen(args, **kw)
+    signal.signal(signal.SIGINT, signal.SIG_DFL)  # inherited through exec as "default", so Python handles it
+    try:
+        return subprocess.Popen(args, **kw)
+    finally:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 def _kill_group(proc):
     """Whatever happened, leave no process of the test behind (workers ignore SIGINT)."""
     try:
@@ -211,7 +228,7 @@ def _children(pid):
 @pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
 @pytest.mark.signals
 def test_ctrl_c_stops_every_worker_and_keeps_finished_runs(tmp_path):
-    proc = subprocess.Popen([sys.executable, "-c", INTERRUPT_SCRIPT], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+    proc = _interruptible([sys.executable, "-c", INTERRUPT_SCRIPT], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True, cwd=tmp_path, start_new_session=True)
     try:
         assert proc.stdout.readline().strip() == "STARTED"
@@ -240,7 +257,7 @@ def test_ctrl_c_stops_every_worker_and_keeps_finished_runs(tmp_path):
 def test_ctrl_c_on_the_cli_leaves_an_incomplete_run_that_says_so(tmp_path):
     p = _scenario(tmp_path, SCEN.replace("steps = 40", "steps = 300000").replace("seeds = [0]", "seeds = [0, 1]"))
     out = tmp_path / "o"
-    proc = subprocess.Popen([sys.executable, "-m", "lhl_mujoco", "run", str(p), "--out", str(out), "--no-video",
+    proc = _interruptible([sys.executable, "-m", "lhl_mujoco", "run", str(p), "--out", str(out), "--no-video",
                              "--workers", "2", "--backend", "numpy"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True)
     try:
