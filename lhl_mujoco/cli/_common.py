@@ -164,7 +164,7 @@ def finish(result, rd, video, command):
     t0 = time.perf_counter()
     metrics = write_run(result, rd, video=video, command=command)
     out = rd.path if isinstance(rd, RunDirectory) else rd
-    print(f"wrote {out}/report.md, metrics.json and figures ({time.perf_counter() - t0:.0f} s)")
+    print(f"wrote {out}/report.md, report.html, metrics.json and figures ({time.perf_counter() - t0:.0f} s)")
     for fam, entry in metrics["summary"].items():
         claims = entry.get("claims")
         if claims:
