@@ -194,7 +194,7 @@ class CriticConfig:
     # excitation the least-squares TD problem is ill-posed and a small lspe_delta lets P drift (D13)
     learn_only_with_noise: bool = False
     # features='quadratic+rbf' only: Gaussian RBF gates of q_d on a rbf_grid^n_q lattice over rbf_range
-    # (rad, every joint), standard deviation rbf_width rad (docs/lifelong-suite.md, round 3)
+    # (rad, every joint), standard deviation rbf_width rad (D30, docs/lifelong-suite.md round 3)
     rbf_grid: int = 3
     rbf_range: tuple = (-1.0, 2.0)
     rbf_width: float = 0.75
@@ -280,7 +280,7 @@ class ActorConfig:
     pi_ridge: float = 1e-6
     pi_warmup: int = 0
     # inputs='rbf' only: normalized Gaussian RBFs of q_d on a rbf_grid^n_q lattice over rbf_range (rad,
-    # every joint), standard deviation rbf_width rad; hidden / activation unused (docs/lifelong-suite.md, round 3)
+    # every joint), standard deviation rbf_width rad; hidden / activation unused (D30, docs/lifelong-suite.md round 3)
     rbf_grid: int = 5
     rbf_range: tuple = (-1.0, 2.0)
     rbf_width: float = 0.5

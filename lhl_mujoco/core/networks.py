@@ -411,7 +411,7 @@ class RBFReferenceFeatures(_FixedFeatures):
     weights) is a feed-forward map whose value at one operating point is carried by the few centres
     near it.  Two points a few widths apart then share few features (cosine of their feature vectors
     ~ exp(-d^2 / (4 width^2)) for well-resolved centres), so the full-Fisher actor consolidation of
-    task 1 (D18) constrains only the directions task 1 used and leaves a distant task free; the width
+    task 1 (D18) constrains only the directions task 1 used (an option, D30) and leaves a distant task free; the width
     sets how much a new task still overwrites an old one without consolidation
     (docs/lifelong-suite.md, round 3)."""
 
@@ -454,7 +454,7 @@ class QuadraticRBFFeatures(QuadraticTrigFeatures):
     The term linear in e then carries a coefficient b(q_d) = sum_k w_ik r_k(q_d), right at every
     operating point the grid covers (the 45 monomials give an affine b, the trig features a fixed
     cos/sin shape).  Still linear in e, so ``local_matrix`` (inherited) folds them into P at fixed x_d
-    and the implicit greedy control (D15) stays exact."""
+    and the implicit greedy control (D15) stays exact (an option, D30)."""
 
     def __init__(self, dim_in: int, constant: bool = True, grid: int = 3, low: float = -1.0, high: float = 2.0,
                  width: float = 0.75):

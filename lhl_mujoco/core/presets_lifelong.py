@@ -19,6 +19,11 @@ plain 45-monomial critic), ``-sigmoid`` / ``-sigmoid-no-lhl`` (stable's actor un
 ``-xd*``: the same rows with an actor of x_d alone (``actor.inputs = 'reference'``, a feed-forward map).
 Measured results: docs/lifelong-suite.md (consolidation keeps task 1's feed-forward but costs task 2;
 LHL beats no-LHL on task 3 through the hybrid iterations, not through consolidation).
+
+Round 3's ``lifelong-rbf`` family (below): the actor on normalized Gaussian RBFs of q_d, with the same
+rows plus ``-qrbf*`` (the critic's feed-forward term gated per region, ``critic.features =
+'quadratic+rbf'``); it beats u0 in every task on every seed and consolidation no longer blocks task 2,
+but consolidation ties hybrid-only on cost (docs/lifelong-suite.md, round 3).
 """
 from __future__ import annotations
 
