@@ -334,3 +334,14 @@ def test_actor_fisher_in_window_counts_only_the_learning_steps(in_window):
     assert ctrl.actor_ewc.tasks_consolidated == 2
     count = ctrl.actor_ewc.acc[0].count  # task 3's samples so far
     assert count == 10 if in_window else count >= 39
+
+
+def test_cli_reproduce_lifelong_suite_with_the_rbf_family(tmp_path):
+    from lhl_mujoco.cli import main
+
+    out = tmp_path / "rbf"
+    assert main(["reproduce", "lifelong", "--suite", "conflict", "--preset", "lifelong-rbf", "--steps", "120,120,120",
+                 "--seeds", "1", "--workers", "1", "--no-video", "--quiet", "--plant", "analytic", "--out", str(out)]) == 0
+    text = (out / "continual.md").read_text()
+    assert "lifelong-rbf against each baseline" in text and "| lifelong-rbf-hybrid-only |" in text
+    assert "| lifelong-rbf-qrbf-no-lhl |" in text
