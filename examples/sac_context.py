@@ -212,7 +212,8 @@ def lhl_rows(path=LIFELONG_METRICS) -> dict:
     for label, key in labels:
         if key in pc:
             out[label] = {"tasks": [{k: t["rms_error"][k] for k in ("mean", "sd", "n")} for t in pc[key]["tasks"]],
-                          "tails": [{k: t["final_rms_error"][k] for k in ("mean", "sd", "n")} for t in pc[key]["tasks"]]}
+                          "tails": [{k: t["final_rms_error"][k] for k in ("mean", "sd", "n")} for t in pc[key]["tasks"]],
+                          "total_cost": pc[key].get("total", {}).get("cost", {}).get("mean")}
     return out
 
 
@@ -401,6 +402,16 @@ def _first_match(evals, task, target, key="rms_error"):
     return None
 
 
+def _stays_from(evals, task, target, key="rms_error"):
+    """The first evaluated step count from which every later evaluation's task ``key`` is <= target, else None."""
+    since = None
+    for ev in evals:
+        v = ev["tasks"][task][key]
+        ok = v is not None and v <= target
+        since = (ev["steps"] if since is None else since) if ok else None
+    return since
+
+
 def summarise(out) -> dict:
     """Gather ``out/*-seed*.json`` into ``results.json``, ``results.csv`` and ``table.md``; print the table.
 
@@ -443,6 +454,8 @@ def summarise(out) -> dict:
             for t, level in enumerate(tgt):
                 per_seed = [_first_match(r["evals"], t, level, key) for r in rs]
                 match[name].append({"task": t, "level": level, "key": key, "seed_mean": _first_match(mean_curve, t, level, key), "per_seed": per_seed,
+                                    "seed_mean_stays_from": _stays_from(mean_curve, t, level, key),
+                                    "per_seed_stays_from": [_stays_from(r["evals"], t, level, key) for r in rs],
                                     "max_steps": max(r["steps_done"] for r in rs)})
         online = []
         for r in rs:
@@ -462,13 +475,16 @@ def summarise(out) -> dict:
             cells = " / ".join(f"{x['mean']:.3f} ± {x['sd']:.3f}" for x in c["tasks"])
             tails = " / ".join(f"{x['tail_mean']:.3f}" for x in c["tasks"])
             lines.append(f"| {c['steps']} | {c['steps'] / LHL_STEPS:g} | {cells} | {tails} | {c['total_cost']:.0f} | {c['n_diverged']}/{c['n']} |")
-        lines.append("\n| env steps to reach the level (first evaluation at or below it: seed mean; per seed) | task 1 | task 2 | task 3 |")
+        lines.append("\n| env steps to reach the level: first evaluation at or below it / first from which every later one is (seed mean; per seed) | task 1 | task 2 | task 3 |")
         lines.append("|---|---|---|---|")
         for name, ms in match.items():
             def fmt(m):
-                seeds = ", ".join("–" if s is None else str(s) for s in m["per_seed"])
-                head = f"not within {m['max_steps']}" if m["seed_mean"] is None else f"{m['seed_mean']}"
-                return f"{head} (per seed: {seeds})"
+                if m["seed_mean"] is None:
+                    return f"not within {m['max_steps']}"
+                seeds = ", ".join("–" if a is None else f"{a // 1000}k/{'–' if b is None else f'{b // 1000}k'}"
+                                  for a, b in zip(m["per_seed"], m["per_seed_stays_from"]))
+                stays = "–" if m["seed_mean_stays_from"] is None else f"{m['seed_mean_stays_from'] // 1000}k"
+                return f"{m['seed_mean'] // 1000}k/{stays} (per seed: {seeds})"
             lines.append(f"| {name} ({' / '.join(format(m['level'], '.3f') for m in ms)}) | " + " | ".join(fmt(m) for m in ms) + " |")
         n_eps = min(len(r["lives"]) for r in rs)
         if n_eps:
@@ -484,11 +500,12 @@ def summarise(out) -> dict:
                 lines.append(f"| {i + 1} | {i * ep_len}-{(i + 1) * ep_len} | {cells} | {sum(life['diverged'] for life in per)}/{len(per)} |")
     if ctx:
         lines.append("\n### Context: `docs/results/lifelong/metrics.json` (online, one 10 000-step life with probing noise, 10 seeds)\n")
-        lines.append("| controller | RMS ‖e‖ task 1 / 2 / 3 (mean ± sd) | tail (last 1000 steps) 1 / 2 / 3 |")
-        lines.append("|---|---|---|")
+        lines.append("| controller | RMS ‖e‖ task 1 / 2 / 3 (mean ± sd) | tail (last 1000 steps) 1 / 2 / 3 | total cost |")
+        lines.append("|---|---|---|---|")
         for k, v in ctx.items():
+            cost = "–" if v["total_cost"] is None else f"{v['total_cost']:.0f}"
             lines.append(f"| {k} | " + " / ".join(f"{t['mean']:.3f} ± {t['sd']:.3f}" for t in v["tasks"]) + " | "
-                         + " / ".join(f"{t['mean']:.3f}" for t in v["tails"]) + " |")
+                         + " / ".join(f"{t['mean']:.3f}" for t in v["tails"]) + f" | {cost} |")
     table = "\n".join(lines).strip() + "\n"
     _atomic_json(out / "results.json", res)
     (out / "table.md").write_text(table)
