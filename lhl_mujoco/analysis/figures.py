@@ -39,7 +39,7 @@ from matplotlib.transforms import blended_transform_factory
 
 from lhl_mujoco.analysis.metrics import moving_rms, seed_summary
 from lhl_mujoco.core.config import ControllerConfig
-from lhl_mujoco.core.networks import QuadraticFeatures, QuadraticTrigFeatures
+from lhl_mujoco.core.networks import critic_features
 from lhl_mujoco.plants.dynamics import gravity_torque
 from lhl_mujoco.runs.record import Record
 from lhl_mujoco.runs.rundir import atomic_path
@@ -801,7 +801,7 @@ def _feature_dim(cfg: ControllerConfig | None, n: int) -> int | None:
     cc = cfg.critic
     d = 2 * n
     if cc.kind == "quadratic":
-        return int((QuadraticTrigFeatures if cc.features == "quadratic+trig" else QuadraticFeatures)(d, constant=True).dim)
+        return int(critic_features(cc, d).dim)
     return int(cc.hidden[-1]) if cc.hidden else None
 
 

@@ -34,7 +34,7 @@ def add_parser(sub) -> None:
     add_run_options(rp, "runs/STUDY")
     rp.add_argument("--preset", default=None,
                     help="preset families, comma-separated: paper (the paper's presets), or any preset name, e.g. stable "
-                         "(default stable,paper; lifelong-conflict with --suite); 'lhl-mujoco presets NAME' shows one")
+                         "(default stable,paper; lifelong-rbf with --suite); 'lhl-mujoco presets NAME' shows one")
     rp.add_argument("--steps", type=steps_arg, default=None,
                     help="steps per task, comma-separated (default: lifelong 3000,3000,4000; hybrid 3000)")
     rp.add_argument("--global-clock", action="store_true", help="eq (41) on the global clock, as printed (default: restart per task)")
@@ -42,7 +42,7 @@ def add_parser(sub) -> None:
     rp.add_argument("--L", type=L_arg, default=None, help="inner-iteration counts of the hybrid study (default 0,1,3,10)")
     rp.add_argument("--suite", choices=tuple(SUITES), default=None,
                     help="lifelong: a suite whose tasks conflict (operating points, docs/lifelong-suite.md) instead of the "
-                         "paper's schedule; default preset family lifelong-conflict; writes continual.md (default: none)")
+                         "paper's schedule; default preset family lifelong-rbf; writes continual.md (default: none)")
     rp.set_defaults(handler=run)
 
 
@@ -51,7 +51,7 @@ def run(args) -> int:
         raise ValueError("--suite is a lifelong schedule: use it with 'reproduce lifelong'")
     if args.L is not None and args.study != "hybrid":
         raise ValueError("--L is the hybrid study's inner-iteration counts: use it with 'reproduce hybrid'")
-    fams = families(args.preset or ("lifelong-conflict" if args.suite else None), args.study)
+    fams = families(args.preset or ("lifelong-rbf" if args.suite else None), args.study)
     seeds = args.seeds or [0]
     workers = args.workers or min(default_workers(), max(1, len(seeds) * 4))
     out = Path(args.out or f"runs/{args.study}")
