@@ -389,7 +389,8 @@ def train(policy: str, seeds, total_steps: int, chunk: int, out, workers: int = 
                 rec = f.result()
                 done[s], last[s] = rec["steps_done"], rec["chunks"][-1]["wall_s"]
                 print(f"{policy} seed {s}: {done[s]} steps, chunk {last[s]:.0f} s wall; task RMS "
-                      + " / ".join(f"{t['rms_error']:.3f}" for t in rec["evals"][-1]["tasks"]), flush=True)
+                      + " / ".join("–" if t["rms_error"] is None else f"{t['rms_error']:.3f}" for t in rec["evals"][-1]["tasks"])
+                      + (" (diverged)" if rec["evals"][-1]["diverged"] else ""), flush=True)
     return done
 
 
