@@ -41,6 +41,7 @@ import os
 import platform
 import sys
 import time
+import warnings
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from pathlib import Path
 
@@ -495,9 +496,15 @@ def summarise(out) -> dict:
             lines.append("|---|---|---|---|")
             for i in range(n_eps):
                 per = [r["lives"][i] for r in rs]
-                v = np.array([[t["rms_error"] for t in life["tasks"]] for life in per if len(life["tasks"]) == len(per[0]["tasks"])])
-                sd = v.std(0, ddof=1) if len(v) > 1 else np.zeros(v.shape[1])
-                cells = " / ".join(f"{a:.3f} ± {b:.3f}" for a, b in zip(v.mean(0), sd))
+                n_tasks = len(rs[0]["task_steps"])
+                v = np.full((len(per), n_tasks), np.nan)  # a diverged episode has no error in the tasks it never reached
+                for j, life in enumerate(per):
+                    for t in life["tasks"]:
+                        v[j, t["task"]] = t["rms_error"]
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore", RuntimeWarning)
+                    mean, sd = np.nanmean(v, 0), (np.nanstd(v, 0, ddof=1) if len(v) > 1 else np.zeros(n_tasks))
+                cells = " / ".join(f"{a:.3f} ± {b:.3f}" for a, b in zip(mean, sd))
                 lines.append(f"| {i + 1} | {i * ep_len}-{(i + 1) * ep_len} | {cells} | {sum(life['diverged'] for life in per)}/{len(per)} |")
     if ctx:
         lines.append("\n### Context: `docs/results/lifelong/metrics.json` (online, one 10 000-step life with probing noise, 10 seeds)\n")
