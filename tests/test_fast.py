@@ -22,8 +22,10 @@ PH = BENCH_OVERRIDES["paper-hybrid"]
 # ~cond * eps ~ 1e-6.  The exact-arithmetic checks use delta = 1e-3 (the 'stable-ridge' value);
 # 'stable-delta-1e-8' checks the preset as it is (delta 1e-5 since issue 13), at a tolerance that conditioning allows.
 # rho 0.995 (the value before issue 13): with stable's rho 0.98 the ~50-sample memory of *random*
-# transitions lets w_c pass the divergence bound by step ~58 (numpy), which ends the comparison
-WELL = {"critic.lspe_delta": 1e-3, "critic.replay_rho": 0.995}
+# transitions lets w_c pass the divergence bound by step ~58 (numpy), which ends the comparison;
+# likewise the LSPE step 0.5: with stable's 0.75 (round 7) w_c passes it by step ~40 on random data.
+# The preset as it is runs through both backends on a closed loop (test_closed_loop_300_steps).
+WELL = {"critic.lspe_delta": 1e-3, "critic.replay_rho": 0.995, "critic.lspe_eta": 0.5}
 VARIANTS = {
     "stable": ("stable", WELL, 1e-10),
     "stable-delta-1e-8": ("stable", {}, 1e-4),
