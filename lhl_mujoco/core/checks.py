@@ -118,7 +118,7 @@ def gain_vector(k, m: int, name: str) -> np.ndarray:
 
 
 def pd_gain(kp, kd, n: int, m: int) -> np.ndarray:
-    """The gain K of u0 = -K e (Sec. IV): K = [diag(kp), diag(kd)] on e = [e_q; e_q_dot].
+    """The gain K of u0 = -K e (Sec. IV): K = [diag(kp), diag(kd)] on e = [e_q; e_q_dot] (per-joint gains: D29).
 
     Parameters
     ----------

@@ -328,7 +328,7 @@ class ControllerConfig:
     gamma: float = 0.5
     Q: tuple = (1.0, 1.0, 1.0, 1.0)  # diagonal of Q (on e); Qbar is zero on x_d, eq (7)
     R: tuple = (0.01, 0.01)  # diagonal of R
-    # u0 = -[diag(kp), diag(kd)] e, Sec. IV: one gain for every joint (the paper's kp I, kd I) or one per joint
+    # u0 = -[diag(kp), diag(kd)] e, Sec. IV: one gain for every joint (the paper's kp I, kd I) or one per joint (D29)
     kp: float | tuple[float, ...] = 100.0
     kd: float | tuple[float, ...] = 20.0
     policy: str = "replace"  # 'replace': u = u_hat once the actor runs; 'residual': u = u0(e) + u_hat (D3)

@@ -217,15 +217,13 @@ def _hint(lins, kp, kd) -> str:
             ("kp", kp_scale, now_kp, kp_unit, lambda g: _radii(lins, g[:, None] * kp_unit, np.tile(kdv, (g.size, 1))))):
         ok = radii(scale) < 1.0
         if ok.any():
-            lo, hi = scale[ok].min(), scale[ok].max()
-            def show(f, unit=unit):
-                return f"{f * unit[0]:.3g}" if scalar else "(" + ", ".join(f"{v:.3g}" for v in f * unit) + ")"
+            lo, hi = (_show(f * unit, digits=3) if not scalar else f"{f * unit[0]:.3g}" for f in (scale[ok].min(), scale[ok].max()))
             tail = "" if scalar else " (the same ratios)"
-            if now > hi:
-                return f"try {name} <= {show(hi)}{tail}"
-            if now < lo:
-                return f"try {name} >= {show(lo)}{tail}"
-            return f"try {name} in [{show(lo)}, {show(hi)}]{tail}"
+            if now > scale[ok].max():
+                return f"try {name} <= {hi}{tail}"
+            if now < scale[ok].min():
+                return f"try {name} >= {lo}{tail}"
+            return f"try {name} in [{lo}, {hi}]{tail}"
     return "no kd in [0, 2 kd] or kp in [kp/100, 10 kp] stabilises it"
 
 
@@ -261,9 +259,11 @@ def _gain(k):
     return float(k) if np.ndim(k) == 0 else tuple(float(v) for v in np.ravel(k))
 
 
-def _show(k) -> str:
-    """``100`` or ``(120, 60, 20)``."""
-    return f"{float(k):g}" if np.ndim(k) == 0 else "(" + ", ".join(f"{float(v):g}" for v in np.ravel(k)) + ")"
+def _show(k, digits: int = 6) -> str:
+    """``100`` or ``(120, 60, 20)``, to ``digits`` significant digits."""
+    if np.ndim(k) == 0:
+        return f"{float(k):.{digits}g}"
+    return "(" + ", ".join(f"{float(v):.{digits}g}" for v in np.ravel(k)) + ")"
 
 
 def _joint_name(model: mujoco.MjModel, j: int) -> str:
