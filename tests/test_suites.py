@@ -38,15 +38,19 @@ def test_similar_suite_demands_similar_feedforward():
 @pytest.mark.parametrize("name", sorted(SUITES))
 def test_suite_reference_is_continuous_and_returns(name):
     s = suite_schedule(name)
+    suite = SUITES[name]
     xd = s.xd_array()
-    assert s.n_state == 4 and s.total_steps == 10000
+    assert s.n_state == 4 and s.total_steps == sum(suite.steps)
     # no jump anywhere, switches included (the blend): per-sample change well below 0.02 rad, 0.02 rad/s
     assert np.max(np.abs(np.diff(xd[:, :2], axis=0))) < 0.02
     assert np.max(np.abs(np.diff(xd[:, 2:], axis=0))) < 0.02
-    # task 3 revisits task 1's operating point
-    np.testing.assert_allclose(SUITES[name].points[0], SUITES[name].points[2])
+    # some task revisits an earlier task's operating point
+    assert any(suite.revisits)
+    for i, j in enumerate(suite.distinct):
+        np.testing.assert_allclose(suite.points[i], suite.points[j])
     # xd_next at the last step of a task is that task's continuation, and here equals the next task's start
-    np.testing.assert_allclose(s.xd_next_array()[2999], xd[3000], atol=1e-9)
+    for b in s.switch_steps:
+        np.testing.assert_allclose(s.xd_next_array()[b - 1], xd[b], atol=1e-9)
 
 
 def test_blended_sinusoid_velocity_is_the_derivative():

@@ -27,6 +27,7 @@ GREEDY = ("measured", "implicit")
 POLICIES = ("replace", "residual")
 CONSOLIDATION_FORMS = ("explicit", "proximal")
 CLIP_MODES = ("elementwise", "norm")  # ActorConfig.error_clip_mode (D16)
+SWITCH_DETECT = ("given", "reference", "td")  # ControllerConfig.switch_detect (core/switching.py)
 
 
 def _choice(obj, name, options):
@@ -287,11 +288,22 @@ class ActorConfig:
     # with consolidation: True = the actor's Fisher is accumulated only on the steps inside learn_window (the
     # samples the task's weights were fitted on, not the blend from the previous point); False = every step (D18)
     fisher_in_window: bool = False
+    # rehearsal (core/rehearsal.py, docs/lifelong-suite.md round 4): 0 = off; else at each actor step that
+    # many samples of earlier tasks are replayed through (29) toward the actor's own output when that task
+    # was left (behaviour cloning on a replay memory); the memory keeps rehearsal_memory states
+    # (reservoir-sampled from each task's learning window) of each of the last rehearsal_tasks tasks
+    rehearsal: int = 0
+    rehearsal_memory: int = 200
+    rehearsal_tasks: int = 1
 
     def __post_init__(self):
         check_types(self)
         act = _normalize_network_fields(self)
         _choice(self, "consolidation_form", CONSOLIDATION_FORMS)
+        for n in ("rehearsal", "rehearsal_memory", "rehearsal_tasks"):
+            v = getattr(self, n)
+            if v < (0 if n == "rehearsal" else 1) or v > 100_000:
+                raise ValueError(f"ActorConfig.{n} must be an integer in {0 if n == 'rehearsal' else 1}..100000, got {v!r}")
         _choice(self, "error_clip_mode", CLIP_MODES)
         if self.average_from != -1 and (int(self.average_from) != self.average_from or not self.learn_window
                                         or not self.learn_window[0] <= self.average_from < self.learn_window[1]):
@@ -340,12 +352,23 @@ class ControllerConfig:
     actor: ActorConfig = field(default_factory=ActorConfig)
     divergence_state: float = 1e3  # |x| above which a run is declared diverged
     divergence_weights: float = 1e8
+    # who decides when a task ends (core/switching.py): 'given' = the schedule tells task_switch() (an
+    # oracle); 'reference' = a change of the reference generator, detected online from x_d; 'td' = a
+    # surge of the TD error.  With a detector, task_switch() (consolidation, task-local noise and
+    # learning windows) runs at the detected switches and the schedule's are only recorded
+    switch_detect: str = "given"
+    switch_threshold: float = 0.0  # the detector's alarm ratio; 0 = its own default
+    switch_holdoff: int = 500  # steps after the run's start and after each alarm in which no alarm is raised
 
     def __post_init__(self):
         check_types(self)
         object.__setattr__(self, "Q", tuple(float(v) for v in np.atleast_1d(self.Q)))
         object.__setattr__(self, "R", tuple(float(v) for v in np.atleast_1d(self.R)))
         _choice(self, "policy", POLICIES)
+        _choice(self, "switch_detect", SWITCH_DETECT)
+        _positive(self, "switch_threshold", allow_zero=True)
+        if self.switch_holdoff < 1 or self.switch_holdoff > 10**7:
+            raise ValueError(f"ControllerConfig.switch_holdoff must be an integer in 1..10000000, got {self.switch_holdoff!r}")
         if not 0 < self.gamma <= 1:
             raise ValueError(f"ControllerConfig.gamma must be in (0, 1], got {self.gamma!r}")
         if any(not (np.isfinite(v) and v >= 0) for v in self.Q):

@@ -113,3 +113,38 @@ LIFELONG_PRESETS.update(LIFELONG_RBF_PRESETS)
 
 #: the rows of ``reproduce lifelong --suite ... --preset lifelong-rbf``: the method first, its no-LHL baseline second
 LIFELONG_RBF_ROWS = tuple(LIFELONG_RBF_PRESETS)
+
+# ---------------------------------------------------------------------------------------- round 4
+#: ``lifelong-cl``: the continual-learning study on the revisit suites (runs/suites.py: revisit,
+#: revisit-conflict, revisit-three; docs/lifelong-suite.md, round 4).  ``lifelong-rbf`` on a coarser
+#: basis (a 3 x 3 grid of width 0.8 rad: neighbouring operating points share features, so learning one
+#: moves the others' feed-forward -- with the 5 x 5 grid of width 0.5 nothing is forgotten), derived
+#: from ``lifelong-rbf`` so that a fix of the learner there carries over.  Rows, each differing from
+#: ``-hybrid-only`` in one feature: ``lifelong-cl`` = LHL as the paper, online EWC with the Fisher
+#: summed over every task (decay 1), on the critic (31)-(33) and the actor (D18); ``-just-left`` = the
+#: same consolidation of the task just left only (decay 0, the actor's Fisher from its learning
+#: window); ``-rehearsal`` = replay of the task just left (core/rehearsal.py); ``-no-lhl`` = L = 0.
+LIFELONG_CL = LIFELONG_RBF.replace(name="lifelong-cl", **{"actor.rbf_grid": 3, "actor.rbf_width": 0.8, "critic.ewc": True})
+_NO_CONS = {"actor.consolidation": False, "critic.ewc": False}
+_JUST_LEFT = {"actor.consolidation_decay": 0.0, "actor.fisher_in_window": True, "critic.ewc_decay": 0.0}
+_REHEARSAL = {**_NO_CONS, "actor.rehearsal": 1}
+#: the switch detectors of core/switching.py, as preset suffixes
+SWITCH_SUFFIXES = {"given": "", "reference": "-detect-ref", "td": "-detect-td"}
+
+
+def _cl_rows(detect: str = "given") -> dict:
+    suffix = SWITCH_SUFFIXES[detect]
+    sw = {} if detect == "given" else {"switch_detect": detect}
+
+    def c(row, **changes):
+        return LIFELONG_CL.replace(name=f"lifelong-cl{row}{suffix}", **changes, **sw)
+
+    return {p.name: p for p in (c(""), c("-no-lhl", **{**_NO_LHL, **_NO_CONS}), c("-hybrid-only", **_NO_CONS),
+                                c("-just-left", **_JUST_LEFT), c("-rehearsal", **_REHEARSAL))}
+
+
+LIFELONG_CL_PRESETS = {k: v for d in SWITCH_SUFFIXES for k, v in _cl_rows(d).items()}
+LIFELONG_PRESETS.update(LIFELONG_CL_PRESETS)
+
+#: the rows of ``reproduce lifelong --suite ... --preset lifelong-cl[-detect-ref|-detect-td]``, per family
+LIFELONG_CL_ROWS = {f"lifelong-cl{s}": tuple(_cl_rows(d)) for d, s in SWITCH_SUFFIXES.items()}

@@ -24,6 +24,7 @@ from typing import Sequence
 import mujoco
 import numpy as np
 
+from lhl_mujoco.core.continual import unwrap
 from lhl_mujoco.core.controller import LHLController
 from lhl_mujoco.errors import DIVERGED
 from lhl_mujoco.plants import dynamics
@@ -44,8 +45,9 @@ DEFAULT_EVERY = 250
 def frozen_copy(controller):
     """A copy of ``controller`` that the live one does not share state with.
 
-    An :class:`LHLController` is rebuilt from its ``state_dict`` on the numpy reference step
-    (whatever backend the live one runs); anything else is deep-copied.
+    An :class:`LHLController` (or the one inside a continual wrapper, core/continual.py) is rebuilt
+    from its ``state_dict`` on the numpy reference step (whatever backend the live one runs);
+    anything else is deep-copied.
 
     Parameters
     ----------
@@ -57,6 +59,7 @@ def frozen_copy(controller):
     object
         The copy.
     """
+    controller = unwrap(controller)
     if isinstance(controller, LHLController):
         c = LHLController(controller.config, controller.n, controller.m, controller.input_matrix, controller.seed)
         c.load_state_dict(controller.state_dict())
@@ -232,8 +235,10 @@ class Prober:
         self.n_probe_steps = 0
 
     def checkpoints(self, total_steps: int) -> list[int]:
-        """The steps k at which :meth:`checkpoint` is due: 0, every, 2 every, ..., and ``total_steps``."""
-        return sorted(set(range(0, int(total_steps), self.every)) | {int(total_steps)})
+        """The steps k at which :meth:`checkpoint` is due: 0, every, 2 every, ..., every switch (the
+        end of each task) and ``total_steps``."""
+        switches = {int(s) for s in self.schedule.switch_steps if 0 < s < total_steps}
+        return sorted(set(range(0, int(total_steps), self.every)) | switches | {int(total_steps)})
 
     def _track(self, act, w: _Window) -> float:
         plant, lim = self.plant, self.lim

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from lhl_mujoco.backends import BACKENDS, DEFAULT_BACKEND, attach, check_backend
+from lhl_mujoco.core.continual import unwrap, wrap
 from lhl_mujoco.core.controller import LHLController
 from lhl_mujoco.core.presets import get_preset
 from lhl_mujoco.core.problem import PAPER_X0
@@ -20,7 +21,7 @@ from lhl_mujoco.runs.probes import DEFAULT_WINDOW, Prober
 from lhl_mujoco.runs.record import Record
 from lhl_mujoco.runs.rollout import rollout
 from lhl_mujoco.runs.schedule import build_schedule, paper_multitask, single_task
-from lhl_mujoco.runs.suites import get_suite, suite_schedule
+from lhl_mujoco.runs.suites import get_suite, suite_schedule, suite_segment
 
 # BACKENDS / DEFAULT_BACKEND re-exported for the layers above runs (analysis, envs), which may not import backends
 __all__ = ["BACKENDS", "CONTEXT", "DEFAULT_BACKEND", "RunSpec", "make_plant", "make_controller", "run_spec"]
@@ -52,13 +53,22 @@ class RunSpec:
     # 0 = off (the default: a study that does not plot them pays nothing)
     probe_every: int = 0
     probe_window: tuple = DEFAULT_WINDOW
+    # a suite's task ``segment`` alone, run by a fresh learner (the forward-transfer reference of
+    # analysis/continual.py): the same reference (its blend from the previous task's point), the arm
+    # starting on it (task 0: at x0), and the probing noise at the draw that task starts with in the whole suite;
+    # -1 = the whole schedule
+    segment: int = -1
 
     def __post_init__(self):
         check_backend(self.backend)
+        if self.segment >= 0 and not (self.suite and not self.tasks):
+            raise ValueError("RunSpec.segment needs a suite (and no scenario tasks)")
 
     def schedule(self):
         if self.tasks:
             return build_schedule(self.tasks)
+        if self.suite and self.segment >= 0:
+            return suite_segment(self.suite, self.segment, self.steps)
         if self.suite:
             return suite_schedule(self.suite, self.steps)
         if len(self.steps) == 1:
@@ -87,14 +97,20 @@ def make_controller(spec: RunSpec, plant, schedule):
         if spec.controller == "computed-torque":
             return ComputedTorque(cfg.kp, cfg.kd, plant.dt, Q, R)
         return LQTracker(schedule, cfg.gamma, Q, R, plant.dt)
-    return attach(LHLController(spec.config(), plant.n, plant.m, plant.input_matrix, spec.seed), spec.backend)
+    ctrl = attach(LHLController(spec.config(), plant.n, plant.m, plant.input_matrix, spec.seed), spec.backend)
+    if spec.segment >= 0:  # the noise stream where the whole suite's run starts this task: one draw per step before it
+        ctrl.noise_rng.standard_normal((suite_schedule(spec.suite, spec.steps).bounds[spec.segment][0], ctrl.m))
+    return wrap(ctrl)  # switch detection / rehearsal (core/continual.py) when the config asks
 
 
 def run_spec(spec: RunSpec) -> Record:
     """One rollout; a top-level function so that worker processes can run it."""
     schedule = spec.schedule()
     plant = make_plant(spec)
-    ctrl = make_controller(spec, plant, schedule)
+    outer = make_controller(spec, plant, schedule)
+    ctrl = unwrap(outer)
+    # a fresh learner of a later task starts on its reference (the suite's first task: at x0, as the suite does)
+    x0 = np.array(spec.x0) if spec.segment <= 0 else schedule.xd_array()[0]
     t0 = time.perf_counter()
     # the config's divergence_state bounds |x| (the context rows: their cost preset's)
     lim = ctrl.config.divergence_state if isinstance(ctrl, LHLController) else \
@@ -106,7 +122,7 @@ def run_spec(spec: RunSpec) -> Record:
             pts = get_suite(spec.suite).points
             points = [pts[0], next((p for p in pts[1:] if not np.allclose(p, pts[0])), pts[-1])]
         probe = Prober(schedule, make_plant(spec), spec.probe_every, spec.probe_window, points, divergence_state=lim)
-    rec = rollout(plant, ctrl, schedule, np.array(spec.x0), label=spec.label, seed=spec.seed, divergence_state=lim,
+    rec = rollout(plant, outer, schedule, x0, label=spec.label, seed=spec.seed, divergence_state=lim,
                   callback_route=spec.callback_route and spec.plant == "mujoco", probe=probe)
     rec.meta.update({"controller": spec.controller, "overrides": [list(o) for o in spec.overrides],
                      "wall_s": time.perf_counter() - t0, "plant": spec.plant,
@@ -116,4 +132,8 @@ def run_spec(spec: RunSpec) -> Record:
                      "backend": ctrl.backend if isinstance(ctrl, LHLController) else "numpy"})
     if isinstance(ctrl, LHLController):
         rec.meta["final_feedforward"] = ctrl.feedforward(np.zeros(ctrl.d)).tolist()
+    if outer is not ctrl:
+        rec.meta["switches"] = outer.switch_log()
+    if spec.segment >= 0:
+        rec.meta["segment"] = int(spec.segment)
     return rec

@@ -25,7 +25,7 @@ import numpy as np
 from lhl_mujoco.core.problem import DT, PAPER_X0
 from lhl_mujoco.runs.schedule import ReferenceSchedule, Task
 
-__all__ = ["BlendedSinusoid", "SuiteTask", "Suite", "SUITES", "suite_schedule", "get_suite"]
+__all__ = ["BlendedSinusoid", "SuiteTask", "Suite", "SUITES", "suite_schedule", "suite_segment", "get_suite"]
 
 
 def _smoothstep(tau):
@@ -92,11 +92,13 @@ class Suite:
     amplitude: tuple[float, float] = (0.2, 0.2)
     blend: float = 3.0
     description: str = ""
+    steps: tuple[int, ...] = (3000, 3000, 4000)  # the default samples per task
 
-    def schedule(self, steps: Sequence[int] = (3000, 3000, 4000), dt: float = DT, q0=None) -> ReferenceSchedule:
+    def schedule(self, steps: Sequence[int] | None = None, dt: float = DT, q0=None) -> ReferenceSchedule:
         """The schedule: task i blends from task i-1's point (task 1 from ``q0``, default the
-        paper's initial pose) to its own, then circles it; each task's clock restarts."""
-        steps = tuple(int(s) for s in steps)
+        paper's initial pose) to its own, then circles it; each task's clock restarts.
+        ``steps``: samples per task (default the suite's own :attr:`steps`)."""
+        steps = tuple(int(s) for s in (self.steps if steps is None else steps))
         if len(steps) != len(self.tasks):
             raise ValueError(f"suite {self.name!r} has {len(self.tasks)} tasks, got {len(steps)} step counts")
         start = tuple(float(v) for v in (PAPER_X0[:2] if q0 is None else q0))
@@ -112,9 +114,39 @@ class Suite:
     def points(self) -> np.ndarray:
         return np.array([t.point for t in self.tasks], float)
 
+    @property
+    def distinct(self) -> list[int]:
+        """The distinct operating point of each task: ``distinct[i]`` is the index of the first task
+        at task i's point (A B A B A -> [0, 1, 0, 1, 0])."""
+        out, seen = [], []
+        for t in self.tasks:
+            hit = next((j for j, p in seen if np.allclose(p, t.point)), None)
+            if hit is None:
+                hit = len(out)
+                seen.append((hit, t.point))
+            out.append(hit)
+        return out
+
+    @property
+    def revisits(self) -> list[bool]:
+        """Whether each task returns to an operating point an earlier task visited."""
+        d = self.distinct
+        return [d[i] in d[:i] for i in range(len(d))]
+
 
 # 5 periods in 30 s: a 3000-step task ends where it began (phase 0), so a switch is continuous
 W1 = 2.0 * np.pi * 5 / 30.0
+#: samples per task of the revisit suites: 4 whole periods of W1 (24 s), so their switches are continuous too
+REVISIT_STEPS = 2400
+
+# the operating points of the revisit suites (gravity at rest from the model, N m)
+_A, _B = (0.3, -0.3), (1.6, 1.2)  # (28.5, 9.8), (-9.8, -9.2): opposite sign
+_A1, _B1, _C1 = (1.1, 0.4), (-0.3, 0.3), (0.5, 1.4)  # (9.6, 0.7), (28.5, 9.8), (14.0, -3.2)
+
+
+def _revisit(name, points, labels, description):
+    tasks = tuple(SuiteTask(p, W1, f"task {i + 1} ({lab})") for i, (p, lab) in enumerate(zip(points, labels)))
+    return Suite(name, tasks, description=description, steps=(REVISIT_STEPS,) * len(tasks))
 
 SUITES = {
     s.name: s
@@ -127,6 +159,13 @@ SUITES = {
         Suite("similar", (SuiteTask((0.8, 0.3), W1, "task 1 (A)"), SuiteTask((-0.8, 1.2), W1, "task 2 (B)"),
                           SuiteTask((0.8, 0.3), W1, "task 3 (A again)")),
               description="different poses, similar gravity feed-forward; little to forget"),
+        # continual-learning suites with revisits (docs/lifelong-suite.md, round 4): >= 5 tasks of 2400 steps
+        _revisit("revisit", (_A1, _B1, _A1, _B1, _A1), ("A'", "B'", "A' again", "B' again", "A' again"),
+                 "A' B' A' B' A': same-sign gravity, 19 N m apart on joint 1; where a coarse basis forgets"),
+        _revisit("revisit-conflict", (_A, _B, _A, _B, _A), ("A", "B", "A again", "B again", "A again"),
+                 "A B A B A at the conflict suite's points (opposite gravity)"),
+        _revisit("revisit-three", (_A1, _B1, _C1, _A1, _B1, _C1), ("A'", "B'", "C'", "A' again", "B' again", "C' again"),
+                 "A' B' C' A' B' C': three operating points, each revisited once"),
     )
 }
 
@@ -138,15 +177,15 @@ def get_suite(name: str) -> Suite:
         raise ValueError(f"unknown suite {name!r}; available: {', '.join(SUITES)}") from None
 
 
-def suite_schedule(name: str, steps: Sequence[int] = (3000, 3000, 4000), dt: float = DT) -> ReferenceSchedule:
+def suite_schedule(name: str, steps: Sequence[int] | None = None, dt: float = DT) -> ReferenceSchedule:
     """The schedule of suite ``name`` (a key of :data:`SUITES`).
 
     Parameters
     ----------
     name : str
-        ``'conflict'`` or ``'similar'``.
-    steps : sequence of int
-        Samples per task, one per task of the suite.
+        A key of :data:`SUITES`.
+    steps : sequence of int, optional
+        Samples per task, one per task of the suite (default the suite's own).
     dt : float
         Sampling period, s.
 
@@ -155,3 +194,27 @@ def suite_schedule(name: str, steps: Sequence[int] = (3000, 3000, 4000), dt: flo
     ReferenceSchedule
     """
     return get_suite(name).schedule(steps, dt)
+
+
+def suite_segment(name: str, segment: int, steps: Sequence[int] | None = None, dt: float = DT) -> ReferenceSchedule:
+    """Task ``segment`` of suite ``name`` as a schedule of its own: the same reference (blending from
+    the previous task's point) and length, for a fresh learner to be compared with the suite's.
+
+    Parameters
+    ----------
+    name : str
+        A key of :data:`SUITES`.
+    segment : int
+        The task's index in the suite.
+    steps, dt
+        As :func:`suite_schedule`.
+
+    Returns
+    -------
+    ReferenceSchedule
+        One task.
+    """
+    full = suite_schedule(name, steps, dt)
+    if not 0 <= int(segment) < len(full.tasks):
+        raise ValueError(f"suite {name!r} has tasks 0..{len(full.tasks) - 1}, got segment {segment!r}")
+    return ReferenceSchedule((full.tasks[int(segment)],), full.dt)
