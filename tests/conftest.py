@@ -11,7 +11,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import mujoco  # noqa: E402
 import pytest  # noqa: E402
 
-pytest_plugins = ["pytester"]  # tests/test_callback.py checks this guard itself
+pytest_plugins = ["pytester"]  # tests/plants/test_callback.py checks this guard itself
 
 
 @pytest.fixture(autouse=True)

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-PKG = Path(__file__).resolve().parent.parent / "lhl_mujoco"
+PKG = Path(__file__).resolve().parents[2] / "lhl_mujoco"
 
 #: Which subpackages each layer may import (besides itself and ``lhl_mujoco.errors``).
 ALLOWED = {

@@ -7,6 +7,7 @@ from lhl_mujoco.cli import main
 from lhl_mujoco.runs.bench import LOOP_AIMS, format_loop, run_bench, time_loop
 
 
+@pytest.mark.slow
 def test_loop_section_smoke():
     r = time_loop(steps=200, blocks=2)
     assert r["steps"] == 200 and r["blocks"] == 2 and r["L"] == 10

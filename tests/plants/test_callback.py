@@ -151,7 +151,7 @@ def test_other_data_and_forward_calls_leave_ctrl_alone():
 def test_conftest_guard_catches_and_clears_a_leaked_callback(pytester):
     from pathlib import Path
 
-    pytester.makeconftest(Path(__file__).with_name("conftest.py").read_text())
+    pytester.makeconftest((Path(__file__).resolve().parents[1] / "conftest.py").read_text())
     pytester.makepyfile(test_leak="""
         import mujoco
 

@@ -62,6 +62,7 @@ def test_units_are_keyed_by_content(sweep_file):
     assert not {u["key"] for u in sweep_units(other, base)} & {u["key"] for u in units}
 
 
+@pytest.mark.slow
 def test_local_sweep_resumes_and_merges(sweep_file, tmp_path):
     out = tmp_path / "out"
     res = run_sweep(sweep_file, out, workers=2, progress=False)
@@ -89,6 +90,7 @@ def test_other_sweep_in_same_directory_refused(sweep_file, tmp_path):
         run_sweep(sweep_file, out, progress=False)
 
 
+@pytest.mark.slow
 def test_cli_sweep(sweep_file, tmp_path, capsys):
     assert main(["sweep", str(sweep_file), "--out", str(tmp_path / "o"), "--workers", "1", "--quiet"]) == 0
     assert "16 runs now" in capsys.readouterr().out
@@ -97,6 +99,7 @@ def test_cli_sweep(sweep_file, tmp_path, capsys):
     assert e.value.code == 2
 
 
+@pytest.mark.slow
 def test_ray_engine_matches_local(sweep_file, tmp_path):
     pytest.importorskip("ray")
     local = run_sweep(sweep_file, tmp_path / "local", workers=1, progress=False)

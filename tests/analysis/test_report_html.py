@@ -72,6 +72,7 @@ def _figures(out: Path) -> list[str]:
     return re.findall(r"^!\[[^\]]*\]\(([^)]+)\)$", (out / "report.md").read_text(), re.M)
 
 
+@pytest.mark.slow
 def test_report_html_is_a_file_of_the_run(run_dir):
     man = json.loads((run_dir / MANIFEST).read_text())
     page = (run_dir / "report.html").read_bytes()

@@ -22,6 +22,7 @@ def lifelong_run(tmp_path_factory):
     return out, res, metrics
 
 
+@pytest.mark.slow
 def test_run_directory_has_every_file(lifelong_run):
     out, res, metrics = lifelong_run
     assert (out / "metrics.json").is_file() and (out / "report.md").is_file()
@@ -111,6 +112,7 @@ steps = 80
 """
 
 
+@pytest.mark.slow
 def test_scenario_runs(tmp_path):
     p = tmp_path / "s.toml"
     p.write_text(SCENARIO)
@@ -162,6 +164,7 @@ def test_cli_presets_prints_a_preset_in_full(capsys):
     assert "inner_iterations = 10" in out and "gamma = 0.99" in out
 
 
+@pytest.mark.slow
 def test_hybrid_study_reports_convergence(tmp_path):
     res = run_study("hybrid", ("stable",), seeds=(0,), workers=1, progress=False, plant="analytic", steps=(1000,), context=False, L_values=(0, 10))
     m = write_run(res, tmp_path, video=False)
@@ -173,11 +176,12 @@ def test_hybrid_study_reports_convergence(tmp_path):
     assert "Hybrid learning" in (tmp_path / "report.md").read_text()
 
 
+@pytest.mark.slow
 def test_scenario_on_another_arm(tmp_path):
     """Any fully actuated MJCF: n, m from the model, g(x) from MuJoCo's mass matrix."""
     from pathlib import Path
 
-    model = Path(__file__).resolve().parent.parent / "models" / "three_link_arm.xml"
+    model = Path(__file__).resolve().parents[2] / "models" / "three_link_arm.xml"
     p = tmp_path / "s3.toml"
     p.write_text(f"""
 name = "three"

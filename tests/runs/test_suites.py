@@ -192,6 +192,7 @@ def test_continual_windows_stay_inside_short_tasks():
     assert m["backward_transfer"] == pytest.approx(-0.2)
 
 
+@pytest.mark.slow
 def test_cli_reproduce_lifelong_suite(tmp_path, capsys):
     from lhl_mujoco.cli import main
 
@@ -290,6 +291,7 @@ def test_rbf_presets_differ_from_their_method_in_one_feature():
     assert get_preset("lifelong-rbf-qrbf").replace(name=m.name, **{"critic.features": "quadratic+trig"}) == m
 
 
+@pytest.mark.slow
 def test_rbf_actor_output_at_task_2_starts_at_u0():
     """Trained on task 1 only (its learning window [1000, 2000)), the actor's feed-forward on task 2's point,
     before it learns there, is ~0 with the local RBF features (u = u0, which tracks B better than task 1's
@@ -336,6 +338,7 @@ def test_actor_fisher_in_window_counts_only_the_learning_steps(in_window):
     assert count == 10 if in_window else count >= 39
 
 
+@pytest.mark.slow
 def test_cli_reproduce_lifelong_suite_with_the_rbf_family(tmp_path):
     from lhl_mujoco.cli import main
 

@@ -132,7 +132,7 @@ def test_actuator_limits_are_what_the_record_holds(tmp_path):
     from lhl_mujoco.runs.rollout import rollout
     from lhl_mujoco.runs.schedule import single_task
 
-    xml = (Path(__file__).resolve().parent.parent / "models" / "two_link_arm.xml").read_text()
+    xml = (Path(__file__).resolve().parents[2] / "models" / "two_link_arm.xml").read_text()
     lim = tmp_path / "lim.xml"
     lim.write_text(xml.replace('<motor ctrllimited="false" gear="1"/>', '<motor ctrllimited="true" ctrlrange="-5 5" gear="1"/>'))
     for cb in (False, True):
@@ -147,7 +147,7 @@ def test_a_model_with_contacts_gets_a_warning(tmp_path):
 
     from lhl_mujoco.plants.plant import MujocoPlant
 
-    xml = (Path(__file__).resolve().parent.parent / "models" / "two_link_arm.xml").read_text()
+    xml = (Path(__file__).resolve().parents[2] / "models" / "two_link_arm.xml").read_text()
     c = tmp_path / "contact.xml"
     c.write_text(xml.replace('<flag contact="disable"/>', "").replace('<geom contype="0" conaffinity="0" mass="0"/>',
                                                                        '<geom contype="1" conaffinity="1" mass="0"/>'))

@@ -13,7 +13,7 @@ from lhl_mujoco.runs.scenario import load_scenario, scenario_specs
 from lhl_mujoco.runs.schedule import build_schedule
 from lhl_mujoco.runs.spec import make_controller, make_plant, run_spec
 
-EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
+EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 ARMS = {"scenario_three_link.toml": (3, (490.0, 93.4, 61.2), (24.5, 4.67, 3.06)),
         "scenario_heavy_tip.toml": (2, (500.0, 117.6), (25.0, 5.88))}
 

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 SCRIPTS = sorted(p for p in (ROOT / "examples").glob("*.py") if not p.name.startswith("_"))
 
 
@@ -19,6 +19,7 @@ def _tracked_state():
     return {f: (ROOT / f).stat().st_mtime_ns for f in files if (ROOT / f).exists()}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("script", SCRIPTS, ids=[p.name for p in SCRIPTS])
 def test_example_runs_short(script, tmp_path):
     if script.name == "gymnasium_env.py":

@@ -422,6 +422,7 @@ steps = 30
 """
 
 
+@pytest.mark.slow
 def test_scenario_backend_key_and_cli_option(tmp_path):
     from lhl_mujoco.cli import main
     from lhl_mujoco.errors import ScenarioError

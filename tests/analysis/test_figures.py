@@ -94,6 +94,7 @@ def test_make_all_skips_empty_traces(tmp_path):
         check_png(p)
 
 
+@pytest.mark.slow
 def test_make_all_full(records, tmp_path):
     names = {p.name for p in F.make_all(records, tmp_path)}
     assert names == {
@@ -291,6 +292,7 @@ def test_replay_diagnostics_are_readable(figs, tmp_path):
     assert np.nanstd(y[100:]) < 0.5 and np.nanmean(y[100:]) == pytest.approx(6.0, abs=0.1)
 
 
+@pytest.mark.slow
 def test_every_figure_is_also_written_as_svg(records, tmp_path):
     for p in F.make_all(records, tmp_path, prefix="x_"):
         assert p.suffix == ".png"

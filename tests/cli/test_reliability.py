@@ -21,7 +21,7 @@ from lhl_mujoco.runs.scenario import load_scenario, scenario_specs
 from lhl_mujoco.runs.spec import RunSpec
 from lhl_mujoco.runs.studies import StudyResult, partial_result, run_many
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 SCEN = """
 name = "t"
 seeds = [0]
@@ -67,6 +67,7 @@ def test_out_is_checked_before_any_computation(tmp_path, capsys, monkeypatch):
     assert not calls
 
 
+@pytest.mark.slow
 def test_overwrite_replaces_the_old_run_and_reproduce_line_records_options(tmp_path, capsys):
     p = _scenario(tmp_path, SCEN.replace("seeds = [0]", "seeds = [0, 1]"))
     out = tmp_path / "out"
@@ -112,6 +113,7 @@ def test_preset_families_are_accepted_by_presets_and_preset(capsys):
     assert families("paper", "lifelong") == ["paper"]
 
 
+@pytest.mark.slow
 def test_preset_dump_only_with_verbose(tmp_path, capsys):
     p = _scenario(tmp_path)
     assert main(["run", str(p), "--out", str(tmp_path / "a"), "--no-video", "--quiet", "--workers", "1"]) == 0
@@ -155,6 +157,7 @@ def _short(label, seed, steps=30, controller="u0"):
                    backend="numpy")
 
 
+@pytest.mark.slow
 def test_interrupted_study_is_written_as_an_incomplete_run(tmp_path):
     specs = [_short("stable", 0, controller="stable"), _short("stable", 1, controller="stable"), _short("u0", 0), _short("u0", 1)]
     fam = {"t": {"method": "stable", "baseline": "stable", "labels": ["stable", "u0"], "cost_preset": "stable", "overrides": ()}}
@@ -225,6 +228,7 @@ def _children(pid):
     return [int(p) for p in out]
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
 @pytest.mark.signals
 def test_ctrl_c_stops_every_worker_and_keeps_finished_runs(tmp_path):
@@ -252,6 +256,7 @@ def test_ctrl_c_stops_every_worker_and_keeps_finished_runs(tmp_path):
     assert not alive, alive
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
 @pytest.mark.signals
 def test_ctrl_c_on_the_cli_leaves_an_incomplete_run_that_says_so(tmp_path):
