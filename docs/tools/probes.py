@@ -360,8 +360,8 @@ DOC = """# Reliability: what hostile or careless input gets
 Issue 10's probes, rerun by `python docs/tools/probes.py --write` (which rewrites this file).
 Each probe passes when the outcome is a valid run, or a one-line error (exit status 2 from the
 CLI) that names the key; never a traceback, a silent coercion, or a run directory that mixes
-two runs.  Ctrl-C and kill -9 are tested in tests/test_reliability.py and tests/test_rundir.py
-(they need subprocesses); the hypothesis tests in tests/test_properties.py generate scenarios
+two runs.  Ctrl-C and kill -9 are tested in tests/cli/test_reliability.py and tests/runs/test_rundir.py
+(they need subprocesses); the hypothesis tests in tests/core/test_properties.py generate scenarios
 and controller inputs beyond this table.
 
 """

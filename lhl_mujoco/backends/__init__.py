@@ -2,7 +2,7 @@
 
 * ``numpy``  the reference step in :mod:`lhl_mujoco.core.controller`: every option, readable;
 * ``numba``  the compiled step of :mod:`lhl_mujoco.backends.numba_step`: the same arithmetic up to
-  rounding (tests/test_fast.py), the default for runs (RunSpec, CLI, studies, scenarios).
+  rounding (tests/backends/test_fast.py), the default for runs (RunSpec, CLI, studies, scenarios).
 
 The contract: a backend's step object reads and writes the controller's
 :class:`~lhl_mujoco.core.controller.ControllerState` (``controller.state``) through its public

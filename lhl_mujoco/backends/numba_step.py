@@ -34,7 +34,7 @@ How a step is kept cheap (each measured with ``lhl-mujoco bench``, docs/results/
 
 Arithmetic follows the numpy path operation by operation except for summation order and fused
 multiply-adds in the dot products and a different (equally backward-stable) Cholesky, so results
-agree to ~cond(M) * eps relative per step (tests/test_fast.py checks 1e-10 per step on
+agree to ~cond(M) * eps relative per step (tests/backends/test_fast.py checks 1e-10 per step on
 well-conditioned data, and closed loops at the accuracy the conditioning allows).
 
 What the kernels support is declared in one place, :func:`unsupported`; for anything else
