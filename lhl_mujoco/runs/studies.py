@@ -1,7 +1,7 @@
 """Section IV as runnable studies: the hybrid study (IV-A) and the lifelong study (IV-B).
 
 A study is a list of :class:`RunSpec` (controller x seed), run in parallel processes
-(``workers``), then scored (metrics.py), plotted (figures.py), rendered (rendering.py) and
+(``workers``), then scored (metrics.py), plotted (figures/), rendered (rendering.py) and
 written up (report.py) into one run directory.  Every variant of one seed shares the plant,
 the initial state, the reference and the probing-noise sequence (the noise generator is seeded
 by the seed alone), so a comparison differs only in the feature under study.

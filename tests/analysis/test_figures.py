@@ -116,10 +116,10 @@ def test_decimate_keeps_extremes():
     y = np.sin(t)
     y[1234] = 50.0
     y[7777] = -50.0
-    td, yd = F._decimate(t, y, max_points=1000)
+    td, yd = F.style.decimate(t, y, max_points=1000)
     assert len(td) <= 1100 and np.all(np.diff(td) > 0)
     assert yd.max() == 50.0 and yd.min() == -50.0
-    tt, yy = F._decimate(t[:10], y[:10])
+    tt, yy = F.style.decimate(t[:10], y[:10])
     assert len(tt) == 10
 
 
@@ -132,13 +132,14 @@ from lhl_mujoco.plants.dynamics import gravity_torque  # noqa: E402
 def figs(monkeypatch):
     """The Figure objects the plot functions save, in order."""
     out = []
-    save = F._save
+    save = F.style.save
 
     def keep(fig, path):
         out.append(fig)
         return save(fig, path)
 
-    monkeypatch.setattr(F, "_save", keep)
+    for mod in (F.timeseries, F.seeds, F.continual):
+        monkeypatch.setattr(mod, "save", keep)
     return out
 
 

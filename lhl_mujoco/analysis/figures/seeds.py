@@ -1,0 +1,121 @@
+"""Seed and ablation figures: every seed of every controller, per task, beside its mean ± sd."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+import numpy as np
+from matplotlib.patches import Patch
+from matplotlib.transforms import blended_transform_factory
+
+from lhl_mujoco.analysis.figures.style import (
+    STYLE,
+    legend_columns,
+    new_figure,
+    save,
+    title_of,
+)
+from lhl_mujoco.analysis.metrics import seed_summary
+from lhl_mujoco.runs.record import Record
+
+
+def plot_seed_bars(summary, path, *, subtitle: str = "") -> Path:
+    """Per-task RMS tracking error and cost, mean ± sd across seeds, per controller.
+
+    Diverged seeds are left out of the bars and counted above them; a controller none of whose
+    seeds finished a segment has no bar and no legend entry there, and is named below the axes.
+
+    Parameters
+    ----------
+    summary : dict or list of Record
+        The result of ``metrics.seed_summary`` ({controller: {tasks, total, ...}}), or records
+        ({controller: [Record]} or a list) from which it is computed.
+    path : str or os.PathLike
+        The PNG to write (the SVG goes beside it).
+    subtitle : str
+        Appended to the figure title.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+    """
+    if isinstance(summary, Record) or (not isinstance(summary, dict)) or (
+        summary and all(isinstance(v, (list, tuple)) for v in summary.values())
+    ):
+        summary = seed_summary(summary if not isinstance(summary, Record) else [summary])
+    if not summary:
+        raise ValueError("empty summary")
+    allnames = list(summary)
+    cmap = matplotlib.colormaps["tab10"]
+    color = {nm: cmap(i % 10) for i, nm in enumerate(allnames)}
+
+    def entries(s):
+        return list(s["tasks"]) + [None] * (n_tasks - len(s["tasks"])) + [s["total"]]
+
+    def mean_of(e, key):
+        return np.nan if e is None or e[key]["mean"] is None else float(e[key]["mean"])
+
+    n_tasks = max(len(s["tasks"]) for s in summary.values())
+    first = summary[allnames[0]]["tasks"]
+    groups = [f"task {first[i]['task'] + 1}" if i < len(first) else f"segment {i + 1}" for i in range(n_tasks)]
+    panels = [("rms_error", "RMS tracking error $\\|e\\|$ (rad and rad/s)", "all tasks", "RMS tracking error"),
+              ("cost", "summed cost (cost units)", "total", "summed cost")]
+    # controllers with a bar somewhere; the rest (every seed diverged everywhere) are named in a note
+    names = [nm for nm in allnames if any(np.isfinite(mean_of(e, k)) for e in entries(summary[nm]) for k, *_ in panels)]
+    gone = [nm for nm in allnames if nm not in names]
+    width = 0.8 / max(1, len(names))
+    with matplotlib.rc_context(STYLE):
+        fig = new_figure()
+        axes = fig.subplots(1, 2)
+        handles = {}
+        n_div_marks = 0
+        for ax, (key, ylabel, total_name, what) in zip(axes, panels):
+            xs = np.arange(n_tasks + 1)
+            heights = []
+            for ci, name in enumerate(names):
+                s = summary[name]
+                es = entries(s)
+                means = [mean_of(e, key) for e in es]
+                sds = [0.0 if e is None or e[key]["sd"] is None else e[key]["sd"] for e in es]
+                ns = [0 if e is None else e[key]["n"] for e in es]
+                pos = xs - 0.4 + width * (ci + 0.5)
+                heights += [m + sd for m, sd in zip(means, sds) if np.isfinite(m) and m > 0]
+                bars = ax.bar(pos, means, width * 0.92, yerr=sds, capsize=3, color=color[name], error_kw={"lw": 1.0},
+                              gid=f"bars:{name}")
+                handles.setdefault(name, Patch(fc=color[name], label=f"{name} (n = {max(ns) if ns else 0} seeds)"))
+                del bars
+                for p, mval, sd, e in zip(pos, means, sds, entries(s)):
+                    nd = 0 if e is None else e.get("n_diverged", 0)
+                    n_div_marks += bool(nd)
+                    if nd and np.isfinite(mval):
+                        ax.annotate(f"{nd} div.", xy=(p, mval + sd), xytext=(0, 2), textcoords="offset points",
+                                    ha="center", va="bottom", fontsize=7.5, color="firebrick", rotation=90)
+                    elif nd:
+                        ax.text(p, 0.01, f"{nd} div.", ha="center", va="bottom", fontsize=7.5, color="firebrick", rotation=90,
+                                transform=blended_transform_factory(ax.transData, ax.transAxes))
+            ax.set_xticks(xs, groups + [total_name])
+            log = bool(heights) and max(heights) > 30 * min(heights)
+            if log:
+                ax.set_yscale("log")
+            ax.set_ylabel(ylabel + (" (log scale)" if log else ""))
+            ax.set_title(f"{what} per task (mean ± sd over seeds)")
+            if heights:
+                top = max(heights)
+                ax.set_ylim(top=top * (3.0 if log else 1.18))  # room for the divergence counts
+            ax.grid(True, axis="y", alpha=0.3)
+            ax.grid(False, axis="x")
+        hs = list(handles.values())
+        if n_div_marks:
+            hs.append(Patch(fc="white", ec="none", label="red 'k div.': k seeds diverged, left out of that bar"))
+        note = ("no bar, every seed diverged: " + ", ".join(f"{nm} ({summary[nm]['n_records']} seeds)" for nm in gone)
+                if gone else None)
+        if hs:
+            leg = fig.legend(handles=hs, loc="outside lower center", ncol=min(3, legend_columns(hs)), frameon=False,
+                             title=note, title_fontsize=9.5)
+            if note:
+                leg.get_title().set_color("firebrick")
+        elif note:
+            fig.text(0.5, 0.01, note, ha="center", va="bottom", color="firebrick", fontsize=9.5)
+        fig.suptitle(title_of("Across-seed comparison: RMS tracking error and cost per task", [], subtitle), fontsize=12.5)
+        return save(fig, path)
