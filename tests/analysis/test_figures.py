@@ -211,6 +211,21 @@ def test_diverged_run_gets_a_marked_zoom_panel(figs, tmp_path):
     assert len(figs[-1].axes) == 2
 
 
+def test_when_every_run_diverged_early_only_the_zoom_is_drawn(figs, tmp_path):
+    """No empty frames: with nothing left to draw after the first moments, the figure is the zoom."""
+    a, b = synth("lhl", 0, diverged_at=18), synth("no-lhl", 1, diverged_at=25)
+    T = a.n_steps * a.dt
+    F.plot_errors([a, b], tmp_path / "e.png")
+    fig = figs[-1]
+    assert len(fig.axes) == 2  # one axes per panel, no zoom beside an empty main panel
+    for ax in fig.axes:
+        lo, hi = ax.get_xlim()
+        assert lo == 0.0 and 25 * a.dt < hi < 0.2 * T
+        assert "all diverged by" in ax.get_title() and "shown" in ax.get_title()
+    labels = gid_artists(fig, "task-label")
+    assert all(lab.get_position()[0] < fig.axes[0].get_xlim()[1] for lab in labels)
+
+
 def test_late_divergence_is_marked_without_zoom(figs, tmp_path):
     ok, bad = synth("lhl", 0), synth("no-lhl", 1, diverged_at=250)
     F.plot_controls([ok, bad], tmp_path / "u.png")

@@ -20,10 +20,12 @@ from lhl_mujoco.runs.record import Record
 
 
 def plot_seed_bars(summary, path, *, subtitle: str = "") -> Path:
-    """Per-task RMS tracking error and cost, mean ± sd across seeds, per controller.
+    """Per-task RMS tracking error and cost of every seed, per controller, beside the mean ± sd.
 
-    Diverged seeds are left out of the bars and counted above them; a controller none of whose
-    seeds finished a segment has no bar and no legend entry there, and is named below the axes.
+    Each seed is a dot (spread sideways so that equal values stay apart); a light bar with an
+    error line gives the mean ± sd of the finished seeds.  Diverged seeds are left out of the
+    statistics and counted above them; a controller none of whose seeds finished a segment has no
+    bar and no legend entry there, and is named below the axes.
 
     Parameters
     ----------
@@ -81,10 +83,17 @@ def plot_seed_bars(summary, path, *, subtitle: str = "") -> Path:
                 ns = [0 if e is None else e[key]["n"] for e in es]
                 pos = xs - 0.4 + width * (ci + 0.5)
                 heights += [m + sd for m, sd in zip(means, sds) if np.isfinite(m) and m > 0]
-                bars = ax.bar(pos, means, width * 0.92, yerr=sds, capsize=3, color=color[name], error_kw={"lw": 1.0},
-                              gid=f"bars:{name}")
+                ax.bar(pos, means, width * 0.92, yerr=sds, capsize=3, color=color[name], alpha=0.3, ec=color[name],
+                       error_kw={"lw": 1.0, "ecolor": "0.25"}, gid=f"bars:{name}")
+                for p, e in zip(pos, es):
+                    vals = np.array([np.nan if v is None else v for v in ([] if e is None else e[key]["values"])], float)
+                    vals = vals[np.isfinite(vals)]
+                    if vals.size:
+                        jitter = (np.arange(vals.size) - 0.5 * (vals.size - 1)) / max(vals.size, 1) * width * 0.6
+                        ax.plot(p + jitter, vals, ls="none", marker="o", ms=3.5, color=color[name], mec="0.15", mew=0.4,
+                                zorder=4, gid=f"seeds:{name}")
+                        heights.append(float(vals.max()))
                 handles.setdefault(name, Patch(fc=color[name], label=f"{name} (n = {max(ns) if ns else 0} seeds)"))
-                del bars
                 for p, mval, sd, e in zip(pos, means, sds, entries(s)):
                     nd = 0 if e is None else e.get("n_diverged", 0)
                     n_div_marks += bool(nd)
@@ -99,7 +108,7 @@ def plot_seed_bars(summary, path, *, subtitle: str = "") -> Path:
             if log:
                 ax.set_yscale("log")
             ax.set_ylabel(ylabel + (" (log scale)" if log else ""))
-            ax.set_title(f"{what} per task (mean ± sd over seeds)")
+            ax.set_title(f"{what} per task: every seed (dots), mean ± sd (bar)")
             if heights:
                 top = max(heights)
                 ax.set_ylim(top=top * (3.0 if log else 1.18))  # room for the divergence counts
@@ -117,5 +126,5 @@ def plot_seed_bars(summary, path, *, subtitle: str = "") -> Path:
                 leg.get_title().set_color("firebrick")
         elif note:
             fig.text(0.5, 0.01, note, ha="center", va="bottom", color="firebrick", fontsize=9.5)
-        fig.suptitle(title_of("Across-seed comparison: RMS tracking error and cost per task", [], subtitle), fontsize=12.5)
+        fig.suptitle(title_of("Every seed: RMS tracking error and cost per task", [], subtitle), fontsize=12.5)
         return save(fig, path)

@@ -179,8 +179,11 @@ def _draw_time_figure(recs: Sequence[Record], panels: Sequence[_Panel], title: s
     short = [r for r in recs if id(r) in drawn and r.diverged_at is not None and r.diverged_at * float(r.dt) < ZOOM_FRACTION * T]
     short_ids = {id(r) for r in short}  # by identity: Records compare by value (arrays)
     t_zoom = max(1.3 * max(r.diverged_at * float(r.dt) for r in short), 10 * dt) if short else None
+    all_short = bool(short) and all(id(r) in short_ids for r in recs if id(r) in drawn)
+    if all_short:  # nothing ran on: the zoom is the whole figure, with no empty frame beside it
+        T, short, t_zoom = min(t_zoom, T), [], None
 
-    # ---- layout: [zoom | main] per panel when a run diverged early
+    # ---- layout: [zoom | main] per panel when a run diverged early (only the zoom when all did)
     fig = new_figure()
     nrows = int(math.ceil(len(panels) / ncols))
     per = 2 if short else 1
@@ -192,7 +195,7 @@ def _draw_time_figure(recs: Sequence[Record], panels: Sequence[_Panel], title: s
         mains.append(ax)
         if short:
             zooms.append(fig.add_subplot(gs[row, col * per], sharex=zooms[0] if zooms else None))
-    switches = sorted({k * float(r.dt) for r in recs for k in r.switch_steps})
+    switches = sorted(ts for ts in {k * float(r.dt) for r in recs for k in r.switch_steps} if ts < T)
     task_names = task_labels(recs[0]) if len(recs[0].task_bounds) > 1 else []
 
     extra_handles: dict[str, object] = {}
@@ -215,7 +218,7 @@ def _draw_time_figure(recs: Sequence[Record], panels: Sequence[_Panel], title: s
                     scale.append(ys)
                 elif is_context(r):
                     context.append(ys)
-                elif r.diverged_at is None or is_zoom:
+                elif r.diverged_at is None or is_zoom or all_short:
                     scale.append(ys)
                 elif id(r) not in short_ids:  # a late divergence: its last blow-up must not set the scale
                     scale.append(_robust(ys, 1.0))
@@ -271,14 +274,18 @@ def _draw_time_figure(recs: Sequence[Record], panels: Sequence[_Panel], title: s
                 ax.set_ylabel("")
             else:
                 ptitle = p.title
-                if short and rows and all(id(r) in short_ids for r, _, _ in rows):
-                    ptitle += f" (all diverged by {max(r.diverged_at for r in short) * dt:.3g} s)"
+                if rows and all(id(r) in short_ids for r, _, _ in rows):
+                    last = max(r.diverged_at for r, _, _ in rows) * dt
+                    ptitle += (f" (all diverged by {last:.3g} s; first {T:.3g} s shown)" if all_short
+                               else f" (all diverged by {last:.3g} s)")
                 ax.set_title(ptitle, pad=14 if (i < ncols and task_names) else 6)
         if i < ncols and task_names:  # task names above the top row, inside the time range
             ax = mains[i]
             tr = blended_transform_factory(ax.transData, ax.transAxes)
             for (s, e), name in zip(recs[0].task_bounds, task_names):
-                ax.text(0.5 * (s + e) * dt, 1.005, name, transform=tr, ha="center", va="bottom", fontsize=8.5,
+                if s * dt >= T:
+                    continue
+                ax.text(0.5 * (s + min(e, T / dt)) * dt, 1.005, name, transform=tr, ha="center", va="bottom", fontsize=8.5,
                         color="0.3", clip_on=False, gid="task-label")
     if short:
         for z in zooms:
