@@ -2,15 +2,19 @@
 from __future__ import annotations
 
 import argparse
+import json
 from pathlib import Path
 
 from lhl_mujoco import __version__
-from lhl_mujoco.analysis.continual import continual_markdown, continual_summary
+from lhl_mujoco.analysis.continual import continual_markdown, continual_summary, suite_markdown, suite_summary
 from lhl_mujoco.backends import DEFAULT_BACKEND
 from lhl_mujoco.cli._common import add_run_options, command_line, families, finish, format_seeds, open_run, steps_arg, write_interrupted
 from lhl_mujoco.core.presets import get_preset
 from lhl_mujoco.errors import RunInterrupted
-from lhl_mujoco.runs.studies import default_workers, run_study
+from lhl_mujoco.core.presets_lifelong import SWITCH_SUFFIXES
+from lhl_mujoco.runs.spec import fresh_specs
+from lhl_mujoco.runs.record import jsonable
+from lhl_mujoco.runs.studies import default_workers, run_many, run_study
 from lhl_mujoco.runs.suites import SUITES
 
 DEFAULT_STEPS = {"lifelong": (3000, 3000, 4000), "hybrid": (3000,)}
@@ -41,8 +45,10 @@ def add_parser(sub) -> None:
     rp.add_argument("--no-context", action="store_true", help="skip the u0 / computed-torque / LQ context rows (default: run them)")
     rp.add_argument("--L", type=L_arg, default=None, help="inner-iteration counts of the hybrid study (default 0,1,3,10)")
     rp.add_argument("--suite", choices=tuple(SUITES), default=None,
-                    help="lifelong: a suite whose tasks conflict (operating points, docs/lifelong-suite.md) instead of the "
-                         "paper's schedule; default preset family lifelong-rbf; writes continual.md (default: none)")
+                    help="lifelong: a suite of tasks at operating points (docs/lifelong-suite.md) instead of the paper's "
+                         "schedule: conflict and similar (3 tasks; default family lifelong-rbf) or the revisit suites (5-6 "
+                         "tasks; default family lifelong-cl, with fresh learners for the forward transfer); writes "
+                         "continual.md and continual.json (default: none)")
     rp.set_defaults(handler=run)
 
 
@@ -51,13 +57,13 @@ def run(args) -> int:
         raise ValueError("--suite is a lifelong schedule: use it with 'reproduce lifelong'")
     if args.L is not None and args.study != "hybrid":
         raise ValueError("--L is the hybrid study's inner-iteration counts: use it with 'reproduce hybrid'")
-    fams = families(args.preset or ("lifelong-rbf" if args.suite else None), args.study)
+    fams = families(args.preset or (SUITES[args.suite].family if args.suite else None), args.study)
     seeds = args.seeds or [0]
     workers = args.workers or min(default_workers(), max(1, len(seeds) * 4))
     out = Path(args.out or f"runs/{args.study}")
     L_values = args.L or DEFAULT_L
     plant, backend = args.plant or "mujoco", args.backend or DEFAULT_BACKEND
-    steps = args.steps or DEFAULT_STEPS[args.study]
+    steps = args.steps or (SUITES[args.suite].steps if args.suite else DEFAULT_STEPS[args.study])
     video = not args.no_video
     # every option that shaped the run, resolved (defaults written out), so the line reruns it as it was
     command = command_line(["reproduce", args.study], [
@@ -80,12 +86,41 @@ def run(args) -> int:
                             **({"L_values": L_values} if args.study == "hybrid" else {}))
         except RunInterrupted as exc:
             return write_interrupted(exc, exc.result, rd, command)
-        if args.suite:  # forgetting, backward transfer, return error; the method against every other row, per seed
-            parts = [f"# Continual-learning measures, suite {args.suite}\n"]
-            for info in res.families.values():
-                labels = info["labels"]
-                parts.append(continual_markdown(continual_summary(res.records, info["method"], [b for b in labels if b != info["method"]])))
-            rd.write_text("continual.md", "\n".join(parts))  # before the manifest, which lists it
-            print("\n".join(parts))
+        if args.suite:  # forgetting, backward / forward transfer, ACC; every row against hybrid-only, per seed
+            try:
+                parts = continual_report(res, args.suite, workers, not args.quiet)
+            except RunInterrupted as exc:
+                return write_interrupted(exc, exc.result, rd, command)
+            rd.write_text("continual.md", parts["markdown"])  # before the manifest, which lists them
+            rd.write_text("continual.json", parts["json"])
+            print(parts["markdown"])
         finish(res, rd, video, command)
     return 0
+
+
+def continual_report(res, suite: str, workers: int, progress: bool) -> dict:
+    """continual.md and continual.json of a suite study: per family, the 3-task measures
+    (continual_summary) and the suite measures (suite_summary: ACC, forgetting, BWT, FWT from fresh
+    learners run here, each row paired with the family's hybrid-only row, detected against given switches)."""
+    fresh = fresh_specs(res.specs)
+    fresh_recs = run_many(fresh, workers, progress) if fresh else []
+    md = [f"# Continual-learning measures, suite {suite}\n"]
+    out = {"suite": suite, "families": {}}
+    labels_all = {r.label for r in res.records}
+    for fam, info in res.families.items():
+        labels = info["labels"]
+        recs = [r for r in res.records if r.label in labels]
+        if len(SUITES[suite].tasks) == 3:
+            md.append(continual_markdown(continual_summary(recs, info["method"], [b for b in labels if b != info["method"]])))
+        base = next((lab for lab in labels if "-hybrid-only" in lab), info["baseline"])
+        given_of = {}
+        for lab in labels:
+            for suf in SWITCH_SUFFIXES.values():
+                if suf and lab.endswith(suf) and lab[: -len(suf)] in labels_all:
+                    given_of[lab] = lab[: -len(suf)]
+        gl = set(given_of.values())
+        both = recs + [r for r in res.records if r.label in gl and r.label not in labels]
+        summary = suite_summary(both, [f for f in fresh_recs if f.label in set(labels) | gl], base, given_of)
+        md.append(f"## Family {fam}\n\n" + suite_markdown(summary))
+        out["families"][fam] = summary
+    return {"markdown": "\n".join(md), "json": json.dumps(jsonable(out), indent=1, allow_nan=False)}

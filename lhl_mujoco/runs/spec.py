@@ -5,6 +5,7 @@ A spec is a frozen, picklable value, so worker processes (or a sweep engine) can
 """
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass
 
@@ -24,7 +25,7 @@ from lhl_mujoco.runs.schedule import build_schedule, paper_multitask, single_tas
 from lhl_mujoco.runs.suites import get_suite, suite_schedule, suite_segment
 
 # BACKENDS / DEFAULT_BACKEND re-exported for the layers above runs (analysis, envs), which may not import backends
-__all__ = ["BACKENDS", "CONTEXT", "DEFAULT_BACKEND", "RunSpec", "make_plant", "make_controller", "run_spec"]
+__all__ = ["BACKENDS", "CONTEXT", "DEFAULT_BACKEND", "RunSpec", "make_plant", "make_controller", "run_spec", "fresh_specs"]
 
 CONTEXT = ("u0", "computed-torque", "lq")
 
@@ -137,3 +138,16 @@ def run_spec(spec: RunSpec) -> Record:
     if spec.segment >= 0:
         rec.meta["segment"] = int(spec.segment)
     return rec
+
+
+def fresh_specs(specs) -> list[RunSpec]:
+    """The fresh learners of a suite study's learning rows (the forward-transfer reference of
+    analysis/continual.py): for each spec over a whole suite, one spec per first visit of an
+    operating point after the first task (``segment=i``); context rows and other specs have none."""
+    out = []
+    for s in specs:
+        if not s.suite or s.tasks or s.segment >= 0 or s.controller in CONTEXT:
+            continue
+        suite = get_suite(s.suite)
+        out += [dataclasses.replace(s, segment=i) for i, r in enumerate(suite.revisits) if i > 0 and not r]
+    return out

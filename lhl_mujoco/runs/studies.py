@@ -24,7 +24,7 @@ from tqdm import tqdm
 
 from lhl_mujoco import __version__
 from lhl_mujoco.backends import DEFAULT_BACKEND
-from lhl_mujoco.core.presets_lifelong import LIFELONG_CONFLICT_ROWS, LIFELONG_RBF_ROWS
+from lhl_mujoco.core.presets_lifelong import LIFELONG_CL_ROWS, LIFELONG_CONFLICT_ROWS, LIFELONG_RBF_ROWS
 from lhl_mujoco.core.problem import stage_cost
 from lhl_mujoco.errors import ConfigError, RunInterrupted
 from lhl_mujoco.runs.probes import DEFAULT_EVERY
@@ -126,6 +126,8 @@ def lifelong_variants(family: str) -> list[tuple[str, str, tuple]]:
         return [(n, n, ()) for n in LIFELONG_CONFLICT_ROWS]
     if family == "lifelong-rbf":  # round 3: the actor (and critic) on RBFs of q_d
         return [(n, n, ()) for n in LIFELONG_RBF_ROWS]
+    if family in LIFELONG_CL_ROWS:  # round 4: the continual-learning rows (given or detected switches)
+        return [(n, n, ()) for n in LIFELONG_CL_ROWS[family]]
     return [(family, family, ())]
 
 

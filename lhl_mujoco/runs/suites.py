@@ -93,6 +93,7 @@ class Suite:
     blend: float = 3.0
     description: str = ""
     steps: tuple[int, ...] = (3000, 3000, 4000)  # the default samples per task
+    family: str = "lifelong-rbf"  # the preset family ``reproduce lifelong --suite`` runs by default
 
     def schedule(self, steps: Sequence[int] | None = None, dt: float = DT, q0=None) -> ReferenceSchedule:
         """The schedule: task i blends from task i-1's point (task 1 from ``q0``, default the
@@ -146,7 +147,7 @@ _A1, _B1, _C1 = (1.1, 0.4), (-0.3, 0.3), (0.5, 1.4)  # (9.6, 0.7), (28.5, 9.8), 
 
 def _revisit(name, points, labels, description):
     tasks = tuple(SuiteTask(p, W1, f"task {i + 1} ({lab})") for i, (p, lab) in enumerate(zip(points, labels)))
-    return Suite(name, tasks, description=description, steps=(REVISIT_STEPS,) * len(tasks))
+    return Suite(name, tasks, description=description, steps=(REVISIT_STEPS,) * len(tasks), family="lifelong-cl")
 
 SUITES = {
     s.name: s

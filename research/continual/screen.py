@@ -4,12 +4,14 @@ learners of each first visit, saved as npz (resumable: a record already there is
     python research/continual/screen.py SUITE SEEDS OUTDIR [ROW ...]
 
 ROW: a preset name, optionally with overrides as in docs/science/suite/study.py
-("lifelong-cl-hybrid-only+actor.rehearsal=2"); default the lifelong-cl family's rows.
+("lifelong-cl-hybrid-only+actor.rehearsal=2"); default the lifelong-cl family's rows.  FRESH=0 in
+the environment skips the fresh learners (no forward transfer for those rows).
 Then ``python research/continual/report.py OUTDIR`` prints the tables.
 """
 from __future__ import annotations
 
 import ast
+import os
 import sys
 import time
 from pathlib import Path
@@ -51,7 +53,9 @@ def main(argv):
     for seed in seeds:
         for row in rows:
             label, name, ov = parse_row(row)
-            jobs = [(-1, out / f"{label}__s{seed}.npz")] + [(i, out / f"{label}__s{seed}__fresh{i}.npz") for i in first_visits]
+            jobs = [(-1, out / f"{label}__s{seed}.npz")]
+            if os.environ.get("FRESH", "1") != "0":
+                jobs += [(i, out / f"{label}__s{seed}__fresh{i}.npz") for i in first_visits]
             for seg, path in jobs:
                 if path.exists():
                     continue
