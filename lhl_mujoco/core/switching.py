@@ -44,13 +44,17 @@ class _Alarm:
     for ``holdoff`` steps at the start and after each alarm, during which the level restarts on the
     new data."""
 
-    def __init__(self, threshold: float, holdoff: int, floor: float, slow: float, geometric: bool = False):
+    def __init__(self, threshold: float, holdoff: int, floor: float, slow: float, geometric: bool = False,
+                 growth: float = math.inf):
         if not (math.isfinite(threshold) and threshold > 1):
             raise ValueError(f"switch detector threshold must be a finite number > 1, got {threshold!r}")
         if int(holdoff) != holdoff or holdoff < 1:
             raise ValueError(f"switch detector holdoff must be a positive integer, got {holdoff!r}")
         self.threshold, self.holdoff, self.floor, self.slow = float(threshold), int(holdoff), float(floor), float(slow)
         self.geometric = bool(geometric)
+        # once armed, a sample enters the level at most ``growth`` times the level: a surge that builds
+        # up over a few hundred steps cannot lift its own baseline with it
+        self.growth = float(growth)
         self.level = None
         self.wait = int(holdoff)
         self.k = 0
@@ -73,7 +77,10 @@ class _Alarm:
             self.wait = self.holdoff
             self.level = None
             return True
+        armed = self.wait <= 0
         self.wait -= 1
+        if armed:
+            stat = min(stat, self.growth * self.level)
         if self.level is None:
             self.level = stat
         elif self.geometric:
@@ -162,11 +169,13 @@ class TDSurgeDetector(_Alarm):
         The two averages' factors.
     floor : float
         Absolute E^2 level below which the running level is not taken.
+    growth : float
+        Once armed, a sample enters the level at most this many times the level.
     """
 
     def __init__(self, threshold: float = DEFAULT_THRESHOLD["td"], holdoff: int = 500, fast: float = 0.9,
-                 slow: float = 0.995, floor: float = 1e-12):
-        super().__init__(threshold, holdoff, floor, slow)
+                 slow: float = 0.995, floor: float = 1e-12, growth: float = 2.0):
+        super().__init__(threshold, holdoff, floor, slow, growth=growth)
         if not 0 <= fast < slow < 1:
             raise ValueError(f"TD detector needs 0 <= fast < slow < 1, got {fast!r}, {slow!r}")
         self.fast = float(fast)
