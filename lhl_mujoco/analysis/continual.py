@@ -265,7 +265,7 @@ def suite_metrics(record: Record, fresh: dict | None = None, tail: int = SEGMENT
             seg["forward_transfer"] = None if fr is None or rms is None or fr == 0 else (fr - rms) / fr
         segs.append(seg)
     deps = []
-    for i, (a, b) in enumerate(bounds[:-1]):
+    for i, (_, b) in enumerate(bounds[:-1]):
         j = tau[i]
         nxt = next((bounds[t][0] for t in range(i + 1, len(bounds)) if tau[t] == j), K)
         left = _probe_at(pr, b, j)

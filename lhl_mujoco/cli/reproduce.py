@@ -10,10 +10,10 @@ from lhl_mujoco.analysis.continual import continual_markdown, continual_summary,
 from lhl_mujoco.backends import DEFAULT_BACKEND
 from lhl_mujoco.cli._common import add_run_options, command_line, families, finish, format_seeds, open_run, steps_arg, write_interrupted
 from lhl_mujoco.core.presets import get_preset
-from lhl_mujoco.errors import RunInterrupted
 from lhl_mujoco.core.presets_lifelong import SWITCH_SUFFIXES
-from lhl_mujoco.runs.spec import fresh_specs
+from lhl_mujoco.errors import RunInterrupted
 from lhl_mujoco.runs.record import jsonable
+from lhl_mujoco.runs.spec import fresh_specs
 from lhl_mujoco.runs.studies import default_workers, run_many, run_study
 from lhl_mujoco.runs.suites import SUITES
 

@@ -18,7 +18,6 @@ from pathlib import Path
 
 from lhl_mujoco.core.presets_lifelong import LIFELONG_CL_ROWS
 from lhl_mujoco.runs.probes import DEFAULT_EVERY
-from lhl_mujoco.runs.record import Record
 from lhl_mujoco.runs.spec import RunSpec, run_spec
 from lhl_mujoco.runs.suites import get_suite
 
