@@ -1,0 +1,27 @@
+"""The forgetting figure (analysis/figures/continual.plot_forgetting) of a directory written by screen.py.
+
+    python research/continual/figure.py OUTDIR PNG [ROW ...]
+
+ROW: the labels to draw (default every row on given switches); mean ± sd over the seeds found.
+"""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from lhl_mujoco.analysis.figures.continual import plot_forgetting
+from lhl_mujoco.runs.record import Record
+
+
+def main(argv):
+    out, png, rows = Path(argv[0]), argv[1], argv[2:]
+    recs = [Record.load_npz(p) for p in sorted(out.glob("*.npz")) if "__fresh" not in p.name]
+    recs = [r for r in recs if (r.label in rows if rows else "-detect-" not in r.label)]
+    seeds = sorted({r.seed for r in recs})
+    suite = (recs[0].meta or {}).get("suite", "")
+    plot_forgetting(recs, png, subtitle=f"suite {suite}, seeds {','.join(map(str, seeds))}")
+    print(png)
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
