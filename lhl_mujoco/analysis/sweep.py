@@ -220,9 +220,9 @@ def sweep_units(spec: SweepSpec, base_dir: Path = Path(".")) -> list[dict]:
         common = dict(plant=spec.plant, backend=spec.backend, steps=tuple(spec.steps))
         if scen is not None:
             sc = load_scenario((base_dir / scen) if not Path(scen).is_absolute() else scen)
-            common.update(tasks=sc["tasks"], steps=tuple(t["steps"] for t in sc["tasks"]), x0=sc["x0"], model_path=sc["model"],
-                          g_source=sc["g_source"])
-            if spec.plant == "analytic" and sc["model"]:
+            common.update(tasks=sc.tasks, steps=tuple(t["steps"] for t in sc.tasks), x0=sc.x0, model_path=sc.model,
+                          g_source=sc.g_source)
+            if spec.plant == "analytic" and sc.model:
                 raise ConfigError(f"scenario {scen}: plant = 'analytic' needs the paper's arm")
         axes = {"preset": preset, "scenario": scen or "paper", **{k: v for k, v in overrides}}
         cell = _key({"preset": preset, "scenario": scen, "overrides": overrides, "baseline": spec.baseline, "common": common})

@@ -10,7 +10,9 @@ import time
 from lhl_mujoco.analysis.rendering import check_rendering
 from lhl_mujoco.analysis.report import write_run
 from lhl_mujoco.backends import BACKENDS, DEFAULT_BACKEND
+from lhl_mujoco.core.config import did_you_mean
 from lhl_mujoco.core.presets import PRESETS
+from lhl_mujoco.errors import ConfigError
 from lhl_mujoco.runs.rundir import RunDirectory
 from lhl_mujoco.runs.studies import default_workers, versions
 
@@ -90,7 +92,8 @@ def families(preset: str | None, kind: str) -> list[str]:
         elif p in PRESETS:
             fams.append(p)
         else:
-            raise ValueError(f"--preset: unknown preset or family {p!r}; available: {', '.join(FAMILIES)}, {', '.join(PRESETS)}")
+            names = [*FAMILIES, *PRESETS]
+            raise ConfigError(f"--preset: unknown preset or family {p!r}" + (did_you_mean(p, names) or "; `lhl-mujoco presets` lists them"))
     return list(dict.fromkeys(fams))
 
 

@@ -24,20 +24,20 @@ def run(args) -> int:
     workers = args.workers or default_workers()
     seeds = sorted({s.seed for s in specs})
     plant, backend = specs[0].plant, specs[0].backend
-    out = Path(args.out or f"runs/{sc['name']}")
-    video = not args.no_video and sc["n"] == 4 and not sc["model"]
+    out = Path(args.out or f"runs/{sc.name}")
+    video = not args.no_video and sc.n == 4 and not sc.model
     command = command_line(["run", args.scenario], [
         ("--seeds", format_seeds(seeds)), ("--plant", plant), ("--backend", backend),
         ("--no-video", args.no_video), ("--out", str(out))])
     rd = open_run(out, args.overwrite, video)  # before any computation
     with rd:
-        print(f"lhl-mujoco {__version__}: scenario {sc['name']} ({args.scenario}), {len(specs)} rollouts, workers {workers}, "
+        print(f"lhl-mujoco {__version__}: scenario {sc.name} ({args.scenario}), {len(specs)} rollouts, workers {workers}, "
               f"backend {backend}, out {out}")
         if args.verbose:
-            print(sc["config"].pretty())
-        if warning := u0_warning(sc["model"], sc["config"].kp, sc["config"].kd, specs[0].schedule().xd_array(), sc["x0"]):
+            print(sc.config.pretty())
+        if warning := u0_warning(sc.model, sc.config.kp, sc.config.kd, specs[0].schedule().xd_array(), sc.x0):
             print(warning)  # u0's sampled loop at the reference's poses is unstable (plants/linear.py)
-        options = {"plant": plant, "scenario": sc["source"], "seeds": seeds, "backend": backend}
+        options = {"plant": plant, "scenario": sc.source, "seeds": seeds, "backend": backend}
         try:
             records = run_many(specs, workers, progress=not args.quiet)
         except RunInterrupted as exc:

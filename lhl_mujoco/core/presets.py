@@ -18,8 +18,9 @@ by u_hat after the 200-step probing period; the ``stable`` family adds u_hat to 
 """
 from __future__ import annotations
 
-from lhl_mujoco.core.config import ActorConfig, ControllerConfig, CriticConfig
+from lhl_mujoco.core.config import ActorConfig, ControllerConfig, CriticConfig, did_you_mean
 from lhl_mujoco.core.presets_lifelong import LIFELONG_PRESETS
+from lhl_mujoco.errors import ConfigError
 
 PAPER_HYBRID = ControllerConfig(
     name="paper-hybrid",
@@ -102,14 +103,14 @@ def get_preset(name: str) -> ControllerConfig:
     Returns
     -------
     ControllerConfig
-        Frozen; derive variants with ``.replace(**{"critic.inner_iterations": 3})``.
+        Frozen; derive variants with ``.replace(critic={"inner_iterations": 3})``.
 
     Raises
     ------
-    ValueError
-        An unknown name; the message lists the known ones.
+    ConfigError
+        An unknown name; the message suggests the closest known one.
     """
     try:
         return PRESETS[name]
     except KeyError:
-        raise ValueError(f"unknown preset {name!r}; available: {', '.join(PRESETS)}") from None
+        raise ConfigError(f"unknown preset {name!r}" + (did_you_mean(name, PRESETS) or "; `lhl-mujoco presets` lists them")) from None

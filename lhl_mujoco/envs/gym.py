@@ -106,7 +106,7 @@ def make_schedule(schedule="paper", steps=None, restart_clock: bool = True) -> R
     if isinstance(schedule, (str, Path)) and (Path(schedule).suffix == ".toml" or Path(schedule).is_file()):
         if steps is not None:
             raise ValueError("steps applies to the named schedules only; a scenario gives each task's steps")
-        return build_schedule(load_scenario(schedule)["tasks"])
+        return build_schedule(load_scenario(schedule).tasks)
     raise ValueError(f"unknown schedule {schedule!r}; expected one of {', '.join(map(repr, SCHEDULES))}, "
                      "a scenario .toml path or a ReferenceSchedule")
 

@@ -1,17 +1,21 @@
 """User scenarios: one TOML file describing plant, controller, tasks, seeds and costs.
 
 See examples/scenario.toml for a commented example.  Every table and key is checked by one
-strict schema (pydantic): an unknown key or a bad value is a :class:`ScenarioError` naming it
-(``task[2].steps``, ...).
+strict schema (pydantic; the controller's tables by the configuration's own field types, see
+:mod:`lhl_mujoco.core.config`): an unknown key or a bad value is a :class:`ScenarioError` naming
+it (``task[2].steps``, ``controller.critic.inner_iterations``), with the closest valid key
+suggested.  :func:`load_scenario` returns a typed, frozen :class:`Scenario`.
 """
 from __future__ import annotations
 
+import dataclasses
 import sys
+import typing
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, create_model, field_validator
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -20,6 +24,7 @@ else:  # pragma: no cover
 
 from lhl_mujoco.backends import BACKENDS, DEFAULT_BACKEND
 from lhl_mujoco.core.checks import check_weight
+from lhl_mujoco.core.config import ActorConfig, ControllerConfig, CriticConfig, config_keys, did_you_mean
 from lhl_mujoco.core.presets import PRESETS, get_preset
 from lhl_mujoco.core.problem import DT, PAPER_X0
 from lhl_mujoco.errors import ConfigError, ScenarioError
@@ -56,12 +61,30 @@ class _Compare(BaseModel):
     context: bool = True
 
 
+def _as_tuples(v):
+    return tuple(_as_tuples(x) for x in v) if isinstance(v, list) else v
+
+
+def _section_keys(cls):
+    """A schema of ``cls``'s fields, every one optional (the keys a scenario may override), typed
+    and bounded as in the configuration."""
+    hints = typing.get_type_hints(cls, include_extras=True)
+    fields = {f.name: (hints[f.name] | None, None) for f in dataclasses.fields(cls)}
+    lists = field_validator("*", mode="before")(lambda v: _as_tuples(v))
+    return create_model(f"{cls.__name__}Keys", __config__=_FORBID, __validators__={"lists": lists}, **fields)
+
+
+_CriticKeys = _section_keys(CriticConfig)
+_ActorKeys = _section_keys(ActorConfig)
+_TOP_KEYS = {f.name for f in dataclasses.fields(ControllerConfig)} - {"critic", "actor"}
+
+
 class _Controller(BaseModel):
     model_config = _FORBID
     preset: str = "stable"
-    overrides: dict[str, Any] = {}
-    critic: dict[str, Any] = {}
-    actor: dict[str, Any] = {}
+    overrides: dict[str, Any] = {}  # dotted keys ('critic.inner_iterations'), checked against the configuration
+    critic: _CriticKeys = _CriticKeys()
+    actor: _ActorKeys = _ActorKeys()
     kp: Number | list[Number] | None = None  # one gain for every joint, or one per joint
     kd: Number | list[Number] | None = None
     policy: str | None = None
@@ -117,11 +140,33 @@ def _where(loc) -> str:
     return out or "(top level)"
 
 
+def _table_keys(loc) -> list[str]:
+    """The valid keys of the table that holds ``loc`` (for a "did you mean")."""
+    model = _Scenario
+    for part in loc[:-1]:
+        if isinstance(part, int):
+            continue
+        ann = model.model_fields.get(str(part))
+        if ann is None:
+            return []
+        t = ann.annotation
+        args = [a for a in typing.get_args(t) if isinstance(a, type) and issubclass(a, BaseModel)] or [t]
+        t = args[0]
+        if typing.get_origin(t) in (list, typing.Union):
+            t = next((a for a in typing.get_args(t) if isinstance(a, type) and issubclass(a, BaseModel)), None)
+        if not (isinstance(t, type) and issubclass(t, BaseModel)):
+            return []
+        model = t
+    return list(model.model_fields)
+
+
 def _validation_error(exc: ValidationError) -> ScenarioError:
     err = exc.errors()[0]
     key = _where(err["loc"])
     if err["type"] == "extra_forbidden":
-        return ScenarioError(f"unknown key {key}")
+        keys = _table_keys(err["loc"])
+        hint = did_you_mean(err["loc"][-1], keys) or (f"; valid keys here: {', '.join(keys)}" if keys else "")
+        return ScenarioError(f"unknown key {key}{hint}")
     if err["type"] == "missing":
         if key == "task":
             return ScenarioError("at least one [[task]] table is required")
@@ -175,13 +220,75 @@ def read_toml(path, what: str, error=ScenarioError) -> dict:
         raise error(f"{path}: not valid TOML: {exc}") from None
 
 
-def load_scenario(path) -> dict:
-    """Parse and validate a scenario; returns a dict ready for :func:`scenario_specs`.
+@dataclasses.dataclass(frozen=True)
+class Scenario:
+    """A validated scenario, as :func:`load_scenario` returns it (frozen; :meth:`replace` for a variant).
 
-    One schema (pydantic, strict, ``extra="forbid"``) checks every table and key: an unknown key,
-    a value of the wrong type (``"false"`` is not a boolean), a non-finite number, or a run too
-    large for memory is a :class:`ScenarioError` naming the key; the controller keys then go through
-    the config's own validator (:func:`lhl_mujoco.core.config.check_types`)."""
+    Parameters
+    ----------
+    name : str
+        The run's name (the run directory defaults to ``runs/<name>``).
+    source : str
+        The TOML file it was read from.
+    engine : {'mujoco', 'analytic'}
+        The plant.
+    g_source : {'analytic', 'mujoco'}
+        Where the known input matrix g(x) comes from.
+    model : str
+        The MJCF file (absolute), or ``""`` for the packaged paper arm.
+    n, m : int
+        State and input sizes, from the model.
+    preset : str
+        The controller's preset.
+    overrides : tuple of (str, object)
+        The configuration keys the scenario sets (dotted for the sections), sorted.
+    config : ControllerConfig
+        The preset with the overrides applied.
+    backend : str
+        The backend that runs the learning controllers.
+    seeds : tuple of int
+        The seeds, each once.
+    x0 : tuple of float
+        The initial state.
+    tasks : tuple of dict
+        One reference description per task (what :func:`lhl_mujoco.runs.schedule.build_schedule` reads).
+    compare : tuple of str
+        Presets run beside it with the same overrides.
+    context : bool
+        Whether u0 runs beside it.
+    """
+
+    name: str
+    source: str
+    engine: str
+    g_source: str
+    model: str
+    n: int
+    m: int
+    preset: str
+    overrides: tuple
+    config: ControllerConfig
+    backend: str
+    seeds: tuple
+    x0: tuple
+    tasks: tuple
+    compare: tuple
+    context: bool
+
+    def replace(self, **changes) -> Scenario:
+        """A copy with some fields changed (e.g. shorter ``tasks`` for a smoke run)."""
+        return dataclasses.replace(self, **changes)
+
+
+def load_scenario(path) -> Scenario:
+    """Parse and validate a scenario; returns a :class:`Scenario` ready for :func:`scenario_specs`.
+
+    One schema (pydantic, strict, ``extra="forbid"``) checks every table and key: an unknown key
+    (with the closest valid one), a value of the wrong type (``"false"`` is not a boolean), a
+    non-finite number, or a run too large for memory is a :class:`ScenarioError` naming the key;
+    the controller's tables are typed by the configuration's fields, and the assembled
+    configuration then passes its own validator (:class:`lhl_mujoco.core.config.ControllerConfig`).
+    Relative paths (``plant.model``) are relative to the TOML file."""
     path = Path(path)
     raw = read_toml(path, "scenario", ScenarioError)
     try:
@@ -194,7 +301,6 @@ def load_scenario(path) -> dict:
         raise ScenarioError(str(exc)) from None
     if doc.dt is not None and doc.dt != DT:
         raise ScenarioError(f"dt: the sample time is fixed at {DT} s (the paper's; the plants and the schedule use it), got {doc.dt!r}")
-    sc = {"name": name, "source": str(path)}
     # plant
     engine, g_source, model = doc.plant.engine, doc.plant.g_source, doc.plant.model
     if model:
@@ -202,7 +308,7 @@ def load_scenario(path) -> dict:
         if not mp.is_absolute():
             mp = (path.parent / mp).resolve()
         if not mp.is_file():
-            raise ScenarioError(f"plant.model: file not found: {mp}")
+            raise ScenarioError(f"plant.model: file not found: {mp} (a relative path is relative to the scenario file, {path})")
         model = str(mp)
     n, m = 4, 2
     if model:
@@ -217,17 +323,21 @@ def load_scenario(path) -> dict:
                 raise ScenarioError("plant.engine = 'analytic' needs the paper's arm; use 'mujoco' for another model")
             if g_source == "analytic":
                 g_source = "mujoco"  # the analytic g(x) is the paper arm's; take g from MuJoCo's mass matrix
-    sc.update(engine=engine, g_source=g_source, model=model, n=n, m=m)
     # controller
     ctrl = doc.controller
     preset = ctrl.preset
     if preset not in PRESETS:
-        raise ScenarioError(f"controller.preset: unknown preset {preset!r}; available: {', '.join(PRESETS)}")
+        raise ScenarioError(f"controller.preset: unknown preset {preset!r}" + (did_you_mean(preset, PRESETS) or
+                                                                                "; `lhl-mujoco presets` lists them"))
     overrides = {}
     for section in ("critic", "actor"):
-        for k, v in getattr(ctrl, section).items():
+        for k, v in getattr(ctrl, section).model_dump(exclude_unset=True).items():
             overrides[f"{section}.{k}"] = v
+    keys = config_keys()
     for k, v in ctrl.overrides.items():
+        if k not in keys or k in ("name",):
+            raise ScenarioError(f"unknown key controller.overrides.{k}" + (did_you_mean(k, keys) or "; it takes configuration keys "
+                                                                            "such as 'critic.inner_iterations'"))
         overrides[k] = v
     for k in ("kp", "kd"):
         v = getattr(ctrl, k)
@@ -258,21 +368,18 @@ def load_scenario(path) -> dict:
         check_weight(cfg.R, m, "R", definite=True)
     except (ValueError, TypeError) as exc:
         raise ScenarioError(f"controller: {exc}") from None
-    sc.update(preset=preset, overrides=tuple(sorted(overrides.items())), config=cfg)
     # the backend (a run option, lhl_mujoco.backends): top level or [controller]; --backend overrides it
     if doc.backend is not None and ctrl.backend is not None:
         raise ScenarioError("backend is given twice (top level and [controller]); keep one")
     where, backend = ("backend", doc.backend) if doc.backend is not None else ("controller.backend", ctrl.backend or DEFAULT_BACKEND)
     if backend not in BACKENDS:
         raise ScenarioError(f"{where} must be one of {', '.join(map(repr, BACKENDS))}, got {backend!r}")
-    sc["backend"] = backend
     # seeds and x0
     seeds = list(range(doc.seeds)) if isinstance(doc.seeds, int) else list(doc.seeds)
     dup = sorted({s for s in seeds if seeds.count(s) > 1})
     if dup:
         raise ScenarioError(f"seeds: seed {dup[0]} is listed more than once; each seed runs once")
-    sc["seeds"] = seeds
-    sc["x0"] = _vec(doc.x0, "x0", n) if doc.x0 is not None else (PAPER_X0 if n == 4 else (0.0,) * n)
+    x0 = _vec(doc.x0, "x0", n) if doc.x0 is not None else (PAPER_X0 if n == 4 else (0.0,) * n)
     # tasks
     parsed = []
     nj = n // 2
@@ -295,7 +402,6 @@ def load_scenario(path) -> dict:
         else:
             d["position"] = _vec(t.position if t.position is not None else [0.0] * nj, f"{where}.position", nj)
         parsed.append(d)
-    sc["tasks"] = tuple(parsed)
     comp = doc.compare
     for i, p in enumerate(comp.presets):
         try:
@@ -306,38 +412,56 @@ def load_scenario(path) -> dict:
             raise ScenarioError(f"compare.presets[{i}]: unknown preset {p!r}")
         if p == preset or comp.presets.index(p) != i:
             raise ScenarioError(f"compare.presets[{i}]: {p!r} is already a row of the scenario; each label once")
-    sc["compare"] = list(comp.presets)
-    sc["context"] = comp.context
-    rollouts = len(seeds) * (1 + len(sc["compare"]) + int(sc["context"]))
+    rollouts = len(seeds) * (1 + len(comp.presets) + int(comp.context))
     check_size(sum(t["steps"] for t in parsed), n, m, rollouts, "task[].steps")
-    build_schedule(sc["tasks"])  # validates
-    return sc
+    build_schedule(tuple(parsed))  # validates
+    return Scenario(name=name, source=str(path), engine=engine, g_source=g_source, model=model, n=n, m=m, preset=preset,
+                    overrides=tuple(sorted(overrides.items())), config=cfg, backend=backend, seeds=tuple(seeds), x0=x0,
+                    tasks=tuple(parsed), compare=tuple(comp.presets), context=comp.context)
 
 
-def scenario_specs(sc: dict, seeds=None, plant: str | None = None, backend: str | None = None):
+def scenario_specs(sc: Scenario, seeds=None, plant: str | None = None, backend: str | None = None):
     """RunSpecs of a scenario: its controller, the compared presets (with the same overrides) and u0.
-    ``backend`` (e.g. from --backend) replaces the scenario's own."""
-    seeds = sc["seeds"] if seeds is None else list(seeds)
-    engine = plant or sc["engine"]
+
+    Parameters
+    ----------
+    sc : Scenario
+        From :func:`load_scenario`.
+    seeds : sequence of int, optional
+        Instead of the scenario's.
+    plant : {'mujoco', 'analytic'}, optional
+        Instead of the scenario's engine (``--plant``).
+    backend : str, optional
+        Instead of the scenario's backend (``--backend``).
+
+    Returns
+    -------
+    specs : list of RunSpec
+        Every row x seed.
+    family : dict
+        The study family: ``{name: {method, baseline, labels, cost_preset, overrides}}``.
+    """
+    seeds = list(sc.seeds) if seeds is None else list(seeds)
+    engine = plant or sc.engine
     if engine not in ("mujoco", "analytic"):
         raise ScenarioError(f"plant must be 'mujoco' or 'analytic', got {engine!r}")
-    if engine == "analytic" and sc["model"] and not is_paper_arm(sc["model"]):
-        raise ScenarioError(f"--plant analytic simulates the paper's arm, but plant.model is {sc['model']}; "
+    if engine == "analytic" and sc.model and not is_paper_arm(sc.model):
+        raise ScenarioError(f"--plant analytic simulates the paper's arm, but plant.model is {sc.model}; "
                             "use --plant mujoco for another model")
     if len(set(seeds)) != len(seeds):
         raise ScenarioError(f"seeds must be unique, got {list(seeds)}")
-    common = dict(plant=engine, model_path=sc["model"], g_source=sc["g_source"], tasks=sc["tasks"], x0=sc["x0"],
-                  steps=tuple(t["steps"] for t in sc["tasks"]), backend=backend or sc.get("backend", DEFAULT_BACKEND))
-    rows = [(sc["preset"], sc["preset"])] + [(p, p) for p in sc["compare"]]
+    common = dict(plant=engine, model_path=sc.model, g_source=sc.g_source, tasks=sc.tasks, x0=sc.x0,
+                  steps=tuple(t["steps"] for t in sc.tasks), backend=backend or sc.backend)
+    rows = [(sc.preset, sc.preset)] + [(p, p) for p in sc.compare]
     labels = [r[0] for r in rows]
     specs = []
     for label, preset in rows:
         for s in seeds:
-            specs.append(RunSpec(label=label, controller=preset, seed=int(s), overrides=sc["overrides"], cost_preset=sc["preset"], **common))
-    if sc["context"]:
+            specs.append(RunSpec(label=label, controller=preset, seed=int(s), overrides=sc.overrides, cost_preset=sc.preset, **common))
+    if sc.context:
         labels.append("u0")
         for s in seeds:
-            specs.append(RunSpec(label="u0", controller="u0", seed=int(s), cost_preset=sc["preset"], overrides=sc["overrides"], **common))
-    fam = {sc["name"]: {"method": labels[0], "baseline": labels[1] if len(rows) > 1 else labels[0], "labels": labels,
-                        "cost_preset": sc["preset"], "overrides": sc["overrides"]}}
+            specs.append(RunSpec(label="u0", controller="u0", seed=int(s), cost_preset=sc.preset, overrides=sc.overrides, **common))
+    fam = {sc.name: {"method": labels[0], "baseline": labels[1] if len(rows) > 1 else labels[0], "labels": labels,
+                     "cost_preset": sc.preset, "overrides": sc.overrides}}
     return specs, fam

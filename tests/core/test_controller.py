@@ -108,7 +108,7 @@ def test_same_seed_same_noise_across_variants():
 
 @pytest.mark.parametrize("change,msg", [
     ({"gamma": 1.5}, "gamma"),
-    ({"R": (0.0, 0.01)}, "R must be a positive"),
+    ({"R": (0.0, 0.01)}, r"R\[0\] must be > 0"),
     ({"policy": "blend"}, "policy"),
     ({"critic.inner_iterations": -1}, "inner_iterations"),
     ({"critic.hidden_law": "magic"}, "hidden_law"),

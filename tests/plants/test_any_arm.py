@@ -22,18 +22,18 @@ ARMS = {"scenario_three_link.toml": (3, (490.0, 93.4, 61.2), (24.5, 4.67, 3.06))
 def test_arm_scenario_gains_are_sampled_stable_and_the_papers_are_not(name):
     sc = load_scenario(EXAMPLES / name)
     joints, kp, kd = ARMS[name]
-    assert sc["model"] and not is_paper_arm(sc["model"]) and sc["n"] == 2 * joints
-    assert sc["g_source"] == "mujoco" and (sc["config"].kp, sc["config"].kd) == (kp, kd)
-    xd = build_schedule(sc["tasks"]).xd_array()
-    assert u0_warning(sc["model"], kp, kd, xd, sc["x0"]) is None
-    line = u0_warning(sc["model"], 100.0, 20.0, xd, sc["x0"])
+    assert sc.model and not is_paper_arm(sc.model) and sc.n == 2 * joints
+    assert sc.g_source == "mujoco" and (sc.config.kp, sc.config.kd) == (kp, kd)
+    xd = build_schedule(sc.tasks).xd_array()
+    assert u0_warning(sc.model, kp, kd, xd, sc.x0) is None
+    line = u0_warning(sc.model, 100.0, 20.0, xd, sc.x0)
     assert line is not None and line.startswith("warning: u0 (kp=100, kd=20) makes the sampled loop unstable") and "try kd <=" in line
 
 
 @pytest.mark.parametrize("name", sorted(ARMS))
 def test_stable_and_u0_run_on_the_arm(name):
     sc = load_scenario(EXAMPLES / name)
-    sc["tasks"] = tuple({**t, "steps": 150} for t in sc["tasks"])  # short: 3 x 150 steps
+    sc = sc.replace(tasks=tuple({**t, "steps": 150} for t in sc.tasks))  # short: 3 x 150 steps
     specs, _ = scenario_specs(sc, [0], backend="numpy")
     assert sorted({s.label for s in specs}) == ["stable", "u0"]
     for spec in specs:
@@ -48,7 +48,7 @@ def test_per_joint_gains_reach_u0_and_the_controller(name):
     """The scenario's per-joint gains are the u0 of both the PD context row and the learner."""
     sc = load_scenario(EXAMPLES / name)
     joints, kp, kd = ARMS[name]
-    sc["tasks"] = tuple({**t, "steps": 5} for t in sc["tasks"])
+    sc = sc.replace(tasks=tuple({**t, "steps": 5} for t in sc.tasks))
     specs, _ = scenario_specs(sc, [0], backend="numpy")
     K = np.hstack([np.diag(kp), np.diag(kd)])
     built = {}
@@ -71,6 +71,6 @@ def test_per_joint_gains_of_the_wrong_length_are_refused(tmp_path):
 
 def test_the_warning_names_per_joint_gains_and_a_scaled_hint():
     sc = load_scenario(EXAMPLES / "scenario_three_link.toml")
-    line = u0_warning(sc["model"], (100.0, 100.0, 100.0), (20.0, 20.0, 20.0), None, sc["x0"])
+    line = u0_warning(sc.model, (100.0, 100.0, 100.0), (20.0, 20.0, 20.0), None, sc.x0)
     assert line.startswith("warning: u0 (kp=(100, 100, 100), kd=(20, 20, 20)) makes the sampled loop unstable")
     assert "try kd <= (" in line and "(the same ratios)" in line

@@ -117,7 +117,7 @@ def test_scenario_runs(tmp_path):
     p = tmp_path / "s.toml"
     p.write_text(SCENARIO)
     sc = load_scenario(p)
-    assert sc["config"].critic.inner_iterations == 2 and len(sc["tasks"]) == 2
+    assert sc.config.critic.inner_iterations == 2 and len(sc.tasks) == 2
     assert main(["run", str(p), "--out", str(tmp_path / "out"), "--no-video", "--quiet", "--workers", "1"]) == 0
     assert (tmp_path / "out" / "metrics.json").is_file()
 
@@ -196,8 +196,8 @@ amplitude = [0.5, 0.3, 0.2]
 steps = 100
 """)
     sc = load_scenario(p)
-    assert (sc["n"], sc["m"], sc["g_source"]) == (6, 3, "mujoco")
-    assert len(sc["config"].Q) == 6 and len(sc["config"].R) == 3 and len(sc["x0"]) == 6
+    assert (sc.n, sc.m, sc.g_source) == (6, 3, "mujoco")
+    assert len(sc.config.Q) == 6 and len(sc.config.R) == 3 and len(sc.x0) == 6
     assert main(["run", str(p), "--out", str(tmp_path / "out"), "--quiet", "--workers", "1"]) == 0
     m = json.loads((tmp_path / "out" / "metrics.json").read_text())
     assert {r["label"] for r in m["runs"]} == {"stable", "u0"}
