@@ -77,14 +77,14 @@ def test_generated_scenarios_run_or_fail_with_one_named_line(tmp_path, text):
         msg = str(exc)
         assert msg and "\n" not in msg, msg
         return
-    if sum(t["steps"] for t in sc["tasks"]) * len(sc["seeds"]) > 400 or len(sc["seeds"]) > 2:
+    if sum(t["steps"] for t in sc.tasks) * len(sc.seeds) > 400 or len(sc.seeds) > 2:
         return  # valid, but too long for a property test
     specs, _ = scenario_specs(sc, backend="numpy")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         for s in specs[:2]:
             rec = run_spec(s)  # a valid scenario runs: a record (diverged or not), no exception
-            assert rec.x.shape[0] == sum(t["steps"] for t in sc["tasks"]) + 1
+            assert rec.x.shape[0] == sum(t["steps"] for t in sc.tasks) + 1
 
 
 # --------------------------------------------------------------------------- generated controller inputs
