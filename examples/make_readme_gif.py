@@ -1,10 +1,13 @@
-"""The README's task-switch GIF, from the records of a lifelong run.
+"""The README's task-switch GIF: seed 0 of the lifelong study, LHL beside no-LHL.
 
-    lhl-mujoco reproduce lifelong --seeds 10 --out docs/results/lifelong
-    python examples/make_readme_gif.py --run docs/results/lifelong --out docs/media/task_switch.gif
+    python examples/make_readme_gif.py --out docs/media/task_switch.gif
 
-Without ``--out`` the GIF goes to runs/task_switch.gif, so the tracked one is replaced only when
-asked. ``--short`` runs a tiny study of its own first.
+It reads seed 0's records from ``--run`` (a lifelong run directory with records/, default
+docs/results/lifelong) when they are there; a clone has none (records are not tracked), so it then
+runs the two rollouts itself (``stable`` and ``stable-no-lhl``, seed 0: the same specs as the
+study's, so the same trajectories; about a minute). Without ``--out`` the GIF goes to
+runs/task_switch.gif, so the tracked one is replaced only when asked. ``--short`` runs a tiny
+study of its own first.
 """
 import sys
 import tempfile
@@ -15,7 +18,7 @@ from _short import parser
 from lhl_mujoco.analysis.rendering import render_switch_clip
 from lhl_mujoco.analysis.report import write_run
 from lhl_mujoco.runs.record import Record
-from lhl_mujoco.runs.studies import run_study
+from lhl_mujoco.runs.studies import build_specs, run_many, run_study
 
 ap = parser(__doc__)
 ap.add_argument("--run", default="docs/results/lifelong", help="a lifelong run directory with records/ (default docs/results/lifelong)")
@@ -28,11 +31,12 @@ if args.short:
     write_run(run_study("lifelong", ("stable",), (0,), 1, progress=False, steps=(200, 200, 200), context=False), run, video=False)
     switch = 200
 paths = {name: run / "records" / f"stable_{name}_seed0.npz" for name in ("stable", "stable-no-lhl")}
-missing = [str(p) for p in paths.values() if not p.is_file()]
-if missing:
-    sys.exit(f"make_readme_gif: no records in {run} ({missing[0]} is missing); run "
-             f"`lhl-mujoco reproduce lifelong --seeds 10 --out {run}` first")
-recs = {name: Record.load_npz(p) for name, p in paths.items()}
+if all(p.is_file() for p in paths.values()):
+    recs = {name: Record.load_npz(p) for name, p in paths.items()}
+else:
+    print(f"make_readme_gif: no records in {run}; running seed 0 of stable and stable-no-lhl (about a minute)", file=sys.stderr)
+    specs = [s for s in build_specs("lifelong", ("stable",), (0,)) if s.label in paths]
+    recs = {r.label: r for r in run_many(specs, workers=len(specs), progress=False)}
 panels = [("LHL" if n == "stable" else "no-LHL", r.x, r.xd) for n, r in recs.items()]
 out = Path(args.out)
 out.parent.mkdir(parents=True, exist_ok=True)

@@ -23,6 +23,7 @@ from lhl_mujoco.analysis.metrics import (
 )
 from lhl_mujoco.analysis.rendering import render_side_by_side, render_switch_clip
 from lhl_mujoco.analysis.report_html import write_report_html
+from lhl_mujoco.analysis.verdict import verdict
 from lhl_mujoco.core.config import ControllerConfig
 from lhl_mujoco.core.presets import get_preset
 from lhl_mujoco.errors import RenderError
@@ -273,6 +274,9 @@ def build_report(result: StudyResult, metrics: dict, figs: list, video: str | No
     if opts.get("interrupted"):
         L += [f"> **Incomplete run.** Interrupted: {opts.get('n_finished')} of {opts.get('n_planned')} rollouts finished; "
               "only those are reported here (see INCOMPLETE).", ""]
+    found = verdict(metrics)
+    if found:
+        L += ["## Verdict", ""] + [f"- {line}" for line in found] + [""]
     if metrics.get("command"):
         L += ["Reproduce with:", "", f"    {metrics['command']}", ""]
     L += [f"Plant `{opts.get('plant', 'mujoco')}`, seeds {seeds}, lhl_mujoco {v['lhl_mujoco']}, mujoco {v['mujoco']}.",

@@ -5,10 +5,12 @@ from __future__ import annotations
 import argparse
 import shlex
 import sys
+import textwrap
 import time
 
 from lhl_mujoco.analysis.rendering import check_rendering
 from lhl_mujoco.analysis.report import write_run
+from lhl_mujoco.analysis.verdict import verdict
 from lhl_mujoco.backends import BACKENDS, DEFAULT_BACKEND
 from lhl_mujoco.core.config import did_you_mean
 from lhl_mujoco.core.presets import PRESETS
@@ -168,16 +170,13 @@ def finish(result, rd, video, command):
     metrics = write_run(result, rd, video=video, command=command)
     out = rd.path if isinstance(rd, RunDirectory) else rd
     print(f"wrote {out}/report.md, report.html, metrics.json and figures ({time.perf_counter() - t0:.0f} s)")
+    found = verdict(metrics)
+    if found:
+        print("Verdict:")
+        for line in found:
+            print(textwrap.fill(line.replace("**", "").replace("`", ""), width=110, initial_indent="  - ", subsequent_indent="    "))
     for fam, entry in metrics["summary"].items():
-        claims = entry.get("claims")
-        if claims:
-            c = claims["claims"]
-            def f(k, c=c):
-                v = c[k]["mean"]
-                return "n/a" if v is None else f"{v:+.1f} %"
-            print(f"  {fam}: {entry['method']} vs {entry['baseline']} (reductions, positive = lower): "
-                  f"task-3 RMS {f('task3_rms_reduction')} (paper 44 %), task-3 cost {f('task3_cost_reduction')} (paper 31 %), "
-                  f"total cost {f('total_cost_reduction')} (paper 68 %)")
+        print(f"  {fam}: RMS ||e|| per task, mean over seeds:")
         for lab, s in entry["per_controller"].items():
             rms = [t["rms_error"]["mean"] for t in s["tasks"]]
             div = s["total"]["n_diverged"]

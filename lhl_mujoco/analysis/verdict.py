@@ -1,0 +1,213 @@
+"""The verdict: what a study found, in plain sentences, with n, mean ± sd and the seeds improved.
+
+report.md opens with it and the terminal summary prints it.  It reads only ``metrics.json``'s
+content (the dict :func:`lhl_mujoco.analysis.report.build_metrics` returns), so a stored run's
+verdict can be rebuilt from its metrics.  Every comparison is paired seed by seed (the same plant,
+seed, noise and hyperparameters, differing in the feature named), and tracking is judged by the
+noise-free tail (the last steps of each task, after the probing noise) as well as by the task RMS.
+"""
+from __future__ import annotations
+
+import math
+
+from lhl_mujoco.analysis.metrics import PAPER_CLAIMS
+
+__all__ = ["verdict", "paired_reduction", "CLEAR_FRACTION"]
+
+#: A comparison is called clear when the method is better on at least this fraction of the seeds.
+CLEAR_FRACTION = 0.8
+
+_CLAIM_WORDS = (("task3_rms_reduction", "task-3 RMS"), ("task3_cost_reduction", "task-3 cost"),
+                ("total_cost_reduction", "total cost"))
+
+
+def _values(summary: dict, label: str, task: int | None, key: str) -> dict[int, float]:
+    """{seed: value} of one controller's ``key`` in task segment ``task`` (None: the whole run)."""
+    s = summary.get(label)
+    if not s:
+        return {}
+    if task is None:
+        entry = s["total"]
+    elif task < len(s["tasks"]):
+        entry = s["tasks"][task]
+    else:
+        return {}
+    vals = entry.get(key, {}).get("values") or []
+    return {int(seed): float(v) for seed, v in zip(s["seeds"], vals) if v is not None and math.isfinite(v)}
+
+
+def paired_reduction(summary: dict, method: str, baseline: str, task: int | None, key: str = "rms_error") -> dict | None:
+    """The percent reduction 100 (baseline - method) / baseline of ``key``, seed by seed.
+
+    Parameters
+    ----------
+    summary : dict
+        A family's ``per_controller`` entry of metrics.json (``seed_summary`` output).
+    method, baseline : str
+        The two controllers' labels.
+    task : int or None
+        Task segment index (0-based), or None for the whole run.
+    key : str
+        A metric of the summary: ``rms_error``, ``final_rms_error`` (the noise-free tail), ``cost``, ...
+
+    Returns
+    -------
+    dict or None
+        ``{mean, sd, n, n_improved}`` over the seeds both finished, or None when none did.
+    """
+    a, b = _values(summary, method, task, key), _values(summary, baseline, task, key)
+    red = [100.0 * (b[s] - a[s]) / b[s] for s in sorted(set(a) & set(b)) if b[s] != 0]
+    if not red:
+        return None
+    n = len(red)
+    mean = sum(red) / n
+    sd = math.sqrt(sum((r - mean) ** 2 for r in red) / (n - 1)) if n > 1 else 0.0
+    return {"mean": mean, "sd": sd, "n": n, "n_improved": sum(r > 0 for r in red)}
+
+
+def _mean_sd(summary: dict, label: str, task: int | None, key: str) -> str:
+    v = list(_values(summary, label, task, key).values())
+    if not v:
+        return "n/a"
+    m = sum(v) / len(v)
+    sd = math.sqrt(sum((x - m) ** 2 for x in v) / (len(v) - 1)) if len(v) > 1 else 0.0
+    return f"{m:.3f} ± {sd:.3f}"
+
+
+def _change(r: dict) -> str:
+    """``lower by 1.7 ± 1.1 %`` / ``higher by ...``, with the seeds improved."""
+    word = "lower" if r["mean"] >= 0 else "higher"
+    return f"{word} by {abs(r['mean']):.1f} ± {r['sd']:.1f} % (better on {r['n_improved']}/{r['n']} seeds)"
+
+
+def _judge(r: dict) -> str:
+    if r["n_improved"] >= CLEAR_FRACTION * r["n"] and r["mean"] > 0:
+        return "clearly better"
+    if r["n_improved"] <= (1 - CLEAR_FRACTION) * r["n"] and r["mean"] < 0:
+        return "clearly worse"
+    return "no clear difference"
+
+
+def _learn_start(configs: dict, label: str) -> int | None:
+    window = ((configs.get(label) or {}).get("actor") or {}).get("learn_window") or []
+    return int(window[0]) if len(window) == 2 else None
+
+
+def _task_steps(metrics: dict, label: str) -> list[int]:
+    for run in metrics.get("runs", []):
+        if run.get("label") == label:
+            return [int(t.get("n_steps", 0)) for t in run.get("tasks", [])]
+    return []
+
+
+def _u0_label(summary: dict) -> str | None:
+    return next((lab for lab in summary if lab == "u0" or lab.startswith("u0 [")), None)
+
+
+def _tracking(summary: dict, label: str, n_tasks: int) -> str | None:
+    """The learner's task RMS and noise-free tail against u0's, task by task, seeds better."""
+    u0 = _u0_label(summary)
+    if u0 is None or label not in summary or label == u0:
+        return None
+    parts = []
+    for t in range(n_tasks):
+        rms = paired_reduction(summary, label, u0, t, "rms_error")
+        tail = paired_reduction(summary, label, u0, t, "final_rms_error")
+        if rms is None or tail is None:
+            continue
+        parts.append(f"task {t + 1}: RMS better on {rms['n_improved']}/{rms['n']} seeds, tail "
+                     f"{_mean_sd(summary, label, t, 'final_rms_error')} against u0's {_mean_sd(summary, u0, t, 'final_rms_error')}, "
+                     f"better on {tail['n_improved']}/{tail['n']}")
+    if not parts:
+        return None
+    every = all(
+        (r := paired_reduction(summary, label, u0, t, k)) is not None and r["n_improved"] >= CLEAR_FRACTION * r["n"]
+        for t in range(n_tasks) for k in ("rms_error", "final_rms_error"))
+    head = (f"`{label}` beats the PD u0 in every task, by the task RMS and by the noise-free tail, on at least "
+            f"{CLEAR_FRACTION:.0%} of the seeds" if every else
+            f"`{label}` does not beat the PD u0 in every task on at least {CLEAR_FRACTION:.0%} of the seeds")
+    return head + " (" + "; ".join(parts) + ")."
+
+
+def verdict(metrics: dict) -> list[str]:
+    """The verdict of a study, one paragraph (a Markdown bullet) per finding.
+
+    Parameters
+    ----------
+    metrics : dict
+        metrics.json's content (``summary``, ``configs``, ``runs``, ``seeds``).
+
+    Returns
+    -------
+    list of str
+        Sentences; empty when the study compared nothing.
+    """
+    out = []
+    n_seeds = len(metrics.get("seeds", []))
+    runs = metrics.get("runs", [])
+    for fam, entry in metrics.get("summary", {}).items():
+        summary = entry.get("per_controller", {})
+        method, baseline = entry.get("method"), entry.get("baseline")
+        n_tasks = max((len(s["tasks"]) for s in summary.values()), default=0)
+        prefix = f"**{fam}**: " if len(metrics.get("summary", {})) > 1 else ""
+        steps = _task_steps(metrics, method)
+        start = _learn_start(metrics.get("configs", {}), method)
+        if start is not None and steps and max(steps) <= start:
+            out.append(f"{prefix}**This is a smoke run.** Every task ({', '.join(map(str, steps))} steps) ends before the actor's "
+                       f"learning window opens (task step {start}), so nothing was learned and the comparisons below are noise. "
+                       "Run the full schedule for numbers.")
+        claims = (entry.get("claims") or {}).get("claims")
+        if claims and method != baseline:
+            said = []
+            for key, words in _CLAIM_WORDS:
+                c = claims.get(key) or {}
+                if c.get("mean") is None:
+                    continue
+                said.append(f"{words} {_change({**c, 'n_improved': c.get('n_improved', 0)})}; the paper reports "
+                            f"{PAPER_CLAIMS[key]:.0f} %")
+            if said:
+                c3 = claims["task3_rms_reduction"]
+                judge = _judge({**c3, "n_improved": c3.get("n_improved", 0)}) if c3.get("mean") is not None else "n/a"
+                if judge == "clearly better" and c3["mean"] < 0.5 * PAPER_CLAIMS["task3_rms_reduction"]:
+                    judge += f", but by a fraction of the paper's {PAPER_CLAIMS['task3_rms_reduction']:.0f} %"
+                out.append(f"{prefix}LHL (`{method}`) against no LHL (`{baseline}`), n = {c3.get('n', n_seeds)} seeds, paired: "
+                           + "; ".join(said) + f". On task 3 that is {judge}.")
+            else:
+                gone = [lab for lab in (method, baseline) if lab in summary
+                        and summary[lab]["total"].get("n_diverged", 0) >= summary[lab]["n_records"]]
+                if gone:
+                    out.append(f"{prefix}The paper's claims cannot be measured here: every run of "
+                               + " and ".join(f"`{g}`" for g in gone) + " diverged.")
+        for lab, c in (entry.get("convergence") or {}).items():
+            fb, st = c.get("faster_than_baseline"), c.get("steps_to_baseline_level") or {}
+            base = (entry.get("convergence") or {}).get(baseline, {}).get("steps_to_baseline_level") or {}
+            if fb and st.get("mean") is not None and base.get("mean") is not None:
+                out.append(f"{prefix}Hybrid learning: the TD error of `{lab}` reaches the level of `{baseline}` in "
+                           f"{st['mean']:.0f} ± {st['sd']:.0f} steps against {base['mean']:.0f} ± {base['sd']:.0f} "
+                           f"(faster on {fb['n_faster']}/{fb['n']} seeds).")
+        hybrid_only = f"{method}-hybrid-only"
+        if method and hybrid_only in summary and n_tasks >= 1:
+            t = n_tasks - 1
+            r = paired_reduction(summary, method, hybrid_only, t, "rms_error")
+            tail = paired_reduction(summary, method, hybrid_only, t, "final_rms_error")
+            tot = paired_reduction(summary, method, hybrid_only, None, "cost")
+            if r and tot:
+                out.append(f"{prefix}Consolidation alone (`{method}` against `{hybrid_only}`, which differs only in having none): "
+                           f"the last task's RMS is {_change(r)}"
+                           + (f", its noise-free tail {_change(tail)}" if tail else "")
+                           + f", the total cost {_change(tot)}: {_judge(r)} on the last task.")
+        for label in dict.fromkeys([method, baseline]):
+            line = _tracking(summary, label, n_tasks) if label else None
+            if line:
+                out.append(prefix + line)
+    div = [r for r in runs if r.get("diverged_at") is not None]
+    if runs:
+        if div:
+            who = sorted({r["label"] for r in div})
+            out.append(f"{len(div)} of {len(runs)} runs diverged ({', '.join(f'`{w}`' for w in who)}); "
+                       "they are left out of the statistics and listed under Divergence reports.")
+        else:
+            out.append(f"No run diverged ({len(runs)} runs).")
+    if 0 < n_seeds < 3:
+        out.append(f"Only {n_seeds} seed{'s' if n_seeds != 1 else ''}: a mean ± sd over so few says nothing about the spread.")
+    return out

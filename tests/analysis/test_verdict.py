@@ -1,0 +1,51 @@
+"""The verdict in words (analysis/verdict.py) on hand-made metrics whose answers are known."""
+from __future__ import annotations
+
+import pytest
+
+from lhl_mujoco.analysis.metrics import summarize
+from lhl_mujoco.analysis.verdict import paired_reduction, verdict
+
+
+def _controller(seeds, rms, tails, cost, diverged=0):
+    tasks = [{"task": t, "segment": t, "n_diverged": 0, "rms_error": summarize(rms[t]), "final_rms_error": summarize(tails[t]),
+              "cost": summarize([c / 3 for c in cost])} for t in range(len(rms))]
+    return {"seeds": list(seeds), "n_records": len(seeds), "tasks": tasks,
+            "total": {"n_diverged": diverged, "rms_error": summarize([sum(x) for x in zip(*rms)]), "cost": summarize(cost)}}
+
+
+def _metrics(steps=(3000, 3000, 4000)):
+    seeds = range(5)
+    u0 = _controller(seeds, [[0.3] * 5] * 3, [[0.29] * 5] * 3, [100.0] * 5)
+    lhl = _controller(seeds, [[0.2, 0.21, 0.19, 0.2, 0.2]] * 3, [[0.03, 0.02, 0.04, 0.03, 0.3]] * 3, [80.0, 81, 79, 80, 82])
+    base = _controller(seeds, [[0.25] * 5] * 3, [[0.1] * 5] * 3, [90.0] * 5)
+    claims = {"claims": {k: {"mean": 10.0, "sd": 2.0, "n": 5, "n_improved": 5}
+                         for k in ("task3_rms_reduction", "task3_cost_reduction", "total_cost_reduction")}}
+    runs = [{"label": "lhl", "seed": 0, "diverged_at": None, "tasks": [{"n_steps": s} for s in steps]}]
+    return {"seeds": list(seeds), "configs": {"lhl": {"actor": {"learn_window": [1000, 2000]}}}, "runs": runs,
+            "summary": {"fam": {"method": "lhl", "baseline": "lhl-no", "claims": claims,
+                                "per_controller": {"lhl": lhl, "lhl-no": base, "u0 [fam]": u0}}}}
+
+
+def test_paired_reduction_is_seed_by_seed():
+    pc = _metrics()["summary"]["fam"]["per_controller"]
+    r = paired_reduction(pc, "lhl", "u0 [fam]", 0, "final_rms_error")
+    assert r["n"] == 5 and r["n_improved"] == 4  # the seed with tail 0.3 is worse than u0's 0.29
+    assert r["mean"] == pytest.approx(sum(100 * (0.29 - t) / 0.29 for t in (0.03, 0.02, 0.04, 0.03, 0.3)) / 5)
+    assert paired_reduction(pc, "lhl", "nobody", 0) is None
+
+
+def test_the_verdict_gives_n_mean_sd_seeds_and_judges_the_tail():
+    lines = verdict(_metrics())
+    text = "\n".join(lines)
+    assert "LHL (`lhl`) against no LHL (`lhl-no`), n = 5 seeds" in text and "task-3 RMS lower by 10.0 ± 2.0 % (better on 5/5 seeds)" in text
+    assert "the paper reports 44 %" in text and "but by a fraction of the paper's 44 %" in text
+    # one seed's tail is worse than u0's: 4/5 = 80 % still counts as beating it; the sentence gives the numbers
+    assert "`lhl` beats the PD u0 in every task" in text and "better on 4/5" in text
+    assert "`lhl-no` beats the PD u0" in text
+    assert "No run diverged (1 runs)." in text and "smoke run" not in text
+
+
+def test_a_run_too_short_to_learn_says_it_is_a_smoke_run():
+    text = "\n".join(verdict(_metrics(steps=(300, 300, 300))))
+    assert "**This is a smoke run.** Every task (300, 300, 300 steps) ends before the actor's learning window opens" in text
