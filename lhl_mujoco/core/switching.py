@@ -79,8 +79,8 @@ class _Alarm:
             return True
         armed = self.wait <= 0
         self.wait -= 1
-        if armed:
-            stat = min(stat, self.growth * self.level)
+        if armed and math.isfinite(self.growth):
+            stat = min(stat, self.growth * max(self.level, self.floor))
         if self.level is None:
             self.level = stat
         elif self.geometric:
