@@ -10,12 +10,15 @@ Every error that lhl-mujoco raises on purpose derives from :class:`LHLError`:
 * :class:`PlantDiverged`: the physics produced a non-finite or runaway state (MuJoCo's
   ``mjMAXVAL``); the plant is restored to the last good sample.  dm_control's
   ``PhysicsError`` plays the same role inside :mod:`lhl_mujoco.envs`.
+* :class:`RunIncomplete`: worker processes died; their runs are lost, every other one is kept.
+
+:class:`RunInterrupted` (Ctrl-C) is a ``KeyboardInterrupt`` that carries the finished runs.
 """
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["LHLError", "ConfigError", "ScenarioError", "ControllerDiverged", "PlantDiverged", "RenderError", "RunInterrupted", "DIVERGED"]
+__all__ = ["LHLError", "ConfigError", "ScenarioError", "ControllerDiverged", "PlantDiverged", "RenderError", "RunInterrupted", "RunIncomplete", "DIVERGED"]
 
 
 class LHLError(Exception):
@@ -93,3 +96,34 @@ class RunInterrupted(KeyboardInterrupt):
         self.records = list(records)
         self.specs = list(specs)
         self.result = None
+
+
+class RunIncomplete(LHLError, RuntimeError):
+    """Some runs of a study were lost: their worker process died (killed, out of memory, a crash).
+
+    Every other run finished and is kept; ``--resume`` runs only the lost ones.
+
+    Parameters
+    ----------
+    records : list
+        One entry per spec: its Record, or None where the run was lost.
+    specs : list
+        The specs, in the same order.
+    lost : list of (int, str)
+        The index of each lost run and why (its worker's fate).
+
+    Attributes
+    ----------
+    result : StudyResult or None
+        Set by ``run_study``: the finished part of the study.
+    """
+
+    def __init__(self, records, specs, lost):
+        self.records = list(records)
+        self.specs = list(specs)
+        self.lost = list(lost)
+        self.result = None
+        names = ", ".join(f"{specs[i].label} seed {specs[i].seed}" for i, _ in self.lost[:4])
+        more = f" and {len(self.lost) - 4} more" if len(self.lost) > 4 else ""
+        super().__init__(f"{len(self.lost)} of {len(specs)} rollouts were lost ({names}{more}: "
+                         f"{self.lost[0][1] if self.lost else ''})")

@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import math
 import warnings
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Mapping, Sequence
@@ -41,10 +40,10 @@ from lhl_mujoco.analysis.metrics import moving_rms, seed_summary
 from lhl_mujoco.core.config import ControllerConfig
 from lhl_mujoco.core.networks import critic_features
 from lhl_mujoco.plants.dynamics import gravity_torque
+from lhl_mujoco.runs.executor import run_all
 from lhl_mujoco.runs.record import Record
 from lhl_mujoco.runs.rundir import atomic_path
 from lhl_mujoco.runs.spec import CONTEXT
-from lhl_mujoco.runs.studies import die_with_parent
 
 __all__ = [
     "plot_states",
@@ -1358,8 +1357,11 @@ def draw(jobs, workers: int = 1) -> list[Path]:
         Path(job[1][1]).parent.mkdir(parents=True, exist_ok=True)
     if workers <= 1 or len(jobs) < 2:
         return [_run_job(j) for j in jobs]
-    with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), initializer=die_with_parent) as ex:
-        return list(ex.map(_run_job, jobs))
+    paths, lost = run_all(_run_job, jobs, min(workers, len(jobs)))  # runs/executor.py: one BLAS thread per worker
+    if lost:  # a drawing worker died (out of memory, a crash): draw those here, or fail here with the real error
+        for x in lost:
+            paths[x.index] = _run_job(jobs[x.index])
+    return paths
 
 
 def make_all(records, outdir, prefix: str = "", *, configs: Mapping | None = None, gravity=None,

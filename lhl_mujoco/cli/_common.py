@@ -11,6 +11,7 @@ from lhl_mujoco.analysis.rendering import check_rendering
 from lhl_mujoco.analysis.report import write_run
 from lhl_mujoco.backends import BACKENDS, DEFAULT_BACKEND
 from lhl_mujoco.core.presets import PRESETS
+from lhl_mujoco.errors import ConfigError, RunIncomplete
 from lhl_mujoco.runs.rundir import RunDirectory
 from lhl_mujoco.runs.studies import default_workers, versions
 
@@ -25,35 +26,51 @@ PAPER_ALIASES = ("paper", "paper-lifelong", "paper-hybrid", "no-lhl", "aotc")
 MAX_WORKERS = 256
 
 
+MAX_SEEDS = 10_000
+
+
 def seeds_arg(text: str) -> list[int]:
-    """argparse type of ``--seeds``: a count N (seeds 0..N-1) or a list ``0,3,7`` / ``0-9``, each seed once."""
+    """argparse type of ``--seeds``: a count N (seeds 0..N-1) or a list ``0,3,7`` / ``0-9``, each seed once.
+
+    The number of seeds is counted before any list is built: ``0-1000000000`` is refused at once."""
+    bad = argparse.ArgumentTypeError(f"--seeds takes a count N (seeds 0..N-1) or a list like 0,3,7 or 0-9 of "
+                                     f"non-negative integers, got {text!r}")
+    too_many = f"--seeds: {{}} seeds is more than the {MAX_SEEDS} a run takes"
     try:
         if "," in text or "-" in text.strip("-"):
-            out = []
+            parts = []
             for part in text.split(","):
                 if "-" in part:
                     a, b = part.split("-")
                     a, b = int(a), int(b)
-                    if b < a:
-                        raise ValueError
-                    out += list(range(a, b + 1))
+                    if b < a or a < 0:
+                        raise bad
+                    parts.append((a, b))
                 elif part:
-                    out.append(int(part))
-            if not out or min(out) < 0:
-                raise ValueError
+                    parts.append((int(part), int(part)))
+            if not parts or min(a for a, _ in parts) < 0:
+                raise bad
+            count = sum(b - a + 1 for a, b in parts)
+            if count > MAX_SEEDS:
+                raise argparse.ArgumentTypeError(too_many.format(count))
+            out = [s for a, b in parts for s in range(a, b + 1)]
         else:
             n = int(text)
             if n < 1:
                 raise argparse.ArgumentTypeError(f"--seeds count must be >= 1, got {n}")
+            if n > MAX_SEEDS:
+                raise argparse.ArgumentTypeError(too_many.format(n))
             out = list(range(n))
     except ValueError:
-        raise argparse.ArgumentTypeError(f"--seeds takes a count N (seeds 0..N-1) or a list like 0,3,7 or 0-9 of "
-                                         f"non-negative integers, got {text!r}") from None
-    dup = sorted({s for s in out if out.count(s) > 1})
-    if dup:
-        raise argparse.ArgumentTypeError(f"--seeds lists seed {dup[0]} more than once ({text!r}); each seed runs once")
-    if len(out) > 10_000:
-        raise argparse.ArgumentTypeError(f"--seeds: {len(out)} seeds is more than the 10000 a run takes")
+        raise bad from None
+    seen, dup = set(), None
+    for s in out:
+        if s in seen:
+            dup = s
+            break
+        seen.add(s)
+    if dup is not None:
+        raise argparse.ArgumentTypeError(f"--seeds lists seed {dup} more than once ({text!r}); each seed runs once")
     return out
 
 
@@ -97,7 +114,10 @@ def families(preset: str | None, kind: str) -> list[str]:
 def add_run_options(p: argparse.ArgumentParser, default_out: str):
     p.add_argument("--out", default=None, help=f"run directory; must be empty or new unless --overwrite (default {default_out})")
     p.add_argument("--overwrite", action="store_true",
-                   help="replace the run in a non-empty --out (its old files are removed when the run starts; default: refuse)")
+                   help="replace the run lhl-mujoco wrote in a non-empty --out (kept in previous-run/ until the new one "
+                        "completes; a directory holding anything else is refused; default: refuse)")
+    p.add_argument("--resume", action="store_true",
+                   help="finish an incomplete run in --out: its finished rollouts are kept, only the rest run (default: off)")
     p.add_argument("--seeds", type=seeds_arg, default=None,
                    help="a count N (seeds 0..N-1) or a list 0,3,7 / 0-9, each seed once (default: the study's 0 / the scenario's seeds)")
     p.add_argument("--workers", type=workers_arg, default=None,
@@ -133,19 +153,43 @@ def command_line(words, options) -> str:
     return " ".join(shlex.quote(t) for t in toks)
 
 
-def open_run(out, overwrite: bool, video: bool, model=None) -> RunDirectory:
+def open_run(out, overwrite: bool, video: bool, model=None, resume: bool = False) -> RunDirectory:
     """Before any computation: check that a video can be rendered (when asked for), then open
-    ``--out`` (refused when a file, unwritable, locked, or non-empty without ``--overwrite``)."""
+    ``--out`` (refused when a file, unwritable, locked, of another kind, or non-empty without
+    ``--overwrite`` / ``--resume``; ``--overwrite`` refuses a directory lhl-mujoco did not write)."""
+    if overwrite and resume:
+        raise ConfigError("--overwrite and --resume exclude each other: --resume keeps the finished rollouts, --overwrite replaces the run")
     if video:
         check_rendering(*(() if model is None else (model,)))
-    return RunDirectory.open(out, overwrite=overwrite)
+    return RunDirectory.open(out, overwrite=overwrite, resume=resume)
+
+
+def check_out(out, overwrite: bool, resume: bool = False) -> None:
+    """Refuse an unusable ``--out`` without touching it (the checks :func:`open_run` repeats under the lock)."""
+    if overwrite and resume:
+        raise ConfigError("--overwrite and --resume exclude each other: --resume keeps the finished rollouts, --overwrite replaces the run")
+    RunDirectory(out, overwrite=overwrite, resume=resume).check()
+
+
+def resumed(store, specs) -> None:
+    """Say how many rollouts a resumed run already has."""
+    have = sum(store.load(s) is not None for s in specs)
+    if have:
+        print(f"resuming: {have} of {len(specs)} rollouts already finished in {store.rd.path}; running the other {len(specs) - have}")
 
 
 def write_interrupted(exc, partial, rd: RunDirectory, command: str) -> int:
-    """After Ctrl-C (``exc``, a RunInterrupted): write what finished (``partial``, a StudyResult or
-    None) as an incomplete run that says so, without a video; returns the exit status 130."""
+    """After Ctrl-C (``exc``, a RunInterrupted) or lost workers (a RunIncomplete): write what
+    finished (``partial``, a StudyResult or None) as an incomplete run that says so, without a
+    video; the finished rollouts stay in ``rollouts/`` for ``--resume``.  Returns the exit status:
+    130 after Ctrl-C, 1 after lost workers."""
     n, total = sum(r is not None for r in exc.records), len(exc.specs)
-    reason = f"interrupted (Ctrl-C) after {n} of {total} rollouts; only the finished ones are written"
+    if isinstance(exc, RunIncomplete):
+        names = "; ".join(f"{exc.specs[i].label} seed {exc.specs[i].seed} ({why})" for i, why in exc.lost)
+        reason = (f"{len(exc.lost)} of {total} rollouts were lost (their worker died): {names}; the other {n} are written; "
+                  "rerun the same command with --resume to run only the lost ones")
+    else:
+        reason = f"interrupted (Ctrl-C) after {n} of {total} rollouts; only the finished ones are written; --resume finishes the run"
     written = False
     if partial is not None:
         try:
@@ -155,8 +199,11 @@ def write_interrupted(exc, partial, rd: RunDirectory, command: str) -> int:
             reason += f" (the report could not be built: {type(err).__name__})"
     if not written:
         rd.finish(command=command, versions=versions(), complete=False, reason=reason)
-    print(f"lhl-mujoco: interrupted: {n} of {total} rollouts finished; "
-          f"{'written to' if written else 'nothing to report;'} {rd.path} (an incomplete run, see INCOMPLETE)", file=sys.stderr)
+    where = f"{'written to' if written else 'nothing to report;'} {rd.path} (an incomplete run, see INCOMPLETE)"
+    if isinstance(exc, RunIncomplete):
+        print(f"lhl-mujoco: error: {exc}; {where}; rerun with --resume to finish it", file=sys.stderr)
+        return 1
+    print(f"lhl-mujoco: interrupted: {n} of {total} rollouts finished; {where}", file=sys.stderr)
     return 130
 
 

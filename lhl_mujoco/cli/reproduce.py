@@ -7,10 +7,10 @@ from pathlib import Path
 from lhl_mujoco import __version__
 from lhl_mujoco.analysis.continual import continual_markdown, continual_summary
 from lhl_mujoco.backends import DEFAULT_BACKEND
-from lhl_mujoco.cli._common import add_run_options, command_line, families, finish, format_seeds, open_run, steps_arg, write_interrupted
+from lhl_mujoco.cli._common import add_run_options, check_out, command_line, families, finish, format_seeds, open_run, resumed, steps_arg, write_interrupted
 from lhl_mujoco.core.presets import get_preset
-from lhl_mujoco.errors import RunInterrupted
-from lhl_mujoco.runs.studies import default_workers, run_study
+from lhl_mujoco.errors import RunIncomplete, RunInterrupted
+from lhl_mujoco.runs.studies import RolloutStore, build_specs, default_workers, preflight, run_study
 from lhl_mujoco.runs.suites import SUITES
 
 DEFAULT_STEPS = {"lifelong": (3000, 3000, 4000), "hybrid": (3000,)}
@@ -65,7 +65,12 @@ def run(args) -> int:
         ("--steps", ",".join(map(str, steps))), ("--global-clock", args.global_clock), ("--no-context", args.no_context),
         ("--L", ",".join(map(str, L_values)) if args.study == "hybrid" else None), ("--suite", args.suite),
         ("--no-video", args.no_video), ("--out", str(out))])
-    rd = open_run(out, args.overwrite, video)  # before any computation
+    study_kw = dict(plant=plant, backend=backend, steps=steps, restart_clock=not args.global_clock, context=not args.no_context,
+                    **({"suite": args.suite} if args.suite else {}), **({"L_values": L_values} if args.study == "hybrid" else {}))
+    check_out(out, args.overwrite, args.resume)  # before any computation, and before --out is touched
+    specs, _ = build_specs(args.study, fams, seeds, **study_kw)  # sizes (--steps x seeds: memory) ...
+    preflight(specs)  # ... and every plant, schedule and controller builds
+    rd = open_run(out, args.overwrite, video, resume=args.resume)
     with rd:
         print(f"lhl-mujoco {__version__}: reproduce {args.study}, families {fams}, seeds {seeds}, plant {plant}, workers {workers}, "
               f"backend {backend}, out {out}")
@@ -73,12 +78,11 @@ def run(args) -> int:
             for fam in fams:
                 name = {"paper": "paper-lifelong" if args.study == "lifelong" else "paper-hybrid"}.get(fam, fam)
                 print(get_preset(name).pretty())
+        store = RolloutStore(rd)
+        resumed(store, specs)
         try:
-            res = run_study(args.study, fams, seeds, workers, progress=not args.quiet, plant=plant, backend=backend,
-                            steps=steps, restart_clock=not args.global_clock, context=not args.no_context,
-                            **({"suite": args.suite} if args.suite else {}),
-                            **({"L_values": L_values} if args.study == "hybrid" else {}))
-        except RunInterrupted as exc:
+            res = run_study(args.study, fams, seeds, workers, progress=not args.quiet, store=store, **study_kw)
+        except (RunInterrupted, RunIncomplete) as exc:
             return write_interrupted(exc, exc.result, rd, command)
         if args.suite:  # forgetting, backward transfer, return error; the method against every other row, per seed
             parts = [f"# Continual-learning measures, suite {args.suite}\n"]

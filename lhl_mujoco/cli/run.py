@@ -4,11 +4,11 @@ from __future__ import annotations
 from pathlib import Path
 
 from lhl_mujoco import __version__
-from lhl_mujoco.cli._common import add_run_options, command_line, finish, format_seeds, open_run, write_interrupted
-from lhl_mujoco.errors import RunInterrupted
+from lhl_mujoco.cli._common import add_run_options, check_out, command_line, finish, format_seeds, open_run, resumed, write_interrupted
+from lhl_mujoco.errors import RunIncomplete, RunInterrupted
 from lhl_mujoco.plants.linear import u0_warning
 from lhl_mujoco.runs.scenario import load_scenario, scenario_specs
-from lhl_mujoco.runs.studies import StudyResult, default_workers, partial_result, run_many
+from lhl_mujoco.runs.studies import RolloutStore, StudyResult, default_workers, partial_result, preflight, run_many
 
 
 def add_parser(sub) -> None:
@@ -29,7 +29,9 @@ def run(args) -> int:
     command = command_line(["run", args.scenario], [
         ("--seeds", format_seeds(seeds)), ("--plant", plant), ("--backend", backend),
         ("--no-video", args.no_video), ("--out", str(out))])
-    rd = open_run(out, args.overwrite, video)  # before any computation
+    check_out(out, args.overwrite, args.resume)  # before any computation, and before --out is touched
+    preflight(specs)  # the plants, schedules and controllers build (model timestep, actuators, ...)
+    rd = open_run(out, args.overwrite, video, resume=args.resume)
     with rd:
         print(f"lhl-mujoco {__version__}: scenario {sc['name']} ({args.scenario}), {len(specs)} rollouts, workers {workers}, "
               f"backend {backend}, out {out}")
@@ -38,9 +40,11 @@ def run(args) -> int:
         if warning := u0_warning(sc["model"], sc["config"].kp, sc["config"].kd, specs[0].schedule().xd_array(), sc["x0"]):
             print(warning)  # u0's sampled loop at the reference's poses is unstable (plants/linear.py)
         options = {"plant": plant, "scenario": sc["source"], "seeds": seeds, "backend": backend}
+        store = RolloutStore(rd)
+        resumed(store, specs)
         try:
-            records = run_many(specs, workers, progress=not args.quiet)
-        except RunInterrupted as exc:
+            records = run_many(specs, workers, progress=not args.quiet, store=store)
+        except (RunInterrupted, RunIncomplete) as exc:
             return write_interrupted(exc, partial_result(StudyResult("scenario", exc.records, specs, fam, options)), rd, command)
         finish(StudyResult("scenario", records, specs, fam, options), rd, video, command)
     return 0

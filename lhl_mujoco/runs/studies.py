@@ -8,110 +8,145 @@ by the seed alone), so a comparison differs only in the feature under study.
 """
 from __future__ import annotations
 
-import contextlib
-import ctypes
 import dataclasses
 import json
 import os
-import signal
-import sys
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from tqdm import tqdm
 
 from lhl_mujoco import __version__
 from lhl_mujoco.backends import DEFAULT_BACKEND
 from lhl_mujoco.core.presets_lifelong import LIFELONG_CONFLICT_ROWS, LIFELONG_RBF_ROWS
 from lhl_mujoco.core.problem import stage_cost
-from lhl_mujoco.errors import ConfigError, RunInterrupted
+from lhl_mujoco.errors import ConfigError, LHLError, RunIncomplete, RunInterrupted
+from lhl_mujoco.runs.executor import Executor
+from lhl_mujoco.runs.keys import spec_key
 from lhl_mujoco.runs.probes import DEFAULT_EVERY
 from lhl_mujoco.runs.record import Record, jsonable
+from lhl_mujoco.runs.rundir import ROLLOUTS
 from lhl_mujoco.runs.scenario import check_size
-from lhl_mujoco.runs.spec import CONTEXT, RunSpec, run_spec
+from lhl_mujoco.runs.spec import CONTEXT, RunSpec, make_controller, make_plant, run_spec
 
 
-def _ignore_sigint() -> None:
-    """Worker initializer: Ctrl-C goes to the parent, which stops the workers itself (a worker that
-    caught it would die mid-rollout and break the pool before the parent could collect).
+class RolloutStore:
+    """The finished rollouts of a run, kept in its directory as each finishes (``rollouts/KEY.npz``,
+    KEY the content key of :func:`~lhl_mujoco.runs.keys.spec_key`): a lost worker, Ctrl-C or a
+    kill costs only the rollouts that were running, and ``--resume`` runs only what is missing.
+    :meth:`RunDirectory.finish` removes the folder once the run is complete.
 
-    A worker that ignores SIGINT must still never outlive its parent (a parent killed with
-    SIGKILL cannot stop it): on Linux the kernel sends it SIGTERM when the parent dies."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    die_with_parent()
+    Parameters
+    ----------
+    rd : RunDirectory
+        The open run directory.
+    """
 
+    DIR = ROLLOUTS
 
-def die_with_parent() -> None:
-    """Pool-worker initializer: on Linux, ask the kernel for SIGTERM when the parent process dies,
-    so a parent killed with SIGKILL leaves no worker behind (elsewhere: nothing)."""
-    if sys.platform.startswith("linux"):
+    def __init__(self, rd):
+        self.rd = rd
+        self._keys: dict = {}
+
+    def _name(self, spec) -> str:
+        if id(spec) not in self._keys:  # (a spec with scenario tasks holds dicts: not hashable)
+            self._keys[id(spec)] = (spec, spec_key(spec))
+        return f"{self.DIR}/{self._keys[id(spec)][1]}.npz"
+
+    def load(self, spec) -> Record | None:
+        """The stored rollout of ``spec``, or None (missing, or unreadable: then it runs again)."""
+        path = self.rd.path / self._name(spec)
+        if not path.is_file():
+            return None
         try:
-            libc = ctypes.CDLL(None, use_errno=True)
-            libc.prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
-        except (OSError, AttributeError):  # pragma: no cover - no prctl
-            pass
+            rec = Record.load_npz(path)
+        except Exception:  # noqa: BLE001 - a file cut short by a kill: run it again
+            return None
+        return rec if (rec.label, rec.seed) == (spec.label, spec.seed) else None
+
+    def save(self, spec, record: Record) -> None:
+        with self.rd.atomic(self._name(spec)) as tmp:
+            record.save_npz(tmp)
 
 
-def _stop_pool(ex: ProcessPoolExecutor) -> None:
-    """Stop a pool now: cancel what has not started and terminate the worker processes
-    (``shutdown`` alone waits for every running rollout to finish)."""
-    procs = list((getattr(ex, "_processes", None) or {}).values())
-    for p in procs:
-        with contextlib.suppress(Exception):
-            p.terminate()
-    ex.shutdown(wait=False, cancel_futures=True)
-    for p in procs:
-        with contextlib.suppress(Exception):
-            p.join(2.0)
-            if p.is_alive():
-                p.kill()
+def run_many(specs, workers: int = 1, progress: bool = True, store: RolloutStore | None = None) -> list[Record]:
+    """Run every spec (in ``workers`` processes when > 1, on :class:`~lhl_mujoco.runs.executor.Executor`),
+    keeping the input order.
 
-
-def run_many(specs, workers: int = 1, progress: bool = True) -> list[Record]:
-    """Run every spec (in ``workers`` processes when > 1), keeping the input order.
+    Parameters
+    ----------
+    specs : sequence of RunSpec
+        The rollouts.
+    workers : int
+        Worker processes.
+    progress : bool
+        A progress bar.
+    store : RolloutStore, optional
+        Where finished rollouts are kept as they finish; those already there are not run again.
 
     Raises
     ------
     RunInterrupted
         On Ctrl-C (SIGINT): the workers are terminated at once, and the exception holds the
         records finished so far (``records``, None where a spec did not finish) and the specs.
+    RunIncomplete
+        A worker died (killed, out of memory, a crash): its rollout is lost, every other one
+        ran; the exception holds the records and names the lost ones.
     """
     specs = list(specs)
-    if int(workers) != workers or workers < 1:
+    if isinstance(workers, bool) or int(workers) != workers or workers < 1:
         raise ConfigError(f"workers must be a positive integer, got {workers!r}")
-    bar = None
-    if progress:
-        bar = tqdm(total=len(specs), desc="rollouts", unit="run", dynamic_ncols=True)
     out: list = [None] * len(specs)
+    if store is not None:
+        for i, s in enumerate(specs):
+            out[i] = store.load(s)
+    todo = [i for i, r in enumerate(out) if r is None]
+
+    def keep(j, rec):
+        i = todo[j]
+        out[i] = rec
+        if store is not None:
+            store.save(specs[i], rec)
+
     try:
-        if workers <= 1 or len(specs) <= 1:
-            for i, s in enumerate(specs):
-                out[i] = run_spec(s)
-                if bar:
-                    bar.set_postfix_str(f"{s.label} seed {s.seed}")
-                    bar.update(1)
-        else:
-            ex = ProcessPoolExecutor(max_workers=min(int(workers), len(specs)), initializer=_ignore_sigint)
-            try:
-                futs = {ex.submit(run_spec, s): i for i, s in enumerate(specs)}
-                for f in as_completed(futs):
-                    out[futs[f]] = f.result()
-                    if bar:
-                        bar.update(1)
-            except BaseException:
-                _stop_pool(ex)
-                raise
-            ex.shutdown(wait=True)
+        with Executor(min(int(workers), max(1, len(todo)))) as ex:
+            lost = ex.run(run_spec, [specs[i] for i in todo], on_result=keep, progress="rollouts" if progress else None)
     except KeyboardInterrupt as exc:
         if isinstance(exc, RunInterrupted):
             raise
         raise RunInterrupted(out, specs) from None
-    finally:
-        if bar:
-            bar.close()
+    if lost:
+        raise RunIncomplete(out, specs, [(todo[x.index], x.why) for x in lost])
     return out
+
+
+def preflight(specs) -> None:
+    """Every check that can run before computing: build each distinct plant, schedule and
+    controller of ``specs`` once (the model's timestep and actuators, the configuration, the
+    reference), so that a run that cannot start fails before its run directory is touched.
+
+    Raises
+    ------
+    ConfigError
+        One line naming what cannot be built.
+    """
+    seen_plant, seen_ctrl = {}, set()
+    for s in specs:
+        pk = (s.plant, s.model_path, s.g_source)
+        try:
+            if pk not in seen_plant:
+                seen_plant[pk] = make_plant(s)
+            sched = s.schedule()
+            ck = json.dumps([s.controller, s.overrides, s.cost_preset, s.backend, s.tasks, s.steps, s.suite, s.restart_clock],
+                            default=str)
+            if ck not in seen_ctrl:
+                seen_ctrl.add(ck)
+                make_controller(s, seen_plant[pk], sched)
+        except LHLError:
+            raise
+        except (ValueError, TypeError, ArithmeticError, FileNotFoundError) as exc:
+            where = f"plant.model {s.model_path}" if s.model_path else f"{s.label}"
+            raise ConfigError(f"{where}: {' '.join(str(exc).split()) or type(exc).__name__}") from None
 
 
 # ---------------------------------------------------------------------------- study definitions
@@ -187,12 +222,18 @@ def build_specs(kind: str, families, seeds, plant="mujoco", steps=None, restart_
     return specs, fam_info
 
 
-def run_study(kind: str, families=("stable", "paper"), seeds=(0,), workers: int = 1, progress: bool = True, **kw) -> StudyResult:
+def run_study(kind: str, families=("stable", "paper"), seeds=(0,), workers: int = 1, progress: bool = True,
+              store: RolloutStore | None = None, **kw) -> StudyResult:
+    """Build a study's specs (:func:`build_specs`), run them (:func:`run_many`) and return the result.
+
+    ``store`` keeps each finished rollout (and resumes from those already kept).  On Ctrl-C
+    (:class:`RunInterrupted`) or a lost worker (:class:`RunIncomplete`) the exception's ``result``
+    is the finished part of the study (:func:`partial_result`)."""
     specs, fam = build_specs(kind, list(families), list(seeds), **kw)
     options = {"seeds": list(seeds), **kw}
     try:
-        records = run_many(specs, workers, progress)
-    except RunInterrupted as exc:
+        records = run_many(specs, workers, progress, store=store)
+    except (RunInterrupted, RunIncomplete) as exc:
         exc.result = partial_result(StudyResult(kind, exc.records, specs, fam, options))
         raise
     return StudyResult(kind, records, specs, fam, options)

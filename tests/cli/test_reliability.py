@@ -63,19 +63,22 @@ def test_out_is_checked_before_any_computation(tmp_path, capsys, monkeypatch):
     full = tmp_path / "full"
     full.mkdir()
     (full / "old.txt").write_text("old")
-    _one_line_error(capsys, ["run", str(p), "--out", str(full), "--no-video"], "not empty", "--overwrite")
-    assert not calls
+    _one_line_error(capsys, ["run", str(p), "--out", str(full), "--no-video"], "not empty", "old.txt", "not a directory lhl-mujoco wrote")
+    _one_line_error(capsys, ["run", str(p), "--out", str(full), "--no-video", "--overwrite"], "old.txt", "replaces only a run directory")
+    assert not calls and (full / "old.txt").read_text() == "old" and sorted(os.listdir(full)) == ["old.txt"]
 
 
 @pytest.mark.slow
 def test_overwrite_replaces_the_old_run_and_reproduce_line_records_options(tmp_path, capsys):
     p = _scenario(tmp_path, SCEN.replace("seeds = [0]", "seeds = [0, 1]"))
     out = tmp_path / "out"
-    out.mkdir()
-    (out / "stale.npz").write_text("old")
+    first = _scenario(tmp_path, SCEN.replace('name = "t"', 'name = "old"'), name="old.toml")
+    assert main(["run", str(first), "--out", str(out), "--no-video", "--quiet", "--workers", "1", "--backend", "numpy"]) == 0
+    stale = sorted(p.relative_to(out).as_posix() for p in (out / "records").iterdir())
+    assert stale and all("old_" in n for n in stale)
     assert main(["run", str(p), "--out", str(out), "--no-video", "--quiet", "--workers", "1", "--overwrite",
                  "--backend", "numpy", "--seeds", "0,2"]) == 0
-    assert not (out / "stale.npz").exists() and not (out / "INCOMPLETE").exists()
+    assert not any((out / n).exists() for n in stale) and not (out / "INCOMPLETE").exists() and not (out / "previous-run").exists()
     m = json.loads((out / "metrics.json").read_text())
     for opt in ("--seeds 0,2", "--plant analytic", "--backend numpy", "--no-video", "--out"):
         assert opt in m["command"], m["command"]
