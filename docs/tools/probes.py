@@ -165,10 +165,12 @@ def _three():
 @probe("cli", "--overwrite replaces the old run, stale files gone")
 def _overwrite():
     out = TMP / "ow"
-    out.mkdir()
-    (out / "stale.npz").write_text("old")
+    rc0, _ = cli(["run", str(scenario(edit_from='name = "probe"', edit_to='name = "old"')), "--out", str(out), "--no-video", "--quiet",
+                  "--workers", "1"])
+    stale = sorted((out / "records").iterdir())
     rc, _ = cli(["run", str(scenario()), "--out", str(out), "--no-video", "--quiet", "--workers", "1", "--overwrite"])
-    return f"exit {rc}, stale file {'kept' if (out / 'stale.npz').exists() else 'removed'}", rc == 0 and not (out / "stale.npz").exists()
+    gone = stale and not any(p.exists() for p in stale) and not (out / "previous-run").exists()
+    return f"exit {rc0}, then {rc}; the old run's {len(stale)} records {'removed' if gone else 'kept'}", rc0 == rc == 0 and gone
 
 
 @probe("cli", "Reproduce-with records --seeds/--plant/--backend")
@@ -328,6 +330,371 @@ def _contacts():
         MujocoPlant(c)
     msgs = [str(x.message) for x in w if "contact" in str(x.message)]
     return (f"warning: {msgs[0][:100]}" if msgs else "**no warning**"), len(msgs) == 1 and "\n" not in msgs[0]
+
+
+# ----------------------------------------------------------------------------- issue 20: data loss, escapes, crashes
+# One function per probe.  A complete run to overwrite, made once and copied for each probe.
+ARM = ROOT / "models" / "two_link_arm.xml"
+
+
+def _good_run() -> Path:
+    good = TMP / "good-run"
+    if not good.exists():
+        rc, err = cli(["run", str(scenario()), "--out", str(good), "--no-video", "--quiet", "--workers", "1"])
+        assert rc == 0, err
+    return good
+
+
+def _copy_run(name) -> Path:
+    import shutil
+
+    dst = TMP / name
+    shutil.copytree(_good_run(), dst)
+    return dst
+
+
+def _intact(out) -> bool:
+    from lhl_mujoco.runs.rundir import verify
+
+    ok, _ = verify(out)
+    return ok
+
+
+def _model(name, edit_from, edit_to) -> Path:
+    p = TMP / name
+    p.write_text(ARM.read_text().replace(edit_from, edit_to, 1))
+    return p
+
+
+def _mujoco_scenario(model) -> Path:
+    return scenario(edit_from='engine = "analytic"', edit_to=f'engine = "mujoco"\nmodel = "{model}"')
+
+
+@probe("run-dir", "--overwrite on a directory lhl-mujoco did not write (src/.git, important.txt)")
+def _ow_foreign():
+    d = TMP / "project"
+    (d / "src" / ".git").mkdir(parents=True)
+    (d / "important.txt").write_text("x")
+    rc, err = cli(["run", str(scenario()), "--out", str(d), "--no-video", "--quiet", "--overwrite"])
+    kept = (d / "important.txt").read_text() == "x" and (d / "src" / ".git").is_dir() and sorted(os.listdir(d)) == ["important.txt", "src"]
+    return f"exit {rc}: {err[-110:]}; {'untouched' if kept else '**changed**'}", rc == 2 and kept and "important.txt" in err
+
+
+@probe("run-dir", "--overwrite a complete run with a model of timestep 0.02")
+def _ow_timestep():
+    out = _copy_run("ow-timestep")
+    model = _model("ts.xml", 'timestep="0.01"', 'timestep="0.02"')
+    rc, err = cli(["run", str(_mujoco_scenario(model)), "--out", str(out), "--no-video", "--quiet", "--overwrite"])
+    return f"exit {rc}: {err[-100:]}; old run {'intact' if _intact(out) else '**damaged**'}", rc == 2 and _intact(out)
+
+
+@probe("run-dir", "--overwrite a complete run with an activation-dynamics actuator")
+def _ow_actuator():
+    out = _copy_run("ow-act")
+    model = _model("act.xml", '<motor name="shoulder" joint="shoulder"/>', '<general name="shoulder" joint="shoulder" dyntype="filter" dynprm="0.1"/>')
+    rc, err = cli(["run", str(_mujoco_scenario(model)), "--out", str(out), "--no-video", "--quiet", "--overwrite"])
+    return f"exit {rc}: {err[-100:]}; old run {'intact' if _intact(out) else '**damaged**'}", rc == 2 and _intact(out)
+
+
+@probe("run-dir", "reproduce lifelong --steps 1000000000 --overwrite on a complete run")
+def _ow_steps():
+    out = _copy_run("ow-steps")
+    rc, err = cli(["reproduce", "lifelong", "--steps", "1000000000", "--out", str(out), "--overwrite", "--no-video", "--quiet"])
+    return f"exit {rc}: {err[-100:]}; old run {'intact' if _intact(out) else '**damaged**'}", rc == 2 and _intact(out)
+
+
+@probe("run-dir", "--overwrite a run that holds a file lhl-mujoco did not write")
+def _ow_user_file():
+    out = _copy_run("ow-user")
+    (out / "notes.txt").write_text("mine")
+    rc, err = cli(["run", str(scenario()), "--out", str(out), "--no-video", "--quiet", "--overwrite"])
+    return f"exit {rc}: {err[-110:]}", rc == 2 and "notes.txt" in err and (out / "notes.txt").read_text() == "mine"
+
+
+@probe("run-dir", "an --overwrite run that fails puts the old run back")
+def _ow_fails():
+    import lhl_mujoco.cli.run as run_cmd
+
+    out = _copy_run("ow-fail")
+    real = run_cmd.run_many
+
+    def broken(*a, **k):
+        raise RuntimeError("a bug after the run directory was opened")
+
+    run_cmd.run_many = broken
+    try:
+        rc, err = cli(["run", str(scenario()), "--out", str(out), "--no-video", "--quiet", "--overwrite"])
+    finally:
+        run_cmd.run_many = real
+    return f"exit {rc}; old run {'intact' if _intact(out) else '**damaged**'}", rc == 1 and _intact(out) and not (out / "previous-run").exists()
+
+
+@probe("run-dir", "sweep --out a finished run directory")
+def _sweep_into_run():
+    out = _copy_run("sweep-into-run")
+    sw = TMP / "sw-into.toml"
+    sw.write_text('name = "x"\nseeds = 1\nsteps = [20]\nplant = "analytic"\nbackend = "numpy"\n')
+    rc, err = cli(["sweep", str(sw), "--out", str(out), "--quiet", "--workers", "1"])
+    return f"exit {rc}: {err[-90:]}; run {'intact' if _intact(out) else '**damaged**'}", rc == 2 and "holds a run" in err and _intact(out)
+
+
+@probe("run-dir", "run --overwrite into a sweep directory")
+def _run_into_sweep():
+    out = TMP / "a-sweep"
+    sw = TMP / "sw-a.toml"
+    sw.write_text('name = "a"\nseeds = 1\nsteps = [20]\nplant = "analytic"\nbackend = "numpy"\n')
+    rc0, _ = cli(["sweep", str(sw), "--out", str(out), "--quiet", "--workers", "1"])
+    rc, err = cli(["run", str(scenario()), "--out", str(out), "--no-video", "--quiet", "--overwrite"])
+    return f"exit {rc}: {err[-90:]}", rc0 == 0 and rc == 2 and "holds a sweep" in err and _intact(out)
+
+
+@probe("run-dir", "lhl-mujoco verify: an intact run, then one with a changed file")
+def _verify():
+    out = _copy_run("verify")
+    rc0, _ = cli(["verify", str(out)])
+    with open(out / "report.md", "a") as fh:
+        fh.write("edited\n")
+    out_text = io.StringIO()
+    with contextlib.redirect_stdout(out_text):
+        rc1 = main(["verify", str(out)])
+    said = out_text.getvalue().strip().splitlines()
+    return f"intact: exit {rc0}; edited: exit {rc1}: {said[0][-70:] if said else ''}", rc0 == 0 and rc1 == 1 and "report.md" in said[0]
+
+
+LOCK_RACE = """
+import multiprocessing as mp, os, sys
+from lhl_mujoco.errors import ConfigError
+from lhl_mujoco.runs.rundir import RunDirectory
+
+def contend(path, barrier, q):
+    barrier.wait()
+    try:
+        rd = RunDirectory.open(path, overwrite=True)
+    except ConfigError:
+        q.put("refused")
+        return
+    except Exception as exc:
+        q.put(f"crash {type(exc).__name__}")
+        return
+    q.put("held")
+    barrier.wait()  # both have tried while the winner still holds the lock
+    rd.release()
+
+if __name__ == "__main__":
+    ctx = mp.get_context("fork")
+    both = crashes = 0
+    for t in range(int(sys.argv[2])):
+        path = os.path.join(sys.argv[1], f"t{t}")
+        barrier, q = ctx.Barrier(2), ctx.Queue()
+        ps = [ctx.Process(target=contend, args=(path, barrier, q)) for _ in range(2)]
+        [p.start() for p in ps]
+        got = [q.get(timeout=30) for _ in ps]
+        if got.count("held") < 2:
+            barrier.abort()
+        [p.join() for p in ps]
+        both += got.count("held") == 2
+        crashes += sum(g.startswith("crash") for g in got)
+    print(both, crashes)
+"""
+
+
+@probe("run-dir", "two processes open one directory at the same instant (100 trials)")
+def _lock_race():
+    import subprocess
+
+    d = TMP / "race"
+    d.mkdir()
+    r = subprocess.run([sys.executable, "-c", LOCK_RACE, str(d), "100"], capture_output=True, text=True, cwd=ROOT, timeout=300)
+    both, crashes = (int(v) for v in r.stdout.split()) if r.returncode == 0 else (-1, -1)
+    return f"both held the lock in {both} of 100 trials, {crashes} crashed", both == 0 and crashes == 0
+
+
+@probe("run-dir", "a second identical sweep into a directory a sweep is writing")
+def _sweep_lock():
+    import subprocess
+
+    out = TMP / "sw-locked"
+    sw = TMP / "sw-l.toml"
+    sw.write_text('name = "l"\nseeds = 1\nsteps = [20]\nplant = "analytic"\nbackend = "numpy"\n')
+    holder = subprocess.Popen([sys.executable, "-c", "import time; from lhl_mujoco.runs.rundir import RunDirectory; "
+                               f"RunDirectory.open({str(out)!r}, kind='sweep', resume=True); print('held', flush=True); time.sleep(60)"],
+                              stdout=subprocess.PIPE, text=True, cwd=ROOT)
+    try:
+        holder.stdout.readline()
+        rc, err = cli(["sweep", str(sw), "--out", str(out), "--quiet", "--workers", "1"])
+    finally:
+        holder.kill()
+        holder.wait()
+    return f"exit {rc}: {err[-90:]}", rc == 2 and "in use" in err
+
+
+def _self_kill(x):
+    if x == 2:
+        os.kill(os.getpid(), 9)
+    return x
+
+
+@probe("executor", "a worker killed by SIGKILL loses only its own item")
+def _executor_kill():
+    from lhl_mujoco.runs.executor import run_all
+
+    out, lost = run_all(_self_kill, range(6), 2)
+    return f"results {out}, lost {[(x.index, x.why[-18:]) for x in lost]}", out == [0, 1, None, 3, 4, 5] and [x.index for x in lost] == [2]
+
+
+def _dies_on_seed_1(spec):
+    """run_spec, but the worker that runs the learner's seed 1 is killed (SIGKILL) on the spot."""
+    from lhl_mujoco.runs.spec import run_spec
+
+    if spec.seed == 1 and spec.controller != "u0":
+        os.kill(os.getpid(), 9)
+    return run_spec(spec)
+
+
+@probe("executor", "run --workers 2, one worker killed: the rest kept, the lost one named, --resume finishes")
+def _run_kill_resume():
+    import lhl_mujoco.runs.studies as studies
+
+    out = TMP / "killed"
+    scen = scenario(edit_from="seeds = [0]", edit_to="seeds = [0, 1]")
+    real = studies.run_spec
+    studies.run_spec = _dies_on_seed_1  # the forked workers inherit it
+    try:
+        rc, err = cli(["run", str(scen), "--out", str(out), "--no-video", "--quiet", "--workers", "2"])
+    finally:
+        studies.run_spec = real
+    kept = len(list((out / "rollouts").glob("*.npz"))) if (out / "rollouts").is_dir() else 0
+    named = "stable seed 1" in (out / "INCOMPLETE").read_text() if (out / "INCOMPLETE").is_file() else False
+    rc2, _ = cli(["run", str(scen), "--out", str(out), "--no-video", "--quiet", "--workers", "2", "--resume"])
+    return (f"exit {rc}, {kept} of 4 rollouts kept, lost one named: {named}; --resume: exit {rc2}, "
+            f"{'complete' if _intact(out) else '**incomplete**'}"), rc == 1 and kept == 3 and named and rc2 == 0 and _intact(out)
+
+
+@probe("sweep", "the model's masses change between two runs of a sweep (same path)")
+def _stale_model():
+    from lhl_mujoco.analysis.sweep import run_sweep
+
+    model = _model("stale.xml", "", "")
+    sc = TMP / "stale-scen.toml"
+    sc.write_text(f'name = "st"\n[plant]\nmodel = "{model}"\n[[task]]\nreference = "sinusoid"\nsteps = 20\n')
+    sw = TMP / "sw-stale.toml"
+    sw.write_text(f'name = "stale"\nseeds = 1\nscenarios = ["{sc}"]\nbackend = "numpy"\n')
+    first = run_sweep(sw, TMP / "sw-stale", workers=1, progress=False)
+    model.write_text(model.read_text().replace('mass="1"', 'mass="2"'))
+    again = run_sweep(sw, TMP / "sw-stale", workers=1, progress=False)
+    return f"first: {first['ran']} ran; after the edit: {again['ran']} ran, {again['skipped']} reused", first["ran"] == 1 and again["ran"] == 1
+
+
+def _sweep_refused(name, body, needle, limit_s=2.0):
+    import time
+
+    sw = TMP / f"sw-{name}.toml"
+    sw.write_text(body)
+    t0 = time.perf_counter()
+    rc, err = cli(["sweep", str(sw), "--out", str(TMP / f"sw-{name}"), "--quiet"])
+    dt = time.perf_counter() - t0
+    return f"exit {rc} in {dt:.1f} s: {err[-100:]}", rc == 2 and needle in err and dt < limit_s and not (TMP / f"sw-{name}").exists()
+
+
+probe("sweep", "seeds = 1000000000")(lambda: _sweep_refused("seeds", 'name = "s"\nseeds = 1000000000\n', "seeds"))
+probe("sweep", "a grid of 8 keys x 20 values")(lambda: _sweep_refused(
+    "grid", 'name = "g"\n[grid]\n' + "".join(f'"{k}" = [{", ".join(str(0.01 + i / 100) for i in range(20))}]\n' for k in
+                                                ("gamma", "kp", "kd", "noise_std", "actor.lambda_a", "actor.alpha_u", "actor.k_v", "critic.k_v")),
+    "runs; more than"))
+probe("sweep", "steps = [1000000000000]")(lambda: _sweep_refused("steps", 'name = "t"\nsteps = [1000000000000]\n', "GiB"))
+cli_probe("--seeds 0-1000000000", lambda: ["reproduce", "lifelong", "--seeds", "0-1000000000"], "--seeds")
+cli_probe("bench --steps 1000000000000", lambda: ["bench", "--steps", "1000000000000"], "--steps")
+
+
+@probe("names", "a scenario named 'a $x^{$ b' with a task 't $\\foo{$': the run draws its figures")
+def _dollar_name():
+    out = TMP / "dollar"
+    scen = scenario(edit_from='name = "probe"', edit_to='name = "a $x^{$ b"', suffix='name = "t $\\\\foo{$"\n')
+    rc, err = cli(["run", str(scen), "--out", str(out), "--no-video", "--quiet", "--workers", "1"])
+    pngs = len(list(out.glob("*.png")))
+    return f"exit {rc}: {err[-80:] if err else ''}{pngs} figures", rc == 0 and pngs > 3
+
+
+scen_probe("a 300-character name", "name", edit_from='name = "probe"', edit_to=f'name = "{"n" * 300}"')
+scen_probe("a 300-character task name", "task[1].name", suffix=f'name = "{"t" * 300}"\n')
+
+
+@probe("report", "Markdown in a scenario name: no live link or image in report.html")
+def _md_injection():
+    import re
+
+    out = TMP / "md"
+    name = "x [click](javascript:alert(1)) ![t](http:evil.example.com) <b>bold"
+    rc, err = cli(["run", str(scenario(edit_from='name = "probe"', edit_to=f"name = '{name}'")), "--out", str(out),
+                   "--no-video", "--quiet", "--workers", "1"])
+    page = (out / "report.html").read_text() if rc == 0 else ""
+    links = re.findall(r"<a [^>]*href=\"(?:javascript|http)[^\"]*\"", page, re.I)
+    imgs = re.findall(r"<img [^>]*src=\"http[^\"]*\"", page, re.I)
+    return f"exit {rc}: {len(links)} live links, {len(imgs)} external images, <b> live: {'<b>bold' in page}", \
+        rc == 0 and not links and not imgs and "<b>bold" not in page
+
+
+@probe("report", "a --out path with a newline stays inside the 'Reproduce with' code block")
+def _newline_path():
+    import markdown
+
+    out = TMP / "new\nline"
+    rc, err = cli(["run", str(scenario()), "--out", str(out), "--no-video", "--quiet", "--workers", "1"])
+    html = markdown.markdown((out / "report.md").read_text()) if rc == 0 else ""
+    block = html.split("<pre><code>", 1)[1].split("</code></pre>", 1)[0] if "<pre><code>" in html else ""
+    return f"exit {rc}: the code block {'holds' if 'line' in block else '**lost**'} the path's second line", rc == 0 and "line" in block and "--out" in block
+
+
+def _gym(**kw):
+    from lhl_mujoco.envs.gym import ArmTrackEnv
+
+    env = ArmTrackEnv(schedule="single", steps=3, **kw)
+    env.reset(seed=0)
+    return env
+
+
+@probe("envs", "Gymnasium: an action of 1e200")
+def _gym_huge():
+    env = _gym()
+    _, r, *_ = env.step(np.full(2, 1e200))
+    return f"reward {r:.4g}", np.isfinite(r)
+
+
+@probe("envs", "Gymnasium: the bare env truncates at the schedule's end and refuses a step after it")
+def _gym_truncate():
+    env = _gym()
+    flags = [env.step(np.zeros(2))[3] for _ in range(3)]
+    try:
+        env.step(np.zeros(2))
+        after = "**stepped on**"
+    except RuntimeError as exc:
+        after = f"refused: {str(exc)[:60]}"
+    return f"truncated {flags}; 4th step {after}", flags == [False, False, True] and after.startswith("refused")
+
+
+@probe("envs", "Gymnasium: an action of shape (1, 2)")
+def _gym_shape():
+    env = _gym()
+    return refused(lambda: env.step(np.zeros((1, 2))), "action")
+
+
+@probe("envs", "dm_control: finite action bounds, the Gymnasium env's, and 300 uniform random actions")
+def _dmc_bounds():
+    from lhl_mujoco.envs.dmc import PhysicsError, load
+
+    env = load("track", seed=0, steps=300)
+    spec = env.action_spec()
+    same = np.array_equal(spec.minimum, _gym().action_space.low) and np.array_equal(spec.maximum, _gym().action_space.high)
+    rng = np.random.default_rng(0)
+    env.reset()
+    try:
+        for _ in range(300):
+            env.step(rng.uniform(spec.minimum, spec.maximum))
+        outcome = "300 steps, no PhysicsError"
+    except PhysicsError as exc:
+        outcome = f"**PhysicsError**: {str(exc)[:50]}"
+    return f"bounds {spec.minimum} .. {spec.maximum}, same as Gymnasium: {same}; {outcome}", \
+        bool(np.all(np.isfinite(spec.minimum)) and same and outcome.startswith("300"))
 
 
 def run_all():

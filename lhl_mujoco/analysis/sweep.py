@@ -1,364 +1,69 @@
-"""Sweeps: a grid of seeds x presets x config overrides x scenarios, resumable, local or on Ray.
-
-A sweep file (TOML) names the grid::
-
-    name = "step-sizes"
-    seeds = 5                       # or a list [0, 3, 7]
-    presets = ["stable"]            # the method of each cell
-    baseline = "stable-no-lhl"      # optional: run with the same overrides, for paired reductions
-    scenarios = []                  # optional scenario files; none = the paper's three tasks
-    steps = [3000, 3000, 4000]      # the paper schedule's steps (when no scenario)
-    plant = "mujoco"
-    backend = "numba"
-
-    [grid]                          # dotted config keys and their values
-    "actor.lr" = [0.01, 0.02, 0.05]
-    "critic.inner_iterations" = [0, 3, 10]
-
-    [plot]                          # the heat map's axes (grid keys, "preset" or "scenario")
-    x = "actor.lr"
-    y = "critic.inner_iterations"
-
-Every run (cell x seed x role) is a :class:`~lhl_mujoco.runs.spec.RunSpec`, keyed by a content
-hash of the spec and the package version. Its metrics are written to ``units/<key>.json`` as
-soon as it finishes, so a rerun of a killed sweep skips what is done. The engine is a local
-process pool, or Ray (``engine="ray"``, ``address="auto"`` or ``"HOST:PORT"``) for a cluster;
-neither is a scheduler of this package's own.
+"""Sweep results: the units a sweep ran (:mod:`lhl_mujoco.runs.sweep`, the engine) merged into
+tables and the heat map.
 
 Outputs: ``results.csv`` (one row per cell, seed, role and task), ``metrics.json`` (per cell:
 per-task mean ± sd with n, and the method's paired reductions against the baseline), and
 ``sweep_heatmap.png`` / ``.svg`` (the last task's RMS reduction over the two plot axes, with
 seeds improved / n in each square).
+
+:func:`run_sweep` runs a sweep with these: each unit scored by
+:func:`~lhl_mujoco.analysis.metrics.record_metrics`, the units merged by :func:`merge`.
 """
 from __future__ import annotations
 
 import csv
-import dataclasses
-import hashlib
-import itertools
 import json
-import sys
-import time
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from pathlib import Path
-from typing import Literal
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
-from pydantic import BaseModel, ConfigDict, Field, StrictBool, StrictFloat, StrictInt, StrictStr, ValidationError, field_validator
-from tqdm import tqdm
 
 from lhl_mujoco import __version__
 from lhl_mujoco.analysis.metrics import percent_reduction, record_metrics, summarize
-from lhl_mujoco.core.presets import PRESETS, get_preset
-from lhl_mujoco.errors import ConfigError
-from lhl_mujoco.runs.rundir import atomic_path, check_name
-from lhl_mujoco.runs.scenario import load_scenario, read_toml
-from lhl_mujoco.runs.spec import BACKENDS, DEFAULT_BACKEND, RunSpec, run_spec
+from lhl_mujoco.runs import sweep as _engine
+from lhl_mujoco.runs.rundir import atomic_path
+from lhl_mujoco.runs.sweep import SweepSpec, load_sweep, sweep_units
 
-if sys.version_info >= (3, 11):
-    pass
-else:  # pragma: no cover
-    pass
-
-__all__ = ["SweepSpec", "load_sweep", "sweep_units", "run_sweep", "merge"]
-
-Scalar = StrictBool | StrictInt | StrictFloat | StrictStr
-MAX_UNITS = 100_000
+__all__ = ["run_sweep", "merge", "plot_sweep_heatmap", "load_sweep", "sweep_units", "SweepSpec"]
 
 
-class PlotAxes(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
-    x: StrictStr
-    y: StrictStr
-
-
-class SweepSpec(BaseModel):
-    """A validated sweep file; unknown keys and wrong types are errors naming the key."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
-    name: StrictStr
-    seeds: StrictInt | list[StrictInt] = 1
-    presets: list[StrictStr] = Field(default_factory=lambda: ["stable"], min_length=1)
-    baseline: StrictStr | None = None
-    scenarios: list[StrictStr] = Field(default_factory=list)
-    steps: list[StrictInt] = Field(default_factory=lambda: [3000, 3000, 4000], min_length=1)
-    plant: Literal["mujoco", "analytic"] = "mujoco"
-    backend: StrictStr = DEFAULT_BACKEND
-    grid: dict[str, list[Scalar]] = Field(default_factory=dict)
-    plot: PlotAxes | None = None
-
-    @field_validator("name")
-    @classmethod
-    def _name(cls, v):
-        return check_name(v, "name")
-
-    @field_validator("seeds")
-    @classmethod
-    def _seeds(cls, v):
-        if isinstance(v, int):
-            if v < 1:
-                raise ValueError("a seed count must be >= 1")
-            return list(range(v))
-        if not v or len(set(v)) != len(v) or min(v) < 0:
-            raise ValueError("seeds must be a non-empty list of unique non-negative integers")
-        return v
-
-    @field_validator("presets")
-    @classmethod
-    def _presets(cls, v):
-        for p in v:
-            if p not in PRESETS:
-                raise ValueError(f"unknown preset {p!r}")
-        if len(set(v)) != len(v):
-            raise ValueError("presets repeat")
-        return v
-
-    @field_validator("baseline")
-    @classmethod
-    def _baseline(cls, v):
-        if v is not None and v not in PRESETS:
-            raise ValueError(f"unknown preset {v!r}")
-        return v
-
-    @field_validator("steps")
-    @classmethod
-    def _steps(cls, v):
-        if min(v) <= 0:
-            raise ValueError("steps must be positive")
-        return v
-
-    @field_validator("backend")
-    @classmethod
-    def _backend(cls, v):
-        if v not in BACKENDS:
-            raise ValueError(f"unknown backend {v!r}; expected one of {', '.join(BACKENDS)}")
-        return v
-
-    @field_validator("grid")
-    @classmethod
-    def _grid(cls, v):
-        base = get_preset("stable")
-        for key, values in v.items():
-            if not values:
-                raise ValueError(f"{key}: needs at least one value")
-            if len({json.dumps(x) for x in values}) != len(values):
-                raise ValueError(f"{key}: values repeat")
-            for x in values:
-                try:
-                    base.replace(**{key: x})
-                except (TypeError, ValueError) as exc:
-                    raise ValueError(f"{key} = {x!r}: {exc}") from None
-        return v
-
-    def axes(self) -> list[str]:
-        """The sweep's axes: preset, scenario (when several) and the grid keys."""
-        return (["preset"] if len(self.presets) > 1 else []) + (["scenario"] if len(self.scenarios) > 1 else []) + list(self.grid)
-
-
-def _error(exc: ValidationError, source: str) -> ConfigError:
-    e = exc.errors()[0]
-    where = ".".join(str(p) for p in e["loc"]) or "(top level)"
-    msg = e["msg"].removeprefix("Value error, ")
-    if e["type"] == "extra_forbidden":
-        msg = "unknown key"
-    return ConfigError(f"{source}: {where}: {msg}")
-
-
-def load_sweep(path) -> tuple[SweepSpec, Path]:
-    """Parse and validate a sweep file.
+def run_sweep(path, out, **kw) -> dict:
+    """Run (or resume) a sweep: :func:`lhl_mujoco.runs.sweep.run_sweep` with each unit scored by
+    :func:`~lhl_mujoco.analysis.metrics.record_metrics` and the units merged by :func:`merge`.
 
     Parameters
     ----------
-    path : str or os.PathLike
-        The TOML file.
-
-    Returns
-    -------
-    (SweepSpec, pathlib.Path)
-        The sweep, and the file's directory (scenario paths are relative to it).
-
-    Raises
-    ------
-    ConfigError
-        One line naming the key.
-    """
-    path = Path(path)
-    raw = read_toml(path, "sweep", ConfigError)
-    try:
-        spec = SweepSpec.model_validate(raw)
-    except ValidationError as exc:
-        raise _error(exc, str(path)) from None
-    if spec.plot is not None:
-        for k in (spec.plot.x, spec.plot.y):
-            if k not in spec.axes():
-                raise ConfigError(f"{path}: plot: {k!r} is not an axis of the sweep (axes: {', '.join(spec.axes()) or 'none'})")
-    return spec, path.parent
-
-
-def _key(obj) -> str:
-    blob = json.dumps(obj, sort_keys=True, default=str)
-    return hashlib.sha256(f"{__version__}\n{blob}".encode()).hexdigest()[:16]
-
-
-def sweep_units(spec: SweepSpec, base_dir: Path = Path(".")) -> list[dict]:
-    """Every run of the sweep: ``{"key", "cell", "axes", "role", "spec"}``, in a stable order.
-
-    The cell is keyed by its preset, scenario, overrides and baseline; the run by the content of
-    its RunSpec (and the package version), so a changed setting is a new run, never a stale hit.
-    """
-    scenarios = [None] if not spec.scenarios else list(spec.scenarios)
-    keys = list(spec.grid)
-    combos = list(itertools.product(*(spec.grid[k] for k in keys))) if keys else [()]
-    n = len(spec.presets) * len(scenarios) * len(combos) * len(spec.seeds) * (2 if spec.baseline else 1)
-    if n > MAX_UNITS:
-        raise ConfigError(f"the sweep has {n} runs; more than {MAX_UNITS} is refused (split it)")
-    units = []
-    for preset, scen, combo in itertools.product(spec.presets, scenarios, combos):
-        overrides = tuple(zip(keys, combo))
-        common = dict(plant=spec.plant, backend=spec.backend, steps=tuple(spec.steps))
-        if scen is not None:
-            sc = load_scenario((base_dir / scen) if not Path(scen).is_absolute() else scen)
-            common.update(tasks=sc["tasks"], steps=tuple(t["steps"] for t in sc["tasks"]), x0=sc["x0"], model_path=sc["model"],
-                          g_source=sc["g_source"])
-            if spec.plant == "analytic" and sc["model"]:
-                raise ConfigError(f"scenario {scen}: plant = 'analytic' needs the paper's arm")
-        axes = {"preset": preset, "scenario": scen or "paper", **{k: v for k, v in overrides}}
-        cell = _key({"preset": preset, "scenario": scen, "overrides": overrides, "baseline": spec.baseline, "common": common})
-        roles = [("method", preset)] + ([("baseline", spec.baseline)] if spec.baseline else [])
-        for seed in spec.seeds:
-            for role, controller in roles:
-                rs = RunSpec(label=f"{role}:{controller}", controller=controller, seed=int(seed), overrides=overrides, **common)
-                units.append({"key": _key(dataclasses.asdict(rs)), "cell": cell, "axes": axes, "role": role, "spec": rs})
-    return units
-
-
-def _run_unit(rs: RunSpec) -> dict:
-    t0 = time.perf_counter()
-    rec = run_spec(rs)
-    return {"metrics": record_metrics(rec), "backend": rec.meta.get("backend"), "wall_s": time.perf_counter() - t0}
-
-
-def _local(todo, workers, done):
-    if workers <= 1:
-        for u in todo:
-            done(u, _run_unit(u["spec"]))
-        return
-    ex = ProcessPoolExecutor(max_workers=workers)
-    try:
-        pending = {ex.submit(_run_unit, u["spec"]): u for u in todo}
-        while pending:
-            finished, _ = wait(pending, return_when=FIRST_COMPLETED)
-            for f in finished:
-                done(pending.pop(f), f.result())
-    except BaseException:
-        for p in list(getattr(ex, "_processes", {}).values()):  # stop the workers now, not after their runs
-            p.terminate()
-        ex.shutdown(wait=False, cancel_futures=True)
-        raise
-    ex.shutdown()
-
-
-def _ray(todo, workers, done, address):
-    try:
-        import ray
-    except ImportError:
-        raise ConfigError("--engine ray needs Ray: pip install 'lhl-mujoco[ray]'") from None
-    started = not ray.is_initialized()
-    if started:
-        kw = {"address": address} if address else {"num_cpus": workers}
-        ray.init(include_dashboard=False, log_to_driver=False, ignore_reinit_error=True, **kw)
-    remote = ray.remote(num_cpus=1)(_run_unit)
-    refs = {remote.remote(u["spec"]): u for u in todo}
-    try:
-        while refs:
-            ready, _ = ray.wait(list(refs), num_returns=1)
-            for r in ready:
-                done(refs.pop(r), ray.get(r))
-    except BaseException:
-        for r in refs:
-            ray.cancel(r, force=True)
-        raise
-    finally:
-        if started:
-            ray.shutdown()
-
-
-def run_sweep(path, out, *, engine: str = "local", workers: int = 1, address: str | None = None, progress: bool = True) -> dict:
-    """Run (or resume) a sweep into ``out`` and merge its results.
-
-    Parameters
-    ----------
-    path : str or os.PathLike
-        The sweep file.
-    out : str or os.PathLike
-        The sweep directory. A directory holding a sweep with other settings is refused.
-    engine : {'local', 'ray'}
-        A local process pool, or Ray.
-    workers : int
-        Processes (local), or CPUs of a Ray instance started here (ignored with ``address``).
-    address : str, optional
-        A running Ray cluster: ``'auto'`` or ``'HOST:PORT'``.
-    progress : bool
-        A tqdm bar.
+    path, out : str or os.PathLike
+        The sweep file and its directory.
+    **kw
+        ``engine``, ``workers``, ``address``, ``progress``: see :func:`lhl_mujoco.runs.sweep.run_sweep`.
 
     Returns
     -------
     dict
-        ``{"ran": runs executed now, "skipped": runs found done, "metrics": merged metrics}``.
+        ``{"ran", "skipped", "lost", "metrics"}``.
     """
-    if engine not in ("local", "ray"):
-        raise ConfigError(f"--engine must be 'local' or 'ray', got {engine!r}")
-    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-        raise ConfigError(f"--workers must be a positive integer, got {workers!r}")
-    spec, base = load_sweep(path)
-    units = sweep_units(spec, base)
-    out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise ConfigError(f"--out {out} is a file, not a directory")
-    (out / "units").mkdir(parents=True, exist_ok=True)
-    ident = {"sweep": spec.model_dump(mode="json"), "version": __version__}
-    idfile = out / "sweep.json"
-    if idfile.exists():
-        if json.loads(idfile.read_text()) != ident:
-            raise ConfigError(f"--out {out} holds a sweep with other settings; choose another directory")
-    else:
-        with atomic_path(idfile) as tmp:
-            tmp.write_text(json.dumps(ident, indent=2) + "\n")
-    todo = [u for u in units if not (out / "units" / f"{u['key']}.json").is_file()]
-    skipped = len(units) - len(todo)
-    bar = None
-    if progress and todo:
-        bar = tqdm(total=len(todo), desc=f"sweep {spec.name}", unit="run", dynamic_ncols=True)
-
-    def done(u, res):
-        row = {"key": u["key"], "cell": u["cell"], "axes": u["axes"], "role": u["role"], "controller": u["spec"].controller,
-               "seed": u["spec"].seed, **res}
-        with atomic_path(out / "units" / f"{u['key']}.json") as tmp:
-            tmp.write_text(json.dumps(row, allow_nan=False))
-        if bar is not None:
-            bar.update(1)
-
-    t0 = time.perf_counter()
-    try:
-        if engine == "ray":
-            _ray(todo, workers, done, address)
-        else:
-            _local(todo, workers, done)
-    finally:
-        if bar is not None:
-            bar.close()
-    metrics = merge(spec, units, out)
-    metrics["wall_s"] = time.perf_counter() - t0
-    metrics["engine"] = {"name": engine, "workers": workers, "address": address, "ran": len(todo), "skipped": skipped}
-    with atomic_path(out / "metrics.json") as tmp:
-        tmp.write_text(json.dumps(metrics, indent=2, allow_nan=False) + "\n")
-    return {"ran": len(todo), "skipped": skipped, "metrics": metrics}
+    return _engine.run_sweep(path, out, evaluate=record_metrics, merge=merge, **kw)
 
 
 def merge(spec: SweepSpec, units: list[dict], out: Path) -> dict:
-    """Merge the finished runs into ``results.csv``, the per-cell metrics and the heat map."""
+    """Merge the finished runs into ``results.csv``, the per-cell metrics and the heat map.
+
+    Parameters
+    ----------
+    spec : SweepSpec
+        The sweep.
+    units : list of dict
+        :func:`~lhl_mujoco.runs.sweep.sweep_units`.
+    out : pathlib.Path
+        The sweep directory (its ``units/`` are read; the tables and the figure are written there).
+
+    Returns
+    -------
+    dict
+        The merged metrics.
+    """
     rows, cells = [], {}
     for u in units:
         f = out / "units" / f"{u['key']}.json"

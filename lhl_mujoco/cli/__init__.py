@@ -6,6 +6,7 @@
     lhl-mujoco crosscheck [--json PATH]              MuJoCo vs the analytic model
     lhl-mujoco bench [--json PATH]                   controller speed and real-time factors
     lhl-mujoco presets [NAME]                        list the presets or print one in full
+    lhl-mujoco verify DIR                            check a run directory against its manifest
 
 Bad input prints one line ``lhl-mujoco: error: ...`` and exits 2.
 """
@@ -17,10 +18,10 @@ import sys
 import warnings
 
 from lhl_mujoco import __version__
-from lhl_mujoco.cli import bench, crosscheck, presets, reproduce, run, sweep
+from lhl_mujoco.cli import bench, crosscheck, presets, reproduce, run, sweep, verify
 from lhl_mujoco.errors import ConfigError, RenderError
 
-COMMANDS = (reproduce, run, sweep, crosscheck, bench, presets)
+COMMANDS = (reproduce, run, sweep, verify, crosscheck, bench, presets)
 
 
 class _Parser(argparse.ArgumentParser):

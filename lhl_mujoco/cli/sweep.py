@@ -1,11 +1,13 @@
 """``lhl-mujoco sweep SWEEP.toml``: a grid of seeds x presets x overrides x scenarios, resumable."""
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
-from lhl_mujoco.analysis.sweep import load_sweep, run_sweep
+from lhl_mujoco.analysis.sweep import run_sweep
 from lhl_mujoco.cli._common import workers_arg
 from lhl_mujoco.runs.studies import default_workers
+from lhl_mujoco.runs.sweep import load_sweep
 
 
 def add_parser(sub) -> None:
@@ -37,4 +39,9 @@ def run(args) -> int:
             s = c["roles"]["method"]["tasks"][-1]["rms_error"]
             print(f"  {ax}: last-task RMS {s['mean']:.3f} ± {s['sd']:.3f} (n = {s['n']})" if s["mean"] is not None else f"  {ax}: n/a")
     print(f"wrote {out}/results.csv, metrics.json" + (", sweep_heatmap.png" if m.get("figure") else ""))
+    if res["lost"]:
+        names = "; ".join(f"{u['role']} seed {u['seed']} ({u['why']})" for u in res["lost"][:4])
+        print(f"lhl-mujoco: error: {len(res['lost'])} runs were lost with their worker ({names}); "
+              f"every other run is kept: rerun the same command to run only those", file=sys.stderr)
+        return 1
     return 0

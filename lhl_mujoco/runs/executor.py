@@ -37,6 +37,8 @@ import traceback
 from dataclasses import dataclass
 from multiprocessing.connection import wait
 
+from tqdm import tqdm
+
 __all__ = ["Executor", "Lost", "run_all", "die_with_parent", "limit_threads", "THREAD_VARIABLES"]
 
 #: The variables that size the thread pools of OpenBLAS, MKL, OpenMP and numba.
@@ -219,8 +221,6 @@ class Executor:
         items = list(items)
         bar = None
         if progress:
-            from tqdm import tqdm
-
             bar = tqdm(total=len(items), desc=progress, unit="run", dynamic_ncols=True)
         lost: list[Lost] = []
 

@@ -15,6 +15,9 @@ import json
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
+from lhl_mujoco import __version__
+from lhl_mujoco.plants.model import ARM_XML
+
 __all__ = ["model_files", "files_digest", "spec_key"]
 
 _ASSET_DIRS = {"mesh": "meshdir", "skin": "meshdir", "hfield": "assetdir", "texture": "texturedir"}
@@ -89,9 +92,6 @@ def spec_key(spec, inputs=()) -> str:
     str
         16 hexadecimal digits.
     """
-    from lhl_mujoco import __version__
-    from lhl_mujoco.plants.model import ARM_XML
-
     fields = dataclasses.asdict(spec)
     files = [] if spec.plant == "analytic" else model_files(spec.model_path or ARM_XML)
     blob = json.dumps(fields, sort_keys=True, default=str)

@@ -34,6 +34,7 @@ import shutil
 import unicodedata
 from pathlib import Path
 
+from lhl_mujoco import __version__
 from lhl_mujoco.errors import ConfigError
 
 __all__ = ["RunDirectory", "atomic_path", "check_name", "safe_stem", "inspect", "verify", "DirState",
@@ -519,8 +520,6 @@ class RunDirectory:
 
     def mark_incomplete(self, reason: str) -> None:
         """Say, in ``INCOMPLETE``, that the directory does not hold a complete run, and why."""
-        from lhl_mujoco import __version__
-
         kept = (f"The {self.kind} this one replaces is kept, complete, in {PREVIOUS}/.\n"
                 if (self.path / PREVIOUS).is_dir() else "")
         with atomic_path(self.path / INCOMPLETE) as tmp:
@@ -587,8 +586,6 @@ class RunDirectory:
         pathlib.Path
             The manifest's path.
         """
-        from lhl_mujoco import __version__
-
         if complete:  # the run is whole: the run it replaced and the rollouts kept for --resume go
             for name in (PREVIOUS, ROLLOUTS):
                 _remove(self.path / name)

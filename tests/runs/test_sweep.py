@@ -6,9 +6,10 @@ import json
 
 import pytest
 
-from lhl_mujoco.analysis.sweep import load_sweep, run_sweep, sweep_units
+from lhl_mujoco.analysis.sweep import run_sweep
 from lhl_mujoco.cli import main
 from lhl_mujoco.errors import ConfigError
+from lhl_mujoco.runs.sweep import load_sweep, sweep_units
 
 SWEEP = """
 name = "t"
