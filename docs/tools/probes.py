@@ -3,6 +3,7 @@ controller and run directories.  Runs each probe and writes the table of docs/re
 
     python docs/tools/probes.py            # prints the table
     python docs/tools/probes.py --write    # also rewrites docs/reliability.md
+    python docs/tools/probes.py --only sweep   # the probes whose area or name holds "sweep"
 
 Each probe passes when its outcome is what issue 10 asks for: a valid run, or a one-line error
 (exit status 2 on the CLI) that names the key; never a traceback, a silent coercion or a mix.
@@ -624,7 +625,7 @@ def _md_injection():
     import re
 
     out = TMP / "md"
-    name = "x [click](javascript:alert(1)) ![t](http:evil.example.com) <b>bold"
+    name = "x` [click](javascript:alert(1)) ![t](http:evil.example.com) <b>bold `y"
     rc, err = cli(["run", str(scenario(edit_from='name = "probe"', edit_to=f"name = '{name}'")), "--out", str(out),
                    "--no-video", "--quiet", "--workers", "1"])
     page = (out / "report.html").read_text() if rc == 0 else ""
@@ -697,9 +698,11 @@ def _dmc_bounds():
         bool(np.all(np.isfinite(spec.minimum)) and same and outcome.startswith("300"))
 
 
-def run_all():
+def run_all(only: str = ""):
     rows = []
     for i, (area, what, fn) in enumerate(PROBES, 1):
+        if only and only not in area and only not in what:
+            continue
         try:
             outcome, ok = fn()
         except Exception as exc:  # noqa: BLE001
@@ -735,9 +738,10 @@ and controller inputs beyond this table.
 
 if __name__ == "__main__":
     os.environ.setdefault("MUJOCO_GL", "egl")
-    rows = run_all()
+    only = sys.argv[sys.argv.index("--only") + 1] if "--only" in sys.argv else ""  # e.g. --only run-dir (never with --write)
+    rows = run_all(only)
     text = table(rows)
     print(text)
-    if "--write" in sys.argv:
+    if "--write" in sys.argv and not only:
         (ROOT / "docs" / "reliability.md").write_text(DOC + text)
     sys.exit(0 if all(r[4] for r in rows) else 1)

@@ -113,7 +113,14 @@ def _counts(recs: Sequence[Record]) -> dict[str, int]:
     return out
 
 
+def literal(text) -> str:
+    """User text (a scenario, task or label name) as matplotlib draws it literally: ``$`` escaped,
+    so ``a $\\foo{$ b`` is not read as mathtext (which fails, or draws something else)."""
+    return str(text).replace("$", r"\$")
+
+
 def _legend_label(label: str, count: int) -> str:
+    label = literal(label)
     return label if count == 1 else f"{label} ({count} seeds)"
 
 
@@ -192,7 +199,7 @@ def _title(title: str, recs: Sequence[Record], subtitle: str = "") -> str:
     seeds = sorted({int(r.seed) for r in recs})
     parts = [title]
     if subtitle:
-        parts.append(subtitle)
+        parts.append(literal(subtitle))
     elif len(seeds) == 1:
         parts.append(f"seed {seeds[0]}")
     return " | ".join(parts)
@@ -304,7 +311,7 @@ def _task_names(ref: Record) -> list[str]:
     out = []
     for s, _ in ref.task_bounds:
         tid = int(ref.task[s])
-        out.append(names[tid] if isinstance(names, (list, tuple)) and tid < len(names) else f"task {tid + 1}")
+        out.append(literal(names[tid]) if isinstance(names, (list, tuple)) and tid < len(names) else f"task {tid + 1}")
     return out
 
 
@@ -1020,7 +1027,7 @@ def plot_seed_bars(summary, path, *, subtitle: str = "") -> Path:
                 heights += [m + sd for m, sd in zip(means, sds) if np.isfinite(m) and m > 0]
                 bars = ax.bar(pos, means, width * 0.92, yerr=sds, capsize=3, color=color[name], error_kw={"lw": 1.0},
                               gid=f"bars:{name}")
-                handles.setdefault(name, Patch(fc=color[name], label=f"{name} (n = {max(ns) if ns else 0} seeds)"))
+                handles.setdefault(name, Patch(fc=color[name], label=f"{literal(name)} (n = {max(ns) if ns else 0} seeds)"))
                 del bars
                 for p, mval, sd, e in zip(pos, means, sds, entries(s)):
                     nd = 0 if e is None else e.get("n_diverged", 0)

@@ -39,6 +39,33 @@ DEVIATIONS_PATH = next((p for p in (Path(__file__).resolve().parent.parent / "do
                        Path(__file__).resolve().parent.parent / "docs" / "deviations.md")
 
 
+_MD_SPECIAL = re.compile(r"([\\`*_\[\]<>!|&#])")
+
+
+def md_text(text) -> str:
+    """User text (a name, a label, a path, a reason) as literal Markdown: every character that
+    could start markup (a link, an image, emphasis, raw HTML, a table cell) is escaped, and
+    line breaks become spaces, so ``[x](javascript:...)`` stays text in report.html."""
+    out = " ".join(str(text).splitlines())
+    return _MD_SPECIAL.sub(lambda m: "&amp;" if m.group(1) == "&" else ("&lt;" if m.group(1) == "<" else "\\" + m.group(1)), out)
+
+
+def md_code(text) -> str:
+    """User text as an inline code span, fenced by more backticks than it holds (so a backtick in
+    a name cannot end the span early); line breaks become spaces (a ``|`` inside a code span does
+    not split a table cell)."""
+    t = " ".join(str(text).splitlines())
+    fence = "`" * (max((len(r) for r in re.findall("`+", t)), default=0) + 1)
+    pad = " " if t.startswith("`") or t.endswith("`") or fence != "`" else ""
+    return f"{fence}{pad}{t}{pad}{fence}"
+
+
+def md_code_block(text) -> list[str]:
+    """An indented code block of ``text``: every line indented, so a newline inside (a quoted
+    path) stays inside the block."""
+    return [f"    {ln}" for ln in str(text).split("\n")]
+
+
 def deviation_titles() -> dict:
     """The catalogue's headings.
 
@@ -274,7 +301,7 @@ def build_report(result: StudyResult, metrics: dict, figs: list, video: str | No
         L += [f"> **Incomplete run.** Interrupted: {opts.get('n_finished')} of {opts.get('n_planned')} rollouts finished; "
               "only those are reported here (see INCOMPLETE).", ""]
     if metrics.get("command"):
-        L += ["Reproduce with:", "", f"    {metrics['command']}", ""]
+        L += ["Reproduce with:", "", *md_code_block(metrics["command"]), ""]
     L += [f"Plant `{opts.get('plant', 'mujoco')}`, seeds {seeds}, lhl_mujoco {v['lhl_mujoco']}, mujoco {v['mujoco']}.",
           "Every known departure from the paper is listed in deviations.md (in this directory); the ones in effect for each controller are marked at the end.", ""]
     if result.kind == "lifelong":
@@ -283,9 +310,9 @@ def build_report(result: StudyResult, metrics: dict, figs: list, video: str | No
               "decayed below 1e-3 and tasks 2 and 3 would be regulation to zero; restarting the clock gives three distinct "
               "tasks at the cost of a reference jump at each switch (D9).", ""]
     for fam, entry in metrics["summary"].items():
-        L += [f"## Preset family `{fam}` (cost of preset `{entry['cost_preset']}`)", ""]
+        L += [f"## Preset family {md_code(fam)} (cost of preset {md_code(entry['cost_preset'])})", ""]
         if "claims" in entry:
-            L += [f"### The paper's claims: `{entry['method']}` vs `{entry['baseline']}`", "",
+            L += [f"### The paper's claims: {md_code(entry['method'])} vs {md_code(entry['baseline'])}", "",
                   claims_markdown(entry["claims"]), "",
                   "Percent reduction = 100 (baseline - method) / baseline per seed; positive means the method is lower. "
                   "Pairs where either side diverged are excluded (and counted).", ""]
@@ -294,7 +321,7 @@ def build_report(result: StudyResult, metrics: dict, figs: list, video: str | No
                   "| variant | task-3 RMS reduction (%) | task-3 cost reduction (%) | total cost reduction (%) | seeds improved (task-3 RMS) |", "|---|---|---|---|---|"]
             for lab, t in entry["ablation_claims"].items():
                 c = t["claims"]
-                L.append(f"| {lab} | {_pm(c['task3_rms_reduction'], '.1f')} | {_pm(c['task3_cost_reduction'], '.1f')} | "
+                L.append(f"| {md_text(lab)} | {_pm(c['task3_rms_reduction'], '.1f')} | {_pm(c['task3_cost_reduction'], '.1f')} | "
                          f"{_pm(c['total_cost_reduction'], '.1f')} | {c['task3_rms_reduction']['n_improved']}/{c['task3_rms_reduction']['n']} |")
             L.append("")
         if "convergence" in entry:
@@ -305,15 +332,15 @@ def build_report(result: StudyResult, metrics: dict, figs: list, video: str | No
                   "A missing value means the level was not reached (and kept) within the phase.", "",
                   "| variant | steps to baseline's level | steps to own floor | seeds faster than baseline |", "|---|---|---|---|"]
             for lab, c in entry["convergence"].items():
-                L.append(f"| {lab} | {_pm(c['steps_to_baseline_level'], '.0f')} | "
+                L.append(f"| {md_text(lab)} | {_pm(c['steps_to_baseline_level'], '.0f')} | "
                          f"{_pm(c['steps_to_own_floor'], '.0f')} | {_faster(c)} |")
             L.append("")
         L += ["### Per task (mean ± sd over seeds)", "",
               "| controller | task | RMS ‖e‖ | noise-free tail RMS (last 1000) | cost | diverged |", "|---|---|---|---|---|---|"]
         for lab, s in entry["per_controller"].items():
             for t in s["tasks"]:
-                L.append(f"| {lab} | {t['task'] + 1} | {_pm(t['rms_error'])} | {_pm(t['final_rms_error'])} | {_pm(t['cost'], '.1f')} | {t['n_diverged']}/{s['n_records']} |")
-            L.append(f"| {lab} | all | {_pm(s['total']['rms_error'])} | | {_pm(s['total']['cost'], '.1f')} | {s['total']['n_diverged']}/{s['n_records']} |")
+                L.append(f"| {md_text(lab)} | {t['task'] + 1} | {_pm(t['rms_error'])} | {_pm(t['final_rms_error'])} | {_pm(t['cost'], '.1f')} | {t['n_diverged']}/{s['n_records']} |")
+            L.append(f"| {md_text(lab)} | all | {_pm(s['total']['rms_error'])} | | {_pm(s['total']['cost'], '.1f')} | {s['total']['n_diverged']}/{s['n_records']} |")
         L.append("")
         if entry.get("feedforward_at_rest"):
             L += ["### Learned feed-forward at rest", "",
@@ -325,13 +352,13 @@ def build_report(result: StudyResult, metrics: dict, figs: list, video: str | No
                 ff = " / ".join(f"{m:.1f} ± {d:.1f}" for m, d in zip(f["mean"], f["sd"]))
                 g = " / ".join(f"{v:.1f}" for v in f["gravity"])
                 rel = " / ".join("n/a" if not np.isfinite(v) else f"{100 * v:+.1f} %" for v in f["relative_error"])
-                L.append(f"| {lab} | {f['n']} | {ff} | {g} | {rel} | {f['n_within']}/{f['n']} |")
+                L.append(f"| {md_text(lab)} | {f['n']} | {ff} | {g} | {rel} | {f['n_within']}/{f['n']} |")
             L.append("")
     div = [r for r in metrics["runs"] if r.get("diverged_at") is not None]
     if div:
         L += ["## Divergence reports", "", "| controller | seed | step | reason |", "|---|---|---|---|"]
         for r in div:
-            L.append(f"| {r['label']} | {r['seed']} | {r['diverged_at']} | {r.get('divergence_reason') or ''} |")
+            L.append(f"| {md_text(r['label'])} | {r['seed']} | {r['diverged_at']} | {md_text(r.get('divergence_reason') or '')} |")
         L.append("")
     if figs:
         L += ["## Figures", ""]
@@ -374,7 +401,7 @@ def deviation_matrix(configs: dict, plant: str = "mujoco", restart_clock: bool =
     L = ["## Deviations from the paper in effect", "",
          "Each row is a departure from the paper as printed (`deviations.md` in this directory gives the reason and the "
          "numbers); a mark means the controller runs with it.", "",
-         "| deviation | " + " | ".join(f"`{lab}`" for lab in labels) + " |",
+         "| deviation | " + " | ".join(md_code(lab) for lab in labels) + " |",
          "|---|" + "---|" * len(labels)]
     for d in ids:
         L.append(f"| [{titles[d][0]}](deviations.md#{titles[d][1]}) | " + " | ".join("✓" if d in used[lab] else "" for lab in labels) + " |")

@@ -6,15 +6,20 @@ import json
 
 from lhl_mujoco.runs.bench import format_bench, format_loop, run_bench, time_loop
 
+#: The most timed steps ``--steps`` takes: the loop section holds every block's states in memory.
+MAX_STEPS = 10_000_000
+
 
 def positive_int(text: str) -> int:
-    """argparse type: an integer >= 1 (else a one-line usage error, exit status 2)."""
+    """argparse type: an integer in 1..MAX_STEPS (else a one-line usage error, exit status 2)."""
     try:
         v = int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
     if v < 1:
         raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    if v > MAX_STEPS:
+        raise argparse.ArgumentTypeError(f"--steps {v} is more than the {MAX_STEPS} a benchmark takes")
     return v
 
 

@@ -8,6 +8,11 @@ One env step = one 10 ms sample = one physics step (the paper arm has timestep =
 Observations (OrderedDict): ``position`` q, ``velocity`` q_dot, ``reference`` x_d(k) (4),
 ``error`` e(k) = x(k) - x_d(k) (4), all at the sample the observation belongs to.
 
+Action: the actuator torques, shape exactly (m,), bounded by each actuator's ``ctrlrange`` where
+the MJCF limits it, else +-``action_bound`` (default 500 N m): the Gymnasium environment's bounds
+(:func:`lhl_mujoco.envs.task.action_bounds`).  An action outside them is clipped before it is
+applied and scored (``task.action_clipped``).
+
 Reward: the paper's utility with the sign flipped, ``-L(X_a(k), u(k)) = -(e(k)' Q e(k) +
 u(k)' R u(k))``, Q = I4 and R = 0.01 I2 by default.  It is the stage cost of the transition
 just taken, so it uses the error at the *start* of the step (the one observed before the
@@ -27,10 +32,11 @@ from dm_control import mujoco
 from dm_control.rl import control
 from dm_control.rl.control import PhysicsError
 from dm_control.suite import base
+from dm_env import specs
 
 from lhl_mujoco.core.checks import check_vector
 from lhl_mujoco.core.problem import PAPER_X0
-from lhl_mujoco.envs.task import TrackingEpisode, Transition
+from lhl_mujoco.envs.task import TrackingEpisode, Transition, action_bounds
 from lhl_mujoco.plants.model import ARM_XML, INTEGRATORS
 from lhl_mujoco.runs import schedule as trajectories
 
@@ -70,9 +76,12 @@ class TrackingTask(base.Task):
     Gymnasium environment; this class adapts it to dm_control's ``base.Task``."""
 
     def __init__(self, schedule: trajectories.ReferenceSchedule, Q=None, R=None, x0=PAPER_X0,
-                 perturbation: float = 0.0, random=None):
+                 perturbation: float = 0.0, random=None, action_bound: float | None = None):
         super().__init__(random=random)
         self.episode = TrackingEpisode(schedule, Q=Q, R=R, x0=x0, perturbation=perturbation)
+        action_bounds([False], [[0.0, 0.0]], action_bound)  # checks the bound now, not at the first step
+        self.action_bound = action_bound
+        self.action_clipped = False  # the last action was outside the bounds and clipped to them
         self._last: Transition | None = None  # the step in progress (before_step -> get_reward)
 
     schedule = property(lambda self: self.episode.schedule)
@@ -99,8 +108,16 @@ class TrackingTask(base.Task):
         self.episode.reset()  # ... so the sample counter is reset afterwards
         self._last = None
 
+    def action_spec(self, physics: ArmPhysics) -> specs.BoundedArray:
+        """Finite bounds, the Gymnasium environment's: each actuator's ``ctrlrange`` where the MJCF
+        limits it, else +-``action_bound`` (:func:`~lhl_mujoco.envs.task.action_bounds`)."""
+        low, high = action_bounds(physics.model.actuator_ctrllimited, physics.model.actuator_ctrlrange, self.action_bound)
+        names = [physics.model.id2name(i, "actuator") or str(i) for i in range(physics.model.nu)]
+        return specs.BoundedArray(shape=(physics.model.nu,), dtype=float, minimum=low, maximum=high, name="\t".join(names))
+
     def before_step(self, action, physics: ArmPhysics) -> None:
-        u = check_vector(getattr(action, "continuous_actions", action), physics.model.nu, "action")
+        spec = self.action_spec(physics)
+        u, self.action_clipped = self.episode.check_action(getattr(action, "continuous_actions", action), spec.minimum, spec.maximum)
         self._last = self.episode.transition(physics.state_vector(), u)
         super().before_step(u, physics)
 
@@ -182,7 +199,8 @@ def load(name: str, seed=None, **kw) -> control.Environment:
         The task's random state (the x0 perturbation).
     **kw
         ``steps``, ``frequency`` (track), ``restart_clock`` (multitask), ``Q``, ``R``, ``x0``,
-        ``perturbation``, ``integrator`` (None keeps the XML's RK4), ``model_path``.
+        ``perturbation``, ``integrator`` (None keeps the XML's RK4), ``model_path``, ``action_bound``
+        (the bound of actuators without a ``ctrlrange``, default 500 N m).
 
     Returns
     -------

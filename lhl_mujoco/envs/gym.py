@@ -18,22 +18,25 @@ at the sample k the observation belongs to.  ``FlattenObservation`` gives a flat
 (keys in sorted order: e, x, x_d).  The bounds are MuJoCo's valid range, ``mjMAXVAL`` = 1e10
 (2e10 for e): a state beyond it is a blow-up and ends the episode.
 
-Action (``Box``, float64): the actuator inputs, torques in N m for the arm's gear-1 motors.
-Per actuator the bounds are its ``ctrlrange`` when the MJCF limits it (MuJoCo clamps to it
-too), else ``+-action_bound`` (default :data:`DEFAULT_ACTION_BOUND` = 500 N m; the PD
-policy u0 peaks near 105 N m at the paper's task switches).  The environment applies the
-action as given, without clipping, so that it equals the rollout's control; wrap it in
-``gymnasium.wrappers.ClipAction`` or ``RescaleAction(env, -1, 1)`` for an agent that wants it.
+Action (``Box``, float64, shape exactly ``(m,)``): the actuator inputs, torques in N m for the
+arm's gear-1 motors.  Per actuator the bounds are its ``ctrlrange`` when the MJCF limits it
+(MuJoCo clamps to it too), else ``+-action_bound`` (default :data:`DEFAULT_ACTION_BOUND` =
+500 N m; the PD policy u0 peaks near 105 N m at the paper's task switches); the dm_control
+environment has the same bounds (:func:`~lhl_mujoco.envs.task.action_bounds`).  An action
+inside the bounds is applied as given, so that it equals the rollout's control; one outside is
+clipped to them before it is applied and scored (``info["action_clipped"]``), so the reward
+stays finite.  ``RescaleAction(env, -1, 1)`` suits an agent that acts in [-1, 1].
 
 Reward: ``-(e(k)' Q e(k) + u(k)' R u(k))``, the stage cost (7) of the step just taken, with the
 error at its start; the episode's rewards sum to minus the paper's cost.  ``info``:
 ``step`` (k of the returned observation), ``task`` (the index, from 0, of the task the step
 belongs to), ``tracking_cost`` (e'Qe), ``control_cost`` (u'Ru) and ``stage_cost``.
 
-Episode end: the time limit is Gymnasium's ``TimeLimit`` wrapper with ``max_episode_steps``
-= the schedule's total steps (``truncated=True``), added by :func:`make_env` (the registered
-entry point; ``time_limit=False`` leaves it off).  The bare :class:`ArmTrackEnv` never
-truncates; past the schedule it holds the last reference.  A physics blow-up (NaN/inf, or
+Episode end: the step that completes the schedule returns ``truncated=True`` (the bare
+:class:`ArmTrackEnv` as well as in Gymnasium's ``TimeLimit`` wrapper with ``max_episode_steps``
+= the schedule's total steps, which :func:`make_env`, the registered entry point, adds;
+``time_limit=False`` leaves it off); a further :meth:`~ArmTrackEnv.step` raises until
+:meth:`~ArmTrackEnv.reset`.  A physics blow-up (NaN/inf, or
 beyond ``mjMAXVAL``, where MuJoCo would silently reset its data; dm_control's
 ``PhysicsError``) ends the episode: ``terminated=True``, ``info["diverged"]`` says why, the
 observation is the last good state, and a further :meth:`~ArmTrackEnv.step` raises until
@@ -60,7 +63,7 @@ from gymnasium.wrappers import TimeLimit
 from lhl_mujoco.analysis.rendering import _ArmScene
 from lhl_mujoco.core.checks import check_vector
 from lhl_mujoco.core.problem import DT
-from lhl_mujoco.envs.task import TrackingEpisode
+from lhl_mujoco.envs.task import DEFAULT_ACTION_BOUND, TrackingEpisode, action_bounds
 from lhl_mujoco.errors import PlantDiverged
 from lhl_mujoco.plants.model import ARM_XML, MAX_VALUE, is_paper_arm
 from lhl_mujoco.plants.plant import MujocoPlant
@@ -71,8 +74,6 @@ __all__ = ["ENV_ID", "DEFAULT_ACTION_BOUND", "SCHEDULES", "ArmTrackEnv", "make_e
 
 #: The registered id.
 ENV_ID = "lhl_mujoco/ArmTrack-v0"
-#: N m, the action bound of an actuator the MJCF does not limit.
-DEFAULT_ACTION_BOUND = 500.0
 #: The named schedules: Section IV-B's three tasks, Section IV-A's one.
 SCHEDULES = ("paper", "single")
 
@@ -156,13 +157,7 @@ class ArmTrackEnv(gymnasium.Env):
         self.metadata = dict(self.metadata, render_fps=float(1.0 / sched.dt))
 
         n, m, model = self.plant.n, self.plant.m, self.plant.model
-        bound = DEFAULT_ACTION_BOUND if action_bound is None else float(action_bound)
-        if not (np.isfinite(bound) and bound > 0):
-            raise ValueError(f"action_bound must be a positive number, got {action_bound!r}")
-        limited = np.asarray(model.actuator_ctrllimited, dtype=bool)
-        rng = np.asarray(model.actuator_ctrlrange, dtype=float).reshape(m, 2)
-        low = np.where(limited, rng[:, 0], -bound)
-        high = np.where(limited, rng[:, 1], bound)
+        low, high = action_bounds(model.actuator_ctrllimited, model.actuator_ctrlrange, action_bound)
         self.action_space = spaces.Box(low, high, shape=(m,), dtype=np.float64)
         big = np.full(n, MAX_VALUE)
         self.observation_space = spaces.Dict({
@@ -214,11 +209,14 @@ class ArmTrackEnv(gymnasium.Env):
 
     def step(self, action):
         if self._needs_reset:
-            raise RuntimeError("call reset() before step()" if self.episode.diverged is None else
-                               f"the episode ended ({self.episode.diverged}); call reset() before step()")
-        tr = self.episode.transition(self._x, action)
+            if self.episode.diverged is not None:
+                raise RuntimeError(f"the episode ended ({self.episode.diverged}); call reset() before step()")
+            raise RuntimeError("the episode was truncated at the end of its schedule; call reset() before step()"
+                               if self.episode.time_up else "call reset() before step()")
+        u, clipped = self.episode.check_action(action, self.action_space.low, self.action_space.high)
+        tr = self.episode.transition(self._x, u)
         info = {"task": tr.task, "tracking_cost": tr.tracking_cost, "control_cost": tr.control_cost,
-                "stage_cost": tr.stage_cost}
+                "stage_cost": tr.stage_cost, "action_clipped": clipped}
         try:
             x1 = self.plant.step(tr.u)
         except PlantDiverged as exc:  # the plant is back at x(k); the episode cannot go on
@@ -229,7 +227,9 @@ class ArmTrackEnv(gymnasium.Env):
         self._x = x1
         self.episode.advance()
         info["step"] = self.episode.step_index
-        return self._obs(), tr.reward, False, False, info
+        truncated = self.episode.time_up
+        self._needs_reset = truncated
+        return self._obs(), tr.reward, False, truncated, info
 
     def render(self):
         if self.render_mode is None:

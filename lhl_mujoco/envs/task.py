@@ -24,7 +24,37 @@ from lhl_mujoco.core.checks import check_vector, check_weight
 from lhl_mujoco.core.problem import PAPER_X0, stage_cost
 from lhl_mujoco.runs.schedule import ReferenceSchedule
 
-__all__ = ["TrackingEpisode", "Transition", "default_x0"]
+__all__ = ["TrackingEpisode", "Transition", "default_x0", "action_bounds", "DEFAULT_ACTION_BOUND"]
+
+#: N m, the action bound of an actuator the MJCF does not limit (the PD policy u0 peaks near
+#: 105 N m at the paper's task switches).
+DEFAULT_ACTION_BOUND = 500.0
+
+
+def action_bounds(ctrllimited, ctrlrange, action_bound: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """The finite action bounds both environments use: per actuator its ``ctrlrange`` where the
+    MJCF limits it, else ``+-action_bound`` (default :data:`DEFAULT_ACTION_BOUND`).
+
+    Parameters
+    ----------
+    ctrllimited : array_like of bool
+        ``model.actuator_ctrllimited``.
+    ctrlrange : array_like, shape (m, 2)
+        ``model.actuator_ctrlrange``.
+    action_bound : float, optional
+        The bound of the unlimited actuators.
+
+    Returns
+    -------
+    (numpy.ndarray, numpy.ndarray)
+        ``low`` and ``high``, each of shape (m,).
+    """
+    bound = DEFAULT_ACTION_BOUND if action_bound is None else float(action_bound)
+    if not (np.isfinite(bound) and bound > 0):
+        raise ValueError(f"action_bound must be a positive number, got {action_bound!r}")
+    limited = np.asarray(ctrllimited, dtype=bool).ravel()
+    rng = np.asarray(ctrlrange, dtype=float).reshape(limited.size, 2)
+    return np.where(limited, rng[:, 0], -bound), np.where(limited, rng[:, 1], bound)
 
 
 def default_x0(n: int) -> tuple:
@@ -145,10 +175,22 @@ class TrackingEpisode:
         """L(X_a, u) = e'Qe + u'Ru of eq (7)."""
         return stage_cost(e, u, self.Q, self.R)
 
+    def check_action(self, u, low=None, high=None) -> tuple[np.ndarray, bool]:
+        """The action as the step applies it: shape exactly ``(m,)``, finite, and clipped to
+        ``[low, high]`` when given.  Returns (action, whether it was clipped)."""
+        shape = np.shape(u)
+        if shape != (self.m,):
+            raise ValueError(f"action must have shape ({self.m},), got {shape}")
+        u = check_vector(u, self.m, "action")
+        if low is None:
+            return u, False
+        c = np.clip(u, low, high)
+        return c, bool(np.any(c != u))
+
     def transition(self, x, u) -> Transition:
         """Score the step about to be taken from state ``x`` = x(k) with action ``u`` = u(k)
-        (checked: m finite entries).  The counter moves on with :meth:`advance`."""
-        u = check_vector(u, self.m, "action")
+        (checked: shape (m,), finite).  The counter moves on with :meth:`advance`."""
+        u, _ = self.check_action(u)
         e = np.asarray(x, dtype=float) - self.reference()
         qe, ru = self.cost_terms(e, u)
         return Transition(self.k, self.task_index(), e, u, qe, ru)

@@ -24,7 +24,7 @@ from lhl_mujoco.core.presets import PRESETS, get_preset
 from lhl_mujoco.core.problem import DT, PAPER_X0
 from lhl_mujoco.errors import ConfigError, ScenarioError
 from lhl_mujoco.plants.model import check_model, is_paper_arm, load_model
-from lhl_mujoco.runs.rundir import check_name
+from lhl_mujoco.runs.rundir import MAX_NAME, check_name
 from lhl_mujoco.runs.schedule import build_schedule
 from lhl_mujoco.runs.spec import RunSpec
 
@@ -284,6 +284,8 @@ def load_scenario(path) -> dict:
         tname = t.name if t.name is not None else f"task {i + 1}"
         if any(ord(ch) < 32 or ord(ch) == 127 for ch in tname):
             raise ScenarioError(f"{where}.name contains a control character: {tname!r}")
+        if len(tname) > MAX_NAME:
+            raise ScenarioError(f"{where}.name is {len(tname)} characters long; at most {MAX_NAME} (figures and videos print it)")
         d = {"reference": t.reference, "steps": t.steps, "restart_clock": t.restart_clock, "name": tname}
         if t.reference == "sinusoid":
             for k in ("frequency", "decay"):

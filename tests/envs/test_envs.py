@@ -24,7 +24,10 @@ def test_load_track_spec():
     assert env.control_timestep() == pytest.approx(0.01)
     assert env.physics.timestep() == pytest.approx(0.01)
     spec = env.action_spec()
-    assert spec.shape == (2,) and np.all(spec.minimum <= -1e10) and np.all(spec.maximum >= 1e10)
+    # finite bounds, the Gymnasium env's: the MJCF's motors have no ctrlrange, so +-DEFAULT_ACTION_BOUND
+    from lhl_mujoco.envs.task import DEFAULT_ACTION_BOUND
+
+    assert spec.shape == (2,) and np.all(spec.minimum == -DEFAULT_ACTION_BOUND) and np.all(spec.maximum == DEFAULT_ACTION_BOUND)
     assert list(env.observation_spec()) == ["position", "velocity", "reference", "error"]
     ts = env.reset()
     assert np.array_equal(np.r_[ts.observation["position"], ts.observation["velocity"]], envs.PAPER_X0)
@@ -94,15 +97,18 @@ def test_errors_are_named():
         envs.load("track", Q=np.eye(3))
     env = envs.load("track", steps=5)
     env.reset()
-    with pytest.raises(ValueError, match="action must have 2 entries, got 3"):
+    with pytest.raises(ValueError, match=r"action must have shape \(2,\), got \(3,\)"):
         env.step(np.zeros(3))
+    with pytest.raises(ValueError, match=r"action must have shape \(2,\), got \(1, 2\)"):
+        env.step(np.zeros((1, 2)))
     with pytest.raises(ValueError, match="action contains NaN"):
         env.step([np.nan, 0.0])
 
 
 @pytest.mark.parametrize("name", envs.ENV_NAMES)
 def test_physics_error_ends_the_episode(name):
-    env = envs.load(name, steps=(20, 20, 20) if name == "multitask" else 20)
+    # bounds this wide let an action beyond mjMAXVAL through (the default 500 N m clips it)
+    env = envs.load(name, steps=(20, 20, 20) if name == "multitask" else 20, action_bound=1e12)
     env.reset()
     env.step(np.zeros(2))
     with pytest.raises(envs.PhysicsError):
@@ -166,3 +172,21 @@ def test_tracking_episode():
         envs.TrackingEpisode(sched, perturbation=-1)
     with pytest.raises(TypeError, match="ReferenceSchedule"):
         envs.TrackingEpisode("paper")
+
+
+def test_actions_are_bounded_and_clipped_the_gymnasium_way():
+    """Both envs: the same finite bounds; an action outside them is clipped (finite reward);
+    uniform random actions within them run without a PhysicsError."""
+    from lhl_mujoco.envs.gym import ArmTrackEnv
+
+    env = envs.load("track", seed=0, steps=300)
+    spec = env.action_spec()
+    gym_space = ArmTrackEnv(schedule="single", steps=3).action_space
+    assert np.array_equal(spec.minimum, gym_space.low) and np.array_equal(spec.maximum, gym_space.high)
+    env.reset()
+    ts = env.step(np.array([1e200, -1e200]))
+    assert np.isfinite(ts.reward) and env.task.action_clipped
+    rng = np.random.default_rng(0)
+    for _ in range(299):
+        ts = env.step(rng.uniform(spec.minimum, spec.maximum))
+    assert ts.last() and np.all(np.isfinite(ts.observation["position"]))

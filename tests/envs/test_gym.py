@@ -137,7 +137,7 @@ def test_rgb_array_with_and_without_the_ghost():
 
 
 def test_blow_up_terminates_and_says_why():
-    env = _make(schedule="single", steps=20)
+    env = _make(schedule="single", steps=20, action_bound=1e12)  # wide enough for an action beyond mjMAXVAL
     obs0, _ = env.reset()
     obs1, *_ = env.step(np.zeros(2))
     obs, reward, terminated, truncated, info = env.step(np.array([1e12, -1e12]))  # beyond mjMAXVAL: BADCTRL
@@ -151,16 +151,28 @@ def test_blow_up_terminates_and_says_why():
     env.step(np.zeros(2))
 
 
-def test_bare_env_has_no_time_limit():
+def test_bare_env_truncates_at_the_end_of_its_schedule():
     env = make_env(time_limit=False, schedule="single", steps=3)
     assert isinstance(env, ArmTrackEnv)
     env.reset()
-    for _ in range(5):
-        obs, _, terminated, truncated, info = env.step(np.zeros(2))
-        assert not (terminated or truncated)
-    assert info["step"] == 5 and np.array_equal(obs["x_d"], trajectories.single_task(3).xd_array()[-1])
+    flags = [env.step(np.zeros(2))[2:4] for _ in range(3)]
+    assert flags == [(False, False), (False, False), (False, True)]
+    with pytest.raises(RuntimeError, match="truncated at the end of its schedule; call reset"):
+        env.step(np.zeros(2))
+    env.reset()
+    env.step(np.zeros(2))
     with pytest.raises(RuntimeError, match="call reset"):
         ArmTrackEnv(schedule="single", steps=3).step(np.zeros(2))
+
+
+def test_huge_actions_are_clipped_and_the_reward_stays_finite():
+    env = _make(schedule="single", steps=5)
+    env.reset(seed=0)
+    _, reward, _, _, info = env.step(np.array([1e200, -1e200]))
+    assert np.isfinite(reward) and info["action_clipped"]
+    assert info["control_cost"] == pytest.approx(0.01 * 2 * 500.0 ** 2)
+    _, _, _, _, info = env.step(np.zeros(2))
+    assert not info["action_clipped"]
 
 
 def test_scenario_schedule_and_another_model(tmp_path):
@@ -212,8 +224,10 @@ def test_bad_options_are_named(kw, match):
 def test_bad_actions_and_reset_options_are_named():
     env = _make(schedule="single", steps=5)
     env.reset()
-    with pytest.raises(ValueError, match="action must have 2 entries, got 3"):
+    with pytest.raises(ValueError, match=r"action must have shape \(2,\), got \(3,\)"):
         env.step(np.zeros(3))
+    with pytest.raises(ValueError, match=r"action must have shape \(2,\), got \(1, 2\)"):
+        env.step(np.zeros((1, 2)))
     with pytest.raises(ValueError, match="action contains NaN"):
         env.step([np.nan, 0.0])
     with pytest.raises(ValueError, match="unknown reset option"):
