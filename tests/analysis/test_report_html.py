@@ -134,3 +134,53 @@ def test_report_html_makes_no_request(browser, run_dir, tmp_path):
     leaky.write_text('<link rel="stylesheet" href="https://fonts.example.invalid/css"><img src="x.png"><p>x</p>')
     caught = _requests(browser, leaky.as_uri())
     assert any(u.startswith("https://fonts.example.invalid") for u in caught) and any(u.endswith("/x.png") for u in caught), caught
+
+
+#: Markdown that must stay text in the page (issue 20): a link, an image, raw HTML, a backtick that
+#: would close a code span, a table cell break.
+HOSTILE_NAME = "x` [click](javascript:alert(1)) ![t](http:evil.example.com) <b>bold `y | z"
+HOSTILE_TASK = "t [a](javascript:alert(2)) *em*"
+
+
+@pytest.fixture(scope="module")
+def hostile_run(tmp_path_factory):
+    """A scenario named with Markdown, a task named with Markdown, and a --out path holding a newline."""
+    from lhl_mujoco.cli._common import command_line
+    from lhl_mujoco.runs.scenario import load_scenario, scenario_specs
+    from lhl_mujoco.runs.studies import StudyResult, run_many
+
+    base = tmp_path_factory.mktemp("hostile")
+    scen = base / "s.toml"
+    scen.write_text(f"name = '{HOSTILE_NAME}'\nseeds = [0]\n[plant]\nengine = \"analytic\"\n"
+                    f"[[task]]\nreference = \"sinusoid\"\nsteps = 40\nname = '{HOSTILE_TASK}'\n")
+    sc = load_scenario(scen)
+    specs, fam = scenario_specs(sc, backend="numpy")
+    res = StudyResult("scenario", run_many(specs, 1, progress=False), specs, fam, {"plant": "analytic", "seeds": [0]})
+    out = base / "new\nline [x](javascript:alert(3))"
+    report.write_run(res, out, video=False, command=command_line(["run", scen], [("--out", str(out))]), figure_workers=1)
+    return out
+
+
+def test_markdown_in_user_text_stays_text(hostile_run):
+    md = (hostile_run / "report.md").read_text()
+    page = (hostile_run / "report.html").read_text()
+    assert not re.search(r"<a [^>]*href=\"(javascript|http)", page, re.I) and not re.search(r"<img [^>]*src=\"http", page, re.I)
+    assert "<b>bold" not in page and "<em>em</em>" not in page
+    block = page.split("<pre><code>", 1)[1].split("</code></pre>", 1)[0]  # the Reproduce-with line
+    assert "new\nline [x](javascript:alert(3))" in block.replace("&#x27;", "'") or "line [x](javascript:alert(3))" in block
+    assert "--out" in block and md.count("Reproduce with:") == 1
+
+
+def test_markdown_in_user_text_in_chromium(browser, hostile_run):
+    page = browser.new_page()
+    page.goto((hostile_run / "report.html").as_uri(), wait_until="load")
+    hrefs = page.eval_on_selector_all("a[href]", "els => els.map(e => e.getAttribute('href'))")
+    assert not [h for h in hrefs if h.lower().startswith(("javascript", "http"))], hrefs
+    srcs = page.eval_on_selector_all("img", "els => els.map(e => e.getAttribute('src').slice(0, 22))")
+    assert srcs and all(s.startswith("data:image/png;base64,") for s in srcs), srcs
+    assert page.locator("b, em, strong").count() == page.locator("main strong").count()  # only the report's own bold
+    text = page.locator("main").inner_text()
+    assert "[click](javascript:alert(1))" in text and "![t](http:evil.example.com)" in text  # shown, literally
+    pre = page.locator("pre").first.inner_text()
+    assert "--out" in pre and "line [x](javascript:alert(3))" in pre  # the second line of the path stays in the block
+    page.close()

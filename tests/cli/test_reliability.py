@@ -335,3 +335,38 @@ def test_workers_do_not_outlive_a_killed_parent(tmp_path):
     finally:
         _kill_group(proc)
     assert not alive, alive
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
+@pytest.mark.signals
+def test_a_killed_worker_loses_only_its_rollout_and_resume_finishes_the_run(tmp_path):
+    """kill -9 of one worker of --workers 2: the other rollouts finish and are kept, the lost one is
+    named (exit 1, no 'internal error'), and --resume runs only that one."""
+    p = _scenario(tmp_path, SCEN.replace("steps = 40", "steps = 1500").replace("seeds = [0]", "seeds = [0, 1]"))
+    out = tmp_path / "o"
+    argv = [sys.executable, "-m", "lhl_mujoco", "run", str(p), "--out", str(out), "--no-video", "--workers", "2", "--backend", "numpy",
+            "--quiet"]
+    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        t_end = time.time() + 120
+        while len(_children(proc.pid)) < 2 and time.time() < t_end:  # both learners run
+            time.sleep(0.1)
+        victim = _children(proc.pid)[0]
+        time.sleep(0.5)
+        os.kill(victim, signal.SIGKILL)
+        _, err = proc.communicate(timeout=300)
+    finally:
+        _kill_group(proc)
+    assert proc.returncode == 1, err
+    assert "internal error" not in err and "Traceback" not in err and "1 of 4 rollouts were lost" in err and "--resume" in err
+    reason = (out / "INCOMPLETE").read_text()
+    assert "killed by SIGKILL" in reason and "stable seed" in reason
+    assert len(list((out / "rollouts").glob("*.npz"))) == 3  # the finished ones, kept
+    assert json.loads((out / "manifest.json").read_text())["complete"] is False
+    r = subprocess.run(argv + ["--resume"], capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    assert "resuming: 3 of 4 rollouts already finished" in r.stdout
+    man = json.loads((out / "manifest.json").read_text())
+    assert man["complete"] and not (out / "INCOMPLETE").exists() and not (out / "rollouts").exists()
+    assert main(["verify", str(out)]) == 0

@@ -167,3 +167,189 @@ def test_ctrl_c_during_the_video_keeps_the_rest(tmp_path, monkeypatch):
     assert (out / "report.md").is_file() and (out / "metrics.json").is_file()
     assert "video interrupted" in (out / INCOMPLETE).read_text()
     assert json.loads((out / MANIFEST).read_text())["complete"] is False and not (out / LOCK).exists()
+
+
+# ----------------------------------------------------------------------------- issue 20: overwrite, kinds, the OS lock, verify
+from lhl_mujoco.runs.rundir import PREVIOUS, inspect, verify  # noqa: E402
+
+
+def _complete_run(out, files=None):
+    rd = RunDirectory.open(out)
+    for name, text in (files or {"metrics.json": "{}", "records/a.npz": "a"}).items():
+        rd.write_text(name, text)
+    rd.finish(command="lhl-mujoco test")
+    return out
+
+
+def test_overwrite_refuses_a_directory_lhl_mujoco_did_not_write(tmp_path):
+    d = tmp_path / "project"
+    (d / "src" / ".git").mkdir(parents=True)
+    (d / "important.txt").write_text("x")
+    with pytest.raises(ConfigError, match="important.txt, src/.*replaces only a run directory"):
+        RunDirectory.open(d, overwrite=True)
+    assert sorted(os.listdir(d)) == ["important.txt", "src"] and (d / "src" / ".git").is_dir()
+
+
+def test_overwrite_refuses_a_run_holding_a_users_file(tmp_path):
+    out = _complete_run(tmp_path / "run")
+    (out / "notes.txt").write_text("mine")
+    (out / "records" / "mine.npz").write_text("mine too")
+    with pytest.raises(ConfigError, match="notes.txt, records/mine.npz, which lhl-mujoco did not write"):
+        RunDirectory.open(out, overwrite=True)
+    assert verify(out)[1] == ["not in the manifest: notes.txt", "not in the manifest: records/mine.npz"]
+
+
+def test_the_old_run_is_kept_until_the_new_one_completes(tmp_path):
+    out = _complete_run(tmp_path / "run", {"metrics.json": "old", "old.png": "old"})
+    rd = RunDirectory.open(out, overwrite=True)
+    assert (out / PREVIOUS / "old.png").read_text() == "old" and not (out / "old.png").exists()
+    rd.write_text("metrics.json", "new")
+    rd.finish(command="new")
+    assert not (out / PREVIOUS).exists() and not (out / "old.png").exists() and verify(out)[0]
+
+
+def test_a_failed_overwrite_that_wrote_nothing_puts_the_old_run_back(tmp_path):
+    out = _complete_run(tmp_path / "run")
+    before = {p.relative_to(out).as_posix(): p.read_bytes() for p in out.rglob("*") if p.is_file()}
+    with pytest.raises(RuntimeError):
+        with RunDirectory.open(out, overwrite=True):
+            raise RuntimeError("a bug before the first file")
+    assert {p.relative_to(out).as_posix(): p.read_bytes() for p in out.rglob("*") if p.is_file()} == before and verify(out)[0]
+
+
+def test_a_failed_overwrite_that_wrote_something_keeps_both(tmp_path):
+    out = _complete_run(tmp_path / "run", {"metrics.json": "old"})
+    with pytest.raises(KeyboardInterrupt):
+        with RunDirectory.open(out, overwrite=True) as rd:
+            rd.write_text("metrics.json", "new, partial")
+            raise KeyboardInterrupt
+    assert (out / "metrics.json").read_text() == "new, partial" and (out / PREVIOUS / "metrics.json").read_text() == "old"
+    assert "kept, complete, in previous-run/" in (out / INCOMPLETE).read_text() and verify(out / PREVIOUS)[0]
+    # the next --overwrite replaces the incomplete run, keeps the complete one until it completes, then drops it
+    rd = RunDirectory.open(out, overwrite=True)
+    assert not (out / "metrics.json").exists() and (out / PREVIOUS / "metrics.json").read_text() == "old"
+    rd.write_text("metrics.json", "newer")
+    rd.finish()
+    assert not (out / PREVIOUS).exists() and verify(out)[0]
+
+
+def test_a_run_that_fails_before_writing_leaves_no_new_directory(tmp_path):
+    out = tmp_path / "new"
+    with pytest.raises(RuntimeError):
+        with RunDirectory.open(out):
+            raise RuntimeError("nothing was computed")
+    assert not out.exists()
+
+
+def test_kinds_never_mix(tmp_path):
+    run = _complete_run(tmp_path / "run")
+    with pytest.raises(ConfigError, match="holds a run, not a sweep"):
+        RunDirectory.open(run, kind="sweep", resume=True)
+    sweep = tmp_path / "sweep"
+    RunDirectory.open(sweep, kind="sweep", resume=True).finish()
+    assert inspect(sweep).kind == "sweep" and json.loads((sweep / MANIFEST).read_text())["kind"] == "sweep"
+    with pytest.raises(ConfigError, match="holds a sweep, not a run"):
+        RunDirectory.open(sweep, overwrite=True)
+
+
+def test_resume_keeps_the_rollouts_and_refuses_a_complete_run(tmp_path):
+    out = tmp_path / "run"
+    with pytest.raises(KeyboardInterrupt):
+        with RunDirectory.open(out) as rd:
+            rd.write_text("rollouts/a.npz", "a")
+            rd.write_text("report.md", "partial")
+            raise KeyboardInterrupt
+    rd = RunDirectory.open(out, resume=True)
+    assert (out / "rollouts" / "a.npz").is_file() and not (out / "report.md").exists()  # a partial write is redone
+    rd.write_text("report.md", "whole")
+    rd.finish()
+    assert not (out / "rollouts").exists() and verify(out)[0]  # the checkpoints go once the run is complete
+    with pytest.raises(ConfigError, match="complete run: nothing to resume"):
+        RunDirectory.open(out, resume=True)
+
+
+def test_verify_reports_missing_changed_and_incomplete(tmp_path):
+    out = _complete_run(tmp_path / "run")
+    assert verify(out) == (True, [])
+    (out / "metrics.json").write_text('{"edited": 1}')
+    (out / "records" / "a.npz").unlink()
+    ok, notes = verify(out)
+    assert not ok and notes == ["changed: metrics.json (its SHA-256 no longer matches the manifest)", "missing: records/a.npz"]
+    with pytest.raises(ConfigError, match="not a directory lhl-mujoco wrote"):
+        verify(tmp_path)
+    with pytest.raises(KeyboardInterrupt):
+        with RunDirectory.open(tmp_path / "cut") as rd:
+            rd.write_text("x.txt", "x")
+            raise KeyboardInterrupt
+    ok, notes = verify(tmp_path / "cut")
+    assert not ok and notes[0].startswith("incomplete: interrupted")
+
+
+LOCK_RACE = """
+import multiprocessing as mp, os, sys
+from lhl_mujoco.errors import ConfigError
+from lhl_mujoco.runs.rundir import RunDirectory
+
+def contend(path, barrier, q):
+    barrier.wait()
+    try:
+        rd = RunDirectory.open(path, overwrite=True)
+    except ConfigError:
+        q.put("refused")
+        return
+    except Exception as exc:
+        q.put(f"crash {type(exc).__name__}: {exc}")
+        return
+    q.put("held")
+    try:
+        barrier.wait(timeout=10)  # the other has tried while this one holds the lock
+    except Exception:
+        pass
+    rd.finish()
+
+if __name__ == "__main__":
+    ctx = mp.get_context("fork")
+    both = crashes = 0
+    for t in range(int(sys.argv[2])):
+        path = os.path.join(sys.argv[1], f"t{t % 3}")  # reused directories: the lock file comes and goes
+        barrier, q = ctx.Barrier(2), ctx.Queue()
+        ps = [ctx.Process(target=contend, args=(path, barrier, q)) for _ in range(2)]
+        [p.start() for p in ps]
+        got = [q.get(timeout=30) for _ in ps]
+        if got.count("held") < 2:
+            barrier.abort()
+        [p.join() for p in ps]
+        both += got.count("held") == 2
+        crashes += sum(g.startswith("crash") for g in got)
+        if crashes:
+            print(got, file=sys.stderr)
+    print(both, crashes)
+"""
+
+
+@pytest.mark.slow
+def test_the_lock_is_never_held_twice(tmp_path):
+    """Two processes open one directory at the same instant, 300 times (the pid-file lock of
+    before was held by both 11 times in 300, and crashed 6 times more)."""
+    r = subprocess.run([sys.executable, "-c", LOCK_RACE, str(tmp_path), "300"], capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.split() == ["0", "0"], (r.stdout, r.stderr[-2000:])
+
+
+def test_a_forked_worker_does_not_hold_the_lock(tmp_path):
+    """The lock is the parent's: a worker forked while it is held does not keep it after the
+    parent releases it (or dies)."""
+    import multiprocessing as mp
+
+    out = tmp_path / "run"
+    rd = RunDirectory.open(out)
+    ctx = mp.get_context("fork")
+    ev = ctx.Event()
+    p = ctx.Process(target=ev.wait, args=(30,))
+    p.start()
+    try:
+        rd.release()
+        RunDirectory.open(out, overwrite=True).release()  # free, though the worker still runs
+    finally:
+        ev.set()
+        p.join()

@@ -3,13 +3,18 @@ from __future__ import annotations
 
 import csv
 import json
+import subprocess
+import sys
+import time
+from pathlib import Path
 
 import pytest
 
 from lhl_mujoco.analysis.sweep import run_sweep
 from lhl_mujoco.cli import main
 from lhl_mujoco.errors import ConfigError
-from lhl_mujoco.runs.sweep import load_sweep, sweep_units
+from lhl_mujoco.runs.rundir import RunDirectory, verify
+from lhl_mujoco.runs.sweep import count_units, load_sweep, sweep_units
 
 SWEEP = """
 name = "t"
@@ -107,3 +112,102 @@ def test_ray_engine_matches_local(sweep_file, tmp_path):
     ray_res = run_sweep(sweep_file, tmp_path / "ray", engine="ray", workers=2, progress=False)
     assert ray_res["ran"] == 16
     assert ray_res["metrics"]["cells"] == local["metrics"]["cells"]
+
+
+# ----------------------------------------------------------------------------- issue 20: stale units, sizes, kinds, the lock
+
+ARM = Path(__file__).resolve().parents[2] / "models" / "two_link_arm.xml"
+
+
+def _model_sweep(tmp_path, masses="1"):
+    model = tmp_path / "arm.xml"
+    model.write_text(ARM.read_text().replace('mass="1"', f'mass="{masses}"'))
+    sc = tmp_path / "scen.toml"
+    sc.write_text('name = "st"\n[plant]\nmodel = "arm.xml"\n[[task]]\nreference = "sinusoid"\nsteps = 30\n')
+    sw = tmp_path / "sw.toml"
+    sw.write_text('name = "stale"\nseeds = 1\nscenarios = ["scen.toml"]\nbackend = "numpy"\n')
+    return sw, model, sc
+
+
+def test_unit_keys_hash_the_model_bytes_and_the_scenario(tmp_path):
+    sw, model, sc = _model_sweep(tmp_path)
+    spec, base = load_sweep(sw)
+    key = sweep_units(spec, base)[0]["key"]
+    model.write_text(model.read_text().replace('mass="1"', 'mass="2"'))  # same path, other masses
+    heavier = sweep_units(spec, base)[0]["key"]
+    sc.write_text(sc.read_text() + "# a comment\n")
+    commented = sweep_units(spec, base)[0]["key"]
+    assert len({key, heavier, commented}) == 3
+
+
+def test_unit_keys_follow_included_files(tmp_path):
+    (tmp_path / "body.xml").write_text("<mujoco/>")
+    main = tmp_path / "main.xml"
+    main.write_text('<mujoco><include file="body.xml"/></mujoco>')
+    from lhl_mujoco.runs.keys import files_digest, model_files
+
+    files = model_files(main)
+    assert files == [main.resolve(), (tmp_path / "body.xml").resolve()]
+    before = files_digest(files)
+    (tmp_path / "body.xml").write_text("<mujoco><!-- edited --></mujoco>")
+    assert files_digest(model_files(main)) != before
+
+
+@pytest.mark.slow
+def test_a_stale_model_is_run_again(tmp_path):
+    """After the MJCF's masses change (same path), a rerun runs the unit again instead of
+    reporting '0 runs now, 1 already done' with the old model's numbers."""
+    sw, model, _ = _model_sweep(tmp_path)
+    out = tmp_path / "out"
+    first = run_sweep(sw, out, workers=1, progress=False)
+    again = run_sweep(sw, out, workers=1, progress=False)
+    assert (first["ran"], again["ran"], again["skipped"]) == (1, 0, 1)
+    model.write_text(model.read_text().replace('mass="1"', 'mass="2"'))
+    stale = run_sweep(sw, out, workers=1, progress=False)
+    assert (stale["ran"], stale["skipped"]) == (1, 0)
+    rms = [c["roles"]["method"]["tasks"][0]["rms_error"]["mean"] for m in (first, stale) for c in m["metrics"]["cells"].values()]
+    assert rms[0] != rms[1]
+    assert verify(out)[0]
+
+
+@pytest.mark.parametrize("body,match", [
+    ('name = "s"\nseeds = 1000000000\n', "1000000000 seeds is more than"),
+    ('name = "g"\n[grid]\n' + "".join(f'"{k}" = [{", ".join(str(0.01 + i / 100) for i in range(20))}]\n'
+                                      for k in ("gamma", "kp", "kd", "noise_std", "actor.lambda_a", "actor.alpha_u", "actor.k_v", "critic.k_v")),
+     "25600000000 runs; more than"),
+    ('name = "t"\nsteps = [1000000000000]\n', "GiB of records"),
+])
+def test_sizes_are_counted_before_anything_is_built(tmp_path, body, match):
+    p = tmp_path / "s.toml"
+    p.write_text(body)
+    t0 = time.perf_counter()
+    with pytest.raises(ConfigError, match=match):
+        run_sweep(p, tmp_path / "out", progress=False)
+    assert time.perf_counter() - t0 < 5 and not (tmp_path / "out").exists()
+
+
+def test_count_units_counts_without_building(sweep_file):
+    spec, _ = load_sweep(sweep_file)
+    assert count_units(spec) == 16 == len(sweep_units(spec, sweep_file.parent))
+
+
+def test_a_sweep_is_never_written_into_a_run(sweep_file, tmp_path):
+    out = tmp_path / "run"
+    rd = RunDirectory.open(out)
+    rd.write_text("metrics.json", "{}")
+    rd.finish(command="a run")
+    before = (out / "metrics.json").read_text()
+    with pytest.raises(ConfigError, match="holds a run, not a sweep"):
+        run_sweep(sweep_file, out, progress=False)
+    assert (out / "metrics.json").read_text() == before and not (out / "units").exists() and verify(out)[0]
+
+
+def test_a_sweep_being_written_is_locked(sweep_file, tmp_path):
+    out = tmp_path / "out"
+    holder = RunDirectory.open(out, kind="sweep", resume=True)  # another sweep writes it
+    try:
+        r = subprocess.run([sys.executable, "-m", "lhl_mujoco", "sweep", str(sweep_file), "--out", str(out), "--quiet"],
+                           capture_output=True, text=True, timeout=300)
+    finally:
+        holder.release()
+    assert r.returncode == 2 and "in use by another run" in r.stderr
