@@ -12,11 +12,11 @@ A sweep file (TOML) names the grid::
     backend = "numba"
 
     [grid]                          # dotted config keys and their values
-    "actor.lr" = [0.01, 0.02, 0.05]
+    "actor.alpha_u" = [0.01, 0.02, 0.05]
     "critic.inner_iterations" = [0, 3, 10]
 
     [plot]                          # the heat map's axes (grid keys, "preset" or "scenario")
-    x = "actor.lr"
+    x = "actor.alpha_u"
     y = "critic.inner_iterations"
 
 This module is the engine: the validated file (:class:`SweepSpec`), its units, and running them.
