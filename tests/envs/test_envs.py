@@ -1,4 +1,6 @@
 """dm_control environments: deterministic, the paper's reward, named errors."""
+import os
+
 import numpy as np
 import pytest
 from dm_control.rl import control
@@ -190,3 +192,20 @@ def test_actions_are_bounded_and_clipped_the_gymnasium_way():
     for _ in range(299):
         ts = env.step(rng.uniform(spec.minimum, spec.maximum))
     assert ts.last() and np.all(np.isfinite(ts.observation["position"]))
+
+
+def test_importing_the_envs_opens_no_egl_display():
+    """dm_control opens an EGL display when first imported under MUJOCO_GL=egl; on Mesa that loads
+    llvmpipe's LLVM, and a later `import triton` (torch, stable-baselines3) then segfaulted
+    (issue 20).  lhl_mujoco.envs defers dm_control's EGL context to its first render: after the
+    import no Mesa LLVM is loaded, and a dm_control physics still renders."""
+    import subprocess
+    import sys
+
+    code = ("import lhl_mujoco.envs as e\n"
+            "llvm = lambda: any('libLLVM' in l for l in open('/proc/self/maps'))\n"
+            "print(llvm(), e._gl.deferred)\n"
+            "print(e.load('track', steps=3).physics.render(24, 32).shape)\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, env={**os.environ, "MUJOCO_GL": "egl"})
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert r.stdout.split("\n")[:2] == ["False True", "(24, 32, 3)"], r.stdout
