@@ -1,11 +1,12 @@
-"""Abuse probes of issue 10: hostile or careless input to scenarios, the CLI, checkpoints, the
-controller and run directories.  Runs each probe and writes the table of docs/reliability.md.
+"""Abuse probes of issues 10 and 20: hostile or careless input to scenarios, the CLI, checkpoints,
+the controller, run directories, sweeps, the executor, reports and the environments.  Runs each
+probe and writes the table of docs/reliability.md.
 
     python docs/tools/probes.py            # prints the table
     python docs/tools/probes.py --write    # also rewrites docs/reliability.md
     python docs/tools/probes.py --only sweep   # the probes whose area or name holds "sweep"
 
-Each probe passes when its outcome is what issue 10 asks for: a valid run, or a one-line error
+Each probe passes when its outcome is what the issues ask for: a valid run, or a one-line error
 (exit status 2 on the CLI) that names the key; never a traceback, a silent coercion or a mix.
 """
 from __future__ import annotations
@@ -719,7 +720,7 @@ def table(rows) -> str:
         areas.setdefault(r[1], [0, 0])
         areas[r[1]][0] += 1
         areas[r[1]][1] += r[4]
-    head = [f"{len(rows)} probes, {n_ok} behave as issue 10 asks, {len(rows) - n_ok} do not. "
+    head = [f"{len(rows)} probes, {n_ok} behave as issues 10 and 20 ask, {len(rows) - n_ok} do not. "
             + "By area: " + ", ".join(f"{a} {ok}/{n}" for a, (n, ok) in areas.items()) + ".", "",
             "| # | area | probe | outcome | as asked |", "|---|---|---|---|---|"]
     return "\n".join(head + [f"| {i} | {a} | `{w}` | {o} | {'yes' if ok else '**no**'} |" for i, a, w, o, ok in rows]) + "\n"
@@ -727,11 +728,16 @@ def table(rows) -> str:
 
 DOC = """# Reliability: what hostile or careless input gets
 
-Issue 10's probes, rerun by `python docs/tools/probes.py --write` (which rewrites this file).
-Each probe passes when the outcome is a valid run, or a one-line error (exit status 2 from the
-CLI) that names the key; never a traceback, a silent coercion, or a run directory that mixes
-two runs.  Ctrl-C and kill -9 are tested in tests/cli/test_reliability.py and tests/runs/test_rundir.py
-(they need subprocesses); the hypothesis tests in tests/core/test_properties.py generate scenarios
+The probes of issues 10 and 20, rerun by `python docs/tools/probes.py --write` (which rewrites
+this file; `--only TEXT` runs the probes whose area or name holds TEXT).  Each probe passes when
+the outcome is a valid run, or a one-line error (exit status 2 from the CLI) that names the key;
+never a traceback, a silent coercion, a run directory that mixes two runs, a file removed that
+lhl-mujoco did not write, or user text that becomes markup.  Issue 20's probes (from
+`--overwrite on a directory lhl-mujoco did not write` on) cover data loss (overwrite, kinds,
+the lock, a killed worker, stale sweeps), sizes counted before anything is built, names drawn
+and rendered literally, and the environments' action bounds.  Ctrl-C and kill -9 are tested in
+tests/cli/test_reliability.py and tests/runs/test_rundir.py (they need subprocesses; the lock race
+there runs 300 trials); the hypothesis tests in tests/core/test_properties.py generate scenarios
 and controller inputs beyond this table.
 
 """

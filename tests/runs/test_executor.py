@@ -75,3 +75,17 @@ def test_close_ends_every_worker():
     assert ex._procs == {}  # a finished run stops its workers
     with pytest.raises(ValueError, match="workers must be a positive integer"):
         Executor(0)
+
+
+@pytest.mark.slow
+def test_the_thread_study_runs():
+    """research/executor_threads.py (the one-thread-per-worker measurement) runs on today's code."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[2] / "research" / "executor_threads.py"
+    spec = importlib.util.spec_from_file_location("executor_threads", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    out = mod.main(["--items", "2", "--steps", "20", "--repeats", "1"])
+    assert out["blas_threads"]["executor"] == 1 and out["ratio_inherited_over_one"] > 0
