@@ -233,9 +233,9 @@ def sweep_units(spec: SweepSpec, base_dir: Path = Path(".")) -> list[dict]:
                 sp = (base_dir / scen) if not Path(scen).is_absolute() else Path(scen)
                 sc = load_scenario(sp)  # checks its sizes too
                 inputs = (sp,)
-                common.update(tasks=sc["tasks"], steps=tuple(t["steps"] for t in sc["tasks"]), x0=sc["x0"], model_path=sc["model"],
-                              g_source=sc["g_source"])
-                if spec.plant == "analytic" and sc["model"]:
+                common.update(tasks=sc.tasks, steps=tuple(t["steps"] for t in sc.tasks), x0=sc.x0, model_path=sc.model,
+                              g_source=sc.g_source)
+                if spec.plant == "analytic" and sc.model:
                     raise ConfigError(f"scenario {scen}: plant = 'analytic' needs the paper's arm")
             for combo in _product([spec.grid[k] for k in keys]):
                 overrides = tuple(zip(keys, combo))
