@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from lhl_mujoco.analysis import figures
+from lhl_mujoco.analysis.markup import md_code, md_code_block, md_text
 from lhl_mujoco.analysis.metrics import (
     claims_markdown,
     claims_table,
@@ -38,33 +39,6 @@ from lhl_mujoco.runs.studies import CONTEXT, StudyResult, recost, versions
 DEVIATIONS_PATH = next((p for p in (Path(__file__).resolve().parent.parent / "docs" / "deviations.md",
                                     Path(__file__).resolve().parent.parent.parent / "docs" / "deviations.md") if p.is_file()),
                        Path(__file__).resolve().parent.parent / "docs" / "deviations.md")
-
-
-_MD_SPECIAL = re.compile(r"([\\`*_\[\]<>!|&#])")
-
-
-def md_text(text) -> str:
-    """User text (a name, a label, a path, a reason) as literal Markdown: every character that
-    could start markup (a link, an image, emphasis, raw HTML, a table cell) is escaped, and
-    line breaks become spaces, so ``[x](javascript:...)`` stays text in report.html."""
-    out = " ".join(str(text).splitlines())
-    return _MD_SPECIAL.sub(lambda m: "&amp;" if m.group(1) == "&" else ("&lt;" if m.group(1) == "<" else "\\" + m.group(1)), out)
-
-
-def md_code(text) -> str:
-    """User text as an inline code span, fenced by more backticks than it holds (so a backtick in
-    a name cannot end the span early); line breaks become spaces (a ``|`` inside a code span does
-    not split a table cell)."""
-    t = " ".join(str(text).splitlines())
-    fence = "`" * (max((len(r) for r in re.findall("`+", t)), default=0) + 1)
-    pad = " " if t.startswith("`") or t.endswith("`") or fence != "`" else ""
-    return f"{fence}{pad}{t}{pad}{fence}"
-
-
-def md_code_block(text) -> list[str]:
-    """An indented code block of ``text``: every line indented, so a newline inside (a quoted
-    path) stays inside the block."""
-    return [f"    {ln}" for ln in str(text).split("\n")]
 
 
 def deviation_titles() -> dict:

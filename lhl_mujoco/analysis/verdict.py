@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 
+from lhl_mujoco.analysis.markup import md_code, md_text
 from lhl_mujoco.analysis.metrics import PAPER_CLAIMS
 
 __all__ = ["verdict", "paired_reduction", "CLEAR_FRACTION"]
@@ -123,9 +124,9 @@ def _tracking(summary: dict, label: str, n_tasks: int) -> str | None:
     every = all(
         (r := paired_reduction(summary, label, u0, t, k)) is not None and r["n_improved"] >= CLEAR_FRACTION * r["n"]
         for t in range(n_tasks) for k in ("rms_error", "final_rms_error"))
-    head = (f"`{label}` beats the PD u0 in every task, by the task RMS and by the noise-free tail, on at least "
+    head = (f"{md_code(label)} beats the PD u0 in every task, by the task RMS and by the noise-free tail, on at least "
             f"{CLEAR_FRACTION:.0%} of the seeds" if every else
-            f"`{label}` does not beat the PD u0 in every task on at least {CLEAR_FRACTION:.0%} of the seeds")
+            f"{md_code(label)} does not beat the PD u0 in every task on at least {CLEAR_FRACTION:.0%} of the seeds")
     return head + " (" + "; ".join(parts) + ")."
 
 
@@ -149,7 +150,7 @@ def verdict(metrics: dict) -> list[str]:
         summary = entry.get("per_controller", {})
         method, baseline = entry.get("method"), entry.get("baseline")
         n_tasks = max((len(s["tasks"]) for s in summary.values()), default=0)
-        prefix = f"**{fam}**: " if len(metrics.get("summary", {})) > 1 else ""
+        prefix = f"**{md_text(fam)}**: " if len(metrics.get("summary", {})) > 1 else ""
         steps = _task_steps(metrics, method)
         start = _learn_start(metrics.get("configs", {}), method)
         if start is not None and steps and max(steps) <= start:
@@ -170,19 +171,19 @@ def verdict(metrics: dict) -> list[str]:
                 judge = _judge({**c3, "n_improved": c3.get("n_improved", 0)}) if c3.get("mean") is not None else "n/a"
                 if judge == "clearly better" and c3["mean"] < 0.5 * PAPER_CLAIMS["task3_rms_reduction"]:
                     judge += f", but by a fraction of the paper's {PAPER_CLAIMS['task3_rms_reduction']:.0f} %"
-                out.append(f"{prefix}LHL (`{method}`) against no LHL (`{baseline}`), n = {c3.get('n', n_seeds)} seeds, paired: "
+                out.append(f"{prefix}LHL ({md_code(method)}) against no LHL ({md_code(baseline)}), n = {c3.get('n', n_seeds)} seeds, paired: "
                            + "; ".join(said) + f". On task 3 that is {judge}.")
             else:
                 gone = [lab for lab in (method, baseline) if lab in summary
                         and summary[lab]["total"].get("n_diverged", 0) >= summary[lab]["n_records"]]
                 if gone:
                     out.append(f"{prefix}The paper's claims cannot be measured here: every run of "
-                               + " and ".join(f"`{g}`" for g in gone) + " diverged.")
+                               + " and ".join(f"{md_code(g)}" for g in gone) + " diverged.")
         for lab, c in (entry.get("convergence") or {}).items():
             fb, st = c.get("faster_than_baseline"), c.get("steps_to_baseline_level") or {}
             base = (entry.get("convergence") or {}).get(baseline, {}).get("steps_to_baseline_level") or {}
             if fb and st.get("mean") is not None and base.get("mean") is not None:
-                out.append(f"{prefix}Hybrid learning: the TD error of `{lab}` reaches the level of `{baseline}` in "
+                out.append(f"{prefix}Hybrid learning: the TD error of {md_code(lab)} reaches the level of {md_code(baseline)} in "
                            f"{st['mean']:.0f} ± {st['sd']:.0f} steps against {base['mean']:.0f} ± {base['sd']:.0f} "
                            f"(faster on {fb['n_faster']}/{fb['n']} seeds).")
         hybrid_only = f"{method}-hybrid-only"
@@ -192,7 +193,7 @@ def verdict(metrics: dict) -> list[str]:
             tail = paired_reduction(summary, method, hybrid_only, t, "final_rms_error")
             tot = paired_reduction(summary, method, hybrid_only, None, "cost")
             if r and tot:
-                out.append(f"{prefix}Consolidation alone (`{method}` against `{hybrid_only}`, which differs only in having none): "
+                out.append(f"{prefix}Consolidation alone ({md_code(method)} against {md_code(hybrid_only)}, which differs only in having none): "
                            f"the last task's RMS is {_change(r)}"
                            + (f", its noise-free tail {_change(tail)}" if tail else "")
                            + f", the total cost {_change(tot)}: {_judge(r)} on the last task.")
@@ -204,7 +205,7 @@ def verdict(metrics: dict) -> list[str]:
     if runs:
         if div:
             who = sorted({r["label"] for r in div})
-            out.append(f"{len(div)} of {len(runs)} runs diverged ({', '.join(f'`{w}`' for w in who)}); "
+            out.append(f"{len(div)} of {len(runs)} runs diverged ({', '.join(f'{md_code(w)}' for w in who)}); "
                        "they are left out of the statistics and listed under Divergence reports.")
         else:
             out.append(f"No run diverged ({len(runs)} runs).")
