@@ -309,8 +309,26 @@ class Executor:
 
 
 def run_all(fn, items, workers: int = 1, *, on_result=None, on_lost=None, progress: str | None = None, **kw) -> tuple[list, list[Lost]]:
-    """Run ``fn`` over ``items`` on an :class:`Executor`; returns (results in input order, None
-    where lost; the lost items).  ``kw`` goes to the executor."""
+    """Run ``fn`` over ``items`` on an :class:`Executor` and collect the results.
+
+    Parameters
+    ----------
+    fn : callable
+        A picklable (top-level) function of one argument.
+    items : iterable
+        Its arguments.
+    workers : int
+        Worker processes (1: in this process).
+    on_result, on_lost, progress
+        As in :meth:`Executor.run`.
+    **kw
+        :class:`Executor`'s options (``threads``, ``start_method``, ...).
+
+    Returns
+    -------
+    (list, list of Lost)
+        The results in the order of ``items`` (None where an item was lost), and the lost items.
+    """
     items = list(items)
     out: list = [None] * len(items)
 

@@ -161,6 +161,7 @@ def hostile_run(tmp_path_factory):
     return out
 
 
+@pytest.mark.slow
 def test_markdown_in_user_text_stays_text(hostile_run):
     md = (hostile_run / "report.md").read_text()
     page = (hostile_run / "report.html").read_text()
@@ -171,6 +172,7 @@ def test_markdown_in_user_text_stays_text(hostile_run):
     assert "--out" in block and md.count("Reproduce with:") == 1
 
 
+@pytest.mark.slow
 def test_markdown_in_user_text_in_chromium(browser, hostile_run):
     page = browser.new_page()
     page.goto((hostile_run / "report.html").as_uri(), wait_until="load")

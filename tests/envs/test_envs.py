@@ -194,6 +194,7 @@ def test_actions_are_bounded_and_clipped_the_gymnasium_way():
     assert ts.last() and np.all(np.isfinite(ts.observation["position"]))
 
 
+@pytest.mark.slow
 def test_importing_the_envs_opens_no_egl_display():
     """dm_control opens an EGL display when first imported under MUJOCO_GL=egl; on Mesa that loads
     llvmpipe's LLVM, and a later `import triton` (torch, stable-baselines3) then segfaulted

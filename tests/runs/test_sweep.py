@@ -202,6 +202,7 @@ def test_a_sweep_is_never_written_into_a_run(sweep_file, tmp_path):
     assert (out / "metrics.json").read_text() == before and not (out / "units").exists() and verify(out)[0]
 
 
+@pytest.mark.slow
 def test_a_sweep_being_written_is_locked(sweep_file, tmp_path):
     out = tmp_path / "out"
     holder = RunDirectory.open(out, kind="sweep", resume=True)  # another sweep writes it
