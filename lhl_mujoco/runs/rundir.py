@@ -616,15 +616,27 @@ class RunDirectory:
     def __enter__(self):
         return self
 
+    def abandon(self) -> bool:
+        """Give the directory back as it was, when this run wrote nothing into it (the old run
+        back in place, a directory this run created removed) and release the lock.  Returns
+        whether it could (False: something was written, nothing is changed)."""
+        if not self._locked or self._wrote_anything() or self.resume:
+            return False
+        try:
+            self._restore()
+            if self._created:
+                with contextlib.suppress(OSError):
+                    (self.path / LOCK).unlink(missing_ok=True)
+                    self.path.rmdir()
+        finally:
+            self.release()
+        return True
+
     def __exit__(self, exc_type, exc, tb):
         if exc_type is not None and self._locked:
             try:
-                if not self._wrote_anything() and not self.resume:
-                    self._restore()  # nothing of the new run exists: the directory is as it was
-                    if self._created:
-                        with contextlib.suppress(OSError):
-                            (self.path / LOCK).unlink(missing_ok=True)
-                            self.path.rmdir()
+                if self.abandon():  # nothing of the new run exists: the directory is as it was
+                    pass
                 else:
                     why = "interrupted (Ctrl-C)" if issubclass(exc_type, KeyboardInterrupt) else f"failed: {exc_type.__name__}: {exc}"
                     self.mark_incomplete(why)
