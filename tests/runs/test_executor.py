@@ -86,6 +86,7 @@ def test_the_thread_study_runs():
     path = Path(__file__).resolve().parents[2] / "research" / "executor_threads.py"
     spec = importlib.util.spec_from_file_location("executor_threads", path)
     mod = importlib.util.module_from_spec(spec)
+    sys.modules["executor_threads"] = mod  # its functions are pickled by reference to the (forked) workers
     spec.loader.exec_module(mod)
     out = mod.main(["--items", "2", "--steps", "20", "--repeats", "1"])
     assert out["blas_threads"]["executor"] == 1 and out["ratio_inherited_over_one"] > 0
