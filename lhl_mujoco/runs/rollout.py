@@ -28,13 +28,17 @@ def _takes_trace(learn) -> bool:
 
 
 def rollout(plant, controller, schedule, x0=None, *, label: str = "", seed: int = 0, progress=None,
-            divergence_state: float = 1e3, callback_route: bool = False, Q=None, R=None, probe=None) -> Record:
+            divergence_state: float = 1e3, callback_route: bool = False, Q=None, R=None, probe=None,
+            diagnose=None) -> Record:
     """Run ``controller`` on ``plant`` over ``schedule`` and return the record.
 
     ``callback_route=True`` drives a MuJoCo plant through its control callback (the controller
     runs inside mj_step, latched once per sample) instead of writing data.ctrl.
     ``probe``: a :class:`~lhl_mujoco.runs.probes.Prober` (on a plant of its own), called with the
-    controller at its checkpoints and before each switch; its result becomes ``record.probes``."""
+    controller at its checkpoints and before each switch; its result becomes ``record.probes``.
+    ``diagnose``: a :class:`~lhl_mujoco.runs.diagnostics.Diagnoser` (on a plant of its own), shown each
+    transition of its ``steps`` after the controller learned from it; its result becomes
+    ``record.meta["diagnostics"]``."""
     K = schedule.total_steps
     n, m = plant.n, plant.m
     if schedule.n_state != n:
@@ -67,6 +71,8 @@ def rollout(plant, controller, schedule, x0=None, *, label: str = "", seed: int 
     # probe checkpoints (the frozen controller before step k) and task ends (before each switch, and K)
     probe_at = probe.checkpoints(K) if probe is not None else []
     next_probe = probe_at.pop(0) if probe_at else -1
+    diag_at = diagnose.steps(K) if diagnose is not None else []
+    next_diag = diag_at.pop(0) if diag_at else -1
     # per-step row views made once (indexing a 2-D array builds a new view every time)
     xd_rows, xdn_rows = list(xd[:K]), list(xd_next[:K])
     isfinite = math.isfinite
@@ -131,6 +137,9 @@ def rollout(plant, controller, schedule, x0=None, *, label: str = "", seed: int 
                         cn[k], an[k] = d["critic_norm"], d["actor_norm"]
                         rank[k], smin[k] = d["replay_rank"], d["replay_sigma_min"]
                         iters[k] = d["inner_iterations"]
+                    if k == next_diag:
+                        next_diag = diag_at.pop(0) if diag_at else -1
+                        diagnose.observe(k, controller, x, xdk, u, x1, xdn)
                 except DIVERGED as exc:
                     diverged_at, reason = k, str(exc)
                     X[k + 1:] = np.nan
@@ -146,7 +155,10 @@ def rollout(plant, controller, schedule, x0=None, *, label: str = "", seed: int 
     Q = getattr(controller, "Q", np.eye(n)) if Q is None else np.asarray(Q, float)
     R = getattr(controller, "R", 0.01 * np.eye(m)) if R is None else np.asarray(R, float)
     cost = stage_cost(e, U, Q, R)
-    return Record(label=label, seed=seed, dt=schedule.dt, x=X, xd=xd, u=U, cost=cost, task=task,
-                  td=td, u_tilde=ut, critic_norm=cn, actor_norm=an, replay_rank=rank, replay_sigma_min=smin,
-                  feedforward=ff, inner_iterations=iters, diverged_at=diverged_at,
-                  probes=None if probe is None else probe.result(), meta={"divergence_reason": reason})
+    rec = Record(label=label, seed=seed, dt=schedule.dt, x=X, xd=xd, u=U, cost=cost, task=task,
+                 td=td, u_tilde=ut, critic_norm=cn, actor_norm=an, replay_rank=rank, replay_sigma_min=smin,
+                 feedforward=ff, inner_iterations=iters, diverged_at=diverged_at,
+                 probes=None if probe is None else probe.result(), meta={"divergence_reason": reason})
+    if diagnose is not None:
+        rec.meta["diagnostics"] = diagnose.result(rec)
+    return rec
