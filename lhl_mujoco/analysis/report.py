@@ -10,7 +10,8 @@ from pathlib import Path
 
 import numpy as np
 
-from lhl_mujoco.analysis import figures
+from lhl_mujoco.analysis import figures, figures_diagnostics
+from lhl_mujoco.analysis.diagnostics import operating_point_summary, operating_points_markdown
 from lhl_mujoco.analysis.metrics import (
     claims_markdown,
     claims_table,
@@ -217,6 +218,9 @@ def build_metrics(result: StudyResult, command: str = "") -> dict:
             entry["convergence"] = hybrid_convergence(groups, info["baseline"])
         if not any(s.suite for s in result.specs):  # a suite's tasks never rest at q = 0
             entry["feedforward_at_rest"] = feedforward_at_rest(result, groups)
+        ops = operating_point_summary(groups)  # RunSpec(diagnose_every=...): the issue-17 diagnostic
+        if ops:
+            entry["operating_points"] = ops
         summary[fam] = entry
     runs = []
     for r in result.records:
@@ -224,6 +228,10 @@ def build_metrics(result: StudyResult, command: str = "") -> dict:
         m.update({"controller": r.meta.get("controller"), "divergence_reason": r.meta.get("divergence_reason"),
                   "final_feedforward": r.meta.get("final_feedforward"), "wall_s": r.meta.get("wall_s"),
                   "actuator_clipped_samples": r.meta.get("actuator_clipped_samples", 0)})
+        diag = r.meta.get("diagnostics")
+        if diag:  # per task at its end: the critic's and the true greedy gain, feed-forward vs holding torque, clipping
+            m["operating_points"] = diag["operating_points"]
+            m["operating_point_details"] = diag.get("details")
         runs.append(m)
     return jsonable({"study": result.kind, "command": command, "versions": versions(), "options": result.options,
                      "seeds": sorted({s.seed for s in result.specs}), "configs": configs, "runs": runs, "summary": summary})
@@ -315,6 +323,16 @@ def build_report(result: StudyResult, metrics: dict, figs: list, video: str | No
                 L.append(f"| {lab} | {t['task'] + 1} | {_pm(t['rms_error'])} | {_pm(t['final_rms_error'])} | {_pm(t['cost'], '.1f')} | {t['n_diverged']}/{s['n_records']} |")
             L.append(f"| {lab} | all | {_pm(s['total']['rms_error'])} | | {_pm(s['total']['cost'], '.1f')} | {s['total']['n_diverged']}/{s['n_records']} |")
         L.append("")
+        if entry.get("operating_points"):
+            L += ["### Is the critic right? The greedy gain and the feed-forward at each operating point", "",
+                  "At each task's operating point, over the last quarter of the actor's learning window: the diagonal of the "
+                  "greedy gain du*/de_q that the critic implies at the visited states (the actor's target moves by this much "
+                  "per rad of position error) against the one the true value of the frozen policy implies (the closed loop "
+                  "linearised there by MuJoCo, discrete Lyapunov; runs/diagnostics.py). **A positive critic gain is the "
+                  "wrong sign: the target grows with the error the actor's own overshoot causes.** Then the learned "
+                  "feed-forward at the task's end against the torque that holds the arm there, and the fraction of the "
+                  "actor's steps at the clip of u~ (a target that ramps, or one too noisy for the clip).", "",
+                  operating_points_markdown(entry["operating_points"]), ""]
         if entry.get("feedforward_at_rest"):
             L += ["### Learned feed-forward at rest", "",
                   "The actor's u_hat at e = 0, x_d = 0 after the run, against the torque that holds the arm at q = 0 "
@@ -336,7 +354,7 @@ def build_report(result: StudyResult, metrics: dict, figs: list, video: str | No
     if figs:
         L += ["## Figures", ""]
         for f in figs:
-            cap = next((c for k, c in figures.CAPTIONS.items() if Path(f).stem.endswith(k)), None)
+            cap = next((c for k, c in {**figures.CAPTIONS, **figures_diagnostics.CAPTIONS}.items() if Path(f).stem.endswith(k)), None)
             L += [f"![{Path(f).stem}]({Path(f).name})"] + ([f"*{cap}*", ""] if cap else [])
         L.append("")
     if video:
@@ -447,6 +465,11 @@ def write_run(result: StudyResult, out, video: bool = True, command: str = "", v
                 jobs.append((figures.plot_forgetting, (probed, rd.file(f"{stem}_forgetting.png")), sub))
                 if any(r.probes.ff_steps.size for r in probed if r.meta.get("controller") not in CONTEXT):
                     jobs.append((figures.plot_workspace_feedforward, (probed, rd.file(f"{stem}_workspace_feedforward.png")), sub))
+            diagnosed = [r for lab in dict.fromkeys([info["method"], f"{info['method']}-hybrid-only", info["baseline"]])
+                         for r in groups.get(lab, []) if (r.meta.get("diagnostics") or {}).get("samples")]
+            if diagnosed:  # RunSpec(diagnose_every=...): the critic's greedy gain over training, every seed
+                jobs.append((figures_diagnostics.plot_greedy_gain, (diagnosed, rd.file(f"{stem}_greedy_gain.png")),
+                             {"subtitle": f"family {fam}"}))
             if len({r.seed for r in allrecs}) > 1:
                 jobs.append((figures.plot_seed_bars, (seed_summary(groups), rd.file(f"{stem}_seed_bars.png")), {"subtitle": f"family {fam}"}))
             for r in one_seed:

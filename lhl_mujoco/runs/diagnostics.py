@@ -41,10 +41,12 @@ from lhl_mujoco.errors import DIVERGED
 from lhl_mujoco.plants.linear import holding_control, sample_linearization
 from lhl_mujoco.runs.schedule import ReferenceSchedule
 
-__all__ = ["DEFAULT_EVERY", "Diagnoser", "LinearModel", "PolicyValue", "critic_greedy", "critic_gain",
+__all__ = ["DEFAULT_EVERY", "OPERATING_POINT_KEYS", "Diagnoser", "LinearModel", "PolicyValue", "critic_greedy", "critic_gain",
            "linear_model", "mc_return", "measure_quarter", "policy_linearization", "policy_value",
            "reference_dynamics"]
 
+#: The keys of each task's entry in a run's ``operating_points`` (metrics.json); the other measures are in ``details``.
+OPERATING_POINT_KEYS = ("task", "q", "feedforward", "holding_torque", "greedy_gain_critic", "greedy_gain_true", "clipped_fraction")
 #: Steps between samples outside the measurement quarters.
 DEFAULT_EVERY = 100
 #: Steps between samples inside each task's measurement quarter.
@@ -105,7 +107,9 @@ def linear_model(plant, q, eps: float = 1e-6) -> LinearModel:
 
 
 def reference_dynamics(xd, x_p, ridge: float = 1e-6) -> np.ndarray:
-    """F with x_d(k+1) - x_p ~ F (x_d(k) - x_p): least squares over the rows of ``xd``, ridged toward I.
+    """F with x_d(k+1) - x_p ~ F (x_d(k) - x_p): least squares over the rows of ``xd``, ridged toward I,
+    and scaled to a spectral radius <= 1 (a window inside a blend between points fits a growing
+    reference, which no stationary value can describe).
 
     Parameters
     ----------
@@ -124,7 +128,9 @@ def reference_dynamics(xd, x_p, ridge: float = 1e-6) -> np.ndarray:
     D0, D1 = d[:-1], d[1:]
     n = d.shape[1]
     lam = ridge * max(float(np.mean(D0 * D0)) * len(D0), 1e-12)
-    return np.linalg.solve(D0.T @ D0 + lam * np.eye(n), D0.T @ D1 + lam * np.eye(n)).T
+    F = np.linalg.solve(D0.T @ D0 + lam * np.eye(n), D0.T @ D1 + lam * np.eye(n)).T
+    r = float(np.max(np.abs(np.linalg.eigvals(F))))
+    return F / r if r > 1.0 else F
 
 
 def policy_linearization(policy, x_p, h: float = 1e-5):
@@ -184,7 +190,7 @@ class PolicyValue:
 
     def greedy(self, X1, u_applied) -> np.ndarray:
         """argmin_u L(e, u) + gamma V(z(k+1)(u)), z(k+1)(u) = z(X_a(k+1)) + [B; 0; 0] (u - u_applied)."""
-        A, B, n = self.model.A, self.model.B, self.model.A.shape[0]
+        B, n = self.model.B, self.model.A.shape[0]
         Pee = self.P[:n, :n]
         z1 = self.z(X1)
         z1[:n] -= B @ np.asarray(u_applied, float)
@@ -424,7 +430,7 @@ class Diagnoser:
         nq = self.n // 2
         xd = schedule.xd_array()
         self.quarters, self.points, self.F = [], [], []
-        for i, (task, (b0, b1)) in enumerate(zip(schedule.tasks, schedule.bounds)):
+        for i, (b0, b1) in enumerate(schedule.bounds):
             s0, s1 = measure_quarter(config.actor.learn_window, b1 - b0)
             self.quarters.append((b0 + s0, b0 + s1))
             rows = xd[b0 + s0: b0 + s1 + 1]
@@ -542,7 +548,7 @@ class Diagnoser:
         samples = {key: np.array([r[key] for r in S]) for key in (S[0] if S else ())}
         ac = self.config.actor
         nq = self.n // 2
-        ops = []
+        ops, details = [], []
         for i, (a, b) in enumerate(self.quarters):
             rows = [r for r in S if r["task"] == i and r["in_quarter"]]
             mdl = self._model(i)
@@ -569,9 +575,10 @@ class Diagnoser:
                 op["monte_carlo"] = self.mc[i]
             if i in self.fixed_points:
                 op["fixed_point"] = self.fixed_points[i]
-            ops.append(op)
+            details.append(op)
+            ops.append({key: op.get(key) for key in OPERATING_POINT_KEYS})
         return {"every": self.every, "every_quarter": self.every_quarter, "samples": samples, "operating_points": ops,
-                "plant_steps": self.n_plant_steps}
+                "details": details, "plant_steps": self.n_plant_steps}
 
 
 def _frozen_policy(ctrl: LHLController):

@@ -16,6 +16,7 @@ from lhl_mujoco.core.presets import get_preset
 from lhl_mujoco.core.problem import PAPER_X0
 from lhl_mujoco.plants.plant import make_plant as _make_plant
 from lhl_mujoco.runs.baselines import ComputedTorque, LQTracker, PDController
+from lhl_mujoco.runs.diagnostics import Diagnoser
 from lhl_mujoco.runs.probes import DEFAULT_WINDOW, Prober
 from lhl_mujoco.runs.record import Record
 from lhl_mujoco.runs.rollout import rollout
@@ -52,6 +53,14 @@ class RunSpec:
     # 0 = off (the default: a study that does not plot them pays nothing)
     probe_every: int = 0
     probe_window: tuple = DEFAULT_WINDOW
+    # the critic / actor diagnostic (runs/diagnostics.py, issue 17): the critic's greedy gain and control against
+    # the true value of the frozen policy at each task's operating point, the feed-forward against the holding
+    # torque, the clipped fraction; a sample every diagnose_every steps (denser in each task's last quarter of the
+    # actor's window); 0 = off.  diagnose_mc: visited states per task checked by Monte-Carlo returns (0 = off);
+    # diagnose_fixed_point: steps of the frozen-critic actor extension at each window's end (0 = off)
+    diagnose_every: int = 0
+    diagnose_mc: int = 0
+    diagnose_fixed_point: int = 0
 
     def __post_init__(self):
         check_backend(self.backend)
@@ -106,8 +115,13 @@ def run_spec(spec: RunSpec) -> Record:
             pts = get_suite(spec.suite).points
             points = [pts[0], next((p for p in pts[1:] if not np.allclose(p, pts[0])), pts[-1])]
         probe = Prober(schedule, make_plant(spec), spec.probe_every, spec.probe_window, points, divergence_state=lim)
+    diagnose = None
+    if spec.diagnose_every and isinstance(ctrl, LHLController):
+        points = get_suite(spec.suite).points if spec.suite and not spec.tasks else None
+        diagnose = Diagnoser(schedule, make_plant(spec), ctrl.config, points=points, every=spec.diagnose_every,
+                             mc_states=spec.diagnose_mc, fixed_point_steps=spec.diagnose_fixed_point)
     rec = rollout(plant, ctrl, schedule, np.array(spec.x0), label=spec.label, seed=spec.seed, divergence_state=lim,
-                  callback_route=spec.callback_route and spec.plant == "mujoco", probe=probe)
+                  callback_route=spec.callback_route and spec.plant == "mujoco", probe=probe, diagnose=diagnose)
     rec.meta.update({"controller": spec.controller, "overrides": [list(o) for o in spec.overrides],
                      "wall_s": time.perf_counter() - t0, "plant": spec.plant,
                      "actuator_clipped_samples": int(getattr(plant, "clipped", 0)),

@@ -27,6 +27,7 @@ from lhl_mujoco.backends import DEFAULT_BACKEND
 from lhl_mujoco.core.presets_lifelong import LIFELONG_CONFLICT_ROWS, LIFELONG_RBF_ROWS
 from lhl_mujoco.core.problem import stage_cost
 from lhl_mujoco.errors import ConfigError, RunInterrupted
+from lhl_mujoco.runs.diagnostics import DEFAULT_EVERY as DIAGNOSE_EVERY
 from lhl_mujoco.runs.probes import DEFAULT_EVERY
 from lhl_mujoco.runs.record import Record, jsonable
 from lhl_mujoco.runs.scenario import check_size
@@ -149,11 +150,14 @@ class StudyResult:
 
 def build_specs(kind: str, families, seeds, plant="mujoco", steps=None, restart_clock=True, model_path="",
                 g_source="analytic", callback_route=True, context=True, L_values=(0, 1, 3, 10), backend=DEFAULT_BACKEND,
-                suite="", probe_every=None):
+                suite="", probe_every=None, diagnose_every=None):
     """The specs of a study; ``suite`` (lifelong only): a suite of runs/suites.py instead of the paper's
     schedule (its context rows leave out the LQ tracker, which is posed at q = 0 for eq (41)).
     ``probe_every``: steps between the continual-learning probes (runs/probes.py; 0 = none); default
-    ``probes.DEFAULT_EVERY`` with a suite (the forgetting and workspace figures read them), else none."""
+    ``probes.DEFAULT_EVERY`` with a suite (the forgetting and workspace figures read them), else none.
+    ``diagnose_every``: steps between the samples of the critic / actor diagnostic (runs/diagnostics.py;
+    0 = none); default ``diagnostics.DEFAULT_EVERY`` for the lifelong study (its report's operating-point
+    table and greedy-gain figure read it; about 1 % of a run's time), none for the hybrid study."""
     if suite and kind != "lifelong":
         raise ValueError("a suite is a lifelong schedule; use it with the lifelong study")
     if kind == "lifelong":
@@ -165,7 +169,8 @@ def build_specs(kind: str, families, seeds, plant="mujoco", steps=None, restart_
     check_size(sum(int(k) for k in steps), 4, 2, len(list(seeds)) * 12 * max(1, len(list(families))), "--steps")
     common = dict(plant=plant, steps=steps, restart_clock=restart_clock, model_path=model_path,
                   g_source=g_source, callback_route=callback_route, backend=backend or DEFAULT_BACKEND, suite=suite,
-                  probe_every=int((DEFAULT_EVERY if suite else 0) if probe_every is None else probe_every))
+                  probe_every=int((DEFAULT_EVERY if suite else 0) if probe_every is None else probe_every),
+                  diagnose_every=int((DIAGNOSE_EVERY if kind == "lifelong" else 0) if diagnose_every is None else diagnose_every))
     specs, fam_info = [], {}
     for fam in families:
         rows = lifelong_variants(fam) if kind == "lifelong" else hybrid_variants(fam, L_values)

@@ -1,0 +1,92 @@
+"""The issue-17 diagnostic over seeds: is the critic's greedy gain right-signed, is the learned
+feed-forward the holding torque, does the actor settle?  Reads each record's
+``meta["diagnostics"]`` (:mod:`lhl_mujoco.runs.diagnostics`); the figure is
+:func:`lhl_mujoco.analysis.figures_diagnostics.plot_greedy_gain`.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["FF_TOLERANCE", "operating_point_summary", "operating_points_markdown"]
+
+#: A learned feed-forward within this fraction of the holding torque counts as right (issue 17's aim).
+FF_TOLERANCE = 0.10
+
+
+def _ops(r):
+    d = r.meta.get("diagnostics") if isinstance(r.meta, dict) else None
+    return (d or {}).get("operating_points") or []
+
+
+def operating_point_summary(groups: dict) -> dict:
+    """Per controller and task: the diagnostic's operating-point entries over seeds.
+
+    Parameters
+    ----------
+    groups : dict
+        ``{label: [Record]}``; records without diagnostics (context rows, runs without
+        ``RunSpec(diagnose_every=...)``) are left out, and so are diverged runs.
+
+    Returns
+    -------
+    dict
+        ``{label: [per task: {"task", "q", "n", "feedforward" (mean), "feedforward_sd", "holding_torque",
+        "n_feedforward_within" (seeds within FF_TOLERANCE on every joint), "gain_critic" / "gain_true"
+        (mean of the diagonal of du*/de_q, per joint), "n_gain_sign_right" (seeds whose critic gain
+        diagonal has the true gain's sign on every joint), "clipped_fraction" (mean)}]}``.
+    """
+    out = {}
+    for lab, recs in groups.items():
+        per = [(_ops(r)) for r in recs if r.diverged_at is None and _ops(r)]
+        if not per:
+            continue
+        rows = []
+        for i in range(min(len(p) for p in per)):
+            ops = [p[i] for p in per]
+            ff = np.array([o["feedforward"] for o in ops if o.get("feedforward") is not None], float)
+            g = np.array(ops[0]["holding_torque"], float)
+            kc = np.array([np.diag(np.asarray(o["greedy_gain_critic"], float)) for o in ops if o.get("greedy_gain_critic") is not None])
+            kt = np.array([np.diag(np.asarray(o["greedy_gain_true"], float)) for o in ops if o.get("greedy_gain_true") is not None])
+            cf = [o["clipped_fraction"] for o in ops if o.get("clipped_fraction") is not None]
+            within = np.all(np.abs(ff - g) <= FF_TOLERANCE * np.abs(g), axis=1) if ff.size else np.zeros(0, bool)
+            right = np.all(np.sign(kc) == np.sign(kt), axis=1) if kc.size and kt.shape == kc.shape else np.zeros(0, bool)
+            rows.append({"task": int(ops[0]["task"]), "q": list(np.asarray(ops[0]["q"], float)), "n": len(ops),
+                         "feedforward": ff.mean(0).tolist() if ff.size else None,
+                         "feedforward_sd": (ff.std(0, ddof=1) if len(ff) > 1 else np.zeros(g.shape)).tolist() if ff.size else None,
+                         "holding_torque": g.tolist(), "n_feedforward_within": int(within.sum()),
+                         "gain_critic": kc.mean(0).tolist() if kc.size else None,
+                         "gain_true": kt.mean(0).tolist() if kt.size else None,
+                         "n_gain_sign_right": int(right.sum()),
+                         "clipped_fraction": float(np.mean(cf)) if cf else None})
+        out[lab] = rows
+    return out
+
+
+def _vec(v, spec=".1f"):
+    return "n/a" if v is None else " / ".join(f"{x:{spec}}" for x in v)
+
+
+def operating_points_markdown(summary: dict) -> str:
+    """The report's table of :func:`operating_point_summary`.
+
+    Parameters
+    ----------
+    summary : dict
+        From :func:`operating_point_summary`.
+
+    Returns
+    -------
+    str
+        A markdown table, one row per controller and task.
+    """
+    L = ["| controller | task | q (rad) | n | critic du*/de_q (diag, N m/rad) | true du*/de_q | seeds with the true sign | "
+         "feed-forward (N m) | holding torque | seeds within 10 % | clipped (last quarter) |",
+         "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for lab, rows in summary.items():
+        for t in rows:
+            ff = "n/a" if t["feedforward"] is None else " / ".join(f"{m:.1f} ± {s:.1f}" for m, s in zip(t["feedforward"], t["feedforward_sd"]))
+            cf = "n/a" if t["clipped_fraction"] is None else f"{100 * t['clipped_fraction']:.0f} %"
+            L.append(f"| {lab} | {t['task'] + 1} | ({_vec(t['q'], '.2f').replace(' / ', ', ')}) | {t['n']} | {_vec(t['gain_critic'], '+.0f')} | "
+                     f"{_vec(t['gain_true'], '+.0f')} | {t['n_gain_sign_right']}/{t['n']} | {ff} | {_vec(t['holding_torque'])} | "
+                     f"{t['n_feedforward_within']}/{t['n']} | {cf} |")
+    return "\n".join(L)

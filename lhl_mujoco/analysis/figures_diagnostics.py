@@ -1,0 +1,84 @@
+"""The figure of the issue-17 diagnostic: the critic's greedy gain over training against the true one.
+
+(A module of its own until the figures package of issue 21 lands; it uses that module's style.)
+"""
+from __future__ import annotations
+
+from typing import Sequence
+
+import matplotlib
+import numpy as np
+
+from lhl_mujoco.analysis import figures
+from lhl_mujoco.runs.record import Record
+
+__all__ = ["CAPTIONS", "plot_greedy_gain"]
+
+CAPTIONS = {
+    "greedy_gain": "The greedy gain du*/de_q on each joint's own position error over training, from the critic (solid) "
+                   "and from the true value of the frozen policy (dashed; the closed loop linearised at each task's "
+                   "operating point, discrete Lyapunov), every seed; symmetric log scale, linear within +-10. Above zero (red) the actor's "
+                   "target grows with the error its own overshoot causes: a runaway.",
+}
+
+
+def _samples(r: Record):
+    d = r.meta.get("diagnostics") if isinstance(r.meta, dict) else None
+    s = (d or {}).get("samples") or {}
+    if not s or not len(s.get("k", [])):
+        return None
+    return {k: np.asarray(v, float) if k != "in_quarter" else np.asarray(v, bool) for k, v in s.items()}
+
+
+def plot_greedy_gain(records: Sequence[Record], path, *, subtitle: str = ""):
+    """du*/de_q (diagonal, one panel per joint) from the critic and from the true value, over the run.
+
+    Parameters
+    ----------
+    records : Record or sequence of Record
+        Records whose ``meta["diagnostics"]`` has samples (``RunSpec(diagnose_every=...)``); others are left out.
+    path : str or os.PathLike
+        The PNG to write (an SVG is written beside it).
+    subtitle : str
+        Appended to the title.
+
+    Returns
+    -------
+    pathlib.Path
+    """
+    recs = [r for r in figures._as_list(records) if _samples(r) is not None]
+    if not recs:
+        raise ValueError("no record has diagnostic samples (run with RunSpec(diagnose_every=...))")
+    colors = figures._colors(recs)
+    m = _samples(recs[0])["gain_critic"].shape[1]
+    fig = figures._new_figure()
+    axes = fig.subplots(m, 1, sharex=True, squeeze=False)[:, 0]
+    dt = recs[0].dt
+    seen = set()
+    for j, ax in enumerate(axes):
+        lo, hi = [0.0], [0.0]
+        for r in recs:
+            s = _samples(r)
+            t = s["k"] * dt
+            kc, kt = s["gain_critic"][:, j, j], s["gain_true"][:, j, j]
+            first = r.label not in seen and j == 0
+            ax.plot(t, kc, color=colors[r.label], lw=1.0, alpha=0.8, label=f"{r.label}: critic" if first else None)
+            ax.plot(t, kt, color=colors[r.label], lw=1.0, ls="--", alpha=0.8, label=f"{r.label}: true value" if first else None)
+            if j == 0:
+                seen.add(r.label)
+            lo.append(np.nanmin(np.r_[kc, kt]))
+            hi.append(np.nanmax(np.r_[kc, kt]))
+        top, bot = max(max(hi) * 1.5, 30.0), min(min(lo) * 1.5, -30.0)
+        ax.axhspan(0.0, top, color="tab:red", alpha=0.10, lw=0)
+        ax.axhline(0.0, color="k", lw=1.2)
+        ax.set_yscale("symlog", linthresh=10.0)  # both signs and their magnitudes (tens to thousands) readable
+        ax.set_ylim(bot, top)
+        ax.set_ylabel(f"du*$_{j + 1}$/de$_{{q{j + 1}}}$ (N m/rad)")
+        ax.text(0.005, 0.97, "wrong sign (runaway)", transform=ax.transAxes, va="top", color="tab:red", fontsize=8)
+        for b0, _ in recs[0].task_bounds[1:]:
+            ax.axvline(b0 * dt, color="0.6", lw=0.8, ls=":")
+    axes[-1].set_xlabel("time (s)")
+    axes[0].legend(loc="upper right", fontsize=7, ncol=2)
+    fig.suptitle(figures._title("Critic's greedy gain vs the true value's", recs, subtitle))
+    with matplotlib.rc_context(figures._STYLE):
+        return figures._save(fig, path)

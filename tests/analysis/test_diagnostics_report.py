@@ -1,0 +1,80 @@
+"""The issue-17 diagnostic in a study's run directory: metrics.json's per-run ``operating_points``
+(exactly the issue's keys), the family's summary, the report's section and the greedy-gain figure."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from lhl_mujoco.analysis.diagnostics import operating_point_summary, operating_points_markdown
+from lhl_mujoco.analysis.figures_diagnostics import CAPTIONS
+from lhl_mujoco.analysis.report import write_run
+from lhl_mujoco.runs.diagnostics import OPERATING_POINT_KEYS
+from lhl_mujoco.runs.record import Record
+from lhl_mujoco.runs.spec import RunSpec, run_spec
+from lhl_mujoco.runs.studies import StudyResult, build_specs
+
+# 400-step tasks (the actor's window [1000, 2000) is cut to the task: its quarter is [300, 400)); numpy, no compile
+SPEC = RunSpec(label="lhl", controller="lifelong-conflict-quadratic", seed=0, suite="conflict", steps=(400, 400, 400),
+               diagnose_every=100, backend="numpy")
+
+
+@pytest.fixture(scope="module")
+def diagnosed():
+    return run_spec(SPEC)
+
+
+def test_run_spec_records_the_diagnostic(diagnosed):
+    d = diagnosed.meta["diagnostics"]
+    ops = d["operating_points"]
+    assert len(ops) == 3 and all(tuple(op) == OPERATING_POINT_KEYS for op in ops)
+    np.testing.assert_allclose(ops[0]["q"], (0.3, -0.3))
+    np.testing.assert_allclose(ops[1]["holding_torque"], (-9.8, -9.2), atol=0.05)
+    assert all(np.asarray(op["greedy_gain_critic"]).shape == (2, 2) for op in ops)
+    assert 0.0 <= ops[0]["clipped_fraction"] <= 1.0
+    assert len(d["samples"]["k"]) >= 3 * 400 // 100
+
+
+def test_no_diagnostic_unless_asked():
+    rec = run_spec(RunSpec(label="lhl", controller="lifelong-conflict-quadratic", seed=0, suite="conflict", steps=(100, 100, 100),
+                           backend="numpy"))
+    assert "diagnostics" not in rec.meta
+
+
+def test_lifelong_study_turns_the_diagnostic_on():
+    specs, _ = build_specs("lifelong", ["stable"], [0], steps=(300, 300, 300), context=False)
+    assert all(s.diagnose_every > 0 for s in specs)
+    specs, _ = build_specs("hybrid", ["stable"], [0], steps=(300,), context=False)
+    assert all(s.diagnose_every == 0 for s in specs)
+
+
+def test_summary_counts_the_right_sign_and_the_feedforward(diagnosed):
+    (rows,) = operating_point_summary({"lhl": [diagnosed]}).values()
+    assert [r["task"] for r in rows] == [0, 1, 2] and all(r["n"] == 1 for r in rows)
+    for r in rows:
+        kc, kt = np.array(r["gain_critic"]), np.array(r["gain_true"])
+        assert r["n_gain_sign_right"] == int(np.all(np.sign(kc) == np.sign(kt)))
+        ff, g = np.array(r["feedforward"]), np.array(r["holding_torque"])
+        assert r["n_feedforward_within"] == int(np.all(np.abs(ff - g) <= 0.1 * np.abs(g)))
+    assert "seeds with the true sign" in operating_points_markdown({"lhl": rows})
+
+
+@pytest.mark.slow
+def test_run_directory_has_the_diagnostic(tmp_path, diagnosed):
+    u0 = RunSpec(label="u0 [lhl]", controller="u0", cost_preset=SPEC.controller, suite="conflict", steps=SPEC.steps)
+    fams = {"lhl": {"method": "lhl", "baseline": "lhl", "labels": ["lhl", "u0 [lhl]"], "cost_preset": SPEC.controller}}
+    write_run(StudyResult("lifelong", [diagnosed, run_spec(u0)], [SPEC, u0], fams, {"seeds": [0], "suite": "conflict"}),
+              tmp_path / "run", video=False, figure_workers=1)
+    m = json.loads((tmp_path / "run" / "metrics.json").read_text())
+    lhl = next(r for r in m["runs"] if r["label"] == "lhl")
+    assert [tuple(op) for op in lhl["operating_points"]] == [OPERATING_POINT_KEYS] * 3
+    assert "operating_points" not in next(r for r in m["runs"] if r["label"] == "u0 [lhl]")
+    assert m["summary"]["lhl"]["operating_points"]["lhl"][1]["task"] == 1
+    report = (tmp_path / "run" / "report.md").read_text()
+    assert "### Is the critic right?" in report
+    assert (tmp_path / "run" / "lhl_greedy_gain.png").is_file() and "![lhl_greedy_gain](lhl_greedy_gain.png)" in report
+    assert f"*{CAPTIONS['greedy_gain']}*" in report
+    # the samples survive the record's save / load (the figure reads them)
+    rec = Record.load_npz(tmp_path / "run" / "records" / "lhl_lhl_seed0.npz")
+    assert len(rec.meta["diagnostics"]["samples"]["k"]) == len(diagnosed.meta["diagnostics"]["samples"]["k"])

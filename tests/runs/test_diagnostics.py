@@ -1,0 +1,238 @@
+"""The issue-17 diagnostic (runs/diagnostics.py) against cases whose truth is known: a linear plant
+with a linear policy (the Lyapunov value equals the Monte-Carlo return; a critic set to that value
+has the true greedy gain), the arm's holding torque at the conflict suite's points A and B, and the
+wrong-signed critic gain of ``lifelong-rbf`` at A (slow)."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from lhl_mujoco.core.controller import LHLController
+from lhl_mujoco.core.presets import get_preset
+from lhl_mujoco.plants import dynamics
+from lhl_mujoco.runs.diagnostics import (
+    OPERATING_POINT_KEYS,
+    Diagnoser,
+    critic_gain,
+    critic_greedy,
+    linear_model,
+    mc_return,
+    measure_quarter,
+    policy_linearization,
+    policy_value,
+    reference_dynamics,
+)
+from lhl_mujoco.runs.rollout import rollout
+from lhl_mujoco.runs.schedule import ReferenceSchedule, Task
+from lhl_mujoco.runs.spec import RunSpec, make_controller, make_plant
+from lhl_mujoco.runs.suites import BlendedSinusoid, get_suite
+
+DT = 0.01
+
+
+class LinearPlant:
+    """x(k+1) = A x + B u + c: a sampled double integrator per joint with a constant 'gravity' c and
+    a gravity stiffness, so the holding torque and the plant's A are known exactly."""
+
+    def __init__(self):
+        self.n, self.m, self.dt = 4, 2, DT
+        Minv = np.array([[2.0, -0.5], [-0.5, 4.0]])
+        Kg = np.array([[8.0, 1.0], [1.0, 3.0]])  # gravity stiffness (N m / rad)
+        Ac = np.block([[np.zeros((2, 2)), np.eye(2)], [-Minv @ Kg, np.zeros((2, 2))]])
+        self.A = np.eye(4) + DT * Ac + 0.5 * DT**2 * Ac @ Ac
+        self.B = np.vstack([0.5 * DT**2 * Minv, DT * Minv])
+        self.u_hold_at_0 = np.array([20.0, 7.0])
+        self.c = -self.B @ self.u_hold_at_0  # holds x = 0 with u = u_hold_at_0
+        self.x = np.zeros(4)
+
+    def reset(self, x0=None):
+        self.x = np.zeros(4) if x0 is None else np.array(x0, float)
+        return self.x.copy()
+
+    def step(self, u):
+        self.x = self.A @ self.x + self.B @ np.asarray(u, float) + self.c
+        return self.x.copy()
+
+    def input_matrix(self, x=None):
+        return self.B
+
+
+def _sinusoid_schedule(steps=2000):
+    ref = BlendedSinusoid(point=(0.0, 0.0), start=(0.0, 0.0), blend=0.0, amplitude=(0.1, 0.05), frequency=1.3)
+    return ReferenceSchedule((Task(ref, steps, True, "sinusoid"),), DT)
+
+
+def test_linear_model_recovers_the_linear_plant():
+    p = LinearPlant()
+    mdl = linear_model(p, np.zeros(2))
+    np.testing.assert_allclose(mdl.A, p.A, atol=1e-8)
+    np.testing.assert_allclose(mdl.B, p.B, atol=1e-10)
+    np.testing.assert_allclose(mdl.u_hold, p.u_hold_at_0, rtol=1e-8)
+
+
+def test_reference_dynamics_is_exact_for_a_sinusoid():
+    sch = _sinusoid_schedule(400)
+    xd = sch.xd_array()
+    F = reference_dynamics(xd[:300], np.zeros(4))
+    np.testing.assert_allclose(xd[1:300], xd[:299] @ F.T, atol=1e-7)  # the ridge toward I costs ~1e-9
+
+
+def test_lyapunov_value_equals_the_monte_carlo_return_of_a_linear_policy():
+    """The known case: linear plant, linear policy u = u_c - K e, sinusoidal reference. The value from
+    the discrete Lyapunov equation must equal the discounted return summed on the plant itself."""
+    p = LinearPlant()
+    sch = _sinusoid_schedule(4000)
+    K = np.hstack([np.diag([60.0, 40.0]), np.diag([12.0, 8.0])])
+    u_c = np.array([17.0, 9.0])  # not the holding torque: the value has a linear term in e
+
+    def policy(x, xd):
+        return u_c - K @ (x - xd)
+
+    Q, R, gamma = np.eye(4), 1e-3 * np.eye(2), 0.98
+    mdl = linear_model(p, np.zeros(2))
+    xd = sch.xd_array()
+    F = reference_dynamics(xd[:500], np.zeros(4))
+    uc, J_e, J_d = policy_linearization(policy, np.zeros(4))
+    np.testing.assert_allclose(J_e, -K, atol=1e-7)
+    np.testing.assert_allclose(J_d, 0.0, atol=1e-7)
+    pv = policy_value(mdl, F, uc, J_e, J_d, Q, R, gamma)
+    task = sch.tasks[0]
+    rng = np.random.default_rng(0)
+    for k in (0, 137, 611):
+        x0 = xd[k] + rng.normal(scale=[0.05, 0.05, 0.2, 0.2])
+        X = np.concatenate([x0 - xd[k], xd[k]])
+        v_mc = mc_return(p, policy, task.reference, k * DT, x0, 2500, Q, R, gamma, DT)
+        assert pv.value(X) == pytest.approx(v_mc, rel=1e-6)
+
+
+def _exact_critic_controller(p, sch, K0=(60.0, 12.0)):
+    """A residual LHLController with an affine actor at 0 (its policy is u0 = -K0 e, linear) whose
+    quadratic critic holds the exact value of that policy, and the PolicyValue it was set from."""
+    cfg = get_preset("stable").replace(**{"Q": (1.0, 1.0, 1.0, 1.0), "R": (1e-3, 1e-3), "gamma": 0.98,
+                                         "kp": K0[0], "kd": K0[1], "actor.kind": "affine", "actor.consolidation": False})
+    ctrl = LHLController(cfg, 4, 2, p.input_matrix, seed=0)
+    mdl = linear_model(p, np.zeros(2))
+    F = reference_dynamics(sch.xd_array()[:500], np.zeros(4))
+    u_c, J_e, J_d = policy_linearization(lambda x, xd: ctrl.policy(x, xd)[0], np.zeros(4))
+    pv = policy_value(mdl, F, u_c, J_e, J_d, np.diag(cfg.Q), np.diag(cfg.R), cfg.gamma)
+    # z = [e; x_d - x_p; 1] with x_p = 0 is [X_a; 1]: the critic's P is the value's P
+    ctrl.w_c = ctrl.cfeat.from_matrix(pv.P)
+    return ctrl, pv, mdl
+
+
+def test_a_critic_holding_the_true_value_has_the_true_greedy_gain():
+    p = LinearPlant()
+    sch = _sinusoid_schedule(600)
+    ctrl, pv, mdl = _exact_critic_controller(p, sch)
+    xd = sch.xd_array()
+    x = xd[50] + np.array([0.02, -0.01, 0.1, 0.05])
+    u = ctrl.policy(x, xd[50])[0] + np.array([0.3, -0.2])
+    x1 = p.A @ x + p.B @ u + p.c
+    X = np.concatenate([x - xd[50], xd[50]])
+    X1 = np.concatenate([x1 - xd[51], xd[51]])
+    assert ctrl.value(X) == pytest.approx(pv.value(X), rel=1e-9)
+    np.testing.assert_allclose(critic_gain(ctrl, x, u, X1, mdl.A), pv.gain(), rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(critic_greedy(ctrl, x, u, X1), pv.greedy(X1, u), rtol=1e-6, atol=1e-6)
+    # the true greedy gain of a stable PD's value is a feedback: negative on each joint's own position error
+    assert np.all(np.diag(pv.gain()[:, :2]) < 0)
+
+
+def test_a_critic_with_a_wrong_e_block_is_reported_with_the_wrong_sign():
+    """Flip and triple the position-velocity cross terms of the critic's e-e block: the diagnostic's
+    critic gain on the position errors turns positive while the true gain stays negative -- and the
+    corrupted e-e block is still positive definite, so P_ee > 0 alone does not fix the sign."""
+    p = LinearPlant()
+    sch = _sinusoid_schedule(600)
+    ctrl, pv, mdl = _exact_critic_controller(p, sch)
+    P = pv.P.copy()
+    P[:2, 2:4] *= -3.0
+    P[2:4, :2] *= -3.0
+    assert np.all(np.linalg.eigvalsh(P[:4, :4]) > 0)
+    ctrl.w_c = ctrl.cfeat.from_matrix(P)
+    xd = sch.xd_array()
+    x = xd[10].copy()
+    u = ctrl.policy(x, xd[10])[0]
+    X1 = np.concatenate([p.A @ x + p.B @ u + p.c - xd[11], xd[11]])
+    Kc = critic_gain(ctrl, x, u, X1, mdl.A)
+    assert np.all(np.diag(Kc[:, :2]) > 0) and np.all(np.diag(pv.gain()[:, :2]) < 0)
+
+
+def test_diagnoser_on_the_linear_plant_reports_the_true_gain_for_an_exact_critic():
+    """The whole Diagnoser in a rollout whose controller does not learn (alpha_u 0, critic learning off:
+    no probing noise and learn_only_with_noise): every sample's critic gain equals the true one."""
+    p = LinearPlant()
+    sch = _sinusoid_schedule(400)
+    ctrl, pv, _ = _exact_critic_controller(p, sch)
+    cfg = ctrl.config.replace(**{"noise_std": 0.0, "critic.learn_only_with_noise": True, "actor.alpha_u": 0.0,
+                                 "actor.learn_window": (0, 400)})
+    c2 = LHLController(cfg, 4, 2, p.input_matrix, seed=0)
+    c2.w_c = ctrl.w_c.copy()
+    diag = Diagnoser(sch, LinearPlant(), cfg, points=[(0.0, 0.0)], every=50, every_quarter=20)
+    rec = rollout(p, c2, sch, np.array([0.0, 0.0, 0.1, 0.05]), diagnose=diag)
+    d = rec.meta["diagnostics"]
+    S = d["samples"]
+    assert len(S["k"]) >= 8
+    np.testing.assert_allclose(S["gain_critic"], S["gain_true"], rtol=1e-5, atol=1e-5)
+    np.testing.assert_allclose(S["value_critic"], S["value_true"], rtol=1e-7)
+    (op,) = d["operating_points"]
+    (detail,) = d["details"]
+    assert detail["quarter"] == [300, 400] and detail["n_samples"] >= 5
+    assert tuple(op) == OPERATING_POINT_KEYS
+    np.testing.assert_allclose(op["holding_torque"], p.u_hold_at_0, rtol=1e-7)
+    np.testing.assert_allclose(op["feedforward"], 0.0, atol=1e-12)
+    np.testing.assert_allclose(op["greedy_gain_critic"], op["greedy_gain_true"], rtol=1e-5)
+    assert op["clipped_fraction"] == 0.0
+
+
+def test_measure_quarter():
+    assert measure_quarter((1000, 2000), 3000) == (1750, 2000)
+    assert measure_quarter((), 400) == (300, 400)
+    assert measure_quarter((1000, 2000), 300) == (225, 300)  # a task shorter than the window's start
+
+
+def test_holding_torque_at_the_conflict_points_is_the_arms_gravity():
+    """At the suite's A and B the linearisation's holding torque is the model's gravity torque, and
+    (A, B) of MuJoCo's sample agree with the analytic arm's linearisation."""
+    spec = RunSpec("x", "lifelong-rbf", suite="conflict")
+    plant = make_plant(spec)
+    A_pt, B_pt = get_suite("conflict").points[:2]
+    for q in (A_pt, B_pt):
+        mdl = linear_model(plant, q)
+        np.testing.assert_allclose(mdl.u_hold, dynamics.gravity_torque(q), rtol=1e-6, atol=1e-6)
+        A, B = dynamics.linearize(np.concatenate([q, [0, 0]]), mdl.u_hold)
+        np.testing.assert_allclose(mdl.A, A, atol=1e-5)
+    np.testing.assert_allclose(linear_model(plant, A_pt).u_hold, [28.5, 9.8], atol=0.05)
+    np.testing.assert_allclose(linear_model(plant, B_pt).u_hold, [-9.8, -9.2], atol=0.05)
+
+
+def test_diagnostic_in_a_short_suite_run_has_every_operating_point_key():
+    spec = RunSpec("x", "lifelong-rbf", seed=0, suite="conflict", steps=(300, 300, 300), backend="numpy")
+    sch = spec.schedule()
+    plant = make_plant(spec)
+    ctrl = make_controller(spec, plant, sch)
+    diag = Diagnoser(sch, make_plant(spec), ctrl.config, points=get_suite("conflict").points, every=100, every_quarter=25)
+    rec = rollout(plant, ctrl, sch, np.array(spec.x0), callback_route=True, diagnose=diag)
+    ops = rec.meta["diagnostics"]["operating_points"]
+    assert [op["task"] for op in ops] == [0, 1, 2]
+    for op in ops:
+        for key in ("task", "q", "feedforward", "holding_torque", "greedy_gain_critic", "greedy_gain_true", "clipped_fraction"):
+            assert key in op
+        assert np.asarray(op["greedy_gain_critic"]).shape == (2, 2)
+        assert np.all(np.isfinite(op["greedy_gain_true"]))
+
+
+@pytest.mark.slow
+def test_lifelong_rbf_critic_gain_has_the_wrong_sign_at_A():
+    """Issue 17's finding, pinned: on the conflict suite's task 1 (A), seed 0, the `lifelong-rbf` critic's
+    greedy gain on the position error is positive (a runaway target) where the true value's is
+    negative, and its feed-forward ends above the holding torque."""
+    spec = RunSpec("x", "lifelong-rbf", seed=0, suite="conflict", steps=(2000,) * 3, backend="numpy")
+    sch = spec.schedule()
+    plant = make_plant(spec)
+    ctrl = make_controller(spec, plant, sch)
+    diag = Diagnoser(sch, make_plant(spec), ctrl.config, points=get_suite("conflict").points)
+    rec = rollout(plant, ctrl, sch, np.array(spec.x0), callback_route=True, diagnose=diag)
+    op = rec.meta["diagnostics"]["operating_points"][0]
+    assert np.all(np.diag(np.asarray(op["greedy_gain_critic"])) > 0)
+    assert np.all(np.diag(np.asarray(op["greedy_gain_true"])) < 0)
+    assert np.all(np.asarray(op["feedforward"]) > 1.1 * np.asarray(op["holding_torque"]))
