@@ -29,6 +29,7 @@ are the per-task summary of metrics.json.
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass
 
 import mujoco
@@ -133,7 +134,7 @@ def reference_dynamics(xd, x_p, ridge: float = 1e-6) -> np.ndarray:
     return F / r if r > 1.0 else F
 
 
-def policy_linearization(policy, x_p, h: float = 1e-5):
+def policy_linearization(policy, x_p, h: float = 1e-5, batch: bool = False):
     """The noise-free policy u(x, x_d) linearised at x = x_d = x_p: u ~ u_c + J_e e + J_d (x_d - x_p).
 
     Parameters
@@ -144,6 +145,8 @@ def policy_linearization(policy, x_p, h: float = 1e-5):
         The operating point.
     h : float
         Central-difference step.
+    batch : bool
+        ``policy`` takes rows of states and references at once and returns rows of controls.
 
     Returns
     -------
@@ -152,13 +155,18 @@ def policy_linearization(policy, x_p, h: float = 1e-5):
     """
     x_p = np.asarray(x_p, float)
     n = x_p.size
-    u_c = np.asarray(policy(x_p, x_p), float)
-    I = np.eye(n)
-    J_e = np.column_stack([(np.asarray(policy(x_p + h * I[i], x_p)) - np.asarray(policy(x_p - h * I[i], x_p))) / (2 * h)
-                           for i in range(n)])
-    J_d = np.column_stack([(np.asarray(policy(x_p + h * I[i], x_p + h * I[i])) - np.asarray(policy(x_p - h * I[i], x_p - h * I[i]))) / (2 * h)
-                           for i in range(n)])  # x = x_d + e: x_d moved at fixed e moves x with it
-    return u_c, J_e, J_d
+    I = h * np.eye(n)
+    # rows: x_p; e = +-h e_i at x_d = x_p; x_d = x_p +- h e_i at e = 0 (x = x_d + e moves with x_d)
+    xs = np.vstack([x_p, x_p + I, x_p - I, x_p + I, x_p - I])
+    rest = np.tile(x_p, (n, 1))
+    xds = np.vstack([x_p, rest, rest, x_p + I, x_p - I])
+    if batch:
+        U = np.asarray(policy(xs, xds), float)
+    else:
+        U = np.array([np.asarray(policy(a, b), float) for a, b in zip(xs, xds)])
+    J_e = ((U[1:n + 1] - U[n + 1:2 * n + 1]) / (2 * h)).T
+    J_d = ((U[2 * n + 1:3 * n + 1] - U[3 * n + 1:]) / (2 * h)).T
+    return U[0], J_e, J_d
 
 
 @dataclass(frozen=True)
@@ -242,7 +250,7 @@ def policy_value(model: LinearModel, F, u_c, J_e, J_d, Q, R, gamma: float) -> Po
 
 
 # ------------------------------------------------------------------------------------ the critic
-def critic_greedy(ctrl: LHLController, x, u, X1) -> np.ndarray:
+def critic_greedy(ctrl: LHLController, x, u, X1, G=None) -> np.ndarray:
     """The greedy control the actor of ``ctrl`` is trained toward at a transition, eq (10) or D15.
 
     Parameters
@@ -255,21 +263,27 @@ def critic_greedy(ctrl: LHLController, x, u, X1) -> np.ndarray:
         The control applied at step k.
     X1 : array_like, shape (2n,)
         X_a(k+1) = [x(k+1) - x_d(k+1); x_d(k+1)].
+    G : array_like, shape (2n, m), optional
+        ``ctrl.G(x)``, when the caller has it.
 
     Returns
     -------
     numpy.ndarray, shape (m,)
     """
     c = ctrl.config
-    G = ctrl.G(np.asarray(x, float))
+    G = ctrl.G(np.asarray(x, float)) if G is None else G
     if c.actor.greedy == "implicit":
         P = ctrl.cfeat.local_matrix(ctrl.w_c, X1)
         return laws.greedy_control_implicit_quadratic(P, X1, G, np.asarray(u, float), ctrl.R, c.gamma)[0]
     return laws.greedy_control(G, ctrl.value_gradient(X1), ctrl.R_inv, c.gamma)
 
 
-def critic_gain(ctrl: LHLController, x, u, X1, A, h: float = 1e-4) -> np.ndarray:
+def critic_gain(ctrl: LHLController, x, u, X1, A, h: float = 1e-4, G=None) -> np.ndarray:
     """du*/de (m, n) of :func:`critic_greedy`: e(k) moves X_a(k+1) by [A de; 0].
+
+    With the implicit greedy (D15) on a quadratic critic u* is affine in X_a(k+1), and the gain is
+    -(R + gamma G' P G)^-1 gamma G' P_x,e A (eq (10)'s -gamma R^-1 G' P_x,e A where R + gamma G' P G is
+    not positive definite, as the law falls back); otherwise central differences of u*.
 
     Parameters
     ----------
@@ -280,7 +294,9 @@ def critic_gain(ctrl: LHLController, x, u, X1, A, h: float = 1e-4) -> np.ndarray
     A : array_like, shape (n, n)
         The plant's state Jacobian over one sample.
     h : float
-        Central-difference step (the quadratic critics' u* is affine in e: exact).
+        Central-difference step.
+    G : array_like, shape (2n, m), optional
+        ``ctrl.G(x)``, when the caller has it.
 
     Returns
     -------
@@ -289,12 +305,35 @@ def critic_gain(ctrl: LHLController, x, u, X1, A, h: float = 1e-4) -> np.ndarray
     A = np.asarray(A, float)
     n = A.shape[0]
     X1 = np.asarray(X1, float)
+    G = ctrl.G(np.asarray(x, float)) if G is None else G
+    c = ctrl.config
+    if c.actor.greedy == "implicit":
+        d = X1.size
+        P = ctrl.cfeat.local_matrix(ctrl.w_c, X1)[:d, :d]
+        rhs = c.gamma * G.T @ P[:, :n] @ A
+        try:
+            return -scipy.linalg.cho_solve(scipy.linalg.cho_factor(ctrl.R + c.gamma * G.T @ P @ G, lower=True), rhs)
+        except np.linalg.LinAlgError:
+            return -ctrl.R_inv @ rhs
     cols = []
     for i in range(n):
-        d = np.zeros(2 * n)
-        d[:n] = h * A[:, i]
-        cols.append((critic_greedy(ctrl, x, u, X1 + d) - critic_greedy(ctrl, x, u, X1 - d)) / (2 * h))
+        dx = np.zeros(2 * n)
+        dx[:n] = h * A[:, i]
+        cols.append((critic_greedy(ctrl, x, u, X1 + dx, G) - critic_greedy(ctrl, x, u, X1 - dx, G)) / (2 * h))
     return np.column_stack(cols)
+
+
+def _policy_batch(ctrl: LHLController, x, xd) -> np.ndarray:
+    """``ctrl.policy(x, x_d)[0]`` for rows of x and x_d at once (the actor's features take a batch)."""
+    x, xd = np.atleast_2d(x), np.atleast_2d(xd)
+    e = x - xd
+    uh = ctrl.afeat(np.concatenate([e, xd], axis=1)) @ ctrl.W_a
+    c = ctrl.config
+    if c.policy == "residual":
+        return -e @ ctrl.K0.T + uh
+    if ctrl.k < c.u0_steps:
+        return -e @ ctrl.K0.T
+    return uh
 
 
 # ---------------------------------------------------------------------------------- Monte Carlo
@@ -442,6 +481,7 @@ class Diagnoser:
         self.fixed_points: dict = {}
         self.mc: dict = {}
         self.n_plant_steps = 0
+        self.seconds = 0.0  # wall time spent in observe(): the diagnostic's cost
 
     def steps(self, total_steps: int) -> list[int]:
         """The global steps at which :meth:`observe` is due."""
@@ -462,18 +502,25 @@ class Diagnoser:
         """Sample the transition of step ``k`` (after the controller learned from it)."""
         if not isinstance(ctrl, LHLController):
             return
+        t0 = time.perf_counter()
+        try:
+            self._observe(k, ctrl, x, xd, u, x1, xd1)
+        finally:
+            self.seconds += time.perf_counter() - t0
+
+    def _observe(self, k, ctrl, x, xd, u, x1, xd1):
         i = self._task_of(k)
         mdl = self._model(i)
         x_p = mdl.x
         n = self.n
-        policy = (lambda x_, xd_: ctrl.policy(x_, xd_)[0])
-        u_c, J_e, J_d = policy_linearization(policy, x_p)
+        u_c, J_e, J_d = policy_linearization(lambda xs, xds: _policy_batch(ctrl, xs, xds), x_p, batch=True)
         pv = policy_value(mdl, self.F[i], u_c, J_e, J_d, self.Q, self.R, ctrl.config.gamma)
         x, xd, u, x1, xd1 = (np.asarray(v, float) for v in (x, xd, u, x1, xd1))
         X, X1 = np.concatenate([x - xd, xd]), np.concatenate([x1 - xd1, xd1])
         u0 = ctrl.u0(X[:n]) if ctrl.config.policy == "residual" else np.zeros(ctrl.m)
-        us_c = critic_greedy(ctrl, x, u, X1)
-        K_c = critic_gain(ctrl, x, u, X1, mdl.A)
+        G = ctrl.G(x)
+        us_c = critic_greedy(ctrl, x, u, X1, G)
+        K_c = critic_gain(ctrl, x, u, X1, mdl.A, G=G)
         nan_m, nan_mn = np.full(ctrl.m, np.nan), np.full((ctrl.m, n), np.nan)
         row = {"k": int(k), "task": i, "in_quarter": bool(self.quarters[i][0] <= k < self.quarters[i][1]),
                "feedforward": ctrl.policy(x_p, x_p)[1], "gain_critic": K_c,
@@ -578,7 +625,7 @@ class Diagnoser:
             details.append(op)
             ops.append({key: op.get(key) for key in OPERATING_POINT_KEYS})
         return {"every": self.every, "every_quarter": self.every_quarter, "samples": samples, "operating_points": ops,
-                "details": details, "plant_steps": self.n_plant_steps}
+                "details": details, "plant_steps": self.n_plant_steps, "seconds": self.seconds}
 
 
 def _frozen_policy(ctrl: LHLController):

@@ -236,3 +236,30 @@ def test_lifelong_rbf_critic_gain_has_the_wrong_sign_at_A():
     assert np.all(np.diag(np.asarray(op["greedy_gain_critic"])) > 0)
     assert np.all(np.diag(np.asarray(op["greedy_gain_true"])) < 0)
     assert np.all(np.asarray(op["feedforward"]) > 1.1 * np.asarray(op["holding_torque"]))
+
+
+@pytest.mark.parametrize("preset", ["stable", "lifelong-rbf", "paper-hybrid"])
+def test_batched_policy_is_the_controllers_policy(preset):
+    from lhl_mujoco.runs.diagnostics import _policy_batch
+
+    ctrl = LHLController(get_preset(preset), 4, 2, LinearPlant().input_matrix, seed=3)
+    ctrl.W_a = np.random.default_rng(0).normal(size=ctrl.W_a.shape)
+    rng = np.random.default_rng(1)
+    x, xd = rng.normal(size=(5, 4)), rng.normal(size=(5, 4))
+    for k in (0, 10**6):  # paper-hybrid: u0 before u0_steps, the actor after
+        ctrl.state.k = k
+        np.testing.assert_allclose(_policy_batch(ctrl, x, xd), [ctrl.policy(a, b)[0] for a, b in zip(x, xd)], rtol=1e-12, atol=1e-12)
+
+
+def test_closed_form_critic_gain_equals_central_differences():
+    p = LinearPlant()
+    sch = _sinusoid_schedule(600)
+    ctrl, pv, mdl = _exact_critic_controller(p, sch)
+    ctrl.w_c = ctrl.w_c + np.random.default_rng(2).normal(scale=0.05, size=ctrl.w_c.shape)  # any quadratic critic
+    xd = sch.xd_array()
+    x, u = xd[7] + 0.01, np.array([1.0, -2.0])
+    X1 = np.concatenate([p.A @ x + p.B @ u + p.c - xd[8], xd[8]])
+    h = 1e-4
+    fd = np.column_stack([(critic_greedy(ctrl, x, u, X1 + np.r_[h * mdl.A[:, i], np.zeros(4)])
+                           - critic_greedy(ctrl, x, u, X1 - np.r_[h * mdl.A[:, i], np.zeros(4)])) / (2 * h) for i in range(4)])
+    np.testing.assert_allclose(critic_gain(ctrl, x, u, X1, mdl.A), fd, rtol=1e-6, atol=1e-6)
