@@ -116,10 +116,10 @@ def test_decimate_keeps_extremes():
     y = np.sin(t)
     y[1234] = 50.0
     y[7777] = -50.0
-    td, yd = F._decimate(t, y, max_points=1000)
+    td, yd = F.style.decimate(t, y, max_points=1000)
     assert len(td) <= 1100 and np.all(np.diff(td) > 0)
     assert yd.max() == 50.0 and yd.min() == -50.0
-    tt, yy = F._decimate(t[:10], y[:10])
+    tt, yy = F.style.decimate(t[:10], y[:10])
     assert len(tt) == 10
 
 
@@ -132,13 +132,14 @@ from lhl_mujoco.plants.dynamics import gravity_torque  # noqa: E402
 def figs(monkeypatch):
     """The Figure objects the plot functions save, in order."""
     out = []
-    save = F._save
+    save = F.style.save
 
     def keep(fig, path):
         out.append(fig)
         return save(fig, path)
 
-    monkeypatch.setattr(F, "_save", keep)
+    for mod in (F.timeseries, F.seeds, F.continual):
+        monkeypatch.setattr(mod, "save", keep)
     return out
 
 
@@ -208,6 +209,21 @@ def test_diverged_run_gets_a_marked_zoom_panel(figs, tmp_path):
     assert len(labels) == 3 and all(0 < lab.get_position()[0] < T for lab in labels)
     F.plot_errors([ok, synth("lhl", 1)], tmp_path / "e2.png")  # nobody diverged: no zoom
     assert len(figs[-1].axes) == 2
+
+
+def test_when_every_run_diverged_early_only_the_zoom_is_drawn(figs, tmp_path):
+    """No empty frames: with nothing left to draw after the first moments, the figure is the zoom."""
+    a, b = synth("lhl", 0, diverged_at=18), synth("no-lhl", 1, diverged_at=25)
+    T = a.n_steps * a.dt
+    F.plot_errors([a, b], tmp_path / "e.png")
+    fig = figs[-1]
+    assert len(fig.axes) == 2  # one axes per panel, no zoom beside an empty main panel
+    for ax in fig.axes:
+        lo, hi = ax.get_xlim()
+        assert lo == 0.0 and 25 * a.dt < hi < 0.2 * T
+        assert "all diverged by" in ax.get_title() and "shown" in ax.get_title()
+    labels = gid_artists(fig, "task-label")
+    assert all(lab.get_position()[0] < fig.axes[0].get_xlim()[1] for lab in labels)
 
 
 def test_late_divergence_is_marked_without_zoom(figs, tmp_path):
