@@ -1,7 +1,7 @@
 """The issue-17 diagnostic over seeds: is the critic's greedy gain right-signed, is the learned
 feed-forward the holding torque, does the actor settle?  Reads each record's
 ``meta["diagnostics"]`` (:mod:`lhl_mujoco.runs.diagnostics`); the figure is
-:func:`lhl_mujoco.analysis.figures_diagnostics.plot_greedy_gain`.
+:func:`lhl_mujoco.analysis.figures.plot_greedy_gain`.
 """
 from __future__ import annotations
 

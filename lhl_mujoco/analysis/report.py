@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lhl_mujoco.analysis import figures, figures_diagnostics
+from lhl_mujoco.analysis import figures
 from lhl_mujoco.analysis.diagnostics import operating_point_summary, operating_points_markdown
 from lhl_mujoco.analysis.metrics import (
     claims_markdown,
@@ -354,7 +354,7 @@ def build_report(result: StudyResult, metrics: dict, figs: list, video: str | No
     if figs:
         L += ["## Figures", ""]
         for f in figs:
-            cap = next((c for k, c in {**figures.CAPTIONS, **figures_diagnostics.CAPTIONS}.items() if Path(f).stem.endswith(k)), None)
+            cap = next((c for k, c in figures.CAPTIONS.items() if Path(f).stem.endswith(k)), None)
             L += [f"![{Path(f).stem}]({Path(f).name})"] + ([f"*{cap}*", ""] if cap else [])
         L.append("")
     if video:
@@ -468,7 +468,7 @@ def write_run(result: StudyResult, out, video: bool = True, command: str = "", v
             diagnosed = [r for lab in dict.fromkeys([info["method"], f"{info['method']}-hybrid-only", info["baseline"]])
                          for r in groups.get(lab, []) if (r.meta.get("diagnostics") or {}).get("samples")]
             if diagnosed:  # RunSpec(diagnose_every=...): the critic's greedy gain over training, every seed
-                jobs.append((figures_diagnostics.plot_greedy_gain, (diagnosed, rd.file(f"{stem}_greedy_gain.png")),
+                jobs.append((figures.plot_greedy_gain, (diagnosed, rd.file(f"{stem}_greedy_gain.png")),
                              {"subtitle": f"family {fam}"}))
             if len({r.seed for r in allrecs}) > 1:
                 jobs.append((figures.plot_seed_bars, (seed_summary(groups), rd.file(f"{stem}_seed_bars.png")), {"subtitle": f"family {fam}"}))

@@ -29,6 +29,7 @@ from typing import Mapping
 import matplotlib
 
 from lhl_mujoco.analysis.figures.continual import CAPTIONS, plot_forgetting, plot_workspace_feedforward
+from lhl_mujoco.analysis.figures.diagnostics import DIAGNOSTIC_CAPTIONS, plot_greedy_gain
 from lhl_mujoco.analysis.figures.seeds import plot_seed_bars
 from lhl_mujoco.analysis.figures.style import DPI, FIGSIZE, MAX_POINTS, STYLE, ZOOM_FRACTION, any_trace, as_list, label_counts
 from lhl_mujoco.analysis.figures.timeseries import (
@@ -44,6 +45,8 @@ from lhl_mujoco.analysis.figures.timeseries import (
 )
 from lhl_mujoco.runs.studies import die_with_parent
 
+CAPTIONS = {**CAPTIONS, **DIAGNOSTIC_CAPTIONS}  # every figure's caption, by the end of its file stem
+
 __all__ = [
     "plot_states",
     "plot_errors",
@@ -57,6 +60,7 @@ __all__ = [
     "plot_seed_bars",
     "plot_forgetting",
     "plot_workspace_feedforward",
+    "plot_greedy_gain",
     "CAPTIONS",
     "plan_all",
     "draw",

@@ -1,7 +1,5 @@
-"""The figure of the issue-17 diagnostic: the critic's greedy gain over training against the true one.
-
-(A module of its own until the figures package of issue 21 lands; it uses that module's style.)
-"""
+"""The figure of the critic / actor diagnostic (runs/diagnostics.py, issue 17): the critic's greedy
+gain over training against the true value's."""
 from __future__ import annotations
 
 from typing import Sequence
@@ -9,12 +7,13 @@ from typing import Sequence
 import matplotlib
 import numpy as np
 
-from lhl_mujoco.analysis import figures
+from lhl_mujoco.analysis.figures.style import STYLE, as_list, label_colors, legend_columns, new_figure, save, title_of
 from lhl_mujoco.runs.record import Record
 
-__all__ = ["CAPTIONS", "plot_greedy_gain"]
+__all__ = ["DIAGNOSTIC_CAPTIONS", "plot_greedy_gain"]
 
-CAPTIONS = {
+#: One-line captions of the diagnostic figures, by the end of their file stem (report.md prints them).
+DIAGNOSTIC_CAPTIONS = {
     "greedy_gain": "The greedy gain du*/de_q on each joint's own position error over training, from the critic (solid) "
                    "and from the true value of the frozen policy (dashed; the closed loop linearised at each task's "
                    "operating point, discrete Lyapunov), every seed; symmetric log scale, linear within +-10. Above zero (red) the actor's "
@@ -46,12 +45,12 @@ def plot_greedy_gain(records: Sequence[Record], path, *, subtitle: str = ""):
     -------
     pathlib.Path
     """
-    recs = [r for r in figures._as_list(records) if _samples(r) is not None]
+    recs = [r for r in as_list(records) if _samples(r) is not None]
     if not recs:
         raise ValueError("no record has diagnostic samples (run with RunSpec(diagnose_every=...))")
-    colors = figures._colors(recs)
+    colors = label_colors(recs)
     m = _samples(recs[0])["gain_critic"].shape[1]
-    fig = figures._new_figure()
+    fig = new_figure()
     axes = fig.subplots(m, 1, sharex=True, squeeze=False)[:, 0]
     dt = recs[0].dt
     seen = set()
@@ -78,7 +77,8 @@ def plot_greedy_gain(records: Sequence[Record], path, *, subtitle: str = ""):
         for b0, _ in recs[0].task_bounds[1:]:
             ax.axvline(b0 * dt, color="0.6", lw=0.8, ls=":")
     axes[-1].set_xlabel("time (s)")
-    axes[0].legend(loc="upper right", fontsize=7, ncol=2)
-    fig.suptitle(figures._title("Critic's greedy gain vs the true value's", recs, subtitle))
-    with matplotlib.rc_context(figures._STYLE):
-        return figures._save(fig, path)
+    hs, _ = axes[0].get_legend_handles_labels()
+    fig.legend(handles=hs, loc="outside lower center", ncol=legend_columns(hs), frameon=False)
+    fig.suptitle(title_of("Critic's greedy gain vs the true value's", recs, subtitle))
+    with matplotlib.rc_context(STYLE):
+        return save(fig, path)
