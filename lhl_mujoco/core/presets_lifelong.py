@@ -22,7 +22,8 @@ LHL beats no-LHL on task 3 through the hybrid iterations, not through consolidat
 
 Round 3's ``lifelong-rbf`` family (below): the actor on normalized Gaussian RBFs of q_d, with the same
 rows plus ``-qrbf*`` (the critic's feed-forward term gated per region, ``critic.features =
-'quadratic+rbf'``); it beats u0 in every task on every seed and consolidation no longer blocks task 2,
+'quadratic+rbf'``); it beats u0's task RMS in every task on every seed (task 2's noise-free tail only on 3/10:
+its feed-forward overshoots, issue 17) and consolidation no longer blocks task 2,
 but consolidation ties hybrid-only on cost (docs/lifelong-suite.md, round 3).
 """
 from __future__ import annotations

@@ -453,17 +453,22 @@ class Diagnoser:
         Steps of each Monte-Carlo return.
     fixed_point_steps : int
         Steps of the frozen-critic actor extension at the end of each task's window (0: off).
+    copy_controller : callable, optional
+        ``copy_controller(ctrl, **config_changes)`` -> a numpy copy carrying ctrl's state with the changes
+        (the fixed-point test's frozen critic); default: an LHLController rebuilt from ``state_dict``
+        (pass one for a subclass of LHLController that has state of its own).
     """
 
     def __init__(self, schedule: ReferenceSchedule, plant, config, points=None, every: int = DEFAULT_EVERY,
                  every_quarter: int = DEFAULT_EVERY_QUARTER, mc_states: int = 0, mc_horizon: int = 600,
-                 fixed_point_steps: int = 0):
+                 fixed_point_steps: int = 0, copy_controller=None):
         for name, v in (("every", every), ("every_quarter", every_quarter)):
             if int(v) != v or v < 1:
                 raise ValueError(f"diagnostic {name} must be a positive integer, got {v!r}")
         self.schedule, self.plant, self.config = schedule, plant, config
         self.every, self.every_quarter = int(every), int(every_quarter)
         self.mc_states, self.mc_horizon, self.fixed_point_steps = int(mc_states), int(mc_horizon), int(fixed_point_steps)
+        self.copy_controller = _copy_controller if copy_controller is None else copy_controller
         self.Q, self.R = np.diag(config.Q), np.diag(config.R)
         self.n = schedule.n_state
         nq = self.n // 2
@@ -551,7 +556,7 @@ class Diagnoser:
         ac = ctrl.config.actor
         if ac.pi_block or ac.alpha_u == 0:
             return
-        c = _copy_controller(ctrl, **{"noise_std": 0.0, "critic.learn_only_with_noise": True, "actor.learn_window": (),
+        c = self.copy_controller(ctrl, **{"noise_std": 0.0, "critic.learn_only_with_noise": True, "actor.learn_window": (),
                                       "actor.average_from": -1})
         task, (b0, _) = self.schedule.tasks[i], self.schedule.bounds[i]
         t0 = ((k + 1 - b0) if task.restart_clock else k + 1) * self.schedule.dt

@@ -107,3 +107,25 @@ class FixLHL(LHLController):
             return super()._learn_actor(x, xd, X, X1, u)
         finally:
             laws.greedy_control_implicit_quadratic = orig
+
+
+def copy_fix(ctrl: FixLHL, **changes) -> FixLHL:
+    """A numpy copy of a FixLHL with config changes (the diagnostic's frozen-critic fixed-point test)."""
+    cfg = ctrl.config.replace(**changes)
+    c = FixLHL(cfg, ctrl.n, ctrl.m, ctrl.input_matrix, ctrl.seed, ee=ctrl.ee, target=ctrl.target, dt=ctrl.dt)
+    s = ctrl.state_dict()
+    s["config_fingerprint"] = c.state_dict()["config_fingerprint"]
+    sums = ctrl.sums
+    c.load_state_dict(s) if ctrl.ee != "model" else _load_model_state(c, s, sums)
+    return c
+
+
+def _load_model_state(c, s, sums):
+    """load_state_dict checks the sums' shapes against the full feature map; the pinned-block critic keeps
+    sums of the free features only, so they are copied after the rest."""
+    import copy as _copy
+
+    s = {k: v for k, v in s.items() if not k.startswith("sums/")}
+    c.sums = None
+    c.load_state_dict(s)
+    c.sums = _copy.deepcopy(sums)

@@ -1,7 +1,8 @@
 """Screen a prototype learner on a suite: one JSON per seed under research/fix/out/.
 
     python research/fix/screen.py LABEL SEEDS PRESET [ee=model] [target=e0] [key=value ...]
-SEEDS: '0-2' or '0,3,5'.  Suite: --suite conflict (default) | paper.  Context: u0 tails are computed too.
+SEEDS: '0-2' or '0,3,5'.  Suite: --suite conflict (default) | paper (the paper's schedule; --steps 3000: task 1 alone).
+PRESET 'u0': the PD alone (deterministic).  Options go before LABEL.
 """
 import argparse
 import json
@@ -13,7 +14,7 @@ import warnings
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(__file__))
-from learners import FixLHL  # noqa: E402
+from learners import FixLHL, copy_fix  # noqa: E402
 
 from lhl_mujoco.core.presets import get_preset  # noqa: E402
 from lhl_mujoco.runs.diagnostics import Diagnoser  # noqa: E402
@@ -59,8 +60,10 @@ def frozen_error(rec, quarter_len=250):
     return out
 
 
-def run_one(label, seed, preset, opts, overrides, suite, fixed):
+def run_one(label, seed, preset, opts, overrides, suite, fixed, steps=None):
     kw = {"suite": suite} if suite != "paper" else {}
+    if steps:
+        kw["steps"] = tuple(steps)
     spec = RunSpec(label, preset, seed=seed, overrides=tuple(overrides), backend="numpy", **kw)
     sched = spec.schedule()
     plant = make_plant(spec)
@@ -71,7 +74,7 @@ def run_one(label, seed, preset, opts, overrides, suite, fixed):
         cfg = get_preset(preset).replace(**dict(overrides))
         ctrl = FixLHL(cfg, plant.n, plant.m, plant.input_matrix, seed, **opts)
         points = get_suite(suite).points if suite != "paper" else None
-        diag = Diagnoser(sched, make_plant(spec), cfg, points=points, fixed_point_steps=fixed)
+        diag = Diagnoser(sched, make_plant(spec), cfg, points=points, fixed_point_steps=fixed, copy_controller=copy_fix)
     t = time.perf_counter()
     rec = rollout(plant, ctrl, sched, np.array(spec.x0), seed=seed, callback_route=True, diagnose=diag,
                   divergence_state=1e3)
@@ -90,6 +93,7 @@ if __name__ == "__main__":
     ap.add_argument("preset")
     ap.add_argument("--suite", default="conflict")
     ap.add_argument("--fixed", type=int, default=0)
+    ap.add_argument("--steps", default="", help="e.g. 3000 (the paper's task 1 alone) or 3000,3000,4000")
     ap.add_argument("rest", nargs="*")
     a = ap.parse_args()
     opts, ov = {}, []
@@ -104,7 +108,7 @@ if __name__ == "__main__":
         path = os.path.join(OUT, f"{a.suite}__{a.label}__{s}.json")
         if os.path.exists(path):
             continue
-        r = run_one(a.label, s, a.preset, opts, ov, a.suite, a.fixed)
+        r = run_one(a.label, s, a.preset, opts, ov, a.suite, a.fixed, [int(v) for v in a.steps.split(",")] if a.steps else None)
         with open(path, "w") as f:
             json.dump(jsonable(r), f)
         ops = r["diagnostics"]["operating_points"] if r["diagnostics"] else []

@@ -222,20 +222,23 @@ def test_diagnostic_in_a_short_suite_run_has_every_operating_point_key():
 
 
 @pytest.mark.slow
-def test_lifelong_rbf_critic_gain_has_the_wrong_sign_at_A():
-    """Issue 17's finding, pinned: on the conflict suite's task 1 (A), seed 0, the `lifelong-rbf` critic's
-    greedy gain on the position error is positive (a runaway target) where the true value's is
-    negative, and its feed-forward ends above the holding torque."""
+def test_lifelong_rbf_critic_gain_has_the_wrong_sign_at_A_and_B():
+    """Issue 17's finding, pinned (the feed-forward test at A and B): on the conflict suite, seed 0, the
+    `lifelong-rbf` critic's greedy gain on the position error is positive at A and at B (a runaway target)
+    where the true value's is negative, and the feed-forward it learns ends more than 10 % beyond the
+    holding torque at both points.  A learner that converges (docs/science-notes.md, round 8) turns
+    these assertions round: the gain's sign right and the feed-forward within 10 %."""
     spec = RunSpec("x", "lifelong-rbf", seed=0, suite="conflict", steps=(2000,) * 3, backend="numpy")
     sch = spec.schedule()
     plant = make_plant(spec)
     ctrl = make_controller(spec, plant, sch)
     diag = Diagnoser(sch, make_plant(spec), ctrl.config, points=get_suite("conflict").points)
     rec = rollout(plant, ctrl, sch, np.array(spec.x0), callback_route=True, diagnose=diag)
-    op = rec.meta["diagnostics"]["operating_points"][0]
-    assert np.all(np.diag(np.asarray(op["greedy_gain_critic"])) > 0)
-    assert np.all(np.diag(np.asarray(op["greedy_gain_true"])) < 0)
-    assert np.all(np.asarray(op["feedforward"]) > 1.1 * np.asarray(op["holding_torque"]))
+    for op in rec.meta["diagnostics"]["operating_points"][:2]:
+        assert np.all(np.diag(np.asarray(op["greedy_gain_critic"])) > 0)
+        assert np.all(np.diag(np.asarray(op["greedy_gain_true"])) < 0)
+        ff, g = np.asarray(op["feedforward"]), np.asarray(op["holding_torque"])
+        assert np.all(ff / g > 1.1)  # beyond the holding torque, whatever its sign
 
 
 @pytest.mark.parametrize("preset", ["stable", "lifelong-rbf", "paper-hybrid"])

@@ -1,0 +1,72 @@
+"""The actor's target over task 1's window (conflict suite, A), per step: the critic's greedy control at
+zero error u*_0 (what the 'e0' target trains u_hat toward) against the true value's u*_0 (the closed
+loop linearised at A, Lyapunov, the same transition), and u_hat at A.
+
+    python research/fix/trace_target.py SEED [ee=model] [target=e0] [key=value ...]
+"""
+import json
+import os
+import sys
+import warnings
+
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(__file__))
+from learners import FixLHL  # noqa: E402
+
+from lhl_mujoco.core.presets import get_preset  # noqa: E402
+from lhl_mujoco.runs import diagnostics as D  # noqa: E402
+from lhl_mujoco.runs.rollout import rollout  # noqa: E402
+from lhl_mujoco.runs.spec import RunSpec, make_plant  # noqa: E402
+from lhl_mujoco.runs.suites import get_suite  # noqa: E402
+
+warnings.simplefilter("ignore")
+seed = int(sys.argv[1])
+opts, ov = {}, []
+for r in sys.argv[2:]:
+    k, v = r.split("=", 1)
+    if k in ("ee", "target"):
+        opts[k] = v
+    else:
+        ov.append((k, json.loads(v)))
+spec = RunSpec("t", "lifelong-rbf", seed=seed, suite="conflict", steps=(2000, 100, 100), backend="numpy", overrides=tuple(ov))
+sched = spec.schedule()
+plant = make_plant(spec)
+cfg = get_preset("lifelong-rbf").replace(**dict(ov))
+ctrl = FixLHL(cfg, plant.n, plant.m, plant.input_matrix, seed, **opts)
+mdl = D.linear_model(make_plant(spec), get_suite("conflict").points[0])
+xd_all = sched.xd_array()
+F = D.reference_dynamics(xd_all[1750:2001], mdl.x)
+A_kin = ctrl.A_kin
+rows = []
+
+
+class Obs:
+    def steps(self, K):
+        return list(range(1000, 2000))
+
+    def observe(self, k, c, x, xd, u, x1, xd1):
+        X1 = np.concatenate([x1 - xd1, xd1])
+        e = x - xd
+        d = np.zeros(8)
+        d[:4] = A_kin @ e
+        G = c.G(x)
+        us0_c = D.critic_greedy(c, x, u, X1 - d, G)
+        u_c, J_e, J_d = D.policy_linearization(lambda xs, xds: D._policy_batch(c, xs, xds), mdl.x, batch=True)
+        pv = D.policy_value(mdl, F, u_c, J_e, J_d, np.diag(cfg.Q), np.diag(cfg.R), cfg.gamma)
+        dt = np.zeros(8)
+        dt[:4] = mdl.A @ e
+        us0_t = pv.greedy(X1 - dt, u)
+        rows.append([k, *us0_c, *us0_t, *c.policy(mdl.x, mdl.x)[1]])
+
+    def result(self, rec):
+        return {}
+
+
+rollout(plant, ctrl, sched, np.array(spec.x0), callback_route=True, diagnose=Obs())
+R = np.array(rows)
+print("holding", np.round(mdl.u_hold, 2))
+for a in range(1000, 2000, 125):
+    blk = R[(R[:, 0] >= a) & (R[:, 0] < a + 125)]
+    print(f"k {a}-{a + 124}: u*0 critic mean {blk[:, 1:3].mean(0).round(1)} sd {blk[:, 1:3].std(0).round(1)} | "
+          f"true mean {blk[:, 3:5].mean(0).round(1)} sd {blk[:, 3:5].std(0).round(1)} | ff {blk[-1, 5:7].round(1)}")
