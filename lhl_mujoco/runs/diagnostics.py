@@ -493,6 +493,7 @@ class Diagnoser:
         s = set(range(self.every - 1, int(total_steps), self.every))
         for a, b in self.quarters:
             s |= set(range(a, b, self.every_quarter)) | {b - 1}
+        s |= {b1 - 1 for _, b1 in self.schedule.bounds}  # each task's last step: its feed-forward at the end
         return sorted(k for k in s if 0 <= k < total_steps)
 
     def _model(self, i: int) -> LinearModel:
@@ -610,7 +611,8 @@ class Diagnoser:
                 end = max(rows, key=lambda r: r["k"])
                 Kc = np.mean([r["gain_critic"] for r in rows], axis=0)
                 Kt = np.nanmean([r["gain_true"] for r in rows], axis=0) if any(np.all(np.isfinite(r["gain_true"])) for r in rows) else np.full_like(Kc, np.nan)
-                op.update({"feedforward": end["feedforward"], "greedy_gain_critic": Kc[:, :nq], "greedy_gain_true": Kt[:, :nq],
+                last = max((r for r in S if r["task"] == i), key=lambda r: r["k"])  # the task's end
+                op.update({"feedforward": last["feedforward"], "feedforward_window_end": end["feedforward"], "greedy_gain_critic": Kc[:, :nq], "greedy_gain_true": Kt[:, :nq],
                            "greedy_gain_critic_full": Kc, "greedy_gain_true_full": Kt,
                            "greedy_critic": np.mean([r["greedy_critic"] for r in rows], axis=0),
                            "greedy_true": np.nanmean([r["greedy_true"] for r in rows], axis=0),

@@ -17,8 +17,9 @@ import numpy as np
 OUT = os.path.join(os.path.dirname(__file__), "out")
 
 
-def load(suite, label):
-    return [json.load(open(p)) for p in sorted(glob.glob(os.path.join(OUT, f"{suite}__{label}__*.json")))]
+def load(suite, label, seeds=None):
+    rs = [json.load(open(p)) for p in sorted(glob.glob(os.path.join(OUT, f"{suite}__{label}__*.json")))]
+    return [r for r in rs if seeds is None or r["seed"] in seeds]
 
 
 def pm(v, f=".3f"):
@@ -29,15 +30,20 @@ def pm(v, f=".3f"):
 if __name__ == "__main__":
     ap = argparse.ArgumentParser()
     ap.add_argument("--suite", default="conflict")
+    ap.add_argument("--seeds", default="", help="e.g. 10-19 (default: every seed found)")
     ap.add_argument("labels", nargs="+")
     a = ap.parse_args()
+    seeds = None
+    if a.seeds:
+        lo, hi = (int(v) for v in a.seeds.split("-")) if "-" in a.seeds else (int(a.seeds), int(a.seeds))
+        seeds = set(range(lo, hi + 1))
     u0 = load(a.suite, "u0")[0]["tails"]
     print(f"u0 tails: {np.round(u0, 3).tolist()}")
     hdr = "| variant | n | tail t1 | tail t2 | tail t3 | seeds < u0 (t1/t2/t3) | ff rel. err. per task (j1, j2) | seeds within 10 % | critic gain sign right | clipped | climb (t1, t2) |"
     print(hdr)
-    print("|" + "---|" * hdr.count("|")[:-1] if False else "|---|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for lab in a.labels:
-        rs = [r for r in load(a.suite, lab) if r["diverged_at"] is None]
+        rs = [r for r in load(a.suite, lab, seeds) if r["diverged_at"] is None]
         if not rs:
             continue
         T = np.array([r["tails"] for r in rs])
