@@ -228,7 +228,8 @@ def test_lifelong_rbf_critic_gain_has_the_wrong_sign_at_A_and_B():
     where the true value's is negative, and the feed-forward it learns ends more than 10 % beyond the
     holding torque at both points.  A learner that converges (docs/science-notes.md, round 8) turns
     these assertions round: the gain's sign right and the feed-forward within 10 %."""
-    spec = RunSpec("x", "lifelong-rbf", seed=0, suite="conflict", steps=(2000,) * 3, backend="numpy")
+    # tasks 1 and 2 of the suite's protocol (3000 steps each; a short task 3): the issue's measurement
+    spec = RunSpec("x", "lifelong-rbf", seed=0, suite="conflict", steps=(3000, 3000, 100), backend="numpy")
     sch = spec.schedule()
     plant = make_plant(spec)
     ctrl = make_controller(spec, plant, sch)
