@@ -358,7 +358,7 @@ def build_report(result: StudyResult, metrics: dict, figs: list, video: str | No
     if figs:
         L += ["## Figures", ""]
         for f in figs:
-            cap = next((c for k, c in figures.CAPTIONS.items() if Path(f).stem.endswith(k)), None)
+            cap = next((c for k, c in {**figures.CAPTIONS, **figures.DIAGNOSTIC_CAPTIONS}.items() if Path(f).stem.endswith(k)), None)
             L += [f"![{Path(f).stem}]({Path(f).name})"] + ([f"*{cap}*", ""] if cap else [])
         L.append("")
     if video:

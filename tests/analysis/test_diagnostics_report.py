@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from lhl_mujoco.analysis.diagnostics import operating_point_summary, operating_points_markdown
-from lhl_mujoco.analysis.figures import CAPTIONS
+from lhl_mujoco.analysis.figures import DIAGNOSTIC_CAPTIONS as CAPTIONS
 from lhl_mujoco.analysis.report import write_run
 from lhl_mujoco.runs.diagnostics import OPERATING_POINT_KEYS
 from lhl_mujoco.runs.record import Record

@@ -45,8 +45,6 @@ from lhl_mujoco.analysis.figures.timeseries import (
 )
 from lhl_mujoco.runs.studies import die_with_parent
 
-CAPTIONS = {**CAPTIONS, **DIAGNOSTIC_CAPTIONS}  # every figure's caption, by the end of its file stem
-
 __all__ = [
     "plot_states",
     "plot_errors",
@@ -62,6 +60,7 @@ __all__ = [
     "plot_workspace_feedforward",
     "plot_greedy_gain",
     "CAPTIONS",
+    "DIAGNOSTIC_CAPTIONS",
     "plan_all",
     "draw",
     "make_all",
