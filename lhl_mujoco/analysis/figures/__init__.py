@@ -22,7 +22,6 @@ Conventions a reader can rely on:
 """
 from __future__ import annotations
 
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Mapping
 
@@ -43,7 +42,7 @@ from lhl_mujoco.analysis.figures.timeseries import (
     plot_u_tilde,
     plot_weight_norms,
 )
-from lhl_mujoco.runs.studies import die_with_parent
+from lhl_mujoco.runs.executor import run_all
 
 __all__ = [
     "plot_states",
@@ -135,8 +134,10 @@ def draw(jobs, workers: int = 1) -> list[Path]:
         Path(job[1][1]).parent.mkdir(parents=True, exist_ok=True)
     if workers <= 1 or len(jobs) < 2:
         return [_run_job(j) for j in jobs]
-    with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), initializer=die_with_parent) as ex:
-        return list(ex.map(_run_job, jobs))
+    paths, lost = run_all(_run_job, jobs, min(workers, len(jobs)))  # runs/executor.py: one BLAS thread per worker
+    for x in lost:  # a drawing worker died (out of memory, a crash): draw its figure here, or fail here with the real error
+        paths[x.index] = _run_job(jobs[x.index])
+    return paths
 
 
 def make_all(records, outdir, prefix: str = "", *, configs: Mapping | None = None, gravity=None,

@@ -11,6 +11,7 @@ from matplotlib.transforms import blended_transform_factory
 from lhl_mujoco.analysis.figures.style import (
     STYLE,
     legend_columns,
+    literal,
     new_figure,
     save,
     title_of,
@@ -93,7 +94,7 @@ def plot_seed_bars(summary, path, *, subtitle: str = "") -> Path:
                         ax.plot(p + jitter, vals, ls="none", marker="o", ms=3.5, color=color[name], mec="0.15", mew=0.4,
                                 zorder=4, gid=f"seeds:{name}")
                         heights.append(float(vals.max()))
-                handles.setdefault(name, Patch(fc=color[name], label=f"{name} (n = {max(ns) if ns else 0} seeds)"))
+                handles.setdefault(name, Patch(fc=color[name], label=f"{literal(name)} (n = {max(ns) if ns else 0} seeds)"))
                 for p, mval, sd, e in zip(pos, means, sds, entries(s)):
                     nd = 0 if e is None else e.get("n_diverged", 0)
                     n_div_marks += bool(nd)

@@ -72,7 +72,14 @@ def label_counts(recs: Sequence[Record]) -> dict[str, int]:
     return out
 
 
+def literal(text) -> str:
+    """User text (a scenario, task or label name) as matplotlib draws it literally: ``$`` escaped,
+    so ``a $\\foo{$ b`` is not read as mathtext (which fails, or draws something else)."""
+    return str(text).replace("$", r"\$")
+
+
 def legend_label(label: str, count: int) -> str:
+    label = literal(label)
     return label if count == 1 else f"{label} ({count} seeds)"
 
 
@@ -151,7 +158,7 @@ def title_of(title: str, recs: Sequence[Record], subtitle: str = "") -> str:
     seeds = sorted({int(r.seed) for r in recs})
     parts = [title]
     if subtitle:
-        parts.append(subtitle)
+        parts.append(literal(subtitle))
     elif len(seeds) == 1:
         parts.append(f"seed {seeds[0]}")
     return " | ".join(parts)
@@ -170,7 +177,7 @@ def task_labels(ref: Record) -> list[str]:
     out = []
     for s, _ in ref.task_bounds:
         tid = int(ref.task[s])
-        out.append(names[tid] if isinstance(names, (list, tuple)) and tid < len(names) else f"task {tid + 1}")
+        out.append(literal(names[tid]) if isinstance(names, (list, tuple)) and tid < len(names) else f"task {tid + 1}")
     return out
 
 
