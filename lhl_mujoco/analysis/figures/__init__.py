@@ -28,6 +28,7 @@ from typing import Mapping
 import matplotlib
 
 from lhl_mujoco.analysis.figures.continual import CAPTIONS, plot_forgetting, plot_workspace_feedforward
+from lhl_mujoco.analysis.figures.diagnostics import DIAGNOSTIC_CAPTIONS, plot_greedy_gain
 from lhl_mujoco.analysis.figures.seeds import plot_seed_bars
 from lhl_mujoco.analysis.figures.style import DPI, FIGSIZE, MAX_POINTS, STYLE, ZOOM_FRACTION, any_trace, as_list, label_counts
 from lhl_mujoco.analysis.figures.timeseries import (
@@ -56,7 +57,9 @@ __all__ = [
     "plot_seed_bars",
     "plot_forgetting",
     "plot_workspace_feedforward",
+    "plot_greedy_gain",
     "CAPTIONS",
+    "DIAGNOSTIC_CAPTIONS",
     "plan_all",
     "draw",
     "make_all",
