@@ -11,6 +11,8 @@ from pathlib import Path
 import numpy as np
 
 from lhl_mujoco.analysis import figures
+from lhl_mujoco.analysis.diagnostics import operating_point_summary, operating_points_markdown
+from lhl_mujoco.analysis.markup import md_code, md_code_block, md_text
 from lhl_mujoco.analysis.metrics import (
     claims_markdown,
     claims_table,
@@ -218,6 +220,9 @@ def build_metrics(result: StudyResult, command: str = "") -> dict:
             entry["convergence"] = hybrid_convergence(groups, info["baseline"])
         if not any(s.suite for s in result.specs):  # a suite's tasks never rest at q = 0
             entry["feedforward_at_rest"] = feedforward_at_rest(result, groups)
+        ops = operating_point_summary(groups)  # RunSpec(diagnose_every=...): the issue-17 diagnostic
+        if ops:
+            entry["operating_points"] = ops
         summary[fam] = entry
     runs = []
     for r in result.records:
@@ -225,6 +230,10 @@ def build_metrics(result: StudyResult, command: str = "") -> dict:
         m.update({"controller": r.meta.get("controller"), "divergence_reason": r.meta.get("divergence_reason"),
                   "final_feedforward": r.meta.get("final_feedforward"), "wall_s": r.meta.get("wall_s"),
                   "actuator_clipped_samples": r.meta.get("actuator_clipped_samples", 0)})
+        diag = r.meta.get("diagnostics")
+        if diag:  # per task at its end: the critic's and the true greedy gain, feed-forward vs holding torque, clipping
+            m["operating_points"] = diag["operating_points"]
+            m["operating_point_details"] = diag.get("details")
         runs.append(m)
     return jsonable({"study": result.kind, "command": command, "versions": versions(), "options": result.options,
                      "seeds": sorted({s.seed for s in result.specs}), "configs": configs, "runs": runs, "summary": summary})
@@ -278,7 +287,7 @@ def build_report(result: StudyResult, metrics: dict, figs: list, video: str | No
     if found:
         L += ["## Verdict", ""] + [f"- {line}" for line in found] + [""]
     if metrics.get("command"):
-        L += ["Reproduce with:", "", f"    {metrics['command']}", ""]
+        L += ["Reproduce with:", "", *md_code_block(metrics["command"]), ""]
     L += [f"Plant `{opts.get('plant', 'mujoco')}`, seeds {seeds}, lhl_mujoco {v['lhl_mujoco']}, mujoco {v['mujoco']}.",
           "Every known departure from the paper is listed in deviations.md (in this directory); the ones in effect for each controller are marked at the end.", ""]
     if result.kind == "lifelong":
@@ -287,9 +296,9 @@ def build_report(result: StudyResult, metrics: dict, figs: list, video: str | No
               "decayed below 1e-3 and tasks 2 and 3 would be regulation to zero; restarting the clock gives three distinct "
               "tasks at the cost of a reference jump at each switch (D9).", ""]
     for fam, entry in metrics["summary"].items():
-        L += [f"## Preset family `{fam}` (cost of preset `{entry['cost_preset']}`)", ""]
+        L += [f"## Preset family {md_code(fam)} (cost of preset {md_code(entry['cost_preset'])})", ""]
         if "claims" in entry:
-            L += [f"### The paper's claims: `{entry['method']}` vs `{entry['baseline']}`", "",
+            L += [f"### The paper's claims: {md_code(entry['method'])} vs {md_code(entry['baseline'])}", "",
                   claims_markdown(entry["claims"]), "",
                   "Percent reduction = 100 (baseline - method) / baseline per seed; positive means the method is lower. "
                   "Pairs where either side diverged are excluded (and counted).", ""]
@@ -298,7 +307,7 @@ def build_report(result: StudyResult, metrics: dict, figs: list, video: str | No
                   "| variant | task-3 RMS reduction (%) | task-3 cost reduction (%) | total cost reduction (%) | seeds improved (task-3 RMS) |", "|---|---|---|---|---|"]
             for lab, t in entry["ablation_claims"].items():
                 c = t["claims"]
-                L.append(f"| {lab} | {_pm(c['task3_rms_reduction'], '.1f')} | {_pm(c['task3_cost_reduction'], '.1f')} | "
+                L.append(f"| {md_text(lab)} | {_pm(c['task3_rms_reduction'], '.1f')} | {_pm(c['task3_cost_reduction'], '.1f')} | "
                          f"{_pm(c['total_cost_reduction'], '.1f')} | {c['task3_rms_reduction']['n_improved']}/{c['task3_rms_reduction']['n']} |")
             L.append("")
         if "convergence" in entry:
@@ -309,16 +318,26 @@ def build_report(result: StudyResult, metrics: dict, figs: list, video: str | No
                   "A missing value means the level was not reached (and kept) within the phase.", "",
                   "| variant | steps to baseline's level | steps to own floor | seeds faster than baseline |", "|---|---|---|---|"]
             for lab, c in entry["convergence"].items():
-                L.append(f"| {lab} | {_pm(c['steps_to_baseline_level'], '.0f')} | "
+                L.append(f"| {md_text(lab)} | {_pm(c['steps_to_baseline_level'], '.0f')} | "
                          f"{_pm(c['steps_to_own_floor'], '.0f')} | {_faster(c)} |")
             L.append("")
         L += ["### Per task (mean ± sd over seeds)", "",
               "| controller | task | RMS ‖e‖ | noise-free tail RMS (last 1000) | cost | diverged |", "|---|---|---|---|---|---|"]
         for lab, s in entry["per_controller"].items():
             for t in s["tasks"]:
-                L.append(f"| {lab} | {t['task'] + 1} | {_pm(t['rms_error'])} | {_pm(t['final_rms_error'])} | {_pm(t['cost'], '.1f')} | {t['n_diverged']}/{s['n_records']} |")
-            L.append(f"| {lab} | all | {_pm(s['total']['rms_error'])} | | {_pm(s['total']['cost'], '.1f')} | {s['total']['n_diverged']}/{s['n_records']} |")
+                L.append(f"| {md_text(lab)} | {t['task'] + 1} | {_pm(t['rms_error'])} | {_pm(t['final_rms_error'])} | {_pm(t['cost'], '.1f')} | {t['n_diverged']}/{s['n_records']} |")
+            L.append(f"| {md_text(lab)} | all | {_pm(s['total']['rms_error'])} | | {_pm(s['total']['cost'], '.1f')} | {s['total']['n_diverged']}/{s['n_records']} |")
         L.append("")
+        if entry.get("operating_points"):
+            L += ["### Is the critic right? The greedy gain and the feed-forward at each operating point", "",
+                  "At each task's operating point, over the last quarter of the actor's learning window: the diagonal of the "
+                  "greedy gain du*/de_q that the critic implies at the visited states (the actor's target moves by this much "
+                  "per rad of position error) against the one the true value of the frozen policy implies (the closed loop "
+                  "linearised there by MuJoCo, discrete Lyapunov; runs/diagnostics.py). **A positive critic gain is the "
+                  "wrong sign: the target grows with the error the actor's own overshoot causes.** Then the learned "
+                  "feed-forward at the task's end against the torque that holds the arm there, and the fraction of the "
+                  "actor's steps at the clip of u~ (a target that ramps, or one too noisy for the clip).", "",
+                  operating_points_markdown(entry["operating_points"]), ""]
         if entry.get("feedforward_at_rest"):
             L += ["### Learned feed-forward at rest", "",
                   "The actor's u_hat at e = 0, x_d = 0 after the run, against the torque that holds the arm at q = 0 "
@@ -329,18 +348,18 @@ def build_report(result: StudyResult, metrics: dict, figs: list, video: str | No
                 ff = " / ".join(f"{m:.1f} ± {d:.1f}" for m, d in zip(f["mean"], f["sd"]))
                 g = " / ".join(f"{v:.1f}" for v in f["gravity"])
                 rel = " / ".join("n/a" if not np.isfinite(v) else f"{100 * v:+.1f} %" for v in f["relative_error"])
-                L.append(f"| {lab} | {f['n']} | {ff} | {g} | {rel} | {f['n_within']}/{f['n']} |")
+                L.append(f"| {md_text(lab)} | {f['n']} | {ff} | {g} | {rel} | {f['n_within']}/{f['n']} |")
             L.append("")
     div = [r for r in metrics["runs"] if r.get("diverged_at") is not None]
     if div:
         L += ["## Divergence reports", "", "| controller | seed | step | reason |", "|---|---|---|---|"]
         for r in div:
-            L.append(f"| {r['label']} | {r['seed']} | {r['diverged_at']} | {r.get('divergence_reason') or ''} |")
+            L.append(f"| {md_text(r['label'])} | {r['seed']} | {r['diverged_at']} | {md_text(r.get('divergence_reason') or '')} |")
         L.append("")
     if figs:
         L += ["## Figures", ""]
         for f in figs:
-            cap = next((c for k, c in figures.CAPTIONS.items() if Path(f).stem.endswith(k)), None)
+            cap = next((c for k, c in {**figures.CAPTIONS, **figures.DIAGNOSTIC_CAPTIONS}.items() if Path(f).stem.endswith(k)), None)
             L += [f"![{Path(f).stem}]({Path(f).name})"] + ([f"*{cap}*", ""] if cap else [])
         L.append("")
     if video:
@@ -378,7 +397,7 @@ def deviation_matrix(configs: dict, plant: str = "mujoco", restart_clock: bool =
     L = ["## Deviations from the paper in effect", "",
          "Each row is a departure from the paper as printed (`deviations.md` in this directory gives the reason and the "
          "numbers); a mark means the controller runs with it.", "",
-         "| deviation | " + " | ".join(f"`{lab}`" for lab in labels) + " |",
+         "| deviation | " + " | ".join(md_code(lab) for lab in labels) + " |",
          "|---|" + "---|" * len(labels)]
     for d in ids:
         L.append(f"| [{titles[d][0]}](deviations.md#{titles[d][1]}) | " + " | ".join("✓" if d in used[lab] else "" for lab in labels) + " |")
@@ -451,6 +470,11 @@ def write_run(result: StudyResult, out, video: bool = True, command: str = "", v
                 jobs.append((figures.plot_forgetting, (probed, rd.file(f"{stem}_forgetting.png")), sub))
                 if any(r.probes.ff_steps.size for r in probed if r.meta.get("controller") not in CONTEXT):
                     jobs.append((figures.plot_workspace_feedforward, (probed, rd.file(f"{stem}_workspace_feedforward.png")), sub))
+            diagnosed = [r for lab in dict.fromkeys([info["method"], f"{info['method']}-hybrid-only", info["baseline"]])
+                         for r in groups.get(lab, []) if (r.meta.get("diagnostics") or {}).get("samples")]
+            if diagnosed:  # RunSpec(diagnose_every=...): the critic's greedy gain over training, every seed
+                jobs.append((figures.plot_greedy_gain, (diagnosed, rd.file(f"{stem}_greedy_gain.png")),
+                             {"subtitle": f"family {fam}"}))
             if len({r.seed for r in allrecs}) > 1:
                 jobs.append((figures.plot_seed_bars, (seed_summary(groups), rd.file(f"{stem}_seed_bars.png")), {"subtitle": f"family {fam}"}))
             for r in one_seed:

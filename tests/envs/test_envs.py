@@ -1,4 +1,6 @@
 """dm_control environments: deterministic, the paper's reward, named errors."""
+import os
+
 import numpy as np
 import pytest
 from dm_control.rl import control
@@ -24,7 +26,10 @@ def test_load_track_spec():
     assert env.control_timestep() == pytest.approx(0.01)
     assert env.physics.timestep() == pytest.approx(0.01)
     spec = env.action_spec()
-    assert spec.shape == (2,) and np.all(spec.minimum <= -1e10) and np.all(spec.maximum >= 1e10)
+    # finite bounds, the Gymnasium env's: the MJCF's motors have no ctrlrange, so +-DEFAULT_ACTION_BOUND
+    from lhl_mujoco.envs.task import DEFAULT_ACTION_BOUND
+
+    assert spec.shape == (2,) and np.all(spec.minimum == -DEFAULT_ACTION_BOUND) and np.all(spec.maximum == DEFAULT_ACTION_BOUND)
     assert list(env.observation_spec()) == ["position", "velocity", "reference", "error"]
     ts = env.reset()
     assert np.array_equal(np.r_[ts.observation["position"], ts.observation["velocity"]], envs.PAPER_X0)
@@ -94,15 +99,18 @@ def test_errors_are_named():
         envs.load("track", Q=np.eye(3))
     env = envs.load("track", steps=5)
     env.reset()
-    with pytest.raises(ValueError, match="action must have 2 entries, got 3"):
+    with pytest.raises(ValueError, match=r"action must have shape \(2,\), got \(3,\)"):
         env.step(np.zeros(3))
+    with pytest.raises(ValueError, match=r"action must have shape \(2,\), got \(1, 2\)"):
+        env.step(np.zeros((1, 2)))
     with pytest.raises(ValueError, match="action contains NaN"):
         env.step([np.nan, 0.0])
 
 
 @pytest.mark.parametrize("name", envs.ENV_NAMES)
 def test_physics_error_ends_the_episode(name):
-    env = envs.load(name, steps=(20, 20, 20) if name == "multitask" else 20)
+    # bounds this wide let an action beyond mjMAXVAL through (the default 500 N m clips it)
+    env = envs.load(name, steps=(20, 20, 20) if name == "multitask" else 20, action_bound=1e12)
     env.reset()
     env.step(np.zeros(2))
     with pytest.raises(envs.PhysicsError):
@@ -166,3 +174,39 @@ def test_tracking_episode():
         envs.TrackingEpisode(sched, perturbation=-1)
     with pytest.raises(TypeError, match="ReferenceSchedule"):
         envs.TrackingEpisode("paper")
+
+
+def test_actions_are_bounded_and_clipped_the_gymnasium_way():
+    """Both envs: the same finite bounds; an action outside them is clipped (finite reward);
+    uniform random actions within them run without a PhysicsError."""
+    from lhl_mujoco.envs.gym import ArmTrackEnv
+
+    env = envs.load("track", seed=0, steps=300)
+    spec = env.action_spec()
+    gym_space = ArmTrackEnv(schedule="single", steps=3).action_space
+    assert np.array_equal(spec.minimum, gym_space.low) and np.array_equal(spec.maximum, gym_space.high)
+    env.reset()
+    ts = env.step(np.array([1e200, -1e200]))
+    assert np.isfinite(ts.reward) and env.task.action_clipped
+    rng = np.random.default_rng(0)
+    for _ in range(299):
+        ts = env.step(rng.uniform(spec.minimum, spec.maximum))
+    assert ts.last() and np.all(np.isfinite(ts.observation["position"]))
+
+
+@pytest.mark.slow
+def test_importing_the_envs_opens_no_egl_display():
+    """dm_control opens an EGL display when first imported under MUJOCO_GL=egl; on Mesa that loads
+    llvmpipe's LLVM, and a later `import triton` (torch, stable-baselines3) then segfaulted
+    (issue 20).  lhl_mujoco.envs defers dm_control's EGL context to its first render: after the
+    import no Mesa LLVM is loaded, and a dm_control physics still renders."""
+    import subprocess
+    import sys
+
+    code = ("import lhl_mujoco.envs as e\n"
+            "llvm = lambda: any('libLLVM' in l for l in open('/proc/self/maps'))\n"
+            "print(llvm(), e._gl.deferred)\n"
+            "print(e.load('track', steps=3).physics.render(24, 32).shape)\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, env={**os.environ, "MUJOCO_GL": "egl"})
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert r.stdout.split("\n")[:2] == ["False True", "(24, 32, 3)"], r.stdout
