@@ -355,6 +355,11 @@ class ActorConfig(_Normalise):
         inputs 'rbf' only: the lattice, its range (rad) and the Gaussians' width (D30).
     fisher_in_window : bool
         With consolidation: the actor's Fisher only from the steps inside learn_window (D18).
+    rehearsal, rehearsal_memory, rehearsal_tasks : int
+        Rehearsal (core/rehearsal.py, D31): 0 = off; else at each actor step that many samples of
+        earlier tasks are replayed through (29) toward the actor's own output when that task was
+        left; the memory keeps rehearsal_memory states (reservoir-sampled from each task's learning
+        window) of each of the last rehearsal_tasks tasks.
     """
 
     kind: ActorKind = "mlp"
@@ -385,6 +390,9 @@ class ActorConfig(_Normalise):
     rbf_range: Interval = (-1.0, 2.0)
     rbf_width: Positive = 0.5
     fisher_in_window: bool = False
+    rehearsal: Annotated[int, Field(ge=0, le=100_000)] = 0
+    rehearsal_memory: Annotated[int, Field(ge=1, le=100_000)] = 200
+    rehearsal_tasks: Annotated[int, Field(ge=1, le=100_000)] = 1
 
     @model_validator(mode="after")
     def _rules(self):
@@ -441,6 +449,15 @@ class ControllerConfig(_Normalise):
         |x| above which a run is declared diverged, finite > 0.
     divergence_weights : float
         |w| above which the learning is declared diverged, finite > 0.
+    switch_detect : {'given', 'reference', 'td'}
+        Who decides when a task ends (core/switching.py, D31): 'given' = the schedule tells
+        task_switch() (an oracle); 'reference' = a change of the reference generator, detected from
+        x_d; 'td' = a surge of the TD error.  With a detector, task_switch() (consolidation, the
+        task-local noise and learning windows) runs at the detected switches.
+    switch_threshold : float
+        The detector's alarm ratio, > 1; 0 = its own default.
+    switch_holdoff : int
+        Steps after the run's start and after each alarm in which no alarm is raised, >= 1.
     """
 
     name: str = "custom"
@@ -458,6 +475,9 @@ class ControllerConfig(_Normalise):
     actor: ActorConfig = dataclasses.field(default_factory=ActorConfig)
     divergence_state: Positive = 1e3
     divergence_weights: Positive = 1e8
+    switch_detect: Literal["given", "reference", "td"] = "given"
+    switch_threshold: NonNegative = 0.0
+    switch_holdoff: Annotated[int, Field(ge=1, le=10**7)] = 500
 
     @field_validator("Q", "R", mode="before")
     @classmethod
@@ -489,6 +509,8 @@ class ControllerConfig(_Normalise):
             raise ValueError("ActorConfig.pi_block > 0 needs actor.greedy='implicit', critic.law='lspe' and actor.hidden_law='frozen'")
         if ac.greedy == "implicit" and cc.kind != "quadratic":
             raise ValueError("ActorConfig.greedy='implicit' needs a quadratic critic (CriticConfig.kind='quadratic')")
+        if 0 < self.switch_threshold <= 1:
+            raise ValueError(f"ControllerConfig.switch_threshold must be 0 (the detector's default) or > 1, got {self.switch_threshold!r}")
         inputs = 2 * len(self.Q) + 1
         for part, name in ((cc, "CriticConfig"), (ac, "ActorConfig")):
             if part.kind == "mlp":

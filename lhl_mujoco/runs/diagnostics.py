@@ -37,6 +37,7 @@ import numpy as np
 import scipy.linalg
 
 from lhl_mujoco.core import laws
+from lhl_mujoco.core.continual import unwrap
 from lhl_mujoco.core.controller import LHLController
 from lhl_mujoco.errors import DIVERGED
 from lhl_mujoco.plants.linear import holding_control, sample_linearization
@@ -506,6 +507,7 @@ class Diagnoser:
 
     def observe(self, k: int, ctrl, x, xd, u, x1, xd1) -> None:
         """Sample the transition of step ``k`` (after the controller learned from it)."""
+        ctrl = unwrap(ctrl)  # the LHL controller inside a continual wrapper (core/continual.py)
         if not isinstance(ctrl, LHLController):
             return
         t0 = time.perf_counter()

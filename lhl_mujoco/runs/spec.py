@@ -5,12 +5,14 @@ A spec is a frozen, picklable value, so worker processes (or a sweep engine) can
 """
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass
 
 import numpy as np
 
 from lhl_mujoco.backends import BACKENDS, DEFAULT_BACKEND, attach, check_backend
+from lhl_mujoco.core.continual import unwrap, wrap
 from lhl_mujoco.core.controller import LHLController
 from lhl_mujoco.core.presets import get_preset
 from lhl_mujoco.core.problem import PAPER_X0
@@ -21,10 +23,10 @@ from lhl_mujoco.runs.probes import DEFAULT_WINDOW, Prober
 from lhl_mujoco.runs.record import Record
 from lhl_mujoco.runs.rollout import rollout
 from lhl_mujoco.runs.schedule import build_schedule, paper_multitask, single_task
-from lhl_mujoco.runs.suites import get_suite, suite_schedule
+from lhl_mujoco.runs.suites import get_suite, suite_schedule, suite_segment
 
 # BACKENDS / DEFAULT_BACKEND re-exported for the layers above runs (analysis, envs), which may not import backends
-__all__ = ["BACKENDS", "CONTEXT", "DEFAULT_BACKEND", "RunSpec", "make_plant", "make_controller", "run_spec"]
+__all__ = ["BACKENDS", "CONTEXT", "DEFAULT_BACKEND", "RunSpec", "make_plant", "make_controller", "run_spec", "fresh_specs"]
 
 CONTEXT = ("u0", "computed-torque", "lq")
 
@@ -53,6 +55,11 @@ class RunSpec:
     # 0 = off (the default: a study that does not plot them pays nothing)
     probe_every: int = 0
     probe_window: tuple = DEFAULT_WINDOW
+    # a suite's task ``segment`` alone, run by a fresh learner (the forward-transfer reference of
+    # analysis/continual.py): the same reference (its blend from the previous task's point), the arm
+    # starting on it (task 0: at x0), and the probing noise at the draw that task starts with in the whole suite;
+    # -1 = the whole schedule
+    segment: int = -1
     # the critic / actor diagnostic (runs/diagnostics.py, issue 17): the critic's greedy gain and control against
     # the true value of the frozen policy at each task's operating point, the feed-forward against the holding
     # torque, the clipped fraction; a sample every diagnose_every steps (denser in each task's last quarter of the
@@ -64,10 +71,14 @@ class RunSpec:
 
     def __post_init__(self):
         check_backend(self.backend)
+        if self.segment >= 0 and not (self.suite and not self.tasks):
+            raise ValueError("RunSpec.segment needs a suite (and no scenario tasks)")
 
     def schedule(self):
         if self.tasks:
             return build_schedule(self.tasks)
+        if self.suite and self.segment >= 0:
+            return suite_segment(self.suite, self.segment, self.steps)
         if self.suite:
             return suite_schedule(self.suite, self.steps)
         if len(self.steps) == 1:
@@ -96,14 +107,20 @@ def make_controller(spec: RunSpec, plant, schedule):
         if spec.controller == "computed-torque":
             return ComputedTorque(cfg.kp, cfg.kd, plant.dt, Q, R)
         return LQTracker(schedule, cfg.gamma, Q, R, plant.dt)
-    return attach(LHLController(spec.config(), plant.n, plant.m, plant.input_matrix, spec.seed), spec.backend)
+    ctrl = attach(LHLController(spec.config(), plant.n, plant.m, plant.input_matrix, spec.seed), spec.backend)
+    if spec.segment >= 0:  # the noise stream where the whole suite's run starts this task: one draw per step before it
+        ctrl.noise_rng.standard_normal((suite_schedule(spec.suite, spec.steps).bounds[spec.segment][0], ctrl.m))
+    return wrap(ctrl)  # switch detection / rehearsal (core/continual.py) when the config asks
 
 
 def run_spec(spec: RunSpec) -> Record:
     """One rollout; a top-level function so that worker processes can run it."""
     schedule = spec.schedule()
     plant = make_plant(spec)
-    ctrl = make_controller(spec, plant, schedule)
+    outer = make_controller(spec, plant, schedule)
+    ctrl = unwrap(outer)
+    # a fresh learner of a later task starts on its reference (the suite's first task: at x0, as the suite does)
+    x0 = np.array(spec.x0) if spec.segment <= 0 else schedule.xd_array()[0]
     t0 = time.perf_counter()
     # the config's divergence_state bounds |x| (the context rows: their cost preset's)
     lim = ctrl.config.divergence_state if isinstance(ctrl, LHLController) else \
@@ -120,7 +137,7 @@ def run_spec(spec: RunSpec) -> Record:
         points = get_suite(spec.suite).points if spec.suite and not spec.tasks else None
         diagnose = Diagnoser(schedule, make_plant(spec), ctrl.config, points=points, every=spec.diagnose_every,
                              mc_states=spec.diagnose_mc, fixed_point_steps=spec.diagnose_fixed_point)
-    rec = rollout(plant, ctrl, schedule, np.array(spec.x0), label=spec.label, seed=spec.seed, divergence_state=lim,
+    rec = rollout(plant, outer, schedule, x0, label=spec.label, seed=spec.seed, divergence_state=lim,
                   callback_route=spec.callback_route and spec.plant == "mujoco", probe=probe, diagnose=diagnose)
     rec.meta.update({"controller": spec.controller, "overrides": [list(o) for o in spec.overrides],
                      "wall_s": time.perf_counter() - t0, "plant": spec.plant,
@@ -130,4 +147,21 @@ def run_spec(spec: RunSpec) -> Record:
                      "backend": ctrl.backend if isinstance(ctrl, LHLController) else "numpy"})
     if isinstance(ctrl, LHLController):
         rec.meta["final_feedforward"] = ctrl.feedforward(np.zeros(ctrl.d)).tolist()
+    if outer is not ctrl:
+        rec.meta["switches"] = outer.switch_log()
+    if spec.segment >= 0:
+        rec.meta["segment"] = int(spec.segment)
     return rec
+
+
+def fresh_specs(specs) -> list[RunSpec]:
+    """The fresh learners of a suite study's learning rows (the forward-transfer reference of
+    analysis/continual.py): for each spec over a whole suite, one spec per first visit of an
+    operating point after the first task (``segment=i``); context rows and other specs have none."""
+    out = []
+    for s in specs:
+        if not s.suite or s.tasks or s.segment >= 0 or s.controller in CONTEXT:
+            continue
+        suite = get_suite(s.suite)
+        out += [dataclasses.replace(s, segment=i) for i, r in enumerate(suite.revisits) if i > 0 and not r]
+    return out

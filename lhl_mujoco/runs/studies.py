@@ -18,7 +18,7 @@ import numpy as np
 
 from lhl_mujoco import __version__
 from lhl_mujoco.backends import DEFAULT_BACKEND
-from lhl_mujoco.core.presets_lifelong import LIFELONG_CONFLICT_ROWS, LIFELONG_RBF_ROWS
+from lhl_mujoco.core.presets_lifelong import LIFELONG_CL_ROWS, LIFELONG_CONFLICT_ROWS, LIFELONG_RBF_ROWS
 from lhl_mujoco.core.problem import stage_cost
 from lhl_mujoco.errors import ConfigError, LHLError, RunIncomplete, RunInterrupted
 from lhl_mujoco.runs.diagnostics import DEFAULT_EVERY as DIAGNOSE_EVERY
@@ -162,6 +162,8 @@ def lifelong_variants(family: str) -> list[tuple[str, str, tuple]]:
         return [(n, n, ()) for n in LIFELONG_CONFLICT_ROWS]
     if family == "lifelong-rbf":  # round 3: the actor (and critic) on RBFs of q_d
         return [(n, n, ()) for n in LIFELONG_RBF_ROWS]
+    if family in LIFELONG_CL_ROWS:  # round 4: the continual-learning rows (given or detected switches)
+        return [(n, n, ()) for n in LIFELONG_CL_ROWS[family]]
     return [(family, family, ())]
 
 
