@@ -150,7 +150,7 @@ def test_malformed_xml_names_the_file_and_mujocos_message(tmp_path):
 
 
 def test_underactuated_model(tmp_path):
-    with pytest.raises(ValueError, match="not fully actuated: 1 actuator"):
+    with pytest.raises(ValueError, match="joint 'j2' has no actuator"):
         MujocoPlant(write_xml(tmp_path, actuators='<motor joint="j1"/>'))
 
 

@@ -330,6 +330,31 @@ def _contacts():
     return (f"warning: {msgs[0][:100]}" if msgs else "**no warning**"), len(msgs) == 1 and "\n" not in msgs[0]
 
 
+# ----------------------------------------------------------------------------- model checks (issue 20 item 8, issue 19)
+def _arm_variant(tag, old, new):
+    """A scenario on a copy of the paper arm with one edit (``old`` -> ``new`` in its XML)."""
+    xml = (ROOT / "models" / "two_link_arm.xml").read_text()
+    assert old in xml, old
+    model = TMP / f"arm_{tag}.xml"
+    model.write_text(xml.replace(old, new))
+    p = TMP / f"arm_{tag}.toml"
+    p.write_text(f'name = "{tag}"\n[plant]\nmodel = "{model}"\n[[task]]\nreference = "sinusoid"\nsteps = 30\n')
+    return ["run", str(p), "--out", str(TMP / f"out_{tag}"), "--no-video", "--quiet", "--workers", "1"]
+
+
+for what, tag, old, new, needle in [
+        ('timestep="0"', "ts0", 'timestep="0.01"', 'timestep="0"', "timestep"),
+        ('timestep="1e-7" (1e5 substeps per sample)', "ts1e7", 'timestep="0.01"', 'timestep="1e-7"', "timestep"),
+        ("two motors on one joint (elbow unactuated)", "twomotors", '<motor name="elbow" joint="elbow"/>',
+         '<motor name="elbow" joint="shoulder"/>', "'shoulder' is driven by 2 actuators"),
+        ("a joint with no actuator", "noact", '<motor name="elbow" joint="elbow"/>', "", "'elbow' has no actuator"),
+        ("a ball joint", "ball", '<joint name="elbow"/>', '<joint name="elbow" type="ball"/>', "'elbow' is a ball joint"),
+        ("a free joint", "free", '<joint name="shoulder"/>', '<freejoint name="shoulder"/>', "'shoulder' is a free joint")]:
+    cli_probe(f"model: {what}", lambda tag=tag, old=old, new=new: _arm_variant(tag, old, new), needle)
+    probe("cli", f"model: {what}: --out untouched")(
+        lambda tag=tag: (f"--out {'absent' if not (TMP / f'out_{tag}').exists() else 'CREATED'}", not (TMP / f"out_{tag}").exists()))
+
+
 def run_all():
     rows = []
     for i, (area, what, fn) in enumerate(PROBES, 1):

@@ -21,7 +21,6 @@ import abc
 import contextlib
 import math
 import warnings
-from pathlib import Path
 from typing import Callable
 
 import mujoco
@@ -38,12 +37,14 @@ from lhl_mujoco.plants.model import (
     MAX_VALUE,
     _check_actuators_affine,
     check_model,
+    contact_pairs,
     is_paper_arm,
     load_model,
     mujoco_input_matrix,
+    resolve_model,
 )
 
-__all__ = ["Plant", "AnalyticPlant", "MujocoPlant", "control_limits", "has_contacts", "make_plant"]
+__all__ = ["Plant", "AnalyticPlant", "MujocoPlant", "control_limits", "has_contacts", "contact_warning", "make_plant"]
 
 _BAD_WARNINGS = {
     "BADQPOS": int(mujoco.mjtWarning.mjWARN_BADQPOS),
@@ -87,20 +88,18 @@ def control_limits(model: mujoco.MjModel):
 
 def has_contacts(model: mujoco.MjModel) -> bool:
     """Whether MuJoCo may generate contacts: contact not disabled, and an explicit pair or two geoms
-    of different, non-parent-child bodies whose contype / conaffinity match."""
-    if model.opt.disableflags & int(mujoco.mjtDisableBit.mjDSBL_CONTACT):
-        return False
-    if model.npair:
-        return True
-    parent = model.body_parentid
-    for i in range(model.ngeom):
-        for j in range(i + 1, model.ngeom):
-            bi, bj = model.geom_bodyid[i], model.geom_bodyid[j]
-            if bi == bj or parent[bi] == bj or parent[bj] == bi:
-                continue
-            if (model.geom_contype[i] & model.geom_conaffinity[j]) or (model.geom_contype[j] & model.geom_conaffinity[i]):
-                return True
-    return False
+    of different, non-parent-child bodies whose contype / conaffinity match (:func:`contact_pairs`)."""
+    return bool(contact_pairs(model))
+
+
+def contact_warning(model: mujoco.MjModel, name: str) -> str | None:
+    """The one-line warning for a model whose geoms can touch, naming the pairs; None when none can."""
+    pairs = contact_pairs(model)
+    if not pairs:
+        return None
+    shown = ", ".join(f"{a}/{b}" for a, b in pairs[:4]) + (f" and {len(pairs) - 4} more" if len(pairs) > 4 else "")
+    return (f"{name} can make contacts ({len(pairs)} geom pair{'s' if len(pairs) > 1 else ''}: {shown}); the controller's g(x) "
+            "and the analytic model ignore them (disable them with <flag contact=\"disable\"/>)")
 
 
 class Plant(abc.ABC):
@@ -232,11 +231,13 @@ class MujocoPlant(Plant):
         expect_joints: int | None = None,
         x0=None,
     ):
-        self.model_path = Path(model_path)
+        self.model_path = resolve_model(model_path)  # a name ("jaco"), package://PKG/PATH or a path
         model = load_model(self.model_path)
         if expect_joints is None and is_paper_arm(self.model_path):
             expect_joints = 2
-        check_model(model, expect_joints, name=str(self.model_path))
+        if not (np.isfinite(dt) and dt > 0):
+            raise ValueError(f"dt must be positive and finite, got {dt}")
+        check_model(model, expect_joints, name=str(self.model_path), dt=dt)
         if integrator is not None:
             if integrator not in INTEGRATORS:
                 raise ValueError(f"unknown MuJoCo integrator {integrator!r}; expected None or one of {tuple(INTEGRATORS)}")
@@ -247,8 +248,6 @@ class MujocoPlant(Plant):
             raise ValueError(f"g_source='analytic' is the paper's two-link arm; {self.model_path} has nv={model.nv}: use g_source='mujoco'")
         if g_source == "mujoco":
             _check_actuators_affine(model)
-        if not (np.isfinite(dt) and dt > 0):
-            raise ValueError(f"dt must be positive and finite, got {dt}")
         ratio = dt / model.opt.timestep
         if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio) or round(ratio) < 1:
             raise ValueError(
@@ -270,9 +269,8 @@ class MujocoPlant(Plant):
         # ``clipped`` counts the samples in which a control was clipped
         self._limits = control_limits(model)
         self.clipped = 0
-        if has_contacts(model):
-            warnings.warn(f"{self.model_path.name} can make contacts; the controller's g(x) and the analytic model "
-                          "ignore them (disable them with <flag contact=\"disable\"/>)", stacklevel=2)
+        if warning := contact_warning(model, self.model_path.name):
+            warnings.warn(warning, stacklevel=2)
         self._bind_views()
         self.reset(x0)
 

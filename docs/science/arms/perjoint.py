@@ -1,16 +1,17 @@
 """Per-joint u0 gains scaled by each joint's apparent inertia: kd_j = c / (M^-1(0)_jj dt) and
 kp_j = r kd_j, so that every joint's sampled PD loop sits at the same normalised damping
-c = kd_j M^-1_jj dt.  Prints u0 alone's task RMS ||e|| and the sampled loop's max |lambda| over
-the reference poses, for a grid of (c, r).
+c = kd_j M^-1_jj dt (the rule is library code now: lhl_mujoco.plants.arms.inertia_gains, D29).
+Prints u0 alone's task RMS ||e|| and the sampled loop's max |lambda| over the reference poses,
+for a grid of (c, r).
 
     python docs/science/arms/perjoint.py SCENARIO.toml "0.3,0.5,0.7" "5,10,20"
 """
 import sys
 
-import mujoco
 import numpy as np
 
 from lhl_mujoco.analysis.metrics import task_metrics
+from lhl_mujoco.plants.arms import inertia_gains, mass_matrix
 from lhl_mujoco.plants.linear import _worst, sample_linearization
 from lhl_mujoco.plants.model import ARM_XML, load_model
 from lhl_mujoco.runs.scenario import load_scenario, scenario_specs
@@ -21,13 +22,8 @@ sc = load_scenario(sys.argv[1])
 cs = [float(v) for v in sys.argv[2].split(",")]
 rs = [float(v) for v in sys.argv[3].split(",")]
 model = load_model(sc["model"] or ARM_XML)
-data = mujoco.MjData(model)
-data.qpos[:] = 0.0  # the stretched-out pose: the lightest apparent inertias
-mujoco.mj_forward(model, data)
-M = np.zeros((model.nv, model.nv))
-mujoco.mj_fullM(model, data, M)
-minv = np.diag(np.linalg.inv(M))
-print("M^-1 diagonal at q = 0:", np.round(minv, 3))
+q0 = np.zeros(model.nq)  # the stretched-out pose: the lightest apparent inertias
+print("M^-1 diagonal at q = 0:", np.round(np.diag(np.linalg.inv(mass_matrix(model, q0))), 3))
 xd = build_schedule(sc["tasks"]).xd_array()
 poses = np.vstack([np.asarray(sc["x0"])[: model.nq], xd[::100, : model.nq]])
 lins = [sample_linearization(model, q) for q in poses]
@@ -35,8 +31,7 @@ specs, _ = scenario_specs(sc, [0])
 base = [s for s in specs if s.label == "u0"][0]
 for c in cs:
     for r in rs:
-        kd = tuple(float(v) for v in np.round(c / (minv * 0.01), 2))
-        kp = tuple(float(v) for v in np.round(r * np.array(kd), 1))
+        kp, kd = inertia_gains(model, q0, damping=c, ratio=r)
         rho = _worst(lins, kp, kd)[0]
         if rho >= 1.0:
             print(f"c={c} r={r} kp={kp} kd={kd} rho={rho:.4f} unstable")
