@@ -7,6 +7,8 @@ Every error that lhl-mujoco raises on purpose derives from :class:`LHLError`:
   scenario-file form.
 * :class:`ControllerDiverged`: the learning left the finite / bounded range.
 * :class:`RenderError`: off-screen rendering is unavailable on this machine.
+* :class:`ReportError`: a figure or table of a run's report could not be written; everything
+  else in the run directory is complete, and the message names what is missing.
 * :class:`PlantDiverged`: the physics produced a non-finite or runaway state (MuJoCo's
   ``mjMAXVAL``); the plant is restored to the last good sample.  dm_control's
   ``PhysicsError`` plays the same role inside :mod:`lhl_mujoco.envs`.
@@ -15,7 +17,8 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["LHLError", "ConfigError", "ScenarioError", "ControllerDiverged", "PlantDiverged", "RenderError", "RunInterrupted", "DIVERGED"]
+__all__ = ["LHLError", "ConfigError", "ScenarioError", "ControllerDiverged", "PlantDiverged", "RenderError", "ReportError",
+           "RunInterrupted", "DIVERGED"]
 
 
 class LHLError(Exception):
@@ -66,6 +69,11 @@ class PlantDiverged(LHLError, RuntimeError):
 
 class RenderError(LHLError, RuntimeError):
     """Off-screen rendering is not available (no usable OpenGL for ``MUJOCO_GL``)."""
+
+
+class ReportError(LHLError, RuntimeError):
+    """A figure or table of a run's report could not be written (a bug); everything computed is
+    kept in the run directory, which is marked incomplete, and the message names what is missing."""
 
 
 #: What ends a rollout as "diverged" (the record is kept, NaN-padded) rather than as a bug.

@@ -44,6 +44,8 @@ __all__ = [
     "render_switch_clip",
     "draw_caption",
     "check_rendering",
+    "framing_camera",
+    "default_camera",
     "benchmark",
 ]
 
@@ -186,6 +188,79 @@ def draw_caption(frame: np.ndarray, text: str | None, *, font_size: int | None =
     return np.asarray(Image.alpha_composite(img, overlay).convert("RGB"))
 
 
+# --------------------------------------------------------------------------- framing
+
+
+def framing_camera(model: ModelLike, qpos, *, azimuth: float = 135.0, elevation: float = -20.0, margin: float = 1.1,
+                   aspect: float = 4 / 3, samples: int = 60) -> mujoco.MjvCamera:
+    """A free camera that keeps the whole arm in view at every pose of ``qpos``.
+
+    Every geom of a body other than the world (planes left out) is bounded by a sphere of MuJoCo's
+    ``geom_rbound`` around its position, at up to ``samples`` poses.  Seen from the direction
+    (``azimuth``, ``elevation``), the camera looks at the middle of their extent across the view and
+    stands back until that extent fits the field of view (``vis.global_.fovy`` high, ``aspect`` times
+    as wide), times ``margin``.
+
+    Parameters
+    ----------
+    model : mujoco.MjModel or path
+        The arm.
+    qpos : array_like, shape (T, nq) or (nq,)
+        The poses to frame (a (T, 2 nq) state array is accepted; velocities are ignored).
+    azimuth, elevation : float
+        The view direction, degrees (MuJoCo's free-camera convention).
+    margin : float
+        Room around the arm (1: the outermost geom touches the frame's edge).
+    aspect : float
+        The frame's width over its height.
+    samples : int
+        Most poses used, evenly spaced.
+
+    Returns
+    -------
+    mujoco.MjvCamera
+    """
+    m = _as_model(model)
+    q = _as_qpos("qpos", np.atleast_2d(np.asarray(qpos, dtype=float)), m.nq, allow_state=True)
+    q = q[np.unique(np.linspace(0, len(q) - 1, min(len(q), max(1, int(samples)))).astype(int))]
+    d = mujoco.MjData(m)
+    keep = [g for g in range(m.ngeom) if m.geom_bodyid[g] != 0 and m.geom_type[g] != mujoco.mjtGeom.mjGEOM_PLANE]
+    keep = keep or list(range(m.ngeom))
+    centres = []
+    for pose in q:
+        d.qpos[:] = pose
+        mujoco.mj_kinematics(m, d)
+        centres.append(d.geom_xpos[keep].copy())
+    x = np.concatenate(centres)
+    rb = np.tile(m.geom_rbound[keep], len(q))
+    az, el = np.radians(azimuth), np.radians(elevation)
+    fwd = np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])  # from the camera towards lookat
+    right = np.cross(fwd, [0.0, 0.0, 1.0])
+    right /= max(np.linalg.norm(right), 1e-12)
+    up = np.cross(right, fwd)
+    r_lo, r_hi = (x @ right - rb).min(), (x @ right + rb).max()
+    u_lo, u_hi = (x @ up - rb).min(), (x @ up + rb).max()
+    f_lo, f_hi = (x @ fwd - rb).min(), (x @ fwd + rb).max()
+    centre = right * (r_lo + r_hi) / 2 + up * (u_lo + u_hi) / 2 + fwd * (f_lo + f_hi) / 2
+    half_y = np.tan(np.radians(float(m.vis.global_.fovy)) / 2)
+    need = max((u_hi - u_lo) / 2 / half_y, (r_hi - r_lo) / 2 / (half_y * aspect))
+    cam = mujoco.MjvCamera()
+    cam.type = mujoco.mjtCamera.mjCAMERA_FREE
+    cam.lookat[:] = centre
+    cam.distance = float(margin * need + (f_hi - f_lo) / 2)  # the nearest geom's depth fits too
+    cam.azimuth, cam.elevation = float(azimuth), float(elevation)
+    return cam
+
+
+def default_camera(model: ModelLike, qpos) -> Union[str, mujoco.MjvCamera]:
+    """The model's ``front`` camera where it has one (the packaged arms), else
+    :func:`framing_camera` over ``qpos``."""
+    m = _as_model(model)
+    if mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_CAMERA, "front") >= 0:
+        return "front"
+    return framing_camera(m, qpos)
+
+
 # --------------------------------------------------------------------------- checks
 
 
@@ -282,6 +357,9 @@ class _ArmScene:
             vis.offwidth = int(width)
         if height > vis.offheight:
             vis.offheight = int(height)
+        if model.nlight == 0:  # a model with no light of its own (e.g. dm_control's Jaco): a brighter headlight
+            model.vis.headlight.ambient[:] = np.maximum(model.vis.headlight.ambient, 0.45)
+            model.vis.headlight.diffuse[:] = np.maximum(model.vis.headlight.diffuse, 0.75)
         if isinstance(camera, str) and mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, camera) < 0:
             names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_CAMERA, i) for i in range(model.ncam)]
             raise ValueError(f"camera {camera!r} not in the model (cameras: {names})")

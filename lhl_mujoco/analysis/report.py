@@ -4,8 +4,10 @@ Everything here reads the records; nothing reaches back into a controller.
 """
 from __future__ import annotations
 
+import functools
 import os
 import re
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -21,14 +23,15 @@ from lhl_mujoco.analysis.metrics import (
     steps_to_level,
     summarize,
 )
-from lhl_mujoco.analysis.rendering import render_side_by_side, render_switch_clip
+from lhl_mujoco.analysis.rendering import default_camera, render_side_by_side, render_switch_clip
 from lhl_mujoco.analysis.report_html import write_report_html
 from lhl_mujoco.core.config import ControllerConfig
 from lhl_mujoco.core.presets import get_preset
-from lhl_mujoco.errors import RenderError
+from lhl_mujoco.errors import RenderError, ReportError
+from lhl_mujoco.plants.arms import joint_ranges
 from lhl_mujoco.plants.dynamics import gravity_torque
 from lhl_mujoco.plants.linear import holding_control
-from lhl_mujoco.plants.model import is_paper_arm, load_model
+from lhl_mujoco.plants.model import ARM_XML, is_paper_arm, joint_name, load_model
 from lhl_mujoco.runs.record import jsonable
 from lhl_mujoco.runs.rundir import RunDirectory, safe_stem
 from lhl_mujoco.runs.studies import CONTEXT, StudyResult, recost, versions
@@ -140,7 +143,8 @@ def feedforward_at_rest(result: StudyResult, groups: dict) -> dict:
     dict
         ``{label: {"n", "mean", "sd", "gravity", "relative_error", "n_within"}}`` for every label
         whose records carry a feed-forward (lists are per joint; ``relative_error`` is that of the
-        mean, and ``n_within`` counts the seeds within :data:`FF_TOLERANCE` on every joint).
+        mean, NaN on a joint with no gravity torque, and ``n_within`` counts the seeds within
+        :data:`FF_TOLERANCE` on every joint that gravity acts on).
     """
     model_of = {s.label: s.model_path for s in result.specs}
     out = {}
@@ -151,16 +155,20 @@ def feedforward_at_rest(result: StudyResult, groups: dict) -> dict:
             continue
         path = model_of.get(lab, "")
         if path and not is_paper_arm(path):
-            g = holding_control(load_model(path), np.zeros(ffs.shape[1]))
+            mj = load_model(path)
+            g = holding_control(mj, np.zeros(ffs.shape[1]))
+            joints = [joint_name(mj, j) for j in range(mj.njnt)]
         else:
             g = gravity_torque(np.zeros(2))
+            joints = ["shoulder", "elbow"]
         if g.shape != ffs.shape[1:]:
             continue
-        rel = (ffs.mean(0) - g) / np.where(g == 0, np.nan, np.abs(g))
-        within = np.all(np.abs(ffs - g) <= FF_TOLERANCE * np.abs(g), axis=1)
+        held = np.abs(g) > 1e-9 * max(1.0, float(np.abs(g).max()))  # a joint no gravity acts on has no relative error
+        rel = (ffs.mean(0) - g) / np.where(held, np.abs(g), np.nan)
+        within = np.all((np.abs(ffs - g) <= FF_TOLERANCE * np.abs(g)) | ~held, axis=1)
         out[lab] = {"n": int(len(ffs)), "mean": ffs.mean(0).tolist(),
                     "sd": (ffs.std(0, ddof=1) if len(ffs) > 1 else np.zeros(g.shape)).tolist(),
-                    "gravity": g.tolist(), "relative_error": rel.tolist(), "n_within": int(within.sum())}
+                    "gravity": g.tolist(), "relative_error": rel.tolist(), "n_within": int(within.sum()), "joints": joints}
     return out
 
 
@@ -196,6 +204,22 @@ def hybrid_convergence(groups: dict, baseline: str, factor: float = 1.5, window:
     return jsonable(out)
 
 
+def _rests_at_zero(spec) -> bool:
+    """Whether the feed-forward at rest at q = 0 means something for this spec: some task is centred at
+    q = 0 (the paper's schedule, a sinusoid with zero offset, a setpoint at 0) and q = 0 lies inside
+    every joint's range.  A suite's tasks, and the arm tool's, circle other points."""
+    if spec.suite:
+        return False
+    if spec.tasks:
+        centres = [t.get("offset", t.get("position")) for t in spec.tasks]
+        if not any(c is not None and not np.any(c) for c in centres):
+            return False
+    if spec.model_path and not is_paper_arm(spec.model_path):
+        lo, hi = joint_ranges(load_model(spec.model_path))
+        return bool(np.all((lo <= 0) & (hi >= 0)))
+    return True
+
+
 def build_metrics(result: StudyResult, command: str = "") -> dict:
     configs = {}
     for s in result.specs:
@@ -215,7 +239,7 @@ def build_metrics(result: StudyResult, command: str = "") -> dict:
                                             and groups.get(lab) and groups[lab][0].meta.get("controller") not in CONTEXT}
         if result.kind == "hybrid":
             entry["convergence"] = hybrid_convergence(groups, info["baseline"])
-        if not any(s.suite for s in result.specs):  # a suite's tasks never rest at q = 0
+        if all(_rests_at_zero(s) for s in result.specs if s.label in info["labels"]):  # not on a suite's or the arm tool's tasks
             entry["feedforward_at_rest"] = feedforward_at_rest(result, groups)
         summary[fam] = entry
     runs = []
@@ -262,7 +286,47 @@ def _probe_labels(info: dict, groups: dict) -> list:
     return [lab for lab in dict.fromkeys(want) if any(r.probes is not None for r in groups.get(lab, []))]
 
 
-def build_report(result: StudyResult, metrics: dict, figs: list, video: str | None, out=None) -> str:
+class _Sections:
+    """Runs each part of the report on its own: a part that raises becomes a note in the report that
+    names it and the error, and is listed in ``failed``, while every other part is still written."""
+
+    def __init__(self):
+        self.failed = []
+
+    def __call__(self, name: str, build) -> list:
+        try:
+            return list(build())
+        except Exception as exc:  # a bug in one table must not cost the run its report
+            why = f"{type(exc).__name__}: {' '.join(str(exc).split())[:200]}"
+            self.failed.append((name, why))
+            return [f"> **{name} could not be written** ({why}); this is a bug in lhl-mujoco. The rest of the report, "
+                    "metrics.json and the records are complete.", ""]
+
+
+class _Named:
+    """A :class:`_Sections` guard whose part names get ``suffix``."""
+
+    def __init__(self, guard, suffix: str):
+        self.guard, self.suffix = guard, suffix
+
+    def __call__(self, name, build):
+        return self.guard(name + self.suffix, build)
+
+
+def build_report(result: StudyResult, metrics: dict, figs: list, video: str | None, out=None, failed: list | None = None) -> str:
+    """report.md's text.  ``failed``: a list the names of the parts that could not be built (and
+    the figures that were not drawn, given as ``(name, error)`` beforehand) are appended to; each
+    is a note in the report in place of the part."""
+    guard = _Sections()
+    if failed:
+        guard.failed += [f for f in failed]
+    text = _build_report(result, metrics, figs, video, guard)
+    if failed is not None:
+        failed[:] = guard.failed
+    return text
+
+
+def _build_report(result: StudyResult, metrics: dict, figs: list, video: str | None, guard) -> str:
     opts = result.options
     seeds = metrics["seeds"]
     v = metrics["versions"]
@@ -284,67 +348,121 @@ def build_report(result: StudyResult, metrics: dict, figs: list, video: str | No
               "tasks at the cost of a reference jump at each switch (D9).", ""]
     for fam, entry in metrics["summary"].items():
         L += [f"## Preset family `{fam}` (cost of preset `{entry['cost_preset']}`)", ""]
-        if "claims" in entry:
-            L += [f"### The paper's claims: `{entry['method']}` vs `{entry['baseline']}`", "",
-                  claims_markdown(entry["claims"]), "",
-                  "Percent reduction = 100 (baseline - method) / baseline per seed; positive means the method is lower. "
-                  "Pairs where either side diverged are excluded (and counted).", ""]
-        if entry.get("ablation_claims"):
-            L += ["### Ablation against the same baseline", "",
-                  "| variant | task-3 RMS reduction (%) | task-3 cost reduction (%) | total cost reduction (%) | seeds improved (task-3 RMS) |", "|---|---|---|---|---|"]
-            for lab, t in entry["ablation_claims"].items():
-                c = t["claims"]
-                L.append(f"| {lab} | {_pm(c['task3_rms_reduction'], '.1f')} | {_pm(c['task3_cost_reduction'], '.1f')} | "
-                         f"{_pm(c['total_cost_reduction'], '.1f')} | {c['task3_rms_reduction']['n_improved']}/{c['task3_rms_reduction']['n']} |")
-            L.append("")
-        if "convergence" in entry:
-            L += ["### Hybrid learning: convergence of the TD error", "",
-                  f"Over the first {HYBRID_PHASE} steps (critic learning under u0 and probing noise): steps until the moving RMS "
-                  f"(100 steps) of |E_TD| falls and stays below 1.5x the floor of `{entry['baseline']}` (same seed; floor = median of "
-                  "the moving RMS over the last fifth of the phase), and until it falls and stays below 1.5x its own floor. "
-                  "A missing value means the level was not reached (and kept) within the phase.", "",
-                  "| variant | steps to baseline's level | steps to own floor | seeds faster than baseline |", "|---|---|---|---|"]
-            for lab, c in entry["convergence"].items():
-                L.append(f"| {lab} | {_pm(c['steps_to_baseline_level'], '.0f')} | "
-                         f"{_pm(c['steps_to_own_floor'], '.0f')} | {_faster(c)} |")
-            L.append("")
-        L += ["### Per task (mean ± sd over seeds)", "",
-              "| controller | task | RMS ‖e‖ | noise-free tail RMS (last 1000) | cost | diverged |", "|---|---|---|---|---|---|"]
-        for lab, s in entry["per_controller"].items():
-            for t in s["tasks"]:
-                L.append(f"| {lab} | {t['task'] + 1} | {_pm(t['rms_error'])} | {_pm(t['final_rms_error'])} | {_pm(t['cost'], '.1f')} | {t['n_diverged']}/{s['n_records']} |")
-            L.append(f"| {lab} | all | {_pm(s['total']['rms_error'])} | | {_pm(s['total']['cost'], '.1f')} | {s['total']['n_diverged']}/{s['n_records']} |")
+        L += _family_tables(entry, _Named(guard, f" of family {fam}"))
+    L += guard("the divergence reports", lambda: _divergence_lines(metrics))
+    if figs or guard.failed:
+        L += ["## Figures", ""]
+        for f in figs:
+            cap = next((c for k, c in figures.CAPTIONS.items() if Path(f).stem.endswith(k)), None)
+            L += [f"![{Path(f).stem}]({Path(f).name})"] + ([f"*{cap}*", ""] if cap else [])
+        for name, why in guard.failed:
+            if name.startswith("figure "):
+                L += [f"> **{name} could not be drawn** ({why}); this is a bug in lhl-mujoco.", ""]
         L.append("")
-        if entry.get("feedforward_at_rest"):
-            L += ["### Learned feed-forward at rest", "",
-                  "The actor's u_hat at e = 0, x_d = 0 after the run, against the torque that holds the arm at q = 0 "
-                  f"(gravity). Error of the mean over seeds; seeds within {FF_TOLERANCE:.0%} of gravity on every joint.", "",
-                  "| controller | n | u_hat per joint (N m), mean ± sd | gravity (N m) | error of the mean | seeds within |",
-                  "|---|---|---|---|---|---|"]
-            for lab, f in entry["feedforward_at_rest"].items():
-                ff = " / ".join(f"{m:.1f} ± {d:.1f}" for m, d in zip(f["mean"], f["sd"]))
-                g = " / ".join(f"{v:.1f}" for v in f["gravity"])
-                rel = " / ".join("n/a" if not np.isfinite(v) else f"{100 * v:+.1f} %" for v in f["relative_error"])
-                L.append(f"| {lab} | {f['n']} | {ff} | {g} | {rel} | {f['n_within']}/{f['n']} |")
-            L.append("")
+    if video:
+        L += ["## Video", "", f"[{Path(video).name}]({Path(video).name}): the MuJoCo arm with a translucent ghost of the "
+              "reference pose, method and baseline side by side, a few seconds around each task switch.", ""]
+    L += guard("the deviation matrix", lambda: deviation_matrix(metrics["configs"], opts.get("plant", "mujoco"), opts.get("restart_clock", True)))
+    L += ["## Configurations", "", "Every learning controller's configuration is printed in full in `metrics.json` (`configs`)."]
+    return "\n".join(L) + "\n"
+
+
+def _divergence_lines(metrics: dict) -> list:
+    L = []
     div = [r for r in metrics["runs"] if r.get("diverged_at") is not None]
     if div:
         L += ["## Divergence reports", "", "| controller | seed | step | reason |", "|---|---|---|---|"]
         for r in div:
             L.append(f"| {r['label']} | {r['seed']} | {r['diverged_at']} | {r.get('divergence_reason') or ''} |")
         L.append("")
-    if figs:
-        L += ["## Figures", ""]
-        for f in figs:
-            cap = next((c for k, c in figures.CAPTIONS.items() if Path(f).stem.endswith(k)), None)
-            L += [f"![{Path(f).stem}]({Path(f).name})"] + ([f"*{cap}*", ""] if cap else [])
-        L.append("")
-    if video:
-        L += ["## Video", "", f"[{Path(video).name}]({Path(video).name}): the MuJoCo arm with a translucent ghost of the "
-              "reference pose, method and baseline side by side, a few seconds around each task switch.", ""]
-    L += deviation_matrix(metrics["configs"], opts.get("plant", "mujoco"), opts.get("restart_clock", True))
-    L += ["## Configurations", "", "Every learning controller's configuration is printed in full in `metrics.json` (`configs`)."]
-    return "\n".join(L) + "\n"
+    return L
+
+
+def _claims_lines(entry: dict) -> list:
+    if "claims" not in entry:
+        return []
+    return [f"### The paper's claims: `{entry['method']}` vs `{entry['baseline']}`", "",
+            claims_markdown(entry["claims"]), "",
+            "Percent reduction = 100 (baseline - method) / baseline per seed; positive means the method is lower. "
+            "Pairs where either side diverged are excluded (and counted).", ""]
+
+
+def _ablation_lines(entry: dict) -> list:
+    if not entry.get("ablation_claims"):
+        return []
+    L = ["### Ablation against the same baseline", "",
+         "| variant | task-3 RMS reduction (%) | task-3 cost reduction (%) | total cost reduction (%) | seeds improved (task-3 RMS) |", "|---|---|---|---|---|"]
+    for lab, t in entry["ablation_claims"].items():
+        c = t["claims"]
+        L.append(f"| {lab} | {_pm(c['task3_rms_reduction'], '.1f')} | {_pm(c['task3_cost_reduction'], '.1f')} | "
+                 f"{_pm(c['total_cost_reduction'], '.1f')} | {c['task3_rms_reduction']['n_improved']}/{c['task3_rms_reduction']['n']} |")
+    return L + [""]
+
+
+def _convergence_lines(entry: dict) -> list:
+    if "convergence" not in entry:
+        return []
+    L = ["### Hybrid learning: convergence of the TD error", "",
+         f"Over the first {HYBRID_PHASE} steps (critic learning under u0 and probing noise): steps until the moving RMS "
+         f"(100 steps) of |E_TD| falls and stays below 1.5x the floor of `{entry['baseline']}` (same seed; floor = median of "
+         "the moving RMS over the last fifth of the phase), and until it falls and stays below 1.5x its own floor. "
+         "A missing value means the level was not reached (and kept) within the phase.", "",
+         "| variant | steps to baseline's level | steps to own floor | seeds faster than baseline |", "|---|---|---|---|"]
+    for lab, c in entry["convergence"].items():
+        L.append(f"| {lab} | {_pm(c['steps_to_baseline_level'], '.0f')} | "
+                 f"{_pm(c['steps_to_own_floor'], '.0f')} | {_faster(c)} |")
+    return L + [""]
+
+
+def _per_task_lines(entry: dict) -> list:
+    L = ["### Per task (mean ± sd over seeds)", "",
+         "| controller | task | RMS ‖e‖ | noise-free tail RMS (last 1000) | cost | diverged |", "|---|---|---|---|---|---|"]
+    for lab, s in entry["per_controller"].items():
+        for t in s["tasks"]:
+            L.append(f"| {lab} | {t['task'] + 1} | {_pm(t['rms_error'])} | {_pm(t['final_rms_error'])} | {_pm(t['cost'], '.1f')} | {t['n_diverged']}/{s['n_records']} |")
+        L.append(f"| {lab} | all | {_pm(s['total']['rms_error'])} | | {_pm(s['total']['cost'], '.1f')} | {s['total']['n_diverged']}/{s['n_records']} |")
+    return L + [""]
+
+
+def _relative(v) -> str:
+    """A relative error in percent, or n/a (a joint with no gravity torque: NaN, null in metrics.json)."""
+    return "n/a" if v is None or not np.isfinite(v) else f"{100 * v:+.1f} %"
+
+
+def _feedforward_lines(entry: dict) -> list:
+    ffr = entry.get("feedforward_at_rest")
+    if not ffr:
+        return []
+    L = ["### Learned feed-forward at rest", "",
+         "The actor's u_hat at e = 0, x_d = 0 after the run, against the torque that holds the arm at q = 0 "
+         f"(gravity). Error of the mean over seeds (n/a on a joint gravity does not act on); seeds within {FF_TOLERANCE:.0%} "
+         "of gravity on every joint it acts on.", ""]
+    if max(len(f["mean"]) for f in ffr.values()) <= 3:  # one row per controller, the joints side by side
+        L += ["| controller | n | u_hat per joint (N m), mean ± sd | gravity (N m) | error of the mean | seeds within |",
+              "|---|---|---|---|---|---|"]
+        for lab, f in ffr.items():
+            ff = " / ".join(f"{m:.1f} ± {d:.1f}" for m, d in zip(f["mean"], f["sd"]))
+            g = " / ".join(f"{v:.1f}" for v in f["gravity"])
+            rel = " / ".join(_relative(v) for v in f["relative_error"])
+            L.append(f"| {lab} | {f['n']} | {ff} | {g} | {rel} | {f['n_within']}/{f['n']} |")
+    else:  # many joints: one row per joint
+        L += ["| controller | joint | u_hat (N m), mean ± sd | gravity (N m) | error of the mean | seeds within (all joints) |",
+              "|---|---|---|---|---|---|"]
+        for lab, f in ffr.items():
+            names = f.get("joints") or [str(j + 1) for j in range(len(f["mean"]))]
+            for j, (name, m, d, g, rel) in enumerate(zip(names, f["mean"], f["sd"], f["gravity"], f["relative_error"])):
+                within = f"{f['n_within']}/{f['n']}" if j == 0 else ""
+                L.append(f"| {lab if j == 0 else ''} | {name} | {m:.2f} ± {d:.2f} | {g:.2f} | {_relative(rel)} | {within} |")
+    return L + [""]
+
+
+def _family_tables(entry: dict, guard) -> list:
+    L = []
+    for name, lines in (("the claims table", _claims_lines), ("the ablation table", _ablation_lines),
+                        ("the convergence table", _convergence_lines), ("the per-task table", _per_task_lines),
+                        ("the feed-forward table", _feedforward_lines)):
+        L += guard(name, lambda lines=lines: lines(entry))
+    return L
 
 
 def deviation_matrix(configs: dict, plant: str = "mujoco", restart_clock: bool = True) -> list[str]:
@@ -420,44 +538,41 @@ def write_run(result: StudyResult, out, video: bool = True, command: str = "", v
     figure_workers = min(2, os.cpu_count() or 1) if figure_workers is None else int(figure_workers)
     out = rd.path
     with rd:
-        metrics = build_metrics(result, command)
+        failed = []  # (part, error) of every figure or table that could not be written
+        first = min(s.seed for s in result.specs)
+        try:
+            metrics = build_metrics(result, command)
+        except Exception as exc:  # nothing can be scored: keep every record, say why, and stop
+            for r in result.records:
+                r.save_npz(rd.file(f"records/{safe_stem(r.label)}_seed{r.seed}.npz"))
+            why = f"{type(exc).__name__}: {' '.join(str(exc).split())[:200]}"
+            rd.finish(command=command, versions=versions(), complete=False,
+                      reason=f"metrics.json could not be computed ({why}); every record is in records/")
+            raise ReportError(f"metrics.json could not be computed ({why}); every record is kept in {out}/records (see INCOMPLETE)") from exc
         rd.write_json("metrics.json", jsonable(metrics))
         jobs = []  # every figure of the run, drawn together (in parallel) below
-        first = min(s.seed for s in result.specs)
         gravity = not any(s.model_path for s in result.specs)
         for fam, info in result.families.items():
             groups = family_records(result, fam)
             one_seed = [recs[[r.seed for r in recs].index(first)] for lab, recs in groups.items() if first in [r.seed for r in recs]]
-            learners = [r for r in one_seed if r.meta.get("controller") not in CONTEXT]
-            ctx = [r for r in one_seed if r.meta.get("controller") in CONTEXT]
-            main = [r for r in learners if r.label in (info["method"], info["baseline"])] + ctx
             stem = safe_stem(fam)
-            jobs += figures.plan_all(main, out, prefix=f"{stem}_", configs=metrics["configs"], gravity=gravity,
-                                     subtitle=f"family {fam}, seed {first}")
-            if len(learners) > 2:  # the ablation: every learning variant's tracking error and feed-forward
-                sub = {"subtitle": f"ablation of {fam}, seed {first}"}
-                jobs.append((figures.plot_errors, (learners, rd.file(f"{stem}_ablation_errors.png")), sub))
-                if any(r.has_trace("feedforward") for r in learners):
-                    jobs.append((figures.plot_feedforward, (learners, rd.file(f"{stem}_ablation_feedforward.png")), {**sub, "gravity": gravity}))
-            allrecs = [r for recs in groups.values() for r in recs]
-            probe_labels = _probe_labels(info, groups)
-            if probe_labels:  # the continual-learning probes (RunSpec.probe_every), every seed
-                probed = [r for lab in probe_labels for r in groups[lab]]
-                sub = {"subtitle": f"family {fam}"}
-                jobs.append((figures.plot_forgetting, (probed, rd.file(f"{stem}_forgetting.png")), sub))
-                if any(r.probes.ff_steps.size for r in probed if r.meta.get("controller") not in CONTEXT):
-                    jobs.append((figures.plot_workspace_feedforward, (probed, rd.file(f"{stem}_workspace_feedforward.png")), sub))
-            if len({r.seed for r in allrecs}) > 1:
-                jobs.append((figures.plot_seed_bars, (seed_summary(groups), rd.file(f"{stem}_seed_bars.png")), {"subtitle": f"family {fam}"}))
             for r in one_seed:
                 r.save_npz(rd.file(f"records/{stem}_{safe_stem(r.label)}_seed{r.seed}.npz"))
-        figs = figures.draw(jobs, workers=figure_workers)
+            try:
+                jobs += _figure_jobs(result, rd, fam, info, groups, one_seed, metrics, gravity, first)
+            except Exception as exc:
+                failed.append((f"figures of family {fam}", f"{type(exc).__name__}: {' '.join(str(exc).split())[:200]}"))
+        figs = []
+        for f in figures.draw([(functools.partial(_draw_guarded, fn), args, kw) for fn, args, kw in jobs], workers=figure_workers):
+            if isinstance(f, _FigureFailed):
+                failed.append((f"figure {f.name}", f.why))
+            else:
+                figs.append(str(f))
         if DEVIATIONS_PATH.is_file():
             rd.write_text("deviations.md", DEVIATIONS_PATH.read_text())
-        figs = [str(f) for f in figs]
-        md = build_report(result, metrics, figs, None, out)
+        md = build_report(result, metrics, figs, None, out, failed)
         rd.write_text("report.md", md)
-        write_report_html(rd, md)  # the same report as one self-contained page (figures embedded)
+        _write_html(rd, md, failed)  # the same report as one self-contained page (figures embedded)
         if video:
             rd.mark_incomplete("the video is being rendered; report.md and metrics.json are complete")
             try:
@@ -471,11 +586,67 @@ def write_run(result: StudyResult, out, video: bool = True, command: str = "", v
                 if isinstance(exc, KeyboardInterrupt) or why.startswith("interrupted"):
                     raise KeyboardInterrupt from exc
                 raise RenderError(f"the task-switch video failed ({exc}); everything else is in {out}; rerun with --no-video") from exc
-            md = build_report(result, metrics, figs, vid, out)
+            md = build_report(result, metrics, figs, vid, out, failed)
             rd.write_text("report.md", md)
-            write_report_html(rd, md)
+            _write_html(rd, md, failed)
+        if failed:
+            parts = "; ".join(f"{name} ({why})" for name, why in failed)
+            rd.finish(command=command, versions=versions(), complete=False,
+                      reason=(incomplete + "; " if incomplete else "") + f"the report is missing {parts}; everything else is complete")
+            raise ReportError(f"the report could not include {parts}; everything else (metrics.json, records, the other figures "
+                              f"and tables) is in {out} (see INCOMPLETE)")
         rd.finish(command=command, versions=versions(), complete=not incomplete, reason=incomplete)
     return metrics
+
+
+@dataclass(frozen=True)
+class _FigureFailed:
+    name: str
+    why: str
+
+
+def _draw_guarded(fn, *args, **kwargs):
+    """Draw one figure; a figure that raises is returned as :class:`_FigureFailed` (its file name
+    and the error), so the other figures and the report are still written."""
+    try:
+        return fn(*args, **kwargs)
+    except Exception as exc:  # a bug in one figure must not cost the run its report
+        name = Path(args[1]).name if len(args) > 1 and isinstance(args[1], (str, os.PathLike)) else fn.__name__
+        return _FigureFailed(name, f"{type(exc).__name__}: {' '.join(str(exc).split())[:200]}")
+
+
+def _write_html(rd, md: str, failed: list) -> None:
+    try:
+        write_report_html(rd, md)
+    except Exception as exc:  # report.md is written; the page is a view of it
+        failed.append(("report.html", f"{type(exc).__name__}: {' '.join(str(exc).split())[:200]}"))
+
+
+def _figure_jobs(result, rd, fam, info, groups, one_seed, metrics, gravity, first) -> list:
+    """The figure jobs of one family: the method's and baseline's figures, the ablation, the probes, the seed bars."""
+    out = rd.path
+    learners = [r for r in one_seed if r.meta.get("controller") not in CONTEXT]
+    ctx = [r for r in one_seed if r.meta.get("controller") in CONTEXT]
+    main = [r for r in learners if r.label in (info["method"], info["baseline"])] + ctx
+    stem = safe_stem(fam)
+    jobs = figures.plan_all(main, out, prefix=f"{stem}_", configs=metrics["configs"], gravity=gravity,
+                            subtitle=f"family {fam}, seed {first}")
+    if len(learners) > 2:  # the ablation: every learning variant's tracking error and feed-forward
+        sub = {"subtitle": f"ablation of {fam}, seed {first}"}
+        jobs.append((figures.plot_errors, (learners, rd.file(f"{stem}_ablation_errors.png")), sub))
+        if any(r.has_trace("feedforward") for r in learners):
+            jobs.append((figures.plot_feedforward, (learners, rd.file(f"{stem}_ablation_feedforward.png")), {**sub, "gravity": gravity}))
+    allrecs = [r for recs in groups.values() for r in recs]
+    probe_labels = _probe_labels(info, groups)
+    if probe_labels:  # the continual-learning probes (RunSpec.probe_every), every seed
+        probed = [r for lab in probe_labels for r in groups[lab]]
+        sub = {"subtitle": f"family {fam}"}
+        jobs.append((figures.plot_forgetting, (probed, rd.file(f"{stem}_forgetting.png")), sub))
+        if any(r.probes.ff_steps.size for r in probed if r.meta.get("controller") not in CONTEXT):
+            jobs.append((figures.plot_workspace_feedforward, (probed, rd.file(f"{stem}_workspace_feedforward.png")), sub))
+    if len({r.seed for r in allrecs}) > 1:
+        jobs.append((figures.plot_seed_bars, (seed_summary(groups), rd.file(f"{stem}_seed_bars.png")), {"subtitle": f"family {fam}"}))
+    return jobs
 
 
 #: Video settings: ``draft`` (the default: no shadows or reflections, 360x270 per panel, every
@@ -523,8 +694,12 @@ def render_video(result: StudyResult, out: Path, quality: str = "draft"):
     panels = [(lab, s[:n], ref[:n]) for lab, s, ref in panels]
     switches = [k for k in pick[info["method"]].switch_steps if k < n]
     path = out / f"{result.kind}_switches.mp4"
+    model = load_model(next((s.model_path for s in result.specs if s.model_path), "") or ARM_XML)
+    # the model's front camera (the packaged arms), else a camera that frames the whole arm over the clip
+    camera = default_camera(model, np.vstack([q for _, s, ref in panels for q in (s, ref)]))
     if switches:
-        render_switch_clip(path, panels, switches, before_s=3, after_s=3, legend=GHOST_LEGEND, **opts)
+        render_switch_clip(path, panels, switches, before_s=3, after_s=3, legend=GHOST_LEGEND, model_path=model, camera=camera, **opts)
     else:
-        render_side_by_side(path, panels, steps=np.arange(0, min(n, 600), opts["stride"]), legend=GHOST_LEGEND, **opts)
+        render_side_by_side(path, panels, steps=np.arange(0, min(n, 600), opts["stride"]), legend=GHOST_LEGEND, model_path=model,
+                            camera=camera, **opts)
     return str(path)

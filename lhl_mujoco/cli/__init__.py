@@ -3,6 +3,7 @@
     lhl-mujoco reproduce lifelong|hybrid [options]   Section IV-B / IV-A on the MuJoCo arm
     lhl-mujoco run SCENARIO.toml [options]           a user's own scenario
     lhl-mujoco sweep SWEEP.toml [options]            a grid of settings x seeds, local or on Ray
+    lhl-mujoco arm MODEL [options]                   inspect an MJCF arm, write a scenario for it
     lhl-mujoco crosscheck [--json PATH]              MuJoCo vs the analytic model
     lhl-mujoco bench [--json PATH]                   controller speed and real-time factors
     lhl-mujoco presets [NAME]                        list the presets or print one in full
@@ -17,10 +18,10 @@ import sys
 import warnings
 
 from lhl_mujoco import __version__
-from lhl_mujoco.cli import bench, crosscheck, presets, reproduce, run, sweep
+from lhl_mujoco.cli import arm, bench, crosscheck, presets, reproduce, run, sweep
 from lhl_mujoco.errors import ConfigError, RenderError
 
-COMMANDS = (reproduce, run, sweep, crosscheck, bench, presets)
+COMMANDS = (reproduce, run, sweep, arm, crosscheck, bench, presets)
 
 
 class _Parser(argparse.ArgumentParser):

@@ -10,8 +10,10 @@ from lhl_mujoco.backends import DEFAULT_BACKEND
 from lhl_mujoco.cli._common import add_run_options, command_line, families, finish, format_seeds, open_run, steps_arg, write_interrupted
 from lhl_mujoco.core.presets import get_preset
 from lhl_mujoco.errors import RunInterrupted
+from lhl_mujoco.plants.arms import PAPER_LAMBDA_MIN, check_x0, holding_torques, noise_scale, propose_gains
+from lhl_mujoco.plants.model import check_model, compile_model, resolve_model
 from lhl_mujoco.runs.studies import default_workers, run_study
-from lhl_mujoco.runs.suites import SUITES
+from lhl_mujoco.runs.suites import SUITES, arm_suite
 
 DEFAULT_STEPS = {"lifelong": (3000, 3000, 4000), "hybrid": (3000,)}
 DEFAULT_L = (0, 1, 3, 10)
@@ -42,8 +44,37 @@ def add_parser(sub) -> None:
     rp.add_argument("--L", type=L_arg, default=None, help="inner-iteration counts of the hybrid study (default 0,1,3,10)")
     rp.add_argument("--suite", choices=tuple(SUITES), default=None,
                     help="lifelong: a suite whose tasks conflict (operating points, docs/lifelong-suite.md) instead of the "
-                         "paper's schedule; default preset family lifelong-rbf; writes continual.md (default: none)")
+                         "paper's schedule; default preset family lifelong-rbf (stable with --model); writes continual.md (default: none)")
+    rp.add_argument("--model", default=None,
+                    help="with --suite: another arm (an MJCF path, a name such as jaco, or package://PKG/PATH); the suite's "
+                         "operating points, x0, u0's gains and the noise are chosen for it as 'lhl-mujoco arm' does (default: the paper's arm)")
     rp.set_defaults(handler=run)
+
+
+def arm_settings(model, suite: str, steps, preset: str):
+    """What ``--model`` changes, before anything is computed: the resolved model path, x0 = x_d(0)
+    of the suite at the arm's operating points, and the overrides every row shares (Q, R sizes,
+    u0's gains by the D29 rule with the sampled-loop check, the probing noise scaled like the
+    inertia); and the lines that say so."""
+    path = resolve_model(model)
+    mj, changes = compile_model(path)
+    check_model(mj, name=path.name)
+    s = arm_suite(suite, path)
+    sched = s.schedule(steps, q0=s.points[0])
+    x0 = tuple(float(v) for v in sched.xd_array()[0])
+    check_x0(mj, x0)
+    gains = propose_gains(mj, s.points)
+    base = get_preset(preset)
+    noise = float(f"{base.noise_std * noise_scale(mj, s.points):.3g}")
+    n = 2 * mj.nq
+    overrides = (("Q", (1.0,) * n), ("R", (base.R[0],) * mj.nu), ("kd", gains.kd), ("kp", gains.kp), ("noise_std", noise))
+    lines = [f"arm {path.name}: {mj.nq} joints" + (f"; {'; '.join(changes)}" if changes else "")]
+    for name, p in zip("AB", s.points):
+        tau = holding_torques(mj, p)
+        lines.append(f"  point {name} = ({', '.join(f'{v:.3g}' for v in p)}) rad, holding torque ({', '.join(f'{v:.3g}' for v in tau)}) N m")
+    lines += [f"  {s.description}", f"  u0: kp = {gains.kp}, kd = {gains.kd} ({gains.how})",
+              f"  probing noise std {noise} (the preset's {base.noise_std:g} x lambda_min(M) / {PAPER_LAMBDA_MIN:.3f}, D29)"]
+    return str(path), x0, overrides, lines
 
 
 def run(args) -> int:
@@ -51,24 +82,34 @@ def run(args) -> int:
         raise ValueError("--suite is a lifelong schedule: use it with 'reproduce lifelong'")
     if args.L is not None and args.study != "hybrid":
         raise ValueError("--L is the hybrid study's inner-iteration counts: use it with 'reproduce hybrid'")
-    fams = families(args.preset or ("lifelong-rbf" if args.suite else None), args.study)
+    if args.model and not args.suite:
+        raise ValueError("--model builds a suite for that arm: use it with 'reproduce lifelong --suite conflict'")
+    if args.model and args.plant == "analytic":
+        raise ValueError("--plant analytic simulates the paper's arm; --model needs --plant mujoco")
+    fams = families(args.preset or (("stable" if args.model else "lifelong-rbf") if args.suite else None), args.study)
     seeds = args.seeds or [0]
     workers = args.workers or min(default_workers(), max(1, len(seeds) * 4))
     out = Path(args.out or f"runs/{args.study}")
     L_values = args.L or DEFAULT_L
     plant, backend = args.plant or "mujoco", args.backend or DEFAULT_BACKEND
     steps = args.steps or DEFAULT_STEPS[args.study]
+    arm = {}
+    if args.model:  # the arm's suite, x0, gains and noise, checked before --out is touched
+        model, x0, overrides, arm_lines = arm_settings(args.model, args.suite, steps, "stable" if fams[0] == "paper" else fams[0])
+        arm = {"model_path": model, "g_source": "mujoco", "x0": x0, "overrides": overrides}
     video = not args.no_video
     # every option that shaped the run, resolved (defaults written out), so the line reruns it as it was
     command = command_line(["reproduce", args.study], [
         ("--preset", ",".join(fams)), ("--seeds", format_seeds(seeds)), ("--plant", plant), ("--backend", backend),
         ("--steps", ",".join(map(str, steps))), ("--global-clock", args.global_clock), ("--no-context", args.no_context),
         ("--L", ",".join(map(str, L_values)) if args.study == "hybrid" else None), ("--suite", args.suite),
-        ("--no-video", args.no_video), ("--out", str(out))])
-    rd = open_run(out, args.overwrite, video)  # before any computation
+        ("--model", args.model), ("--no-video", args.no_video), ("--out", str(out))])
+    rd = open_run(out, args.overwrite, video, arm.get("model_path"))  # before any computation
     with rd:
         print(f"lhl-mujoco {__version__}: reproduce {args.study}, families {fams}, seeds {seeds}, plant {plant}, workers {workers}, "
               f"backend {backend}, out {out}")
+        if arm:
+            print("\n".join(arm_lines))
         if args.verbose:
             for fam in fams:
                 name = {"paper": "paper-lifelong" if args.study == "lifelong" else "paper-hybrid"}.get(fam, fam)
@@ -76,7 +117,7 @@ def run(args) -> int:
         try:
             res = run_study(args.study, fams, seeds, workers, progress=not args.quiet, plant=plant, backend=backend,
                             steps=steps, restart_clock=not args.global_clock, context=not args.no_context,
-                            **({"suite": args.suite} if args.suite else {}),
+                            **({"suite": args.suite} if args.suite else {}), **arm,
                             **({"L_values": L_values} if args.study == "hybrid" else {}))
         except RunInterrupted as exc:
             return write_interrupted(exc, exc.result, rd, command)

@@ -25,14 +25,16 @@ def run(args) -> int:
     seeds = sorted({s.seed for s in specs})
     plant, backend = specs[0].plant, specs[0].backend
     out = Path(args.out or f"runs/{sc['name']}")
-    video = not args.no_video and sc["n"] == 4 and not sc["model"]
+    video = not args.no_video
     command = command_line(["run", args.scenario], [
         ("--seeds", format_seeds(seeds)), ("--plant", plant), ("--backend", backend),
         ("--no-video", args.no_video), ("--out", str(out))])
-    rd = open_run(out, args.overwrite, video)  # before any computation
+    rd = open_run(out, args.overwrite, video, sc["model"] or None)  # before any computation
     with rd:
         print(f"lhl-mujoco {__version__}: scenario {sc['name']} ({args.scenario}), {len(specs)} rollouts, workers {workers}, "
               f"backend {backend}, out {out}")
+        if sc.get("model_changes"):
+            print(f"model {Path(sc['model']).name}, changed in memory (the file is not): {'; '.join(sc['model_changes'])}")
         if args.verbose:
             print(sc["config"].pretty())
         if warning := u0_warning(sc["model"], sc["config"].kp, sc["config"].kd, specs[0].schedule().xd_array(), sc["x0"]):

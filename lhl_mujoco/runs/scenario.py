@@ -23,7 +23,8 @@ from lhl_mujoco.core.checks import check_weight
 from lhl_mujoco.core.presets import PRESETS, get_preset
 from lhl_mujoco.core.problem import DT, PAPER_X0
 from lhl_mujoco.errors import ConfigError, ScenarioError
-from lhl_mujoco.plants.model import check_model, is_paper_arm, load_model
+from lhl_mujoco.plants.arms import check_x0
+from lhl_mujoco.plants.model import check_model, compile_model, is_paper_arm, resolve_model
 from lhl_mujoco.runs.rundir import check_name
 from lhl_mujoco.runs.schedule import build_schedule
 from lhl_mujoco.runs.spec import RunSpec
@@ -84,6 +85,7 @@ class _Task(BaseModel):
     phase: list[Number] | None = None
     offset: list[Number] | None = None
     position: list[Number] | None = None
+    blend: Annotated[float, Field(gt=0, allow_inf_nan=False)] | None = None  # s: from the previous task's centre (task 1: x0)
 
 
 class _Scenario(BaseModel):
@@ -197,18 +199,17 @@ def load_scenario(path) -> dict:
     sc = {"name": name, "source": str(path)}
     # plant
     engine, g_source, model = doc.plant.engine, doc.plant.g_source, doc.plant.model
-    if model:
-        mp = Path(model)
-        if not mp.is_absolute():
-            mp = (path.parent / mp).resolve()
-        if not mp.is_file():
-            raise ScenarioError(f"plant.model: file not found: {mp}")
-        model = str(mp)
+    mj = None
+    if model:  # a name ("jaco"), package://PKG/PATH, or a path relative to the scenario file
+        try:
+            model = str(resolve_model(model, base=path.parent))
+        except FileNotFoundError as exc:
+            raise ScenarioError(f"plant.model: {exc}") from None
     n, m = 4, 2
     if model:
         try:
-            mj = load_model(model)
-            check_model(mj)
+            mj, changes = compile_model(model)  # an arm with no actuators gets a motor per joint (in memory)
+            check_model(mj, name=Path(model).name)
         except (ValueError, FileNotFoundError) as exc:  # MuJoCo's parse errors span lines: keep them all, on one
             raise ScenarioError(f"plant.model: {' '.join(str(exc).split())}") from None
         n, m = 2 * mj.nq, mj.nu
@@ -217,7 +218,7 @@ def load_scenario(path) -> dict:
                 raise ScenarioError("plant.engine = 'analytic' needs the paper's arm; use 'mujoco' for another model")
             if g_source == "analytic":
                 g_source = "mujoco"  # the analytic g(x) is the paper arm's; take g from MuJoCo's mass matrix
-    sc.update(engine=engine, g_source=g_source, model=model, n=n, m=m)
+    sc.update(engine=engine, g_source=g_source, model=model, n=n, m=m, model_changes=changes if mj is not None else ())
     # controller
     ctrl = doc.controller
     preset = ctrl.preset
@@ -273,6 +274,11 @@ def load_scenario(path) -> dict:
         raise ScenarioError(f"seeds: seed {dup[0]} is listed more than once; each seed runs once")
     sc["seeds"] = seeds
     sc["x0"] = _vec(doc.x0, "x0", n) if doc.x0 is not None else (PAPER_X0 if n == 4 else (0.0,) * n)
+    if mj is not None:
+        try:
+            check_x0(mj, sc["x0"], "x0" if doc.x0 is not None else "x0 (left out)")  # inside every joint's range
+        except ValueError as exc:
+            raise ScenarioError(str(exc)) from None
     # tasks
     parsed = []
     nj = n // 2
@@ -294,6 +300,8 @@ def load_scenario(path) -> dict:
             d["offset"] = _vec(t.offset, f"{where}.offset", nj) or (0.0,) * nj
         else:
             d["position"] = _vec(t.position if t.position is not None else [0.0] * nj, f"{where}.position", nj)
+        if t.blend is not None:  # the reference starts at the previous task's centre (task 1: x0's pose)
+            d.update(blend=t.blend, start=tuple(parsed[-1].get("offset", parsed[-1].get("position"))) if parsed else sc["x0"][:nj])
         parsed.append(d)
     sc["tasks"] = tuple(parsed)
     comp = doc.compare

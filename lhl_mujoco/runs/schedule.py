@@ -98,6 +98,47 @@ class Setpoint:
         return np.concatenate([q, np.zeros_like(q)], axis=-1)
 
 
+@dataclass(frozen=True)
+class Blended:
+    """A reference reached from the pose ``start`` over ``blend`` seconds instead of jumped to.
+
+    ``q_d(t) = reference(t).q + (1 - s(t / blend)) (start - target)`` with the quintic
+    s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5 (s' = s'' = 0 at both ends), velocities its exact derivative;
+    ``target`` is the reference's own centre (a sinusoid's offset, a setpoint's position).  On a
+    sinusoid with decay 0 this is the suites' blended sinusoid (runs/suites.py)."""
+
+    reference: object
+    start: tuple
+    blend: float = 3.0  # s
+
+    def __post_init__(self):
+        if len(self.start) != self.reference.n_joints:
+            raise ValueError(f"blend start has {len(self.start)} entries for a {self.reference.n_joints}-joint reference")
+        if not (np.isfinite(self.blend) and self.blend > 0):
+            raise ValueError(f"blend must be a positive number of seconds, got {self.blend}")
+
+    @property
+    def n_joints(self) -> int:
+        return self.reference.n_joints
+
+    @property
+    def target(self) -> np.ndarray:
+        ref = self.reference
+        return np.asarray(ref.offset if hasattr(ref, "offset") else ref.position, float)
+
+    def __call__(self, t) -> np.ndarray:
+        x = np.array(self.reference(t), dtype=float)
+        t = np.asarray(t, dtype=float)[..., None]
+        tau = np.clip(t / self.blend, 0.0, 1.0)
+        s = tau**3 * (10.0 - 15.0 * tau + 6.0 * tau * tau)
+        ds = 30.0 * tau * tau * (1.0 - tau) ** 2 / self.blend
+        gap = np.asarray(self.start, float) - self.target
+        n = self.n_joints
+        x[..., :n] += (1.0 - s) * gap
+        x[..., n:] -= ds * gap
+        return x
+
+
 def paper_reference(frequency: float = 1.0) -> DecayingSinusoid:
     """Eq (41) (frequency 1) and Section IV-B's second task (frequency 2)."""
     return DecayingSinusoid(frequency=frequency, decay=0.25)
@@ -232,7 +273,8 @@ def build_schedule(tasks, dt: float = DT) -> ReferenceSchedule:
     ----------
     tasks : sequence of dict
         Each with ``reference`` ('sinusoid' | 'setpoint'), ``steps``, optionally
-        ``restart_clock`` and ``name``, and the reference's parameters.
+        ``restart_clock`` and ``name``, the reference's parameters, and ``blend`` (s) with ``start``
+        (the pose the task's reference starts from: :class:`Blended`).
     dt : float
         Sampling period, s.
 
@@ -247,6 +289,9 @@ def build_schedule(tasks, dt: float = DT) -> ReferenceSchedule:
         steps = t.pop("steps")
         restart = t.pop("restart_clock", True)
         name = t.pop("name", "")
+        blend, start = t.pop("blend", None), t.pop("start", None)
         ref = DecayingSinusoid(**t) if kind == "sinusoid" else Setpoint(**t)
+        if blend:  # reached from the previous task's centre (``start``) over ``blend`` s
+            ref = Blended(ref, tuple(start), float(blend))
         out.append(Task(ref, steps, restart, name or f"{kind}"))
     return ReferenceSchedule(tuple(out), dt)

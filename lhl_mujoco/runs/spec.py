@@ -60,7 +60,7 @@ class RunSpec:
         if self.tasks:
             return build_schedule(self.tasks)
         if self.suite:
-            return suite_schedule(self.suite, self.steps)
+            return suite_schedule(self.suite, self.steps, model=self.model_path)
         if len(self.steps) == 1:
             return single_task(int(self.steps[0]))
         return paper_multitask(self.steps, self.restart_clock)
@@ -103,7 +103,7 @@ def run_spec(spec: RunSpec) -> Record:
     if spec.probe_every:  # on a plant of its own, made now (no model compiles inside the control callback)
         points = None
         if spec.suite and not spec.tasks:
-            pts = get_suite(spec.suite).points
+            pts = get_suite(spec.suite, spec.model_path).points
             points = [pts[0], next((p for p in pts[1:] if not np.allclose(p, pts[0])), pts[-1])]
         probe = Prober(schedule, make_plant(spec), spec.probe_every, spec.probe_window, points, divergence_state=lim)
     rec = rollout(plant, ctrl, schedule, np.array(spec.x0), label=spec.label, seed=spec.seed, divergence_state=lim,

@@ -27,6 +27,7 @@ from lhl_mujoco.backends import DEFAULT_BACKEND
 from lhl_mujoco.core.presets_lifelong import LIFELONG_CONFLICT_ROWS, LIFELONG_RBF_ROWS
 from lhl_mujoco.core.problem import stage_cost
 from lhl_mujoco.errors import ConfigError, RunInterrupted
+from lhl_mujoco.plants.model import is_paper_arm
 from lhl_mujoco.runs.probes import DEFAULT_EVERY
 from lhl_mujoco.runs.record import Record, jsonable
 from lhl_mujoco.runs.scenario import check_size
@@ -149,11 +150,13 @@ class StudyResult:
 
 def build_specs(kind: str, families, seeds, plant="mujoco", steps=None, restart_clock=True, model_path="",
                 g_source="analytic", callback_route=True, context=True, L_values=(0, 1, 3, 10), backend=DEFAULT_BACKEND,
-                suite="", probe_every=None):
+                suite="", probe_every=None, x0=None, overrides=()):
     """The specs of a study; ``suite`` (lifelong only): a suite of runs/suites.py instead of the paper's
     schedule (its context rows leave out the LQ tracker, which is posed at q = 0 for eq (41)).
     ``probe_every``: steps between the continual-learning probes (runs/probes.py; 0 = none); default
-    ``probes.DEFAULT_EVERY`` with a suite (the forgetting and workspace figures read them), else none."""
+    ``probes.DEFAULT_EVERY`` with a suite (the forgetting and workspace figures read them), else none.
+    ``x0`` (default the paper's) and ``overrides`` (put before every row's own: another arm's sizes,
+    gains and noise, ``reproduce --model``) apply to every row."""
     if suite and kind != "lifelong":
         raise ValueError("a suite is a lifelong schedule; use it with the lifelong study")
     if kind == "lifelong":
@@ -162,8 +165,9 @@ def build_specs(kind: str, families, seeds, plant="mujoco", steps=None, restart_
         steps = tuple(steps or (3000,))
     else:
         raise ValueError(f"unknown study {kind!r}; expected 'lifelong' or 'hybrid'")
-    check_size(sum(int(k) for k in steps), 4, 2, len(list(seeds)) * 12 * max(1, len(list(families))), "--steps")
-    common = dict(plant=plant, steps=steps, restart_clock=restart_clock, model_path=model_path,
+    n = 4 if x0 is None else len(x0)
+    check_size(sum(int(k) for k in steps), n, n // 2, len(list(seeds)) * 12 * max(1, len(list(families))), "--steps")
+    common = dict(plant=plant, steps=steps, restart_clock=restart_clock, model_path=model_path, **({} if x0 is None else {"x0": tuple(x0)}),
                   g_source=g_source, callback_route=callback_route, backend=backend or DEFAULT_BACKEND, suite=suite,
                   probe_every=int((DEFAULT_EVERY if suite else 0) if probe_every is None else probe_every))
     specs, fam_info = [], {}
@@ -177,13 +181,16 @@ def build_specs(kind: str, families, seeds, plant="mujoco", steps=None, restart_
             method, baseline = labels[-1], labels[0]
         if context:
             for c in CONTEXT:
-                if (c == "computed-torque" and fam != families[0]) or (c == "lq" and suite):
+                other_arm = bool(model_path) and not is_paper_arm(model_path)  # computed torque is the paper arm's model
+                if (c == "computed-torque" and (fam != families[0] or other_arm)) or (c == "lq" and (suite or other_arm)):
                     continue
                 rows.append((f"{c} [{cost_preset}]", c, ()))
-        fam_info[fam] = {"method": method, "baseline": baseline, "labels": [r[0] for r in rows], "cost_preset": cost_preset}
+        fam_info[fam] = {"method": method, "baseline": baseline, "labels": [r[0] for r in rows], "cost_preset": cost_preset,
+                         **({"overrides": tuple(overrides)} if overrides else {})}
         for label, ctrl, ov in rows:
             for s in seeds:
-                specs.append(RunSpec(label=label, controller=ctrl, seed=int(s), overrides=ov, cost_preset=cost_preset, **common))
+                specs.append(RunSpec(label=label, controller=ctrl, seed=int(s), overrides=tuple(overrides) + tuple(ov),
+                                     cost_preset=cost_preset, **common))
     return specs, fam_info
 
 

@@ -17,15 +17,19 @@ Suites are registered by name in :data:`SUITES`; :func:`suite_schedule` builds t
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Sequence
 
 import numpy as np
 
 from lhl_mujoco.core.problem import DT, PAPER_X0
+from lhl_mujoco.plants.arms import SUITE_AMPLITUDE, operating_points
+from lhl_mujoco.plants.model import is_paper_arm, load_model, resolve_model
 from lhl_mujoco.runs.schedule import ReferenceSchedule, Task
 
-__all__ = ["BlendedSinusoid", "SuiteTask", "Suite", "SUITES", "suite_schedule", "get_suite"]
+__all__ = ["BlendedSinusoid", "SuiteTask", "Suite", "SUITES", "suite_schedule", "get_suite", "arm_suite"]
 
 
 def _smoothstep(tau):
@@ -103,7 +107,7 @@ class Suite:
         out = []
         for i, (t, k) in enumerate(zip(self.tasks, steps)):
             ref = BlendedSinusoid(point=tuple(t.point), start=start, blend=self.blend, amplitude=tuple(self.amplitude),
-                                  frequency=float(t.frequency))
+                                  frequency=float(t.frequency), phase=(0.0,) * len(t.point))
             out.append(Task(ref, k, True, t.name or f"task {i + 1} (q={t.point[0]:g},{t.point[1]:g})"))
             start = tuple(t.point)
         return ReferenceSchedule(tuple(out), dt)
@@ -131,14 +135,49 @@ SUITES = {
 }
 
 
-def get_suite(name: str) -> Suite:
-    try:
-        return SUITES[name]
-    except KeyError:
-        raise ValueError(f"unknown suite {name!r}; available: {', '.join(SUITES)}") from None
+def get_suite(name: str, model="") -> Suite:
+    """Suite ``name`` of :data:`SUITES`; with ``model`` (another arm than the paper's), the same
+    three tasks at that arm's operating points (:func:`arm_suite`)."""
+    if name not in SUITES:
+        raise ValueError(f"unknown suite {name!r}; available: {', '.join(SUITES)}")
+    if model and not is_paper_arm(model):
+        return arm_suite(name, model)
+    return SUITES[name]
 
 
-def suite_schedule(name: str, steps: Sequence[int] = (3000, 3000, 4000), dt: float = DT) -> ReferenceSchedule:
+@functools.lru_cache(maxsize=16)
+def _arm_suite(name: str, path: str, mtime: float) -> Suite:
+    base = SUITES[name]
+    model = load_model(path)
+    op = operating_points(model, name, amplitude=SUITE_AMPLITUDE)
+    a, b = op.points
+    w = float(base.tasks[0].frequency)
+    tasks = (SuiteTask(a, w, "task 1 (A)"), SuiteTask(b, w, "task 2 (B)"), SuiteTask(a, w, "task 3 (A again)"))
+    return Suite(name, tasks, (SUITE_AMPLITUDE,) * model.nq, base.blend, f"{base.description}; {Path(path).name}: {op.how}")
+
+
+def arm_suite(name: str, model) -> Suite:
+    """Suite ``name`` (``'conflict'`` or ``'similar'``) for another arm: task 1 at A, task 2 at B,
+    task 3 at A again, A and B chosen by their holding torques inside the joint limits and clear of
+    self-contact (:func:`lhl_mujoco.plants.arms.operating_points`); the same frequency and blend as
+    the paper arm's suite, amplitude SUITE_AMPLITUDE on every joint.
+
+    Parameters
+    ----------
+    name : str
+        ``'conflict'`` or ``'similar'``.
+    model : str or os.PathLike
+        The arm (a name, ``package://PKG/PATH`` or a path).
+
+    Returns
+    -------
+    Suite
+    """
+    path = resolve_model(model)
+    return _arm_suite(name, str(path), path.stat().st_mtime)
+
+
+def suite_schedule(name: str, steps: Sequence[int] = (3000, 3000, 4000), dt: float = DT, model="") -> ReferenceSchedule:
     """The schedule of suite ``name`` (a key of :data:`SUITES`).
 
     Parameters
@@ -149,9 +188,13 @@ def suite_schedule(name: str, steps: Sequence[int] = (3000, 3000, 4000), dt: flo
         Samples per task, one per task of the suite.
     dt : float
         Sampling period, s.
+    model : str or os.PathLike, optional
+        Another arm than the paper's: the suite at its operating points (:func:`arm_suite`), starting
+        at A (so x0 = x_d(0) is A at the sinusoid's initial velocity).
 
     Returns
     -------
     ReferenceSchedule
     """
-    return get_suite(name).schedule(steps, dt)
+    suite = get_suite(name, model)
+    return suite.schedule(steps, dt, q0=suite.points[0] if suite is not SUITES[name] else None)

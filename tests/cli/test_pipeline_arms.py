@@ -1,0 +1,90 @@
+"""The whole pipeline (arm tool -> run -> metrics -> report, figures, video) on arms that no one here
+wrote a scenario for: dm_control's 6-DoF Jaco (no actuators in its file) and a two-joint arm whose
+first joint carries no gravity.  Short runs here; the longer ones are marked slow."""
+import json
+import re
+from pathlib import Path
+
+import mediapy
+import numpy as np
+import pytest
+
+from lhl_mujoco.analysis.rendering import configure_ffmpeg
+from lhl_mujoco.cli import main
+
+YAW_PITCH = Path(__file__).resolve().parents[1] / "data" / "yaw_pitch_arm.xml"
+
+
+def _scenario(tmp_path, model, steps, seeds=1):
+    p = tmp_path / "arm.toml"
+    assert main(["arm", str(model), "--scenario", str(p), "--seeds", str(seeds)]) == 0
+    p.write_text(re.sub(r"^steps = \d+$", f"steps = {steps}", p.read_text(), flags=re.M))
+    return p
+
+
+def _check_run(out, labels, n_joints, video):
+    m = json.loads((out / "metrics.json").read_text())
+    assert {r["label"] for r in m["runs"]} == set(labels)
+    assert all(r["diverged_at"] is None for r in m["runs"])
+    assert all(len(r["tasks"]) == 3 and all(np.isfinite(t["rms_error"]) for t in r["tasks"]) for r in m["runs"])
+    assert (out / "manifest.json").is_file() and not (out / "INCOMPLETE").exists()
+    text = (out / "report.md").read_text()
+    assert "### Per task" in text and (out / "report.html").stat().st_size > 10_000
+    pngs = sorted(out.glob("*.png"))
+    assert len(pngs) >= 6 and all(p.stat().st_size > 5000 for p in pngs)
+    rec = np.load(next((out / "records").iterdir()))
+    assert rec["x"].shape[1] == 2 * n_joints
+    if video:
+        configure_ffmpeg()
+        frames = mediapy.read_video(str(next(out.glob("*.mp4"))))
+        assert frames.shape[0] > 10 and frames.std() > 3
+        # the whole arm is in the frame: no lit pixels touch the frame's border
+        lit = frames.max(axis=(0, 3)) > 40
+        assert lit.any() and not (lit[0].any() or lit[-1].any() or lit[:, 0].any() or lit[:, -1].any())
+    return m, text
+
+
+def test_pipeline_on_an_arm_with_a_gravity_free_joint(tmp_path):
+    p = _scenario(tmp_path, YAW_PITCH, 80)
+    out = tmp_path / "out"
+    assert main(["run", str(p), "--out", str(out), "--quiet", "--workers", "1", "--backend", "numpy"]) == 0
+    _check_run(out, {"stable", "u0"}, 2, video=True)
+
+
+@pytest.mark.slow
+def test_pipeline_on_the_jaco_short(tmp_path, capsys):
+    p = _scenario(tmp_path, "jaco", 40)
+    out = tmp_path / "out"
+    assert main(["run", str(p), "--out", str(out), "--quiet", "--workers", "1", "--backend", "numpy", "--no-video"]) == 0
+    said = capsys.readouterr().out
+    assert "changed in memory (the file is not): added 6 torque motors" in said
+    _check_run(out, {"stable", "u0"}, 6, video=False)
+
+
+@pytest.mark.slow
+def test_pipeline_on_the_jaco_with_video(tmp_path):
+    p = _scenario(tmp_path, "jaco", 300, seeds=2)
+    out = tmp_path / "out"
+    assert main(["run", str(p), "--out", str(out), "--quiet", "--workers", "1"]) == 0
+    _check_run(out, {"stable", "u0"}, 6, video=True)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("model", ["jaco", str(YAW_PITCH)], ids=["jaco", "yaw_pitch"])
+def test_reproduce_the_conflict_suite_on_another_arm(tmp_path, capsys, model):
+    out = tmp_path / "out"
+    rc = main(["reproduce", "lifelong", "--suite", "conflict", "--model", model, "--steps", "120,120,120", "--seeds", "0",
+               "--no-video", "--quiet", "--workers", "1", "--backend", "numpy", "--out", str(out)])
+    assert rc == 0
+    said = capsys.readouterr().out
+    assert "point A = (" in said and "u0: kp = (" in said
+    m = json.loads((out / "metrics.json").read_text())
+    labels = {r["label"] for r in m["runs"]}
+    assert "stable" in labels and "u0 [stable]" in labels and not any("computed-torque" in lab for lab in labels)
+    assert "--model" in m["command"] and (out / "continual.md").is_file()
+    assert all(r["diverged_at"] is None for r in m["runs"] if r["label"] in ("stable", "u0 [stable]"))
+
+
+def test_reproduce_model_needs_a_suite(capsys):
+    assert main(["reproduce", "lifelong", "--model", "jaco", "--no-video"]) == 2
+    assert "--model builds a suite" in capsys.readouterr().err
