@@ -117,7 +117,7 @@ def resolve_model(model, base=None) -> Path:
         folder = Path(base) if base is not None else Path.cwd()
         path = folder / path
         if not path.is_file():
-            where = f"relative to {folder}" + (" (the scenario's folder)" if base is not None else " (the working directory)")
+            where = f"relative to the scenario file's folder {folder}" if base is not None else f"relative to the working directory {folder}"
             raise FileNotFoundError(f"MJCF model file not found: {path.resolve()} ({text!r} is read {where}; "
                                     f"or name one of {_names_text()}, or package://PKG/PATH)")
     if not path.is_file():

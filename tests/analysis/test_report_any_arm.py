@@ -46,7 +46,7 @@ def _study(folder, text):
     sc = load_scenario(p)
     specs, fam = scenario_specs(sc, backend="numpy")
     records = run_many(specs, 1, progress=False)
-    return StudyResult("scenario", records, specs, fam, {"plant": "mujoco", "scenario": str(p), "seeds": sc["seeds"]})
+    return StudyResult("scenario", records, specs, fam, {"plant": "mujoco", "scenario": str(p), "seeds": sc.seeds})
 
 
 @pytest.fixture(scope="module")

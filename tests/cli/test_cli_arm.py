@@ -23,16 +23,16 @@ def jaco_scenario(tmp_path_factory):
 
 def test_the_scenario_is_the_conflict_suite_at_the_arms_points(jaco_scenario):
     sc = load_scenario(jaco_scenario)
-    assert (sc["n"], sc["m"], sc["g_source"], sc["seeds"]) == (12, 6, "mujoco", [0, 1, 2])
-    assert sc["model_changes"] and sc["model"].endswith("jaco_arm.xml")
+    assert (sc.n, sc.m, sc.g_source, sc.seeds) == (12, 6, "mujoco", (0, 1, 2))
+    assert sc.model_changes and sc.model.endswith("jaco_arm.xml")
     specs, _ = scenario_specs(sc, [0])
     xd = specs[0].schedule().xd_array()
     np.testing.assert_allclose(xd, suite_schedule("conflict", (3000, 3000, 4000), model="jaco").xd_array(), atol=1e-12)
-    np.testing.assert_allclose(sc["x0"], xd[0], atol=1e-12)  # x0 = x_d(0)
-    check_x0(actuated("jaco"), sc["x0"])
+    np.testing.assert_allclose(sc.x0, xd[0], atol=1e-12)  # x0 = x_d(0)
+    check_x0(actuated("jaco"), sc.x0)
     suite = arm_suite("conflict", "jaco")
-    np.testing.assert_allclose([t["offset"] for t in sc["tasks"]], suite.points, atol=5e-4)
-    cfg = sc["config"]
+    np.testing.assert_allclose([t["offset"] for t in sc.tasks], suite.points, atol=5e-4)
+    cfg = sc.config
     assert len(cfg.kp) == len(cfg.kd) == 6 and cfg.noise_std > 1 and len(cfg.Q) == 12 and len(cfg.R) == 6
 
 
@@ -64,7 +64,7 @@ def test_a_path_is_written_relative_to_the_scenario(tmp_path):
     assert main(["arm", str(model), "--scenario", str(out)]) == 0
     assert 'model = "../arms/yp.xml"' in out.read_text()
     sc = load_scenario(out)
-    assert Path(sc["model"]) == model.resolve() and sc["n"] == 4
+    assert Path(sc.model) == model.resolve() and sc.n == 4
 
 
 @pytest.mark.parametrize("argv,needle", [

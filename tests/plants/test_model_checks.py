@@ -42,7 +42,7 @@ def test_names_and_package_paths_resolve_in_place():
 def test_a_relative_path_resolves_from_base_and_the_error_says_so(tmp_path):
     (tmp_path / "m.xml").write_text(PAPER)
     assert resolve_model("m.xml", base=tmp_path) == (tmp_path / "m.xml").resolve()
-    with pytest.raises(FileNotFoundError, match=r"nope\.xml.*read relative to .*scenario's folder.*jaco") as e:
+    with pytest.raises(FileNotFoundError, match=r"nope\.xml.*read relative to the scenario file's folder .*jaco") as e:
         resolve_model("nope.xml", base=tmp_path)
     assert "\n" not in str(e.value)
     with pytest.raises(FileNotFoundError, match="no installed Python package 'no_such_pkg'"):

@@ -33,7 +33,7 @@ def test_a_start_outside_a_joint_limit_is_refused_naming_the_joint(tmp_path):
         load_scenario(p)
     p.write_text(JACO.format(x0="x0 = [0.0, 2.0, 3.0, 3.1, -1.4, 0.15, 0, 0, 0, 0, 0, 0]", model="package://dm_control/third_party/kinova/jaco_arm.xml"))
     sc = load_scenario(p)
-    assert sc["n"] == 12 and sc["model"].endswith("kinova/jaco_arm.xml")
+    assert sc.n == 12 and sc.model.endswith("kinova/jaco_arm.xml")
 
 
 def test_a_missing_model_says_where_it_was_looked_for(tmp_path):
@@ -43,7 +43,7 @@ def test_a_missing_model_says_where_it_was_looked_for(tmp_path):
         load_scenario(p)
     msg = str(e.value)
     assert msg.startswith("plant.model: MJCF model file not found: ") and str(tmp_path / "arms" / "nope.xml") in msg
-    assert "relative to" in msg and "the scenario's folder" in msg and "\n" not in msg
+    assert "relative to the scenario file's folder" in msg and "\n" not in msg
 
 
 def test_blended_equals_the_suites_blended_sinusoid():
@@ -88,8 +88,8 @@ blend = 2.0
 steps = 400
 """)
     sc = load_scenario(p)
-    assert sc["tasks"][1]["start"] == (0.3, -0.3) and sc["tasks"][2]["start"] == (1.0, 0.5)
-    xd = build_schedule(sc["tasks"]).xd_array()
+    assert sc.tasks[1]["start"] == (0.3, -0.3) and sc.tasks[2]["start"] == (1.0, 0.5)
+    xd = build_schedule(sc.tasks).xd_array()
     np.testing.assert_allclose(xd[400, :2], [0.3, -0.3], atol=1e-12)  # task 2 starts where task 1's centre is
     np.testing.assert_allclose(xd[799, :2], [1.0, 0.5], atol=1e-12)  # and reaches its setpoint
     assert np.abs(np.diff(xd[:, :2], axis=0)).max() < 0.02  # no jump anywhere (each sinusoid task is two whole periods)
@@ -125,4 +125,4 @@ def test_build_specs_puts_the_arms_settings_on_every_row():
 def test_the_three_link_example_still_loads():
     sc = load_scenario(Path(__file__).resolve().parents[2] / "examples" / "scenario_three_link.toml")
     specs, _ = scenario_specs(sc, [0])
-    assert sc["model_changes"] == () and specs[0].model_path.endswith("three_link_arm.xml")
+    assert sc.model_changes == () and specs[0].model_path.endswith("three_link_arm.xml")
