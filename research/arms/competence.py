@@ -14,7 +14,8 @@ The scenarios: research/arms/jaco.toml is `lhl-mujoco arm jaco --scenario resear
 as written (the conflict suite at the Jaco's operating points, the rule's gains and noise);
 jaco_soft.toml is the same with u0's gains x 0.1 (damping c = 0.05 instead of 0.5); the three-link
 and heavy-tip arms are the example scenarios (their gains are the rule's at q = 0); paper_rule.toml
-is the paper's arm and schedule with the rule's gains (1000, 200; 50, 10) instead of (100, 20).
+is the paper's arm and schedule with the rule's gains (1000, 200; 50, 10) instead of (100, 20), and
+paper_100_20.toml the same with the paper's (100, 20), the softer row.
 """
 from __future__ import annotations
 
@@ -36,6 +37,7 @@ ARMS = {  # key: (scenario, what)
     "three-link": ("examples/scenario_three_link.toml", "models/three_link_arm.xml, the paper's schedule, rule gains"),
     "heavy-tip": ("examples/scenario_heavy_tip.toml", "models/two_link_arm_heavy_tip.xml, the paper's schedule, rule gains"),
     "paper": ("research/arms/paper_rule.toml", "the paper's arm and schedule, rule gains (1000, 200; 50, 10)"),
+    "paper-100-20": ("research/arms/paper_100_20.toml", "the same with the paper's u0 (100, 20): the softer row"),
 }
 BAR = 8  # seeds out of 10
 

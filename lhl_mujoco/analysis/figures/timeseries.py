@@ -282,10 +282,11 @@ def _draw_time_figure(recs: Sequence[Record], panels: Sequence[_Panel], title: s
         if i < ncols and task_names:  # task names above the top row, inside the time range
             ax = mains[i]
             tr = blended_transform_factory(ax.transData, ax.transAxes)
-            for (s, e), name in zip(recs[0].task_bounds, task_names):
-                if s * dt >= T:
-                    continue
-                ax.text(0.5 * (s + min(e, T / dt)) * dt, 1.005, name, transform=tr, ha="center", va="bottom", fontsize=8.5,
+            width_pt = 72.0 * float(fig.get_size_inches()[0]) * 0.85 / (ncols * per)  # one main axes, about
+            bounds = [(s, min(e, T / dt)) for s, e in recs[0].task_bounds if s * dt < T]
+            names = fit_labels(task_names[:len(bounds)], [(e - s) * dt / T * width_pt for s, e in bounds], 8.5)
+            for (s, e), name in zip(bounds, names):
+                ax.text(0.5 * (s + e) * dt, 1.005, name, transform=tr, ha="center", va="bottom", fontsize=8.5,
                         color="0.3", clip_on=False, gid="task-label")
     if short:
         for z in zooms:
@@ -362,7 +363,30 @@ def plot_states(records, path, *, subtitle: str = "") -> Path:
         name, sym, u = state_symbol(n, j)
         panels.append(_Panel(f"{name} {sym}", f"{sym} ({u})", (lambda r, j=j: r.x[:, j]), extra=ref_extra(j)))
     return save(_time_figure(recs, panels, "Joint angles and velocities against the reference x_d",
-                              ncols=max(1, n // 2) if n % 2 == 0 else 1, subtitle=subtitle), path)
+                              ncols=state_columns(n // 2) if n % 2 == 0 else 1, subtitle=subtitle), path)
+
+
+def state_columns(nq: int) -> int:
+    """Columns of the states figure: one per joint up to 3 (angles above velocities), 3 for 6 or 9
+    joints and 2 for 4 (each joint's angles in the upper rows, its velocities below), else one per
+    joint (a row of angles over a row of velocities)."""
+    if nq <= 3:
+        return max(1, nq)
+    for c in (3, 2):
+        if nq % c == 0 and nq // c <= 3:
+            return c
+    return nq
+
+
+def fit_labels(names: Sequence[str], widths: Sequence[float], fontsize: float) -> list[str]:
+    """Each task's name where it fits its stretch of the axis (``widths``, points), else "task k",
+    else "k": 6-7 narrow panels side by side keep their labels apart."""
+    def fits(text, w):
+        return 0.6 * fontsize * len(text) <= w
+    out = []
+    for k, (name, w) in enumerate(zip(names, widths)):
+        out.append(next((t for t in (name, f"task {k + 1}", f"{k + 1}") if fits(t, w)), f"{k + 1}"))
+    return out
 
 
 def plot_errors(records, path, *, subtitle: str = "") -> Path:
@@ -559,8 +583,10 @@ def plot_u_tilde(records, path, configs: Mapping | None = None, *, subtitle: str
                              extra=band("norm", None)))
     for j in range(m):
         s = j + 1
-        panels.append(_Panel(f"control-input error of joint {s}",
-                             f"$\\tilde u_{{{s}}} = \\hat u_{{{s}}} - u^*_{{{s}}}$ (N m)", trace("u_tilde", j),
+        ylabel = (f"$\\tilde u_{{{s}}} = \\hat u_{{{s}}} - u^*_{{{s}}}$ (N m)" if m <= 3 else  # short where panels are low
+                  f"$\\tilde u_{{{s}}}$ (N m)")
+        panels.append(_Panel(f"control-input error of joint {s}" + (" ($\\hat u - u^*$)" if m > 3 and j == 0 else ""),
+                             ylabel, trace("u_tilde", j),
                              extra=band("elementwise", j) if "elementwise" in modes else None))
     if not known:
         note = "unclipped (no error_clip)" if clips and all(lab in cfgs for lab in clips) else "clip not known"
