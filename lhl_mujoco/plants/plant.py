@@ -97,8 +97,11 @@ def contact_warning(model: mujoco.MjModel, name: str) -> str | None:
     pairs = contact_pairs(model)
     if not pairs:
         return None
+    world = {mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, g) or f"#{g}" for g in range(model.ngeom) if model.geom_bodyid[g] == 0}
+    own = not any(a in world or b in world for a, b in pairs)  # between the arm's own bodies only: self-contact
     shown = ", ".join(f"{a}/{b}" for a, b in pairs[:4]) + (f" and {len(pairs) - 4} more" if len(pairs) > 4 else "")
-    return (f"{name} can make contacts ({len(pairs)} geom pair{'s' if len(pairs) > 1 else ''}: {shown}); the controller's g(x) "
+    what = "self-contact between its own links" if own else "contacts"
+    return (f"{name} can make {what} ({len(pairs)} geom pair{'s' if len(pairs) > 1 else ''}: {shown}); the controller's g(x) "
             "and the analytic model ignore them (disable them with <flag contact=\"disable\"/>)")
 
 

@@ -74,7 +74,7 @@ def test_an_unactuated_arm_gets_a_motor_per_joint_and_the_10ms_rk4_step_file_unc
 def test_actuated_jaco_steps_in_a_plant():
     model = actuated("jaco")
     assert (model.nq, model.nv, model.nu) == (6, 6, 6)
-    with pytest.warns(UserWarning, match="can make contacts"):
+    with pytest.warns(UserWarning, match="can make self-contact"):
         plant = MujocoPlant("jaco", g_source="mujoco")
     q0 = np.array([0.0, 2.0, 3.0, 3.1, -1.4, 0.15])
     plant.reset(np.concatenate([q0, np.zeros(6)]))
@@ -145,7 +145,8 @@ def test_contact_pairs_hold_every_contact_mujoco_makes_and_the_warning_names_the
             seen.add(pair)
     assert len(seen) >= 5
     line = contact_warning(model, "jaco_arm.xml")
-    assert line.startswith(f"jaco_arm.xml can make contacts ({len(pairs)} geom pairs: base/link_2,") and "\n" not in line
+    assert line.startswith(f"jaco_arm.xml can make self-contact between its own links ({len(pairs)} geom pairs: base/link_2,")
+    assert "\n" not in line
     assert contact_warning(load_model(ARM_XML), "two_link_arm.xml") is None
 
 
