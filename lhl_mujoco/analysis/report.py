@@ -29,7 +29,7 @@ from lhl_mujoco.analysis.verdict import verdict
 from lhl_mujoco.core.config import ControllerConfig
 from lhl_mujoco.core.presets import get_preset
 from lhl_mujoco.errors import RenderError, ReportError
-from lhl_mujoco.plants.arms import joint_ranges
+from lhl_mujoco.plants.arms import HoldingTorque, joint_ranges
 from lhl_mujoco.plants.dynamics import gravity_torque
 from lhl_mujoco.plants.linear import holding_control
 from lhl_mujoco.plants.model import ARM_XML, is_paper_arm, joint_name, load_model
@@ -555,7 +555,10 @@ def write_run(result: StudyResult, out, video: bool = True, command: str = "", v
             raise ReportError(f"metrics.json could not be computed ({why}); every record is kept in {out}/records (see INCOMPLETE)") from exc
         rd.write_json("metrics.json", jsonable(metrics))
         jobs = []  # every figure of the run, drawn together (in parallel) below
-        gravity = not any(s.model_path for s in result.specs)
+        models = {s.model_path for s in result.specs}
+        model = next(iter(models)) if len(models) == 1 else None
+        # the true gravity line: the paper arm's G(q), another arm's holding torque from MuJoCo
+        gravity = True if not model or is_paper_arm(model) else HoldingTorque(model)
         for fam, info in result.families.items():
             groups = family_records(result, fam)
             one_seed = [recs[[r.seed for r in recs].index(first)] for lab, recs in groups.items() if first in [r.seed for r in recs]]

@@ -16,6 +16,7 @@
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import mujoco
@@ -34,7 +35,7 @@ from lhl_mujoco.plants.model import (
     resolve_model,
 )
 
-__all__ = ["GAIN_DAMPING", "GAIN_RATIO", "PAPER_LAMBDA_MIN", "SUITE_AMPLITUDE", "JointInfo", "ArmInfo", "GainProposal",
+__all__ = ["GAIN_DAMPING", "GAIN_RATIO", "PAPER_LAMBDA_MIN", "SUITE_AMPLITUDE", "JointInfo", "ArmInfo", "GainProposal", "HoldingTorque",
            "OperatingPoints", "actuated", "inspect_arm", "mass_matrix", "holding_torques", "inertia_gains", "propose_gains",
            "noise_scale", "joint_ranges", "check_x0", "operating_points", "min_contact_distance"]
 
@@ -227,6 +228,26 @@ def holding_torques(model: mujoco.MjModel, q, data: mujoco.MjData | None = None)
     tau = np.zeros(model.nv)
     mujoco.mj_rne(model, d, 0, tau)  # bias forces at q_dot = 0: gravity
     return tau - d.qfrc_passive
+
+
+@functools.lru_cache(maxsize=8)
+def _compiled(path: str) -> mujoco.MjModel:
+    return compile_model(path)[0]
+
+
+@dataclass(frozen=True)
+class HoldingTorque:
+    """:func:`holding_torques` of the model at ``path``, over many poses at once: ``HoldingTorque(path)(q)``
+    with ``q`` of shape (T, nq) gives (T, nv).  A picklable value (the model compiles on first use in
+    each process), for the true-gravity line of the feed-forward figure."""
+
+    path: str
+
+    def __call__(self, q) -> np.ndarray:
+        model = _compiled(str(self.path))
+        q = np.atleast_2d(np.asarray(q, dtype=float))
+        d = mujoco.MjData(model)
+        return np.array([holding_torques(model, row, d) for row in q])
 
 
 def inertia_gains(model: mujoco.MjModel, poses=None, dt: float = DT, damping: float = GAIN_DAMPING,

@@ -89,7 +89,7 @@ def row(key: str) -> dict | None:
 
 
 def _g(v) -> str:
-    return "(" + ", ".join(f"{x:.3g}" for x in (v if isinstance(v, (list, tuple)) else [v])) + ")"
+    return "(" + ", ".join(f"{x:.4g}" for x in (v if isinstance(v, (list, tuple)) else [v])) + ")"
 
 
 def table() -> str:

@@ -134,3 +134,14 @@ def test_min_contact_distance_sees_a_collision():
         cons.append(d.ncon)
     dists, cons = np.array(dists), np.array(cons)
     assert np.all(dists[cons > 0] <= 1e-3) and (cons > 0).any()  # MuJoCo's contacts where the distance says so
+
+
+def test_holding_torque_is_a_picklable_many_pose_holding_torques():
+    import pickle
+
+    from lhl_mujoco.plants.model import resolve_model
+
+    f = pickle.loads(pickle.dumps(arms.HoldingTorque(str(resolve_model("jaco")))))
+    q = np.array([[0.0, 2.0, 3.0, 3.1, -1.4, 0.15], [0.3, 3.0, 2.0, 2.0, -2.0, 0.0]])
+    jaco = arms.actuated("jaco")
+    np.testing.assert_allclose(f(q), [arms.holding_torques(jaco, p) for p in q], atol=1e-12)

@@ -775,7 +775,8 @@ def plot_feedforward(records, path, gravity=None, *, subtitle: str = "") -> Path
             td, gd = decimate(t[sel], G[sel, j])
             ax.plot(td, gd, color="k", ls="--", lw=1.5, zorder=5, gid="gravity")
             last = np.flatnonzero(sel)[-1]
-            ax.annotate(f"{G[last, j]:.3g} N m", xy=(t[last], G[last, j]), xytext=(-3, 3), textcoords="offset points",
+            g_end = 0.0 if abs(G[last, j]) < 1e-9 * max(1.0, float(np.nanmax(np.abs(G)))) else G[last, j]  # no 4e-25
+            ax.annotate(f"{g_end:.3g} N m", xy=(t[last], G[last, j]), xytext=(-3, 3), textcoords="offset points",
                         ha="right", va="bottom", fontsize=8, color="k", gid="gravity-value")
             h = Line2D([], [], color="k", ls="--", lw=1.5,
                        label="true gravity torque $G(q_d)$ at the reference pose")
