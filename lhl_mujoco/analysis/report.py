@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from lhl_mujoco.analysis import figures
+from lhl_mujoco.analysis.markup import md_code, md_code_block, md_text
 from lhl_mujoco.analysis.metrics import (
     claims_markdown,
     claims_table,
@@ -342,7 +343,7 @@ def _build_report(result: StudyResult, metrics: dict, figs: list, video: str | N
     if found:
         L += ["## Verdict", ""] + [f"- {line}" for line in found] + [""]
     if metrics.get("command"):
-        L += ["Reproduce with:", "", f"    {metrics['command']}", ""]
+        L += ["Reproduce with:", "", *md_code_block(metrics["command"]), ""]
     L += [f"Plant `{opts.get('plant', 'mujoco')}`, seeds {seeds}, lhl_mujoco {v['lhl_mujoco']}, mujoco {v['mujoco']}.",
           "Every known departure from the paper is listed in deviations.md (in this directory); the ones in effect for each controller are marked at the end.", ""]
     if result.kind == "lifelong":
@@ -351,7 +352,7 @@ def _build_report(result: StudyResult, metrics: dict, figs: list, video: str | N
               "decayed below 1e-3 and tasks 2 and 3 would be regulation to zero; restarting the clock gives three distinct "
               "tasks at the cost of a reference jump at each switch (D9).", ""]
     for fam, entry in metrics["summary"].items():
-        L += [f"## Preset family `{fam}` (cost of preset `{entry['cost_preset']}`)", ""]
+        L += [f"## Preset family {md_code(fam)} (cost of preset {md_code(entry['cost_preset'])})", ""]
         L += _family_tables(entry, _Named(guard, f" of family {fam}"))
     L += guard("the divergence reports", lambda: _divergence_lines(metrics))
     if figs or guard.failed:
@@ -377,7 +378,7 @@ def _divergence_lines(metrics: dict) -> list:
     if div:
         L += ["## Divergence reports", "", "| controller | seed | step | reason |", "|---|---|---|---|"]
         for r in div:
-            L.append(f"| {r['label']} | {r['seed']} | {r['diverged_at']} | {r.get('divergence_reason') or ''} |")
+            L.append(f"| {md_text(r['label'])} | {r['seed']} | {r['diverged_at']} | {md_text(r.get('divergence_reason') or '')} |")
         L.append("")
     return L
 
@@ -385,7 +386,7 @@ def _divergence_lines(metrics: dict) -> list:
 def _claims_lines(entry: dict) -> list:
     if "claims" not in entry:
         return []
-    return [f"### The paper's claims: `{entry['method']}` vs `{entry['baseline']}`", "",
+    return [f"### The paper's claims: {md_code(entry['method'])} vs {md_code(entry['baseline'])}", "",
             claims_markdown(entry["claims"]), "",
             "Percent reduction = 100 (baseline - method) / baseline per seed; positive means the method is lower. "
             "Pairs where either side diverged are excluded (and counted).", ""]
@@ -398,7 +399,7 @@ def _ablation_lines(entry: dict) -> list:
          "| variant | task-3 RMS reduction (%) | task-3 cost reduction (%) | total cost reduction (%) | seeds improved (task-3 RMS) |", "|---|---|---|---|---|"]
     for lab, t in entry["ablation_claims"].items():
         c = t["claims"]
-        L.append(f"| {lab} | {_pm(c['task3_rms_reduction'], '.1f')} | {_pm(c['task3_cost_reduction'], '.1f')} | "
+        L.append(f"| {md_text(lab)} | {_pm(c['task3_rms_reduction'], '.1f')} | {_pm(c['task3_cost_reduction'], '.1f')} | "
                  f"{_pm(c['total_cost_reduction'], '.1f')} | {c['task3_rms_reduction']['n_improved']}/{c['task3_rms_reduction']['n']} |")
     return L + [""]
 
@@ -413,7 +414,7 @@ def _convergence_lines(entry: dict) -> list:
          "A missing value means the level was not reached (and kept) within the phase.", "",
          "| variant | steps to baseline's level | steps to own floor | seeds faster than baseline |", "|---|---|---|---|"]
     for lab, c in entry["convergence"].items():
-        L.append(f"| {lab} | {_pm(c['steps_to_baseline_level'], '.0f')} | "
+        L.append(f"| {md_text(lab)} | {_pm(c['steps_to_baseline_level'], '.0f')} | "
                  f"{_pm(c['steps_to_own_floor'], '.0f')} | {_faster(c)} |")
     return L + [""]
 
@@ -423,8 +424,8 @@ def _per_task_lines(entry: dict) -> list:
          "| controller | task | RMS ‖e‖ | noise-free tail RMS (last 1000) | cost | diverged |", "|---|---|---|---|---|---|"]
     for lab, s in entry["per_controller"].items():
         for t in s["tasks"]:
-            L.append(f"| {lab} | {t['task'] + 1} | {_pm(t['rms_error'])} | {_pm(t['final_rms_error'])} | {_pm(t['cost'], '.1f')} | {t['n_diverged']}/{s['n_records']} |")
-        L.append(f"| {lab} | all | {_pm(s['total']['rms_error'])} | | {_pm(s['total']['cost'], '.1f')} | {s['total']['n_diverged']}/{s['n_records']} |")
+            L.append(f"| {md_text(lab)} | {t['task'] + 1} | {_pm(t['rms_error'])} | {_pm(t['final_rms_error'])} | {_pm(t['cost'], '.1f')} | {t['n_diverged']}/{s['n_records']} |")
+        L.append(f"| {md_text(lab)} | all | {_pm(s['total']['rms_error'])} | | {_pm(s['total']['cost'], '.1f')} | {s['total']['n_diverged']}/{s['n_records']} |")
     return L + [""]
 
 
@@ -448,7 +449,7 @@ def _feedforward_lines(entry: dict) -> list:
             ff = " / ".join(f"{m:.1f} ± {d:.1f}" for m, d in zip(f["mean"], f["sd"]))
             g = " / ".join(f"{v:.1f}" for v in f["gravity"])
             rel = " / ".join(_relative(v) for v in f["relative_error"])
-            L.append(f"| {lab} | {f['n']} | {ff} | {g} | {rel} | {f['n_within']}/{f['n']} |")
+            L.append(f"| {md_text(lab)} | {f['n']} | {ff} | {g} | {rel} | {f['n_within']}/{f['n']} |")
     else:  # many joints: one row per joint
         L += ["| controller | joint | u_hat (N m), mean ± sd | gravity (N m) | error of the mean | seeds within (all joints) |",
               "|---|---|---|---|---|---|"]
@@ -456,7 +457,7 @@ def _feedforward_lines(entry: dict) -> list:
             names = f.get("joints") or [str(j + 1) for j in range(len(f["mean"]))]
             for j, (name, m, d, g, rel) in enumerate(zip(names, f["mean"], f["sd"], f["gravity"], f["relative_error"])):
                 within = f"{f['n_within']}/{f['n']}" if j == 0 else ""
-                L.append(f"| {lab if j == 0 else ''} | {name} | {m:.2f} ± {d:.2f} | {g:.2f} | {_relative(rel)} | {within} |")
+                L.append(f"| {md_text(lab) if j == 0 else ''} | {md_text(name)} | {m:.2f} ± {d:.2f} | {g:.2f} | {_relative(rel)} | {within} |")
     return L + [""]
 
 
@@ -496,7 +497,7 @@ def deviation_matrix(configs: dict, plant: str = "mujoco", restart_clock: bool =
     L = ["## Deviations from the paper in effect", "",
          "Each row is a departure from the paper as printed (`deviations.md` in this directory gives the reason and the "
          "numbers); a mark means the controller runs with it.", "",
-         "| deviation | " + " | ".join(f"`{lab}`" for lab in labels) + " |",
+         "| deviation | " + " | ".join(md_code(lab) for lab in labels) + " |",
          "|---|" + "---|" * len(labels)]
     for d in ids:
         L.append(f"| [{titles[d][0]}](deviations.md#{titles[d][1]}) | " + " | ".join("✓" if d in used[lab] else "" for lab in labels) + " |")

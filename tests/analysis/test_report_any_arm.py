@@ -85,9 +85,9 @@ def test_many_joints_get_one_row_each():
         "n": 3, "mean": [0.1, 7.6, -1.5, 0.2, 0.0, 0.0], "sd": [0.01] * 6, "gravity": [0.0, 7.73, -1.52, 0.153, 0.006, 0.0],
         "relative_error": [None, -0.02, 0.01, 0.3, -1.0, None], "n_within": 1, "joints": [f"joint_{i}" for i in range(1, 7)]}}}
     lines = report._feedforward_lines(entry)
-    rows = [ln for ln in lines if ln.startswith("| ") and "joint_" in ln]
-    assert len(rows) == 6 and rows[0].startswith("| stable | joint_1 | 0.10 ± 0.01 | 0.00 | n/a | 1/3 |")
-    assert rows[1] == "|  | joint_2 | 7.60 ± 0.01 | 7.73 | -2.0 % |  |" and rows[5].endswith("| n/a |  |")
+    rows = [ln for ln in lines if ln.startswith("| ") and "joint\\_" in ln]  # names are Markdown-escaped
+    assert len(rows) == 6 and rows[0].startswith("| stable | joint\\_1 | 0.10 ± 0.01 | 0.00 | n/a | 1/3 |")
+    assert rows[1] == "|  | joint\\_2 | 7.60 ± 0.01 | 7.73 | -2.0 % |  |" and rows[5].endswith("| n/a |  |")
 
 
 def _explode(*args, **kwargs):
