@@ -28,7 +28,8 @@ from lhl_mujoco.core.config import ActorConfig, ControllerConfig, CriticConfig, 
 from lhl_mujoco.core.presets import PRESETS, get_preset
 from lhl_mujoco.core.problem import DT, PAPER_X0
 from lhl_mujoco.errors import ConfigError, ScenarioError
-from lhl_mujoco.plants.model import check_model, is_paper_arm, load_model
+from lhl_mujoco.plants.arms import check_x0
+from lhl_mujoco.plants.model import check_model, compile_model, is_paper_arm, resolve_model
 from lhl_mujoco.runs.rundir import MAX_NAME, check_name
 from lhl_mujoco.runs.schedule import build_schedule
 from lhl_mujoco.runs.spec import RunSpec
@@ -107,6 +108,7 @@ class _Task(BaseModel):
     phase: list[Number] | None = None
     offset: list[Number] | None = None
     position: list[Number] | None = None
+    blend: Annotated[float, Field(gt=0, allow_inf_nan=False)] | None = None  # s: from the previous task's centre (task 1: x0)
 
 
 class _Scenario(BaseModel):
@@ -236,6 +238,8 @@ class Scenario:
         Where the known input matrix g(x) comes from.
     model : str
         The MJCF file (absolute), or ``""`` for the packaged paper arm.
+    model_changes : tuple of str
+        What compiling changed in memory (motors added to an arm that has none, the step); empty when nothing.
     n, m : int
         State and input sizes, from the model.
     preset : str
@@ -274,6 +278,7 @@ class Scenario:
     tasks: tuple
     compare: tuple
     context: bool
+    model_changes: tuple = ()
 
     def replace(self, **changes) -> Scenario:
         """A copy with some fields changed (e.g. shorter ``tasks`` for a smoke run)."""
@@ -288,7 +293,9 @@ def load_scenario(path) -> Scenario:
     non-finite number, or a run too large for memory is a :class:`ScenarioError` naming the key;
     the controller's tables are typed by the configuration's fields, and the assembled
     configuration then passes its own validator (:class:`lhl_mujoco.core.config.ControllerConfig`).
-    Relative paths (``plant.model``) are relative to the TOML file."""
+    ``plant.model`` is a model name (``"jaco"``), ``package://PKG/PATH``, or a path relative to the TOML
+    file; an arm with no actuators gets a torque motor per joint in memory (:func:`compile_model`).
+    An x0 outside a joint's range is refused, naming the joint."""
     path = Path(path)
     raw = read_toml(path, "scenario", ScenarioError)
     try:
@@ -303,18 +310,17 @@ def load_scenario(path) -> Scenario:
         raise ScenarioError(f"dt: the sample time is fixed at {DT} s (the paper's; the plants and the schedule use it), got {doc.dt!r}")
     # plant
     engine, g_source, model = doc.plant.engine, doc.plant.g_source, doc.plant.model
-    if model:
-        mp = Path(model)
-        if not mp.is_absolute():
-            mp = (path.parent / mp).resolve()
-        if not mp.is_file():
-            raise ScenarioError(f"plant.model: file not found: {mp} (a relative path is relative to the scenario file, {path})")
-        model = str(mp)
+    mj, changes = None, ()
+    if model:  # a name ("jaco"), package://PKG/PATH, or a path relative to the scenario file
+        try:
+            model = str(resolve_model(model, base=path.parent))
+        except FileNotFoundError as exc:
+            raise ScenarioError(f"plant.model: {exc}") from None
     n, m = 4, 2
     if model:
         try:
-            mj = load_model(model)
-            check_model(mj)
+            mj, changes = compile_model(model)  # an arm with no actuators gets a motor per joint (in memory)
+            check_model(mj, name=Path(model).name)
         except (ValueError, FileNotFoundError) as exc:  # MuJoCo's parse errors span lines: keep them all, on one
             raise ScenarioError(f"plant.model: {' '.join(str(exc).split())}") from None
         n, m = 2 * mj.nq, mj.nu
@@ -380,6 +386,11 @@ def load_scenario(path) -> Scenario:
     if dup:
         raise ScenarioError(f"seeds: seed {dup[0]} is listed more than once; each seed runs once")
     x0 = _vec(doc.x0, "x0", n) if doc.x0 is not None else (PAPER_X0 if n == 4 else (0.0,) * n)
+    if mj is not None:
+        try:
+            check_x0(mj, x0, "x0" if doc.x0 is not None else "x0 (left out)")  # inside every joint's range
+        except ValueError as exc:
+            raise ScenarioError(str(exc)) from None
     # tasks
     parsed = []
     nj = n // 2
@@ -403,6 +414,8 @@ def load_scenario(path) -> Scenario:
             d["offset"] = _vec(t.offset, f"{where}.offset", nj) or (0.0,) * nj
         else:
             d["position"] = _vec(t.position if t.position is not None else [0.0] * nj, f"{where}.position", nj)
+        if t.blend is not None:  # the reference starts at the previous task's centre (task 1: x0's pose)
+            d.update(blend=t.blend, start=tuple(parsed[-1].get("offset", parsed[-1].get("position"))) if parsed else x0[:nj])
         parsed.append(d)
     comp = doc.compare
     for i, p in enumerate(comp.presets):
@@ -419,7 +432,7 @@ def load_scenario(path) -> Scenario:
     build_schedule(tuple(parsed))  # validates
     return Scenario(name=name, source=str(path), engine=engine, g_source=g_source, model=model, n=n, m=m, preset=preset,
                     overrides=tuple(sorted(overrides.items())), config=cfg, backend=backend, seeds=tuple(seeds), x0=x0,
-                    tasks=tuple(parsed), compare=tuple(comp.presets), context=comp.context)
+                    tasks=tuple(parsed), compare=tuple(comp.presets), context=comp.context, model_changes=changes)
 
 
 def scenario_specs(sc: Scenario, seeds=None, plant: str | None = None, backend: str | None = None):

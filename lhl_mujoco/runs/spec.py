@@ -78,9 +78,9 @@ class RunSpec:
         if self.tasks:
             return build_schedule(self.tasks)
         if self.suite and self.segment >= 0:
-            return suite_segment(self.suite, self.segment, self.steps)
+            return suite_segment(self.suite, self.segment, self.steps, model=self.model_path)
         if self.suite:
-            return suite_schedule(self.suite, self.steps)
+            return suite_schedule(self.suite, self.steps, model=self.model_path)
         if len(self.steps) == 1:
             return single_task(int(self.steps[0]))
         return paper_multitask(self.steps, self.restart_clock)
@@ -109,7 +109,7 @@ def make_controller(spec: RunSpec, plant, schedule):
         return LQTracker(schedule, cfg.gamma, Q, R, plant.dt)
     ctrl = attach(LHLController(spec.config(), plant.n, plant.m, plant.input_matrix, spec.seed), spec.backend)
     if spec.segment >= 0:  # the noise stream where the whole suite's run starts this task: one draw per step before it
-        ctrl.noise_rng.standard_normal((suite_schedule(spec.suite, spec.steps).bounds[spec.segment][0], ctrl.m))
+        ctrl.noise_rng.standard_normal((suite_schedule(spec.suite, spec.steps, model=spec.model_path).bounds[spec.segment][0], ctrl.m))
     return wrap(ctrl)  # switch detection / rehearsal (core/continual.py) when the config asks
 
 
@@ -129,12 +129,12 @@ def run_spec(spec: RunSpec) -> Record:
     if spec.probe_every:  # on a plant of its own, made now (no model compiles inside the control callback)
         points = None
         if spec.suite and not spec.tasks:
-            pts = get_suite(spec.suite).points
+            pts = get_suite(spec.suite, spec.model_path).points
             points = [pts[0], next((p for p in pts[1:] if not np.allclose(p, pts[0])), pts[-1])]
         probe = Prober(schedule, make_plant(spec), spec.probe_every, spec.probe_window, points, divergence_state=lim)
     diagnose = None
     if spec.diagnose_every and isinstance(ctrl, LHLController):
-        points = get_suite(spec.suite).points if spec.suite and not spec.tasks else None
+        points = get_suite(spec.suite, spec.model_path).points if spec.suite and not spec.tasks else None
         diagnose = Diagnoser(schedule, make_plant(spec), ctrl.config, points=points, every=spec.diagnose_every,
                              mc_states=spec.diagnose_mc, fixed_point_steps=spec.diagnose_fixed_point)
     rec = rollout(plant, outer, schedule, x0, label=spec.label, seed=spec.seed, divergence_state=lim,
@@ -162,6 +162,6 @@ def fresh_specs(specs) -> list[RunSpec]:
     for s in specs:
         if not s.suite or s.tasks or s.segment >= 0 or s.controller in CONTEXT:
             continue
-        suite = get_suite(s.suite)
+        suite = get_suite(s.suite, s.model_path)
         out += [dataclasses.replace(s, segment=i) for i, r in enumerate(suite.revisits) if i > 0 and not r]
     return out

@@ -17,15 +17,19 @@ Suites are registered by name in :data:`SUITES`; :func:`suite_schedule` builds t
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Sequence
 
 import numpy as np
 
 from lhl_mujoco.core.problem import DT, PAPER_X0
+from lhl_mujoco.plants.arms import SUITE_AMPLITUDE, operating_points
+from lhl_mujoco.plants.model import is_paper_arm, load_model, resolve_model
 from lhl_mujoco.runs.schedule import ReferenceSchedule, Task
 
-__all__ = ["BlendedSinusoid", "SuiteTask", "Suite", "SUITES", "suite_schedule", "suite_segment", "get_suite"]
+__all__ = ["BlendedSinusoid", "SuiteTask", "Suite", "SUITES", "suite_schedule", "suite_segment", "get_suite", "arm_suite"]
 
 
 def _smoothstep(tau):
@@ -106,7 +110,7 @@ class Suite:
         out = []
         for i, (t, k) in enumerate(zip(self.tasks, steps)):
             ref = BlendedSinusoid(point=tuple(t.point), start=start, blend=self.blend, amplitude=tuple(self.amplitude),
-                                  frequency=float(t.frequency))
+                                  frequency=float(t.frequency), phase=(0.0,) * len(t.point))
             out.append(Task(ref, k, True, t.name or f"task {i + 1} (q={t.point[0]:g},{t.point[1]:g})"))
             start = tuple(t.point)
         return ReferenceSchedule(tuple(out), dt)
@@ -171,14 +175,58 @@ SUITES = {
 }
 
 
-def get_suite(name: str) -> Suite:
-    try:
-        return SUITES[name]
-    except KeyError:
-        raise ValueError(f"unknown suite {name!r}; available: {', '.join(SUITES)}") from None
+def get_suite(name: str, model="") -> Suite:
+    """Suite ``name`` of :data:`SUITES`; with ``model`` (another arm than the paper's), the same
+    tasks at that arm's operating points (:func:`arm_suite`)."""
+    if name not in SUITES:
+        raise ValueError(f"unknown suite {name!r}; available: {', '.join(SUITES)}")
+    if model and not is_paper_arm(model):
+        return arm_suite(name, model)
+    return SUITES[name]
 
 
-def suite_schedule(name: str, steps: Sequence[int] | None = None, dt: float = DT) -> ReferenceSchedule:
+@functools.lru_cache(maxsize=16)
+def _arm_suite(name: str, path: str, mtime: float) -> Suite:
+    base = SUITES[name]
+    kind = _ARM_KINDS.get(name)
+    if kind is None:
+        raise ValueError(f"suite {name!r} is posed at the paper arm's points; with another arm use one of "
+                         f"{', '.join(_ARM_KINDS)}")
+    model = load_model(path)
+    op = operating_points(model, kind, amplitude=SUITE_AMPLITUDE)
+    labels = [t.name for t in base.tasks]
+    tasks = tuple(SuiteTask(tuple(op.points[d]), float(t.frequency), lab)
+                  for t, d, lab in zip(base.tasks, base.distinct, labels))
+    return Suite(name, tasks, (SUITE_AMPLITUDE,) * model.nq, base.blend, f"{base.description}; {Path(path).name}: {op.how}",
+                 steps=base.steps, family=base.family)
+
+
+#: the suites another arm can run, and the kind of operating-point pair each needs (two distinct points)
+_ARM_KINDS = {"conflict": "conflict", "similar": "similar", "revisit-conflict": "conflict"}
+
+
+def arm_suite(name: str, model) -> Suite:
+    """Suite ``name`` (``'conflict'``, ``'similar'`` or ``'revisit-conflict'``) for another arm: the
+    same sequence of tasks, its two operating points A and B chosen by their holding torques inside
+    the joint limits and clear of self-contact (:func:`lhl_mujoco.plants.arms.operating_points`); the
+    same frequency, blend and steps as the paper arm's suite, amplitude SUITE_AMPLITUDE on every joint.
+
+    Parameters
+    ----------
+    name : str
+        ``'conflict'``, ``'similar'`` or ``'revisit-conflict'``.
+    model : str or os.PathLike
+        The arm (a name, ``package://PKG/PATH`` or a path).
+
+    Returns
+    -------
+    Suite
+    """
+    path = resolve_model(model)
+    return _arm_suite(name, str(path), path.stat().st_mtime)
+
+
+def suite_schedule(name: str, steps: Sequence[int] | None = None, dt: float = DT, model="") -> ReferenceSchedule:
     """The schedule of suite ``name`` (a key of :data:`SUITES`).
 
     Parameters
@@ -189,15 +237,19 @@ def suite_schedule(name: str, steps: Sequence[int] | None = None, dt: float = DT
         Samples per task, one per task of the suite (default the suite's own).
     dt : float
         Sampling period, s.
+    model : str or os.PathLike, optional
+        Another arm than the paper's: the suite at its operating points (:func:`arm_suite`), starting
+        at A (so x0 = x_d(0) is A at the sinusoid's initial velocity).
 
     Returns
     -------
     ReferenceSchedule
     """
-    return get_suite(name).schedule(steps, dt)
+    suite = get_suite(name, model)
+    return suite.schedule(steps, dt, q0=suite.points[0] if suite is not SUITES[name] else None)
 
 
-def suite_segment(name: str, segment: int, steps: Sequence[int] | None = None, dt: float = DT) -> ReferenceSchedule:
+def suite_segment(name: str, segment: int, steps: Sequence[int] | None = None, dt: float = DT, model="") -> ReferenceSchedule:
     """Task ``segment`` of suite ``name`` as a schedule of its own: the same reference (blending from
     the previous task's point) and length, for a fresh learner to be compared with the suite's.
 
@@ -207,7 +259,7 @@ def suite_segment(name: str, segment: int, steps: Sequence[int] | None = None, d
         A key of :data:`SUITES`.
     segment : int
         The task's index in the suite.
-    steps, dt
+    steps, dt, model
         As :func:`suite_schedule`.
 
     Returns
@@ -215,7 +267,7 @@ def suite_segment(name: str, segment: int, steps: Sequence[int] | None = None, d
     ReferenceSchedule
         One task.
     """
-    full = suite_schedule(name, steps, dt)
+    full = suite_schedule(name, steps, dt, model)
     if not 0 <= int(segment) < len(full.tasks):
         raise ValueError(f"suite {name!r} has tasks 0..{len(full.tasks) - 1}, got segment {segment!r}")
     return ReferenceSchedule((full.tasks[int(segment)],), full.dt)
