@@ -7,13 +7,12 @@ import numpy as np
 from _short import parser
 
 from lhl_mujoco import LHLController, MujocoPlant, get_preset, single_task
-from lhl_mujoco.backends import attach
 from lhl_mujoco.core.problem import PAPER_X0
 
 args = parser(__doc__).parse_args()
 steps = 300 if args.short else 3000
 plant = MujocoPlant()  # models/two_link_arm.xml, RK4 at 10 ms
-ctrl = attach(LHLController(get_preset("stable"), plant.n, plant.m, plant.input_matrix, seed=0), "numba")  # compiled step
+ctrl = LHLController(get_preset("stable"), plant, seed=0)  # the compiled step (backend="numpy": the reference)
 xd = single_task(steps).xd_array()
 x = plant.reset(np.array(PAPER_X0))
 k = 0
@@ -24,5 +23,5 @@ with plant.controlled_by(lambda t, state: ctrl.act(state, xd[k])) as cb:
         x = x_next
 e = x - xd[steps]
 print(f"final |e| = {np.linalg.norm(e):.4f}, learned feed-forward at rest = {ctrl.feedforward(np.zeros(8)).round(2)} N m")
-path = ctrl.save("runs/own_loop_checkpoint.npz")  # continue later with LHLController.load(path, plant.input_matrix)
+path = ctrl.save("runs/own_loop_checkpoint.npz")  # continue later with LHLController.load(path, plant)
 print(f"checkpoint: {path}")

@@ -22,8 +22,9 @@ ALLOWED = {
     "envs": {"core", "plants", "runs", "analysis"},  # analysis: the rendering scene of the Gymnasium env
     "cli": {"core", "backends", "plants", "runs", "analysis", "envs"},
 }
-#: Lazy imports across layers allowed (the numpy core hands its step to a backend without importing one).
-LAZY_OK: set = set()  # none: core never imports a backend; runs attach one (lhl_mujoco.backends.attach)
+#: Lazy imports across layers allowed: the one hook by which the public constructor runs the compiled
+#: step by default (core names the backend; numba is imported only when a compiled step is asked for).
+LAZY_OK: set = {("core/controller.py", "lhl_mujoco.backends")}
 
 
 def _modules():

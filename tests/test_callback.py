@@ -234,7 +234,7 @@ def test_rollout_routes_record_the_same_bits(preset, steps):
     recs = []
     for wrap, cb in ((False, False), (True, False), (False, True), (True, True)):
         plant = MujocoPlant()
-        ctrl = LHLController(cfg, plant.n, plant.m, plant.input_matrix, 0)
+        ctrl = LHLController(cfg, plant, 0)
         recs.append(rollout(plant, _NoTrace(ctrl) if wrap else ctrl, sched, callback_route=cb))
     for r in recs[1:]:
         _records_equal(recs[0], r)

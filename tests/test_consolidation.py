@@ -38,7 +38,7 @@ def test_bad_lambda_is_rejected():
 
 def _run(cfg, seed=0):
     plant = AnalyticPlant()
-    ctrl = LHLController(cfg, 4, 2, plant.input_matrix, seed)
+    ctrl = LHLController(cfg, plant, seed)
     rollout(plant, ctrl, ReferenceSchedule((Task(paper_reference(1.0), 400), Task(paper_reference(2.0), 400))), seed=seed)
     return ctrl
 

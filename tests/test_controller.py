@@ -13,7 +13,7 @@ from lhl_mujoco.runs.schedule import paper_multitask, single_task
 def make(name="stable", seed=0, plant=None, **over):
     plant = plant or AnalyticPlant()
     cfg = get_preset(name).replace(**over)
-    return plant, LHLController(cfg, plant.n, plant.m, plant.input_matrix, seed)
+    return plant, LHLController(cfg, plant, seed)
 
 
 @pytest.mark.parametrize("name", list(PRESETS))
@@ -56,7 +56,7 @@ def test_checkpoint_round_trip_continues_bit_identically(tmp_path, name):
         ctrl.learn(x, xd[k], u, x1, xd[k + 1])
         x = x1
     path = ctrl.save(tmp_path / "ckpt.npz")
-    twin = LHLController.load(path, plant.input_matrix)
+    twin = LHLController.load(path, plant)
     for k in range(150, 240):
         if k in sched.switch_steps:
             ctrl.task_switch()
@@ -77,7 +77,7 @@ def test_sizes_come_from_the_plant_not_constants():
     """A 3-joint arm (n = 6, m = 3) with a made-up g(x)."""
     cfg = get_preset("stable").replace(Q=(1.0,) * 6, R=(1e-4,) * 3)
     g = lambda x: np.vstack([1e-4 * np.eye(3), 1e-2 * np.eye(3)])
-    ctrl = LHLController(cfg, 6, 3, g, seed=1)
+    ctrl = LHLController(cfg, n=6, m=3, input_matrix=g, seed=1)
     assert ctrl.cfeat.dim == (13 * 14) // 2
     x, xd = np.zeros(6), np.full(6, 0.1)
     u = ctrl.act(x, xd)
@@ -137,8 +137,8 @@ def test_bad_runtime_inputs_are_named():
     with pytest.raises(ValueError, match="NaN"):
         ctrl.act(np.array([np.nan, 0, 0, 0]), np.zeros(4))
     with pytest.raises(ValueError, match="Q has 4"):
-        LHLController(get_preset("stable"), 6, 3, plant.input_matrix)
-    bad = LHLController(get_preset("stable"), 4, 2, lambda x: np.zeros((3, 2)))
+        LHLController(get_preset("stable"), n=6, m=3, input_matrix=plant.input_matrix)
+    bad = LHLController(get_preset("stable"), n=4, m=2, input_matrix=lambda x: np.zeros((3, 2)))
     with pytest.raises(ValueError, match="input_matrix"):
         bad.learn(np.zeros(4), np.zeros(4), np.zeros(2), np.zeros(4), np.zeros(4))
 
@@ -172,12 +172,11 @@ def test_stable_preset_on_the_mujoco_arm_beats_u0_and_stays_bounded():
 
 # ----------------------------------------------------------------------------- issue 10: inputs, divergence, checkpoints
 def _ctrl(backend="numpy"):
-    from lhl_mujoco.backends import attach
     from lhl_mujoco.core.presets import get_preset
     from lhl_mujoco.plants.plant import AnalyticPlant
 
     p = AnalyticPlant()
-    return attach(LHLController(get_preset("stable"), 4, 2, p.input_matrix, 0), backend), p
+    return LHLController(get_preset("stable"), p, 0, backend=backend), p
 
 
 @pytest.mark.parametrize("backend", ["numpy", "numba"])
@@ -214,7 +213,7 @@ def test_save_returns_the_path_it_wrote(tmp_path):
     c, p = _ctrl()
     path = c.save(tmp_path / "ck" / "noext")
     assert path == tmp_path / "ck" / "noext.npz" and path.is_file()
-    assert LHLController.load(path, p.input_matrix).k == c.k
+    assert LHLController.load(path, p).k == c.k
 
 
 def _tamper(tmp_path, **changes):
@@ -241,7 +240,7 @@ def test_checkpoints_are_checked_on_load(tmp_path, changes, needle):
         changes = {"w_c": np.full(c.w_c.shape, np.nan)}
     path, p = _tamper(tmp_path, **changes)
     with pytest.raises(ConfigError, match=needle):
-        LHLController.load(path, p.input_matrix)
+        LHLController.load(path, p)
 
 
 def test_checkpoint_weights_past_the_threshold_and_truncated_files(tmp_path):
@@ -250,24 +249,36 @@ def test_checkpoint_weights_past_the_threshold_and_truncated_files(tmp_path):
     c, p = _ctrl()
     path, _ = _tamper(tmp_path, W_a=np.full(c.W_a.shape, 1e13))
     with pytest.raises(ConfigError, match="divergence_weights"):
-        LHLController.load(path, p.input_matrix)
+        LHLController.load(path, p)
     good = c.save(tmp_path / "good.npz")
     cut = tmp_path / "cut.npz"
     cut.write_bytes(good.read_bytes()[: good.stat().st_size // 2])
     with pytest.raises(ConfigError, match="checkpoint"):
-        LHLController.load(cut, p.input_matrix)
+        LHLController.load(cut, p)
     # a state of another configuration
     from lhl_mujoco.core.presets import get_preset
 
-    other = LHLController(get_preset("stable").replace(gamma=0.9), 4, 2, p.input_matrix, 0)
+    other = LHLController(get_preset("stable").replace(gamma=0.9), p, 0)
     with pytest.raises(ConfigError, match="another configuration"):
         other.load_state_dict(c.state_dict())
 
 
-def test_numba_status3_branch_asks_the_plant():
-    """learn(inf x) straight into the compiled step: the plant's own error, not AttributeError 'cf'."""
-    c, _ = _ctrl("numba")
+@pytest.mark.parametrize("backend", ["numpy", "numba"])
+def test_a_non_finite_state_is_refused_before_the_plants_g_sees_it(backend):
+    from lhl_mujoco.core.presets import get_preset
+    from lhl_mujoco.plants.plant import AnalyticPlant
+
+    calls = []
+
+    def g(x):
+        calls.append(np.array(x))
+        return AnalyticPlant().input_matrix(x)
+
+    c = LHLController(get_preset("stable"), n=4, m=2, input_matrix=g, backend=backend)
     x = xd = np.zeros(4)
     u = c.act(x, xd)
-    with pytest.raises(ValueError, match="inf"):
-        c.backend_step.learn(np.array([np.inf, 0, 0, 0.0]), xd, u, x, xd)
+    with pytest.raises(ValueError, match="x contains NaN/inf"):
+        c.learn(np.array([np.inf, 0, 0, 0.0]), xd, u, x, xd)
+    assert not calls and c.k == 0
+    c.learn(x, xd, u, x, xd)
+    assert len(calls) == 1

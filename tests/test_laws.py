@@ -133,7 +133,7 @@ def test_lspe_converges_to_the_lstd_fixed_point():
     gamma = 0.9
     dphi = gamma * Phi1 - Phi
     S_ff, S_fd, S_fL = Phi.T @ Phi, Phi.T @ dphi, Phi.T @ L
-    chol = np.linalg.cholesky(S_ff)
+    chol = np.linalg.cholesky(S_ff).T  # the upper factor R, R^T R = S_ff
     w = np.zeros(p)
     for _ in range(200):
         w, _ = laws.lspe_step(w, chol, S_fL, S_fd, 1.0)

@@ -95,7 +95,7 @@ vec = st.lists(st.floats(allow_nan=True, allow_infinity=True, width=64), min_siz
 @given(x=vec, u=vec, x1=vec)
 def test_generated_learn_inputs_step_or_refuse_cleanly(x, u, x1):
     p = AnalyticPlant()
-    c = LHLController(get_preset("stable"), 4, 2, p.input_matrix, 0)
+    c = LHLController(get_preset("stable"), p, 0)
     xd = np.zeros(4)
     before = {k: np.copy(v) for k, v in c.state_dict().items() if isinstance(v, np.ndarray)}
     try:

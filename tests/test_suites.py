@@ -329,7 +329,7 @@ def test_actor_fisher_in_window_counts_only_the_learning_steps(in_window):
 
     plant = AnalyticPlant()
     cfg = get_preset("lifelong-rbf").replace(**{"actor.learn_window": (20, 30), "actor.fisher_in_window": in_window})
-    ctrl = LHLController(cfg, plant.n, plant.m, plant.input_matrix, 0)
+    ctrl = LHLController(cfg, plant, 0)
     rollout(plant, ctrl, suite_schedule("conflict", steps=(40, 40, 40)))
     assert ctrl.actor_ewc.tasks_consolidated == 2
     count = ctrl.actor_ewc.acc[0].count  # task 3's samples so far

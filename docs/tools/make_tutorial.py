@@ -50,7 +50,7 @@ The controller runs as MuJoCo's control callback (`callback_route=True`).
 """)
 code("""
 cfg = get_preset("stable")
-ctrl = LHLController(cfg, plant.n, plant.m, plant.input_matrix, seed=0)
+ctrl = LHLController(cfg, plant, seed=0)
 schedule = paper_multitask((1500, 1500, 1500))
 rec = rollout(plant, ctrl, schedule, callback_route=True, label="stable", seed=0)
 e = rec.x[:-1] - rec.xd[:-1]
@@ -107,7 +107,7 @@ generator), so a loaded controller continues exactly where the saved one stopped
 """)
 code("""
 path = ctrl.save("tutorial_ckpt.npz")
-again = LHLController.load(path, plant.input_matrix)
+again = LHLController.load(path, plant)
 second = rollout(plant, again, schedule, callback_route=True, label="stable, second pass", seed=0)
 
 

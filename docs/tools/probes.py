@@ -182,10 +182,8 @@ def _command():
 
 # ----------------------------------------------------------------------------- controller
 def _ctrl(backend="numpy"):
-    from lhl_mujoco.backends import attach
-
     p = AnalyticPlant()
-    return attach(LHLController(get_preset("stable"), 4, 2, p.input_matrix, 0), backend), p
+    return LHLController(get_preset("stable"), p, 0, backend=backend), p
 
 
 def _learn_bad(backend, which):
@@ -224,6 +222,20 @@ def _act_nan():
     return refused(lambda: c.act(np.array([np.nan, 0, 0, 0]), np.zeros(4)), "NaN")
 
 
+def _refused_act_draws_no_noise(backend):
+    """issue 20 item 11: a refused act() uses no probing-noise draw (the next actions are the clean sequence)."""
+    clean, c = _ctrl(backend)[0], _ctrl(backend)[0]
+    x, z = np.array([0.1, -0.2, 0.3, 0.0]), np.zeros(4)
+    with contextlib.suppress(ValueError):
+        c.act(np.array([np.nan, 0, 0, 0]), z)
+    same = all(np.array_equal(clean.act(x, z), c.act(x, z)) for _ in range(5))
+    return f"next 5 actions {'equal' if same else 'SHIFTED from'} the clean sequence", same
+
+
+for be in ("numpy", "numba"):
+    probe("controller", f"act(NaN) refused: the noise stream is not advanced [{be}]")(lambda be=be: _refused_act_draws_no_noise(be))
+
+
 @probe("controller", "divergence_weights = nan in replace()")
 def _dw():
     return refused(lambda: get_preset("stable").replace(divergence_weights=float("nan")), "divergence_weights")
@@ -235,19 +247,26 @@ def _npt():
 
 
 # ----------------------------------------------------------------------------- checkpoints
-def _tampered(**changes):
+def _tampered(*needles, **changes):
     c, p = _ctrl()
     s = c.state_dict()
     s.update({k: (v(c) if callable(v) else v) for k, v in changes.items()})
     path = TMP / f"ck{len(list(TMP.iterdir()))}.npz"
     np.savez(path, **{k: np.asarray(v) for k, v in s.items() if v is not None})
-    return refused(lambda: LHLController.load(path, p.input_matrix), "checkpoint")
+    return refused(lambda: LHLController.load(path, p), "checkpoint", *needles)
 
 
 for what, ch in [("wrong shape W_a", {"W_a": np.zeros((3, 2))}), ("NaN weights", {"w_c": lambda c: np.full(c.w_c.shape, np.nan)}),
                  ("k = -5", {"k": -5}), ("weights past the threshold (1e13)", {"W_a": lambda c: np.full(c.W_a.shape, 1e13)}),
                  ("another format version", {"format_version": 1}), ("tampered config", {"config": lambda c: c.state_dict()["config"].replace("0.99", "0.5")})]:
     probe("checkpoint", what)(lambda ch=ch: _tampered(**ch))
+# issue 20 item 10: every array's shape / dtype / finiteness and every scalar's range, against the config
+for what, ch, needle in [("sums/Sff a 1-element array", {"sums/Sff": np.zeros(1)}, "sums/Sff"),
+                         ("noise_rng = '{not json'", {"noise_rng": "{not json"}, "noise_rng"),
+                         ("k = 2**62", {"k": 2**62}, "k = "), ("rank = [1e300, -5]", {"rank": np.array([1e300, -5.0])}, "rank"),
+                         ("sums/age = -1", {"sums/age": -1}, "sums/age"),
+                         ("sums/chol of float32 NaN", {"sums/chol": lambda c: np.full(c.sums.chol.shape, np.nan, np.float32)}, "sums/chol")]:
+    probe("checkpoint", what)(lambda ch=ch, needle=needle: _tampered(needle, **ch))
 
 
 @probe("checkpoint", "truncated file")
@@ -256,13 +275,13 @@ def _trunc():
     good = c.save(TMP / "good")
     cut = TMP / "cut.npz"
     cut.write_bytes(good.read_bytes()[: good.stat().st_size // 2])
-    return refused(lambda: LHLController.load(cut, p.input_matrix), "checkpoint")
+    return refused(lambda: LHLController.load(cut, p), "checkpoint")
 
 
 @probe("checkpoint", "a state of another configuration")
 def _other():
     c, p = _ctrl()
-    other = LHLController(get_preset("stable").replace(gamma=0.9), 4, 2, p.input_matrix, 0)
+    other = LHLController(get_preset("stable").replace(gamma=0.9), p, 0)
     return refused(lambda: other.load_state_dict(c.state_dict()), "another configuration")
 
 

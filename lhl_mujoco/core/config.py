@@ -183,6 +183,10 @@ class CriticConfig:
     # 'identity': ridge delta * n_eff * I; 'diagonal': delta * diag(S_phiphi) (Marquardt: ridge on
     # standardised features, so small features such as e_i e_j are not swamped; D13)
     lspe_ridge: str = "identity"
+    # samples between exact factorisations of the LSPE preconditioner; in between its factor follows
+    # the sums by a rank-one update (O(p^2)) and the ridge in it decays by rho per sample (D31).
+    # 0 = automatic: the most samples with rho^T >= 1/2 (34 at rho 0.98); 1 = exact every sample
+    lspe_refresh: int = 0
     ewc: bool = False  # eqs (31)-(33)
     lambda_w: float = 0.05
     lambda_v: float = 0.05
@@ -228,6 +232,8 @@ class CriticConfig:
             raise ValueError(f"CriticConfig.replay_rho must be in [0, 1), got {self.replay_rho!r}")
         if not 0 <= self.ewc_decay <= 1:
             raise ValueError(f"CriticConfig.ewc_decay must be in [0, 1], got {self.ewc_decay!r}")
+        if int(self.lspe_refresh) != self.lspe_refresh or not 0 <= self.lspe_refresh <= 10**9:
+            raise ConfigError(f"CriticConfig.lspe_refresh must be an integer in 0..1e9 (0: automatic), got {self.lspe_refresh!r}")
         if int(self.rank_every) != self.rank_every or self.rank_every < 1:
             raise ValueError(f"CriticConfig.rank_every must be a positive integer, got {self.rank_every!r}")
         _rbf_fields(self)

@@ -12,10 +12,30 @@ At a task switch :meth:`OnlineEWC.consolidate` freezes the anchors w* (the weigh
 the task) and folds the task's Fisher into the running one, F <- decay F + F_task (online EWC:
 any number of tasks, one anchor).  The penalty gradient lambda F (w - w*) enters the update laws
 (32)/(33); before the first switch there is no anchor and no penalty.
+
+The arrays are allocated once and updated in place (the controller step holds references);
+:func:`fisher_add_full` / :func:`fisher_add_diagonal` are the per-sample kernels.
 """
 from __future__ import annotations
 
 import numpy as np
+
+from lhl_mujoco.core.kernel import kernel
+from lhl_mujoco.core.linalg import rank1
+
+
+@kernel
+def fisher_add_full(acc, count, jac):
+    """One Fisher sample J J^T into the running sum ``acc`` (``count`` a 1-element array)."""
+    rank1(acc, 1.0, jac, jac)
+    count[0] += 1
+
+
+@kernel
+def fisher_add_diagonal(acc, count, jac):
+    """One diagonal Fisher sample J .* J into ``acc``."""
+    acc += jac * jac
+    count[0] += 1
 
 
 class FisherAccumulator:
@@ -25,19 +45,20 @@ class FisherAccumulator:
         self.full = bool(full)
         self.shape = tuple(shape)
         self.sum = np.zeros(self.shape)
-        self.count = 0
+        self.counts = np.zeros(1, np.int64)
+
+    count = property(lambda self: int(self.counts[0]), lambda self, v: self.counts.__setitem__(0, v))
 
     def add(self, jac):
         jac = np.asarray(jac, float)
-        self.sum += np.outer(jac, jac) if self.full else jac * jac
-        self.count += 1
+        (fisher_add_full if self.full else fisher_add_diagonal)(self.sum, self.counts, jac)
 
     def mean(self):
         return self.sum / max(self.count, 1)
 
     def reset(self):
         self.sum[...] = 0.0
-        self.count = 0
+        self.counts[0] = 0
 
 
 class OnlineEWC:
@@ -60,12 +81,17 @@ class OnlineEWC:
             s = tuple(s)
             self.acc.append(FisherAccumulator((s[0], s[0]) if f else s, f))
         self.fisher = [np.zeros(a.shape) for a in self.acc]
-        self.anchors = [None] * len(shapes)
+        self.anchor_values = [np.zeros(tuple(s)) for s in shapes]  # w*, valid once a task was consolidated
         self.tasks_consolidated = 0
 
     @property
     def active(self) -> bool:
         return self.tasks_consolidated > 0
+
+    @property
+    def anchors(self) -> list:
+        """w* of each group (None before the first consolidation)."""
+        return list(self.anchor_values) if self.active else [None] * len(self.acc)
 
     def observe(self, jacobians):
         for a, j in zip(self.acc, jacobians):
@@ -74,9 +100,10 @@ class OnlineEWC:
 
     def consolidate(self, weights):
         """Task switch: F <- decay F + F_task, anchors <- current weights, restart accumulation."""
-        for i, (a, w) in enumerate(zip(self.acc, weights)):
-            self.fisher[i] = self.decay * self.fisher[i] + a.mean()
-            self.anchors[i] = np.array(w, float, copy=True)
+        for F, a, anchor, w in zip(self.fisher, self.acc, self.anchor_values, weights):
+            F *= self.decay
+            F += a.mean()
+            anchor[...] = w
             a.reset()
         self.tasks_consolidated += 1
 
@@ -84,7 +111,7 @@ class OnlineEWC:
         """lambda_i F_i (w - w*_i) for group i (matrix F: F @ (w - w*); diagonal F: F * (w - w*))."""
         if not self.active or self.lam[i] == 0.0:
             return None
-        d = w - self.anchors[i]
+        d = w - self.anchor_values[i]
         F = self.fisher[i]
         return self.lam[i] * (F @ d if self.acc[i].full else F * d)
 
@@ -96,7 +123,7 @@ class OnlineEWC:
         for i, w in enumerate(weights):
             g = self.grad(i, w)
             if g is not None:
-                total += 0.5 * float(np.sum((w - self.anchors[i]) * g))
+                total += 0.5 * float(np.sum((w - self.anchor_values[i]) * g))
         return total
 
     def state(self) -> dict:
@@ -105,14 +132,15 @@ class OnlineEWC:
             s[f"fisher_{i}"] = self.fisher[i].copy()
             s[f"acc_sum_{i}"] = a.sum.copy()
             s[f"acc_count_{i}"] = a.count
-            s[f"anchor_{i}"] = None if self.anchors[i] is None else self.anchors[i].copy()
+            s[f"anchor_{i}"] = self.anchor_values[i].copy() if self.active else None
         return s
 
     def load(self, s: dict):
+        """Copy a :meth:`state` in (in place; the shapes were checked by the controller)."""
         self.tasks_consolidated = int(s["tasks_consolidated"])
         for i, a in enumerate(self.acc):
-            self.fisher[i] = np.array(s[f"fisher_{i}"], float)
-            a.sum = np.array(s[f"acc_sum_{i}"], float)
+            self.fisher[i][...] = s[f"fisher_{i}"]
+            a.sum[...] = s[f"acc_sum_{i}"]
             a.count = int(s[f"acc_count_{i}"])
             anc = s[f"anchor_{i}"]
-            self.anchors[i] = None if anc is None else np.array(anc, float)
+            self.anchor_values[i][...] = 0.0 if anc is None else anc

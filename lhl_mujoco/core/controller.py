@@ -13,41 +13,59 @@ One sample k of the closed loop (see rollout.py):
 The state size n and input size m come from the plant; ``input_matrix(x) -> g(x)`` (n, m) is
 the only model knowledge the controller gets (eq (1): f unknown, g known).
 
-The backend contract.  Everything the controller learns and counts lives in one
-:class:`ControllerState` (``controller.state``): weights, replay stack / sums, consolidation
-accumulators, counters, the last rank check, the epoch.  The numpy code below is the reference
-step; a compiled backend (``lhl_mujoco.backends.attach(controller, name)``) takes over act() and
-learn() through :meth:`LHLController.attach_step` and reads and writes the same state object
-through its public attributes (and the public helpers ``noise_active``, ``actor_learns``,
-``rank_check``, ``check_divergence``), so checkpoints, task switches and diagnostics see one
-state whichever backend runs.  The backend is a run option, not part of the science config.
+The step is written once, in :mod:`lhl_mujoco.core.step` (kernels of the compiled numpy subset,
+:mod:`lhl_mujoco.core.kernel`), and runs on a *backend*: ``'numba'`` (the default) compiles those
+kernels, ``'numpy'`` runs them as Python -- the readable reference; results agree to rounding
+(tests/test_fast.py).  Everything the controller learns and counts lives in one
+:class:`ControllerState` (``controller.state``), whose arrays the kernels update in place; the
+backend is a run option, not part of the science config.
 """
 from __future__ import annotations
 
 import hashlib
 import json
 import math
+import warnings
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from lhl_mujoco.core import laws
+from lhl_mujoco.core import checkpoint, laws
+from lhl_mujoco.core import step as kernels
+from lhl_mujoco.core.checkpoint import CHECKPOINT_VERSION
 from lhl_mujoco.core.checks import check_weight, pd_gain
 from lhl_mujoco.core.config import ControllerConfig
 from lhl_mujoco.core.consolidation import OnlineEWC
-from lhl_mujoco.core.networks import MLPFeatures, actor_features, critic_features
+from lhl_mujoco.core.laws import proximal_factor
+from lhl_mujoco.core.networks import ACTOR_AFFINE, ACTOR_MLP, ACTOR_RBF, ACTOR_REFERENCE, CRITIC_CODES, MLPFeatures, actor_features, critic_features
 from lhl_mujoco.core.replay import ReplayBuffer, ReplaySums
 from lhl_mujoco.errors import ConfigError, ControllerDiverged
+
+__all__ = ["BACKENDS", "CHECKPOINT_VERSION", "DEFAULT_BACKEND", "DIAGNOSTICS", "ControllerState", "LHLController"]
+
+#: The backends that can run the step: 'numba' compiles the kernels of core.step, 'numpy' runs them as Python.
+BACKENDS = ("numba", "numpy")
+DEFAULT_BACKEND = "numba"
+
+#: learn()'s diagnostics, in the order learn(..., trace=f) passes them to f.
+DIAGNOSTICS = ("td", "u_tilde", "inner_iterations", "critic_norm", "actor_norm", "replay_rank", "replay_sigma_min",
+               "feedforward")
+NOISE_BLOCK = 256  # probing-noise samples drawn per call of the generator (the same stream as one per step)
+
+_ND = np.ndarray
+_F64 = np.dtype(np.float64)
+_REBIND = frozenset({"w_c", "W_a", "V_c", "V_a", "buffer", "sums", "critic_ewc", "actor_ewc", "W_sum", "W_cnt"})
 
 
 @dataclass(eq=False)
 class ControllerState:
     """The controller's learnable state and counters: what every backend reads and writes.
 
-    Arrays are updated in place or replaced; whoever may have replaced one wholesale (a task
-    switch, a checkpoint load) bumps ``epoch``, so a backend holding references rebinds."""
+    The step updates the arrays in place.  Assigning one of the array fields (or the replay /
+    consolidation objects) bumps ``epoch``, as do a task switch and a checkpoint load, so the step
+    binds the new arrays before it runs again."""
 
     w_c: np.ndarray  # critic output weights, (13)/(34)
     W_a: np.ndarray  # actor output weights, (24)/(36)
@@ -64,8 +82,13 @@ class ControllerState:
     feedforward: np.ndarray | None = None  # u_hat of the last act()
     epoch: int = 0
     W_sum: np.ndarray | None = None  # actor.average_from: running sum of W_a in the window
-    W_cnt: int = 0
+    W_cnt: np.ndarray | None = None  # its count (a 1-element array)
     pi_data: list = field(default_factory=list)  # actor.pi_block: (X_a, X_a(k+1), G, u_applied) of the block
+
+    def __setattr__(self, name, value):
+        object.__setattr__(self, name, value)
+        if name in _REBIND and "epoch" in self.__dict__:
+            object.__setattr__(self, "epoch", self.epoch + 1)
 
 
 def _state_attr(name: str):
@@ -73,25 +96,73 @@ def _state_attr(name: str):
                     doc=f"``self.state.{name}``")
 
 
-#: learn()'s diagnostics, in the order learn(..., trace=f) passes them to f.
-#: The checkpoint format written by :meth:`LHLController.save` (2: version and config fingerprint stored).
-CHECKPOINT_VERSION = 2
+def _vector(v):
+    """``v`` as a C-contiguous float64 array, unchanged when it is one already (the compiled step
+    takes exactly that type)."""
+    if type(v) is _ND and v.dtype is _F64 and v.flags.c_contiguous:
+        return v
+    return np.ascontiguousarray(v, dtype=np.float64)
 
-DIAGNOSTICS = ("td", "u_tilde", "inner_iterations", "critic_norm", "actor_norm", "replay_rank", "replay_sigma_min",
-               "feedforward")
 
-
-isfinite = math.isfinite
+def refresh_period(rho: float, every: int = 0) -> int:
+    """Samples between exact factorisations of the LSPE preconditioner (``critic.lspe_refresh``):
+    ``every`` if set, else the most T with rho^T >= 1/2 (1 when rho < 1/2), D31."""
+    if every:
+        return int(every)
+    if rho <= 0.5:
+        return 1
+    return max(1, int(math.floor(math.log(0.5) / math.log(rho) + 1e-9)))
 
 
 class LHLController:
+    """The LHL-OAT controller (Section III) for one plant.
+
+    Parameters
+    ----------
+    config : ControllerConfig
+        The science configuration (a preset, :func:`lhl_mujoco.get_preset`, or a variant of one).
+    plant : Plant, optional
+        Gives the state size ``n``, the input size ``m`` and the known input matrix g(x) of (1)
+        (``plant.input_matrix``).  Without a plant, pass ``n``, ``m`` and ``input_matrix``.
+    seed : int
+        Seeds the initial weights and the probing noise (the same noise for every variant of a seed).
+    n, m : int, optional, keyword-only
+        State and input sizes, for a controller without a Plant object.
+    input_matrix : callable, optional, keyword-only
+        ``input_matrix(x) -> g(x)`` of shape (n, m), without a Plant object.
+    backend : {'numba', 'numpy'}, keyword-only
+        Who runs the step: the compiled kernels (default) or the same kernels as Python (the
+        reference).  ``controller.backend`` says which runs.
+    """
+
     w_c, W_a, buffer, sums = _state_attr("w_c"), _state_attr("W_a"), _state_attr("buffer"), _state_attr("sums")
     critic_ewc, actor_ewc = _state_attr("critic_ewc"), _state_attr("actor_ewc")
     k, task_k, task = _state_attr("k"), _state_attr("task_k"), _state_attr("task")
 
-    def __init__(self, config: ControllerConfig, n: int, m: int, input_matrix, seed: int = 0):
+    def __init__(self, config: ControllerConfig, plant=None, seed: int = 0, *legacy, n: int | None = None,
+                 m: int | None = None, input_matrix=None, backend: str = DEFAULT_BACKEND):
         if not isinstance(config, ControllerConfig):
             raise TypeError(f"config must be a ControllerConfig, got {type(config).__name__}")
+        if isinstance(plant, (int, np.integer)) and not isinstance(plant, bool):
+            # LHLController(config, n, m, input_matrix, seed): the signature before the plant was passed
+            warnings.warn("LHLController(config, n, m, input_matrix, seed) is deprecated; use LHLController(config, plant, seed) "
+                          "or LHLController(config, n=..., m=..., input_matrix=..., seed=...)", DeprecationWarning, stacklevel=2)
+            if not legacy:
+                raise TypeError("LHLController(config, n, m, input_matrix, seed): input_matrix missing")
+            n, m, input_matrix = int(plant), int(seed), legacy[0]
+            seed = legacy[1] if len(legacy) > 1 else 0
+            plant = None
+        elif legacy:
+            raise TypeError(f"LHLController takes config, plant and seed positionally, got {2 + len(legacy) + 1} arguments")
+        if plant is not None:
+            if n is not None or m is not None or input_matrix is not None:
+                raise TypeError("pass either a plant or n, m and input_matrix, not both")
+            n, m, input_matrix = plant.n, plant.m, plant.input_matrix
+        if n is None or m is None or input_matrix is None:
+            raise TypeError("LHLController needs a plant, or n, m and input_matrix (keywords)")
+        if not callable(input_matrix):
+            raise TypeError(f"input_matrix must be callable as input_matrix(x) -> g(x), got {type(input_matrix).__name__}")
+        n, m = int(n), int(m)
         if n % 2 or n <= 0 or m <= 0:
             raise ValueError(f"state size n must be even (positions, velocities) and m > 0, got n={n}, m={m}")
         if len(config.Q) != n:
@@ -105,7 +176,7 @@ class LHLController:
         self.Q = check_weight(c.Q, n, "Q", definite=False)
         self.R = check_weight(c.R, m, "R", definite=True)
         self.broken = None  # why the controller diverged (act / learn then refuse), None while healthy
-        self.R_inv = np.diag(1.0 / np.asarray(c.R))
+        self.R_inv = np.linalg.inv(self.R)
         self.K0 = pd_gain(c.kp, c.kd, n, m)  # u0 = -K0 e
         rng = np.random.default_rng([self.seed, 0])
         self.noise_rng = np.random.default_rng([self.seed, 1])  # same noise for every variant of one seed
@@ -124,25 +195,160 @@ class LHLController:
         # replay (19)-(22)
         buffer = ReplayBuffer(cc.replay_capacity, self.d, cc.replay_tolerance) if cc.law == "gradient" else None
         sums = ReplaySums(self.cfeat.dim, cc.replay_rho if cc.replay else 0.0) if cc.law == "lspe" else None
+        self.refresh = refresh_period(sums.rho, cc.lspe_refresh) if sums is not None else 1
         # consolidation (31)-(33) and the actor extension
         nv = len(self.cfeat.weights)
         critic_ewc = OnlineEWC([w_c.shape] + [V.shape for V in self.cfeat.weights], [True] + [False] * nv,
                                [cc.lambda_w] + [cc.lambda_v] * nv, cc.ewc_decay)
         actor_ewc = OnlineEWC([W_a.shape], [True], [ac.lambda_a], ac.consolidation_decay)
-        self.state = ControllerState(w_c, W_a, self.cfeat.weights, self.afeat.weights, buffer, sums, critic_ewc, actor_ewc)
+        self.state = ControllerState(w_c, W_a, self.cfeat.weights, self.afeat.weights, buffer, sums, critic_ewc, actor_ewc,
+                                     W_sum=np.zeros_like(W_a), W_cnt=np.zeros(1, np.int64))
         # steps between rank checks of the replay stack; every step where the rank gates the replay
         # (replay_gate 'full-rank', Theorem 1), so a held value never decides whether to replay
         self.rank_every = 1 if cc.replay_gate == "full-rank" else int(cc.rank_every)
-        self.backend = "numpy"  # the backend running act() / learn(): lhl_mujoco.backends.attach
-        self.backend_step = None  # that backend's step object (None: the numpy reference below)
+        dt = getattr(getattr(input_matrix, "__self__", None), "paper_arm_input_dt", None)
+        self._g_dt = float(dt() or 0.0) if callable(dt) and (n, m) == (4, 2) else 0.0
+        self._out, self._ut = np.zeros(4), np.zeros(m)
+        self._nz, self._nz_i, self._nz_state = None, NOISE_BLOCK, None
+        self._bound = -1  # the state epoch the step's context was built for
+        self.backend = None
+        self.use_backend(backend)
+
+    # ------------------------------------------------------------------ backends
+    def use_backend(self, name: str) -> LHLController:
+        """Run the step on backend ``name`` ('numba' or 'numpy') from the current state on; returns
+        the controller.  The state is the same object whichever backend runs."""
+        if name not in BACKENDS:
+            raise ValueError(f"unknown backend {name!r}; expected one of {', '.join(BACKENDS)}")
+        if name == "numpy":
+            self._compiled = None
+        else:
+            # the one lazy import of a layer below: core stays free of numba until a compiled step is asked for
+            from lhl_mujoco.backends import compiled_step
+
+            self._compiled = compiled_step(name)
+        self.backend = name
+        self._bound = -1
+        return self
 
     def attach_step(self, step, name: str):
-        """Hand act() / learn() to a backend's step object (``step.act(x, xd)``, ``step.learn(...)``,
-        ``step.noise_state()``, ``step.drop_noise()``), or back to the numpy reference (None).
-        Called by :func:`lhl_mujoco.backends.attach`."""
-        self.backend_step = step
-        self.backend = "numpy" if step is None else str(name)
-        return self
+        """Compatibility: ``lhl_mujoco.backends.attach`` before the step was written once; the same
+        as :meth:`use_backend` (``step`` is ignored)."""
+        return self.use_backend("numpy" if step is None else name)
+
+    def _bind(self):
+        """Build the step's context from the current state (after a task switch, a checkpoint load
+        or a replaced array), and the backend's act / learn for it."""
+        self._bag = self._context()
+        if self._compiled is None:
+            self._ctx, self._act_fn, self._learn_fn = self._bag, kernels.act_step, kernels.learn_step
+        else:
+            self._ctx, self._act_fn, self._learn_fn = self._compiled.bind(self._bag)
+        self._bound = self.state.epoch
+
+    def __getstate__(self):
+        # copy.deepcopy / pickle: the context holds references into the state (a copy would not
+        # share them) and compiled objects; the copy builds its own on first use
+        d = dict(self.__dict__)
+        for k in ("_bag", "_ctx", "_act_fn", "_learn_fn", "_compiled"):
+            d.pop(k, None)
+        d["_bound"] = -1
+        return d
+
+    def __setstate__(self, d):
+        self.__dict__.update(d)
+        self.use_backend(d["backend"])
+
+    def _context(self) -> kernels.StepContext:
+        """The constants, state references and scratch the kernels get (:data:`lhl_mujoco.core.step.FIELDS`)."""
+        c, cc, ac, st = self.config, self.config.critic, self.config.actor, self.state
+        n, m, d = self.n, self.m, self.d
+        cf, af = self.cfeat, self.afeat
+        p, q = cf.dim, af.dim
+        z2, z1, zi = np.zeros((1, 1)), np.zeros(1), np.zeros(1, np.int64)
+        mlp_c = cc.kind == "mlp"
+        Vc = list(st.V_c)
+        Va = list(st.V_a)
+        nvc, nva = len(Vc), len(Va)
+        tl_c, tl_a = max(2, nvc), max(2, nva)  # tuples of one length: one compiled step for networks up to 2 layers
+
+        def pad(arrays, length, dummy):
+            return tuple(arrays) + (dummy,) * (length - len(arrays))
+
+        ew, aw = st.critic_ewc, st.actor_ewc
+        cacc = [a.sum for a in ew.acc]
+        wc = max([d + 1, p] + [V.shape[1] for V in Vc])
+        wa = max([d + 2, q] + [V.shape[1] for V in Va])
+        buf, sums = st.buffer, st.sums
+        cap = buf.capacity if buf is not None else 1
+        n_t = getattr(cf, "n_t", 0)
+        nq = max(d // 4, 1)
+        # the actor's consolidation mode: 1 explicit gradient, 2 proximal (D18), 0 none (yet)
+        prox = ac.consolidation and ac.consolidation_form == "proximal"
+        lam_a = aw.lam[0]
+        cons_mode = 0
+        if ac.consolidation and not prox and aw.active and lam_a != 0.0:
+            cons_mode = 1
+        elif prox and aw.active and ac.lambda_a > 0:
+            cons_mode = 2
+        Lp, FWs = np.zeros((q, q)), np.zeros((q, m))
+        if cons_mode == 2 and not proximal_factor(aw.fisher[0], aw.anchor_values[0], ac.alpha_u * lam_a, Lp, FWs):
+            raise np.linalg.LinAlgError("actor consolidation: I + alpha_u lambda_a F_a is not positive definite")
+        if isinstance(af, MLPFeatures):
+            akind = ACTOR_REFERENCE if ac.inputs == "reference" else ACTOR_MLP
+        else:
+            akind = ACTOR_RBF if ac.inputs == "rbf" else ACTOR_AFFINE
+        win = tuple(ac.learn_window)
+        hidden_codes = {"frozen": -1, "literal": 0, "normalized": 1}
+        f64, i64 = float, int
+        return kernels.StepContext(
+            n=n, m=m, d=d, p=p, gamma=f64(c.gamma), Q=self.Q, R=self.R, R_inv=self.R_inv, K0=self.K0,
+            residual=c.policy == "residual", u0_steps=i64(c.u0_steps), noise_std=f64(c.noise_std),
+            noise_steps=i64(c.noise_steps), noise_per_task=bool(c.noise_per_task), lim=f64(c.divergence_weights),
+            g_dt=self._g_dt, g=np.zeros((n, m)),
+            critic_mlp=mlp_c, critic_kind=-1 if mlp_c else CRITIC_CODES[cc.features], lspe=cc.law == "lspe",
+            iu0=zi if mlp_c else cf.iu[0], iu1=zi if mlp_c else cf.iu[1],
+            centres_c=getattr(cf, "centres", z2) if cc.features == "quadratic+rbf" else z2, width_c=f64(getattr(cf, "width", 1.0)),
+            V_c=pad(Vc, tl_c, z2), n_vc=nvc, acts_c=cf.codes if mlp_c else zi, bias_c=bool(mlp_c and cf.input_bias),
+            B_c=pad(self.B_c, tl_c, z1), alpha_J=f64(cc.alpha_J), hidden_c=hidden_codes[cc.hidden_law] if mlp_c else -1,
+            k_v_c=f64(cc.k_v), L=i64(cc.inner_iterations), frozen_td=cc.inner_td == "frozen", replay=bool(cc.replay),
+            gate_full_rank=cc.replay_gate == "full-rank", tolerance=f64(cc.replay_tolerance),
+            rho=f64(sums.rho if sums is not None else 0.0), eta=f64(cc.lspe_eta), delta=f64(cc.lspe_delta),
+            diag_ridge=cc.lspe_ridge == "diagonal", refresh=i64(self.refresh), critic_only_noise=bool(cc.learn_only_with_noise),
+            ewc=bool(cc.ewc), ewc_w_on=ew.active and ew.lam[0] > 0, lam_w=f64(ew.lam[0]),
+            ewc_v_on=ew.active and nvc > 0 and cc.lambda_v > 0, lam_v=f64(cc.lambda_v),
+            actor_kind=akind, V_a=pad(Va, tl_a, z2), n_va=nva, acts_a=af.codes if nva else zi,
+            bias_a=bool(getattr(af, "input_bias", False)), centres_a=af.centres if akind == ACTOR_RBF else z2,
+            width_a=f64(getattr(af, "width", 1.0)), B_a=pad(self.B_a, tl_a, z2), alpha_u=f64(ac.alpha_u),
+            hidden_a=hidden_codes[ac.hidden_law] if nva else -1, sign_a=1.0 if ac.hidden_law == "literal" else -1.0,
+            k_v_a=f64(ac.k_v), implicit=ac.greedy == "implicit", clip=f64(ac.error_clip),
+            clip_norm=ac.error_clip_mode == "norm", win_start=i64(win[0]) if win else 0, win_stop=i64(win[1]) if win else -1,
+            consolidation=bool(ac.consolidation), fisher_in_window=bool(ac.fisher_in_window), cons_mode=cons_mode,
+            lam_a=f64(lam_a), average_from=i64(ac.average_from), pi_block=i64(ac.pi_block), pi_warmup=i64(ac.pi_warmup),
+            w_c=st.w_c, W_a=st.W_a,
+            buf_Xp=buf.X_prev if buf is not None else z2, buf_Xn=buf.X_now if buf is not None else z2,
+            buf_L=buf.L if buf is not None else z1, buf_counters=buf.counters if buf is not None else np.zeros(3, np.int64),
+            Sff=sums.Sff if sums is not None else z2, Sfd=sums.Sfd if sums is not None else z2,
+            SfL=sums.SfL if sums is not None else z1, n_eff=sums.n if sums is not None else np.zeros(1),
+            chol=sums.chol if sums is not None else z2, age=sums.ages if sums is not None else np.zeros(1, np.int64),
+            acc_w=cacc[0], cnt_w=ew.acc[0].counts, F_w=ew.fisher[0], w_star=ew.anchor_values[0],
+            acc_V=pad(cacc[1:], tl_c, z2), cnt_V=pad([a.counts for a in ew.acc[1:]], tl_c, np.zeros(1, np.int64)),
+            F_V=pad(ew.fisher[1:], tl_c, z2), V_star=pad(ew.anchor_values[1:], tl_c, z2),
+            acc_a=aw.acc[0].sum, cnt_a=aw.acc[0].counts, F_a=aw.fisher[0], W_star=aw.anchor_values[0], Lp=Lp, FWs=FWs,
+            W_sum=st.W_sum, W_cnt=st.W_cnt,
+            Xa=np.zeros(d), Xa1=np.zeros(d), z=np.zeros(d + 1), t_c=np.zeros(max(n_t, 1)), D_c=np.zeros((max(n_t, 1), nq)),
+            H_c0=np.zeros((nvc + 1, wc)), H_c1=np.zeros((nvc + 1, wc)), A_c0=np.zeros((max(nvc, 1), wc)),
+            A_c1=np.zeros((max(nvc, 1), wc)), H_p=np.zeros((cap, nvc + 1, wc)), H_n=np.zeros((cap, nvc + 1, wc)),
+            A_s=np.zeros((max(nvc, 1), wc)), dphi=np.zeros(p), dphi_j=np.zeros((cap, p)), E_j=np.zeros(cap),
+            g_w=np.zeros(p), g_V=pad([np.zeros_like(V) for V in Vc], tl_c, z2),
+            grads0=pad([np.zeros_like(V) for V in Vc], tl_c, z2), grads1=pad([np.zeros_like(V) for V in Vc], tl_c, z2),
+            be=np.zeros(wc), r_rep=np.zeros(wc), delta_b=np.zeros(wc), da=np.zeros(wc),
+            M=np.zeros((p, p)) if sums is not None else z2, tmp_p=np.zeros(p), r=np.zeros(p), step=np.zeros(p),
+            J=np.zeros((p, d)), grad_d=np.zeros(d), P=np.zeros((d + 1, d + 1)), G=np.zeros((d, m)),
+            u_star=np.zeros(m), u_hat=np.zeros(m), u_pol=np.zeros(m), CG=np.zeros((q, m)),
+            H_a=np.zeros((nva + 1, wa)), A_a=np.zeros((max(nva, 1), wa)),
+            D_a=np.zeros((q, nq)) if akind == ACTOR_RBF else z2, be_a=np.zeros(wa),
+        )
 
     # ------------------------------------------------------------------ helpers
     def augmented(self, x, xd):
@@ -166,10 +372,14 @@ class LHLController:
         return self.afeat(X) @ self.W_a
 
     def G(self, x):
+        """G(X_a) = [g(x); 0] of eq (6), g(x) the plant's known input matrix."""
+        return np.vstack([self._plant_g(x), np.zeros((self.n, self.m))])
+
+    def _plant_g(self, x):
         g = np.asarray(self.input_matrix(x), float)
         if g.shape != (self.n, self.m):
             raise ValueError(f"input_matrix(x) must return shape ({self.n}, {self.m}), got {g.shape}")
-        return np.vstack([g, np.zeros((self.n, self.m))])  # G(X_a) = [g; 0], eq (6)
+        return g
 
     def noise_active(self) -> bool:
         kk = self.task_k if self.config.noise_per_task else self.k
@@ -179,35 +389,64 @@ class LHLController:
         w = self.config.actor.learn_window
         return not w or w[0] <= self.task_k < w[1]
 
-    def policy(self, x, xd):
-        """The noise-free policy at X_a(k) and its learned part u_hat."""
-        X = self.augmented(x, xd)
-        uh = self.feedforward(X)
-        c = self.config
-        if c.policy == "residual":
-            return self.u0(X[: self.n]) + uh, uh
-        if self.k < c.u0_steps:
-            return self.u0(X[: self.n]), uh
-        return uh, uh
-
     # ------------------------------------------------------------------ acting
+    def _act(self, x, xd, with_noise):
+        st = self.state
+        if st.epoch != self._bound:
+            self._bind()
+        x, xd = _vector(x), _vector(xd)
+        if self._nz_i == NOISE_BLOCK:
+            self._draw_noise()
+        i = self._nz_i
+        m = self.m
+        u, uh = np.empty(m), np.empty(m)
+        if x.ndim != 1 or xd.ndim != 1:
+            status = kernels.BAD_SHAPE
+        else:
+            status = self._act_fn(self._ctx, x, xd, st.k, st.task_k, self._nz[i], with_noise, u, uh)
+        if status:
+            if status < kernels.NOT_FINITE:
+                raise ValueError(f"state and reference must have shape ({self.n},), got {x.shape} and {xd.shape}")
+            raise ValueError(f"state or reference contains NaN/inf at step {st.k}: x={_one_line(x)}, x_d={_one_line(xd)}")
+        return u, uh, i
+
     def act(self, x, xd, xd_next=None):
+        """u(k) at the state x(k) and reference x_d(k): the policy (u0, the actor) plus the probing
+        noise while it is on; one noise draw every accepted call, whether or not the noise is on
+        (the same sequence for every variant of a seed)."""
         if self.broken is not None:
             self._refuse()
-        if self.backend_step is not None:
-            return self.backend_step.act(x, xd)
-        x = np.asarray(x, float)
-        xd = np.asarray(xd, float)
-        if x.shape != (self.n,) or xd.shape != (self.n,):
-            raise ValueError(f"state and reference must have shape ({self.n},), got {x.shape} and {xd.shape}")
-        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(xd))):
-            raise ValueError(f"state or reference contains NaN/inf at step {self.k}: x={_one_line(x)}, x_d={_one_line(xd)}")
-        u, uh = self.policy(x, xd)
-        noise = self.noise_rng.standard_normal(self.m)  # drawn every step: same sequence for all variants
-        if self.noise_active():
-            u = u + self.config.noise_std * noise
+        u, uh, i = self._act(x, xd, True)
+        self._nz_i = i + 1  # a refused call uses no draw
         self.state.feedforward = uh
         return u
+
+    def policy(self, x, xd):
+        """The noise-free policy at X_a(k) and its learned part u_hat (no state changes)."""
+        u, uh, _ = self._act(x, xd, False)
+        return u, uh
+
+    def _draw_noise(self):
+        """The next NOISE_BLOCK draws of noise_rng (the state before them kept for checkpoints)."""
+        rng = self.noise_rng
+        self._nz_state = rng.bit_generator.state
+        self._nz = rng.standard_normal((NOISE_BLOCK, self.m))
+        self._nz_i = 0
+
+    def _noise_state(self) -> dict:
+        """The probing-noise RNG state after the draws used so far: the state before the current
+        block, advanced by the draws taken from it."""
+        if self._nz_state is None:
+            return self.noise_rng.bit_generator.state
+        bg = type(self.noise_rng.bit_generator)()
+        bg.state = self._nz_state
+        rng = np.random.Generator(bg)
+        rng.standard_normal((self._nz_i, self.m))
+        return rng.bit_generator.state
+
+    def _drop_noise(self):
+        """Forget the pre-drawn block (noise_rng was given a new state)."""
+        self._nz, self._nz_i, self._nz_state = None, NOISE_BLOCK, None
 
     # ------------------------------------------------------------------ learning
     def learn(self, x, xd, u, x_next, xd_next, trace=None) -> dict | None:
@@ -217,239 +456,90 @@ class LHLController:
         returns None: a loop that records every step then builds no dict (rollout.py does this)."""
         if self.broken is not None:
             self._refuse()
-        self._check_finite(x, xd, u, x_next, xd_next)  # before anything touches the state
+        st = self.state
+        if st.epoch != self._bound:
+            self._bind()
+        args = (_vector(x), _vector(xd), _vector(u), _vector(x_next), _vector(xd_next))
+        x, xd, u, x1, xd1 = args
+        k, tk = st.k, st.task_k
+        if self._g_dt > 0.0:
+            g = self._bag.g  # the kernel writes the paper arm's g(x) into it
+        else:
+            if x.shape != (self.n,) or not math.isfinite(sum(x.tolist())):
+                self._check_inputs(args)  # before the plant's g(x) sees x
+            g = _vector(self._plant_g(x))
+        pi = self.config.actor.pi_block > 0
+        pos = kernels.pi_position(self._bag, tk) if pi else -1
+        if pos == 0:
+            st.pi_data = []
         try:
-            if self.backend_step is not None:
-                return self.backend_step.learn(x, xd, u, x_next, xd_next, trace)
-            return self._learn_reference(x, xd, u, x_next, xd_next, trace)
+            status = self._learn_fn(self._ctx, x, xd, u, x1, xd1, g, k, tk, st.rank[0], self._out, self._ut) \
+                if x.ndim == xd.ndim == u.ndim == x1.ndim == xd1.ndim == 1 else kernels.BAD_SHAPE
+            if status:
+                self._learn_failed(status, args)
+            ut = self._ut
+            if pos >= 0:
+                st.pi_data.append((self.augmented(x, xd), self.augmented(x1, xd1), np.vstack([g, np.zeros_like(g)]), u.copy()))
+                if pos == self.config.actor.pi_block - 1:
+                    self._pi_improve()
+                    self.check_divergence()
         except (ControllerDiverged, FloatingPointError, np.linalg.LinAlgError) as exc:
             # the step stopped half way: its weights are not to be used (act / learn refuse from now on)
             self.broken = getattr(exc, "what", None) or f"{type(exc).__name__}: {exc}"
             raise
+        if k % self.rank_every == 0:
+            st.rank = self.rank_check()
+        st.k = k + 1
+        st.task_k = tk + 1
+        E, iters, cn, an = self._out.tolist()
+        r = st.rank
+        ff = st.feedforward if st.feedforward is not None else np.full(self.m, np.nan)
+        if trace is not None:
+            trace(E, ut, int(iters), cn, an, r[0], r[1], ff)  # DIAGNOSTICS order
+            return None
+        return {"td": E, "u_tilde": ut.copy(), "inner_iterations": int(iters), "critic_norm": cn, "actor_norm": an,
+                "replay_rank": r[0], "replay_sigma_min": r[1], "feedforward": ff}
+
+    _NAMES = ("x", "x_d", "u", "x_next", "x_d_next")
+
+    def _check_inputs(self, args):
+        """learn()'s arguments have the right sizes and are finite (ValueError naming the first that is not)."""
+        sizes = (self.n, self.n, self.m, self.n, self.n)
+        for name, v, size in zip(self._NAMES, args, sizes):  # in the kernels' order
+            if v.shape != (size,):
+                raise ValueError(f"learn(): {name} must have shape ({size},), got {v.shape}")
+            if not np.all(np.isfinite(v)):
+                raise ValueError(f"learn(): {name} contains NaN/inf at step {self.k}: {_one_line(v)}")
+
+    def _learn_failed(self, status, args):
+        if status == kernels.NOT_POSITIVE_DEFINITE:
+            raise np.linalg.LinAlgError("critic normal matrix is not positive definite even with jitter")
+        if status == kernels.DIVERGED:
+            self.check_divergence()
+            raise ControllerDiverged(self.k, "a weight left the finite range")  # pragma: no cover - check_divergence raises
+        self._check_inputs(args)  # BAD_SHAPE / NOT_FINITE: the wording
+        raise ValueError(f"learn(): bad arguments (status {status})")  # pragma: no cover
 
     def _refuse(self):
         raise ControllerDiverged(self.k, f"the controller diverged earlier ({self.broken}) and is not used again; "
                                  "load a checkpoint or build a new controller")
 
-    def _check_finite(self, x, xd, u, x_next, xd_next):
-        """learn()'s inputs are finite (a sum of plain floats first, the exact test when it fails)."""
-        try:
-            if isfinite(sum(x.tolist()) + sum(xd.tolist()) + sum(u.tolist()) + sum(x_next.tolist()) + sum(xd_next.tolist())):
-                return
-        except (AttributeError, TypeError):
-            pass
-        for name, v in (("x", x), ("x_d", xd), ("u", u), ("x_next", x_next), ("x_d_next", xd_next)):
-            a = np.asarray(v, dtype=float)
-            if not np.all(np.isfinite(a)):
-                raise ValueError(f"learn(): {name} contains NaN/inf at step {self.k}: {_one_line(a)}")
-
-    def _learn_reference(self, x, xd, u, x_next, xd_next, trace=None) -> dict | None:
-        """The numpy reference step of :meth:`learn` (inputs checked finite)."""
-        c = self.config
-        x, xd, u, x_next, xd_next = (np.asarray(v, float) for v in (x, xd, u, x_next, xd_next))
-        for name, v, size in (("x", x, self.n), ("x_d", xd, self.n), ("u", u, self.m), ("x_next", x_next, self.n),
-                              ("x_d_next", xd_next, self.n)):
-            if v.shape != (size,):
-                raise ValueError(f"learn(): {name} must have shape ({size},), got {v.shape}")
-        X = self.augmented(x, xd)
-        X1 = self.augmented(x_next, xd_next)
-        L = float(laws.utility(X[: self.n], u, self.Q, self.R))
-        pos = self._pi_position()
-        if pos == 0:  # a new evaluation block: the critic's sums restart on the current policy
-            self.sums = ReplaySums(self.cfeat.dim, self.sums.rho)
-            self.state.pi_data = []
-        if c.critic.learn_only_with_noise and not self.noise_active():
-            E, iters = float(laws.td_error(L, self.w_c, self.cfeat(X), self.cfeat(X1), c.gamma)[0]), 0
-        elif c.critic.law == "lspe":
-            E, iters = self._learn_critic_lspe(X, X1, L, hold=pos is not None and pos < c.actor.pi_warmup)
-        else:
-            E, iters = self._learn_critic_gradient(X, X1, L)
-        ut = self._learn_actor(x, xd, X, X1, u)
-        if pos is not None:
-            self.state.pi_data.append((X, X1, self.G(np.asarray(x, float)), u.copy()))
-            if pos == c.actor.pi_block - 1:
-                self._pi_improve()
-        if self.k % self.rank_every == 0:
-            self.state.rank = self.rank_check()
-        diag = {
-            "td": E, "u_tilde": ut, "inner_iterations": iters,
-            "critic_norm": float(np.sqrt(self.w_c @ self.w_c + sum(np.sum(V * V) for V in self.cfeat.weights))),
-            "actor_norm": float(np.sqrt(np.sum(self.W_a**2) + sum(np.sum(V * V) for V in self.afeat.weights))),
-            "replay_rank": self.state.rank[0], "replay_sigma_min": self.state.rank[1],
-            "feedforward": self.state.feedforward if self.state.feedforward is not None else np.full(self.m, np.nan),
-        }
-        self.check_divergence()
-        self.k += 1
-        self.task_k += 1
-        if trace is not None:
-            trace(*diag.values())  # the dict's order is DIAGNOSTICS
-            return None
-        return diag
-
-    def _replay_features(self):
-        Xp, Xn, Lj = self.buffer.samples()
-        if not len(Lj):
-            return None
-        hs_p = self.cfeat.forward(Xp)[0]
-        hs_n = self.cfeat.forward(Xn)[0]
-        return Xp, Xn, Lj, hs_p, hs_n
-
-    def _learn_critic_gradient(self, X, X1, L):
-        """Time-driven law (21) (+ consolidation (32)) then L inner iterations (23)/(33)."""
-        cc = self.config.critic
-        gamma = self.config.gamma
-        use_replay = cc.replay and self.buffer.size > 0
-        E0 = None
-        frozen = None
-        for it in range(1 + cc.inner_iterations):
-            if frozen is None:
-                hs0, _ = self.cfeat.forward(X)
-                hs1, _ = self.cfeat.forward(X1)
-                E, dphi = laws.td_error(L, self.w_c, hs0[-1], hs1[-1], gamma)
-                rep = self._replay_features() if use_replay else None
-                if rep is not None and cc.replay_gate == "full-rank" and self.state.rank[0] < self.cfeat.dim:
-                    rep = None
-                if rep is not None:
-                    Xp, Xn, Lj, hs_p, hs_n = rep
-                    Ej, dphij = laws.td_error(Lj, self.w_c, hs_p[-1], hs_n[-1], gamma)
-                else:
-                    Ej = dphij = hs_n = None
-                if it == 0:
-                    E0 = float(E)
-                if cc.inner_td == "frozen":
-                    frozen = (hs1, E, dphi, Ej, dphij, hs_n)
-            else:
-                hs1, E, dphi, Ej, dphij, hs_n = frozen
-            self.w_c = laws.critic_output_step(self.w_c, dphi, E, cc.alpha_J, dphij, Ej, self.critic_ewc.grad(0, self.w_c))
-            if cc.kind == "mlp" and cc.hidden_law != "frozen":
-                for i, V in enumerate(self.cfeat.weights):
-                    hr = hs_n[i] if hs_n is not None else None
-                    self.cfeat.weights[i] = laws.hidden_step(V, hs1[i], E, self.B_c[i], cc.k_v, hr, Ej, cc.hidden_law, -1.0, self.critic_ewc.grad(i + 1, V))
-        # Fisher samples for (31)-(33): J = d E_TD / d weights at the new weights
-        if cc.ewc:
-            hs0, _ = self.cfeat.forward(X)
-            hs1, _ = self.cfeat.forward(X1)
-            jac = [gamma * hs1[-1] - hs0[-1]]
-            if cc.kind == "mlp":
-                g1 = self.cfeat.weight_gradients(X1, self.w_c)
-                g0 = self.cfeat.weight_gradients(X, self.w_c)
-                jac += [gamma * a - b for a, b in zip(g1, g0)]
-            self.critic_ewc.observe(jac)
-        # admission to the replay stack (19)-(22)
-        if cc.replay:
-            dphi_new = gamma * self.cfeat(X1) - self.cfeat(X)
-            rep = self._replay_features()
-            stack = (gamma * rep[4][-1] - rep[3][-1]) if rep is not None else np.zeros((0, self.cfeat.dim))
-            self.buffer.offer(X, X1, L, dphi_new, stack)
-        return E0, 1 + cc.inner_iterations
-
-    def _learn_critic_lspe(self, X, X1, L, hold=False):
-        """Least-squares TD critic (D13): sums of current + replayed samples, then 1 + L
-        preconditioned steps, stopped early when a step grows."""
-        cc = self.config.critic
-        gamma = self.config.gamma
-        phi, phi1 = self.cfeat(X), self.cfeat(X1)
-        E0, dphi = laws.td_error(L, self.w_c, phi, phi1, gamma)
-        self.sums.add(phi, dphi, L)
-        if cc.ewc:
-            self.critic_ewc.observe([dphi])
-        S = self.sums
-        if hold:  # actor.pi_warmup: too few samples of the new policy to step on
-            return float(E0), 0
-        if cc.lspe_ridge == "diagonal":
-            M = S.Sff + np.diag(cc.lspe_delta * np.diag(S.Sff) + 1e-12 * S.n_eff)
-        else:
-            M = S.Sff + cc.lspe_delta * S.n_eff * np.eye(len(phi))
-        ewc_on = self.critic_ewc.active and cc.lambda_w > 0
-        if ewc_on:
-            # the consolidation term (32) enters the objective with weight n_eff (the sums are
-            # sums, F_w a mean) and the preconditioner too, so a strong pull cannot overshoot
-            M = M + cc.lambda_w * S.n_eff * self.critic_ewc.fisher[0]
-        chol = laws.stable_cholesky(M)
-        ewc = None
-        iters = 0
-        prev = np.inf
-        for _ in range(1 + cc.inner_iterations):
-            if ewc_on:
-                ewc = S.n_eff * self.critic_ewc.grad(0, self.w_c)
-            w_new, step = laws.lspe_step(self.w_c, chol, S.SfL, S.Sfd, cc.lspe_eta, ewc)
-            size = float(step @ step)
-            if size > prev:
-                break
-            prev = size
-            self.w_c = w_new
-            iters += 1
-        return float(E0), iters
-
-    def _learn_actor(self, x, xd, X, X1, u):
-        """u* of (10) (or its implicit form, D15), input error (25), law (29)/(37)."""
-        c, ac = self.config, self.config.actor
-        phi_a = None
-        if ac.consolidation and (self.actor_learns() or not ac.fisher_in_window):
-            hs = self.afeat.forward(X)[0]
-            phi_a = hs[-1]
-            self.actor_ewc.observe([phi_a])
-        G = self.G(np.asarray(x, float))
-        if ac.greedy == "implicit":
-            P = self.cfeat.local_matrix(self.w_c, X1)  # to_matrix(w_c) for the plain quadratic critic
-            u_star, _ = laws.greedy_control_implicit_quadratic(P, X1, G, u, self.R, c.gamma)
-        else:
-            u_star = laws.greedy_control(G, self.value_gradient(X1), self.R_inv, c.gamma)
-        u_hat = self.feedforward(X)  # (25): the actor's own output against u*
-        u_pol = self.u0(X[: self.n]) + u_hat if c.policy == "residual" else u_hat
-        ut = laws.actor_error(u_pol, u_star, ac.error_clip, ac.error_clip_mode)
-        if not self.actor_learns() or ac.alpha_u == 0 or ac.pi_block > 0:
-            return ut
-        hs = self.afeat.forward(X)[0]
-        prox = ac.consolidation and ac.consolidation_form == "proximal"
-        cg = self.actor_ewc.grad(0, self.W_a) if ac.consolidation and not prox else None
-        W_new = laws.actor_output_step(self.W_a, hs[-1], ut, ac.alpha_u, cg)
-        if prox and self.actor_ewc.active and ac.lambda_a > 0:
-            W_new = laws.actor_consolidation_proximal(W_new, self.actor_ewc.fisher[0], self.actor_ewc.anchors[0], ac.alpha_u * ac.lambda_a)
-        if ac.hidden_law != "frozen":
-            sign = 1.0 if ac.hidden_law == "literal" else -1.0
-            for i, V in enumerate(self.afeat.weights):
-                self.afeat.weights[i] = laws.hidden_step(V, hs[i], ut, self.B_a[i], ac.k_v, form=ac.hidden_law, sign=sign)
-        self.W_a = W_new
-        if ac.average_from >= 0 and self.task_k >= ac.average_from:
-            # iterate averaging over [average_from, learn_window stop): W_a <- the average at the end
-            st = self.state
-            st.W_sum = st.W_a.copy() if st.W_cnt == 0 else st.W_sum + st.W_a
-            st.W_cnt += 1
-            if st.task_k == ac.learn_window[1] - 1:
-                st.W_a = st.W_sum / st.W_cnt
-                st.W_cnt = 0
-        return ut
-
-    def _pi_position(self):
-        """actor.pi_block: the position of this step in its evaluation block, None outside blocks."""
-        ac = self.config.actor
-        N = ac.pi_block
-        if N <= 0:
-            return None
-        start, stop = ac.learn_window if ac.learn_window else (0, np.inf)
-        if not start <= self.task_k < stop:
-            return None
-        pos = (self.task_k - start) % N
-        if self.task_k - pos + N > stop:  # an incomplete last block is not used
-            return None
-        return int(pos)
-
     def _pi_improve(self):
         """Policy improvement at the end of an evaluation block: batch (29) toward the greedy targets
-        of the block's final critic, damped by pi_beta, Fisher-weighted pull toward the previous task."""
+        of the block's final critic, damped by pi_beta, Fisher-weighted pull toward the previous task
+        (in Python on both backends, once per block)."""
         c, ac = self.config, self.config.actor
         Phi, T = [], []
         for X, X1, G, u in self.state.pi_data:
             us, _ = laws.greedy_control_implicit_quadratic(self.cfeat.local_matrix(self.w_c, X1), X1, G, u, self.R, c.gamma)
             base = self.u0(X[: self.n]) if c.policy == "residual" else 0.0
-            Phi.append(self.afeat.forward(X)[0][-1])
+            Phi.append(self.afeat(X))
             T.append(us - base)
         cons = ac.consolidation and self.actor_ewc.active and ac.lambda_a > 0
         F = self.actor_ewc.fisher[0] if cons else None
-        Ws = self.actor_ewc.anchors[0] if cons else None
+        Ws = self.actor_ewc.anchor_values[0] if cons else None
         W_ls = laws.actor_batch_fit(Phi, T, self.W_a, ac.pi_ridge, F, Ws, ac.lambda_a if cons else 0.0)
-        self.W_a = self.W_a + ac.pi_beta * (W_ls - self.W_a)
+        self.W_a[...] = self.W_a + ac.pi_beta * (W_ls - self.W_a)
         self.state.pi_data = []
 
     def rank_check(self):
@@ -479,6 +569,8 @@ class LHLController:
         """Consolidate what the finished task taught, eqs (31)-(33) (and D18 for the actor)."""
         if self.config.critic.ewc:
             self.critic_ewc.consolidate([self.w_c] + self.cfeat.get_params())
+            if self.sums is not None:
+                self.sums.age = 0  # the preconditioner's consolidation term changed: exact at the next step
         if self.config.actor.consolidation:
             self.actor_ewc.consolidate([self.W_a])
         self.task += 1
@@ -486,23 +578,25 @@ class LHLController:
         self.state.epoch += 1
 
     # ------------------------------------------------------------------ checkpoints
-    def _noise_state(self) -> dict:
-        """The probing-noise RNG state after the draws made so far (the compiled path draws ahead
-        in blocks: backends.numba_step.FastStep.noise_state)."""
-        if self.backend_step is not None:
-            return self.backend_step.noise_state()
-        return self.noise_rng.bit_generator.state
-
     def state_dict(self) -> dict:
         cfg = json.dumps(self.config.to_dict(), sort_keys=True)
+        st = self.state
         s = {
             "format_version": CHECKPOINT_VERSION, "config_fingerprint": _fingerprint(cfg),
             "config": cfg, "n": self.n, "m": self.m, "seed": self.seed,
             "k": self.k, "task_k": self.task_k, "task": self.task,
-            "rank": np.array(self.state.rank, float),
+            "rank": np.array(st.rank, float),
             "noise_rng": json.dumps(self._noise_state()),
             "w_c": self.w_c.copy(), "W_a": self.W_a.copy(),
+            "W_sum": st.W_sum.copy(), "W_cnt": int(st.W_cnt[0]),
+            "pi_n": len(st.pi_data),
         }
+        pi = st.pi_data
+        d, m = self.d, self.m
+        s["pi_X"] = np.array([t[0] for t in pi], float).reshape(len(pi), d)
+        s["pi_X1"] = np.array([t[1] for t in pi], float).reshape(len(pi), d)
+        s["pi_G"] = np.array([t[2] for t in pi], float).reshape(len(pi), d, m)
+        s["pi_u"] = np.array([t[3] for t in pi], float).reshape(len(pi), m)
         for i, V in enumerate(self.cfeat.weights):
             s[f"V_c{i}"] = V.copy()
         for i, V in enumerate(self.afeat.weights):
@@ -515,48 +609,14 @@ class LHLController:
 
     def check_state_dict(self, s: dict) -> None:
         """Refuse a state this controller cannot continue from: another format version or
-        configuration (fingerprint), other shapes, non-finite or out-of-bound weights, negative
-        counters.  Raises ConfigError (one line, naming what is wrong)."""
-        ref = self.state_dict()
-        missing = [k for k in ("format_version", "config_fingerprint", "n", "m", "k", "task_k", "task", "w_c", "W_a", "noise_rng")
-                   if k not in s]
-        if missing:
-            raise ConfigError(f"checkpoint: missing {missing[0]!r} (not a checkpoint of this version, or truncated)")
-        try:
-            version = int(np.asarray(s["format_version"]))
-            counters = {k: np.asarray(s[k]) for k in ("n", "m", "k", "task_k", "task")}
-        except (TypeError, ValueError):
-            raise ConfigError("checkpoint: format_version and the counters must be integers") from None
-        if version != CHECKPOINT_VERSION:
-            raise ConfigError(f"checkpoint: format version {version}, this lhl_mujoco reads {CHECKPOINT_VERSION}")
-        if str(s["config_fingerprint"]) != ref["config_fingerprint"]:
-            raise ConfigError("checkpoint: written by a controller of another configuration (config fingerprint differs)")
-        for k, v in counters.items():
-            if v.ndim or v.dtype.kind not in "iu":
-                raise ConfigError(f"checkpoint: {k} must be an integer, got {v!r}")
-        if int(s["n"]) != self.n or int(s["m"]) != self.m:
-            raise ConfigError(f"checkpoint is for n={int(s['n'])}, m={int(s['m'])}, controller has n={self.n}, m={self.m}")
-        for k in ("k", "task_k", "task"):
-            if int(s[k]) < 0:
-                raise ConfigError(f"checkpoint: step counter {k} = {int(s[k])} must be >= 0")
-        lim = self.config.divergence_weights
-        for k, r in ref.items():
-            if not isinstance(r, np.ndarray) or r.dtype.kind != "f":
-                continue
-            v = s.get(k)
-            if v is None:
-                if k in ("w_c", "W_a") or k.startswith("V_"):
-                    raise ConfigError(f"checkpoint: missing {k!r}")
-                continue
-            v = np.asarray(v)
-            if v.dtype.kind not in "fiu" or (k in ("w_c", "W_a", "rank") or k.startswith("V_")) and v.shape != r.shape:
-                raise ConfigError(f"checkpoint: {k} has shape {v.shape} (dtype {v.dtype}), the controller needs {r.shape}")
-            if np.all(np.isfinite(r)) and not np.all(np.isfinite(v)):
-                raise ConfigError(f"checkpoint: {k} contains NaN/inf")
-            if (k in ("w_c", "W_a") or k.startswith("V_")) and v.size and float(np.max(np.abs(v))) > lim:
-                raise ConfigError(f"checkpoint: {k} reaches |w| = {float(np.max(np.abs(v))):.3g} > divergence_weights {lim:.3g}")
+        configuration (fingerprint); any array of another shape or dtype, not finite, or with
+        weights past divergence_weights; any counter that is not an integer in its range; a noise
+        state that is not one.  Raises ConfigError (one line, naming the key)."""
+        checkpoint.check(self, s)
 
     def load_state_dict(self, s: dict):
+        """Continue from a :meth:`state_dict` (checked first: :meth:`check_state_dict`)."""
+        s = dict(s)
         self.check_state_dict(s)
         self.broken = None
         st = self.state
@@ -564,13 +624,15 @@ class LHLController:
         st.k, st.task_k, st.task = int(s["k"]), int(s["task_k"]), int(s["task"])
         st.rank = (int(s["rank"][0]), float(s["rank"][1]))
         self.noise_rng.bit_generator.state = json.loads(str(s["noise_rng"]))
-        if self.backend_step is not None:
-            self.backend_step.drop_noise()  # draws made ahead from the replaced stream
-        self.w_c = np.array(s["w_c"], float)
-        self.W_a = np.array(s["W_a"], float)
-        self.cfeat.set_params([np.array(s[f"V_c{i}"], float) for i in range(len(self.cfeat.weights))])
-        self.afeat.set_params([np.array(s[f"V_a{i}"], float) for i in range(len(self.afeat.weights))])
-        st.V_c, st.V_a = self.cfeat.weights, self.afeat.weights  # set_params replaced the networks' lists
+        self._drop_noise()  # draws made ahead from the replaced stream
+        self.w_c[...] = s["w_c"]
+        self.W_a[...] = s["W_a"]
+        st.W_sum[...] = s["W_sum"]
+        st.W_cnt[0] = int(s["W_cnt"])
+        st.pi_data = [(np.array(a, float), np.array(b, float), np.array(g, float), np.array(u, float))
+                      for a, b, g, u in zip(s["pi_X"], s["pi_X1"], s["pi_G"], s["pi_u"])]
+        self.cfeat.set_params([s[f"V_c{i}"] for i in range(len(self.cfeat.weights))])
+        self.afeat.set_params([s[f"V_a{i}"] for i in range(len(self.afeat.weights))])
         for prefix, obj in (("buffer", self.buffer), ("sums", self.sums), ("critic_ewc", self.critic_ewc), ("actor_ewc", self.actor_ewc)):
             if obj is not None:
                 sub = {k.split("/", 1)[1]: v for k, v in s.items() if k.startswith(prefix + "/")}
@@ -596,9 +658,26 @@ class LHLController:
         return path
 
     @classmethod
-    def load(cls, path, input_matrix) -> LHLController:
+    def load(cls, path, plant=None, *, input_matrix=None, backend: str = DEFAULT_BACKEND) -> LHLController:
         """A controller from :meth:`save`'s file, checked (:meth:`check_state_dict`); a truncated,
-        tampered or foreign file is a one-line ConfigError."""
+        tampered or foreign file is a one-line ConfigError.
+
+        Parameters
+        ----------
+        path : str or Path
+            The ``.npz`` file.
+        plant : Plant or callable, optional
+            The plant it controls (its ``n`` and ``m`` must match the checkpoint's), or, as
+            before, the input matrix g(x) itself.
+        input_matrix : callable, optional, keyword-only
+            g(x), for a controller without a Plant object.
+        backend : {'numba', 'numpy'}, keyword-only
+            Who runs the step (the backend is not saved).
+        """
+        if plant is not None and not hasattr(plant, "input_matrix") and callable(plant):
+            plant, input_matrix = None, plant
+        if plant is None and input_matrix is None:
+            raise TypeError("LHLController.load needs the plant (or input_matrix=g) the controller runs on")
         try:
             with np.load(path, allow_pickle=False) as z:
                 s = {}
@@ -617,9 +696,19 @@ class LHLController:
                 raise ConfigError(f"checkpoint {path}: missing {k!r} (not a checkpoint of this version, or truncated)")
         if _fingerprint(str(s["config"])) != str(s["config_fingerprint"]):
             raise ConfigError(f"checkpoint {path}: the stored configuration does not match its fingerprint (edited or corrupted)")
+        for k in ("n", "m", "seed"):
+            if not isinstance(s[k], (int, np.integer)) or isinstance(s[k], bool) or not 0 <= int(s[k]) < 2**63:
+                raise ConfigError(f"checkpoint {path}: {k} must be a non-negative integer, got {s[k]!r}")
         try:
             cfg = ControllerConfig.from_dict(json.loads(str(s["config"])))
-            ctrl = cls(cfg, int(s["n"]), int(s["m"]), input_matrix, int(s["seed"]))
+            if plant is not None:
+                if (plant.n, plant.m) != (int(s["n"]), int(s["m"])):
+                    raise ConfigError(f"checkpoint is for n={int(s['n'])}, m={int(s['m'])}, the plant has n={plant.n}, m={plant.m}")
+                ctrl = cls(cfg, plant, int(s["seed"]), backend=backend)
+            else:
+                ctrl = cls(cfg, n=int(s["n"]), m=int(s["m"]), input_matrix=input_matrix, seed=int(s["seed"]), backend=backend)
+        except ConfigError as exc:
+            raise ConfigError(f"checkpoint {path}: {exc}") from None
         except (ValueError, TypeError) as exc:
             raise ConfigError(f"checkpoint {path}: {exc}") from None
         ctrl.load_state_dict(s)
@@ -634,3 +723,4 @@ def _fingerprint(config_json: str) -> str:
 def _one_line(a) -> str:
     """An array for a one-line error message."""
     return np.array2string(np.asarray(a), max_line_width=10**6, threshold=20)
+

@@ -1,7 +1,10 @@
-"""The update laws of Section III, each a small pure function (no state, no mutation).
+"""The update laws of Section III, each written once as a kernel (:mod:`lhl_mujoco.core.kernel`).
 
 Shapes: ``p`` critic features, ``q`` actor features, ``m`` inputs, ``d = 2n`` augmented state,
-``l`` replayed samples.  Every function returns new arrays and never writes to its inputs.
+``l`` replayed samples.  A kernel (``*_into`` and the LSPE preconditioner) writes its result into
+an output argument or updates its first argument in place; the controller step
+(:mod:`lhl_mujoco.core.step`) calls them, compiled or not.  The functions without the suffix are
+the same laws for users and tests: pure, they return new arrays and never write to their inputs.
 
 Where the paper's law is unstable or ill-posed taken literally, the literal form is kept and
 the repaired form sits beside it behind a ``form=`` argument; docs/deviations.md gives the
@@ -10,82 +13,167 @@ reason and the measurements.
 from __future__ import annotations
 
 import numpy as np
+import scipy.linalg
 
-from lhl_mujoco.core.problem import stage_cost
+from lhl_mujoco.core.kernel import kernel
+from lhl_mujoco.core.linalg import cho_solve, chol_update, cholesky, gemv, matmul, matmul_tn, matvec, quad, rank1, vecmat
 
 HIDDEN_FORMS = ("literal", "normalized")
+CLIP_MODES = ("elementwise", "norm")
+#: the jitter ladder of :func:`stable_cholesky`: 1e-12, 1e-11, ..., 1e-1 times the mean diagonal
+JITTER = np.array([10.0 ** -k for k in range(12, 0, -1)])
 
 
 # --------------------------------------------------------------------------- cost, TD error
-utility = stage_cost  # L(X_a, u) of eq (7), defined once in core/problem.py
+@kernel
+def utility(e, u, Q, R):
+    """L(X_a, u) = e^T Q e + u^T R u of eq (7) for one sample, Q and R full matrices
+    (:func:`lhl_mujoco.core.problem.stage_cost` is its batched form)."""
+    return quad(Q, e) + quad(R, u)
+
+
+@kernel
+def td_error_into(L_prev, w, phi_prev, phi_now, gamma, dphi):
+    """E_TD(k) = L(X_a(k-1), u(k-1)) + w^T [gamma phi(X_a(k)) - phi(X_a(k-1))], eq (14); writes
+    dphi = gamma phi(X_a(k)) - phi(X_a(k-1)) and returns E_TD."""
+    dphi[:] = gamma * phi_now - phi_prev
+    return L_prev + dphi @ w
 
 
 def td_error(L_prev, w, phi_prev, phi_now, gamma: float):
-    """E_TD(k) = L(X_a(k-1), u(k-1)) + w^T [gamma phi(X_a(k)) - phi(X_a(k-1))], eq (14).
-
-    Vectorised over replayed samples (eq (20)) when phi_* have shape (l, p) and L_prev (l,)."""
-    dphi = gamma * np.asarray(phi_now) - np.asarray(phi_prev)
-    return np.asarray(L_prev) + dphi @ w, dphi
+    """(E_TD, dphi) of eq (14); vectorised over replayed samples (eq (20)) when phi_* have shape
+    (l, p) and L_prev (l,)."""
+    phi_prev, phi_now = np.asarray(phi_prev, float), np.asarray(phi_now, float)
+    w = np.asarray(w, float)
+    if phi_prev.ndim == 1:
+        dphi = np.empty_like(phi_prev)
+        return td_error_into(float(L_prev), w, phi_prev, phi_now, gamma, dphi), dphi
+    dphi = np.empty_like(phi_prev)
+    E = np.array([td_error_into(float(Lj), w, a, b, gamma, dj) for Lj, a, b, dj in zip(np.asarray(L_prev, float), phi_prev, phi_now, dphi)])
+    return E, dphi
 
 
 # --------------------------------------------------------------------------- critic, (21)/(23)
-def critic_output_step(w, dphi, E, alpha_J: float, dphi_replay=None, E_replay=None, ewc_grad=None):
+@kernel
+def critic_output_step_into(w, dphi, E, alpha_J, dphi_replay, E_replay, ewc_grad):
     """One step of the critic output-layer law (21) (and of (23) inside an interval, (32)/(33)
-    with the consolidation term):
+    with the consolidation term), in place:
 
-        w+ = w - alpha_J dphi E / (dphi^T dphi + 1)
+        w <- w - alpha_J dphi E / (dphi^T dphi + 1)
                - alpha_J sum_j dphi_j E_j / (dphi_j^T dphi_j + 1)          (concurrent learning)
                - alpha_J lambda_w F_w (w - w*)                            (ewc_grad, (32))
 
-    ``dphi`` (p,), ``E`` scalar; replay ``dphi_replay`` (l, p), ``E_replay`` (l,);
-    ``ewc_grad`` = lambda_w F_w (w - w*) or None."""
+    ``dphi`` (p,), ``E`` scalar; replay ``dphi_replay`` (l, p) (l = 0: none), ``E_replay`` (l,);
+    ``ewc_grad`` = lambda_w F_w (w - w*) (zeros without consolidation)."""
     step = dphi * (E / (dphi @ dphi + 1.0))
-    if dphi_replay is not None and len(dphi_replay):
-        norm = np.einsum("ij,ij->i", dphi_replay, dphi_replay) + 1.0
-        step = step + (E_replay / norm) @ dphi_replay
-    if ewc_grad is not None:
-        step = step + ewc_grad
-    return w - alpha_J * step
+    for j in range(dphi_replay.shape[0]):
+        dj = dphi_replay[j]
+        step += dj * (E_replay[j] / (dj @ dj + 1.0))
+    step += ewc_grad
+    w -= alpha_J * step
+    return w
 
 
-def hidden_step(V, h, E, B, k_v: float, h_replay=None, E_replay=None, form: str = "normalized", sign: float = -1.0, ewc_grad=None):
+def critic_output_step(w, dphi, E, alpha_J: float, dphi_replay=None, E_replay=None, ewc_grad=None):
+    """:func:`critic_output_step_into` on a copy of ``w``; None for no replay / no consolidation."""
+    w = np.array(w, float)
+    p = len(w)
+    dr = np.zeros((0, p)) if dphi_replay is None else np.asarray(dphi_replay, float).reshape(-1, p)
+    er = np.zeros(0) if E_replay is None else np.atleast_1d(np.asarray(E_replay, float))
+    g = np.zeros(p) if ewc_grad is None else np.asarray(ewc_grad, float)
+    return critic_output_step_into(w, np.asarray(dphi, float), float(E), alpha_J, dr, er, g)
+
+
+@kernel
+def hidden_step_into(V, h, be, normalized, sign):
     """Hidden-layer law of the critic (21)/(23)/(35) (sign = -1) or actor (29)/(37) (sign = +1
-    as printed).  ``V`` (a, b) maps layer input ``h`` (a,) to pre-activation V^T h (b,);
-    ``B`` (b,) or (b, r) multiplies the error ``E`` (scalar TDE or (r,) input error).
+    as printed), its direct term, in place.  ``V`` (a, b) maps layer input ``h`` (a,) to
+    pre-activation V^T h (b,); ``be`` (b,) = k_v B E, the error term (B (b,) times the TDE, or
+    B (b, m) times u~):
 
-    literal:     V+ = V + sign * h (V^T h + B k_v E)^T + sign * sum_j h_j (B k_v E_j)^T
-    normalized:  the same with each term divided by (1 + |h|^2) (resp. 1 + |h_j|^2).
+        literal:     V <- V + sign h (V^T h + be)^T
+        normalized:  the same divided by (1 + |h|^2).
 
     The literal critic form multiplies the component of V along h by (1 - |h|^2) and diverges
     once |h|^2 > 2; the literal actor form multiplies it by (1 + |h|^2) and always diverges
-    (D4, D5).  ``ewc_grad`` = lambda_v F_v * (V - V*) (elementwise), eq (32)."""
+    (D4, D5).  The critic adds :func:`hidden_replay_into`."""
+    target = np.empty(V.shape[1])
+    vecmat(h, V, target)
+    target += be
+    scale = sign / (1.0 + h @ h) if normalized else sign
+    rank1(V, 1.0, scale * h, target)
+    return V
+
+
+@kernel
+def hidden_replay_into(V, sign, r_replay, B, ewc_grad):
+    """The rest of the critic's hidden law (21)/(23), in place: V <- V + sign r_replay B^T - ewc_grad,
+    where r_replay B^T = sum_j h_j (k_v B E_j)^T (/ (1 + |h_j|^2) normalized) is the concurrent-learning
+    term of the replayed samples (:func:`replay_hidden_sum`) and ewc_grad = lambda_v F_v * (V - V*)
+    (elementwise, (32)) of the weights before the step."""
+    rank1(V, 1.0, sign * r_replay, B)
+    V -= ewc_grad
+    return V
+
+
+@kernel
+def replay_hidden_sum(H_replay, E_replay, k_v, normalized, out):
+    """r = sum_j c_j h_j, c_j = k_v E_j (/ (1 + |h_j|^2) when normalized): the replayed samples'
+    part of the critic's hidden law (21), ``H_replay`` (l, a) their layer inputs."""
+    out[:] = 0.0
+    for j in range(H_replay.shape[0]):
+        hj = H_replay[j]
+        c = k_v * E_replay[j]
+        if normalized:
+            c /= 1.0 + hj @ hj
+        out += c * hj
+    return out
+
+
+def hidden_step(V, h, E, B, k_v: float, h_replay=None, E_replay=None, form: str = "normalized", sign: float = -1.0, ewc_grad=None):
+    """:func:`hidden_step_into` and :func:`hidden_replay_into` on a copy of ``V``.  ``B`` (b,) times a scalar TDE ``E`` (the
+    critic; replayed layer inputs ``h_replay`` (l, a) with TDEs ``E_replay``) or ``B`` (b, m) times
+    the input error ``E`` (m,) (the actor)."""
     if form not in HIDDEN_FORMS:
         raise ValueError(f"unknown hidden-law form {form!r}; expected one of {HIDDEN_FORMS}")
+    V = np.array(V, float)
+    h = np.asarray(h, float)
     B = np.asarray(B, float)
-    BE = k_v * (B @ np.atleast_1d(E) if B.ndim == 2 else B * E)
-    target = V.T @ h + BE
-    scale = 1.0 / (1.0 + h @ h) if form == "normalized" else 1.0
-    delta = sign * scale * np.outer(h, target)
+    be = k_v * (B @ np.atleast_1d(np.asarray(E, float)) if B.ndim == 2 else B * float(E))
+    normalized = form == "normalized"
+    r = np.zeros(V.shape[0])
+    Brep = B if B.ndim == 1 else np.zeros(V.shape[1])
     if h_replay is not None and len(h_replay):
-        BEj = k_v * (np.atleast_2d(E_replay).reshape(len(h_replay), -1) @ B.T if B.ndim == 2 else np.outer(E_replay, B))
-        if form == "normalized":
-            BEj = BEj / (1.0 + np.einsum("ij,ij->i", h_replay, h_replay))[:, None]
-        delta = delta + sign * (h_replay.T @ BEj)
-    if ewc_grad is not None:
-        delta = delta - ewc_grad
-    return V + delta
+        if B.ndim != 1:
+            raise ValueError("replayed samples enter the critic's hidden law (B a vector)")
+        replay_hidden_sum(np.asarray(h_replay, float), np.asarray(E_replay, float), k_v, normalized, r)
+    g = np.zeros_like(V) if ewc_grad is None else np.asarray(ewc_grad, float)
+    hidden_step_into(V, h, np.asarray(be, float), normalized, float(sign))
+    return hidden_replay_into(V, float(sign), r, Brep, g)
 
 
 # --------------------------------------------------------------------------- the greedy control
-def greedy_control(G, grad_J_next, R_inv, gamma: float):
+@kernel
+def greedy_control_into(G, grad_J_next, R_inv, gamma, out):
     """u* = -(gamma / 2) R^-1 G^T dJ(X_a(k+1)) / dX_a(k+1), eq (10), evaluated at a given
     (measured) X_a(k+1).  ``G`` (d, m), ``grad_J_next`` (d,)."""
-    return -0.5 * gamma * (R_inv @ (G.T @ grad_J_next))
+    t = np.empty(G.shape[1])
+    vecmat(grad_J_next, G, t)
+    matvec(R_inv, t, out)
+    out *= -0.5 * gamma
+    return out
 
 
-def greedy_control_implicit_quadratic(P, X_next, G, u_applied, R, gamma: float):
+def greedy_control(G, grad_J_next, R_inv, gamma: float):
+    """:func:`greedy_control_into` into a new array."""
+    G = np.asarray(G, float)
+    return greedy_control_into(G, np.asarray(grad_J_next, float), np.asarray(R_inv, float), gamma, np.empty(G.shape[1]))
+
+
+@kernel
+def greedy_implicit_into(P, X_next, G, u_applied, R, R_inv, gamma, out):
     """The exact minimiser of L_u(u) + gamma J(X_a(k+1)(u)) for a quadratic critic
-    J(X) = z^T P z, z = [X; 1], with the known input matrix G:
+    J(X) = z^T P z, z = [X; 1], with the known input matrix G (D15):
 
         X_a(k+1)(u) = X_a,meas(k+1) + G (u - u_applied)
 
@@ -95,64 +183,134 @@ def greedy_control_implicit_quadratic(P, X_next, G, u_applied, R, gamma: float):
 
     ``P`` is (d+1, d+1) with the constant last; (d, d) for a critic without constant.
     If R + gamma G^T P_xx G is not positive definite (a critic not yet convex in u) the
-    stationary point is a maximum; then fall back to eq (10) at the measured X_a(k+1)."""
-    d = len(X_next)
+    stationary point is a maximum; then fall back to eq (10) at the measured X_a(k+1).
+    Writes u* into ``out``; returns whether the minimiser was taken."""
+    d, m = G.shape
     Pxx = P[:d, :d]
-    px = P[:d, d] if P.shape[0] > d else np.zeros(d)
-    H = R + gamma * G.T @ Pxx @ G
-    rhs = -gamma * G.T @ (Pxx @ (X_next - G @ u_applied) + px)
-    try:
-        c = np.linalg.cholesky(H)
-    except np.linalg.LinAlgError:
-        return greedy_control(G, 2.0 * (Pxx @ X_next + px), np.linalg.inv(R), gamma), False
-    return np.linalg.solve(c.T, np.linalg.solve(c, rhs)), True
+    px = np.zeros(d)
+    if P.shape[0] > d:
+        px[:] = P[:d, d]
+    T = np.empty((d, m))
+    matmul(Pxx, G, T)
+    H = np.empty((m, m))
+    matmul_tn(G, T, H)
+    H *= gamma
+    H += R
+    v = np.empty(d)
+    matvec(G, u_applied, v)
+    v[:] = X_next - v
+    y = np.empty(d)
+    gemv(Pxx, v, px, y)
+    rhs = np.empty(m)
+    vecmat(y, G, rhs)
+    rhs *= -gamma
+    Lh = np.zeros((m, m))
+    if cholesky(H, 0.0, Lh) == 0:
+        cho_solve(Lh, rhs, out)
+        return True
+    gemv(Pxx, X_next, px, y)
+    y *= 2.0
+    greedy_control_into(G, y, R_inv, gamma, out)
+    return False
+
+
+def greedy_control_implicit_quadratic(P, X_next, G, u_applied, R, gamma: float):
+    """(u*, ok) of :func:`greedy_implicit_into`."""
+    G = np.ascontiguousarray(G, dtype=float)
+    R = np.asarray(R, float)
+    out = np.empty(G.shape[1])
+    ok = greedy_implicit_into(np.ascontiguousarray(P, dtype=float), np.asarray(X_next, float), G, np.asarray(u_applied, float),
+                              R, np.linalg.inv(R), gamma, out)
+    return out, bool(ok)
 
 
 # --------------------------------------------------------------------------- actor, (25)/(29)
-CLIP_MODES = ("elementwise", "norm")
-
-
-def actor_error(u_hat, u_star, clip: float | None = None, mode: str = "elementwise"):
-    """Control-input error u~ = u_hat - u*, eq (25) (u* from (10)), optionally clipped against
-    transient targets (D16):
+@kernel
+def actor_error_into(u_hat, u_star, clip, norm_mode, out):
+    """Control-input error u~ = u_hat - u*, eq (25) (u* from (10)), clipped against transient
+    targets (D16) unless ``clip`` is inf:
 
     elementwise:  each component to +-clip (the literal reading; once both saturate, both joints
                   move at the same rate whatever the direction of u~);
-    norm:         u~ <- u~ min(1, clip / |u~|), the direction of u~ kept (D16).
+    norm:         u~ <- u~ min(1, clip / |u~|), the direction of u~ kept (D16)."""
+    out[:] = u_hat - u_star
+    if np.isfinite(clip):
+        if norm_mode:
+            nrm = np.sqrt(out @ out)
+            if nrm > clip:
+                out *= clip / nrm
+        else:
+            out[:] = np.minimum(np.maximum(out, -clip), clip)
+    return out
 
-    Pure: returns a new array."""
+
+def actor_error(u_hat, u_star, clip: float | None = None, mode: str = "elementwise"):
+    """:func:`actor_error_into` into a new array (``clip`` None: no clip)."""
     if mode not in CLIP_MODES:
         raise ValueError(f"unknown clip mode {mode!r}; expected one of {CLIP_MODES}")
-    ut = np.asarray(u_hat, float) - np.asarray(u_star, float)
-    if clip is not None and np.isfinite(clip):
-        if mode == "elementwise":
-            ut = np.clip(ut, -clip, clip)
-        else:
-            nrm = float(np.sqrt(ut @ ut))
-            if nrm > clip:
-                ut = ut * (clip / nrm)
-    return ut
+    u_hat = np.asarray(u_hat, float)
+    return actor_error_into(u_hat, np.asarray(u_star, float), np.inf if clip is None else float(clip), mode == "norm",
+                            np.empty_like(u_hat))
+
+
+@kernel
+def actor_output_step_into(W, phi, u_tilde, alpha_u, consolidation_grad):
+    """Actor output-layer law (29)/(37), in place:  W <- W - alpha_u phi u~^T / (phi^T phi + 1),
+    plus, as an extension (D18), - alpha_u lambda_a F_a (W - W*) (``consolidation_grad``, of the
+    weights before the step; zeros without)."""
+    rank1(W, 1.0, phi * (-alpha_u / (phi @ phi + 1.0)), u_tilde)
+    W -= alpha_u * consolidation_grad
+    return W
 
 
 def actor_output_step(W, phi, u_tilde, alpha_u: float, consolidation_grad=None):
-    """Actor output-layer law (29)/(37):  W+ = W - alpha_u phi u~^T / (phi^T phi + 1),
-    plus, as an extension (D18), - alpha_u lambda_a F_a (W - W*) (``consolidation_grad``)."""
-    step = np.outer(phi, u_tilde) / (phi @ phi + 1.0)
-    if consolidation_grad is not None:
-        step = step + consolidation_grad
-    return W - alpha_u * step
+    """:func:`actor_output_step_into` on a copy of ``W``."""
+    W = np.array(W, float)
+    g = np.zeros_like(W) if consolidation_grad is None else np.asarray(consolidation_grad, float)
+    return actor_output_step_into(W, np.asarray(phi, float), np.asarray(u_tilde, float), alpha_u, g)
+
+
+@kernel
+def proximal_factor(F, W_star, alpha_lambda, Lp, FWs):
+    """For the proximal actor consolidation (D18), fixed within a task: Lp = chol(I + alpha_lambda F)
+    and FWs = alpha_lambda F W*.  Returns False if I + alpha_lambda F is not positive definite
+    (F not PSD)."""
+    q = F.shape[0]
+    A = alpha_lambda * F
+    for i in range(q):
+        A[i, i] += 1.0
+    matmul(F, W_star, FWs)
+    FWs *= alpha_lambda
+    return cholesky(A, 0.0, Lp) == 0
+
+
+@kernel
+def proximal_into(W, Lp, FWs):
+    """Implicit (proximal) form of the actor consolidation (D18), in place: the minimiser of
+    (1/2)|W' - W|^2 + (alpha_lambda/2)|W' - W*|^2_F, i.e.
+
+        W <- (I + alpha_lambda F)^-1 (W + alpha_lambda F W*),
+
+    applied after the plain step (29), with :func:`proximal_factor`'s Lp, FWs.  Unlike the explicit
+    gradient term it cannot overshoot the anchor, whatever alpha_u lambda_a lambda_max(F)."""
+    q, m = W.shape
+    rhs = np.empty(q)
+    col = np.empty(q)
+    for c in range(m):
+        rhs[:] = W[:, c] + FWs[:, c]
+        cho_solve(Lp, rhs, col)
+        W[:, c] = col
+    return W
 
 
 def actor_consolidation_proximal(W, F, W_star, alpha_lambda: float):
-    """Implicit (proximal) form of the actor consolidation (D18): the minimiser of
-    (1/2)|W' - W|^2 + (alpha_lambda/2)|W' - W*|^2_F, i.e.
-
-        W+ = (I + alpha_lambda F)^-1 (W + alpha_lambda F W*),
-
-    applied after the plain step (29).  Unlike the explicit gradient term it cannot overshoot the
-    anchor, whatever alpha_u lambda_a lambda_max(F).  ``W`` (q, m), ``F`` (q, q)."""
-    A = np.eye(len(F)) + alpha_lambda * F
-    return np.linalg.solve(A, W + alpha_lambda * (F @ W_star))
+    """:func:`proximal_into` on a copy of ``W`` (``W`` (q, m), ``F`` (q, q))."""
+    W = np.array(W, float)
+    F = np.ascontiguousarray(F, dtype=float)
+    Lp, FWs = np.zeros_like(F), np.empty_like(W)
+    if not proximal_factor(F, np.ascontiguousarray(W_star, dtype=float), alpha_lambda, Lp, FWs):
+        raise np.linalg.LinAlgError("I + alpha lambda F is not positive definite")
+    return proximal_into(W, Lp, FWs)
 
 
 def actor_batch_fit(Phi, T, W, ridge: float = 0.0, F=None, W_star=None, lam: float = 0.0):
@@ -162,7 +320,8 @@ def actor_batch_fit(Phi, T, W, ridge: float = 0.0, F=None, W_star=None, lam: flo
 
     i.e. (Phi^T Phi + ridge diag(Phi^T Phi) + lam n F) W' = Phi^T T + ridge diag(.) W + lam n F W*.
     ``Phi`` (n, q) actor features, ``T`` (n, m) targets for u_hat, ``W`` (q, m) the current weights,
-    ``F`` (q, q) the actor Fisher and ``W_star`` its anchor (consolidation, D18)."""
+    ``F`` (q, q) the actor Fisher and ``W_star`` its anchor (consolidation, D18).  Runs once per
+    evaluation block, in Python on both backends (LAPACK)."""
     Phi = np.asarray(Phi, float)
     T = np.asarray(T, float)
     A = Phi.T @ Phi
@@ -172,49 +331,118 @@ def actor_batch_fit(Phi, T, W, ridge: float = 0.0, F=None, W_star=None, lam: flo
     if F is not None and lam > 0:
         A = A + lam * len(Phi) * F
         b = b + lam * len(Phi) * (F @ W_star)
-    return np.linalg.solve(A, b)
+    return scipy.linalg.solve(A, b, assume_a="pos")
 
 
 # --------------------------------------------------------------------------- least-squares critic
-def lspe_step(w, chol, b, C, eta: float, ewc_grad=None):
-    """One preconditioned TD step of the least-squares critic (D13):
+@kernel
+def lspe_direction(w, chol, b, C, ewc_grad, r, step):
+    """The preconditioned TD direction of the least-squares critic (D13) into ``step``:
 
-        w+ = w + eta (S_phiphi + delta I)^-1 [ S_phiL + S_phidphi w - ewc_grad ]
+        step = M^-1 [ S_phiL + S_phidphi w - ewc_grad ],
 
     where the S are forgetting-weighted sums over current and replayed samples, so
     S_phiL + S_phidphi w = sum_j phi_j E_TD,j(w) (eq (20) for every sample) and the fixed point
-    is the LSTD solution.  ``chol`` is the lower Cholesky factor of S_phiphi + delta I."""
-    r = b + C @ w
-    if ewc_grad is not None:
-        r = r - ewc_grad
-    step = np.linalg.solve(chol.T, np.linalg.solve(chol, r))
+    (step = 0) is the LSTD solution, whatever the preconditioner M = chol^T chol.  Returns |step|^2."""
+    gemv(C, w, b, r)
+    r -= ewc_grad
+    cho_solve(chol, r, step)
+    return step @ step
+
+
+def lspe_step(w, chol, b, C, eta: float, ewc_grad=None):
+    """One preconditioned TD step w + eta step of :func:`lspe_direction`; returns (w+, step).
+    ``chol`` is the upper Cholesky factor R of the preconditioner M = R^T R (S_phiphi + delta I)."""
+    w = np.asarray(w, float)
+    p = len(w)
+    r, step = np.empty(p), np.empty(p)
+    lspe_direction(w, np.ascontiguousarray(chol, dtype=float), np.asarray(b, float), np.ascontiguousarray(C, dtype=float),
+                   np.zeros(p) if ewc_grad is None else np.asarray(ewc_grad, float), r, step)
     return w + eta * step, step
 
 
-def stable_cholesky(M):
-    """Lower Cholesky factor of the symmetric PSD ``M``, adding the smallest jitter
+@kernel
+def stable_cholesky_into(M, L):
+    """L <- the upper Cholesky factor of the symmetric PSD ``M``, adding the smallest jitter
     (1e-12, 1e-11, ... times the mean diagonal) that makes it numerically positive definite:
-    with a tiny ridge the sums can be singular to rounding in unexcited directions."""
-    try:
-        return np.linalg.cholesky(M)
-    except np.linalg.LinAlgError:
-        pass
-    scale = max(float(np.trace(M)) / len(M), 1e-300)
-    eye = np.eye(len(M))
-    for k in range(12, 0, -1):
-        try:
-            return np.linalg.cholesky(M + (10.0 ** -k) * scale * eye)
-        except np.linalg.LinAlgError:
-            continue
-    raise np.linalg.LinAlgError("critic normal matrix is not positive definite even with jitter")
+    with a tiny ridge the sums can be singular to rounding in unexcited directions.  Returns False
+    if even the largest jitter fails."""
+    if cholesky(M, 0.0, L) == 0:
+        return True
+    scale = max(np.trace(M) / M.shape[0], 1e-300)
+    for k in range(JITTER.shape[0]):
+        if cholesky(M, JITTER[k] * scale, L) == 0:
+            return True
+    return False
+
+
+def stable_cholesky(M):
+    """:func:`stable_cholesky_into` into a new array; LinAlgError if no jitter helps."""
+    M = np.ascontiguousarray(M, dtype=float)
+    L = np.zeros_like(M)
+    if not stable_cholesky_into(M, L):
+        raise np.linalg.LinAlgError("critic normal matrix is not positive definite even with jitter")
+    return L
+
+
+@kernel
+def lspe_preconditioner(Sff, n_eff, delta, diagonal_ridge, F, lam_F, refresh, rho, phi, chol, M, x):
+    """The factor ``chol`` of the LSPE preconditioner (D13), kept in O(p^2) per sample.
+
+    The preconditioner of the exact step is M_k = S_phiphi + R_k with the regulariser
+    R_k = delta n_eff I ('identity' ridge; 'diagonal': delta diag(S_phiphi) + 1e-12 n_eff I) plus,
+    with critic consolidation, lambda_w n_eff F_w (32).  A sample changes S_phiphi by forgetting and
+    a rank-one term, S <- rho S + phi phi^T, but R_k by a full-rank term each sample, so the exact
+    factor costs O(p^3) per sample.  Here (``refresh`` False) the factor follows the sums alone,
+
+        R^T R <- rho R^T R + phi phi^T        (R = chol: scale by sqrt(rho), rank-one update),
+
+    and every ``refresh`` (critic.lspe_refresh samples, and whenever R or F changed) it is the exact
+    factor of M_k again (:func:`stable_cholesky_into`), so between refreshes the regulariser in the
+    factor decays from R_k to no less than rho^T R_k (1/2 with the automatic T).  The fixed point of
+    the iteration does not depend on the preconditioner (:func:`lspe_direction`).  Returns False if
+    the exact factor does not exist even with jitter."""
+    if refresh:
+        p = Sff.shape[0]
+        M[:, :] = Sff
+        if diagonal_ridge:
+            for i in range(p):
+                M[i, i] += delta * Sff[i, i] + 1e-12 * n_eff
+        else:
+            for i in range(p):
+                M[i, i] += delta * n_eff
+        if lam_F > 0.0:
+            M += (lam_F * n_eff) * F
+        return stable_cholesky_into(M, chol)
+    chol *= np.sqrt(rho)
+    x[:] = phi
+    chol_update(chol, x)
+    return True
 
 
 # --------------------------------------------------------------------------- consolidation
-def ewc_grad_vector(F, w, w_star, lam: float):
+@kernel
+def ewc_grad_full_into(F, w, w_star, lam, out):
     """lambda F (w - w*): the gradient of (lambda/2) |w - w*|^2_F, eqs (31)-(32), F (p, p)."""
-    return lam * (F @ (w - w_star))
+    matvec(F, w - w_star, out)
+    out *= lam
+    return out
+
+
+@kernel
+def ewc_grad_diagonal_into(F, V, V_star, lam, out):
+    """lambda F .* (V - V*): the diagonal (elementwise) Fisher form of (31) for hidden weights."""
+    out[...] = lam * F * (V - V_star)
+    return out
+
+
+def ewc_grad_vector(F, w, w_star, lam: float):
+    """:func:`ewc_grad_full_into` into a new array."""
+    w = np.asarray(w, float)
+    return ewc_grad_full_into(np.asarray(F, float), w, np.asarray(w_star, float), lam, np.empty_like(w))
 
 
 def ewc_grad_diagonal(F, V, V_star, lam: float):
-    """lambda F .* (V - V*): the diagonal (elementwise) Fisher form of (31) for hidden weights."""
-    return lam * F * (V - V_star)
+    """:func:`ewc_grad_diagonal_into` into a new array."""
+    V = np.asarray(V, float)
+    return ewc_grad_diagonal_into(np.asarray(F, float), V, np.asarray(V_star, float), lam, np.empty_like(V))

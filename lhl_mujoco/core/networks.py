@@ -1,61 +1,315 @@
 """Function approximators of the critic (13)/(34) and the actor (24)/(36).
 
 Both networks of the paper have the form ``output = W^T phi(X)``: a linear output layer on top
-of a feature map ``phi`` (the hidden layers).  A feature map here is anything with
+of a feature map ``phi`` (the hidden layers).  Each feature map is written once, as a kernel of
+one sample with output arguments (:mod:`lhl_mujoco.core.kernel`): the controller step calls the
+kernels (compiled or not), and the classes below wrap them for users, figures and tests.  A class
+has
 
 * ``dim_in``, ``dim``: input and feature sizes,
 * ``__call__(X) -> phi`` for one input (dim_in,) or a batch (B, dim_in),
 * ``jacobian(X) -> d phi / d X`` of shape (dim, dim_in),
-* ``forward(X) -> list of layer inputs`` (the hidden laws (21), (29), (35), (37) need them).
+* ``forward(X) -> (layer inputs, pre-activations)`` (the hidden laws (21), (29), (35), (37) need them).
 
-Two kinds:
+Kinds:
 
 * :class:`MLPFeatures` -- the paper's multilayer network: ``N - 1`` hidden layers
   ``h_{i+1} = act_i(V_i^T h_i)`` with ``h_0 = X`` (no biases, as printed; an optional constant
   input can be appended).  ``V_i`` are the hidden weights ``v_ci`` / ``v_ai``.
 * :class:`QuadraticFeatures` -- all monomials of degree <= 2 of ``z = [X; 1]``: a critic linear
-  in its weights that can hold an affine-quadratic (LQ) value exactly (deviation D12).
+  in its weights that can hold an affine-quadratic (LQ) value exactly (deviation D12); with gates of
+  q_d (:class:`QuadraticTrigFeatures`, :class:`QuadraticRBFFeatures`, D30).
+* :class:`AffineFeatures`, :class:`ReferenceMLPFeatures`, :class:`RBFReferenceFeatures` -- actor inputs.
 """
 from __future__ import annotations
 
 import numpy as np
 
-ACTIVATIONS = ("sigmoid", "tanh", "linear", "square")
+from lhl_mujoco.core.kernel import kernel
+from lhl_mujoco.core.linalg import matvec, rank1, vecmat
+
+ACT_CODES = {"sigmoid": 0, "tanh": 1, "linear": 2, "square": 3}
+ACTIVATIONS = tuple(ACT_CODES)
+
+#: codes of the critic's fixed feature maps (CriticConfig.features) and of the actor's inputs
+CRITIC_CODES = {"quadratic": 0, "quadratic+trig": 1, "quadratic+rbf": 2}
+ACTOR_AFFINE, ACTOR_MLP, ACTOR_REFERENCE, ACTOR_RBF = 0, 1, 2, 3
+#: gate kinds of :func:`gates`
+GATE_TRIG, GATE_RBF, GATE_RBF_NORMALIZED = 1, 2, 3
 
 
-def _checked_input(X, dim_in: int, constant: bool):
-    """X as floats with its last dimension checked, and a constant 1 appended if asked."""
+def _checked_input(X, dim_in: int):
+    """X as floats with its last dimension checked."""
     X = np.asarray(X, dtype=float)
     if X.shape[-1] != dim_in:
         raise ValueError(f"network input must have {dim_in} entries, got shape {X.shape}")
-    if constant:
-        X = np.concatenate([X, np.ones(X.shape[:-1] + (1,))], axis=-1)
     return X
 
 
+def _code(name: str) -> int:
+    if name not in ACT_CODES:
+        raise ValueError(f"unknown activation {name!r}; expected one of {ACTIVATIONS}")
+    return ACT_CODES[name]
+
+
+# ----------------------------------------------------------------------------- kernels: activations
+@kernel
+def activate_into(code, a, out):
+    """out = act(a) elementwise; ``code`` of :data:`ACT_CODES` (sigmoid clipped at |a| = 500)."""
+    if code == 0:
+        out[:] = 1.0 / (1.0 + np.exp(-np.minimum(np.maximum(a, -500.0), 500.0)))
+    elif code == 1:
+        out[:] = np.tanh(a)
+    elif code == 2:
+        out[:] = a
+    else:  # 'square', the "polynomial" output activation of Section IV-B
+        out[:] = a * a
+    return out
+
+
+@kernel
+def activate_derivative_into(code, a, y, out):
+    """out = d act / d a at pre-activation ``a`` with output ``y = act(a)``."""
+    if code == 0:
+        out[:] = y * (1.0 - y)
+    elif code == 1:
+        out[:] = 1.0 - y * y
+    elif code == 2:
+        out[:] = 1.0
+    else:
+        out[:] = 2.0 * a
+    return out
+
+
 def activate(name: str, a: np.ndarray) -> np.ndarray:
-    if name == "sigmoid":
-        return 1.0 / (1.0 + np.exp(-np.clip(a, -500.0, 500.0)))
-    if name == "tanh":
-        return np.tanh(a)
-    if name == "linear":
-        return a
-    if name == "square":  # the "polynomial" output activation of Section IV-B
-        return a * a
-    raise ValueError(f"unknown activation {name!r}; expected one of {ACTIVATIONS}")
+    """act(a) for an activation ``name`` of :data:`ACTIVATIONS`."""
+    a = np.asarray(a, dtype=float)
+    return activate_into(_code(name), a, np.empty_like(a))
 
 
 def activate_derivative(name: str, a: np.ndarray, y: np.ndarray) -> np.ndarray:
     """d act / d a, given pre-activation a and output y = act(a)."""
-    if name == "sigmoid":
-        return y * (1.0 - y)
-    if name == "tanh":
-        return 1.0 - y * y
-    if name == "linear":
-        return np.ones_like(a)
-    if name == "square":
-        return 2.0 * a
-    raise ValueError(f"unknown activation {name!r}; expected one of {ACTIVATIONS}")
+    a = np.asarray(a, dtype=float)
+    return activate_derivative_into(_code(name), a, np.asarray(y, dtype=float), np.empty_like(a))
+
+
+# ----------------------------------------------------------------------------- kernels: MLP (34)/(36)
+@kernel
+def mlp_forward(x, Vs, nl, acts, bias, H, A):
+    """The hidden layers of the MLP at one input: H[0, :a_0] = [x (, 1)], then
+    A[i, :b_i] = V_i^T H[i, :a_i] and H[i + 1, :b_i] = act_i(A[i, :b_i]) for the ``nl`` layers.
+    Returns the feature size (the width of H[nl])."""
+    d = x.shape[0]
+    H[0, :d] = x
+    w = d
+    if bias:
+        H[0, d] = 1.0
+        w = d + 1
+    for i in range(nl):
+        V = Vs[i]
+        b = V.shape[1]
+        vecmat(H[i, :w], V, A[i, :b])
+        activate_into(acts[i], A[i, :b], H[i + 1, :b])
+        w = b
+    return w
+
+
+@kernel
+def mlp_backward(Vs, nl, acts, H, A, w_out, delta, da, grads, want_grads):
+    """Backpropagation of ``w_out^T phi`` through the layers H, A of :func:`mlp_forward`: leaves
+    d(w_out^T phi)/d h_0 in ``delta[:a_0]`` and, with ``want_grads``, d(w_out^T phi)/d V_i in
+    ``grads[i]`` (the diagonal Fisher of the hidden weights, (31)-(33))."""
+    b = w_out.shape[0]
+    delta[:b] = w_out
+    for i in range(nl - 1, -1, -1):
+        V = Vs[i]
+        a_in = V.shape[0]
+        b = V.shape[1]
+        activate_derivative_into(acts[i], A[i, :b], H[i + 1, :b], da[:b])
+        da[:b] *= delta[:b]
+        if want_grads:
+            G = grads[i]
+            G[:, :] = 0.0
+            rank1(G, 1.0, H[i, :a_in], da[:b])
+        matvec(V, da[:b], delta[:a_in])
+
+
+# ----------------------------------------------------------------------------- kernels: fixed features
+@kernel
+def quadratic_features(z, iu0, iu1, out):
+    """out[f] = z[iu0[f]] z[iu1[f]]: the monomials of degree <= 2 of z (D12)."""
+    out[:] = z[iu0] * z[iu1]
+    return out
+
+
+@kernel
+def gates(kind, q, centres, width, t, D, jac):
+    """Gate functions of the reference pose q_d (D30) into ``t`` and, with ``jac``, their Jacobian
+    D = dt / dq_d (n_t, n_q):
+
+    * GATE_TRIG: t = [sin a_1, cos a_1, sin a_2, ...], a_j = q_1 + ... + q_j (the absolute link
+      angles of a serial arm);
+    * GATE_RBF: Gaussian RBFs r_k = exp(-|q - c_k|^2 / (2 width^2)) of the centres;
+    * GATE_RBF_NORMALIZED: r_k / sum_j r_j (a partition of unity; shifted by the largest exponent)."""
+    n_q = q.shape[0]
+    if kind == 1:
+        a = 0.0
+        for j in range(n_q):
+            a += q[j]
+            s, c = np.sin(a), np.cos(a)
+            t[2 * j] = s
+            t[2 * j + 1] = c
+            if jac:
+                D[2 * j, :] = 0.0
+                D[2 * j + 1, :] = 0.0
+                D[2 * j, : j + 1] = c  # d a_j / d q_l = 1 for l <= j
+                D[2 * j + 1, : j + 1] = -s
+        return t
+    diff = q - centres  # (K, n_q)
+    logg = -0.5 * np.sum(diff * diff, axis=1) / (width * width)
+    dlog = -diff / (width * width)  # d log r_k / d q
+    if kind == 2:
+        t[:] = np.exp(logg)
+        if jac:
+            D[:, :] = t[:, None] * dlog
+        return t
+    g = np.exp(logg - np.max(logg))
+    t[:] = g / np.sum(g)
+    if jac:
+        mean = np.empty(n_q)
+        vecmat(t, dlog, mean)
+        D[:, :] = t[:, None] * (dlog - mean)
+    return t
+
+
+@kernel
+def critic_phi(kind, X, iu0, iu1, centres, width, z, t, D, phi):
+    """phi_c(X_a) of the critic's fixed features (13), D12, D30, into ``phi`` (z = [X; 1]): the quadratic monomials
+    (kind 0, D12), then for kind 1 (trig) / 2 (RBF) the gated terms e_i t_j (all i, j) and t_j of
+    t(q_d) (:func:`gates`; X_a = [e; x_d], x_d = [q_d; q_d_dot])."""
+    d = X.shape[0]
+    z[:d] = X
+    z[d] = 1.0
+    nquad = iu0.shape[0]
+    quadratic_features(z, iu0, iu1, phi[:nquad])
+    if kind == 0:
+        return phi
+    n_e = d // 2
+    gates(kind, X[n_e: n_e + d // 4], centres, width, t, D, False)
+    n_t = t.shape[0]
+    o = nquad
+    for i in range(n_e):
+        phi[o: o + n_t] = X[i] * t
+        o += n_t
+    phi[o: o + n_t] = t
+    return phi
+
+
+@kernel
+def quadratic_jacobian(z, iu0, iu1, J):
+    """J[f, i] = d (z_a z_b) / d z_i for the monomials f = (a, b) = (iu0[f], iu1[f]) and the
+    first J.shape[1] entries of z (the constant last entry, if any, is not a variable)."""
+    d = J.shape[1]
+    J[:, :] = 0.0
+    for f in range(iu0.shape[0]):
+        a, b = iu0[f], iu1[f]
+        if a < d:
+            J[f, a] += z[b]
+        if b < d:
+            J[f, b] += z[a]
+    return J
+
+
+@kernel
+def critic_jacobian(kind, X, iu0, iu1, centres, width, z, t, D, J):
+    """J = d phi_c / d X_a (p, d) of :func:`critic_phi`."""
+    d = X.shape[0]
+    z[:d] = X
+    z[d] = 1.0
+    nquad = iu0.shape[0]
+    quadratic_jacobian(z, iu0, iu1, J[:nquad])
+    if kind == 0:
+        return J
+    n_e, n_q = d // 2, d // 4
+    gates(kind, X[n_e: n_e + n_q], centres, width, t, D, True)
+    n_t = t.shape[0]
+    J[nquad:, :] = 0.0
+    o = nquad
+    for i in range(n_e):
+        J[o: o + n_t, i] = t
+        J[o: o + n_t, n_e: n_e + n_q] = X[i] * D
+        o += n_t
+    J[o: o + n_t, n_e: n_e + n_q] = D
+    return J
+
+
+@kernel
+def quadratic_matrix(w, iu0, iu1, P):
+    """The symmetric P with sum_f w_f z_a z_b = z^T P z over the monomials f = (iu0[f], iu1[f])."""
+    P[:, :] = 0.0
+    for f in range(iu0.shape[0]):
+        a, b = iu0[f], iu1[f]
+        if a == b:
+            P[a, a] = w[f]
+        else:
+            P[a, b] = 0.5 * w[f]
+            P[b, a] = 0.5 * w[f]
+    return P
+
+
+@kernel
+def critic_local_matrix(kind, w, X, iu0, iu1, centres, width, t, D, P):
+    """P (d+1, d+1) with w^T phi_c(X') = z'^T P z' for every X' with the x_d of X (z' = [X'; 1]):
+    the symmetric matrix of the quadratic weights, with the gated terms (linear in e) folded in at
+    X's q_d (they keep the value quadratic in e, so the implicit greedy control (D15) is exact)."""
+    nquad = iu0.shape[0]
+    quadratic_matrix(w[:nquad], iu0, iu1, P)
+    if kind == 0:
+        return P
+    d = X.shape[0]
+    n_e = d // 2
+    gates(kind, X[n_e: n_e + d // 4], centres, width, t, D, False)
+    n_t = t.shape[0]
+    o = nquad
+    for i in range(n_e):
+        b = 0.5 * (w[o: o + n_t] @ t)  # half the coefficient of e_i in w^T phi
+        P[i, d] += b
+        P[d, i] += b
+        o += n_t
+    P[d, d] += w[o: o + n_t] @ t
+    return P
+
+
+@kernel
+def actor_phi(kind, X, Vs, nl, acts, bias, centres, width, D, H, A):
+    """phi_a(X_a) into H[nl] (returns its size): kind ACTOR_AFFINE [X; 1] (D20), ACTOR_MLP the MLP
+    of X_a (24)/(36), ACTOR_REFERENCE the MLP of x_d alone, ACTOR_RBF normalized RBFs of q_d (D30)."""
+    d = X.shape[0]
+    if kind == 0:
+        H[0, :d] = X
+        H[0, d] = 1.0
+        return d + 1
+    if kind == 1:
+        return mlp_forward(X, Vs, nl, acts, bias, H, A)
+    n_e = d // 2
+    if kind == 2:
+        return mlp_forward(X[n_e:], Vs, nl, acts, bias, H, A)
+    K = centres.shape[0]
+    gates(3, X[n_e: n_e + d // 4], centres, width, H[0, :K], D, False)
+    return K
+
+
+# ----------------------------------------------------------------------------- the classes
+def _batch(f, X, dim_in, dim):
+    """Apply the one-sample map ``f(x, out)`` to X (dim_in,) or (..., dim_in)."""
+    X = _checked_input(X, dim_in)
+    if X.ndim == 1:
+        return f(X, np.empty(dim))
+    flat = X.reshape(-1, dim_in)
+    out = np.empty((len(flat), dim))
+    for i, x in enumerate(flat):
+        f(np.ascontiguousarray(x), out[i])
+    return out.reshape(X.shape[:-1] + (dim,))
 
 
 class MLPFeatures:
@@ -72,71 +326,93 @@ class MLPFeatures:
             activations = (activations,) * len(widths)
         if len(activations) != len(widths):
             raise ValueError(f"need one activation per hidden layer: {len(widths)} widths, {len(activations)} activations")
-        for a in activations:
-            if a not in ACTIVATIONS:
-                raise ValueError(f"unknown activation {a!r}; expected one of {ACTIVATIONS}")
+        codes = [_code(a) for a in activations]
         lo, hi = float(init_range[0]), float(init_range[1])
         if not lo <= hi:
             raise ValueError(f"init_range must be (low, high) with low <= high, got {init_range}")
         self.dim_in = int(dim_in)
         self.input_bias = bool(input_bias)
         self.activations = tuple(activations)
-        sizes = (self.dim_in + int(self.input_bias),) + widths
+        self.codes = np.array(codes, np.int64)
+        sizes = (self._net_in + int(self.input_bias),) + widths
         self.weights = [rng.uniform(lo, hi, size=(sizes[i], sizes[i + 1])) for i in range(len(widths))]
+
+    @property
+    def _net_in(self) -> int:
+        """Inputs the first layer reads (before the bias)."""
+        return self.dim_in
 
     @property
     def dim(self) -> int:
         return self.weights[-1].shape[1]
 
-    def _input(self, X):
-        return _checked_input(X, self.dim_in, self.input_bias)
+    def scratch(self):
+        """(H, A): the layer buffers :func:`mlp_forward` writes, (layers + 1, widest) and (layers, widest)."""
+        w = max([self._net_in + 1] + [V.shape[1] for V in self.weights])
+        return np.zeros((len(self.weights) + 1, w)), np.zeros((len(self.weights), w))
+
+    def _net_input(self, X):
+        return X
+
+    def _run(self, x):
+        H, A = self.scratch()
+        mlp_forward(self._net_input(x), tuple(self.weights), len(self.weights), self.codes, self.input_bias, H, A)
+        return H, A
 
     def forward(self, X):
-        """Inputs of every layer plus the output: [h_0, h_1, ..., h_{N-1}] and pre-activations."""
-        h = self._input(X)
-        hs, pre = [h], []
-        for V, act in zip(self.weights, self.activations):
-            a = h @ V
-            h = activate(act, a)
-            pre.append(a)
-            hs.append(h)
-        return hs, pre
+        """Inputs of every layer plus the output, [h_0, h_1, ..., h_{N-1}], and the pre-activations,
+        at one input X (h_0 carries the constant 1 with ``input_bias``)."""
+        x = np.ascontiguousarray(_checked_input(X, self.dim_in))
+        if x.ndim != 1:
+            raise ValueError("forward takes one input")
+        H, A = self._run(x)
+        widths = [V.shape[0] for V in self.weights] + [self.dim]
+        return [H[i, :w].copy() for i, w in enumerate(widths)], [A[i, :V.shape[1]].copy() for i, V in enumerate(self.weights)]
+
+    def _one(self, x, out):
+        out[:] = self._run(x)[0][len(self.weights), :self.dim]
+        return out
 
     def __call__(self, X):
-        return self.forward(X)[0][-1]
+        return _batch(self._one, X, self.dim_in, self.dim)
+
+    def _backward(self, X, w_out, want_grads):
+        X = _checked_input(X, self.dim_in)
+        H, A = self._run(X)
+        w = H.shape[1]
+        delta, da = np.zeros(w), np.zeros(w)
+        grads = tuple(np.zeros_like(V) for V in self.weights)
+        mlp_backward(tuple(self.weights), len(self.weights), self.codes, H, A, np.asarray(w_out, float), delta, da, grads, want_grads)
+        return delta[:self._net_in], list(grads)
+
+    def input_gradient(self, X, w_out):
+        """d (w_out^T phi(X)) / d X (backpropagation), shape (dim_in,)."""
+        return self._backward(X, w_out, False)[0][: self.dim_in]
 
     def jacobian(self, X):
-        """d phi / d X, shape (dim, dim_in), by the chain rule through every layer."""
-        hs, pre = self.forward(X)
-        J = np.eye(self.dim_in + int(self.input_bias))[:, : self.dim_in]  # d h_0 / d X
-        for V, act, a, h in zip(self.weights, self.activations, pre, hs[1:]):
-            J = activate_derivative(act, a, h)[:, None] * (V.T @ J)
-        return J
+        """d phi / d X, shape (dim, dim_in): one backward pass per feature."""
+        return np.stack([self.input_gradient(X, e) for e in np.eye(self.dim)])
 
     def weight_gradients(self, X, w_out):
         """d (w_out^T phi(X)) / d V_i for every hidden layer (backpropagation), for the diagonal
         Fisher of the hidden weights in (31)-(33)."""
-        hs, pre = self.forward(X)
-        grads = [None] * len(self.weights)
-        delta = np.asarray(w_out, dtype=float)  # d out / d h_{N-1}
-        for i in range(len(self.weights) - 1, -1, -1):
-            d_a = delta * activate_derivative(self.activations[i], pre[i], hs[i + 1])
-            grads[i] = np.outer(hs[i], d_a)
-            delta = self.weights[i] @ d_a
-        return grads
+        return self._backward(X, w_out, True)[1]
 
     def get_params(self):
         return [V.copy() for V in self.weights]
 
     def set_params(self, params):
-        if len(params) != len(self.weights) or any(p.shape != V.shape for p, V in zip(params, self.weights)):
+        """Copy ``params`` into the hidden weights (in place: the controller step holds the arrays)."""
+        if len(params) != len(self.weights) or any(np.shape(p) != V.shape for p, V in zip(params, self.weights)):
             raise ValueError("hidden weights have the wrong shapes for this network")
-        self.weights = [np.array(p, dtype=float) for p in params]
+        for V, p in zip(self.weights, params):
+            V[...] = p
 
 
 class _FixedFeatures:
-    """A feature map without trainable hidden weights (nothing for the hidden laws or EWC);
-    subclasses set ``self.weights = []``."""
+    """A feature map without trainable hidden weights (nothing for the hidden laws or EWC)."""
+
+    weights: list
 
     def weight_gradients(self, X, w_out):
         return []
@@ -148,11 +424,19 @@ class _FixedFeatures:
         if params:
             raise ValueError(f"{type(self).__name__} has no hidden weights")
 
+    def __call__(self, X):
+        return _batch(self._one, X, self.dim_in, self.dim)
+
+    def forward(self, X):
+        return [self(X)], []
+
 
 class AffineFeatures(_FixedFeatures):
     """phi(X) = [X; 1]: a network without hidden layers (D20).  For the actor this is exactly
     the class of affine policies u = W^T [e; x_d; 1] that contains the LQ optimum of the
     linearised tracking problem, as the quadratic critic contains its value."""
+
+    kind = ACTOR_AFFINE
 
     def __init__(self, dim_in: int):
         self.dim_in = int(dim_in)
@@ -162,15 +446,15 @@ class AffineFeatures(_FixedFeatures):
     def dim(self) -> int:
         return self.dim_in + 1
 
-    def __call__(self, X):
-        return _checked_input(X, self.dim_in, True)
-
-    def forward(self, X):
-        return [self(X)], []
+    def _one(self, x, out):
+        H = np.zeros((1, self.dim))
+        actor_phi(ACTOR_AFFINE, x, (np.zeros((1, 1)),), 0, np.zeros(1, np.int64), False, np.zeros((1, 1)), 1.0,
+                       np.zeros((1, 1)), H, np.zeros((1, 1)))
+        out[:] = H[0]
+        return out
 
     def jacobian(self, X):
         return np.eye(self.dim_in + 1)[:, : self.dim_in]
-
 
 
 class QuadraticFeatures(_FixedFeatures):
@@ -179,56 +463,65 @@ class QuadraticFeatures(_FixedFeatures):
     For X in R^8 (the arm's X_a) that is 45 features; ``w^T phi = z^T P z`` with P symmetric,
     so any affine-quadratic value is representable exactly.  ``to_matrix(w)`` gives P."""
 
+    kind = 0  # CRITIC_CODES['quadratic']
+
     def __init__(self, dim_in: int, constant: bool = True):
         self.dim_in = int(dim_in)
         self.constant = bool(constant)
         d = self.dim_in + int(self.constant)
-        self.iu = np.triu_indices(d)
+        iu = np.triu_indices(d)
+        self.iu = (iu[0].astype(np.int64), iu[1].astype(np.int64))
         self.weights: list = []  # no trainable hidden weights
+        self.n_quad = len(self.iu[0])
+        self.n_t = 0
+        self.centres = np.zeros((1, 1))
+        self.width = 1.0
 
     @property
     def dim(self) -> int:
         return len(self.iu[0])
 
-    def _z(self, X):
-        return _checked_input(X, self.dim_in, self.constant)
+    def scratch(self):
+        """(z, t, D): the buffers the feature kernels write."""
+        n_q = max(self.dim_in // 4, 1)
+        return np.zeros(self.dim_in + 1), np.zeros(max(self.n_t, 1)), np.zeros((max(self.n_t, 1), n_q))
 
-    def __call__(self, X):
-        z = self._z(X)
-        return z[..., self.iu[0]] * z[..., self.iu[1]]
-
-    def forward(self, X):
-        z = self._z(X)
-        return [z, self(X)], []
+    def _one(self, x, out):
+        if not self.constant:
+            return quadratic_features(x, self.iu[0], self.iu[1], out)
+        z, t, D = self.scratch()
+        return critic_phi(self.kind, x, self.iu[0], self.iu[1], self.centres, self.width, z, t[:self.n_t], D[:self.n_t], out)
 
     def jacobian(self, X):
-        z = self._z(X)
-        i, j = self.iu
-        d = self.dim_in
-        nq = len(i)
-        J = np.zeros((nq, len(z)))
-        rows = np.arange(nq)
-        np.add.at(J, (rows, i), z[j])
-        np.add.at(J, (rows, j), z[i])
-        return J[:, :d]
+        x = np.ascontiguousarray(_checked_input(X, self.dim_in))
+        if x.ndim != 1:
+            raise ValueError("jacobian takes one input")
+        if not self.constant:
+            return quadratic_jacobian(x, self.iu[0], self.iu[1], np.zeros((self.dim, self.dim_in)))
+        z, t, D = self.scratch()
+        return critic_jacobian(self.kind, x, self.iu[0], self.iu[1], self.centres, self.width, z, t[:self.n_t], D[:self.n_t],
+                               np.zeros((self.dim, self.dim_in)))
 
     def to_matrix(self, w):
-        """Symmetric P with w^T phi(X) = z^T P z."""
+        """Symmetric P with w^T phi(X) = z^T P z (the quadratic weights alone)."""
         d = self.dim_in + int(self.constant)
-        P = np.zeros((d, d))
-        P[self.iu] = w
-        return 0.5 * (P + P.T)
+        return quadratic_matrix(np.asarray(w, float)[: self.n_quad], self.iu[0], self.iu[1], np.zeros((d, d)))
 
     def from_matrix(self, P):
         P = np.asarray(P, dtype=float)
         Ps = P + P.T - np.diag(np.diag(P))
-        return Ps[self.iu]
-
+        return np.concatenate([Ps[self.iu], np.zeros(self.dim - self.n_quad)])
 
     def local_matrix(self, w, X):
-        """P of the quadratic z^T P z that equals w^T phi(.) in e at the x_d of X (here: to_matrix(w);
-        features whose x_d part is not quadratic override it).  The implicit greedy control (D15) uses it."""
-        return self.to_matrix(w)
+        """P of the quadratic z^T P z that equals w^T phi(.) in e at the x_d of X (for the plain
+        quadratic features: to_matrix(w)).  The implicit greedy control (D15) uses it."""
+        if not self.constant:
+            raise ValueError("local_matrix needs the constant feature")
+        x = np.ascontiguousarray(_checked_input(X, self.dim_in))
+        d = self.dim_in
+        z, t, D = self.scratch()
+        return critic_local_matrix(self.kind, np.asarray(w, float), x, self.iu[0], self.iu[1], self.centres, self.width,
+                                   t[:self.n_t], D[:self.n_t], np.zeros((d + 1, d + 1)))
 
 
 class QuadraticTrigFeatures(QuadraticFeatures):
@@ -242,78 +535,21 @@ class QuadraticTrigFeatures(QuadraticFeatures):
     features are linear in e, so at fixed x_d the value stays a quadratic in e: ``local_matrix``
     folds them into P and the implicit greedy control (D15) stays exact."""
 
+    kind = 1  # CRITIC_CODES['quadratic+trig']
+
     def __init__(self, dim_in: int, constant: bool = True):
         super().__init__(dim_in, constant)
         if self.dim_in % 4:
             raise ValueError(f"quadratic+trig features need X_a = [e; x_d] with x = [q; q_dot], got dim {self.dim_in}")
+        if not self.constant:
+            raise ValueError("quadratic+trig features need the constant feature")
         self.n_e = self.dim_in // 2  # e, then x_d = [q_d; q_d_dot]
         self.n_q = self.dim_in // 4
-        self.n_quad = len(self.iu[0])
         self.n_t = 2 * self.n_q
 
     @property
     def dim(self) -> int:
         return self.n_quad + self.n_e * self.n_t + self.n_t
-
-    def _trig(self, X):
-        """t(q_d) (..., n_t) and d t / d q_d (..., n_t, n_q)."""
-        qd = X[..., self.n_e: self.n_e + self.n_q]
-        a = np.cumsum(qd, axis=-1)
-        s, c = np.sin(a), np.cos(a)
-        t = np.stack([s, c], axis=-1).reshape(X.shape[:-1] + (self.n_t,))  # sin a1, cos a1, sin a2, ...
-        dt_da = np.stack([c, -s], axis=-1).reshape(X.shape[:-1] + (self.n_t,))  # d t_j / d a_(j // 2)
-        tri = np.tril(np.ones((self.n_q, self.n_q)))  # d a_k / d q_d,l = 1 for l <= k
-        D = dt_da[..., :, None] * tri[np.arange(self.n_t) // 2][None, :, :] if X.ndim > 1 else dt_da[:, None] * tri[np.arange(self.n_t) // 2]
-        return t, D
-
-    def __call__(self, X):
-        X = np.asarray(X, dtype=float)
-        quad = super().__call__(X)
-        t, _ = self._trig(X)
-        e = X[..., : self.n_e]
-        cross = (e[..., :, None] * t[..., None, :]).reshape(X.shape[:-1] + (self.n_e * self.n_t,))
-        return np.concatenate([quad, cross, t], axis=-1)
-
-    def forward(self, X):
-        return [self._z(X), self(X)], []
-
-    def jacobian(self, X):
-        X = np.asarray(X, dtype=float)
-        if X.ndim != 1:
-            raise ValueError("jacobian takes one input")
-        Jq = super().jacobian(X)
-        t, D = self._trig(X)
-        e = X[: self.n_e]
-        ne, nt, nq = self.n_e, self.n_t, self.n_q
-        Jc = np.zeros((ne * nt, self.dim_in))
-        Jt = np.zeros((nt, self.dim_in))
-        for i in range(ne):
-            Jc[i * nt:(i + 1) * nt, i] = t
-            Jc[i * nt:(i + 1) * nt, ne: ne + nq] = e[i] * D
-        Jt[:, ne: ne + nq] = D
-        return np.vstack([Jq, Jc, Jt])
-
-    def to_matrix(self, w):
-        """P of the quadratic part alone (the trig weights are left out; see local_matrix)."""
-        return super().to_matrix(np.asarray(w)[: self.n_quad])
-
-    def from_matrix(self, P):
-        return np.concatenate([super().from_matrix(P), np.zeros(self.dim - self.n_quad)])
-
-    def local_matrix(self, w, X):
-        w = np.asarray(w, dtype=float)
-        X = np.asarray(X, dtype=float)
-        if not self.constant:
-            raise ValueError("local_matrix needs the constant feature")
-        P = super().to_matrix(w[: self.n_quad])
-        t, _ = self._trig(X)
-        ne, nt = self.n_e, self.n_t
-        b = w[self.n_quad: self.n_quad + ne * nt].reshape(ne, nt) @ t  # the coefficient of e in w^T phi
-        d = self.dim_in
-        P[:ne, d] += 0.5 * b
-        P[d, :ne] += 0.5 * b
-        P[d, d] += float(w[self.n_quad + ne * nt:] @ t)
-        return P
 
 
 class ReferenceMLPFeatures(MLPFeatures):
@@ -326,18 +562,19 @@ class ReferenceMLPFeatures(MLPFeatures):
         if int(dim_in) % 2:
             raise ValueError(f"reference features need X_a = [e; x_d] of even size, got {dim_in}")
         self.n_skip = int(dim_in) // 2
-        super().__init__(int(dim_in) - self.n_skip, widths, activations, rng, init_range, input_bias)
+        super().__init__(int(dim_in), widths, activations, rng, init_range, input_bias)
         self.dim_in_augmented = int(dim_in)
 
-    def _input(self, X):
-        X = np.asarray(X, dtype=float)
-        if X.shape[-1] != self.dim_in_augmented:
-            raise ValueError(f"network input must have {self.dim_in_augmented} entries, got shape {X.shape}")
-        return _checked_input(X[..., self.n_skip:], self.dim_in, self.input_bias)
+    @property
+    def _net_in(self) -> int:
+        return self.dim_in - self.n_skip
 
-    def jacobian(self, X):
-        J = super().jacobian(X)
-        return np.hstack([np.zeros((J.shape[0], self.n_skip)), J])
+    def _net_input(self, X):
+        return X[self.n_skip:]
+
+    def input_gradient(self, X, w_out):
+        g = self._backward(X, w_out, False)[0]
+        return np.concatenate([np.zeros(self.n_skip), g])
 
 
 def rbf_centres(n_q: int, grid: int, low: float, high: float) -> np.ndarray:
@@ -361,11 +598,11 @@ def rbf_centres(n_q: int, grid: int, low: float, high: float) -> np.ndarray:
         raise ValueError(f"an RBF grid needs grid >= 1 and low < high, got {grid}, ({low}, {high})")
     axis = np.linspace(low, high, int(grid)) if int(grid) > 1 else np.array([0.5 * (low + high)])
     mesh = np.meshgrid(*([axis] * int(n_q)), indexing="ij")
-    return np.stack([m.ravel() for m in mesh], axis=-1)
+    return np.ascontiguousarray(np.stack([m.ravel() for m in mesh], axis=-1))
 
 
 def gaussian_rbf(q, centres, width: float, normalized: bool = True):
-    """Gaussian radial basis functions of q and their Jacobian.
+    """Gaussian radial basis functions of q and their Jacobian (the :func:`gates` kernel per point).
 
     ``g_k(q) = exp(-|q - c_k|^2 / (2 width^2))``; normalized, ``phi_k = g_k / sum_j g_j`` (a partition
     of unity: far from the data the map falls back on the nearest centres, never to 0 everywhere).
@@ -391,16 +628,14 @@ def gaussian_rbf(q, centres, width: float, normalized: bool = True):
     if not width > 0:
         raise ValueError(f"RBF width must be > 0, got {width!r}")
     q = np.asarray(q, dtype=float)
-    diff = q[..., None, :] - centres  # (..., K, n_q)
-    logg = -0.5 * np.sum(diff * diff, axis=-1) / width**2
-    dlog = -diff / width**2  # d log g_k / d q
-    if not normalized:
-        g = np.exp(logg)
-        return g, g[..., None] * dlog
-    g = np.exp(logg - np.max(logg, axis=-1, keepdims=True))
-    phi = g / np.sum(g, axis=-1, keepdims=True)
-    mean_dlog = np.sum(phi[..., None] * dlog, axis=-2, keepdims=True)
-    return phi, phi[..., None] * (dlog - mean_dlog)
+    centres = np.ascontiguousarray(centres, dtype=float)
+    K, n_q = centres.shape
+    flat = q.reshape(-1, n_q)
+    phi, dphi = np.empty((len(flat), K)), np.empty((len(flat), K, n_q))
+    kind = GATE_RBF_NORMALIZED if normalized else GATE_RBF
+    for i, x in enumerate(flat):
+        gates(kind, np.ascontiguousarray(x), centres, float(width), phi[i], dphi[i], True)
+    return phi.reshape(q.shape[:-1] + (K,)), dphi.reshape(q.shape[:-1] + (K, n_q))
 
 
 class RBFReferenceFeatures(_FixedFeatures):
@@ -415,9 +650,13 @@ class RBFReferenceFeatures(_FixedFeatures):
     sets how much a new task still overwrites an old one without consolidation
     (docs/lifelong-suite.md, round 3)."""
 
+    kind = ACTOR_RBF
+
     def __init__(self, dim_in: int, grid: int = 5, low: float = -1.0, high: float = 2.0, width: float = 0.5):
         if int(dim_in) % 4:
             raise ValueError(f"RBF reference features need X_a = [e; x_d] with x = [q; q_dot], got dim {dim_in}")
+        if not width > 0:
+            raise ValueError(f"RBF width must be > 0, got {width!r}")
         self.dim_in = int(dim_in)
         self.n_e = self.dim_in // 2
         self.n_q = self.dim_in // 4
@@ -429,18 +668,15 @@ class RBFReferenceFeatures(_FixedFeatures):
     def dim(self) -> int:
         return len(self.centres)
 
-    def _q(self, X):
-        return _checked_input(X, self.dim_in, False)[..., self.n_e: self.n_e + self.n_q]
-
-    def __call__(self, X):
-        return gaussian_rbf(self._q(X), self.centres, self.width)[0]
-
-    def forward(self, X):
-        return [self(X)], []
+    def _one(self, x, out):
+        return gates(GATE_RBF_NORMALIZED, x[self.n_e: self.n_e + self.n_q], self.centres, self.width, out,
+                     np.zeros((self.dim, self.n_q)), False)
 
     def jacobian(self, X):
         """d phi / d X_a, shape (K, dim_in): zero but for the q_d columns."""
-        _, D = gaussian_rbf(self._q(X), self.centres, self.width)
+        x = np.ascontiguousarray(_checked_input(X, self.dim_in))
+        D = np.zeros((self.dim, self.n_q))
+        gates(GATE_RBF_NORMALIZED, x[self.n_e: self.n_e + self.n_q], self.centres, self.width, np.zeros(self.dim), D, True)
         J = np.zeros((self.dim, self.dim_in))
         J[:, self.n_e: self.n_e + self.n_q] = D
         return J
@@ -456,16 +692,16 @@ class QuadraticRBFFeatures(QuadraticTrigFeatures):
     cos/sin shape).  Still linear in e, so ``local_matrix`` (inherited) folds them into P at fixed x_d
     and the implicit greedy control (D15) stays exact (an option, D30)."""
 
+    kind = 2  # CRITIC_CODES['quadratic+rbf']
+
     def __init__(self, dim_in: int, constant: bool = True, grid: int = 3, low: float = -1.0, high: float = 2.0,
                  width: float = 0.75):
         super().__init__(dim_in, constant)
+        if not width > 0:
+            raise ValueError(f"RBF width must be > 0, got {width!r}")
         self.centres = rbf_centres(self.n_q, grid, low, high)
         self.width = float(width)
         self.n_t = len(self.centres)
-
-    def _trig(self, X):
-        """r(q_d) (..., K) and d r / d q_d (..., K, n_q) (the gate of the local terms)."""
-        return gaussian_rbf(X[..., self.n_e: self.n_e + self.n_q], self.centres, self.width, normalized=False)
 
 
 def critic_features(cc, dim_in: int):
@@ -488,6 +724,7 @@ def critic_features(cc, dim_in: int):
     if cc.features == "quadratic+rbf":
         return QuadraticRBFFeatures(dim_in, True, cc.rbf_grid, cc.rbf_range[0], cc.rbf_range[1], cc.rbf_width)
     return QuadraticFeatures(dim_in, constant=True)
+
 
 
 def actor_features(ac, dim_in: int, rng: np.random.Generator):

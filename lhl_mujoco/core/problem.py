@@ -7,7 +7,9 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["DT", "PAPER_X0", "stage_cost"]
+from lhl_mujoco.core.kernel import kernel
+
+__all__ = ["DT", "PAPER_X0", "paper_arm_input_matrix", "stage_cost"]
 
 #: Sampling period of the paper's arm (Section IV): 10 ms.
 DT = 0.01
@@ -43,3 +45,17 @@ def stage_cost(e, u, Q, R):
     ru = np.sum(u * u * R, axis=-1) if R.ndim == 1 else np.einsum("...i,ij,...j->...", u, R, u)
     out = qe + ru
     return float(out) if np.ndim(out) == 0 else out
+
+
+@kernel
+def paper_arm_input_matrix(x, dt, g):
+    """The paper arm's known input matrix g(x) = [dt^2 M^-1; dt M^-1] of (1) for one state, with
+    M(q) of eq (39), into ``g`` (4, 2): exact for the semi-implicit Euler map.  The controller step
+    evaluates it itself when the plant says its g(x) is this one (``paper_arm_input_dt``);
+    :func:`lhl_mujoco.plants.dynamics.input_matrix` is the batched form (tested equal)."""
+    c2 = np.cos(x[1])
+    det = (3.0 + 2.0 * c2) - (1.0 + c2) * (1.0 + c2)
+    m00, m01, m11 = 1.0 / det, -(1.0 + c2) / det, (3.0 + 2.0 * c2) / det
+    g[0, 0], g[0, 1], g[1, 0], g[1, 1] = dt * dt * m00, dt * dt * m01, dt * dt * m01, dt * dt * m11
+    g[2, 0], g[2, 1], g[3, 0], g[3, 1] = dt * m00, dt * m01, dt * m01, dt * m11
+    return g

@@ -3,21 +3,76 @@
 :class:`ReplayBuffer` (the paper's form) keeps ``l`` past transitions.  It stores the raw
 augmented states X_a(k_j - 1), X_a(k_j) and the utility L_j rather than the features
 Delta phi_cj of (19): the critic's hidden weights keep changing, so features are recomputed
-with the current weights when replayed (vectorised over the buffer; D11).  A sample is admitted
-when its normalised feature difference Delta phi_bar_j = Delta phi_j / (|Delta phi_j|^2 + 1) of
-(22) is linearly independent of the stack (relative residual above ``tolerance``); when full the
-oldest sample is replaced.  ``rank`` and ``sigma_min`` of Psi = [Delta phi_bar_1 ... Delta phi_bar_l]
-are the online check of Theorem 1 (full rank = number of critic output neurons).
+with the current weights when replayed (D11).  A sample is admitted when its normalised feature
+difference Delta phi_bar_j = Delta phi_j / (|Delta phi_j|^2 + 1) of (22) is linearly independent
+of the stack (relative residual above ``tolerance``); when full the oldest sample is replaced.
+``rank`` and ``sigma_min`` of Psi = [Delta phi_bar_1 ... Delta phi_bar_l] are the online check of
+Theorem 1 (full rank = number of critic output neurons).
 
 :class:`ReplaySums` is the least-squares form used by the LSPE critic (D13): forgetting-weighted
 sums S_phiphi, S_phidphi, S_phiL over every sample seen, i.e. a replay buffer of unbounded size
-whose old samples fade with factor ``rho`` per step.
+whose old samples fade with factor ``rho`` per step, and the Cholesky factor of the LSPE
+preconditioner kept with them (:func:`lhl_mujoco.core.laws.lspe_preconditioner`).
+
+Both hold arrays only, updated in place by the kernels below (the controller step holds
+references to them); their counters live in small integer / float arrays for the same reason.
 """
 from __future__ import annotations
 
 import numpy as np
 
+from lhl_mujoco.core.kernel import kernel
+from lhl_mujoco.core.linalg import matvec, rank1
+
 RANK_RTOL = 1e-6  # singular values below RANK_RTOL * s_max count as zero in the rank of Psi (22)
+
+
+@kernel
+def replay_is_independent(dphi_new, stack, l, tolerance):
+    """Whether the relative residual of Delta phi_bar_new after projection on the span of the
+    first ``l`` normalised rows of ``stack`` (l, p) exceeds ``tolerance`` (22) (least squares,
+    LAPACK gelsd with numpy's default cut-off eps * max(p, l))."""
+    v = dphi_new / (dphi_new @ dphi_new + 1.0)
+    nv = np.sqrt(v @ v)
+    if nv == 0.0:
+        return False
+    if l == 0:
+        return True
+    p = v.shape[0]
+    Psi = np.empty((p, l))
+    for j in range(l):
+        r = stack[j]
+        Psi[:, j] = r / (r @ r + 1.0)
+    coef = np.linalg.lstsq(Psi, v, np.finfo(np.float64).eps * max(p, l))[0]
+    res = np.empty(p)
+    matvec(Psi, coef, res)
+    res[:] = v - res
+    return np.sqrt(res @ res) / nv > tolerance
+
+
+@kernel
+def replay_admit(X_prev, X_now, Lbuf, counters, xp, xn, L):
+    """Store a transition judged independent in the ring buffer: ``counters`` = [size, next slot,
+    admitted so far]."""
+    cap = Lbuf.shape[0]
+    i = counters[1]
+    X_prev[i] = xp
+    X_now[i] = xn
+    Lbuf[i] = L
+    counters[1] = (i + 1) % cap
+    counters[0] = min(counters[0] + 1, cap)
+    counters[2] += 1
+
+
+@kernel
+def sums_add(Sff, Sfd, SfL, n_eff, rho, phi, dphi, L):
+    """S_phiphi <- rho S_phiphi + phi phi^T, S_phidphi <- rho S_phidphi + phi dphi^T,
+    S_phiL <- rho S_phiL + phi L, n_eff <- rho n_eff + 1 (``n_eff`` a 1-element array)."""
+    rank1(Sff, rho, phi, phi)
+    rank1(Sfd, rho, phi, dphi)
+    SfL *= rho
+    SfL += L * phi
+    n_eff[0] = rho * n_eff[0] + 1.0
 
 
 class ReplayBuffer:
@@ -32,9 +87,11 @@ class ReplayBuffer:
         self.X_prev = np.zeros((self.capacity, self.dim))
         self.X_now = np.zeros((self.capacity, self.dim))
         self.L = np.zeros(self.capacity)
-        self.size = 0
-        self.next_slot = 0
-        self.admitted = 0
+        self.counters = np.zeros(3, np.int64)  # size, next slot, admitted
+
+    size = property(lambda self: int(self.counters[0]), lambda self, v: self.counters.__setitem__(0, v))
+    next_slot = property(lambda self: int(self.counters[1]), lambda self, v: self.counters.__setitem__(1, v))
+    admitted = property(lambda self: int(self.counters[2]), lambda self, v: self.counters.__setitem__(2, v))
 
     def samples(self):
         n = self.size
@@ -43,19 +100,12 @@ class ReplayBuffer:
     @staticmethod
     def normalized(dphi):
         dphi = np.atleast_2d(dphi)
-        return dphi / (np.einsum("ij,ij->i", dphi, dphi) + 1.0)[:, None]
+        return dphi / (np.sum(dphi * dphi, axis=1) + 1.0)[:, None]
 
     def is_independent(self, dphi_new, dphi_stack) -> bool:
         """Relative residual of Delta phi_bar_new after projection on span(Psi) > tolerance."""
-        v = self.normalized(dphi_new)[0]
-        nv = np.linalg.norm(v)
-        if nv == 0:
-            return False
-        if len(dphi_stack) == 0:
-            return True
-        Psi = self.normalized(dphi_stack).T  # (p, l)
-        coef, *_ = np.linalg.lstsq(Psi, v, rcond=None)
-        return np.linalg.norm(v - Psi @ coef) / nv > self.tolerance
+        stack = np.ascontiguousarray(np.atleast_2d(dphi_stack), dtype=float)
+        return bool(replay_is_independent(np.asarray(dphi_new, float), stack, len(dphi_stack), self.tolerance))
 
     def offer(self, X_prev, X_now, L, dphi_new, dphi_stack) -> bool:
         """Admit the transition if it is linearly independent of the stack; returns whether it was."""
@@ -65,12 +115,8 @@ class ReplayBuffer:
         return True
 
     def admit(self, X_prev, X_now, L):
-        """Store a transition already judged independent (the compiled backend tests it in its kernel)."""
-        i = self.next_slot
-        self.X_prev[i], self.X_now[i], self.L[i] = X_prev, X_now, L
-        self.next_slot = (i + 1) % self.capacity
-        self.size = min(self.size + 1, self.capacity)
-        self.admitted += 1
+        """Store a transition already judged independent."""
+        replay_admit(self.X_prev, self.X_now, self.L, self.counters, np.asarray(X_prev, float), np.asarray(X_now, float), float(L))
 
     @staticmethod
     def rank_check(dphi_stack, rtol: float = RANK_RTOL):
@@ -87,17 +133,20 @@ class ReplayBuffer:
                 "size": self.size, "next_slot": self.next_slot, "admitted": self.admitted}
 
     def load(self, s: dict):
-        self.X_prev, self.X_now, self.L = (np.array(s[k], float) for k in ("X_prev", "X_now", "L"))
-        self.size, self.next_slot, self.admitted = int(s["size"]), int(s["next_slot"]), int(s["admitted"])
+        """Copy a :meth:`state` in (in place; the shapes were checked by the controller)."""
+        self.X_prev[...], self.X_now[...], self.L[...] = s["X_prev"], s["X_now"], s["L"]
+        self.counters[:] = (int(s["size"]), int(s["next_slot"]), int(s["admitted"]))
 
 
 class ReplaySums:
     """Forgetting-weighted sums for the least-squares critic: after sample k,
 
         S_phiphi = sum_j rho^(k-j) phi_j phi_j^T,  S_phidphi = sum_j rho^(k-j) phi_j dphi_j^T,
-        S_phiL = sum_j rho^(k-j) phi_j L_j,        n_eff = sum_j rho^(k-j).
+        S_phiL = sum_j rho^(k-j) phi_j L_j,        n_eff = sum_j rho^(k-j),
 
-    ``rho = 0`` keeps only the current sample (replay off)."""
+    ``rho = 0`` keeps only the current sample (replay off).  ``chol`` is the factor of the LSPE
+    preconditioner and ``age`` the samples since it was last computed exactly (0: at the next
+    sample; :func:`lhl_mujoco.core.laws.lspe_preconditioner`)."""
 
     def __init__(self, dim: int, rho: float):
         if not 0.0 <= rho < 1.0:
@@ -107,14 +156,21 @@ class ReplaySums:
         self.Sff = np.zeros((dim, dim))
         self.Sfd = np.zeros((dim, dim))
         self.SfL = np.zeros(dim)
-        self.n_eff = 0.0
+        self.n = np.zeros(1)  # n_eff
+        self.chol = np.zeros((dim, dim))
+        self.ages = np.zeros(1, np.int64)
+
+    n_eff = property(lambda self: float(self.n[0]), lambda self, v: self.n.__setitem__(0, v))
+    age = property(lambda self: int(self.ages[0]), lambda self, v: self.ages.__setitem__(0, v))
 
     def add(self, phi, dphi, L):
-        r = self.rho
-        self.Sff = r * self.Sff + np.outer(phi, phi)
-        self.Sfd = r * self.Sfd + np.outer(phi, dphi)
-        self.SfL = r * self.SfL + phi * L
-        self.n_eff = r * self.n_eff + 1.0
+        sums_add(self.Sff, self.Sfd, self.SfL, self.n, self.rho, np.asarray(phi, float), np.asarray(dphi, float), float(L))
+
+    def reset(self):
+        """Forget every sample (in place)."""
+        for a in (self.Sff, self.Sfd, self.SfL, self.n, self.chol):
+            a[...] = 0.0
+        self.ages[0] = 0
 
     def rank_check(self, rtol: float = 1e-8):
         """(rank, sigma_min) of the normalised stack: eigenvalues of S_phiphi / n_eff."""
@@ -125,8 +181,10 @@ class ReplaySums:
         return rank, float(np.sqrt(max(ev[0], 0.0)))
 
     def state(self) -> dict:
-        return {"Sff": self.Sff.copy(), "Sfd": self.Sfd.copy(), "SfL": self.SfL.copy(), "n_eff": self.n_eff}
+        return {"Sff": self.Sff.copy(), "Sfd": self.Sfd.copy(), "SfL": self.SfL.copy(), "n_eff": self.n_eff,
+                "chol": self.chol.copy(), "age": self.age}
 
     def load(self, s: dict):
-        self.Sff, self.Sfd, self.SfL = (np.array(s[k], float) for k in ("Sff", "Sfd", "SfL"))
-        self.n_eff = float(s["n_eff"])
+        """Copy a :meth:`state` in (in place; the shapes were checked by the controller)."""
+        self.Sff[...], self.Sfd[...], self.SfL[...], self.chol[...] = s["Sff"], s["Sfd"], s["SfL"], s["chol"]
+        self.n_eff, self.age = float(s["n_eff"]), int(s["age"])

@@ -44,8 +44,8 @@ DEFAULT_EVERY = 250
 def frozen_copy(controller):
     """A copy of ``controller`` that the live one does not share state with.
 
-    An :class:`LHLController` is rebuilt from its ``state_dict`` on the numpy reference step
-    (whatever backend the live one runs); anything else is deep-copied.
+    An :class:`LHLController` is rebuilt from its ``state_dict`` on the live one's backend; anything
+    else is deep-copied.
 
     Parameters
     ----------
@@ -58,7 +58,8 @@ def frozen_copy(controller):
         The copy.
     """
     if isinstance(controller, LHLController):
-        c = LHLController(controller.config, controller.n, controller.m, controller.input_matrix, controller.seed)
+        c = LHLController(controller.config, n=controller.n, m=controller.m, input_matrix=controller.input_matrix,
+                          seed=controller.seed, backend=controller.backend)
         c.load_state_dict(controller.state_dict())
         return c
     return copy.deepcopy(controller)

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lhl_mujoco.backends import BACKENDS, DEFAULT_BACKEND, attach, check_backend
+from lhl_mujoco.backends import BACKENDS, DEFAULT_BACKEND, check_backend
 from lhl_mujoco.core.controller import LHLController
 from lhl_mujoco.core.presets import get_preset
 from lhl_mujoco.core.problem import PAPER_X0
@@ -87,7 +87,7 @@ def make_controller(spec: RunSpec, plant, schedule):
         if spec.controller == "computed-torque":
             return ComputedTorque(cfg.kp, cfg.kd, plant.dt, Q, R)
         return LQTracker(schedule, cfg.gamma, Q, R, plant.dt)
-    return attach(LHLController(spec.config(), plant.n, plant.m, plant.input_matrix, spec.seed), spec.backend)
+    return LHLController(spec.config(), plant, spec.seed, backend=spec.backend)
 
 
 def run_spec(spec: RunSpec) -> Record:
@@ -112,7 +112,7 @@ def run_spec(spec: RunSpec) -> Record:
                      "wall_s": time.perf_counter() - t0, "plant": spec.plant,
                      "actuator_clipped_samples": int(getattr(plant, "clipped", 0)),
                      "task_names": [t.name for t in schedule.tasks],
-                     # the backend that ran: numpy where numba does not cover the config (and for the context rows)
+                     # the backend that ran the learning controller (the context rows are plain numpy)
                      "backend": ctrl.backend if isinstance(ctrl, LHLController) else "numpy"})
     if isinstance(ctrl, LHLController):
         rec.meta["final_feedforward"] = ctrl.feedforward(np.zeros(ctrl.d)).tolist()

@@ -1,0 +1,111 @@
+"""Linear-algebra primitives of the controller step, each with an output argument.
+
+These are the reference implementations (numpy / BLAS, scipy / LAPACK).  The compiled backend
+replaces each one by a hand-written loop (``lhl_mujoco.backends.numba_step``), because a BLAS or
+LAPACK call from compiled code costs ~0.5 us at these sizes (m = 2, p = 45) -- more than the
+arithmetic -- and numba has no triangular solve; ``lhl-mujoco bench`` measures each pair
+(docs/results/bench.txt).  Everything else in the step is written once (:mod:`lhl_mujoco.core.kernel`).
+
+Conventions: every matrix is a C-ordered float64 array; a Cholesky factor ``R`` is upper
+triangular with a zero strict lower triangle, R^T R = M (so every loop of the solves and of the
+rank-one update runs along rows); outputs are written in place and returned.
+"""
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg
+from scipy.linalg import lapack
+
+from lhl_mujoco.core.kernel import primitive
+
+__all__ = ["quad", "matvec", "vecmat", "gemv", "matmul", "matmul_tn", "rank1", "cholesky", "cho_solve", "chol_update"]
+
+
+@primitive
+def quad(A, x):
+    """x^T A x."""
+    return float(x @ (A @ x))
+
+
+@primitive
+def matvec(A, x, out):
+    """out = A x, ``A`` (r, c), ``x`` (c,), ``out`` (r,)."""
+    np.dot(A, x, out=out)
+    return out
+
+
+@primitive
+def vecmat(x, A, out):
+    """out = x^T A (= A^T x), ``x`` (r,), ``A`` (r, c), ``out`` (c,)."""
+    np.dot(x, A, out=out)
+    return out
+
+
+@primitive
+def gemv(A, x, b, out):
+    """out = b + A x."""
+    np.dot(A, x, out=out)
+    out += b
+    return out
+
+
+@primitive
+def matmul(A, B, out):
+    """out = A B."""
+    np.dot(A, B, out=out)
+    return out
+
+
+@primitive
+def matmul_tn(A, B, out):
+    """out = A^T B."""
+    np.dot(A.T, B, out=out)
+    return out
+
+
+@primitive
+def rank1(A, rho, x, y):
+    """A <- rho A + x y^T in place (the forgetting sums of :mod:`lhl_mujoco.core.replay`)."""
+    A *= rho
+    A += np.outer(x, y)
+    return A
+
+
+@primitive
+def cholesky(M, shift, R):
+    """R <- the upper Cholesky factor of M + shift I, R^T R = M + shift I (LAPACK dpotrf; only M's
+    upper triangle is read).  Returns 0, or as dpotrf's ``info`` the 1-based index of the first
+    pivot that is not positive (R is then unspecified)."""
+    A = np.triu(M)
+    if shift != 0.0:
+        A[np.diag_indices_from(A)] += shift
+    c, info = lapack.dpotrf(A, lower=0, clean=1, overwrite_a=1)
+    if info != 0:
+        return int(info)
+    R[...] = c
+    return 0
+
+
+@primitive
+def cho_solve(R, r, out):
+    """out = (R^T R)^-1 r (LAPACK dpotrs through scipy.linalg.cho_solve)."""
+    out[...] = scipy.linalg.cho_solve((R, False), r, check_finite=False)
+    return out
+
+
+@primitive
+def chol_update(R, x):
+    """R <- the upper Cholesky factor of R^T R + x x^T, in place, in O(p^2) (one Givens-like rotation
+    per row; adding a positive semidefinite term, so it cannot fail).  ``x`` is overwritten."""
+    n = len(x)
+    for k in range(n):
+        rkk = R[k, k]
+        r = np.sqrt(rkk * rkk + x[k] * x[k])
+        c, s = r / rkk, x[k] / rkk
+        R[k, k] = r
+        if k + 1 < n:
+            row = R[k, k + 1:]
+            row += s * x[k + 1:]
+            row /= c
+            x[k + 1:] = c * x[k + 1:] - s * row
+    return R
