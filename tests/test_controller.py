@@ -282,3 +282,49 @@ def test_a_non_finite_state_is_refused_before_the_plants_g_sees_it(backend):
     assert not calls and c.k == 0
     c.learn(x, xd, u, x, xd)
     assert len(calls) == 1
+
+
+# ----------------------------------------------------------------------------- issue 20 item 10: every entry checked
+@pytest.mark.parametrize("name", ["stable", "paper-lifelong", "lifelong-rbf-critic-ewc", "stable-pi"])
+def test_every_array_and_counter_of_a_checkpoint_is_checked(tmp_path, name):
+    """Each float array shrunk, widened, made NaN or float-typed garbage; each counter out of range;
+    the noise state not JSON: one ConfigError naming the key, and nothing loaded."""
+    from lhl_mujoco.core.presets import get_preset
+    from lhl_mujoco.errors import ConfigError
+    from lhl_mujoco.plants.plant import AnalyticPlant
+
+    plant = AnalyticPlant()
+    c = LHLController(get_preset(name), plant, 0, backend="numpy")
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        x, xd = rng.uniform(-0.5, 0.5, 4), np.zeros(4)
+        c.learn(x, xd, c.act(x, xd), x, xd)
+    c.task_switch()
+    good = c.state_dict()
+    LHLController(get_preset(name), plant, 0).load_state_dict(good)  # the untouched state loads
+    bad = []
+    for key, v in good.items():
+        if isinstance(v, np.ndarray) and v.dtype.kind == "f" and v.size and not key.startswith("pi_"):
+            bad += [(key, v.ravel()[:1].copy()), (key, np.concatenate([v.ravel(), [0.0]])), (key, np.full(v.shape, np.nan))]
+    bad += [("k", 2**62), ("task_k", -1), ("noise_rng", "{not json"), ("noise_rng", '{"bit_generator": "MT19937"}'),
+            ("rank", np.array([1e300, -5.0])), ("rank", np.array([2.5, 0.1])), ("W_cnt", 10**9), ("pi_n", -1)]
+    if c.buffer is not None:
+        bad += [("buffer/size", c.buffer.capacity + 1), ("buffer/next_slot", -1)]
+    if c.sums is not None:
+        bad += [("sums/n_eff", 1e9), ("sums/age", -1), ("sums/age", 10**6)]
+    bad += [("critic_ewc/tasks_consolidated", 99), ("actor_ewc/acc_count_0", -3)]
+    for key, value in bad:
+        target = LHLController(get_preset(name), plant, 0)
+        before = target.state_dict()
+        with pytest.raises(ConfigError) as info:
+            target.load_state_dict({**good, key: value})
+        msg = str(info.value)
+        assert "\n" not in msg and key in msg, (key, msg)
+        after = target.state_dict()
+        assert all(np.array_equal(v, after[k2], equal_nan=True) for k2, v in before.items() if isinstance(v, np.ndarray)), key
+    # and through a file: a 1-element Sff (issue 20: numpy broadcast it, numba died with a typing error)
+    if c.sums is not None:
+        path = tmp_path / "t.npz"
+        np.savez(path, **{k: np.asarray(v) for k, v in {**good, "sums/Sff": np.zeros(1)}.items() if v is not None})
+        with pytest.raises(ConfigError, match="sums/Sff has shape"):
+            LHLController.load(path, plant)

@@ -218,7 +218,7 @@ def test_each_compiled_primitive_matches_its_reference(n):
 
     rng = np.random.default_rng(n)
     A, B, M = rng.standard_normal((n, n + 1)), rng.standard_normal((n, 3)), _spd(rng, n)
-    x, y, b = rng.standard_normal(n + 1), rng.standard_normal(n + 1), rng.standard_normal(n)
+    x, b = rng.standard_normal(n + 1), rng.standard_normal(n)
     R = np.linalg.cholesky(M).T
 
     def pair(name, make):
@@ -361,7 +361,7 @@ def test_bad_shapes_and_types_are_named_and_converted(backend):
     # lists, float32, integers and strided views give the float64 result
     d = LHLController(get_preset("stable"), AnalyticPlant(), backend=backend)
     rng = np.random.default_rng(4)
-    for k in range(12):
+    for _ in range(12):
         x, xd, x1, xd1 = (rng.uniform(-1, 1, 4).astype(np.float32).astype(np.float64) for _ in range(4))
         u = rng.uniform(-3, 3, 2)
         strided = np.repeat(x, 2)[::2]
@@ -549,3 +549,21 @@ def test_a_long_schedule_on_both_backends_is_the_same_study():
         e = rec.x[:-1] - rec.xd[:-1]
         rms.append([float(np.sqrt(np.mean(np.sum(e[rec.task == t] ** 2, 1)))) for t in (0, 1)])
     assert _rel(rms[0], rms[1]) <= 1e-6
+
+
+def test_the_step_context_declares_exactly_the_fields_the_kernels_read():
+    """core.step.FIELDS (the structref's fields) against every ``c.<name>`` the kernels use, and the
+    controller builds a context with all of them."""
+    import ast
+    import inspect
+
+    from lhl_mujoco.core import step
+
+    used = {node.attr for node in ast.walk(ast.parse(inspect.getsource(step)))
+            if isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name) and node.value.id == "c"}
+    assert used <= set(step.FIELDS), sorted(used - set(step.FIELDS))
+    unused = set(step.FIELDS) - used
+    assert unused <= {"g"}, sorted(unused)  # g: the scratch the plant's or the paper arm's g(x) lands in
+    for name in ("stable", "paper-lifelong", "lifelong-rbf-qrbf", "stable-pi"):
+        bag = LHLController(PRESETS[name], AnalyticPlant(), backend="numpy")._context()
+        assert set(vars(bag)) == set(step.FIELDS)

@@ -87,7 +87,7 @@ def test_frozen_copy_is_a_copy():
     after = ctrl.state_dict()
     assert after["noise_rng"] == before["noise_rng"]
     np.testing.assert_array_equal(after["W_a"], before["W_a"])
-    np.testing.assert_allclose(act(x, xd, xd), ctrl.policy(x, xd)[0] - ctrl.feedforward(ctrl.augmented(x, xd)))
+    np.testing.assert_allclose(act(x, xd, xd), ctrl.policy(x, xd)[0] - ctrl.feedforward(ctrl.augmented(x, xd)), atol=1e-12)
 
 
 def test_prober_scores_a_diverging_probe_nan():

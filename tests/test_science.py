@@ -52,7 +52,7 @@ def test_lspe_critic_recovers_the_exact_value_of_a_fixed_linear_policy(linear_ar
         L = Z[:4] @ Q @ Z[:4] + u @ R @ u
         phi, phi1 = feat(Z[:8]), feat(Z1[:8])
         sums.add(phi, GAMMA * phi1 - phi, L)
-    chol = np.linalg.cholesky(sums.Sff)
+    chol = np.linalg.cholesky(sums.Sff).T  # the upper factor R, R^T R = S_phiphi
     w = np.zeros(feat.dim)
     for _ in range(3000):
         w, step = laws.lspe_step(w, chol, sums.SfL, sums.Sfd, 1.0)

@@ -261,7 +261,7 @@ def test_quadratic_rbf_critic_is_quadratic_in_e_and_local_in_q_d():
     assert f.local_matrix(w, _xa(A))[0, 8] > 0.1 > -0.1 > f.local_matrix(w, _xa(B))[0, 8]
 
 
-def test_rbf_fields_are_checked_and_run_on_numpy():
+def test_rbf_fields_are_checked_and_run_compiled():
     from lhl_mujoco.backends.numba_step import unsupported
     from lhl_mujoco.core.config import ActorConfig, CriticConfig
     from lhl_mujoco.core.presets import get_preset
@@ -272,8 +272,7 @@ def test_rbf_fields_are_checked_and_run_on_numpy():
         CriticConfig(kind="quadratic", features="quadratic+rbf", rbf_range=(1.0, -1.0))
     with pytest.raises(ValueError, match="needs kind='mlp'"):
         ActorConfig(kind="affine", inputs="rbf")
-    missing = unsupported(get_preset("lifelong-rbf-qrbf"))
-    assert "actor.inputs='rbf'" in missing and "critic.features='quadratic+rbf'" in missing
+    assert unsupported(get_preset("lifelong-rbf-qrbf")) == []  # the compiled step runs the RBF features too
 
 
 def test_rbf_presets_differ_from_their_method_in_one_feature():

@@ -223,9 +223,15 @@ def build_metrics(result: StudyResult, command: str = "") -> dict:
         m = record_metrics(r)
         m.update({"controller": r.meta.get("controller"), "divergence_reason": r.meta.get("divergence_reason"),
                   "final_feedforward": r.meta.get("final_feedforward"), "wall_s": r.meta.get("wall_s"),
-                  "actuator_clipped_samples": r.meta.get("actuator_clipped_samples", 0)})
+                  "actuator_clipped_samples": r.meta.get("actuator_clipped_samples", 0), "backend": r.meta.get("backend")})
         runs.append(m)
-    return jsonable({"study": result.kind, "command": command, "versions": versions(), "options": result.options,
+    options = dict(result.options)
+    ran = sorted({r.meta.get("backend") for r in result.records if r.meta.get("controller") not in CONTEXT} - {None})
+    if ran:  # the backend that ran the learning controllers (the context rows are plain numpy)
+        options["backend"] = ran[0] if len(ran) == 1 else ran
+        if len(ran) == 1 and command:
+            command = re.sub(r"--backend \S+", f"--backend {ran[0]}", command)
+    return jsonable({"study": result.kind, "command": command, "versions": versions(), "options": options,
                      "seeds": sorted({s.seed for s in result.specs}), "configs": configs, "runs": runs, "summary": summary})
 
 
@@ -275,7 +281,7 @@ def build_report(result: StudyResult, metrics: dict, figs: list, video: str | No
               "only those are reported here (see INCOMPLETE).", ""]
     if metrics.get("command"):
         L += ["Reproduce with:", "", f"    {metrics['command']}", ""]
-    L += [f"Plant `{opts.get('plant', 'mujoco')}`, seeds {seeds}, lhl_mujoco {v['lhl_mujoco']}, mujoco {v['mujoco']}.",
+    L += [f"Plant `{opts.get('plant', 'mujoco')}`, controller step `{opts.get('backend', 'numba')}`, seeds {seeds}, lhl_mujoco {v['lhl_mujoco']}, mujoco {v['mujoco']}.",
           "Every known departure from the paper is listed in deviations.md (in this directory); the ones in effect for each controller are marked at the end.", ""]
     if result.kind == "lifelong":
         clock = "restarted at each task's onset" if opts.get("restart_clock", True) else "global, as printed"

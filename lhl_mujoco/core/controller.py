@@ -56,6 +56,7 @@ NOISE_BLOCK = 256  # probing-noise samples drawn per call of the generator (the 
 
 _ND = np.ndarray
 _F64 = np.dtype(np.float64)
+_S8 = (8,)  # the strides of a contiguous 1-D float64 array
 _REBIND = frozenset({"w_c", "W_a", "V_c", "V_a", "buffer", "sums", "critic_ewc", "actor_ewc", "W_sum", "W_cnt"})
 
 
@@ -63,9 +64,9 @@ _REBIND = frozenset({"w_c", "W_a", "V_c", "V_a", "buffer", "sums", "critic_ewc",
 class ControllerState:
     """The controller's learnable state and counters: what every backend reads and writes.
 
-    The step updates the arrays in place.  Assigning one of the array fields (or the replay /
-    consolidation objects) bumps ``epoch``, as do a task switch and a checkpoint load, so the step
-    binds the new arrays before it runs again."""
+    The step updates the arrays in place and holds references to them, bound once per ``epoch``:
+    a task switch, a checkpoint load and the controller's setters (``controller.w_c = ...``) bump
+    it.  Whoever assigns an array field of the state directly bumps ``epoch`` too."""
 
     w_c: np.ndarray  # critic output weights, (13)/(34)
     W_a: np.ndarray  # actor output weights, (24)/(36)
@@ -85,15 +86,17 @@ class ControllerState:
     W_cnt: np.ndarray | None = None  # its count (a 1-element array)
     pi_data: list = field(default_factory=list)  # actor.pi_block: (X_a, X_a(k+1), G, u_applied) of the block
 
-    def __setattr__(self, name, value):
-        object.__setattr__(self, name, value)
-        if name in _REBIND and "epoch" in self.__dict__:
-            object.__setattr__(self, "epoch", self.epoch + 1)
+
+def _set_state(name: str):
+    def setter(self, v):
+        setattr(self.state, name, v)
+        if name in _REBIND:
+            self.state.epoch += 1  # a replaced array: the step binds again
+    return setter
 
 
 def _state_attr(name: str):
-    return property(lambda self: getattr(self.state, name), lambda self, v: setattr(self.state, name, v),
-                    doc=f"``self.state.{name}``")
+    return property(lambda self: getattr(self.state, name), _set_state(name), doc=f"``self.state.{name}``")
 
 
 def _vector(v):
@@ -240,6 +243,8 @@ class LHLController:
         """Build the step's context from the current state (after a task switch, a checkpoint load
         or a replaced array), and the backend's act / learn for it."""
         self._bag = self._context()
+        self._g_scratch = self._bag.g
+        self._pi = self.config.actor.pi_block > 0
         if self._compiled is None:
             self._ctx, self._act_fn, self._learn_fn = self._bag, kernels.act_step, kernels.learn_step
         else:
@@ -394,16 +399,16 @@ class LHLController:
         st = self.state
         if st.epoch != self._bound:
             self._bind()
-        x, xd = _vector(x), _vector(xd)
+        if not (type(x) is _ND and type(xd) is _ND and x.dtype is _F64 and xd.dtype is _F64
+                and x.strides == _S8 and xd.strides == _S8):  # 1-D, float64, contiguous: as the step takes them
+            x, xd = _vector(x), _vector(xd)
+            if x.ndim != 1 or xd.ndim != 1:
+                raise ValueError(f"state and reference must have shape ({self.n},), got {x.shape} and {xd.shape}")
         if self._nz_i == NOISE_BLOCK:
             self._draw_noise()
         i = self._nz_i
-        m = self.m
-        u, uh = np.empty(m), np.empty(m)
-        if x.ndim != 1 or xd.ndim != 1:
-            status = kernels.BAD_SHAPE
-        else:
-            status = self._act_fn(self._ctx, x, xd, st.k, st.task_k, self._nz[i], with_noise, u, uh)
+        u, uh = np.empty(self.m), np.empty(self.m)
+        status = self._act_fn(self._ctx, x, xd, st.k, st.task_k, self._nz[i], with_noise, u, uh)
         if status:
             if status < kernels.NOT_FINITE:
                 raise ValueError(f"state and reference must have shape ({self.n},), got {x.shape} and {xd.shape}")
@@ -459,24 +464,28 @@ class LHLController:
         st = self.state
         if st.epoch != self._bound:
             self._bind()
-        args = (_vector(x), _vector(xd), _vector(u), _vector(x_next), _vector(xd_next))
-        x, xd, u, x1, xd1 = args
+        if (type(x) is _ND and type(xd) is _ND and type(u) is _ND and type(x_next) is _ND and type(xd_next) is _ND
+                and x.dtype is _F64 and xd.dtype is _F64 and u.dtype is _F64 and x_next.dtype is _F64 and xd_next.dtype is _F64
+                and x.strides == xd.strides == u.strides == x_next.strides == xd_next.strides == _S8):
+            x1, xd1 = x_next, xd_next  # 1-D, float64, contiguous: as the step takes them
+        else:
+            x, xd, u, x1, xd1 = (_vector(v) for v in (x, xd, u, x_next, xd_next))
+            if x.ndim != 1 or xd.ndim != 1 or u.ndim != 1 or x1.ndim != 1 or xd1.ndim != 1:
+                self._check_inputs((x, xd, u, x1, xd1))
         k, tk = st.k, st.task_k
         if self._g_dt > 0.0:
-            g = self._bag.g  # the kernel writes the paper arm's g(x) into it
+            g = self._g_scratch  # the kernel writes the paper arm's g(x) into it
         else:
             if x.shape != (self.n,) or not math.isfinite(sum(x.tolist())):
-                self._check_inputs(args)  # before the plant's g(x) sees x
+                self._check_inputs((x, xd, u, x1, xd1))  # before the plant's g(x) sees x
             g = _vector(self._plant_g(x))
-        pi = self.config.actor.pi_block > 0
-        pos = kernels.pi_position(self._bag, tk) if pi else -1
+        pos = kernels.pi_position(self._bag, tk) if self._pi else -1
         if pos == 0:
             st.pi_data = []
         try:
-            status = self._learn_fn(self._ctx, x, xd, u, x1, xd1, g, k, tk, st.rank[0], self._out, self._ut) \
-                if x.ndim == xd.ndim == u.ndim == x1.ndim == xd1.ndim == 1 else kernels.BAD_SHAPE
+            status = self._learn_fn(self._ctx, x, xd, u, x1, xd1, g, k, tk, st.rank[0], self._out, self._ut)
             if status:
-                self._learn_failed(status, args)
+                self._learn_failed(status, (x, xd, u, x1, xd1))
             ut = self._ut
             if pos >= 0:
                 st.pi_data.append((self.augmented(x, xd), self.augmented(x1, xd1), np.vstack([g, np.zeros_like(g)]), u.copy()))

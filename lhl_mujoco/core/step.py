@@ -328,7 +328,7 @@ def actor_step(c, X, X1, u, g, task_k, ut):
     """u* of (10) (or its implicit form, D15), input error (25) into ``ut``, the law (29)/(37) with
     consolidation (D18: explicit gradient or proximal), the hidden layers' laws, and the iterate
     average of ``actor.average_from``."""
-    n, m = c.n, c.m
+    n = c.n
     learns = actor_learns(c, task_k)
     q = actor_phi(c.actor_kind, X, c.V_a, c.n_va, c.acts_a, c.bias_a, c.centres_a, c.width_a, c.D_a, c.H_a, c.A_a)
     phi = c.H_a[c.n_va, :q]
