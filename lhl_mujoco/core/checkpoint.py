@@ -142,9 +142,17 @@ def check(ctrl, s: dict) -> None:
         t = _integer(s, f"{prefix}/tasks_consolidated", 0, task)
         for i in range(len(obj.acc)):
             _integer(s, f"{prefix}/acc_count_{i}", 0, MAX_STEP)
-            anchor = s[f"{prefix}/anchor_{i}"]
+            key, anchor = f"{prefix}/anchor_{i}", s[f"{prefix}/anchor_{i}"]
             if (anchor is None) != (t == 0):
-                _fail(f"{prefix}/anchor_{i} must be present exactly when a task was consolidated ({t} so far)")
+                _fail(f"{key} must be present exactly when a task was consolidated ({t} so far)")
+            if anchor is not None:
+                a, shape = np.asarray(anchor), obj.anchor_values[i].shape
+                if a.dtype.kind not in "fiu" or a.shape != shape:
+                    _fail(f"{key} has shape {a.shape} (dtype {a.dtype}), the controller needs {shape} (float64)")
+                if not np.all(np.isfinite(a)):
+                    _fail(f"{key} contains NaN/inf")
+                if a.size and float(np.max(np.abs(a))) > lim:
+                    _fail(f"{key} reaches |w| = {float(np.max(np.abs(a))):.3g} > divergence_weights {lim:.3g}")
             if np.any(np.diagonal(np.atleast_2d(s[f"{prefix}/fisher_{i}"])) < 0) if obj.acc[i].full else np.any(np.asarray(s[f"{prefix}/fisher_{i}"]) < 0):
                 _fail(f"{prefix}/fisher_{i} has a negative diagonal (a Fisher matrix is positive semidefinite)")
     if cc.ewc is False and int(s["critic_ewc/tasks_consolidated"]) != 0:

@@ -567,3 +567,54 @@ def test_the_step_context_declares_exactly_the_fields_the_kernels_read():
     for name in ("stable", "paper-lifelong", "lifelong-rbf-qrbf", "stable-pi"):
         bag = LHLController(PRESETS[name], AnalyticPlant(), backend="numpy")._context()
         assert set(vars(bag)) == set(step.FIELDS)
+
+
+SCENARIO = """
+name = "be"
+seeds = [0]
+{top}
+[plant]
+engine = "analytic"
+[controller]
+preset = "stable"
+{ctrl}
+[[task]]
+reference = "sinusoid"
+steps = 30
+"""
+
+
+@pytest.mark.slow
+def test_scenario_backend_key_and_cli_option(tmp_path):
+    from lhl_mujoco.cli import main
+    from lhl_mujoco.errors import ScenarioError
+    from lhl_mujoco.runs.scenario import load_scenario, scenario_specs
+
+    def load(top="", ctrl=""):
+        p = tmp_path / "s.toml"
+        p.write_text(SCENARIO.format(top=top, ctrl=ctrl))
+        return p, load_scenario(p)
+
+    _, sc = load()
+    assert {s.backend for s in scenario_specs(sc)[0]} == {"numba"}  # fast by default
+    _, sc = load(top='backend = "numpy"')
+    assert {s.backend for s in scenario_specs(sc)[0]} == {"numpy"}
+    p, sc = load(ctrl='backend = "numpy"')
+    assert {s.backend for s in scenario_specs(sc)[0]} == {"numpy"}
+    assert {s.backend for s in scenario_specs(sc, backend="numba")[0]} == {"numba"}  # --backend wins
+    with pytest.raises(ScenarioError, match="controller.backend"):
+        load(ctrl='backend = "cuda"')
+    with pytest.raises(ScenarioError, match="twice"):
+        load(top='backend = "numpy"', ctrl='backend = "numba"')
+    p, _ = load(ctrl='backend = "numpy"')
+    assert main(["run", str(p), "--out", str(tmp_path / "out"), "--no-video", "--quiet", "--workers", "1", "--backend", "numba"]) == 0
+
+
+def test_studies_pass_the_backend_to_every_spec():
+    from lhl_mujoco.runs.studies import build_specs
+
+    for be in ("numpy", "numba"):
+        specs, _ = build_specs("hybrid", ["stable"], [0], plant="analytic", steps=(10,), backend=be)
+        assert {s.backend for s in specs} == {be}
+        assert all("backend" not in dict(s.overrides) for s in specs)
+    assert {s.backend for s in build_specs("lifelong", ["stable"], [0])[0]} == {"numba"}
