@@ -231,19 +231,58 @@ def _cholesky(M, shift, R):
 @overload(linalg.cho_solve, jit_options=_LA)
 def _cho_solve(R, r, out):
     def impl(R, r, out):
+        # R^T y = r, then R x = y, four rows of R per pass: the forward substitution as axpys along
+        # four rows of R sharing each load of y's tail, the backward one as four dot products along
+        # rows sharing each load of x; halves the dependency chain of the plain row-by-row loops
         n = r.shape[0]
         for i in range(n):
             out[i] = r[i]
-        for k in range(n):  # R^T y = r: axpys along the rows of R
+        k = 0
+        while k + 4 <= n:
+            y0 = out[k] / R[k, k]
+            y1 = (out[k + 1] - R[k, k + 1] * y0) / R[k + 1, k + 1]
+            y2 = (out[k + 2] - R[k, k + 2] * y0 - R[k + 1, k + 2] * y1) / R[k + 2, k + 2]
+            y3 = (out[k + 3] - R[k, k + 3] * y0 - R[k + 1, k + 3] * y1 - R[k + 2, k + 3] * y2) / R[k + 3, k + 3]
+            out[k] = y0
+            out[k + 1] = y1
+            out[k + 2] = y2
+            out[k + 3] = y3
+            for j in range(_U(k + 4), _U(n)):
+                out[j] -= y0 * R[k, j] + y1 * R[k + 1, j] + y2 * R[k + 2, j] + y3 * R[k + 3, j]
+            k += 4
+        while k < n:
             yk = out[k] / R[k, k]
             out[k] = yk
             for j in range(_U(k + 1), _U(n)):
                 out[j] -= yk * R[k, j]
-        for i in range(n - 1, -1, -1):  # R x = y: dot products along the rows of R
+            k += 1
+        i = n - 1
+        while i >= 3:
+            s0 = out[i - 3]
+            s1 = out[i - 2]
+            s2 = out[i - 1]
+            s3 = out[i]
+            for j in range(_U(i + 1), _U(n)):
+                xj = out[j]
+                s0 -= R[i - 3, j] * xj
+                s1 -= R[i - 2, j] * xj
+                s2 -= R[i - 1, j] * xj
+                s3 -= R[i, j] * xj
+            x3 = s3 / R[i, i]
+            x2 = (s2 - R[i - 1, i] * x3) / R[i - 1, i - 1]
+            x1 = (s1 - R[i - 2, i - 1] * x2 - R[i - 2, i] * x3) / R[i - 2, i - 2]
+            x0 = (s0 - R[i - 3, i - 2] * x1 - R[i - 3, i - 1] * x2 - R[i - 3, i] * x3) / R[i - 3, i - 3]
+            out[i] = x3
+            out[i - 1] = x2
+            out[i - 2] = x1
+            out[i - 3] = x0
+            i -= 4
+        while i >= 0:
             s = out[i]
             for j in range(_U(i + 1), _U(n)):
                 s -= R[i, j] * out[j]
             out[i] = s / R[i, i]
+            i -= 1
         return out
     return impl
 
@@ -361,7 +400,7 @@ class Compiled:
         ctx = new_context(*bag.values())
         n, m = bag.n, bag.m
         v, f, g = np.zeros(n), np.zeros(m), np.zeros((n, m))
-        act = _direct(act_entry, (ctx, v, v, 0, 0, f, True, f, f))
+        act = _direct(act_entry, (ctx, v, v, 0, 0, np.zeros((2, m)), 0, True, f, f))
         learn = _direct(learn_entry, (ctx, v, v, f, v, v, g, 0, 0, 0, np.zeros(4), f))
         return ctx, act, learn
 

@@ -305,6 +305,11 @@ class LHLController:
             akind = ACTOR_RBF if ac.inputs == "rbf" else ACTOR_AFFINE
         win = tuple(ac.learn_window)
         hidden_codes = {"frozen": -1, "literal": 0, "normalized": 1}
+        # frozen actor hidden layers: their sum of squares once, if they are finite and within the bound
+        lim = float(c.divergence_weights)
+        va_sq = -1.0
+        if nva and ac.hidden_law == "frozen" and all(np.all(np.abs(V) <= lim) for V in Va):
+            va_sq = float(sum(np.sum(V * V) for V in Va))
         f64, i64 = float, int
         return kernels.StepContext(
             n=n, m=m, d=d, p=p, gamma=f64(c.gamma), Q=self.Q, R=self.R, R_inv=self.R_inv, K0=self.K0,
@@ -330,6 +335,7 @@ class LHLController:
             clip_norm=ac.error_clip_mode == "norm", win_start=i64(win[0]) if win else 0, win_stop=i64(win[1]) if win else -1,
             consolidation=bool(ac.consolidation), fisher_in_window=bool(ac.fisher_in_window), cons_mode=cons_mode,
             lam_a=f64(lam_a), average_from=i64(ac.average_from), pi_block=i64(ac.pi_block), pi_warmup=i64(ac.pi_warmup),
+            va_sq=va_sq,
             w_c=st.w_c, W_a=st.W_a,
             buf_Xp=buf.X_prev if buf is not None else z2, buf_Xn=buf.X_now if buf is not None else z2,
             buf_L=buf.L if buf is not None else z1, buf_counters=buf.counters if buf is not None else np.zeros(3, np.int64),
@@ -408,7 +414,7 @@ class LHLController:
             self._draw_noise()
         i = self._nz_i
         u, uh = np.empty(self.m), np.empty(self.m)
-        status = self._act_fn(self._ctx, x, xd, st.k, st.task_k, self._nz[i], with_noise, u, uh)
+        status = self._act_fn(self._ctx, x, xd, st.k, st.task_k, self._nz, i, with_noise, u, uh)
         if status:
             if status < kernels.NOT_FINITE:
                 raise ValueError(f"state and reference must have shape ({self.n},), got {x.shape} and {xd.shape}")
@@ -627,6 +633,19 @@ class LHLController:
         """Continue from a :meth:`state_dict` (checked first: :meth:`check_state_dict`)."""
         s = dict(s)
         self.check_state_dict(s)
+        self._load(s)
+
+    def copy(self, backend: str | None = None) -> LHLController:
+        """An independent controller in this one's state (weights, sums, Fisher, counters, noise
+        stream), on ``backend`` (default: this one's): what :meth:`load_state_dict` of this
+        controller's own :meth:`state_dict` gives, without re-checking a state it wrote itself."""
+        c = LHLController(self.config, n=self.n, m=self.m, input_matrix=self.input_matrix, seed=self.seed,
+                          backend=backend or self.backend)
+        c._load(self.state_dict())
+        c.broken = self.broken
+        return c
+
+    def _load(self, s: dict):
         self.broken = None
         st = self.state
         st.epoch += 1

@@ -297,9 +297,11 @@ def proximal_into(W, Lp, FWs):
     rhs = np.empty(q)
     col = np.empty(q)
     for c in range(m):
-        rhs[:] = W[:, c] + FWs[:, c]
+        for i in range(q):
+            rhs[i] = W[i, c] + FWs[i, c]
         cho_solve(Lp, rhs, col)
-        W[:, c] = col
+        for i in range(q):
+            W[i, c] = col[i]
     return W
 
 

@@ -138,7 +138,8 @@ def mlp_backward(Vs, nl, acts, H, A, w_out, delta, da, grads, want_grads):
 @kernel
 def quadratic_features(z, iu0, iu1, out):
     """out[f] = z[iu0[f]] z[iu1[f]]: the monomials of degree <= 2 of z (D12)."""
-    out[:] = z[iu0] * z[iu1]
+    for f in range(iu0.shape[0]):
+        out[f] = z[iu0[f]] * z[iu1[f]]
     return out
 
 

@@ -71,7 +71,7 @@ FIELDS = (
     # the actor (24)/(36): features, law, consolidation, averaging, policy iteration
     "actor_kind", "V_a", "n_va", "acts_a", "bias_a", "centres_a", "width_a", "B_a", "alpha_u", "hidden_a", "sign_a",
     "k_v_a", "implicit", "clip", "clip_norm", "win_start", "win_stop", "consolidation", "fisher_in_window",
-    "cons_mode", "lam_a", "average_from", "pi_block", "pi_warmup",
+    "cons_mode", "lam_a", "average_from", "pi_block", "pi_warmup", "va_sq",
     # state arrays (references into ControllerState)
     "w_c", "W_a", "buf_Xp", "buf_Xn", "buf_L", "buf_counters", "Sff", "Sfd", "SfL", "n_eff", "chol", "age",
     "acc_w", "cnt_w", "F_w", "w_star", "acc_V", "cnt_V", "F_V", "V_star", "acc_a", "cnt_a", "F_a", "W_star",
@@ -166,10 +166,10 @@ def policy_mix(c, X, k, u_hat, u):
 
 
 @kernel
-def act_step(c, x, xd, k, task_k, noise, with_noise, u, u_hat):
-    """act(): u(k) of the policy at X_a(k) into ``u`` (plus ``noise`` scaled by noise_std while the
-    probing noise is on and ``with_noise``) and the learned part u_hat = W_a^T phi_a(X_a) into
-    ``u_hat``.  Returns OK or the status of a bad x / x_d."""
+def act_step(c, x, xd, k, task_k, noise, i_noise, with_noise, u, u_hat):
+    """act(): u(k) of the policy at X_a(k) into ``u`` (plus ``noise[i_noise]`` scaled by noise_std
+    while the probing noise is on and ``with_noise``) and the learned part u_hat = W_a^T phi_a(X_a)
+    into ``u_hat``.  Returns OK or the status of a bad x / x_d."""
     s = check_input(x, c.n, 0)
     if s == OK:
         s = check_input(xd, c.n, 1)
@@ -180,7 +180,7 @@ def act_step(c, x, xd, k, task_k, noise, with_noise, u, u_hat):
     vecmat(c.H_a[c.n_va, :q], c.W_a, u_hat)
     policy_mix(c, X, k, u_hat, u)
     if with_noise and noise_active(c, k, task_k):
-        u += c.noise_std * noise
+        u += c.noise_std * noise[i_noise]
     return OK
 
 
@@ -382,21 +382,37 @@ def actor_step(c, X, X1, u, g, task_k, ut):
 
 
 @kernel
+def squares_within(A, lim):
+    """(sum of A's squares, every entry finite with |a| <= lim)."""
+    s = 0.0
+    ok = True
+    for v in A.ravel():
+        s += v * v
+        if not abs(v) <= lim:
+            ok = False
+    return s, ok
+
+
+@kernel
 def weight_norms(c):
-    """(critic norm, actor norm, every weight finite with |w| <= divergence_weights)."""
+    """(critic norm, actor norm, every weight finite with |w| <= divergence_weights); the actor's
+    frozen hidden layers (actor.hidden_law 'frozen') enter by their sum of squares c.va_sq,
+    computed (and checked) when the context was built."""
     lim = c.lim
-    ok = np.all(np.abs(c.w_c) <= lim)
-    sc = c.w_c @ c.w_c
+    sc, ok = squares_within(c.w_c, lim)
     for i in range(c.n_vc):
-        V = c.V_c[i]
-        sc += np.sum(V * V)
-        ok = ok and np.all(np.abs(V) <= lim)
-    ok = ok and np.all(np.abs(c.W_a) <= lim)
-    sa = np.sum(c.W_a * c.W_a)
-    for i in range(c.n_va):
-        V = c.V_a[i]
-        sa += np.sum(V * V)
-        ok = ok and np.all(np.abs(V) <= lim)
+        s, o = squares_within(c.V_c[i], lim)
+        sc += s
+        ok = ok and o
+    sa, o = squares_within(c.W_a, lim)
+    ok = ok and o
+    if c.va_sq >= 0.0:
+        sa += c.va_sq
+    else:
+        for i in range(c.n_va):
+            s, o = squares_within(c.V_a[i], lim)
+            sa += s
+            ok = ok and o
     return np.sqrt(sc), np.sqrt(sa), ok
 
 

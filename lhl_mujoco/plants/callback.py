@@ -34,6 +34,7 @@ Nesting is refused: installing while any control callback is set raises RuntimeE
 """
 from __future__ import annotations
 
+import contextlib
 import math
 from typing import Callable
 
@@ -158,6 +159,20 @@ class ControlCallback:
         if self._unhooked:
             self._unhooked = False
             if mujoco.get_mjcb_control() is None:
+                mujoco.set_mjcb_control(self._fn)
+
+    @contextlib.contextmanager
+    def suspended(self):
+        """Unset the callback for a block in which other MjData are stepped (a probe's plant): it
+        would fire, and return at once, at every stage of their steps (4 Python calls per RK4 step).
+        Set again on exit; a no-op when it is not installed."""
+        mine = self.active and mujoco.get_mjcb_control() is self._fn
+        if mine:
+            mujoco.set_mjcb_control(None)
+        try:
+            yield self
+        finally:
+            if mine and mujoco.get_mjcb_control() is None:
                 mujoco.set_mjcb_control(self._fn)
 
     def _mj_steps(self) -> None:

@@ -44,8 +44,8 @@ DEFAULT_EVERY = 250
 def frozen_copy(controller):
     """A copy of ``controller`` that the live one does not share state with.
 
-    An :class:`LHLController` is rebuilt from its ``state_dict`` on the live one's backend; anything
-    else is deep-copied.
+    An :class:`LHLController` is copied by :meth:`~LHLController.copy` (its state, on its backend);
+    anything else is deep-copied.
 
     Parameters
     ----------
@@ -58,10 +58,7 @@ def frozen_copy(controller):
         The copy.
     """
     if isinstance(controller, LHLController):
-        c = LHLController(controller.config, n=controller.n, m=controller.m, input_matrix=controller.input_matrix,
-                          seed=controller.seed, backend=controller.backend)
-        c.load_state_dict(controller.state_dict())
-        return c
+        return controller.copy()
     return copy.deepcopy(controller)
 
 
@@ -244,15 +241,16 @@ class Prober:
             act = limit(act)
         rows, sq = w.rows, 0.0
         W = len(rows) - 1
+        isfinite = math.isfinite
         try:
             for j in range(W):
-                u = np.asarray(act(x, rows[j], rows[j + 1]), float)
-                x = plant.step(u)
+                x = plant.step(act(x, rows[j], rows[j + 1]))
                 self.n_probe_steps += 1
-                if not np.all(np.isfinite(x)) or float(np.max(np.abs(x))) > lim:
+                v = x.tolist()  # on plain floats: a finite sum has no NaN/inf term, then max / min bound every entry
+                if not (isfinite(sum(v)) and max(v) <= lim and min(v) >= -lim):
                     return math.nan
                 e = x - rows[j + 1]
-                sq += float(e @ e)
+                sq += e @ e
         except DIVERGED:
             return math.nan
         return math.sqrt(sq / W)

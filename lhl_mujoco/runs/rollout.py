@@ -92,16 +92,19 @@ def rollout(plant, controller, schedule, x0=None, *, label: str = "", seed: int 
             raise ValueError(f"callback_route needs a MuJoCo plant, got {type(plant).__name__}")
         # the controller runs inside mj_step as MuJoCo's control callback, latched per sample
         cb = stack.enter_context(plant.controlled_by(lambda t, x: act(x, xdk, xdn)))
+    suspended = cb.suspended if cb is not None else contextlib.nullcontext
     x = X[0]
     with stack:
             for k in range(K):
                 xdk, xdn = xd_rows[k], xdn_rows[k]
                 if k == next_probe:
                     next_probe = probe_at.pop(0) if probe_at else -1
-                    probe.checkpoint(k, controller)
+                    with suspended():  # the probe steps a plant of its own: no firings of this loop's callback
+                        probe.checkpoint(k, controller)
                 if k == next_switch:
                     if probe is not None:
-                        probe.task_end(k, controller)
+                        with suspended():
+                            probe.task_end(k, controller)
                     next_switch = switch.pop(0) if switch else -1
                     if task_switch is not None:
                         task_switch()
@@ -140,8 +143,9 @@ def rollout(plant, controller, schedule, x0=None, *, label: str = "", seed: int 
                 if progress is not None:
                     progress(1)
             if probe is not None and diverged_at is None:
-                probe.checkpoint(K, controller)
-                probe.task_end(K, controller)
+                with suspended():
+                    probe.checkpoint(K, controller)
+                    probe.task_end(K, controller)
     e = X[:-1] - xd[:-1]
     Q = getattr(controller, "Q", np.eye(n)) if Q is None else np.asarray(Q, float)
     R = getattr(controller, "R", 0.01 * np.eye(m)) if R is None else np.asarray(R, float)

@@ -328,3 +328,27 @@ def test_every_array_and_counter_of_a_checkpoint_is_checked(tmp_path, name):
         np.savez(path, **{k: np.asarray(v) for k, v in {**good, "sums/Sff": np.zeros(1)}.items() if v is not None})
         with pytest.raises(ConfigError, match="sums/Sff has shape"):
             LHLController.load(path, plant)
+
+
+@pytest.mark.parametrize("backend", ["numpy", "numba"])
+def test_copy_continues_as_the_original(backend):
+    """controller.copy(): an independent controller in the same state (what the probes' frozen copies are)."""
+    from lhl_mujoco.core.presets import get_preset
+    from lhl_mujoco.plants.plant import AnalyticPlant
+
+    plant = AnalyticPlant()
+    a = LHLController(get_preset("lifelong-rbf-critic-ewc"), plant, 4, backend=backend)
+    rng = np.random.default_rng(3)
+    data = [(rng.uniform(-0.5, 0.5, 4), rng.uniform(-0.5, 0.5, 4)) for _ in range(40)]
+    for i, (x, xd) in enumerate(data[:20]):
+        if i == 10:
+            a.task_switch()
+        a.learn(x, xd, a.act(x, xd), x, xd)
+    b = a.copy()
+    assert b.backend == backend and b.w_c is not a.w_c and b.state.sums.Sff is not a.state.sums.Sff
+    for x, xd in data[20:]:
+        ua, ub = a.act(x, xd), b.act(x, xd)
+        assert np.array_equal(ua, ub)
+        assert a.learn(x, xd, ua, x, xd)["td"] == b.learn(x, xd, ub, x, xd)["td"]
+    b.W_a[:] = 7.0
+    assert not np.any(a.W_a == 7.0)

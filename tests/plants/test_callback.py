@@ -263,3 +263,28 @@ def test_the_callback_unsets_itself_only_for_the_rest_of_a_sample():
             assert installed()
             assert np.array_equal(plant.data.ctrl, [1.0, -1.0])
     assert seen == [True] * 3 and not installed()
+
+
+def test_suspended_lets_another_plant_step_without_firings():
+    """cb.suspended(): a probe's plant steps with no firing of the loop's callback (4 Python calls per
+    RK4 step otherwise); the callback is set again after, and the loop's next sample is unchanged."""
+    plant = MujocoPlant()
+    other = MujocoPlant()
+    fired = []
+    with control_callback(plant.model, plant.data, lambda t, x: fired.append(t) or np.zeros(2)) as cb:
+        cb.step()
+        calls = []
+        orig = cb._callback
+        cb._fn = lambda m, d: (calls.append(1), orig(m, d))[1]  # count the firings
+        mujoco.set_mjcb_control(cb._fn)
+        other.step(np.zeros(2))
+        assert len(calls) == 4  # RK4: one firing per stage, each ignored
+        calls.clear()
+        with cb.suspended():
+            assert mujoco.get_mjcb_control() is None
+            for _ in range(3):
+                other.step(np.zeros(2))
+        assert not calls and mujoco.get_mjcb_control() is cb._fn
+        cb.step()
+        assert len(fired) == 2
+    assert not installed()
