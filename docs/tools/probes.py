@@ -264,7 +264,7 @@ for what, ch in [("wrong shape W_a", {"W_a": np.zeros((3, 2))}), ("NaN weights",
 for what, ch, needle in [("sums/Sff a 1-element array", {"sums/Sff": np.zeros(1)}, "sums/Sff"),
                          ("noise_rng = '{not json'", {"noise_rng": "{not json"}, "noise_rng"),
                          ("k = 2**62", {"k": 2**62}, "k = "), ("rank = [1e300, -5]", {"rank": np.array([1e300, -5.0])}, "rank"),
-                         ("sums/age = -1", {"sums/age": -1}, "sums/age"),
+                         ("sums/rscale = -1", {"sums/rscale": -1.0}, "sums/rscale"),
                          ("sums/chol of float32 NaN", {"sums/chol": lambda c: np.full(c.sums.chol.shape, np.nan, np.float32)}, "sums/chol")]:
     probe("checkpoint", what)(lambda ch=ch, needle=needle: _tampered(needle, **ch))
 

@@ -22,10 +22,12 @@ configuration; tests/test_fast.py asserts it over every preset).
 """
 from __future__ import annotations
 
+import contextlib
 import functools
 import hashlib
 import inspect
 import math
+import os
 import sys
 
 import numpy as np
@@ -383,12 +385,50 @@ act_entry = _cached(njit(**_JIT)(step.act_step))
 learn_entry = _cached(njit(**_JIT)(step.learn_step))
 
 
+def _in_cache(dispatcher, sig) -> bool:
+    """Whether the on-disk cache holds ``dispatcher`` compiled for ``sig`` (True when unknown)."""
+    try:
+        return any(key[0] == sig for key in dispatcher._cache._cache_file._load_index())
+    except Exception:  # pragma: no cover - numba's cache internals changed: no announcement
+        return True
+
+
+@contextlib.contextmanager
+def _compile_lock(dispatcher):
+    """An exclusive lock beside the cache (fcntl), so that worker processes started together compile
+    the step once and the others load it from the cache; a no-op where there is no fcntl."""
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not POSIX
+        yield
+        return
+    path = os.path.join(dispatcher._cache.cache_path, ".lhl-compile.lock")
+    with open(path, "a") as f:
+        fcntl.flock(f, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(f, fcntl.LOCK_UN)
+
+
 def _direct(dispatcher, args):
     """The compiled overload of ``dispatcher`` for arguments typed like ``args``: a callable that
     skips the dispatcher's per-call type resolution (~1 us for a structref argument, more than
     the actor's arithmetic).  It trusts its arguments' types: the controller passes only arrays it
-    made or converted (float64, C-contiguous, 1-D where a vector is expected)."""
-    return dispatcher.compile(tuple(numba_typeof(a) for a in args))
+    made or converted (float64, C-contiguous, 1-D where a vector is expected).  The first call in
+    a process compiles or loads it under :func:`_compile_lock`, and says so when it compiles."""
+    sig = tuple(numba_typeof(a) for a in args)
+    if sig in dispatcher.overloads:
+        return dispatcher.overloads[sig].entry_point
+    with _compile_lock(dispatcher):
+        if not _ANNOUNCED and not _in_cache(dispatcher, sig):
+            _ANNOUNCED.append(sig)
+            print("lhl-mujoco: compiling the controller step, once for these network shapes (1-3 min; then cached on disk)",
+                  file=sys.stderr, flush=True)
+        return dispatcher.compile(sig)
+
+
+_ANNOUNCED: list = []  # the first compile of this process was announced
 
 
 class Compiled:

@@ -129,9 +129,13 @@ def check(ctrl, s: dict) -> None:
         top = 1.0 / (1.0 - rho)
         if isinstance(ne, bool) or not isinstance(ne, (float, int, np.floating, np.integer)) or not (0.0 <= float(ne) <= top * (1 + 1e-9)):
             _fail(f"sums/n_eff = {ne!r} must be a number in [0, 1 / (1 - rho)] = [0, {top:g}]")
-        age = _integer(s, "sums/age", 0, ctrl.refresh)
+        rs = s["sums/rscale"]
+        rs = rs.item() if isinstance(rs, np.ndarray) and rs.ndim == 0 else rs
+        top_r = np.sqrt(ctrl.tolerance) * top
+        if isinstance(rs, bool) or not isinstance(rs, (float, int, np.floating, np.integer)) or not (0.0 <= float(rs) <= top_r * (1 + 1e-9)):
+            _fail(f"sums/rscale = {rs!r} must be a number in [0, sqrt(tau) / (1 - rho)] = [0, {top_r:g}]")
         L = np.asarray(s["sums/chol"], float)
-        if age and (np.any(np.tril(L, -1) != 0.0) or not np.all(np.diag(L) > 0.0)):
+        if float(rs) > 0 and (np.any(np.tril(L, -1) != 0.0) or not np.all(np.diag(L) > 0.0)):
             _fail("sums/chol is not an upper Cholesky factor with a positive diagonal")
         for key in ("sums/Sff",):
             S = np.asarray(s[key], float)

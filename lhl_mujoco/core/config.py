@@ -245,11 +245,13 @@ class CriticConfig(_Normalise):
         LSPE ridge, >= 0 (D13).
     lspe_ridge : {'identity', 'diagonal'}
         Ridge delta n_eff I, or delta diag(S_phiphi) (Marquardt, on standardised features; D13).
-    lspe_refresh : int
-        Samples between exact factorisations of the LSPE preconditioner (0-1e9); in between its
-        factor follows the sums by rank-one updates, O(p^2), and the ridge in it decays by rho per
-        sample (D31).  0: automatic, the most samples with rho^T >= 1/2 (34 at rho 0.98); 1: the
-        exact factor every sample.
+    lspe_tolerance : float
+        How far the regulariser (ridge, consolidation term) inside the LSPE preconditioner's factor
+        may drift from its exact value, as a factor tau: the factor follows the sums by rank-one
+        updates, O(p^2) per sample, and is refactored exactly (with sqrt(tau) times the exact
+        regulariser) whenever the one inside it falls below 1/sqrt(tau) of the exact (D31).
+        0: automatic, max(1.21, rho^(-p/20)) (within 10 % up to p ~ 90); 1: the exact factor every
+        sample; otherwise >= 1.
     ewc : bool
         Online EWC of the critic, eqs (31)-(33).
     lambda_w, lambda_v : float
@@ -288,7 +290,7 @@ class CriticConfig(_Normalise):
     lspe_eta: Positive = 0.5
     lspe_delta: NonNegative = 1e-3
     lspe_ridge: LspeRidge = "identity"
-    lspe_refresh: Annotated[int, Field(ge=0, le=10**9)] = 0
+    lspe_tolerance: Annotated[float, Field(ge=0, le=1e6, allow_inf_nan=False)] = 0.0
     ewc: bool = False
     lambda_w: NonNegative = 0.05
     lambda_v: NonNegative = 0.05
@@ -309,6 +311,8 @@ class CriticConfig(_Normalise):
             raise ValueError("CriticConfig.features other than 'quadratic' needs kind='quadratic'")
         if self.law == "lspe" and self.kind != "quadratic":
             raise ValueError("CriticConfig.law='lspe' needs kind='quadratic' (a critic linear in its weights)")
+        if 0 < self.lspe_tolerance < 1:
+            raise ValueError(f"CriticConfig.lspe_tolerance must be 0 (automatic) or >= 1, got {self.lspe_tolerance!r}")
         if self.kind == "mlp":
             _check_network(n, self.hidden, self.activation, 9)
         return self

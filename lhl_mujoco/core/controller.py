@@ -107,14 +107,17 @@ def _vector(v):
     return np.ascontiguousarray(v, dtype=np.float64)
 
 
-def refresh_period(rho: float, every: int = 0) -> int:
-    """Samples between exact factorisations of the LSPE preconditioner (``critic.lspe_refresh``):
-    ``every`` if set, else the most T with rho^T >= 1/2 (1 when rho < 1/2), D31."""
-    if every:
-        return int(every)
-    if rho <= 0.5:
-        return 1
-    return max(1, int(math.floor(math.log(0.5) / math.log(rho) + 1e-9)))
+def factor_tolerance(rho: float, p: int, tolerance: float = 0.0) -> float:
+    """tau of ``critic.lspe_tolerance`` (D31): the regulariser inside the LSPE preconditioner's factor
+    stays within a factor sqrt(tau) of the exact one either way.  0 picks max(1.21, rho^(-p/20)):
+    within 10 % up to p ~ 90 features at rho = 0.98 (a refactorisation every 9 samples), and for
+    larger p at least p/20 samples between refactorisations, so that their p^3/3 flops cost at most
+    ~7 p^2 per sample (the 11 inner steps of L = 10 cost ~22 p^2)."""
+    if tolerance:
+        return float(tolerance)
+    if not 0.0 < rho < 1.0:
+        return 1.0
+    return max(1.21, rho ** (-p / 20.0))
 
 
 class LHLController:
@@ -198,7 +201,7 @@ class LHLController:
         # replay (19)-(22)
         buffer = ReplayBuffer(cc.replay_capacity, self.d, cc.replay_tolerance) if cc.law == "gradient" else None
         sums = ReplaySums(self.cfeat.dim, cc.replay_rho if cc.replay else 0.0) if cc.law == "lspe" else None
-        self.refresh = refresh_period(sums.rho, cc.lspe_refresh) if sums is not None else 1
+        self.tolerance = factor_tolerance(sums.rho, self.cfeat.dim, cc.lspe_tolerance) if sums is not None else 1.0
         # consolidation (31)-(33) and the actor extension
         nv = len(self.cfeat.weights)
         critic_ewc = OnlineEWC([w_c.shape] + [V.shape for V in self.cfeat.weights], [True] + [False] * nv,
@@ -324,7 +327,7 @@ class LHLController:
             k_v_c=f64(cc.k_v), L=i64(cc.inner_iterations), frozen_td=cc.inner_td == "frozen", replay=bool(cc.replay),
             gate_full_rank=cc.replay_gate == "full-rank", tolerance=f64(cc.replay_tolerance),
             rho=f64(sums.rho if sums is not None else 0.0), eta=f64(cc.lspe_eta), delta=f64(cc.lspe_delta),
-            diag_ridge=cc.lspe_ridge == "diagonal", refresh=i64(self.refresh), critic_only_noise=bool(cc.learn_only_with_noise),
+            diag_ridge=cc.lspe_ridge == "diagonal", tol_scale=f64(math.sqrt(self.tolerance)), critic_only_noise=bool(cc.learn_only_with_noise),
             ewc=bool(cc.ewc), ewc_w_on=ew.active and ew.lam[0] > 0, lam_w=f64(ew.lam[0]),
             ewc_v_on=ew.active and nvc > 0 and cc.lambda_v > 0, lam_v=f64(cc.lambda_v),
             actor_kind=akind, V_a=pad(Va, tl_a, z2), n_va=nva, acts_a=af.codes if nva else zi,
@@ -341,7 +344,7 @@ class LHLController:
             buf_L=buf.L if buf is not None else z1, buf_counters=buf.counters if buf is not None else np.zeros(3, np.int64),
             Sff=sums.Sff if sums is not None else z2, Sfd=sums.Sfd if sums is not None else z2,
             SfL=sums.SfL if sums is not None else z1, n_eff=sums.n if sums is not None else np.zeros(1),
-            chol=sums.chol if sums is not None else z2, age=sums.ages if sums is not None else np.zeros(1, np.int64),
+            chol=sums.chol if sums is not None else z2, rscale=sums.rscales if sums is not None else np.zeros(1),
             acc_w=cacc[0], cnt_w=ew.acc[0].counts, F_w=ew.fisher[0], w_star=ew.anchor_values[0],
             acc_V=pad(cacc[1:], tl_c, z2), cnt_V=pad([a.counts for a in ew.acc[1:]], tl_c, np.zeros(1, np.int64)),
             F_V=pad(ew.fisher[1:], tl_c, z2), V_star=pad(ew.anchor_values[1:], tl_c, z2),
@@ -585,7 +588,7 @@ class LHLController:
         if self.config.critic.ewc:
             self.critic_ewc.consolidate([self.w_c] + self.cfeat.get_params())
             if self.sums is not None:
-                self.sums.age = 0  # the preconditioner's consolidation term changed: exact at the next step
+                self.sums.rscale = 0.0  # the preconditioner's consolidation term changed: exact at the next step
         if self.config.actor.consolidation:
             self.actor_ewc.consolidate([self.W_a])
         self.task += 1

@@ -388,33 +388,34 @@ def stable_cholesky(M):
 
 
 @kernel
-def lspe_preconditioner(Sff, n_eff, delta, diagonal_ridge, F, lam_F, refresh, rho, phi, chol, M, x):
-    """The factor ``chol`` of the LSPE preconditioner (D13), kept in O(p^2) per sample.
+def lspe_preconditioner(Sff, n_eff, delta, diagonal_ridge, F, lam_F, refresh, scale, rho, phi, chol, M, x):
+    """The factor R (R^T R = M, ``chol``) of the LSPE preconditioner (D13), kept in O(p^2) per sample.
 
-    The preconditioner of the exact step is M_k = S_phiphi + R_k with the regulariser
-    R_k = delta n_eff I ('identity' ridge; 'diagonal': delta diag(S_phiphi) + 1e-12 n_eff I) plus,
-    with critic consolidation, lambda_w n_eff F_w (32).  A sample changes S_phiphi by forgetting and
-    a rank-one term, S <- rho S + phi phi^T, but R_k by a full-rank term each sample, so the exact
-    factor costs O(p^3) per sample.  Here (``refresh`` False) the factor follows the sums alone,
+    The exact step preconditions with M_k = S_phiphi + n_eff (delta I + lambda_w F_w), the ridge
+    ('identity'; 'diagonal': delta diag(S_phiphi) + 1e-12 n_eff I) and, with critic consolidation, the
+    term of (32) (D26).  A sample changes S_phiphi by forgetting and a rank-one term,
+    S <- rho S + phi phi^T, but the regulariser by a full-rank term (n_eff <- rho n_eff + 1), so the
+    exact factor costs O(p^3) per sample.  Here the factor follows the sums alone,
 
-        R^T R <- rho R^T R + phi phi^T        (R = chol: scale by sqrt(rho), rank-one update),
+        R^T R <- rho R^T R + phi phi^T        (scale R by sqrt(rho), rank-one update: O(p^2)),
 
-    and every ``refresh`` (critic.lspe_refresh samples, and whenever R or F changed) it is the exact
-    factor of M_k again (:func:`stable_cholesky_into`), so between refreshes the regulariser in the
-    factor decays from R_k to no less than rho^T R_k (1/2 with the automatic T).  The fixed point of
-    the iteration does not depend on the preconditioner (:func:`lspe_direction`).  Returns False if
-    the exact factor does not exist even with jitter."""
+    so the regulariser inside it decays by rho per sample, and on ``refresh`` it is the exact factor
+    of S_phiphi + ``scale`` x the regulariser at n_eff (:func:`stable_cholesky_into`).  The caller
+    refreshes whenever the regulariser inside has fallen below 1/scale of the exact one, with
+    scale = sqrt(tau) (critic.lspe_tolerance), so it stays within a factor sqrt(tau) of the exact
+    either way.  The fixed point of the iteration does not depend on the preconditioner
+    (:func:`lspe_direction`).  Returns False if the exact factor does not exist even with jitter."""
     if refresh:
         p = Sff.shape[0]
         M[:, :] = Sff
         if diagonal_ridge:
             for i in range(p):
-                M[i, i] += delta * Sff[i, i] + 1e-12 * n_eff
+                M[i, i] += scale * (delta * Sff[i, i] + 1e-12 * n_eff)
         else:
             for i in range(p):
-                M[i, i] += delta * n_eff
+                M[i, i] += scale * delta * n_eff
         if lam_F > 0.0:
-            M += (lam_F * n_eff) * F
+            M += (scale * lam_F * n_eff) * F
         return stable_cholesky_into(M, chol)
     chol *= np.sqrt(rho)
     x[:] = phi

@@ -144,9 +144,10 @@ class ReplaySums:
         S_phiphi = sum_j rho^(k-j) phi_j phi_j^T,  S_phidphi = sum_j rho^(k-j) phi_j dphi_j^T,
         S_phiL = sum_j rho^(k-j) phi_j L_j,        n_eff = sum_j rho^(k-j),
 
-    ``rho = 0`` keeps only the current sample (replay off).  ``chol`` is the factor of the LSPE
-    preconditioner and ``age`` the samples since it was last computed exactly (0: at the next
-    sample; :func:`lhl_mujoco.core.laws.lspe_preconditioner`)."""
+    ``rho = 0`` keeps only the current sample (replay off).  ``chol`` is the factor R of the LSPE
+    preconditioner, R^T R = S_phiphi + rscale * (the regulariser per sample), and ``rscale`` the
+    effective sample count its regulariser stands for (0: refactor at the next sample;
+    :func:`lhl_mujoco.core.laws.lspe_preconditioner`)."""
 
     def __init__(self, dim: int, rho: float):
         if not 0.0 <= rho < 1.0:
@@ -158,19 +159,18 @@ class ReplaySums:
         self.SfL = np.zeros(dim)
         self.n = np.zeros(1)  # n_eff
         self.chol = np.zeros((dim, dim))
-        self.ages = np.zeros(1, np.int64)
+        self.rscales = np.zeros(1)
 
     n_eff = property(lambda self: float(self.n[0]), lambda self, v: self.n.__setitem__(0, v))
-    age = property(lambda self: int(self.ages[0]), lambda self, v: self.ages.__setitem__(0, v))
+    rscale = property(lambda self: float(self.rscales[0]), lambda self, v: self.rscales.__setitem__(0, v))
 
     def add(self, phi, dphi, L):
         sums_add(self.Sff, self.Sfd, self.SfL, self.n, self.rho, np.asarray(phi, float), np.asarray(dphi, float), float(L))
 
     def reset(self):
         """Forget every sample (in place)."""
-        for a in (self.Sff, self.Sfd, self.SfL, self.n, self.chol):
+        for a in (self.Sff, self.Sfd, self.SfL, self.n, self.chol, self.rscales):
             a[...] = 0.0
-        self.ages[0] = 0
 
     def rank_check(self, rtol: float = 1e-8):
         """(rank, sigma_min) of the normalised stack: eigenvalues of S_phiphi / n_eff."""
@@ -182,9 +182,9 @@ class ReplaySums:
 
     def state(self) -> dict:
         return {"Sff": self.Sff.copy(), "Sfd": self.Sfd.copy(), "SfL": self.SfL.copy(), "n_eff": self.n_eff,
-                "chol": self.chol.copy(), "age": self.age}
+                "chol": self.chol.copy(), "rscale": self.rscale}
 
     def load(self, s: dict):
         """Copy a :meth:`state` in (in place; the shapes were checked by the controller)."""
         self.Sff[...], self.Sfd[...], self.SfL[...], self.chol[...] = s["Sff"], s["Sfd"], s["SfL"], s["chol"]
-        self.n_eff, self.age = float(s["n_eff"]), int(s["age"])
+        self.n_eff, self.rscale = float(s["n_eff"]), float(s["rscale"])

@@ -67,13 +67,13 @@ FIELDS = (
     # the critic (13)/(34): features, law, replay, LSPE, consolidation
     "critic_mlp", "critic_kind", "lspe", "iu0", "iu1", "centres_c", "width_c", "V_c", "n_vc", "acts_c", "bias_c",
     "B_c", "alpha_J", "hidden_c", "k_v_c", "L", "frozen_td", "replay", "gate_full_rank", "tolerance", "rho", "eta",
-    "delta", "diag_ridge", "refresh", "critic_only_noise", "ewc", "ewc_w_on", "lam_w", "ewc_v_on", "lam_v",
+    "delta", "diag_ridge", "tol_scale", "critic_only_noise", "ewc", "ewc_w_on", "lam_w", "ewc_v_on", "lam_v",
     # the actor (24)/(36): features, law, consolidation, averaging, policy iteration
     "actor_kind", "V_a", "n_va", "acts_a", "bias_a", "centres_a", "width_a", "B_a", "alpha_u", "hidden_a", "sign_a",
     "k_v_a", "implicit", "clip", "clip_norm", "win_start", "win_stop", "consolidation", "fisher_in_window",
     "cons_mode", "lam_a", "average_from", "pi_block", "pi_warmup", "va_sq",
     # state arrays (references into ControllerState)
-    "w_c", "W_a", "buf_Xp", "buf_Xn", "buf_L", "buf_counters", "Sff", "Sfd", "SfL", "n_eff", "chol", "age",
+    "w_c", "W_a", "buf_Xp", "buf_Xn", "buf_L", "buf_counters", "Sff", "Sfd", "SfL", "n_eff", "chol", "rscale",
     "acc_w", "cnt_w", "F_w", "w_star", "acc_V", "cnt_V", "F_V", "V_star", "acc_a", "cnt_a", "F_a", "W_star",
     "Lp", "FWs", "W_sum", "W_cnt",
     # scratch
@@ -218,16 +218,21 @@ def lspe_critic(c, X, X1, L, hold):
     if c.ewc:
         fisher_add_full(c.acc_w, c.cnt_w, c.dphi)
     if hold:  # actor.pi_warmup: too few samples of the new policy to step on
-        c.age[0] = 0  # the factor did not follow these samples: exact at the next step
+        c.rscale[0] = 0.0  # the factor did not follow these samples: exact at the next step
         return E0, 0
-    age = c.age[0]
-    refresh = age == 0 or age >= c.refresh
-    lam_F = c.lam_w if c.ewc_w_on else 0.0
-    if not lspe_preconditioner(c.Sff, c.n_eff[0], c.delta, c.diag_ridge, c.F_w, lam_F, refresh, c.rho, phi, c.chol, c.M, c.tmp_p):
-        return E0, -1
-    c.age[0] = 1 if refresh else age + 1
-    w = c.w_c
     n_eff = c.n_eff[0]
+    # the regulariser inside the factor, in samples: decays by rho, refreshed (at tol_scale times the
+    # exact) once it falls below 1/tol_scale of the exact n_eff; always refreshed for tol_scale = 1
+    rs = c.rscale[0] * c.rho
+    refresh = not n_eff <= c.tol_scale * rs
+    if refresh:
+        rs = c.tol_scale * n_eff
+    lam_F = c.lam_w if c.ewc_w_on else 0.0
+    if not lspe_preconditioner(c.Sff, n_eff, c.delta, c.diag_ridge, c.F_w, lam_F, refresh, c.tol_scale, c.rho, phi,
+                               c.chol, c.M, c.tmp_p):
+        return E0, -1
+    c.rscale[0] = rs
+    w = c.w_c
     c.g_w[:] = 0.0
     prev = np.inf
     iters = 0
@@ -447,7 +452,7 @@ def learn_step(c, x, xd, u, x1, xd1, g, k, task_k, rank, out, ut):
         c.Sfd[:, :] = 0.0
         c.SfL[:] = 0.0
         c.n_eff[0] = 0.0
-        c.age[0] = 0
+        c.rscale[0] = 0.0
     if c.critic_only_noise and not noise_active(c, k, task_k):
         E0, iters = critic_td(c, X, X1, L), 0
     elif c.lspe:

@@ -451,30 +451,37 @@ def test_full_rank_gate_checks_every_step():
 
 # ----------------------------------------------------------------------------- the LSPE preconditioner (D31)
 def test_the_factor_follows_the_sums_between_exact_refreshes():
-    """Between refreshes R^T R = S_phiphi + rho^t delta n_ref I (the sums by rank-one updates, the
-    ridge of the last refresh decayed by rho per sample); at a refresh it is the exact factor of
-    S_phiphi + delta n_eff I again; with lspe_refresh = 1 every sample is exact (the reference
-    before issue 18)."""
+    """R^T R = S_phiphi + delta rscale I at every sample (identity ridge, no consolidation): the sums
+    by rank-one updates, the ridge inside decaying by rho; a refactorisation (at sqrt(tau) times the
+    exact ridge) as soon as it falls below 1/sqrt(tau) of the exact delta n_eff I.  With
+    lspe_tolerance = 1 every sample is exact (the law before issue 18)."""
+    from lhl_mujoco.core.controller import factor_tolerance
+
+    assert factor_tolerance(0.98, 45) == 1.21 and factor_tolerance(0.98, 435) == pytest.approx(0.98 ** -21.75)
+    assert factor_tolerance(0.0, 45) == 1.0 and factor_tolerance(0.98, 45, 4.0) == 4.0
     cfg = get_preset("stable").replace(**WELL)
-    T = LHLController(cfg, AnalyticPlant(), backend="numpy").refresh
-    assert T == 138 and 0.995 ** T >= 0.5 > 0.995 ** (T + 1)
-    assert LHLController(get_preset("stable"), AnalyticPlant()).refresh == 34  # rho 0.98
-    for refresh, be in ((5, "numpy"), (5, "numba"), (1, "numba")):
-        c = LHLController(cfg.replace(**{"critic.lspe_refresh": refresh}), AnalyticPlant(), backend=be)
+    for tol, be in ((0.0, "numpy"), (0.0, "numba"), (1.0, "numba"), (4.0, "numpy")):
+        c = LHLController(cfg.replace(**{"critic.lspe_tolerance": tol}), AnalyticPlant(), backend=be)
+        root = np.sqrt(c.tolerance)
         rng = np.random.default_rng(2)
         delta, rho = cfg.critic.lspe_delta, c.sums.rho
-        for k in range(12):
-            x, xd, x1, xd1 = (rng.uniform(-1, 1, 4) for _ in range(4))
+        refreshes, prev = 0, 0.0
+        for _ in range(150):
+            x, xd, x1, xd1 = (rng.uniform(-0.5, 0.5, 4) for _ in range(4))
             c.act(x, xd)
             c.learn(x, xd, rng.uniform(-2, 2, 2), x1, xd1)
             S = c.sums
-            eye = np.eye(len(S.SfL))
-            if k % refresh == 0:
-                n_ref, t = S.n_eff, 0
-            else:
-                t += 1
-            assert S.age == t + 1
-            assert np.allclose(S.chol.T @ S.chol, S.Sff + rho**t * delta * n_ref * eye, rtol=1e-10, atol=1e-12)
+            refreshed = not S.n_eff <= root * rho * prev
+            refreshes += refreshed
+            expect = root * S.n_eff if refreshed else rho * prev
+            assert S.rscale == pytest.approx(expect, rel=1e-12)
+            assert S.n_eff / root <= S.rscale * (1 + 1e-12) and S.rscale <= root * S.n_eff * (1 + 1e-12)  # within sqrt(tau)
+            assert np.allclose(S.chol.T @ S.chol, S.Sff + delta * S.rscale * np.eye(len(S.SfL)), rtol=1e-9, atol=1e-12)
+            prev = S.rscale
+        if tol == 1.0:
+            assert refreshes == 150
+        elif tol == 0.0:  # rho 0.995: ~38 samples per refactorisation once n_eff has settled, every sample at first
+            assert 5 < refreshes < 60
 
 
 def test_the_fixed_point_does_not_depend_on_the_refresh():

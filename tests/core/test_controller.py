@@ -311,7 +311,7 @@ def test_every_array_and_counter_of_a_checkpoint_is_checked(tmp_path, name):
     if c.buffer is not None:
         bad += [("buffer/size", c.buffer.capacity + 1), ("buffer/next_slot", -1)]
     if c.sums is not None:
-        bad += [("sums/n_eff", 1e9), ("sums/age", -1), ("sums/age", 10**6)]
+        bad += [("sums/n_eff", 1e9), ("sums/rscale", -1.0), ("sums/rscale", 1e6)]
     bad += [("critic_ewc/tasks_consolidated", 99), ("actor_ewc/acc_count_0", -3)]
     for key, value in bad:
         target = LHLController(get_preset(name), plant, 0)
