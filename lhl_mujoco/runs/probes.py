@@ -45,8 +45,8 @@ DEFAULT_EVERY = 250
 def frozen_copy(controller):
     """A copy of ``controller`` that the live one does not share state with.
 
-    An :class:`LHLController` (or the one inside a continual wrapper, core/continual.py) is rebuilt
-    from its ``state_dict`` on the numpy reference step (whatever backend the live one runs);
+    An :class:`LHLController` (or the one inside a continual wrapper, core/continual.py) is copied by
+    :meth:`~LHLController.copy` (its state, on its backend);
     anything else is deep-copied.
 
     Parameters
@@ -61,9 +61,7 @@ def frozen_copy(controller):
     """
     controller = unwrap(controller)
     if isinstance(controller, LHLController):
-        c = LHLController(controller.config, controller.n, controller.m, controller.input_matrix, controller.seed)
-        c.load_state_dict(controller.state_dict())
-        return c
+        return controller.copy()
     return copy.deepcopy(controller)
 
 
@@ -248,15 +246,16 @@ class Prober:
             act = limit(act)
         rows, sq = w.rows, 0.0
         W = len(rows) - 1
+        isfinite = math.isfinite
         try:
             for j in range(W):
-                u = np.asarray(act(x, rows[j], rows[j + 1]), float)
-                x = plant.step(u)
+                x = plant.step(act(x, rows[j], rows[j + 1]))
                 self.n_probe_steps += 1
-                if not np.all(np.isfinite(x)) or float(np.max(np.abs(x))) > lim:
+                v = x.tolist()  # on plain floats: a finite sum has no NaN/inf term, then max / min bound every entry
+                if not (isfinite(sum(v)) and max(v) <= lim and min(v) >= -lim):
                     return math.nan
                 e = x - rows[j + 1]
-                sq += float(e @ e)
+                sq += e @ e
         except DIVERGED:
             return math.nan
         return math.sqrt(sq / W)

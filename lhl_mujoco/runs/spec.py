@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lhl_mujoco.backends import BACKENDS, DEFAULT_BACKEND, attach, check_backend
+from lhl_mujoco.backends import BACKENDS, DEFAULT_BACKEND, check_backend
 from lhl_mujoco.core.continual import unwrap, wrap
 from lhl_mujoco.core.controller import LHLController
 from lhl_mujoco.core.presets import get_preset
@@ -107,7 +107,7 @@ def make_controller(spec: RunSpec, plant, schedule):
         if spec.controller == "computed-torque":
             return ComputedTorque(cfg.kp, cfg.kd, plant.dt, Q, R)
         return LQTracker(schedule, cfg.gamma, Q, R, plant.dt)
-    ctrl = attach(LHLController(spec.config(), plant.n, plant.m, plant.input_matrix, spec.seed), spec.backend)
+    ctrl = LHLController(spec.config(), plant, spec.seed, backend=spec.backend)
     if spec.segment >= 0:  # the noise stream where the whole suite's run starts this task: one draw per step before it
         ctrl.noise_rng.standard_normal((suite_schedule(spec.suite, spec.steps, model=spec.model_path).bounds[spec.segment][0], ctrl.m))
     return wrap(ctrl)  # switch detection / rehearsal (core/continual.py) when the config asks
@@ -143,7 +143,7 @@ def run_spec(spec: RunSpec) -> Record:
                      "wall_s": time.perf_counter() - t0, "plant": spec.plant,
                      "actuator_clipped_samples": int(getattr(plant, "clipped", 0)),
                      "task_names": [t.name for t in schedule.tasks],
-                     # the backend that ran: numpy where numba does not cover the config (and for the context rows)
+                     # the backend that ran the learning controller (the context rows are plain numpy)
                      "backend": ctrl.backend if isinstance(ctrl, LHLController) else "numpy"})
     if isinstance(ctrl, LHLController):
         rec.meta["final_feedforward"] = ctrl.feedforward(np.zeros(ctrl.d)).tolist()
