@@ -5,7 +5,7 @@ The step is written once, as kernels in :mod:`lhl_mujoco.core` (:mod:`lhl_mujoco
 * ``numba``  compiles them (:mod:`lhl_mujoco.backends.numba_step`): the default everywhere, the
   public constructor included (``LHLController(config, plant)``);
 * ``numpy``  runs the same kernels as Python: the readable reference, the same arithmetic up to
-  rounding (tests/test_fast.py).
+  rounding (tests/backends/test_fast.py).
 
 Every option of every configuration runs compiled (:func:`unsupported` is empty); the backend is a
 run option, not part of the (science) ControllerConfig, and ``controller.backend`` says which one

@@ -133,7 +133,7 @@ def add_run_options(p: argparse.ArgumentParser, default_out: str):
     p.add_argument("--verbose", action="store_true", help="print every preset's configuration in full before the run (default: off)")
     p.add_argument("--backend", choices=tuple(BACKENDS), default=None,
                    help=f"controller hot path: numba (compiled) or numpy (the reference) (default {DEFAULT_BACKEND}); "
-                        "the same arithmetic up to rounding (~cond(M) * eps per step); options numba does not cover run numpy, with a warning")
+                        "the same arithmetic up to rounding (~cond(M) * eps per step); every option runs on both")
 
 
 def format_seeds(seeds) -> str:

@@ -16,7 +16,7 @@ the only model knowledge the controller gets (eq (1): f unknown, g known).
 The step is written once, in :mod:`lhl_mujoco.core.step` (kernels of the compiled numpy subset,
 :mod:`lhl_mujoco.core.kernel`), and runs on a *backend*: ``'numba'`` (the default) compiles those
 kernels, ``'numpy'`` runs them as Python -- the readable reference; results agree to rounding
-(tests/test_fast.py).  Everything the controller learns and counts lives in one
+(tests/backends/test_fast.py).  Everything the controller learns and counts lives in one
 :class:`ControllerState` (``controller.state``), whose arrays the kernels update in place; the
 backend is a run option, not part of the science config.
 """
