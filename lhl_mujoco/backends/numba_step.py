@@ -15,10 +15,11 @@ Nothing here re-implements the controller's maths.  On import this module
 
 The compiled code is cached on disk, keyed on the sources of every module it is made from
 (:class:`_SourceKeyedCache`): numba's own cache looks only at the file of the function it compiles
-and would not see a change in a kernel it calls.
+and would not see a change in a kernel it calls.  Where, as numba decides: ``NUMBA_CACHE_DIR`` when
+set, else ``__pycache__`` beside the sources, else the user-wide cache directory.
 
 What the compiled path does not cover: nothing (:func:`unsupported` is empty for every
-configuration; tests/test_fast.py asserts it over every preset).
+configuration; tests/backends/test_fast.py asserts it over every preset).
 """
 from __future__ import annotations
 
@@ -332,6 +333,13 @@ def source_stamp() -> str:
     return h.hexdigest()
 
 
+class _SourceKeyedDirLocator(caching.UserProvidedCacheLocator):
+    """numba's ``NUMBA_CACHE_DIR`` when it is set (first, as in numba), invalidated by any change in the sources."""
+
+    def get_source_stamp(self):
+        return source_stamp()
+
+
 class _SourceKeyedLocator(caching.InTreeCacheLocator):
     """numba's in-tree cache (``__pycache__`` beside the source), invalidated by any change in the sources."""
 
@@ -347,7 +355,7 @@ class _SourceKeyedUserLocator(caching.UserWideCacheLocator):
 
 
 class _SourceKeyedImpl(caching.CompileResultCacheImpl):
-    _locator_classes = [_SourceKeyedLocator, _SourceKeyedUserLocator]
+    _locator_classes = [_SourceKeyedDirLocator, _SourceKeyedLocator, _SourceKeyedUserLocator]
 
 
 class _SourceKeyedCache(caching.FunctionCache):
