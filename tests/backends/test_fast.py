@@ -3,6 +3,7 @@ lhl_mujoco.core, compiled or run as Python, over every shipped preset.
 
 No timing assertions here: speed is measured by ``lhl-mujoco bench``."""
 import copy
+import functools
 import warnings
 
 import numpy as np
@@ -10,6 +11,7 @@ import pytest
 
 from lhl_mujoco import backends
 from lhl_mujoco.core import kernel, linalg
+from lhl_mujoco.core.continual import ContinualController, wrap
 from lhl_mujoco.core.controller import NOISE_BLOCK, LHLController
 from lhl_mujoco.core.presets import PRESETS, get_preset
 from lhl_mujoco.plants.plant import AnalyticPlant
@@ -158,12 +160,26 @@ def test_closed_loop(name):
         _closed_loop(cfg, paper_multitask((1050, 100, 100)))
 
 
+def test_closed_loop_with_rehearsal_and_switch_detection():
+    """The continual wrapper's rehearsal steps rebind the actor's weights between compiled steps, and
+    its detector acts on the compiled step's E_TD: task 2's learning window (task-local 1000-1050)
+    rehearses task 1's memory, and the detector (not the schedule) switches."""
+    cfg = PRESETS["lifelong-cl-rehearsal-detect-td"]
+    assert cfg.actor.rehearsal > 0 and cfg.switch_detect == "td"
+    _closed_loop(cfg, paper_multitask((1100, 1050, 20)))
+
+
 def _closed_loop(cfg, sched, compare=None):
-    recs = []
+    """Both backends through ``continual.wrap`` (as a run builds them: switch detection and rehearsal
+    around the controller when the config asks)."""
+    recs, ctrls = [], []
     for be in ("numpy", "numba"):
         plant = AnalyticPlant()
-        recs.append(rollout(plant, LHLController(cfg, plant, 0, backend=be), sched))
+        ctrls.append(wrap(LHLController(cfg, plant, 0, backend=be)))
+        recs.append(rollout(plant, ctrls[-1], sched))
     a, b = recs
+    if isinstance(ctrls[0], ContinualController):  # the same switches acted on, the same memory
+        assert ctrls[0].switch_log() == ctrls[1].switch_log()
     if compare is None:
         assert a.diverged_at == b.diverged_at
     n = min(a.valid_steps, b.valid_steps, compare or sched.total_steps)
@@ -174,11 +190,11 @@ def _closed_loop(cfg, sched, compare=None):
     assert np.array_equal(a.inner_iterations[:n], b.inner_iterations[:n])
 
 
-@pytest.mark.parametrize("name", ["stable", "lifelong-rbf-critic-ewc", "paper-lifelong", "stable-pi", "lifelong-conflict-xd"])
+@pytest.mark.parametrize("name", list(PRESETS))
 def test_checkpoint_crosses_backends(tmp_path, name):
-    """A state saved by one backend continues on the other exactly as on the first."""
+    """Every shipped preset: a state saved by one backend continues on the other exactly as on the first."""
     cfg = PRESETS[name]
-    if name == "paper-lifelong":
+    if cfg.critic.law == "gradient":  # the literal MLP laws diverge on random data within a few steps
         cfg = cfg.replace(**{"critic.hidden_law": "normalized", "actor.hidden_law": "normalized"})
     if cfg.critic.law == "lspe":  # random data: the shipped rho 0.98 lets w_c pass the bound by step ~40
         cfg = cfg.replace(**WELL)
@@ -211,22 +227,28 @@ def _spd(rng, n):
     return A @ A.T + 0.1 * np.eye(n)
 
 
+@functools.cache
+def _compiled_primitive(name):
+    """Primitive ``name`` called from compiled code (its hand-written form), compiled once per session:
+    the sizes below share the argument types, so one compilation serves them all."""
+    from numba import njit
+
+    fn = kernel.PRIMITIVES[name]
+    return njit(lambda *a: fn(*a))
+
+
 @pytest.mark.parametrize("n", [1, 2, 3, 5, 8, 45, 46, 91])
 def test_each_compiled_primitive_matches_its_reference(n):
     """core.linalg's primitives (numpy / LAPACK) against their hand-written compiled forms."""
-    from numba import njit
-
     rng = np.random.default_rng(n)
     A, B, M = rng.standard_normal((n, n + 1)), rng.standard_normal((n, 3)), _spd(rng, n)
     x, b = rng.standard_normal(n + 1), rng.standard_normal(n)
-    R = np.linalg.cholesky(M).T
+    R = np.ascontiguousarray(np.linalg.cholesky(M).T)  # C order, as the step holds its factor
 
     def pair(name, make):
         """(reference result, compiled result) of primitive ``name`` on fresh copies of the arguments."""
-        fn = kernel.PRIMITIVES[name]
-        compiled = njit(lambda *a: fn(*a))
         out = []
-        for f in (fn, compiled):
+        for f in (kernel.PRIMITIVES[name], _compiled_primitive(name)):
             args = make()
             r = f(*args)
             out.append(np.array(r, float) if r is not None else None)
@@ -249,9 +271,7 @@ def test_each_compiled_primitive_matches_its_reference(n):
         ref, comp = pair(name, make)
         assert _rel(ref, comp) <= 1e-12 * (np.linalg.cond(M) if name in ("cho_solve",) else 1.0), name
     # the factor's strict lower triangle is zero on both; a pivot that fails is reported as dpotrf does
-    from numba import njit as _nj
-
-    chol = _nj(lambda M, s, R: linalg.cholesky(M, s, R))
+    chol = _compiled_primitive("cholesky")
     Rn = np.full((n, n), np.nan)
     assert chol(M, 0.0, Rn) == 0 and np.all(np.tril(Rn, -1) == 0.0)
     if n >= 3:
@@ -449,7 +469,7 @@ def test_full_rank_gate_checks_every_step():
         assert np.array_equal(_traces(a), _traces(b))
 
 
-# ----------------------------------------------------------------------------- the LSPE preconditioner (D31)
+# ----------------------------------------------------------------------------- the LSPE preconditioner (D32)
 def test_the_factor_follows_the_sums_between_exact_refreshes():
     """R^T R = S_phiphi + delta rscale I at every sample (identity ridge, no consolidation): the sums
     by rank-one updates, the ridge inside decaying by rho; a refactorisation (at sqrt(tau) times the
@@ -625,3 +645,19 @@ def test_studies_pass_the_backend_to_every_spec():
         assert {s.backend for s in specs} == {be}
         assert all("backend" not in dict(s.overrides) for s in specs)
     assert {s.backend for s in build_specs("lifelong", ["stable"], [0])[0]} == {"numba"}
+
+
+def test_metrics_and_report_name_the_backend_that_ran():
+    """metrics.json's options, each run's entry and the report's reproduce line carry the backend
+    that ran the learning controllers (the context rows are plain numpy)."""
+    from lhl_mujoco.analysis.report import build_metrics, build_report
+    from lhl_mujoco.runs.studies import run_study
+
+    res = run_study("hybrid", ["stable"], [0], 1, progress=False, plant="analytic", steps=(20,), L_values=(0,), backend="numba")
+    m = build_metrics(res, command="lhl-mujoco reproduce hybrid --preset stable --backend numpy --out o")
+    assert m["options"]["backend"] == "numba"
+    assert "--backend numba" in m["command"] and "--backend numpy" not in m["command"]
+    by = {r["label"]: r["backend"] for r in m["runs"]}
+    assert by["stable L=0"] == "numba" and {b for lab, b in by.items() if lab != "stable L=0"} == {"numpy"}
+    text = build_report(res, m, [], None)
+    assert "--backend numba" in text and "controller step `numba`" in text
