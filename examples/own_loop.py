@@ -6,14 +6,14 @@ callback (latched once per 10 ms sample), learning after each step.
 import numpy as np
 from _short import parser
 
-from lhl_mujoco import LHLController, MujocoPlant, get_preset, single_task
+from lhl_mujoco import LHLController, MujocoPlant, get_preset, single_task_schedule
 from lhl_mujoco.core.problem import PAPER_X0
 
 args = parser(__doc__).parse_args()
 steps = 300 if args.short else 3000
 plant = MujocoPlant()  # models/two_link_arm.xml, RK4 at 10 ms
 ctrl = LHLController(get_preset("stable"), plant, seed=0)  # the compiled step (backend="numpy": the reference)
-xd = single_task(steps).xd_array()
+xd = single_task_schedule(steps).xd_array()
 x = plant.reset(np.array(PAPER_X0))
 k = 0
 with plant.controlled_by(lambda t, state: ctrl.act(state, xd[k])) as cb:

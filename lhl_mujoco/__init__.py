@@ -20,6 +20,8 @@ from __future__ import annotations
 import importlib as _importlib
 import os as _os
 
+from lhl_mujoco._deprecation import deprecated_attribute as _deprecated_attribute
+
 # Off-screen rendering: EGL unless the user chose otherwise.  Must precede `import mujoco`.
 _os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -36,11 +38,21 @@ _EXPORTS = {
     "ARM_XML": "lhl_mujoco.plants.model",
     "MODELS_DIR": "lhl_mujoco.plants.model",
     "PDController": "lhl_mujoco.runs.baselines",
+    "ComputedTorqueController": "lhl_mujoco.runs.baselines",
+    "LQTrackingController": "lhl_mujoco.runs.baselines",
     "rollout": "lhl_mujoco.runs.rollout",
-    "paper_multitask": "lhl_mujoco.runs.schedule",
-    "single_task": "lhl_mujoco.runs.schedule",
+    "paper_schedule": "lhl_mujoco.runs.schedule",
+    "single_task_schedule": "lhl_mujoco.runs.schedule",
     "Record": "lhl_mujoco.runs.record",
     "run_study": "lhl_mujoco.runs.studies",
+}
+
+#: Names of earlier releases: deprecated aliases of the same objects, which warn once (not in ``__all__``).
+_RENAMED = {
+    "paper_multitask": ("lhl_mujoco.runs.schedule", "paper_schedule"),
+    "single_task": ("lhl_mujoco.runs.schedule", "single_task_schedule"),
+    "ComputedTorque": ("lhl_mujoco.runs.baselines", "ComputedTorqueController"),
+    "LQTracker": ("lhl_mujoco.runs.baselines", "LQTrackingController"),
 }
 
 __all__ = ["__version__", *_EXPORTS]
@@ -51,7 +63,7 @@ def __getattr__(name: str):
         value = getattr(_importlib.import_module(_EXPORTS[name]), name)
         globals()[name] = value
         return value
-    raise AttributeError(f"module 'lhl_mujoco' has no attribute {name!r}")
+    return _deprecated_attribute(__name__, name, _RENAMED)
 
 
 def __dir__():

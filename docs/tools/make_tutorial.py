@@ -1,4 +1,7 @@
-"""Writes examples/tutorial.ipynb (without outputs) from the cells below: python docs/tools/make_tutorial.py."""
+"""Writes examples/tutorial.ipynb (without outputs) from the cells below: python docs/tools/make_tutorial.py.
+
+The notebook writes files only under a temporary directory (tests/project/test_tutorial.py checks that its working
+directory stays empty)."""
 import nbformat as nbf
 
 cells = []
@@ -24,7 +27,7 @@ import matplotlib.pyplot as plt
 import mediapy
 import numpy as np
 
-from lhl_mujoco import LHLController, MujocoPlant, get_preset, paper_multitask, rollout
+from lhl_mujoco import LHLController, MujocoPlant, get_preset, paper_schedule, rollout
 from lhl_mujoco.plants import dynamics
 from lhl_mujoco.runs.crosscheck import crosscheck, format_table
 """)
@@ -51,7 +54,7 @@ The controller runs as MuJoCo's control callback (`callback_route=True`).
 code("""
 cfg = get_preset("stable")
 ctrl = LHLController(cfg, plant, seed=0)
-schedule = paper_multitask((1500, 1500, 1500))
+schedule = paper_schedule((1500, 1500, 1500))
 rec = rollout(plant, ctrl, schedule, callback_route=True, label="stable", seed=0)
 e = rec.x[:-1] - rec.xd[:-1]
 for task in range(3):
@@ -103,11 +106,17 @@ md("""
 ## 5. Save, load, and keep learning
 
 A checkpoint holds everything learned and counted (weights, replay, anchors, Fisher, counters, the noise
-generator), so a loaded controller continues exactly where the saved one stopped.
+generator), so a loaded controller continues exactly where the saved one stopped. The notebook writes it into a
+temporary directory, removed when the cell ends, so running the tutorial leaves nothing behind.
 """)
 code("""
-path = ctrl.save("tutorial_ckpt.npz")
-again = LHLController.load(path, plant)
+import tempfile
+from pathlib import Path
+
+with tempfile.TemporaryDirectory(prefix="lhl-tutorial-") as tmp:
+    path = ctrl.save(Path(tmp) / "tutorial_ckpt.npz")
+    print(f"checkpoint: {path.name}, {path.stat().st_size / 1e3:.0f} kB (in a temporary directory)")
+    again = LHLController.load(path, plant)
 second = rollout(plant, again, schedule, callback_route=True, label="stable, second pass", seed=0)
 
 

@@ -329,13 +329,13 @@ def _escape():
 def _ctrlrange():
     from lhl_mujoco.runs.baselines import PDController
     from lhl_mujoco.runs.rollout import rollout
-    from lhl_mujoco.runs.schedule import single_task
+    from lhl_mujoco.runs.schedule import single_task_schedule
 
     xml = (ROOT / "models" / "two_link_arm.xml").read_text()
     lim = TMP / "lim.xml"
     lim.write_text(xml.replace('<motor ctrllimited="false" gear="1"/>', '<motor ctrllimited="true" ctrlrange="-5 5" gear="1"/>'))
     plant = MujocoPlant(lim)
-    rec = rollout(plant, PDController(4, 2, 100, 20, np.eye(4), 0.01 * np.eye(2)), single_task(30), callback_route=True)
+    rec = rollout(plant, PDController(4, 2, 100, 20, np.eye(4), 0.01 * np.eye(2)), single_task_schedule(30), callback_route=True)
     mx = float(np.nanmax(np.abs(rec.u)))
     return f"max |u| recorded {mx:g}, {plant.clipped} clipped samples", mx <= 5 and plant.clipped > 0
 

@@ -1,8 +1,8 @@
 """dm_control environments for viewer-free rollouts of the tracking problem, suite style.
 
-``load("track")``: Section IV-A, one task on eq (41) (``trajectories.single_task``).
+``load("track")``: Section IV-A, one task on eq (41) (``trajectories.single_task_schedule``).
 ``load("multitask")``: Section IV-B, tasks eq (41) / doubled frequency / eq (41)
-(``trajectories.paper_multitask``, clock restarted at each task by default).
+(``trajectories.paper_schedule``, clock restarted at each task by default).
 
 One env step = one 10 ms sample = one physics step (the paper arm has timestep = dt).
 Observations (OrderedDict): ``position`` q, ``velocity`` q_dot, ``reference`` x_d(k) (4),
@@ -178,11 +178,11 @@ def _environment(schedule, seed, integrator=None, model_path=ARM_XML, **task_kw)
 
 
 def _track(seed, steps: int = 3000, frequency: float = 1.0, **kw) -> control.Environment:
-    return _environment(trajectories.single_task(steps, frequency), seed, **kw)
+    return _environment(trajectories.single_task_schedule(steps, frequency), seed, **kw)
 
 
 def _multitask(seed, steps=(3000, 3000, 4000), restart_clock: bool = True, **kw) -> control.Environment:
-    return _environment(trajectories.paper_multitask(steps, restart_clock), seed, **kw)
+    return _environment(trajectories.paper_schedule(steps, restart_clock), seed, **kw)
 
 
 _BUILDERS = {"track": _track, "multitask": _multitask}

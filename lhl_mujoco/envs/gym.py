@@ -68,7 +68,7 @@ from lhl_mujoco.errors import PlantDiverged
 from lhl_mujoco.plants.model import ARM_XML, MAX_VALUE, is_paper_arm
 from lhl_mujoco.plants.plant import MujocoPlant
 from lhl_mujoco.runs.scenario import load_scenario
-from lhl_mujoco.runs.schedule import ReferenceSchedule, build_schedule, paper_multitask, single_task
+from lhl_mujoco.runs.schedule import ReferenceSchedule, build_schedule, paper_schedule, single_task_schedule
 
 __all__ = ["ENV_ID", "DEFAULT_ACTION_BOUND", "SCHEDULES", "ArmTrackEnv", "make_env", "make_schedule", "register"]
 
@@ -84,8 +84,8 @@ def make_schedule(schedule="paper", steps=None, restart_clock: bool = True) -> R
     Parameters
     ----------
     schedule : {'paper', 'single'}, path or ReferenceSchedule
-        ``'paper'``: Section IV-B's three tasks (:func:`~lhl_mujoco.runs.schedule.paper_multitask`);
-        ``'single'``: Section IV-A's one (:func:`~lhl_mujoco.runs.schedule.single_task`); a
+        ``'paper'``: Section IV-B's three tasks (:func:`~lhl_mujoco.runs.schedule.paper_schedule`);
+        ``'single'``: Section IV-A's one (:func:`~lhl_mujoco.runs.schedule.single_task_schedule`); a
         scenario TOML file: its ``[[task]]`` tables; a schedule: itself.
     steps : int or sequence of 3 int, optional
         Samples per task for the named schedules (default 3000 / (3000, 3000, 4000)).
@@ -101,9 +101,9 @@ def make_schedule(schedule="paper", steps=None, restart_clock: bool = True) -> R
             raise ValueError("steps applies to the named schedules only, not to a ReferenceSchedule")
         return schedule
     if schedule == "paper":
-        return paper_multitask((3000, 3000, 4000) if steps is None else tuple(steps), restart_clock)
+        return paper_schedule((3000, 3000, 4000) if steps is None else tuple(steps), restart_clock)
     if schedule == "single":
-        return single_task(3000 if steps is None else int(steps))
+        return single_task_schedule(3000 if steps is None else int(steps))
     if isinstance(schedule, (str, Path)) and (Path(schedule).suffix == ".toml" or Path(schedule).is_file()):
         if steps is not None:
             raise ValueError("steps applies to the named schedules only; a scenario gives each task's steps")

@@ -1,9 +1,9 @@
 """Context controllers for the studies (they do not learn):
 
 * :class:`PDController` -- the initial admissible policy u0 = -[kp I, kd I] e of Section IV alone.
-* :class:`ComputedTorque` -- u = M(q) (q_d'' - kp e_q - kd e_qd) + N(q, q_d) with the TRUE model
+* :class:`ComputedTorqueController` -- u = M(q) (q_d'' - kp e_q - kd e_qd) + N(q, q_d) with the TRUE model
   (38)-(40): what perfect model knowledge buys.
-* :class:`LQTracker` -- the discounted LQ optimum of the arm linearised at rest (q = 0), posed on
+* :class:`LQTrackingController` -- the discounted LQ optimum of the arm linearised at rest (q = 0), posed on
   the affine augmented state Z = [e; x_d; 1] with the reference generator's exact transition:
   the model-based answer to the paper's own cost (7) with a given (gamma, Q, R); gravity enters
   through the constant state, so the gain includes a feed-forward.
@@ -15,6 +15,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.linalg import solve_discrete_are
 
+from lhl_mujoco._deprecation import deprecated_attribute
 from lhl_mujoco.core.checks import gain_vector, pd_gain
 from lhl_mujoco.plants import dynamics as dyn
 
@@ -47,7 +48,7 @@ class PDController:
         pass
 
 
-class ComputedTorque:
+class ComputedTorqueController:
     """Computed torque with the true model of (38)-(40): u = M(q) (q''_d - kp e - kd e') + N(q, q').
 
     A context row that knows what the learner must not: f, M and the reference's acceleration
@@ -114,7 +115,7 @@ def arm_linearization(dt: float = dyn.DT, integrator: str = "rk4"):
     return A, B, -B @ u_eq
 
 
-class LQTracker:
+class LQTrackingController:
     """Model-based discounted LQ tracker on Z = [e; x_d; 1] (context row, not a learner)."""
 
     name = "LQ tracker (model-based)"
@@ -147,3 +148,11 @@ class LQTracker:
 
     def task_switch(self):
         self.task = min(self.task + 1, len(self.gains) - 1)
+
+
+#: Names of earlier releases, kept as deprecated aliases (they warn once, and are the same objects).
+_RENAMED = {"ComputedTorque": "ComputedTorqueController", "LQTracker": "LQTrackingController"}
+
+
+def __getattr__(name: str):
+    return deprecated_attribute(__name__, name, _RENAMED)

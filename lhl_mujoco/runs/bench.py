@@ -43,7 +43,7 @@ from lhl_mujoco.plants.model import ARM_XML, MODELS_DIR
 from lhl_mujoco.plants.plant import AnalyticPlant, MujocoPlant, make_plant
 from lhl_mujoco.runs.baselines import PDController
 from lhl_mujoco.runs.rollout import rollout
-from lhl_mujoco.runs.schedule import DecayingSinusoid, ReferenceSchedule, Task, single_task
+from lhl_mujoco.runs.schedule import DecayingSinusoid, ReferenceSchedule, Task, single_task_schedule
 from lhl_mujoco.runs.spec import RunSpec, run_spec
 
 BENCH_OVERRIDES = {
@@ -102,7 +102,7 @@ def arm_setup(name: str, path, L: int):
     slowly decaying sinusoid of 0.3 rad on every joint around q0 (the middle of a limited joint's range)."""
     if name == "paper arm":
         plant = MujocoPlant()
-        return plant, bench_config("stable", L), single_task(1).tasks[0].reference, np.array(PAPER_X0)
+        return plant, bench_config("stable", L), single_task_schedule(1).tasks[0].reference, np.array(PAPER_X0)
     with np.errstate(all="ignore"):
         plant = MujocoPlant(path, g_source="mujoco")
     m = plant.model
@@ -209,7 +209,7 @@ def time_loop(steps: int = 2000, blocks: int = 9, seed: int = 0, L: int = LOOP_L
         raise ValueError(f"steps and blocks must be positive integers, got {steps!r} and {blocks!r}")
     steps, blocks = int(steps), int(blocks)
     plant = MujocoPlant()
-    loops, _ = _closed_loops(plant, lambda L: bench_config("stable", L), single_task(1).tasks[0].reference,
+    loops, _ = _closed_loops(plant, lambda L: bench_config("stable", L), single_task_schedule(1).tasks[0].reference,
                              np.array(PAPER_X0), steps, seed, (int(L),))
     loops = {"bare": loops["bare"], "u0": loops["u0"], "stable": loops[f"stable L={L}"], "controller": loops[f"controller L={L}"]}
     us, diverged = _interleaved(loops, blocks, steps)
@@ -266,7 +266,7 @@ def time_controller(preset: str, L: int, steps: int = 2000, seed: int = 0, warmu
     cfg = bench_config(preset, L)
     plant_kind = plant
     plant = make_plant(plant_kind)
-    xd = single_task(steps + warmup + 1).xd_array()
+    xd = single_task_schedule(steps + warmup + 1).xd_array()
     x0 = np.array(PAPER_X0)
     errors = (ControllerDiverged, PlantDiverged, FloatingPointError)
 

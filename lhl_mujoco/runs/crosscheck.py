@@ -121,7 +121,7 @@ def crosscheck(seed: int = 0, n_states: int = 1000, model_path=ARM_XML) -> dict:
     terms = _model_terms(states, model_path)
 
     steps_1s, steps_10s = round(1.0 / DT), round(10.0 / DT)
-    xd = trajectories.single_task(steps_10s).xd_array()
+    xd = trajectories.single_task_schedule(steps_10s).xd_array()
     marks = {"step": 1, "1s": steps_1s, "10s": steps_10s}
     pairs = []
     for mj_name, an_name, role in PAIRS:

@@ -21,6 +21,7 @@ from typing import Sequence
 
 import numpy as np
 
+from lhl_mujoco._deprecation import deprecated_attribute
 from lhl_mujoco.core.problem import DT
 
 
@@ -222,7 +223,7 @@ class ReferenceSchedule:
         return np.concatenate(out, axis=0)
 
 
-def single_task(steps: int = 3000, frequency: float = 1.0, dt: float = DT) -> ReferenceSchedule:
+def single_task_schedule(steps: int = 3000, frequency: float = 1.0, dt: float = DT) -> ReferenceSchedule:
     """Section IV-A: one task on eq (41).
 
     Parameters
@@ -241,7 +242,7 @@ def single_task(steps: int = 3000, frequency: float = 1.0, dt: float = DT) -> Re
     return ReferenceSchedule((Task(paper_reference(frequency), steps, True, f"w={frequency:g}"),), dt)
 
 
-def paper_multitask(steps: Sequence[int] = (3000, 3000, 4000), restart_clock: bool = True, dt: float = DT) -> ReferenceSchedule:
+def paper_schedule(steps: Sequence[int] = (3000, 3000, 4000), restart_clock: bool = True, dt: float = DT) -> ReferenceSchedule:
     """Section IV-B: tasks 1, 2, 3 = eq (41), its doubled frequency, eq (41) again.
 
     Parameters
@@ -295,3 +296,11 @@ def build_schedule(tasks, dt: float = DT) -> ReferenceSchedule:
             ref = Blended(ref, tuple(start), float(blend))
         out.append(Task(ref, steps, restart, name or f"{kind}"))
     return ReferenceSchedule(tuple(out), dt)
+
+
+#: Names of earlier releases, kept as deprecated aliases (they warn once, and are the same objects).
+_RENAMED = {"paper_multitask": "paper_schedule", "single_task": "single_task_schedule"}
+
+
+def __getattr__(name: str):
+    return deprecated_attribute(__name__, name, _RENAMED)

@@ -17,12 +17,12 @@ from lhl_mujoco.core.controller import LHLController
 from lhl_mujoco.core.presets import get_preset
 from lhl_mujoco.core.problem import PAPER_X0
 from lhl_mujoco.plants.plant import make_plant as _make_plant
-from lhl_mujoco.runs.baselines import ComputedTorque, LQTracker, PDController
+from lhl_mujoco.runs.baselines import ComputedTorqueController, LQTrackingController, PDController
 from lhl_mujoco.runs.diagnostics import Diagnoser
 from lhl_mujoco.runs.probes import DEFAULT_WINDOW, Prober
 from lhl_mujoco.runs.record import Record
 from lhl_mujoco.runs.rollout import rollout
-from lhl_mujoco.runs.schedule import build_schedule, paper_multitask, single_task
+from lhl_mujoco.runs.schedule import build_schedule, paper_schedule, single_task_schedule
 from lhl_mujoco.runs.suites import get_suite, suite_schedule, suite_segment
 
 # BACKENDS / DEFAULT_BACKEND re-exported for the layers above runs (analysis, envs), which may not import backends
@@ -82,8 +82,8 @@ class RunSpec:
         if self.suite:
             return suite_schedule(self.suite, self.steps, model=self.model_path)
         if len(self.steps) == 1:
-            return single_task(int(self.steps[0]))
-        return paper_multitask(self.steps, self.restart_clock)
+            return single_task_schedule(int(self.steps[0]))
+        return paper_schedule(self.steps, self.restart_clock)
 
     def config(self):
         return get_preset(self.controller).replace(**dict(self.overrides))
@@ -105,8 +105,8 @@ def make_controller(spec: RunSpec, plant, schedule):
         if spec.controller == "u0":
             return PDController(plant.n, plant.m, cfg.kp, cfg.kd, Q, R)
         if spec.controller == "computed-torque":
-            return ComputedTorque(cfg.kp, cfg.kd, plant.dt, Q, R)
-        return LQTracker(schedule, cfg.gamma, Q, R, plant.dt)
+            return ComputedTorqueController(cfg.kp, cfg.kd, plant.dt, Q, R)
+        return LQTrackingController(schedule, cfg.gamma, Q, R, plant.dt)
     ctrl = LHLController(spec.config(), plant, spec.seed, backend=spec.backend)
     if spec.segment >= 0:  # the noise stream where the whole suite's run starts this task: one draw per step before it
         ctrl.noise_rng.standard_normal((suite_schedule(spec.suite, spec.steps, model=spec.model_path).bounds[spec.segment][0], ctrl.m))

@@ -11,7 +11,7 @@ import sys
 import numpy as np
 
 from lhl_mujoco.core.switching import ReferenceChangeDetector, score_detections
-from lhl_mujoco.runs.schedule import ReferenceSchedule, Task, paper_multitask
+from lhl_mujoco.runs.schedule import ReferenceSchedule, Task, paper_schedule
 from lhl_mujoco.runs.suites import SUITES, BlendedSinusoid, suite_schedule
 
 
@@ -37,8 +37,8 @@ def random_schedule(seed):
 def main(argv):
     n_random = int(argv[0]) if argv else 10
     rows = [(name, suite_schedule(name)) for name in SUITES]
-    rows += [("paper (restarted clock)", paper_multitask((3000, 3000, 4000), True)),
-             ("paper (global clock, as printed)", paper_multitask((3000, 3000, 4000), False))]
+    rows += [("paper (restarted clock)", paper_schedule((3000, 3000, 4000), True)),
+             ("paper (global clock, as printed)", paper_schedule((3000, 3000, 4000), False))]
     rows += [(f"random {i}", random_schedule(i)) for i in range(n_random)]
     print("| schedule | switches | found | delays (steps) | false alarms |\n|---|---|---|---|---|")
     for name, s in rows:

@@ -14,7 +14,7 @@ from lhl_mujoco.core.controller import NOISE_BLOCK, LHLController
 from lhl_mujoco.core.presets import PRESETS, get_preset
 from lhl_mujoco.plants.plant import AnalyticPlant
 from lhl_mujoco.runs.rollout import rollout
-from lhl_mujoco.runs.schedule import ReferenceSchedule, Task, paper_multitask, paper_reference
+from lhl_mujoco.runs.schedule import ReferenceSchedule, Task, paper_schedule, paper_reference
 
 EPS = np.finfo(float).eps
 #: a well-conditioned LSPE preconditioner for random data (delta 1e-3, the 'stable-ridge' value):
@@ -134,7 +134,7 @@ def test_random_transitions_accumulated(name):
 
 def _closed_loop_schedule():
     # the stable family's actor learns from task-local step 1000 on: 1200-step tasks reach it
-    return paper_multitask((1200, 200, 200))
+    return paper_schedule((1200, 200, 200))
 
 
 @pytest.mark.slow
@@ -153,9 +153,9 @@ def test_closed_loop(name):
         # rounding difference grows ~1e3-fold per 50 samples (1e-16 at step 50, 1e-13 at 100, 1e-7
         # at 150, measured), so two correct implementations agree for ~100 samples, not for a run
         cfg = cfg.replace(**{"critic.hidden_law": "normalized", "actor.hidden_law": "normalized"})
-        _closed_loop(cfg, paper_multitask((240, 30, 30)), compare=100)
+        _closed_loop(cfg, paper_schedule((240, 30, 30)), compare=100)
     else:
-        _closed_loop(cfg, paper_multitask((1050, 100, 100)))
+        _closed_loop(cfg, paper_schedule((1050, 100, 100)))
 
 
 def _closed_loop(cfg, sched, compare=None):

@@ -7,7 +7,7 @@ from lhl_mujoco.core.presets import PRESETS, get_preset
 from lhl_mujoco.errors import ControllerDiverged
 from lhl_mujoco.plants.plant import AnalyticPlant, MujocoPlant
 from lhl_mujoco.runs.rollout import rollout
-from lhl_mujoco.runs.schedule import paper_multitask, single_task
+from lhl_mujoco.runs.schedule import paper_schedule, single_task_schedule
 
 
 def make(name="stable", seed=0, plant=None, **over):
@@ -19,7 +19,7 @@ def make(name="stable", seed=0, plant=None, **over):
 @pytest.mark.parametrize("name", list(PRESETS))
 def test_every_preset_runs_and_never_returns_nan(name):
     plant, ctrl = make(name)
-    rec = rollout(plant, ctrl, paper_multitask((60, 60, 60)))
+    rec = rollout(plant, ctrl, paper_schedule((60, 60, 60)))
     n = rec.valid_steps
     assert np.all(np.isfinite(rec.x[: n + 1])) and np.all(np.isfinite(rec.u[:n]))
     if rec.diverged_at is not None:
@@ -29,7 +29,7 @@ def test_every_preset_runs_and_never_returns_nan(name):
 def test_literal_paper_laws_end_in_a_divergence_report():
     """(21)/(29) as printed: the hidden layers blow up within a few dozen steps (D4, D5)."""
     plant, ctrl = make("paper-hybrid")
-    rec = rollout(plant, ctrl, single_task(500))
+    rec = rollout(plant, ctrl, single_task_schedule(500))
     assert rec.diverged_at is not None and rec.diverged_at < 100
     assert "diverged" in rec.meta["divergence_reason"] and "hidden" in rec.meta["divergence_reason"]
     assert np.all(np.isnan(rec.u[rec.diverged_at:]))
@@ -38,13 +38,13 @@ def test_literal_paper_laws_end_in_a_divergence_report():
 
 def test_repaired_hidden_laws_stay_bounded():
     plant, ctrl = make("paper-hybrid", **{"critic.hidden_law": "normalized", "critic.inner_td": "recompute", "actor.hidden_law": "normalized"})
-    rec = rollout(plant, ctrl, single_task(500))
+    rec = rollout(plant, ctrl, single_task_schedule(500))
     assert rec.diverged_at is None
 
 
 @pytest.mark.parametrize("name", ["stable", "paper-lifelong"])
 def test_checkpoint_round_trip_continues_bit_identically(tmp_path, name):
-    sched = paper_multitask((80, 80, 80))
+    sched = paper_schedule((80, 80, 80))
     xd = sched.xd_array()
     plant, ctrl = make(name, **({"critic.hidden_law": "normalized", "actor.hidden_law": "normalized"} if name != "stable" else {"actor.learn_window": (50, 1000), "critic.lspe_delta": 1e-3}))
     x = plant.reset(np.array([0.0, 1.0, 1.0, 0.0]))
@@ -87,7 +87,7 @@ def test_sizes_come_from_the_plant_not_constants():
 
 
 def test_callback_route_equals_ctrl_route_for_the_learning_controller():
-    sched = single_task(150)
+    sched = single_task_schedule(150)
     recs = []
     for cb in (False, True):
         plant, ctrl = make("stable", plant=MujocoPlant())

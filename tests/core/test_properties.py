@@ -130,14 +130,14 @@ def test_actuator_limits_are_what_the_record_holds(tmp_path):
     from lhl_mujoco.plants.plant import MujocoPlant
     from lhl_mujoco.runs.baselines import PDController
     from lhl_mujoco.runs.rollout import rollout
-    from lhl_mujoco.runs.schedule import single_task
+    from lhl_mujoco.runs.schedule import single_task_schedule
 
     xml = (Path(__file__).resolve().parents[2] / "models" / "two_link_arm.xml").read_text()
     lim = tmp_path / "lim.xml"
     lim.write_text(xml.replace('<motor ctrllimited="false" gear="1"/>', '<motor ctrllimited="true" ctrlrange="-5 5" gear="1"/>'))
     for cb in (False, True):
         plant = MujocoPlant(lim)
-        rec = rollout(plant, PDController(4, 2, 100, 20, np.eye(4), 0.01 * np.eye(2)), single_task(30), callback_route=cb)
+        rec = rollout(plant, PDController(4, 2, 100, 20, np.eye(4), 0.01 * np.eye(2)), single_task_schedule(30), callback_route=cb)
         assert np.nanmax(np.abs(rec.u)) <= 5.0 and plant.clipped > 0
         assert np.allclose(plant.data.ctrl, rec.u[-1])  # what MuJoCo applied last
 

@@ -6,7 +6,7 @@ import pytest
 
 from lhl_mujoco.core.config import ControllerConfig
 from lhl_mujoco.core.switching import ReferenceChangeDetector, TDSurgeDetector, make_detector, score_detections
-from lhl_mujoco.runs.schedule import DecayingSinusoid, ReferenceSchedule, Task, paper_multitask
+from lhl_mujoco.runs.schedule import DecayingSinusoid, ReferenceSchedule, Task, paper_schedule
 from lhl_mujoco.runs.suites import SUITES, BlendedSinusoid, suite_schedule
 
 
@@ -47,10 +47,10 @@ def test_reference_detector_on_every_suite(name):
 
 @pytest.mark.slow
 def test_reference_detector_on_the_paper_schedule_and_where_nothing_changes():
-    s = paper_multitask((3000, 3000, 4000), True)  # a restarted clock: the reference jumps
+    s = paper_schedule((3000, 3000, 4000), True)  # a restarted clock: the reference jumps
     assert score_detections(s.switch_steps, _detect(s, ReferenceChangeDetector(4)))["delays"] == [1, 1]
     # the printed global clock: by task 2 the reference is regulation to ~0, nothing to see and no alarm
-    assert _detect(paper_multitask((3000, 3000, 4000), False), ReferenceChangeDetector(4)) == []
+    assert _detect(paper_schedule((3000, 3000, 4000), False), ReferenceChangeDetector(4)) == []
     one = ReferenceSchedule((Task(DecayingSinusoid(frequency=1.3), 8000, True, "one"),))
     assert _detect(one, ReferenceChangeDetector(4)) == []
 

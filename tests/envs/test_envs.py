@@ -67,7 +67,7 @@ def test_reward_is_minus_the_stage_cost():
 
 def test_episode_follows_the_schedule_and_matches_the_plant():
     env = envs.load("track", steps=50)
-    xd = trajectories.single_task(50).xd_array()
+    xd = trajectories.single_task_schedule(50).xd_array()
     plant = MujocoPlant(x0=envs.PAPER_X0)
     ts, k = env.reset(), 0
     while not ts.last():
@@ -81,7 +81,7 @@ def test_episode_follows_the_schedule_and_matches_the_plant():
 
 def test_multitask_length_and_switch():
     env = envs.load("multitask", steps=(5, 5, 5))
-    sched = trajectories.paper_multitask((5, 5, 5))
+    sched = trajectories.paper_schedule((5, 5, 5))
     n, ts = 0, env.reset()
     refs = [ts.observation["reference"]]
     while not ts.last():
@@ -146,7 +146,7 @@ def test_one_task_two_adapters():
 
 
 def test_tracking_episode():
-    sched = trajectories.paper_multitask((2, 2, 2))
+    sched = trajectories.paper_schedule((2, 2, 2))
     ep = envs.TrackingEpisode(sched, R=[0.5, 0.25], perturbation=0.1)
     assert ep.n == 4 and ep.m == 2 and ep.total_steps == 6 and np.array_equal(ep.R, np.diag([0.5, 0.25]))
     e, u = np.array([0.1, -0.2, 0.3, 0.4]), np.array([2.0, -1.0])

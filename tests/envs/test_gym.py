@@ -66,7 +66,7 @@ def test_passes_the_gymnasium_env_checker():
 
 
 def test_same_trajectory_as_the_rollout_and_the_dm_control_env():
-    sched = trajectories.paper_multitask(STEPS)
+    sched = trajectories.paper_schedule(STEPS)
     pd = PDController()
     rec = rollout(MujocoPlant(), pd, sched, x0=envs.PAPER_X0)
     x, u, rewards, infos, (terminated, truncated) = _run(_make(schedule="paper", steps=STEPS),
@@ -90,7 +90,7 @@ def test_same_trajectory_as_the_rollout_and_the_dm_control_env():
 
 
 def test_fixed_action_trajectory_matches_and_observation_is_consistent():
-    sched = trajectories.single_task(30)
+    sched = trajectories.single_task_schedule(30)
     u_fixed = np.array([25.0, -3.0])
     plant = MujocoPlant(x0=envs.PAPER_X0)
     x_ref = np.array([envs.PAPER_X0] + [plant.step(u_fixed) for _ in range(30)])
@@ -239,7 +239,7 @@ def test_bad_actions_and_reset_options_are_named():
 def test_make_schedule_names():
     assert make_schedule("paper").total_steps == 10000 and make_schedule("single").total_steps == 3000
     assert make_schedule("paper", steps=(1, 2, 3), restart_clock=False).tasks[1].restart_clock is False
-    sched = trajectories.single_task(5)
+    sched = trajectories.single_task_schedule(5)
     assert make_schedule(sched) is sched
 
 

@@ -227,9 +227,9 @@ def test_rollout_routes_record_the_same_bits(preset, steps):
     from lhl_mujoco.core.controller import LHLController
     from lhl_mujoco.core.presets import get_preset
     from lhl_mujoco.runs.rollout import rollout
-    from lhl_mujoco.runs.schedule import paper_multitask
+    from lhl_mujoco.runs.schedule import paper_schedule
 
-    sched = paper_multitask(steps)
+    sched = paper_schedule(steps)
     cfg = get_preset(preset)
     recs = []
     for wrap, cb in ((False, False), (True, False), (False, True), (True, True)):

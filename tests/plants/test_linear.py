@@ -7,7 +7,7 @@ import pytest
 from lhl_mujoco.plants import dynamics as D
 from lhl_mujoco.plants.linear import check_pd, holding_control, pd_closed_loop, sample_linearization, u0_warning
 from lhl_mujoco.plants.model import ARM_XML, MODELS_DIR, load_model
-from lhl_mujoco.runs.schedule import paper_multitask
+from lhl_mujoco.runs.schedule import paper_schedule
 
 THREE = MODELS_DIR / "three_link_arm.xml"
 POSES = [np.zeros(2), np.array([0.3, 1.0]), np.array([-1.0, 0.5])]
@@ -44,7 +44,7 @@ def test_substeps_are_chained_as_the_plant_runs_them():
 
 
 def test_paper_gains_pass_on_the_paper_arm_over_its_reference():
-    xd = paper_multitask().xd_array()
+    xd = paper_schedule().xd_array()
     res = check_pd(load_model(ARM_XML), 100.0, 20.0, xd[::500, :2])
     assert res.stable and res.rho < 1.0 and res.hint == ""
     assert u0_warning(ARM_XML, 100.0, 20.0, xd, (0.0, 1.0, 1.0, 0.0)) is None

@@ -12,8 +12,8 @@ ROOT = Path(__file__).resolve().parents[2]
 def test_readme_library_snippet_runs(tmp_path, monkeypatch):
     text = (ROOT / "README.md").read_text()
     block = re.search(r"### The library\s+```python\n(.*?)```", text, re.S).group(1)
-    assert "paper_multitask()" in block
-    code = block.replace("paper_multitask()", "paper_multitask((40, 40, 40))")
+    assert "paper_schedule()" in block
+    code = block.replace("paper_schedule()", "paper_schedule((40, 40, 40))")
     monkeypatch.chdir(tmp_path)
     ns: dict = {}
     exec(compile(code, "README.md", "exec"), ns)
@@ -25,5 +25,5 @@ def test_readme_library_snippet_runs(tmp_path, monkeypatch):
 def test_root_exports():
     import lhl_mujoco
 
-    for name in ("LHLController", "MujocoPlant", "PDController", "get_preset", "rollout", "paper_multitask"):
+    for name in ("LHLController", "MujocoPlant", "PDController", "get_preset", "rollout", "paper_schedule"):
         assert getattr(lhl_mujoco, name) is not None, name

@@ -1,4 +1,4 @@
-"""examples/tutorial.ipynb runs top to bottom, and is stored without outputs."""
+"""examples/tutorial.ipynb runs top to bottom, writes nothing into its working directory, and is stored without outputs."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -27,4 +27,5 @@ def test_tutorial_executes(tmp_path):
     assert "passed: yes" in text and "second pass from the checkpoint" in text
     assert any("image/png" in o.get("data", {}) for o in outputs)  # the tracking figure
     assert any("text/html" in o.get("data", {}) for o in outputs)  # the task-switch video
-    assert (tmp_path / "tutorial_ckpt.npz").is_file()
+    assert "(in a temporary directory)" in text  # the checkpoint was written ...
+    assert sorted(p.name for p in tmp_path.iterdir()) == []  # ... and nothing is left in the working directory
