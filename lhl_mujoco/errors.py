@@ -3,8 +3,9 @@
 Every error that lhl-mujoco raises on purpose derives from :class:`LHLError`:
 
 * :class:`ConfigError` (also a ``ValueError``): a configuration, scenario or argument that
-  cannot be run; the message names the offending key.  :class:`ScenarioError` is its
-  scenario-file form.
+  cannot be run; the message names the offending key.  Its forms: :class:`ScenarioError` (a
+  scenario file), :class:`ModelError` (an MJCF model the controller cannot drive) and
+  :class:`ConfigTypeError` (an argument of the wrong type; also a ``TypeError``).
 * :class:`ControllerDiverged`: the learning left the finite / bounded range.
 * :class:`RenderError`: off-screen rendering is unavailable on this machine.
 * :class:`ReportError`: a figure or table of a run's report could not be written; everything
@@ -20,7 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["LHLError", "ConfigError", "ScenarioError", "ControllerDiverged", "PlantDiverged", "RenderError", "ReportError",
+__all__ = ["LHLError", "ConfigError", "ScenarioError", "ModelError", "ConfigTypeError", "ControllerDiverged", "PlantDiverged", "RenderError", "ReportError",
            "RunInterrupted", "RunIncomplete", "DIVERGED"]
 
 
@@ -34,6 +35,16 @@ class ConfigError(LHLError, ValueError):
 
 class ScenarioError(ConfigError):
     """A scenario file that cannot be run; the message names the offending key."""
+
+
+class ModelError(ConfigError):
+    """An MJCF model that the controller cannot drive (not fully actuated, a free or ball joint, a
+    timestep that does not divide the sample time, ...); the message names the model and what to change."""
+
+
+class ConfigTypeError(ConfigError, TypeError):
+    """An argument of the wrong type (a callable, a schedule, a configuration); also a ``TypeError``,
+    so code that catches either keeps working."""
 
 
 class ControllerDiverged(LHLError, RuntimeError):

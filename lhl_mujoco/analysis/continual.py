@@ -27,6 +27,7 @@ import numpy as np
 
 from lhl_mujoco.analysis.metrics import paired_summary, summarize
 from lhl_mujoco.core.switching import DEFAULT_TOLERANCE, score_detections
+from lhl_mujoco.errors import ConfigError
 from lhl_mujoco.runs.record import Record, jsonable
 
 __all__ = ["continual_metrics", "continual_summary", "continual_markdown", "SCALARS", "suite_metrics", "suite_summary",
@@ -73,7 +74,7 @@ def continual_metrics(record: Record, window: int = 500, skip: int = 300, first:
     """
     bounds = record.task_bounds
     if len(bounds) < 2:
-        raise ValueError(f"continual metrics need at least two tasks, the record has {len(bounds)}")
+        raise ConfigError(f"continual metrics need at least two tasks, the record has {len(bounds)}")
     (a1, b1), (a3, b3) = bounds[first], bounds[ret]
     e = record.e[:-1]
     valid = record.valid_steps
@@ -238,12 +239,12 @@ def suite_metrics(record: Record, fresh: dict | None = None, tail: int = SEGMENT
     """
     pr = record.probes
     if pr is None:
-        raise ValueError("suite metrics need a probed record (RunSpec(probe_every=...))")
+        raise ConfigError("suite metrics need a probed record (RunSpec(probe_every=...))")
     bounds = record.task_bounds
     if len(bounds) < 2:
-        raise ValueError(f"suite metrics need at least two tasks, the record has {len(bounds)}")
+        raise ConfigError(f"suite metrics need at least two tasks, the record has {len(bounds)}")
     if len(pr.same_as) != len(bounds):
-        raise ValueError(f"the probes map {len(pr.same_as)} tasks, the record has {len(bounds)}")
+        raise ConfigError(f"the probes map {len(pr.same_as)} tasks, the record has {len(bounds)}")
     tau = [int(v) for v in pr.same_as]
     K = record.n_steps
     e = record.e[:-1]

@@ -28,6 +28,7 @@ from typing import Iterable, Mapping, Sequence
 import numpy as np
 
 from lhl_mujoco.core.problem import stage_cost
+from lhl_mujoco.errors import ConfigError
 from lhl_mujoco.runs.record import Record, jsonable
 
 __all__ = [
@@ -89,7 +90,7 @@ def window_metrics(record: Record, start: int, stop: int, final_window: int = DE
     K = record.n_steps
     start, stop = int(start), int(stop)
     if not (0 <= start <= stop <= K):
-        raise ValueError(f"window [{start}, {stop}) outside the record's steps [0, {K})")
+        raise ConfigError(f"window [{start}, {stop}) outside the record's steps [0, {K})")
     if last is None:
         last = stop == K
     valid_stop = max(start, min(stop, record.valid_steps))
@@ -158,7 +159,7 @@ def _windows(a: np.ndarray, window: int):
     """Trailing windows of a (len N) with partial windows at the start, in row blocks."""
     window = int(window)
     if window < 1:
-        raise ValueError(f"window must be >= 1, got {window}")
+        raise ConfigError(f"window must be >= 1, got {window}")
     padded = np.concatenate([np.full(window - 1, np.nan), a])
     view = np.lib.stride_tricks.sliding_window_view(padded, window)
     block = max(1, 2_000_000 // window)
@@ -180,7 +181,7 @@ def _smooth(trace, window: int, how: str) -> np.ndarray:
             elif how == "median":
                 out[i : i + len(w)] = np.nanmedian(w, axis=1)
             else:
-                raise ValueError(f"smoothing must be 'rms' or 'median', got {how!r}")
+                raise ConfigError(f"smoothing must be 'rms' or 'median', got {how!r}")
     return out
 
 
@@ -319,7 +320,7 @@ def percent_reduction(method, baseline):
         return _reduction(method, baseline)
     m, b = list(np.ravel(np.asarray(method, dtype=object))), list(np.ravel(np.asarray(baseline, dtype=object)))
     if len(m) != len(b):
-        raise ValueError(f"method and baseline need the same number of values, got {len(m)} and {len(b)}")
+        raise ConfigError(f"method and baseline need the same number of values, got {len(m)} and {len(b)}")
     return [_reduction(x, y) for x, y in zip(m, b)]
 
 
@@ -333,7 +334,7 @@ def paired_summary(method_values: Sequence, baseline_values: Sequence) -> dict:
     m = [_finite(v) for v in method_values]
     b = [_finite(v) for v in baseline_values]
     if len(m) != len(b):
-        raise ValueError(f"method and baseline need the same number of values, got {len(m)} and {len(b)}")
+        raise ConfigError(f"method and baseline need the same number of values, got {len(m)} and {len(b)}")
     red = percent_reduction(m, b) if m else []
     pairs = [(x, y) for x, y, r in zip(m, b, red) if r is not None]
     out = summarize(red)
@@ -398,7 +399,7 @@ def _by_seed(recs: Sequence[Record], name: str) -> dict[int, Record]:
     for r in recs:
         s = int(r.seed)
         if s in out:
-            raise ValueError(f"controller {name!r} has two records for seed {s}")
+            raise ConfigError(f"controller {name!r} has two records for seed {s}")
         out[s] = r
     return out
 
@@ -434,7 +435,7 @@ def claims_table(
     ``unpaired_seeds`` and not used."""
     for name in (method, baseline):
         if name not in records_by_controller:
-            raise ValueError(f"no records for controller {name!r}; have {sorted(records_by_controller)}")
+            raise ConfigError(f"no records for controller {name!r}; have {sorted(records_by_controller)}")
     mr = _by_seed(records_by_controller[method], method)
     br = _by_seed(records_by_controller[baseline], baseline)
     seeds = sorted(set(mr) & set(br))
@@ -455,7 +456,7 @@ def claims_table(
             for side in ("method", "baseline"):
                 m = mets[(side, s)][scope]
                 if m is None:
-                    raise ValueError(f"seed {s} of {method if side == 'method' else baseline!r} has no segment with task index {task_index}")
+                    raise ConfigError(f"seed {s} of {method if side == 'method' else baseline!r} has no segment with task index {task_index}")
                 vals[side].append(m[metric])
                 if m["diverged"]:
                     div[side].append(s)

@@ -29,7 +29,7 @@ import mujoco  # the package __init__ has chosen MUJOCO_GL before this
 import numpy as np
 
 from lhl_mujoco.core.problem import DT
-from lhl_mujoco.errors import RenderError
+from lhl_mujoco.errors import ConfigError, RenderError
 from lhl_mujoco.plants.model import ARM_XML, load_model
 
 __all__ = [
@@ -166,7 +166,7 @@ def draw_caption(frame: np.ndarray, text: str | None, *, font_size: int | None =
         A new (H, W, 3) uint8 image.
     """
     if where not in ("top", "bottom"):
-        raise ValueError(f"where must be 'top' or 'bottom', got {where!r}")
+        raise ConfigError(f"where must be 'top' or 'bottom', got {where!r}")
     if not text:
         return frame
     from PIL import Image, ImageDraw
@@ -269,37 +269,37 @@ def _as_qpos(name: str, arr, nq: int, *, allow_state: bool) -> np.ndarray:
     ok = a.ndim == 2 and (a.shape[1] == nq or (allow_state and a.shape[1] == 2 * nq))
     if not ok:
         want = f"(T, {nq}) or (T, {2 * nq})" if allow_state else f"(T, {nq})"
-        raise ValueError(f"{name} must have shape {want}, got {a.shape}")
+        raise ConfigError(f"{name} must have shape {want}, got {a.shape}")
     if a.shape[0] == 0:
-        raise ValueError(f"{name} is empty (0 samples)")
+        raise ConfigError(f"{name} is empty (0 samples)")
     bad = ~np.isfinite(a)
     if bad.any():
         k = int(np.argwhere(bad)[0, 0])
-        raise ValueError(f"{name} contains NaN/inf ({int(bad.sum())} entries, first at sample {k})")
+        raise ConfigError(f"{name} contains NaN/inf ({int(bad.sum())} entries, first at sample {k})")
     return np.ascontiguousarray(a[:, :nq])
 
 
 def _as_states(name: str, states, nq: int) -> np.ndarray:
     if states is None:
-        raise ValueError(f"{name} is required: a (T, {2 * nq}) array of [qpos, qvel] samples")
+        raise ConfigError(f"{name} is required: a (T, {2 * nq}) array of [qpos, qvel] samples")
     a = np.asarray(states, dtype=float)
     if a.ndim != 2 or a.shape[1] != 2 * nq:
-        raise ValueError(f"{name} must have shape (T, {2 * nq}) = [qpos, qvel] per sample, got {a.shape}")
+        raise ConfigError(f"{name} must have shape (T, {2 * nq}) = [qpos, qvel] per sample, got {a.shape}")
     return _as_qpos(name, a, nq, allow_state=True)
 
 
 def _check_size(width, height, *, even: bool):
     for n, v in (("width", width), ("height", height)):
         if int(v) != v or v < 16:
-            raise ValueError(f"{n} must be an integer >= 16, got {v!r}")
+            raise ConfigError(f"{n} must be an integer >= 16, got {v!r}")
         if even and int(v) % 2:
-            raise ValueError(f"{n} must be even for MP4 (H.264 yuv420p), got {v}")
+            raise ConfigError(f"{n} must be even for MP4 (H.264 yuv420p), got {v}")
 
 
 def _check_path(path) -> Path:
     p = Path(path)
     if p.suffix.lower() not in VIDEO_SUFFIXES:
-        raise ValueError(f"video path must end in {' or '.join(VIDEO_SUFFIXES)}, got {str(p)!r}")
+        raise ConfigError(f"video path must end in {' or '.join(VIDEO_SUFFIXES)}, got {str(p)!r}")
     if p.is_dir():
         raise IsADirectoryError(f"cannot write video to {p}: it is a directory")
     try:
@@ -315,12 +315,12 @@ def _select_steps(n: int, stride: int, steps) -> np.ndarray:
     if steps is not None:
         s = np.asarray(steps)
         if s.ndim != 1 or s.size == 0 or not np.issubdtype(s.dtype, np.integer):
-            raise ValueError(f"steps must be a non-empty 1-D integer array, got shape {s.shape} dtype {s.dtype}")
+            raise ConfigError(f"steps must be a non-empty 1-D integer array, got shape {s.shape} dtype {s.dtype}")
         if s.min() < 0 or s.max() >= n:
-            raise ValueError(f"steps must lie in [0, {n}), got range [{s.min()}, {s.max()}]")
+            raise ConfigError(f"steps must lie in [0, {n}), got range [{s.min()}, {s.max()}]")
         return s.astype(int)
     if int(stride) != stride or stride < 1:
-        raise ValueError(f"stride must be a positive integer, got {stride!r}")
+        raise ConfigError(f"stride must be a positive integer, got {stride!r}")
     return np.arange(0, n, int(stride))
 
 
@@ -332,13 +332,13 @@ def _frame_captions(captions: Captions, steps: np.ndarray, n_samples: int) -> li
     if callable(captions):
         return [captions(int(k)) for k in steps]
     if isinstance(captions, str):
-        raise ValueError("captions must be a sequence of strings (one per frame or per sample), not a single string")
+        raise ConfigError("captions must be a sequence of strings (one per frame or per sample), not a single string")
     captions = list(captions)
     if len(captions) == len(steps):
         return captions
     if len(captions) == n_samples:
         return [captions[int(k)] for k in steps]
-    raise ValueError(
+    raise ConfigError(
         f"captions has {len(captions)} entries; expected one per frame ({len(steps)}) or per sample ({n_samples})"
     )
 
@@ -362,7 +362,7 @@ class _ArmScene:
             model.vis.headlight.diffuse[:] = np.maximum(model.vis.headlight.diffuse, 0.75)
         if isinstance(camera, str) and mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, camera) < 0:
             names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_CAMERA, i) for i in range(model.ncam)]
-            raise ValueError(f"camera {camera!r} not in the model (cameras: {names})")
+            raise ConfigError(f"camera {camera!r} not in the model (cameras: {names})")
         self.model = model
         self.camera = camera
         self.data = mujoco.MjData(model)
@@ -472,7 +472,7 @@ def render_frames(
     if reference_qpos is not None:
         g = _as_qpos("reference_qpos", reference_qpos, nq, allow_state=True)
         if len(g) != len(q):
-            raise ValueError(f"reference_qpos has {len(g)} samples but qpos_traj has {len(q)}")
+            raise ConfigError(f"reference_qpos has {len(g)} samples but qpos_traj has {len(q)}")
     _check_size(width, height, even=False)
     steps = np.arange(len(q))
     caps = _frame_captions(captions, steps, len(q))
@@ -504,10 +504,10 @@ def _write(path: Path, frames: Iterable[np.ndarray], fps: float, *, qp: int | No
 
 def _fps(fps, dt, stride):
     if not (dt > 0 and np.isfinite(dt)):
-        raise ValueError(f"dt must be positive, got {dt}")
+        raise ConfigError(f"dt must be positive, got {dt}")
     fps = 1.0 / (dt * stride) if fps is None else fps
     if not (np.isfinite(fps) and fps > 0):
-        raise ValueError(f"fps must be positive, got {fps}")
+        raise ConfigError(f"fps must be positive, got {fps}")
     return float(fps)
 
 
@@ -544,7 +544,7 @@ def render_video(
     if reference is not None:
         g = _as_qpos("reference", reference, nq, allow_state=True)
         if len(g) != len(q):
-            raise ValueError(f"reference has {len(g)} samples but states has {len(q)}")
+            raise ConfigError(f"reference has {len(g)} samples but states has {len(q)}")
     p = Path(path)
     _check_size(width, height, even=p.suffix.lower() == ".mp4")
     sel = _select_steps(len(q), stride, steps)
@@ -583,26 +583,26 @@ def render_side_by_side(
     at the bottom of the first panel (e.g. what the ghost shows).  ``fast=True`` turns shadows
     and reflections off, about 2-4x faster to render."""
     if isinstance(panels, (str, bytes)) or not isinstance(panels, Sequence) or len(panels) == 0:
-        raise ValueError("panels must be a non-empty list of (label, states, reference) tuples")
+        raise ConfigError("panels must be a non-empty list of (label, states, reference) tuples")
     model = _as_model(model_path)
     nq = model.nq
     parsed = []
     n = None
     for j, panel in enumerate(panels):
         if not isinstance(panel, (tuple, list)) or len(panel) not in (2, 3):
-            raise ValueError(f"panels[{j}] must be (label, states) or (label, states, reference), got {type(panel).__name__}")
+            raise ConfigError(f"panels[{j}] must be (label, states) or (label, states, reference), got {type(panel).__name__}")
         label, states = panel[0], panel[1]
         ref = panel[2] if len(panel) == 3 else None
         q = _as_states(f"panels[{j}] ({label}) states", states, nq)
         if n is None:
             n = len(q)
         elif len(q) != n:
-            raise ValueError(f"panels[{j}] ({label}) has {len(q)} samples but panels[0] has {n}")
+            raise ConfigError(f"panels[{j}] ({label}) has {len(q)} samples but panels[0] has {n}")
         g = None
         if ref is not None:
             g = _as_qpos(f"panels[{j}] ({label}) reference", ref, nq, allow_state=True)
             if len(g) != n:
-                raise ValueError(f"panels[{j}] ({label}) reference has {len(g)} samples but its states have {n}")
+                raise ConfigError(f"panels[{j}] ({label}) reference has {len(g)} samples but its states have {n}")
         parsed.append((str(label) if label is not None else "", q, g))
     p = Path(path)
     _check_size(width, height, even=p.suffix.lower() == ".mp4")
@@ -627,15 +627,15 @@ def switch_windows(switch_steps, total_steps: int, before_s: float = 3.0, after_
     """[start, stop) sample windows from ``before_s`` before to ``after_s`` after each task
     switch, clipped to [0, total_steps) and merged where they overlap or touch."""
     if int(total_steps) != total_steps or total_steps <= 0:
-        raise ValueError(f"total_steps must be a positive integer, got {total_steps!r}")
+        raise ConfigError(f"total_steps must be a positive integer, got {total_steps!r}")
     if before_s < 0 or after_s < 0 or not (dt > 0):
-        raise ValueError(f"before_s, after_s must be >= 0 and dt > 0, got {before_s}, {after_s}, {dt}")
+        raise ConfigError(f"before_s, after_s must be >= 0 and dt > 0, got {before_s}, {after_s}, {dt}")
     total_steps = int(total_steps)
     b, a = int(round(before_s / dt)), int(round(after_s / dt))
     out: list[list[int]] = []
     for s in sorted(int(x) for x in switch_steps):
         if not 0 <= s <= total_steps:
-            raise ValueError(f"switch step {s} outside [0, {total_steps}]")
+            raise ConfigError(f"switch step {s} outside [0, {total_steps}]")
         lo, hi = max(0, s - b), min(total_steps, s + a)
         if hi <= lo:
             continue
@@ -649,9 +649,9 @@ def switch_windows(switch_steps, total_steps: int, before_s: float = 3.0, after_
 def window_steps(windows: Sequence[tuple[int, int]], stride: int = 1) -> np.ndarray:
     """The sample indices of the windows, one after another, every ``stride``-th."""
     if int(stride) != stride or stride < 1:
-        raise ValueError(f"stride must be a positive integer, got {stride!r}")
+        raise ConfigError(f"stride must be a positive integer, got {stride!r}")
     if not windows:
-        raise ValueError("no windows given")
+        raise ConfigError("no windows given")
     return np.concatenate([np.arange(lo, hi, int(stride)) for lo, hi in windows]).astype(int)
 
 
@@ -696,11 +696,11 @@ def render_switch_clip(
     if isinstance(panels, np.ndarray):
         panels = [("", panels, None)]
     if not panels:
-        raise ValueError("panels must be a state array or a non-empty list of (label, states, reference)")
+        raise ConfigError("panels must be a state array or a non-empty list of (label, states, reference)")
     n = len(np.asarray(panels[0][1]))
     wins = switch_windows(switch_steps, n, before_s, after_s, dt)
     if not wins:
-        raise ValueError(f"no switch windows: switch_steps {list(switch_steps)} with {n} samples")
+        raise ConfigError(f"no switch windows: switch_steps {list(switch_steps)} with {n} samples")
     sel = window_steps(wins, stride)
     caps = step_captions(sel, dt=dt, switch_steps=switch_steps)
     return render_side_by_side(path, panels, model_path=model_path, steps=sel, dt=dt, stride=stride,

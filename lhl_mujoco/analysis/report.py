@@ -30,7 +30,7 @@ from lhl_mujoco.analysis.report_html import write_report_html
 from lhl_mujoco.analysis.verdict import verdict
 from lhl_mujoco.core.config import ControllerConfig
 from lhl_mujoco.core.presets import get_preset
-from lhl_mujoco.errors import RenderError, ReportError
+from lhl_mujoco.errors import ConfigError, RenderError, ReportError
 from lhl_mujoco.plants.arms import HoldingTorque, joint_ranges
 from lhl_mujoco.plants.dynamics import gravity_torque
 from lhl_mujoco.plants.linear import holding_control
@@ -717,7 +717,7 @@ def render_video(result: StudyResult, out: Path, quality: str = "draft"):
         The video's path, or None when neither controller was run.
     """
     if quality not in VIDEO_QUALITY:
-        raise ValueError(f"video quality must be one of {sorted(VIDEO_QUALITY)}, got {quality!r}")
+        raise ConfigError(f"video quality must be one of {sorted(VIDEO_QUALITY)}, got {quality!r}")
     opts = VIDEO_QUALITY[quality]
     fam, info = next(iter(result.families.items()))
     first = min(s.seed for s in result.specs)

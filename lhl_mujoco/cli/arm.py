@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from lhl_mujoco.core.presets import get_preset
+from lhl_mujoco.errors import ConfigError
 from lhl_mujoco.plants.arms import PAPER_LAMBDA_MIN, SUITE_AMPLITUDE, holding_torques, inspect_arm, noise_scale, propose_gains
 from lhl_mujoco.plants.model import MODEL_NAMES, PACKAGE_PREFIX, check_model, compile_model, resolve_model
 from lhl_mujoco.runs.suites import SUITES, arm_suite
@@ -79,7 +80,7 @@ def run(args) -> int:
     mj, changes = compile_model(path)
     check_model(mj, name=path.name)
     if args.seeds < 1:
-        raise ValueError(f"--seeds must be >= 1, got {args.seeds}")
+        raise ConfigError(f"--seeds must be >= 1, got {args.seeds}")
     out = Path(args.scenario or f"{path.stem}.toml")
     if not args.inspect_only and out.exists() and not args.force:  # before anything is computed
         raise FileExistsError(f"--scenario {out} exists; pass --force to replace it, or choose another file")

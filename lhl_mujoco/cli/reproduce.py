@@ -11,7 +11,7 @@ from lhl_mujoco.backends import DEFAULT_BACKEND
 from lhl_mujoco.cli._common import add_run_options, check_out, command_line, families, finish, format_seeds, open_run, resumed, steps_arg, write_interrupted
 from lhl_mujoco.core.presets import get_preset
 from lhl_mujoco.core.presets_lifelong import SWITCH_SUFFIXES
-from lhl_mujoco.errors import RunIncomplete, RunInterrupted
+from lhl_mujoco.errors import ConfigError, RunIncomplete, RunInterrupted
 from lhl_mujoco.plants.arms import PAPER_LAMBDA_MIN, check_x0, holding_torques, noise_scale, propose_gains
 from lhl_mujoco.plants.model import check_model, compile_model, resolve_model
 from lhl_mujoco.runs.record import jsonable
@@ -87,13 +87,13 @@ def arm_settings(model, suite: str, steps, preset: str):
 
 def run(args) -> int:
     if args.suite and args.study != "lifelong":
-        raise ValueError("--suite is a lifelong schedule: use it with 'reproduce lifelong'")
+        raise ConfigError("--suite is a lifelong schedule: use it with 'reproduce lifelong'")
     if args.L is not None and args.study != "hybrid":
-        raise ValueError("--L is the hybrid study's inner-iteration counts: use it with 'reproduce hybrid'")
+        raise ConfigError("--L is the hybrid study's inner-iteration counts: use it with 'reproduce hybrid'")
     if args.model and not args.suite:
-        raise ValueError("--model builds a suite for that arm: use it with 'reproduce lifelong --suite conflict'")
+        raise ConfigError("--model builds a suite for that arm: use it with 'reproduce lifelong --suite conflict'")
     if args.model and args.plant == "analytic":
-        raise ValueError("--plant analytic simulates the paper's arm; --model needs --plant mujoco")
+        raise ConfigError("--plant analytic simulates the paper's arm; --model needs --plant mujoco")
     fams = families(args.preset or ((("stable" if args.model else SUITES[args.suite].family)) if args.suite else None), args.study)
     seeds = args.seeds or [0]
     workers = args.workers or min(default_workers(), max(1, len(seeds) * 4))

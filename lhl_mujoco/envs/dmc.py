@@ -37,6 +37,7 @@ from dm_env import specs
 from lhl_mujoco.core.checks import check_vector
 from lhl_mujoco.core.problem import PAPER_X0
 from lhl_mujoco.envs.task import TrackingEpisode, Transition, action_bounds
+from lhl_mujoco.errors import ConfigError
 from lhl_mujoco.plants.model import ARM_XML, INTEGRATORS
 from lhl_mujoco.runs import schedule as trajectories
 
@@ -167,7 +168,7 @@ def _environment(schedule, seed, integrator=None, model_path=ARM_XML, **task_kw)
     physics = ArmPhysics.from_xml_path(str(model_path))
     if integrator is not None:
         if integrator not in INTEGRATORS:
-            raise ValueError(f"unknown MuJoCo integrator {integrator!r}; expected None or one of {tuple(INTEGRATORS)}")
+            raise ConfigError(f"unknown MuJoCo integrator {integrator!r}; expected None or one of {tuple(INTEGRATORS)}")
         physics.model.opt.integrator = INTEGRATORS[integrator]
     task = TrackingTask(schedule, random=seed, **task_kw)
     return TrackingEnvironment(
@@ -207,5 +208,5 @@ def load(name: str, seed=None, **kw) -> control.Environment:
     dm_control.rl.control.Environment
     """
     if name not in _BUILDERS:
-        raise ValueError(f"unknown environment {name!r}; available: {', '.join(ENV_NAMES)}")
+        raise ConfigError(f"unknown environment {name!r}; available: {', '.join(ENV_NAMES)}")
     return _BUILDERS[name](seed, **kw)

@@ -64,7 +64,7 @@ from lhl_mujoco.analysis.rendering import _ArmScene
 from lhl_mujoco.core.checks import check_vector
 from lhl_mujoco.core.problem import DT
 from lhl_mujoco.envs.task import DEFAULT_ACTION_BOUND, TrackingEpisode, action_bounds
-from lhl_mujoco.errors import PlantDiverged
+from lhl_mujoco.errors import ConfigError, PlantDiverged
 from lhl_mujoco.plants.model import ARM_XML, MAX_VALUE, is_paper_arm
 from lhl_mujoco.plants.plant import MujocoPlant
 from lhl_mujoco.runs.scenario import load_scenario
@@ -98,7 +98,7 @@ def make_schedule(schedule="paper", steps=None, restart_clock: bool = True) -> R
     """
     if isinstance(schedule, ReferenceSchedule):
         if steps is not None:
-            raise ValueError("steps applies to the named schedules only, not to a ReferenceSchedule")
+            raise ConfigError("steps applies to the named schedules only, not to a ReferenceSchedule")
         return schedule
     if schedule == "paper":
         return paper_schedule((3000, 3000, 4000) if steps is None else tuple(steps), restart_clock)
@@ -106,9 +106,9 @@ def make_schedule(schedule="paper", steps=None, restart_clock: bool = True) -> R
         return single_task_schedule(3000 if steps is None else int(steps))
     if isinstance(schedule, (str, Path)) and (Path(schedule).suffix == ".toml" or Path(schedule).is_file()):
         if steps is not None:
-            raise ValueError("steps applies to the named schedules only; a scenario gives each task's steps")
+            raise ConfigError("steps applies to the named schedules only; a scenario gives each task's steps")
         return build_schedule(load_scenario(schedule).tasks)
-    raise ValueError(f"unknown schedule {schedule!r}; expected one of {', '.join(map(repr, SCHEDULES))}, "
+    raise ConfigError(f"unknown schedule {schedule!r}; expected one of {', '.join(map(repr, SCHEDULES))}, "
                      "a scenario .toml path or a ReferenceSchedule")
 
 
@@ -148,11 +148,11 @@ class ArmTrackEnv(gymnasium.Env):
         self.plant = MujocoPlant(model_path, integrator=integrator, dt=sched.dt,
                                  g_source="analytic" if is_paper_arm(model_path) else "mujoco")
         if sched.n_state != self.plant.n:
-            raise ValueError(f"the schedule's references have {sched.n_state} states but {model_path} has n = {self.plant.n} "
+            raise ConfigError(f"the schedule's references have {sched.n_state} states but {model_path} has n = {self.plant.n} "
                              f"({self.plant.n // 2} joints)")
         self.episode = TrackingEpisode(sched, Q=Q, R=R, x0=x0, perturbation=perturbation)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
+            raise ConfigError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
         self.render_mode = render_mode
         self.metadata = dict(self.metadata, render_fps=float(1.0 / sched.dt))
 
@@ -195,13 +195,13 @@ class ArmTrackEnv(gymnasium.Env):
         options = dict(options or {})
         x0 = options.pop("x0", None)
         if options:
-            raise ValueError(f"unknown reset option(s) {sorted(options)}; the only one is 'x0'")
+            raise ConfigError(f"unknown reset option(s) {sorted(options)}; the only one is 'x0'")
         if x0 is None:
             x = self.episode.initial_state(self.np_random)
         else:
             x = check_vector(x0, self.plant.n, "x0")
         if np.any(np.abs(x) > MAX_VALUE):
-            raise ValueError(f"x0 lies beyond MuJoCo's valid range |x| <= {MAX_VALUE:g}: {x}")
+            raise ConfigError(f"x0 lies beyond MuJoCo's valid range |x| <= {MAX_VALUE:g}: {x}")
         self._x = self.plant.reset(x)
         self.episode.reset()
         self._needs_reset = False

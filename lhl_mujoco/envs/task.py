@@ -22,6 +22,7 @@ import numpy as np
 
 from lhl_mujoco.core.checks import check_vector, check_weight
 from lhl_mujoco.core.problem import PAPER_X0, stage_cost
+from lhl_mujoco.errors import ConfigError, ConfigTypeError
 from lhl_mujoco.runs.schedule import ReferenceSchedule
 
 __all__ = ["TrackingEpisode", "Transition", "default_x0", "action_bounds", "DEFAULT_ACTION_BOUND"]
@@ -51,7 +52,7 @@ def action_bounds(ctrllimited, ctrlrange, action_bound: float | None = None) -> 
     """
     bound = DEFAULT_ACTION_BOUND if action_bound is None else float(action_bound)
     if not (np.isfinite(bound) and bound > 0):
-        raise ValueError(f"action_bound must be a positive number, got {action_bound!r}")
+        raise ConfigError(f"action_bound must be a positive number, got {action_bound!r}")
     limited = np.asarray(ctrllimited, dtype=bool).ravel()
     rng = np.asarray(ctrlrange, dtype=float).reshape(limited.size, 2)
     return np.where(limited, rng[:, 0], -bound), np.where(limited, rng[:, 1], bound)
@@ -101,7 +102,7 @@ class TrackingEpisode:
 
     def __init__(self, schedule: ReferenceSchedule, Q=None, R=None, x0=None, perturbation: float = 0.0):
         if not isinstance(schedule, ReferenceSchedule):
-            raise TypeError(f"schedule must be a ReferenceSchedule, got {type(schedule).__name__}")
+            raise ConfigTypeError(f"schedule must be a ReferenceSchedule, got {type(schedule).__name__}")
         self.schedule = schedule
         n = schedule.n_state
         self.n, self.m = n, n // 2
@@ -109,7 +110,7 @@ class TrackingEpisode:
         self.R = 0.01 * np.eye(self.m) if R is None else check_weight(R, self.m, "R", definite=True)
         self.x0 = check_vector(default_x0(n) if x0 is None else x0, n, "x0")
         if not (np.isfinite(perturbation) and perturbation >= 0):
-            raise ValueError(f"perturbation must be a non-negative number, got {perturbation}")
+            raise ConfigError(f"perturbation must be a non-negative number, got {perturbation}")
         self.perturbation = float(perturbation)
         self.total_steps = schedule.total_steps
         self._xd = schedule.xd_array()  # x_d(0..K)
@@ -127,7 +128,7 @@ class TrackingEpisode:
         x = self.x0.copy()
         if self.perturbation > 0:
             if random is None:
-                raise ValueError("a random source is needed to perturb x0")
+                raise ConfigError("a random source is needed to perturb x0")
             x += self.perturbation * random.uniform(-1.0, 1.0, size=x.shape)
         return x
 
@@ -180,7 +181,7 @@ class TrackingEpisode:
         ``[low, high]`` when given.  Returns (action, whether it was clipped)."""
         shape = np.shape(u)
         if shape != (self.m,):
-            raise ValueError(f"action must have shape ({self.m},), got {shape}")
+            raise ConfigError(f"action must have shape ({self.m},), got {shape}")
         u = check_vector(u, self.m, "action")
         if low is None:
             return u, False

@@ -25,6 +25,7 @@ from scipy.stats import qmc
 
 from lhl_mujoco.core.checks import check_vector
 from lhl_mujoco.core.problem import DT
+from lhl_mujoco.errors import ConfigError
 from lhl_mujoco.plants.linear import PDCheck, check_pd
 from lhl_mujoco.plants.model import (
     _INTEGRATOR_NAMES,
@@ -69,7 +70,7 @@ def actuated(model_or_name, base=None) -> mujoco.MjModel:
 
     Raises
     ------
-    ValueError, FileNotFoundError
+    ModelError, ConfigError, FileNotFoundError
         One line naming the joint, actuator, option or file that fails.
     """
     if isinstance(model_or_name, mujoco.MjModel):
@@ -190,7 +191,7 @@ def _poses(model: mujoco.MjModel, poses) -> np.ndarray:
         return np.clip(model.qpos0, *joint_ranges(model))[None]
     poses = np.atleast_2d(np.asarray(poses, dtype=float))
     if poses.shape[1] != model.nq:
-        raise ValueError(f"poses must have {model.nq} entries per pose (one per joint), got shape {poses.shape}")
+        raise ConfigError(f"poses must have {model.nq} entries per pose (one per joint), got shape {poses.shape}")
     return poses
 
 
@@ -363,7 +364,7 @@ def check_x0(model: mujoco.MjModel, x0, key: str = "x0") -> None:
 
     Raises
     ------
-    ValueError
+    ConfigError
         One line naming the joint, its start and its range.
     """
     q = np.asarray(x0, dtype=float)[: model.nq]
@@ -371,7 +372,7 @@ def check_x0(model: mujoco.MjModel, x0, key: str = "x0") -> None:
     for j in range(model.njnt):
         a = int(model.jnt_qposadr[j])
         if not (lo[j] <= q[a] <= hi[j]):
-            raise ValueError(f"{key}: joint {joint_name(model, j)!r} starts at {q[a]:.4g}, outside its range "
+            raise ConfigError(f"{key}: joint {joint_name(model, j)!r} starts at {q[a]:.4g}, outside its range "
                              f"[{lo[j]:.4g}, {hi[j]:.4g}]; start inside it (lhl-mujoco arm MODEL proposes an x0)")
 
 
@@ -451,11 +452,11 @@ def operating_points(model: mujoco.MjModel, kind: str = "conflict", amplitude: f
 
     Raises
     ------
-    ValueError
+    ConfigError
         When no two candidates qualify (the message says which test none passed).
     """
     if kind not in ("conflict", "similar"):
-        raise ValueError(f"kind must be 'conflict' or 'similar', got {kind!r}")
+        raise ConfigError(f"kind must be 'conflict' or 'similar', got {kind!r}")
     nq = model.nq
     lo, hi = joint_ranges(model)
     qlo = np.where(np.isfinite(lo), lo + amplitude + limit_margin, -np.pi)
@@ -475,7 +476,7 @@ def operating_points(model: mujoco.MjModel, kind: str = "conflict", amplitude: f
     gaps = np.array([clear(q + s[:, None] * amplitude) for q in cand]) if pairs else np.full(len(cand), np.inf)
     ok = gaps > clearance
     if ok.sum() < 2:
-        raise ValueError(f"operating points: fewer than two of {candidates} poses keep {clearance} m clear of self-contact "
+        raise ConfigError(f"operating points: fewer than two of {candidates} poses keep {clearance} m clear of self-contact "
                          f"on a {amplitude} rad sinusoid; lower the amplitude or the clearance")
     cand, gaps = cand[ok], gaps[ok]
     tau = np.array([holding_torques(model, q, d) for q in cand])
@@ -507,6 +508,6 @@ def operating_points(model: mujoco.MjModel, kind: str = "conflict", amplitude: f
                    f"{kind}: of {candidates} Sobol poses (seed {seed}) inside the limits less {amplitude + limit_margin:g} rad "
                    f"(no contacts possible); the pair at most {max_travel:g} rad apart with {rule}")
             return OperatingPoints(pts, torques, gap, how)
-    raise ValueError(f"operating points: no two of the {int(ok.sum())} contact-free poses within {max_travel} rad of each other "
+    raise ConfigError(f"operating points: no two of the {int(ok.sum())} contact-free poses within {max_travel} rad of each other "
                      "qualify with a contact-free way between them")
 

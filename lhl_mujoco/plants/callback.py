@@ -42,6 +42,7 @@ import mujoco
 import numpy as np
 
 from lhl_mujoco.core.checks import check_vector
+from lhl_mujoco.errors import ConfigError, ConfigTypeError
 
 __all__ = ["ControlCallback", "checked_vector", "control_callback", "installed", "is_finite_vector"]
 
@@ -87,9 +88,9 @@ class ControlCallback:
     def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, policy: Policy,
                  advance: Callable[[], None] | None = None, substeps: int = 1, state_buffer: np.ndarray | None = None):
         if not callable(policy):
-            raise TypeError(f"policy must be callable as policy(time, state) -> u, got {type(policy).__name__}")
+            raise ConfigTypeError(f"policy must be callable as policy(time, state) -> u, got {type(policy).__name__}")
         if int(substeps) != substeps or substeps < 1:
-            raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
+            raise ConfigError(f"substeps must be a positive integer, got {substeps!r}")
         self._model, self._data, self._policy = model, data, policy
         self._advance = advance if advance is not None else self._mj_steps
         self._substeps = int(substeps)
@@ -98,7 +99,7 @@ class ControlCallback:
         size = mujoco.mj_stateSize(model, _SPEC)
         if state_buffer is not None and (not isinstance(state_buffer, np.ndarray) or state_buffer.dtype != np.float64
                                          or state_buffer.shape != (size,) or not state_buffer.flags.c_contiguous):
-            raise ValueError(f"state_buffer must be a contiguous float64 array of shape ({size},)")
+            raise ConfigError(f"state_buffer must be a contiguous float64 array of shape ({size},)")
         self._saved = np.empty(size) if state_buffer is None else state_buffer  # the pre-step state, reused
         self._fn = self._callback  # one bound-method object, so we can recognise it later
         self._entered = False

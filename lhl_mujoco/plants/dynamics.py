@@ -30,6 +30,7 @@ from __future__ import annotations
 import numpy as np
 
 from lhl_mujoco.core.problem import DT
+from lhl_mujoco.errors import ConfigError
 
 N_STATE = 4
 N_INPUT = 2
@@ -41,18 +42,18 @@ INTEGRATORS = ("rk4", "euler")
 def _check_state(x: np.ndarray, name: str = "state") -> np.ndarray:
     x = np.asarray(x, dtype=float)
     if x.shape[-1:] != (N_STATE,):
-        raise ValueError(f"{name} must have last dimension {N_STATE} (q1, q2, q1_dot, q2_dot), got shape {x.shape}")
+        raise ConfigError(f"{name} must have last dimension {N_STATE} (q1, q2, q1_dot, q2_dot), got shape {x.shape}")
     if not np.all(np.isfinite(x)):
-        raise ValueError(f"{name} contains NaN or inf: {x}")
+        raise ConfigError(f"{name} contains NaN or inf: {x}")
     return x
 
 
 def _check_input(u: np.ndarray, batch_shape: tuple) -> np.ndarray:
     u = np.asarray(u, dtype=float)
     if u.shape[-1:] != (N_INPUT,):
-        raise ValueError(f"control must have last dimension {N_INPUT} (u1, u2), got shape {u.shape}")
+        raise ConfigError(f"control must have last dimension {N_INPUT} (u1, u2), got shape {u.shape}")
     if not np.all(np.isfinite(u)):
-        raise ValueError(f"control contains NaN or inf: {u}")
+        raise ConfigError(f"control contains NaN or inf: {u}")
     return np.broadcast_to(u, batch_shape + (N_INPUT,))
 
 
@@ -151,7 +152,7 @@ def step(x: np.ndarray, u: np.ndarray, dt: float = DT, integrator: str = "rk4") 
         return step_rk4(x, u, dt)
     if integrator == "euler":
         return step_euler(x, u, dt)
-    raise ValueError(f"unknown integrator {integrator!r}; expected one of {INTEGRATORS}")
+    raise ConfigError(f"unknown integrator {integrator!r}; expected one of {INTEGRATORS}")
 
 
 def discrete_input_matrix_from_minv(Minv: np.ndarray, dt: float = DT) -> np.ndarray:
@@ -184,7 +185,7 @@ def input_matrix(x: np.ndarray, dt: float = DT, method: str = "euler", u: np.nda
             du[j] = h
             g[..., :, j] = (step_rk4(x, u0 + du, dt) - step_rk4(x, u0 - du, dt)) / (2 * h)
         return g
-    raise ValueError(f"unknown input-matrix method {method!r}; expected 'euler' or 'rk4'")
+    raise ConfigError(f"unknown input-matrix method {method!r}; expected 'euler' or 'rk4'")
 
 
 def linearize(x_eq: np.ndarray, u_eq: np.ndarray, dt: float = DT, integrator: str = "rk4", eps: float = 1e-6):

@@ -26,6 +26,7 @@ import numpy as np
 
 from lhl_mujoco.core.checks import gain_vector
 from lhl_mujoco.core.problem import DT
+from lhl_mujoco.errors import ConfigError
 from lhl_mujoco.plants.model import ARM_XML, check_model, load_model
 
 __all__ = ["PDCheck", "holding_control", "sample_linearization", "pd_closed_loop", "check_pd", "u0_warning"]
@@ -66,7 +67,7 @@ class PDCheck:
 def _substeps(model: mujoco.MjModel, dt: float) -> int:
     ratio = dt / model.opt.timestep
     if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio) or round(ratio) < 1:
-        raise ValueError(f"sample time dt={dt} is not an integer multiple of the model timestep {model.opt.timestep}")
+        raise ConfigError(f"sample time dt={dt} is not an integer multiple of the model timestep {model.opt.timestep}")
     return int(round(ratio))
 
 
@@ -138,7 +139,7 @@ def sample_linearization(model: mujoco.MjModel, q=None, dt: float = DT, eps: flo
             A, B = A1 @ A, A1 @ B + B1
         return A, B
     if method != "step":
-        raise ValueError(f"unknown linearisation method {method!r}; expected 'auto', 'transitionFD' or 'step'")
+        raise ConfigError(f"unknown linearisation method {method!r}; expected 'auto', 'transitionFD' or 'step'")
 
     def sample(x, ctrl):
         mujoco.mj_resetData(model, d)

@@ -22,6 +22,7 @@ import numpy as np
 
 from lhl_mujoco.core.checks import check_vector
 from lhl_mujoco.core.problem import DT
+from lhl_mujoco.errors import ModelError
 
 __all__ = ["MODELS_DIR", "ARM_XML", "MODEL_NAMES", "INTEGRATORS", "MAX_VALUE", "MAX_SUBSTEPS", "resolve_model", "compile_model",
            "load_model", "check_model", "contact_pairs", "joint_name", "is_paper_arm", "mujoco_input_matrix"]
@@ -185,7 +186,7 @@ def compile_model(path, base=None) -> tuple[mujoco.MjModel, tuple]:
 
     Raises
     ------
-    FileNotFoundError, ValueError
+    FileNotFoundError, ModelError
         A missing file, or one MuJoCo cannot parse or compile; the message names the file.
     """
     path = resolve_model(path, base)
@@ -199,7 +200,7 @@ def compile_model(path, base=None) -> tuple[mujoco.MjModel, tuple]:
         changes = _actuate(spec)
         return spec.compile(), changes
     except ValueError as exc:  # MuJoCo reports parse and compile errors as ValueError
-        raise ValueError(f"cannot load MJCF model {path}: {exc}") from exc
+        raise ModelError(f"cannot load MJCF model {path}: {exc}") from exc
 
 
 def load_model(path) -> mujoco.MjModel:
@@ -217,7 +218,7 @@ def load_model(path) -> mujoco.MjModel:
 
     Raises
     ------
-    FileNotFoundError, ValueError
+    FileNotFoundError, ModelError
         A missing file, or one MuJoCo cannot parse or compile; the message names the file.
     """
     return compile_model(path)[0]
@@ -254,13 +255,13 @@ def _check_drive(model: mujoco.MjModel, name: str) -> None:
             names = ", ".join(repr(_dof_joint(model, d)) for d in missing[:3]) + (" ..." if len(missing) > 3 else "")
             parts.append(f"joint{'s' if len(missing) > 1 else ''} {names} {'have' if len(missing) > 1 else 'has'} no actuator")
         if parts:
-            raise ValueError(f"{name}: {' and '.join(parts)}; every joint needs exactly one actuator (fully actuated)")
+            raise ModelError(f"{name}: {' and '.join(parts)}; every joint needs exactly one actuator (fully actuated)")
         return
     if model.nu >= model.nv and np.linalg.matrix_rank(moment) == model.nv:
         return
     _, _, vt = np.linalg.svd(moment)
     d = int(np.argmax(np.abs(vt[-1])))
-    raise ValueError(f"{name}: the actuators cannot drive joint {_dof_joint(model, d)!r} independently (the actuator moment "
+    raise ModelError(f"{name}: the actuators cannot drive joint {_dof_joint(model, d)!r} independently (the actuator moment "
                      "matrix at qpos0 is rank deficient); every joint needs its own actuator")
 
 
@@ -285,37 +286,37 @@ def check_model(model: mujoco.MjModel, expect_joints: int | None = None, name: s
 
     Raises
     ------
-    ValueError
+    ModelError
         Naming the first joint, actuator or option that fails.
     """
     joint_ok = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
     for j in range(model.njnt):
         if int(model.jnt_type[j]) not in joint_ok:
             kind = mujoco.mjtJoint(int(model.jnt_type[j])).name.removeprefix("mjJNT_").lower()
-            raise ValueError(f"{name}: joint {joint_name(model, j)!r} is a {kind} joint; only hinge and slide joints are supported")
+            raise ModelError(f"{name}: joint {joint_name(model, j)!r} is a {kind} joint; only hinge and slide joints are supported")
     if model.nq != model.nv:
-        raise ValueError(f"{name}: nq={model.nq} != nv={model.nv}; the state [qpos, qvel] needs nq == nv")
+        raise ModelError(f"{name}: nq={model.nq} != nv={model.nv}; the state [qpos, qvel] needs nq == nv")
     if model.nv == 0:
-        raise ValueError(f"{name}: model has no degrees of freedom")
+        raise ModelError(f"{name}: model has no degrees of freedom")
     ts = float(model.opt.timestep)
     if not (math.isfinite(ts) and ts > 0):
-        raise ValueError(f"{name}: option timestep must be a positive number of seconds, got {ts:g}")
+        raise ModelError(f"{name}: option timestep must be a positive number of seconds, got {ts:g}")
     ratio = dt / ts
     if ratio > MAX_SUBSTEPS + 0.5:
-        raise ValueError(f"{name}: option timestep {ts:g} s would take {ratio:.3g} MuJoCo steps per {dt:g} s sample "
+        raise ModelError(f"{name}: option timestep {ts:g} s would take {ratio:.3g} MuJoCo steps per {dt:g} s sample "
                          f"(at most {MAX_SUBSTEPS}): use a timestep of at least {dt / MAX_SUBSTEPS:g} s")
     if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio) or round(ratio) < 1:
-        raise ValueError(f"{name}: sample time dt={dt:g} is not an integer multiple of the model timestep {ts:g} (option timestep)")
+        raise ModelError(f"{name}: sample time dt={dt:g} is not an integer multiple of the model timestep {ts:g} (option timestep)")
     if model.nu == 0:
-        raise ValueError(f"{name}: model has no actuators")
+        raise ModelError(f"{name}: model has no actuators")
     _check_actuators_affine(model, name)
     _check_drive(model, name)
     if model.nu != model.nv:
-        raise ValueError(
+        raise ModelError(
             f"{name}: model is not fully actuated: {model.nu} actuator(s) for {model.nv} degree(s) of freedom (need nu == nv)"
         )
     if expect_joints is not None and model.njnt != expect_joints:
-        raise ValueError(f"{name}: expected {expect_joints} joints, got {model.njnt}")
+        raise ModelError(f"{name}: expected {expect_joints} joints, got {model.njnt}")
 
 
 def contact_pairs(model: mujoco.MjModel) -> list:
@@ -355,9 +356,9 @@ def _check_actuators_affine(model: mujoco.MjModel, name: str = "") -> None:
     for i in range(model.nu):
         aname = _actuator_name(model, i)
         if int(model.actuator_dyntype[i]) != int(mujoco.mjtDyn.mjDYN_NONE):
-            raise ValueError(f"{where}actuator {aname!r} has activation dynamics; g(x) needs force = gain * ctrl (dyntype none)")
+            raise ModelError(f"{where}actuator {aname!r} has activation dynamics; g(x) needs force = gain * ctrl (dyntype none)")
         if int(model.actuator_gaintype[i]) != int(mujoco.mjtGain.mjGAIN_FIXED):
-            raise ValueError(f"{where}actuator {aname!r} has a state-dependent gain; g(x) needs a fixed gain")
+            raise ModelError(f"{where}actuator {aname!r} has a state-dependent gain; g(x) needs a fixed gain")
 
 
 def mujoco_input_matrix(model: mujoco.MjModel, data: mujoco.MjData | None, x, dt: float) -> np.ndarray:
@@ -384,7 +385,7 @@ def mujoco_input_matrix(model: mujoco.MjModel, data: mujoco.MjData | None, x, dt
     numpy.ndarray, shape (2 nv, nu)
     """
     if model.nq != model.nv:
-        raise ValueError(f"mujoco_input_matrix needs nq == nv, got nq={model.nq}, nv={model.nv}")
+        raise ModelError(f"mujoco_input_matrix needs nq == nv, got nq={model.nq}, nv={model.nv}")
     _check_actuators_affine(model)
     nv, nu = model.nv, model.nu
     x = check_vector(x, 2 * nv, "state")

@@ -27,7 +27,7 @@ import mujoco
 import numpy as np
 
 from lhl_mujoco.core.checks import check_vector
-from lhl_mujoco.errors import PlantDiverged
+from lhl_mujoco.errors import ConfigError, PlantDiverged
 from lhl_mujoco.plants import dynamics
 from lhl_mujoco.plants.callback import control_callback, is_finite_vector
 from lhl_mujoco.plants.model import (
@@ -167,9 +167,9 @@ class AnalyticPlant(Plant):
 
     def __init__(self, integrator: str = "rk4", dt: float = dynamics.DT, x0=None):
         if integrator not in dynamics.INTEGRATORS:
-            raise ValueError(f"unknown analytic integrator {integrator!r}; expected one of {dynamics.INTEGRATORS}")
+            raise ConfigError(f"unknown analytic integrator {integrator!r}; expected one of {dynamics.INTEGRATORS}")
         if not (np.isfinite(dt) and dt > 0):
-            raise ValueError(f"dt must be positive and finite, got {dt}")
+            raise ConfigError(f"dt must be positive and finite, got {dt}")
         self.integrator = integrator
         self.dt = float(dt)
         self.reset(x0)
@@ -239,21 +239,21 @@ class MujocoPlant(Plant):
         if expect_joints is None and is_paper_arm(self.model_path):
             expect_joints = 2
         if not (np.isfinite(dt) and dt > 0):
-            raise ValueError(f"dt must be positive and finite, got {dt}")
+            raise ConfigError(f"dt must be positive and finite, got {dt}")
         check_model(model, expect_joints, name=str(self.model_path), dt=dt)
         if integrator is not None:
             if integrator not in INTEGRATORS:
-                raise ValueError(f"unknown MuJoCo integrator {integrator!r}; expected None or one of {tuple(INTEGRATORS)}")
+                raise ConfigError(f"unknown MuJoCo integrator {integrator!r}; expected None or one of {tuple(INTEGRATORS)}")
             model.opt.integrator = INTEGRATORS[integrator]
         if g_source not in ("analytic", "mujoco"):
-            raise ValueError(f"unknown g_source {g_source!r}; expected 'analytic' or 'mujoco'")
+            raise ConfigError(f"unknown g_source {g_source!r}; expected 'analytic' or 'mujoco'")
         if g_source == "analytic" and model.nv != dynamics.N_INPUT:
-            raise ValueError(f"g_source='analytic' is the paper's two-link arm; {self.model_path} has nv={model.nv}: use g_source='mujoco'")
+            raise ConfigError(f"g_source='analytic' is the paper's two-link arm; {self.model_path} has nv={model.nv}: use g_source='mujoco'")
         if g_source == "mujoco":
             _check_actuators_affine(model)
         ratio = dt / model.opt.timestep
         if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio) or round(ratio) < 1:
-            raise ValueError(
+            raise ConfigError(
                 f"sample time dt={dt} is not an integer multiple of the model timestep {model.opt.timestep} in {self.model_path}"
             )
         self.substeps = int(round(ratio))
@@ -357,7 +357,7 @@ class MujocoPlant(Plant):
         control callback computes it (one policy call per sample)."""
         if u is None:
             if self._controller is None:
-                raise ValueError("control is required (or step inside `with plant.controlled_by(policy)`)")
+                raise ConfigError("control is required (or step inside `with plant.controlled_by(policy)`)")
             return self._controller.step()
         if not is_finite_vector(u, self._shape_m):
             u = check_vector(u, self.m, "control")
@@ -447,5 +447,5 @@ def make_plant(engine: str = "mujoco", **kw) -> Plant:
     """``make_plant('mujoco', integrator='rk4')`` or ``make_plant('analytic', integrator='euler')``."""
     engines = {"mujoco": MujocoPlant, "analytic": AnalyticPlant}
     if engine not in engines:
-        raise ValueError(f"unknown plant engine {engine!r}; expected one of {tuple(engines)}")
+        raise ConfigError(f"unknown plant engine {engine!r}; expected one of {tuple(engines)}")
     return engines[engine](**kw)

@@ -38,7 +38,7 @@ from lhl_mujoco.core import linalg
 from lhl_mujoco.core.controller import LHLController
 from lhl_mujoco.core.presets import get_preset
 from lhl_mujoco.core.problem import PAPER_X0
-from lhl_mujoco.errors import ControllerDiverged, PlantDiverged
+from lhl_mujoco.errors import ConfigError, ControllerDiverged, PlantDiverged
 from lhl_mujoco.plants.model import ARM_XML, MODELS_DIR
 from lhl_mujoco.plants.plant import AnalyticPlant, MujocoPlant, make_plant
 from lhl_mujoco.runs.baselines import PDController
@@ -206,7 +206,7 @@ def time_loop(steps: int = 2000, blocks: int = 9, seed: int = 0, L: int = LOOP_L
     at L inner iterations; ratios to the bare loop of the same block, median over blocks, with the
     aims of :data:`LOOP_AIMS`."""
     if int(steps) != steps or steps < 1 or int(blocks) != blocks or blocks < 1:
-        raise ValueError(f"steps and blocks must be positive integers, got {steps!r} and {blocks!r}")
+        raise ConfigError(f"steps and blocks must be positive integers, got {steps!r} and {blocks!r}")
     steps, blocks = int(steps), int(blocks)
     plant = MujocoPlant()
     loops, _ = _closed_loops(plant, lambda L: bench_config("stable", L), single_task_schedule(1).tasks[0].reference,
@@ -226,7 +226,7 @@ def time_arms(steps: int = 2000, blocks: int = 5, seed: int = 0, Ls=(0, 10), arm
     per arm the us per sample and ratio to its bare loop, the critic's p, and over the arms the
     growth exponent of the controller's cost (stable minus bare, and act + learn alone) in p."""
     if int(steps) != steps or steps < 1 or int(blocks) != blocks or blocks < 1:
-        raise ValueError(f"steps and blocks must be positive integers, got {steps!r} and {blocks!r}")
+        raise ConfigError(f"steps and blocks must be positive integers, got {steps!r} and {blocks!r}")
     steps, blocks = int(steps), int(blocks)
     rows = []
     with tempfile.TemporaryDirectory(prefix="lhl-bench-") as tmp:
@@ -436,9 +436,9 @@ def time_linalg(sizes=(45, 91, 325, 435), repeats: int = 7) -> dict:
 def run_bench(presets=("stable", "paper-hybrid"), L_values=(0, 1, 3, 10), steps: int = 2000, backends=BACKENDS,
               repeats: int = 9, arms: bool = True) -> dict:
     if isinstance(steps, bool) or int(steps) != steps or steps < 1:
-        raise ValueError(f"steps must be a positive integer, got {steps!r}")
+        raise ConfigError(f"steps must be a positive integer, got {steps!r}")
     if isinstance(repeats, bool) or int(repeats) != repeats or repeats < 1:
-        raise ValueError(f"repeats must be a positive integer, got {repeats!r}")
+        raise ConfigError(f"repeats must be a positive integer, got {repeats!r}")
     out = {"machine": platform.processor() or platform.machine(), "python": platform.python_version(),
            "cpus": os.cpu_count(), "load_average_start": os.getloadavg(),
            "overrides": BENCH_OVERRIDES, "first_call_s": compile_time() if "numba" in backends else {},

@@ -32,6 +32,7 @@ import mujoco
 import numpy as np
 
 from lhl_mujoco.core.problem import DT, PAPER_X0
+from lhl_mujoco.errors import ConfigError
 from lhl_mujoco.plants import dynamics
 from lhl_mujoco.plants.model import ARM_XML
 from lhl_mujoco.plants.plant import AnalyticPlant, MujocoPlant, load_model, mujoco_input_matrix
@@ -114,7 +115,7 @@ def _gaps(mj: MujocoPlant, an: AnalyticPlant, xd: np.ndarray | None, steps: int,
 def crosscheck(seed: int = 0, n_states: int = 1000, model_path=ARM_XML) -> dict:
     """Compare MuJoCo with (38)-(40); returns a JSON-ready dict with ``passed``."""
     if int(n_states) != n_states or n_states < 1:
-        raise ValueError(f"n_states must be a positive integer, got {n_states!r}")
+        raise ConfigError(f"n_states must be a positive integer, got {n_states!r}")
     rng = np.random.default_rng(seed)
     states = _random_states(rng, int(n_states))
     controls = rng.uniform(-20.0, 20.0, size=(int(n_states), 2))

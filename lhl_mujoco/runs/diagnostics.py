@@ -39,7 +39,7 @@ import scipy.linalg
 from lhl_mujoco.core import laws
 from lhl_mujoco.core.continual import unwrap
 from lhl_mujoco.core.controller import LHLController
-from lhl_mujoco.errors import DIVERGED
+from lhl_mujoco.errors import DIVERGED, ConfigError
 from lhl_mujoco.plants.linear import holding_control, sample_linearization
 from lhl_mujoco.runs.schedule import ReferenceSchedule
 
@@ -465,7 +465,7 @@ class Diagnoser:
                  fixed_point_steps: int = 0, copy_controller=None):
         for name, v in (("every", every), ("every_quarter", every_quarter)):
             if int(v) != v or v < 1:
-                raise ValueError(f"diagnostic {name} must be a positive integer, got {v!r}")
+                raise ConfigError(f"diagnostic {name} must be a positive integer, got {v!r}")
         self.schedule, self.plant, self.config = schedule, plant, config
         self.every, self.every_quarter = int(every), int(every_quarter)
         self.mc_states, self.mc_horizon, self.fixed_point_steps = int(mc_states), int(mc_horizon), int(fixed_point_steps)

@@ -39,6 +39,8 @@ from multiprocessing.connection import wait
 
 from tqdm import tqdm
 
+from lhl_mujoco.errors import ConfigError
+
 __all__ = ["Executor", "Lost", "run_all", "die_with_parent", "limit_threads", "THREAD_VARIABLES"]
 
 #: The variables that size the thread pools of OpenBLAS, MKL, OpenMP and numba.
@@ -141,7 +143,7 @@ class Executor:
     def __init__(self, workers: int = 1, *, initializer=None, initargs=(), threads: int = 1, start_method: str | None = None,
                  grace_s: float = 2.0):
         if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-            raise ValueError(f"workers must be a positive integer, got {workers!r}")
+            raise ConfigError(f"workers must be a positive integer, got {workers!r}")
         self.workers = workers
         self.initializer, self.initargs = initializer, tuple(initargs)
         self.threads = int(threads)

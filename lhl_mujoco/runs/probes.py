@@ -26,7 +26,7 @@ import numpy as np
 
 from lhl_mujoco.core.continual import unwrap
 from lhl_mujoco.core.controller import LHLController
-from lhl_mujoco.errors import DIVERGED
+from lhl_mujoco.errors import DIVERGED, ConfigError
 from lhl_mujoco.plants import dynamics
 from lhl_mujoco.plants.linear import holding_control
 from lhl_mujoco.runs.record import Probes
@@ -107,7 +107,7 @@ def probe_references(schedule: ReferenceSchedule, window: Sequence[int] = DEFAUL
     start, stop = (int(v) for v in window)
     shortest = min(t.steps for t in schedule.tasks)
     if not 0 <= start < stop <= shortest:
-        raise ValueError(f"probe window [{start}, {stop}) must lie within the shortest task (0..{shortest})")
+        raise ConfigError(f"probe window [{start}, {stop}) must lie within the shortest task (0..{shortest})")
     tasks, refs, same_as = [], [], []
     for i, (task, (b0, _)) in enumerate(zip(schedule.tasks, schedule.bounds)):
         local = np.arange(start, stop + 1)
@@ -141,7 +141,7 @@ def segment(points, extend: float = 0.25, n: int = 61) -> tuple[np.ndarray, np.n
     """
     p = np.asarray(points, float)
     if p.ndim != 2 or p.shape[0] != 2:
-        raise ValueError(f"points must have shape (2, nq), got {p.shape}")
+        raise ConfigError(f"points must have shape (2, nq), got {p.shape}")
     s = np.linspace(-float(extend), 1.0 + float(extend), int(n))
     return s, p[0] + s[:, None] * (p[1] - p[0])
 
@@ -209,7 +209,7 @@ class Prober:
     def __init__(self, schedule: ReferenceSchedule, plant, every: int = DEFAULT_EVERY, window=DEFAULT_WINDOW, points=None,
                  extend: float = 0.25, n_points: int = 61, divergence_state: float = 1e3):
         if int(every) != every or every < 1:
-            raise ValueError(f"probe every must be a positive integer, got {every!r}")
+            raise ConfigError(f"probe every must be a positive integer, got {every!r}")
         self.schedule, self.plant, self.every = schedule, plant, int(every)
         # tasks shorter than the window (a short --steps): the window ends with the shortest task
         shortest = min(t.steps for t in schedule.tasks)

@@ -27,6 +27,8 @@ from typing import Any
 
 import numpy as np
 
+from lhl_mujoco.errors import ConfigError
+
 __all__ = [
     "Probes",
     "Record",
@@ -79,7 +81,7 @@ def pad_nan(a, length: int) -> np.ndarray:
     """``a`` (float) extended along axis 0 to ``length`` rows with NaN (for stopped runs)."""
     a = np.asarray(a, dtype=float)
     if a.shape[0] > length:
-        raise ValueError(f"cannot pad an array of {a.shape[0]} rows to {length}")
+        raise ConfigError(f"cannot pad an array of {a.shape[0]} rows to {length}")
     out = np.full((length,) + a.shape[1:], np.nan)
     out[: a.shape[0]] = a
     return out
@@ -129,21 +131,21 @@ class Probes:
         self.names = [str(v) for v in self.names]
 
     def validate(self) -> Probes:
-        """Check the shapes against each other; raise ValueError naming the field.  Returns self."""
+        """Check the shapes against each other; raise ConfigError naming the field.  Returns self."""
         C, P, S, G = self.steps.size, self.tasks.size, self.ff_steps.size, self.ff_s.size
         want = {"steps": (C,), "tasks": (P,), "window": (2,), "rms": (C, P), "ff_steps": (S,), "ff_s": (G,)}
         for name, shape in want.items():
             if getattr(self, name).shape != shape:
-                raise ValueError(f"probes.{name} must have shape {shape}, got {getattr(self, name).shape}")
+                raise ConfigError(f"probes.{name} must have shape {shape}, got {getattr(self, name).shape}")
         if len(self.names) != P:
-            raise ValueError(f"probes.names must have {P} entries, got {len(self.names)}")
+            raise ConfigError(f"probes.names must have {P} entries, got {len(self.names)}")
         if self.same_as.ndim != 1 or (self.same_as.size and not (0 <= self.same_as.min() and self.same_as.max() < P)):
-            raise ValueError(f"probes.same_as must map each task to a probe column in [0, {P}), got {self.same_as}")
+            raise ConfigError(f"probes.same_as must map each task to a probe column in [0, {P}), got {self.same_as}")
         if self.ff_q.ndim != 2 or self.ff_q.shape[0] != G or self.ff_points.shape != (2, self.ff_q.shape[1]):
-            raise ValueError(f"probes.ff_q must be (G, nq) = ({G}, nq) and ff_points (2, nq), got {self.ff_q.shape}, "
+            raise ConfigError(f"probes.ff_q must be (G, nq) = ({G}, nq) and ff_points (2, nq), got {self.ff_q.shape}, "
                              f"{self.ff_points.shape}")
         if self.ff.ndim != 3 or self.ff.shape[:2] != (S, G) or self.gravity.shape != (G, self.ff.shape[2]):
-            raise ValueError(f"probes.ff must be (S, G, m) = ({S}, {G}, m) and gravity (G, m), got {self.ff.shape}, "
+            raise ConfigError(f"probes.ff must be (S, G, m) = ({S}, {G}, m) and gravity (G, m), got {self.ff.shape}, "
                              f"{self.gravity.shape}")
         return self
 
@@ -253,57 +255,57 @@ class Record:
     def has_trace(self, name: str) -> bool:
         """True if the optional trace ``name`` was recorded and has a finite entry."""
         if name not in OPTIONAL_TRACES:
-            raise ValueError(f"unknown trace {name!r}; known: {', '.join(OPTIONAL_TRACES)}")
+            raise ConfigError(f"unknown trace {name!r}; known: {', '.join(OPTIONAL_TRACES)}")
         a = getattr(self, name)
         return a is not None and a.size > 0 and bool(np.any(np.isfinite(a)))
 
     # ------------------------------------------------------------------ checks
     def validate(self) -> Record:
-        """Check shapes and types; raise ValueError naming the offending field.  Returns self."""
+        """Check shapes and types; raise ConfigError naming the offending field.  Returns self."""
         if not isinstance(self.label, str):
-            raise ValueError(f"label must be a str, got {type(self.label).__name__}")
+            raise ConfigError(f"label must be a str, got {type(self.label).__name__}")
         if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)):
-            raise ValueError(f"seed must be an int, got {self.seed!r}")
+            raise ConfigError(f"seed must be an int, got {self.seed!r}")
         try:
             dt = float(self.dt)
         except (TypeError, ValueError):
-            raise ValueError(f"dt must be a positive number, got {self.dt!r}") from None
+            raise ConfigError(f"dt must be a positive number, got {self.dt!r}") from None
         if not (math.isfinite(dt) and dt > 0):
-            raise ValueError(f"dt must be a positive number, got {self.dt!r}")
+            raise ConfigError(f"dt must be a positive number, got {self.dt!r}")
         if self.x.ndim != 2:
-            raise ValueError(f"x must have shape (K+1, n), got {self.x.shape}")
+            raise ConfigError(f"x must have shape (K+1, n), got {self.x.shape}")
         if self.x.shape[0] < 1:
-            raise ValueError("x must hold at least the initial state")
+            raise ConfigError("x must hold at least the initial state")
         if self.xd.shape != self.x.shape:
-            raise ValueError(f"xd must have the shape of x {self.x.shape}, got {self.xd.shape}")
+            raise ConfigError(f"xd must have the shape of x {self.x.shape}, got {self.xd.shape}")
         K = self.x.shape[0] - 1
         if self.u.ndim != 2 or self.u.shape[0] != K:
-            raise ValueError(f"u must have shape (K, m) = ({K}, m) for x of {K + 1} samples, got {self.u.shape}")
+            raise ConfigError(f"u must have shape (K, m) = ({K}, m) for x of {K + 1} samples, got {self.u.shape}")
         m = self.u.shape[1]
         if self.cost.shape != (K,):
-            raise ValueError(f"cost must have shape ({K},), got {self.cost.shape}")
+            raise ConfigError(f"cost must have shape ({K},), got {self.cost.shape}")
         if self.task.shape != (K,):
-            raise ValueError(f"task must have shape ({K},), got {self.task.shape}")
+            raise ConfigError(f"task must have shape ({K},), got {self.task.shape}")
         if K and self.task.dtype.kind not in "iu":
-            raise ValueError(f"task must be an integer array, got dtype {self.task.dtype}")
+            raise ConfigError(f"task must be an integer array, got dtype {self.task.dtype}")
         for name in SCALAR_TRACES:
             a = getattr(self, name)
             if a is not None and a.shape != (K,):
-                raise ValueError(f"{name} must have shape ({K},), got {a.shape}")
+                raise ConfigError(f"{name} must have shape ({K},), got {a.shape}")
         for name in VECTOR_TRACES:
             a = getattr(self, name)
             if a is not None and a.shape != (K, m):
-                raise ValueError(f"{name} must have shape ({K}, {m}), got {a.shape}")
+                raise ConfigError(f"{name} must have shape ({K}, {m}), got {a.shape}")
         if self.diverged_at is not None and not (0 <= self.diverged_at <= K):
-            raise ValueError(f"diverged_at must be None or in [0, {K}], got {self.diverged_at}")
+            raise ConfigError(f"diverged_at must be None or in [0, {K}], got {self.diverged_at}")
         if not isinstance(self.meta, dict):
-            raise ValueError(f"meta must be a dict, got {type(self.meta).__name__}")
+            raise ConfigError(f"meta must be a dict, got {type(self.meta).__name__}")
         if self.probes is not None:
             if not isinstance(self.probes, Probes):
-                raise ValueError(f"probes must be None or a Probes, got {type(self.probes).__name__}")
+                raise ConfigError(f"probes must be None or a Probes, got {type(self.probes).__name__}")
             self.probes.validate()
             if self.probes.same_as.size != len(self.task_bounds) and K:
-                raise ValueError(f"probes.same_as has {self.probes.same_as.size} entries for {len(self.task_bounds)} task segments")
+                raise ConfigError(f"probes.same_as has {self.probes.same_as.size} entries for {len(self.task_bounds)} task segments")
         return self
 
     # ------------------------------------------------------------------ persistence
@@ -340,7 +342,7 @@ class Record:
             keys = set(z.files)
             missing = [k for k in ("label", "seed", "dt", *_REQUIRED_ARRAYS) if k not in keys]
             if missing:
-                raise ValueError(f"{path}: not a Record file, missing {', '.join(missing)}")
+                raise ConfigError(f"{path}: not a Record file, missing {', '.join(missing)}")
             kw = {name: z[name] for name in _REQUIRED_ARRAYS}
             for name in OPTIONAL_TRACES:
                 if name in keys:

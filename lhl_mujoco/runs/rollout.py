@@ -15,7 +15,7 @@ import math
 import numpy as np
 
 from lhl_mujoco.core.problem import PAPER_X0, stage_cost
-from lhl_mujoco.errors import DIVERGED
+from lhl_mujoco.errors import DIVERGED, ConfigError
 from lhl_mujoco.runs.record import Record
 
 
@@ -42,7 +42,7 @@ def rollout(plant, controller, schedule, x0=None, *, label: str = "", seed: int 
     K = schedule.total_steps
     n, m = plant.n, plant.m
     if schedule.n_state != n:
-        raise ValueError(f"schedule references have {schedule.n_state} states but the plant has n={n}")
+        raise ConfigError(f"schedule references have {schedule.n_state} states but the plant has n={n}")
     xd = schedule.xd_array()
     xd_next = schedule.xd_next_array()  # the reference each transition continues (differs at switches)
     task = schedule.task_array()
@@ -95,7 +95,7 @@ def rollout(plant, controller, schedule, x0=None, *, label: str = "", seed: int 
     xdk = xdn = None
     if callback_route:
         if not hasattr(plant, "controlled_by"):
-            raise ValueError(f"callback_route needs a MuJoCo plant, got {type(plant).__name__}")
+            raise ConfigError(f"callback_route needs a MuJoCo plant, got {type(plant).__name__}")
         # the controller runs inside mj_step as MuJoCo's control callback, latched per sample
         cb = stack.enter_context(plant.controlled_by(lambda t, x: act(x, xdk, xdn)))
     suspended = cb.suspended if cb is not None else contextlib.nullcontext

@@ -331,7 +331,7 @@ class RunDirectory:
 
     def __init__(self, path, overwrite: bool = False, kind: str = "run", resume: bool = False):
         if kind not in KINDS:
-            raise ValueError(f"kind must be one of {KINDS}, got {kind!r}")
+            raise ConfigError(f"kind must be one of {KINDS}, got {kind!r}")
         self.path = Path(path)
         self.overwrite = bool(overwrite)
         self.resume = bool(resume)

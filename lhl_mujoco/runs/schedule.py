@@ -23,6 +23,7 @@ import numpy as np
 
 from lhl_mujoco._deprecation import deprecated_attribute
 from lhl_mujoco.core.problem import DT
+from lhl_mujoco.errors import ConfigError
 
 
 @dataclass(frozen=True)
@@ -40,13 +41,13 @@ class DecayingSinusoid:
     def __post_init__(self):
         n = len(self.amplitude)
         if len(self.phase) != n or len(self.offset) != n:
-            raise ValueError(
+            raise ConfigError(
                 f"reference amplitude, phase and offset must have the same length, got {len(self.amplitude)}, {len(self.phase)}, {len(self.offset)}"
             )
         for name in ("frequency", "decay"):
             v = getattr(self, name)
             if not np.isfinite(v):
-                raise ValueError(f"reference {name} must be finite, got {v}")
+                raise ConfigError(f"reference {name} must be finite, got {v}")
 
     @property
     def n_joints(self) -> int:
@@ -114,9 +115,9 @@ class Blended:
 
     def __post_init__(self):
         if len(self.start) != self.reference.n_joints:
-            raise ValueError(f"blend start has {len(self.start)} entries for a {self.reference.n_joints}-joint reference")
+            raise ConfigError(f"blend start has {len(self.start)} entries for a {self.reference.n_joints}-joint reference")
         if not (np.isfinite(self.blend) and self.blend > 0):
-            raise ValueError(f"blend must be a positive number of seconds, got {self.blend}")
+            raise ConfigError(f"blend must be a positive number of seconds, got {self.blend}")
 
     @property
     def n_joints(self) -> int:
@@ -154,7 +155,7 @@ class Task:
 
     def __post_init__(self):
         if int(self.steps) != self.steps or self.steps <= 0:
-            raise ValueError(f"task steps must be a positive integer, got {self.steps!r}")
+            raise ConfigError(f"task steps must be a positive integer, got {self.steps!r}")
 
 
 @dataclass(frozen=True)
@@ -169,12 +170,12 @@ class ReferenceSchedule:
 
     def __post_init__(self):
         if not self.tasks:
-            raise ValueError("a schedule needs at least one task")
+            raise ConfigError("a schedule needs at least one task")
         if not (self.dt > 0 and np.isfinite(self.dt)):
-            raise ValueError(f"dt must be positive, got {self.dt}")
+            raise ConfigError(f"dt must be positive, got {self.dt}")
         n = {t.reference.n_joints for t in self.tasks}
         if len(n) != 1:
-            raise ValueError(f"all tasks must have references of the same size, got joint counts {sorted(n)}")
+            raise ConfigError(f"all tasks must have references of the same size, got joint counts {sorted(n)}")
 
     @property
     def n_state(self) -> int:
@@ -260,7 +261,7 @@ def paper_schedule(steps: Sequence[int] = (3000, 3000, 4000), restart_clock: boo
     """
     freqs = (1.0, 2.0, 1.0)
     if len(steps) != 3:
-        raise ValueError(f"the paper's schedule has three tasks, got {len(steps)} step counts")
+        raise ConfigError(f"the paper's schedule has three tasks, got {len(steps)} step counts")
     return ReferenceSchedule(
         tuple(Task(paper_reference(f), int(s), restart_clock, f"task {i + 1} (w={f:g})") for i, (f, s) in enumerate(zip(freqs, steps))),
         dt,

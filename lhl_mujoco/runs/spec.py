@@ -16,6 +16,7 @@ from lhl_mujoco.core.continual import unwrap, wrap
 from lhl_mujoco.core.controller import LHLController
 from lhl_mujoco.core.presets import get_preset
 from lhl_mujoco.core.problem import PAPER_X0
+from lhl_mujoco.errors import ConfigError
 from lhl_mujoco.plants.plant import make_plant as _make_plant
 from lhl_mujoco.runs.baselines import ComputedTorqueController, LQTrackingController, PDController
 from lhl_mujoco.runs.diagnostics import Diagnoser
@@ -72,7 +73,7 @@ class RunSpec:
     def __post_init__(self):
         check_backend(self.backend)
         if self.segment >= 0 and not (self.suite and not self.tasks):
-            raise ValueError("RunSpec.segment needs a suite (and no scenario tasks)")
+            raise ConfigError("RunSpec.segment needs a suite (and no scenario tasks)")
 
     def schedule(self):
         if self.tasks:

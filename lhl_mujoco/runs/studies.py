@@ -199,13 +199,13 @@ def build_specs(kind: str, families, seeds, plant="mujoco", steps=None, restart_
     ``x0`` (default the paper's) and ``overrides`` (put before every row's own: another arm's sizes,
     gains and noise, ``reproduce --model``) apply to every row."""
     if suite and kind != "lifelong":
-        raise ValueError("a suite is a lifelong schedule; use it with the lifelong study")
+        raise ConfigError("a suite is a lifelong schedule; use it with the lifelong study")
     if kind == "lifelong":
         steps = tuple(steps or (3000, 3000, 4000))
     elif kind == "hybrid":
         steps = tuple(steps or (3000,))
     else:
-        raise ValueError(f"unknown study {kind!r}; expected 'lifelong' or 'hybrid'")
+        raise ConfigError(f"unknown study {kind!r}; expected 'lifelong' or 'hybrid'")
     n = 4 if x0 is None else len(x0)
     check_size(sum(int(k) for k in steps), n, n // 2, len(list(seeds)) * 12 * max(1, len(list(families))), "--steps")
     common = dict(plant=plant, steps=steps, restart_clock=restart_clock, model_path=model_path, **({} if x0 is None else {"x0": tuple(x0)}),

@@ -25,6 +25,7 @@ from typing import Sequence
 import numpy as np
 
 from lhl_mujoco.core.problem import DT, PAPER_X0
+from lhl_mujoco.errors import ConfigError
 from lhl_mujoco.plants.arms import SUITE_AMPLITUDE, operating_points
 from lhl_mujoco.plants.model import is_paper_arm, load_model, resolve_model
 from lhl_mujoco.runs.schedule import ReferenceSchedule, Task
@@ -57,10 +58,10 @@ class BlendedSinusoid:
     def __post_init__(self):
         n = len(self.point)
         if not (len(self.start) == len(self.amplitude) == len(self.phase) == n):
-            raise ValueError(f"point, start, amplitude and phase must have the same length, got "
+            raise ConfigError(f"point, start, amplitude and phase must have the same length, got "
                              f"{len(self.point)}, {len(self.start)}, {len(self.amplitude)}, {len(self.phase)}")
         if not (np.isfinite(self.blend) and self.blend >= 0 and np.isfinite(self.frequency)):
-            raise ValueError(f"blend must be finite and >= 0 and frequency finite, got {self.blend}, {self.frequency}")
+            raise ConfigError(f"blend must be finite and >= 0 and frequency finite, got {self.blend}, {self.frequency}")
 
     @property
     def n_joints(self) -> int:
@@ -105,7 +106,7 @@ class Suite:
         ``steps``: samples per task (default the suite's own :attr:`steps`)."""
         steps = tuple(int(s) for s in (self.steps if steps is None else steps))
         if len(steps) != len(self.tasks):
-            raise ValueError(f"suite {self.name!r} has {len(self.tasks)} tasks, got {len(steps)} step counts")
+            raise ConfigError(f"suite {self.name!r} has {len(self.tasks)} tasks, got {len(steps)} step counts")
         start = tuple(float(v) for v in (PAPER_X0[:2] if q0 is None else q0))
         out = []
         for i, (t, k) in enumerate(zip(self.tasks, steps)):
@@ -179,7 +180,7 @@ def get_suite(name: str, model="") -> Suite:
     """Suite ``name`` of :data:`SUITES`; with ``model`` (another arm than the paper's), the same
     tasks at that arm's operating points (:func:`arm_suite`)."""
     if name not in SUITES:
-        raise ValueError(f"unknown suite {name!r}; available: {', '.join(SUITES)}")
+        raise ConfigError(f"unknown suite {name!r}; available: {', '.join(SUITES)}")
     if model and not is_paper_arm(model):
         return arm_suite(name, model)
     return SUITES[name]
@@ -190,7 +191,7 @@ def _arm_suite(name: str, path: str, mtime: float) -> Suite:
     base = SUITES[name]
     kind = _ARM_KINDS.get(name)
     if kind is None:
-        raise ValueError(f"suite {name!r} is posed at the paper arm's points; with another arm use one of "
+        raise ConfigError(f"suite {name!r} is posed at the paper arm's points; with another arm use one of "
                          f"{', '.join(_ARM_KINDS)}")
     model = load_model(path)
     op = operating_points(model, kind, amplitude=SUITE_AMPLITUDE)
@@ -269,5 +270,5 @@ def suite_segment(name: str, segment: int, steps: Sequence[int] | None = None, d
     """
     full = suite_schedule(name, steps, dt, model)
     if not 0 <= int(segment) < len(full.tasks):
-        raise ValueError(f"suite {name!r} has tasks 0..{len(full.tasks) - 1}, got segment {segment!r}")
+        raise ConfigError(f"suite {name!r} has tasks 0..{len(full.tasks) - 1}, got segment {segment!r}")
     return ReferenceSchedule((full.tasks[int(segment)],), full.dt)

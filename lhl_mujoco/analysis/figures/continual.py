@@ -24,6 +24,7 @@ from lhl_mujoco.analysis.figures.style import (
     task_labels,
     title_of,
 )
+from lhl_mujoco.errors import ConfigError
 from lhl_mujoco.runs.record import Record
 
 #: One-line captions of the probe figures, by the end of their file stem (report.md prints them).
@@ -58,7 +59,7 @@ def _center_band(v: np.ndarray, band: str):
 
 def _check_band(band: str) -> None:
     if band not in _BAND:
-        raise ValueError(f"band must be one of {sorted(_BAND)}, got {band!r}")
+        raise ConfigError(f"band must be one of {sorted(_BAND)}, got {band!r}")
 
 
 def _on_grid(recs: Sequence[Record], steps_of, values_of):
@@ -97,7 +98,7 @@ def plot_forgetting(records, path, *, band: str = "sd", subtitle: str = "") -> P
     _check_band(band)
     recs = _probed(as_list(records))
     if not recs:
-        raise ValueError("no record has probes (run with RunSpec(probe_every=...))")
+        raise ConfigError("no record has probes (run with RunSpec(probe_every=...))")
     colors, counts = label_colors(recs), label_counts(recs)
     ref = max(recs, key=lambda r: r.n_steps)
     pr = ref.probes
@@ -189,7 +190,7 @@ def plot_workspace_feedforward(records, path, *, band: str = "sd", subtitle: str
     _check_band(band)
     recs = [r for r in _probed(as_list(records)) if r.probes.ff_steps.size and not is_context(r)]
     if not recs:
-        raise ValueError("no learning controller's record has feed-forward probes (run with RunSpec(probe_every=...))")
+        raise ConfigError("no learning controller's record has feed-forward probes (run with RunSpec(probe_every=...))")
     counts = label_counts(recs)
     labels = list(counts)
     ref = max(recs, key=lambda r: r.n_steps)

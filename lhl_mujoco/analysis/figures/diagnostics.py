@@ -8,6 +8,7 @@ import matplotlib
 import numpy as np
 
 from lhl_mujoco.analysis.figures.style import STYLE, as_list, label_colors, legend_columns, new_figure, save, title_of
+from lhl_mujoco.errors import ConfigError
 from lhl_mujoco.runs.record import Record
 
 __all__ = ["DIAGNOSTIC_CAPTIONS", "plot_greedy_gain"]
@@ -47,7 +48,7 @@ def plot_greedy_gain(records: Sequence[Record], path, *, subtitle: str = ""):
     """
     recs = [r for r in as_list(records) if _samples(r) is not None]
     if not recs:
-        raise ValueError("no record has diagnostic samples (run with RunSpec(diagnose_every=...))")
+        raise ConfigError("no record has diagnostic samples (run with RunSpec(diagnose_every=...))")
     colors = label_colors(recs)
     m = _samples(recs[0])["gain_critic"].shape[1]
     fig = new_figure()

@@ -17,6 +17,7 @@ from lhl_mujoco.analysis.figures.style import (
     title_of,
 )
 from lhl_mujoco.analysis.metrics import seed_summary
+from lhl_mujoco.errors import ConfigError
 from lhl_mujoco.runs.record import Record
 
 
@@ -48,7 +49,7 @@ def plot_seed_bars(summary, path, *, subtitle: str = "") -> Path:
     ):
         summary = seed_summary(summary if not isinstance(summary, Record) else [summary])
     if not summary:
-        raise ValueError("empty summary")
+        raise ConfigError("empty summary")
     allnames = list(summary)
     cmap = matplotlib.colormaps["tab10"]
     color = {nm: cmap(i % 10) for i, nm in enumerate(allnames)}

@@ -11,6 +11,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from lhl_mujoco.core.config import ControllerConfig
+from lhl_mujoco.errors import ConfigError, ConfigTypeError
 from lhl_mujoco.runs.record import Record
 from lhl_mujoco.runs.rundir import atomic_path
 from lhl_mujoco.runs.spec import CONTEXT
@@ -55,7 +56,7 @@ def as_list(records) -> list[Record]:
         return [records]
     recs = list(records)
     if not recs:
-        raise ValueError("no records to plot")
+        raise ConfigError("no records to plot")
     return recs
 
 
@@ -147,7 +148,7 @@ def as_config(cfg) -> ControllerConfig | None:
         return cfg
     if isinstance(cfg, Mapping):
         return ControllerConfig.from_dict(dict(cfg))
-    raise TypeError(f"a controller configuration must be a ControllerConfig or its dict, got {type(cfg).__name__}")
+    raise ConfigTypeError(f"a controller configuration must be a ControllerConfig or its dict, got {type(cfg).__name__}")
 
 
 def as_configs(configs) -> dict[str, ControllerConfig]:

@@ -1,0 +1,106 @@
+"""One exceptions module (python-control style): every deliberate error derives from LHLError.
+
+The scan reads the package source (ast) and fails on a ``raise ValueError(...)`` or
+``raise TypeError(...)``; bad input raises :class:`~lhl_mujoco.errors.ConfigError` (a ``ValueError``)
+or :class:`~lhl_mujoco.errors.ConfigTypeError` (also a ``TypeError``), so callers that catch the
+built-ins keep working.  Inside pydantic validators a ``ValueError`` is pydantic's own protocol (it
+becomes a ValidationError, which the loaders turn into a ConfigError), so those are allowed.
+"""
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+from lhl_mujoco import errors
+from lhl_mujoco.envs.task import TrackingEpisode
+from lhl_mujoco.runs.schedule import paper_schedule
+
+PKG = Path(__file__).resolve().parents[2] / "lhl_mujoco"
+BUILTINS = {"ValueError", "TypeError"}
+VALIDATORS = {"field_validator", "model_validator"}
+
+#: Folders not converted yet, and why.  Remove an entry when its folder is converted.
+ALLOWED = {
+    "core": "being edited by another branch this session (issue 17); the lead converts it when that branch is merged",
+    "backends": "owned by the perf branch this session (issue 18); the lead converts its two raises after that merge",
+}
+
+
+def _is_validator(fn) -> bool:
+    for d in fn.decorator_list:
+        f = d.func if isinstance(d, ast.Call) else d
+        if (f.attr if isinstance(f, ast.Attribute) else getattr(f, "id", "")) in VALIDATORS:
+            return True
+    return False
+
+
+def builtin_raises(tree) -> list[tuple[int, str]]:
+    """(line, exception name) of each ``raise ValueError/TypeError`` outside a pydantic validator."""
+    found = []
+
+    def visit(node, in_validator):
+        for child in ast.iter_child_nodes(node):
+            inside = in_validator or (isinstance(child, (ast.FunctionDef, ast.AsyncFunctionDef)) and _is_validator(child))
+            if isinstance(child, ast.Raise) and child.exc is not None:
+                exc = child.exc.func if isinstance(child.exc, ast.Call) else child.exc
+                if isinstance(exc, ast.Name) and exc.id in BUILTINS and not inside:
+                    found.append((child.lineno, exc.id))
+            visit(child, inside)
+
+    visit(tree, False)
+    return found
+
+
+def test_no_builtin_value_or_type_errors_are_raised():
+    bad = []
+    for path in sorted(PKG.rglob("*.py")):
+        rel = path.relative_to(PKG)
+        if rel.parts[0] in ALLOWED:
+            continue
+        bad += [f"lhl_mujoco/{rel}:{line}: raise {name}" for line, name in builtin_raises(ast.parse(path.read_text()))]
+    assert not bad, "raise an lhl_mujoco.errors class instead (ConfigError for bad input):\n" + "\n".join(bad)
+
+
+def test_the_scan_finds_what_it_looks_for():
+    src = '''
+def f(x):
+    if x:
+        raise ValueError("bad")
+    raise TypeError
+class M:
+    @field_validator("a")
+    @classmethod
+    def _a(cls, v):
+        raise ValueError("pydantic's protocol")
+'''
+    assert builtin_raises(ast.parse(src)) == [(4, "ValueError"), (5, "TypeError")]
+
+
+def test_allow_list_names_existing_folders():
+    for folder in ALLOWED:
+        assert (PKG / folder).is_dir(), f"{folder}: no such subpackage; drop it from ALLOWED"
+
+
+def test_every_error_class_derives_from_lhlerror():
+    for name in errors.__all__:
+        obj = getattr(errors, name)
+        if isinstance(obj, type) and name != "RunInterrupted":  # Ctrl-C stays a KeyboardInterrupt
+            assert issubclass(obj, errors.LHLError), name
+
+
+@pytest.mark.parametrize("cls,builtin", [(errors.ConfigError, ValueError), (errors.ScenarioError, ValueError),
+                                         (errors.ModelError, ValueError), (errors.ConfigTypeError, TypeError),
+                                         (errors.ConfigTypeError, ValueError)])
+def test_input_errors_are_still_the_builtins_callers_catch(cls, builtin):
+    assert issubclass(cls, errors.ConfigError) and issubclass(cls, builtin)
+    with pytest.raises(builtin):
+        raise cls("x")
+
+
+def test_package_raises_the_subclasses():
+    with pytest.raises(errors.ConfigError, match="three tasks"):
+        paper_schedule((1, 2))
+    with pytest.raises(errors.ConfigTypeError, match="ReferenceSchedule"):
+        TrackingEpisode("paper")
