@@ -14,7 +14,7 @@ from lhl_mujoco.core.controller import NOISE_BLOCK, LHLController
 from lhl_mujoco.core.presets import PRESETS, get_preset
 from lhl_mujoco.plants.plant import AnalyticPlant
 from lhl_mujoco.runs.rollout import rollout
-from lhl_mujoco.runs.schedule import ReferenceSchedule, Task, paper_schedule, paper_reference
+from lhl_mujoco.runs.schedule import ReferenceSchedule, Task, paper_reference, paper_schedule
 
 EPS = np.finfo(float).eps
 #: a well-conditioned LSPE preconditioner for random data (delta 1e-3, the 'stable-ridge' value):
