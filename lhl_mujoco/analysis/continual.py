@@ -123,6 +123,17 @@ def continual_summary(records: Sequence[Record], method: str | None = None, base
     ``method`` paired with every label of ``baselines`` seed by seed (task-3 RMS / cost, total cost,
     return and recall RMS: percent reductions, positive = method lower).
 
+    Parameters
+    ----------
+    records : sequence of Record
+        The study's records, all controllers and seeds (grouped by label).
+    method : str, optional
+        The label paired with the baselines; None: no pairing.
+    baselines : sequence of str
+        The labels ``method`` is paired with.
+    window, skip : int
+        As in :func:`continual_metrics` (default 500 and 300 steps).
+
     Returns
     -------
     dict
@@ -159,7 +170,18 @@ def _ms(s, spec=".3f") -> str:
 
 
 def continual_markdown(summary: dict) -> str:
-    """Two tables: the per-controller measures, and the method's paired reductions."""
+    """Two tables: the per-controller measures, and the method's paired reductions.
+
+    Parameters
+    ----------
+    summary : dict
+        What :func:`continual_summary` returned.
+
+    Returns
+    -------
+    str
+        Markdown.
+    """
     cols = ("rms_t1", "rms_t2", "rms_t3", "return_rms", "recall_rms", "forgetting", "backward_transfer", "ff_drift", "total_cost")
     lines = ["| controller | n | diverged | " + " | ".join(cols) + " |", "|" + "---|" * (len(cols) + 3)]
     for label, e in summary["per_controller"].items():
@@ -308,7 +330,18 @@ def suite_metrics(record: Record, fresh: dict | None = None, tail: int = SEGMENT
 
 
 def detection_metrics(record: Record, tolerance: int = DEFAULT_TOLERANCE) -> dict | None:
-    """The switch detector's delays and false alarms in one record (None when the switches were given)."""
+    """The switch detector's delays and false alarms in one record (None when the switches were given).
+
+    Parameters
+    ----------
+    record : Record
+    tolerance : int
+        A detection within this many steps after a true switch counts as its detection (default 500).
+
+    Returns
+    -------
+    dict or None
+    """
     log = (record.meta or {}).get("switches")
     if not log or log.get("mode", "given") == "given":
         return None
@@ -338,7 +371,25 @@ def suite_summary(records: Sequence[Record], fresh: Sequence[Record] = (), basel
 
     ``fresh``: the fresh learners' records (``meta['segment']`` says which), matched by label and seed.
     The forgetting evidence: the baseline row's seeds with a relative rise of at least
-    :data:`EVIDENCE_RISE` on some departure."""
+    :data:`EVIDENCE_RISE` on some departure.
+
+    Parameters
+    ----------
+    records : sequence of Record
+        The suite study's records (probed: ``RunSpec(probe_every=...)``), all rows and seeds.
+    fresh : sequence of Record
+        The fresh learners of the later tasks (:func:`~lhl_mujoco.runs.spec.fresh_specs`), for the
+        forward transfer; empty: no forward transfer.
+    baseline : str, optional
+        The label every row is paired with; None: no pairing.
+    given_of : dict of str to str, optional
+        {label with detected switches: its label with given switches}.
+
+    Returns
+    -------
+    dict
+        JSON-able.
+    """
     fr: dict = {}
     for f in fresh:
         fr.setdefault((f.label, int(f.seed)), {})[int(f.meta["segment"])] = f
@@ -400,7 +451,20 @@ def _pct(p) -> str:
 
 def suite_markdown(summary: dict, suite: str = "") -> str:
     """The tables of :func:`suite_summary`: per row, per segment, the paired reductions and the aim,
-    the forgetting evidence, and the switch detection."""
+    the forgetting evidence, and the switch detection.
+
+    Parameters
+    ----------
+    summary : dict
+        What :func:`suite_summary` returned.
+    suite : str
+        The suite's name, for the headings ('' when unnamed).
+
+    Returns
+    -------
+    str
+        Markdown.
+    """
     per = summary["per_row"]
     L = []
     ev = summary.get("evidence")

@@ -14,7 +14,17 @@ _MD_SPECIAL = re.compile(r"([\\`*_\[\]<>!|&#])")
 def md_text(text) -> str:
     """User text (a name, a label, a path, a reason) as literal Markdown: every character that
     could start markup (a link, an image, emphasis, raw HTML, a table cell) is escaped, and
-    line breaks become spaces, so ``[x](javascript:...)`` stays text in report.html."""
+    line breaks become spaces, so ``[x](javascript:...)`` stays text in report.html.
+
+    Parameters
+    ----------
+    text : object
+        The text (anything with a ``str``).
+
+    Returns
+    -------
+    str
+    """
     out = " ".join(str(text).splitlines())
     return _MD_SPECIAL.sub(lambda m: "&amp;" if m.group(1) == "&" else ("&lt;" if m.group(1) == "<" else "\\" + m.group(1)), out)
 
@@ -22,7 +32,17 @@ def md_text(text) -> str:
 def md_code(text) -> str:
     """User text as an inline code span, fenced by more backticks than it holds (so a backtick in
     a name cannot end the span early); line breaks become spaces (a ``|`` inside a code span does
-    not split a table cell)."""
+    not split a table cell).
+
+    Parameters
+    ----------
+    text : object
+        The text (anything with a ``str``).
+
+    Returns
+    -------
+    str
+    """
     t = " ".join(str(text).splitlines())
     fence = "`" * (max((len(r) for r in re.findall("`+", t)), default=0) + 1)
     pad = " " if t.startswith("`") or t.endswith("`") or fence != "`" else ""
@@ -31,6 +51,17 @@ def md_code(text) -> str:
 
 def md_code_block(text) -> list[str]:
     """An indented code block of ``text``: every line indented, so a newline inside (a quoted
-    path) stays inside the block."""
+    path) stays inside the block.
+
+    Parameters
+    ----------
+    text : object
+        The text (anything with a ``str``).
+
+    Returns
+    -------
+    list of str
+        The block's lines.
+    """
     return [f"    {ln}" for ln in str(text).split("\n")]
 

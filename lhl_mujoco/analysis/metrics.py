@@ -85,8 +85,24 @@ def _diverged_for(record: Record, stop: int, last: bool) -> bool:
 def window_metrics(record: Record, start: int, stop: int, final_window: int = DEFAULT_FINAL_WINDOW, last: bool | None = None) -> dict:
     """Metrics of steps [start, stop) of ``record`` (clipped to the steps before divergence).
 
-    ``last``: whether the window ends the run (decides the divergence flag when
-    ``diverged_at`` equals ``stop``); by default ``stop == K``."""
+    Parameters
+    ----------
+    record : Record
+        A rollout; steps from ``diverged_at`` on are not scored.
+    start, stop : int
+        The window [start, stop) of steps, 0 <= start <= stop <= K.
+    final_window : int
+        Steps at the end of each scored window that the ``final_*`` keys score (all of them if
+        fewer; default 1000 = 10 s at 10 ms): the tail, where the learning has settled.
+    last : bool, optional
+        Whether the window ends the run: it decides the divergence flag when ``diverged_at`` equals
+        ``stop``; default ``stop == K``.
+
+    Returns
+    -------
+    dict
+        The :func:`task_metrics` keys (without task and segment), JSON-able.
+    """
     K = record.n_steps
     start, stop = int(start), int(stop)
     if not (0 <= start <= stop <= K):
@@ -125,7 +141,20 @@ def task_metrics(record: Record, final_window: int = DEFAULT_FINAL_WINDOW) -> li
     Keys: task, segment, start, stop, n_steps (steps scored), rms_error, rms_position_error,
     rms_velocity_error, max_abs_error, cost (sum over the scored steps), mean_cost,
     final_rms_error / final_rms_position_error (over the last ``final_window`` scored steps,
-    all of them if fewer), final_window, diverged, diverged_at."""
+    all of them if fewer), final_window, diverged, diverged_at.
+
+    Parameters
+    ----------
+    record : Record
+        A rollout; steps from ``diverged_at`` on are not scored.
+    final_window : int
+        Steps at the end of each scored window that the ``final_*`` keys score (all of them if
+        fewer; default 1000 = 10 s at 10 ms): the tail, where the learning has settled.
+
+    Returns
+    -------
+    list of dict
+    """
     bounds = record.task_bounds
     out = []
     for i, (s, t) in enumerate(bounds):
@@ -135,14 +164,41 @@ def task_metrics(record: Record, final_window: int = DEFAULT_FINAL_WINDOW) -> li
 
 
 def total_metrics(record: Record, final_window: int = DEFAULT_FINAL_WINDOW) -> dict:
-    """The ``task_metrics`` keys over the whole run (cost = total cost), plus n_tasks."""
+    """The ``task_metrics`` keys over the whole run (cost = total cost), plus n_tasks.
+
+    Parameters
+    ----------
+    record : Record
+        A rollout; steps from ``diverged_at`` on are not scored.
+    final_window : int
+        Steps at the end of each scored window that the ``final_*`` keys score (all of them if
+        fewer; default 1000 = 10 s at 10 ms): the tail, where the learning has settled.
+
+    Returns
+    -------
+    dict
+    """
     m = window_metrics(record, 0, record.n_steps, final_window, last=True)
     m["n_tasks"] = len(record.task_bounds)
     return m
 
 
 def record_metrics(record: Record, final_window: int = DEFAULT_FINAL_WINDOW) -> dict:
-    """{label, seed, diverged_at, tasks: task_metrics, total: total_metrics}."""
+    """{label, seed, diverged_at, tasks: task_metrics, total: total_metrics}.
+
+    Parameters
+    ----------
+    record : Record
+        A rollout; steps from ``diverged_at`` on are not scored.
+    final_window : int
+        Steps at the end of each scored window that the ``final_*`` keys score (all of them if
+        fewer; default 1000 = 10 s at 10 ms): the tail, where the learning has settled.
+
+    Returns
+    -------
+    dict
+        JSON-able.
+    """
     return jsonable(
         {
             "label": record.label,
@@ -190,12 +246,38 @@ def moving_rms(trace, window: int = 100) -> np.ndarray:
 
     Partial windows at the start; non-finite entries are ignored (NaN if a window has none).
     Computed window by window (no running sums), so a trace spanning many decades keeps
-    its small values exact."""
+    its small values exact.
+
+    Parameters
+    ----------
+    trace : array_like
+        A per-step trace (an error norm, a TD error); non-finite entries are ignored.
+    window : int
+        Length of the trailing window, steps (default 100 = 1 s).
+
+    Returns
+    -------
+    numpy.ndarray
+        The same length as ``trace``.
+    """
     return _smooth(trace, window, "rms")
 
 
 def moving_median(trace, window: int = 100) -> np.ndarray:
-    """Causal running median of |trace| over trailing windows (same conventions as moving_rms)."""
+    """Causal running median of |trace| over trailing windows (same conventions as moving_rms).
+
+    Parameters
+    ----------
+    trace : array_like
+        A per-step trace (an error norm, a TD error); non-finite entries are ignored.
+    window : int
+        Length of the trailing window, steps (default 100 = 1 s).
+
+    Returns
+    -------
+    numpy.ndarray
+        The same length as ``trace``.
+    """
     return _smooth(trace, window, "median")
 
 
@@ -205,7 +287,23 @@ def _smoothed(trace, window, smoothing):
 
 def trace_floor(trace, window: int = 100, floor_window: int | None = None, smoothing: str = "rms"):
     """The final floor of a trace: median of its moving RMS over the last ``floor_window``
-    steps (default: the last fifth, at least ``window`` steps).  None if not finite."""
+    steps (default: the last fifth, at least ``window`` steps).  None if not finite.
+
+    Parameters
+    ----------
+    trace : array_like
+        A per-step trace (an error norm, a TD error); non-finite entries are ignored.
+    window : int
+        Length of the trailing window, steps (default 100 = 1 s).
+    floor_window : int, optional
+        Steps at the end over which the floor is taken (default the last fifth, at least ``window``).
+    smoothing : {'rms', 'median'}
+        Moving RMS (default) or running median of |trace|.
+
+    Returns
+    -------
+    float or None
+    """
     s = _smoothed(trace, window, smoothing)
     if s.size == 0:
         return None
@@ -222,7 +320,23 @@ def steps_to_level(trace, level: float, window: int = 100, smoothing: str = "rms
     (running median) over a trailing ``window``.  A NaN smoothed value counts as not below.
     Returns an int (0 if always below) or None if the trace does not end below ``level``.
 
-    To time convergence after a task switch, pass the slice of the trace from the switch."""
+    To time convergence after a task switch, pass the slice of the trace from the switch.
+
+    Parameters
+    ----------
+    trace : array_like
+        A per-step trace (an error norm, a TD error); non-finite entries are ignored.
+    level : float
+        The level, in the trace's units.
+    window : int
+        Length of the trailing window, steps (default 100 = 1 s).
+    smoothing : {'rms', 'median'}
+        Moving RMS (default) or running median of |trace|.
+
+    Returns
+    -------
+    int or None
+    """
     s = _smoothed(trace, window, smoothing)
     if s.size == 0:
         return None
@@ -244,7 +358,27 @@ def steps_to_fraction_of_floor(
     """First step at which the moving RMS of the trace reaches ``factor`` x its final floor
     (``trace_floor``): the first k with s(k) <= factor * floor.  With ``stay=True``, the
     first k after which it stays at or below that level instead.  None if never (or no
-    finite floor)."""
+    finite floor).
+
+    Parameters
+    ----------
+    trace : array_like
+        A per-step trace (an error norm, a TD error); non-finite entries are ignored.
+    factor : float
+        The multiple of the floor that counts as reached (default 1.5).
+    window : int
+        Length of the trailing window, steps (default 100 = 1 s).
+    floor_window : int, optional
+        Steps at the end over which the floor is taken (default the last fifth, at least ``window``).
+    smoothing : {'rms', 'median'}
+        Moving RMS (default) or running median of |trace|.
+    stay : bool
+        Require the trace to stay at or below the level from that step on (default False: first reach).
+
+    Returns
+    -------
+    int or None
+    """
     floor = trace_floor(trace, window, floor_window, smoothing)
     if floor is None:
         return None
@@ -261,7 +395,28 @@ def steps_to_fraction_of_floor(
 
 
 def convergence(trace, level: float | None = None, factor: float = 1.5, window: int = 100, floor_window: int | None = None, smoothing: str = "rms") -> dict:
-    """{floor, threshold, steps_to_floor, level, steps_to_level} for one trace."""
+    """{floor, threshold, steps_to_floor, level, steps_to_level} for one trace.
+
+    Parameters
+    ----------
+    trace : array_like
+        A per-step trace (an error norm, a TD error); non-finite entries are ignored.
+    level : float, optional
+        An absolute level to time as well (:func:`steps_to_level`); None: not timed.
+    factor : float
+        The multiple of the floor for ``steps_to_floor`` (default 1.5).
+    window : int
+        Length of the trailing window, steps (default 100 = 1 s).
+    floor_window : int, optional
+        Steps at the end over which the floor is taken (default the last fifth, at least ``window``).
+    smoothing : {'rms', 'median'}
+        Moving RMS (default) or running median of |trace|.
+
+    Returns
+    -------
+    dict
+        JSON-able; also ``factor`` and ``window``.
+    """
     floor = trace_floor(trace, window, floor_window, smoothing)
     return jsonable(
         {
@@ -291,7 +446,17 @@ def summarize(values: Iterable) -> dict:
     """{mean, sd, n, values, n_missing} over the finite entries of ``values``.
 
     sd uses ddof=1 when n > 1, 0 when n == 1; mean and sd are None when n == 0.
-    ``values`` echoes the input with non-finite entries as None."""
+    ``values`` echoes the input with non-finite entries as None.
+
+    Parameters
+    ----------
+    values : iterable of float or None
+        One value per seed; None and non-finite entries count as missing.
+
+    Returns
+    -------
+    dict
+    """
     vals = [_finite(v) for v in values]
     ok = [v for v in vals if v is not None]
     n = len(ok)
@@ -315,7 +480,17 @@ def percent_reduction(method, baseline):
     """100 (baseline - method) / baseline; positive = method lower than baseline.
 
     Scalars give a float (None if either is missing/non-finite or baseline == 0);
-    equal-length sequences give a list, element by element (per seed)."""
+    equal-length sequences give a list, element by element (per seed).
+
+    Parameters
+    ----------
+    method, baseline : float or sequence of float
+        The method's and the baseline's values (lower is better), scalars or one per seed.
+
+    Returns
+    -------
+    float, list of float or None
+    """
     if np.ndim(method) == 0 and np.ndim(baseline) == 0:
         return _reduction(method, baseline)
     m, b = list(np.ravel(np.asarray(method, dtype=object))), list(np.ravel(np.asarray(baseline, dtype=object)))
@@ -330,7 +505,17 @@ def paired_summary(method_values: Sequence, baseline_values: Sequence) -> dict:
     Returns summarize(per-seed reductions) -- mean, sd, n, values, n_missing -- plus
     n_improved (seeds with reduction > 0), reduction_of_means (the reduction of the mean
     method value against the mean baseline value, over the complete pairs), and the
-    summaries ``method`` and ``baseline`` of the values of the complete pairs."""
+    summaries ``method`` and ``baseline`` of the values of the complete pairs.
+
+    Parameters
+    ----------
+    method_values, baseline_values : sequence of float or None
+        One value per seed, in the same seed order; a pair with a missing side is left out.
+
+    Returns
+    -------
+    dict
+    """
     m = [_finite(v) for v in method_values]
     b = [_finite(v) for v in baseline_values]
     if len(m) != len(b):
@@ -367,7 +552,23 @@ def seed_summary(records, final_window: int = DEFAULT_FINAL_WINDOW, include_dive
     <key>: summarize(...) for key in rms_error, rms_position_error, cost, final_rms_error,
     max_abs_error}], total: {...same...}}}.  Segments are matched by position.  Diverged
     segments are left out of the statistics (counted in n_diverged) unless
-    ``include_diverged``."""
+    ``include_diverged``.
+
+    Parameters
+    ----------
+    records : dict of str to list of Record, or list of Record
+        The records, by controller or as a list grouped by label.
+    final_window : int
+        Steps at the end of each scored window that the ``final_*`` keys score (all of them if
+        fewer; default 1000 = 10 s at 10 ms): the tail, where the learning has settled.
+    include_diverged : bool
+        Score diverged segments too (default False: they are counted in ``n_diverged`` only).
+
+    Returns
+    -------
+    dict
+        JSON-able.
+    """
     out = {}
     for name, recs in _as_groups(records).items():
         per = [task_metrics(r, final_window) for r in recs]
@@ -432,7 +633,30 @@ def claims_table(
     diverged_seeds {method: [...], baseline: [...]} (seeds whose scope diverged; their pairs
     are excluded when ``exclude_diverged``) and the per-seed method_values/baseline_values.
     Records are paired by seed; seeds present for one controller only are listed under
-    ``unpaired_seeds`` and not used."""
+    ``unpaired_seeds`` and not used.
+
+    Parameters
+    ----------
+    records_by_controller : mapping of str to sequence of Record
+        The records of each controller (one per seed).
+    method, baseline : str
+        The controllers compared (default 'lhl' against 'no-lhl').
+    task_index : int
+        The task of the task-3 claims (0-based; default 2).
+    rms_key : str
+        The :func:`task_metrics` key of the RMS claim (default 'rms_error'; 'final_rms_error' scores
+        the noise-free tail).
+    exclude_diverged : bool
+        Leave out the pairs in which either side diverged (default True).
+    final_window : int
+        Steps at the end of each scored window that the ``final_*`` keys score (all of them if
+        fewer; default 1000 = 10 s at 10 ms): the tail, where the learning has settled.
+
+    Returns
+    -------
+    dict
+        JSON-able.
+    """
     for name in (method, baseline):
         if name not in records_by_controller:
             raise ConfigError(f"no records for controller {name!r}; have {sorted(records_by_controller)}")

@@ -254,7 +254,18 @@ def framing_camera(model: ModelLike, qpos, *, azimuth: float = 135.0, elevation:
 
 def default_camera(model: ModelLike, qpos) -> Union[str, mujoco.MjvCamera]:
     """The model's ``front`` camera where it has one (the packaged arms), else
-    :func:`framing_camera` over ``qpos``."""
+    :func:`framing_camera` over ``qpos``.
+
+    Parameters
+    ----------
+    model : mujoco.MjModel, str or path-like
+    qpos : array_like of shape (T, nq)
+        The poses to keep in view.
+
+    Returns
+    -------
+    str or mujoco.MjvCamera
+    """
     m = _as_model(model)
     if mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_CAMERA, "front") >= 0:
         return "front"
@@ -464,7 +475,31 @@ def render_frames(
     ``qpos_traj`` is (T, nq) (a (T, 2 nq) state array is accepted too; velocities are
     ignored).  ``reference_qpos`` (same length) adds a translucent ghost of the arm at the
     reference pose.  ``captions``: one string per frame (None or '' for none), drawn top
-    left."""
+    left.
+
+    Parameters
+    ----------
+    model : mujoco.MjModel, str or path-like
+        The arm, compiled or as an MJCF path.
+    qpos_traj : array_like of shape (T, nq) or (T, 2 nq)
+        Joint positions per frame.
+    reference_qpos : array_like of shape (T, nq) or (T, 2 nq), optional
+        The reference pose per frame, drawn as a ghost.
+    camera : str or int
+        The MJCF camera, by name or id (default 'front', on the packaged arms).
+    width, height : int
+        Frame size, px (even, at least 16, for MP4).
+    captions : sequence of str or None, or callable, optional
+        One caption per frame, or a function of the frame index.
+    fast : bool
+        Turn shadows and reflections off, about 2-4x faster to render (default False).
+    ghost_rgba : tuple of 4 float
+        Colour and opacity of the reference ghost (default translucent green).
+
+    Returns
+    -------
+    numpy.ndarray of uint8, shape (T, height, width, 3)
+    """
     model = _as_model(model)
     nq = model.nq
     q = _as_qpos("qpos_traj", qpos_traj, nq, allow_state=True)
@@ -536,7 +571,44 @@ def render_video(
     (T, 2 nq) or (T, nq) draws the ghost.  ``captions``: a callable of the sample index,
     or a list with one string per rendered frame or per sample.  Returns the path.
 
-    GIF note: browsers slow down GIFs faster than 50 fps; use stride >= 2 for GIFs."""
+    GIF note: browsers slow down GIFs faster than 50 fps; use stride >= 2 for GIFs.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The video file, ``.mp4`` or ``.gif``; its folder is created.
+    model_path : mujoco.MjModel, str or path-like
+        The arm (default the paper arm).
+    states : array_like of shape (T, 2 nq)
+        The trajectory [qpos, qvel] per sample (required).
+    reference : array_like of shape (T, 2 nq) or (T, nq), optional
+        The reference, drawn as a ghost.
+    fps : float, optional
+        Frames per second; default real time, 1 / (dt * stride).
+    stride : int
+        Draw every ``stride``-th sample (default 1).
+    steps : array_like of int, optional
+        Exactly these sample indices instead (overrides ``stride``).
+    dt : float
+        Sample time of the states, s (default 0.01).
+    camera : str or int
+        The MJCF camera, by name or id (default 'front', on the packaged arms).
+    width, height : int
+        Frame size, px (even, at least 16, for MP4).
+    captions : sequence of str, or callable, optional
+        Per rendered frame or per sample, or a function of the sample index.
+    fast : bool
+        Turn shadows and reflections off, about 2-4x faster to render (default False).
+    ghost_rgba : tuple of 4 float
+        Colour and opacity of the reference ghost (default translucent green).
+    qp : int or None
+        H.264 constant-quality parameter, lower is better (default 20); None: mediapy's default. Ignored for GIFs.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+    """
     model = _as_model(model_path)
     nq = model.nq
     q = _as_states("states", states, nq)
@@ -581,7 +653,44 @@ def render_side_by_side(
     video is ``len(panels) * width`` wide.  Each panel's caption is its label followed by
     the shared per-frame ``captions`` (e.g. "LHL  task 2  t = 31.20 s").  ``legend``: one line
     at the bottom of the first panel (e.g. what the ghost shows).  ``fast=True`` turns shadows
-    and reflections off, about 2-4x faster to render."""
+    and reflections off, about 2-4x faster to render.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The video file, ``.mp4`` or ``.gif``.
+    panels : sequence of tuple
+        ``(label, states)`` or ``(label, states, reference)`` per panel, states (T, 2 nq).
+    model_path : mujoco.MjModel, str or path-like
+        The arm (default the paper arm).
+    fps : float, optional
+        Frames per second; default real time, 1 / (dt * stride).
+    stride : int
+        Draw every ``stride``-th sample (default 1).
+    steps : array_like of int, optional
+        Exactly these sample indices instead (overrides ``stride``).
+    dt : float
+        Sample time of the states, s (default 0.01).
+    camera : str or int
+        The MJCF camera, by name or id (default 'front', on the packaged arms).
+    width, height : int
+        Size of one panel, px (default 480 x 360).
+    captions : sequence of str, or callable, optional
+        The shared per-frame captions (after each panel's label).
+    fast : bool
+        Turn shadows and reflections off, about 2-4x faster to render (default False).
+    ghost_rgba : tuple of 4 float
+        Colour and opacity of the reference ghost (default translucent green).
+    qp : int or None
+        H.264 constant-quality parameter, lower is better (default 20); None: mediapy's default. Ignored for GIFs.
+    legend : str, optional
+        One line at the bottom of the first panel.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+    """
     if isinstance(panels, (str, bytes)) or not isinstance(panels, Sequence) or len(panels) == 0:
         raise ConfigError("panels must be a non-empty list of (label, states, reference) tuples")
     model = _as_model(model_path)
@@ -625,7 +734,23 @@ def render_side_by_side(
 def switch_windows(switch_steps, total_steps: int, before_s: float = 3.0, after_s: float = 3.0,
                    dt: float = DT) -> list[tuple[int, int]]:
     """[start, stop) sample windows from ``before_s`` before to ``after_s`` after each task
-    switch, clipped to [0, total_steps) and merged where they overlap or touch."""
+    switch, clipped to [0, total_steps) and merged where they overlap or touch.
+
+    Parameters
+    ----------
+    switch_steps : sequence of int
+        The switch samples.
+    total_steps : int
+        Samples in the run.
+    before_s, after_s : float
+        Seconds before and after each switch (default 3 each).
+    dt : float
+        Sample time, s (default 0.01).
+
+    Returns
+    -------
+    list of (int, int)
+    """
     if int(total_steps) != total_steps or total_steps <= 0:
         raise ConfigError(f"total_steps must be a positive integer, got {total_steps!r}")
     if before_s < 0 or after_s < 0 or not (dt > 0):
@@ -647,7 +772,19 @@ def switch_windows(switch_steps, total_steps: int, before_s: float = 3.0, after_
 
 
 def window_steps(windows: Sequence[tuple[int, int]], stride: int = 1) -> np.ndarray:
-    """The sample indices of the windows, one after another, every ``stride``-th."""
+    """The sample indices of the windows, one after another, every ``stride``-th.
+
+    Parameters
+    ----------
+    windows : sequence of (int, int)
+        [start, stop) sample windows, as :func:`switch_windows` gives.
+    stride : int
+        Keep every ``stride``-th sample (default 1).
+
+    Returns
+    -------
+    numpy.ndarray of int
+    """
     if int(stride) != stride or stride < 1:
         raise ConfigError(f"stride must be a positive integer, got {stride!r}")
     if not windows:
@@ -659,7 +796,25 @@ def step_captions(steps, *, dt: float = DT, switch_steps=None, label: str | None
                   mark_switch_s: float = 1.0) -> list[str]:
     """Captions "label  task i  t = 12.34 s" for sample indices ``steps``; the task number
     (from 1) follows ``switch_steps``, and the first ``mark_switch_s`` seconds after a switch
-    are marked "[switch]"."""
+    are marked "[switch]".
+
+    Parameters
+    ----------
+    steps : array_like of int
+        Sample indices.
+    dt : float
+        Sample time, s (default 0.01).
+    switch_steps : sequence of int, optional
+        The switch samples; None: one task.
+    label : str, optional
+        Put in front of each caption.
+    mark_switch_s : float
+        Seconds after a switch marked "[switch]" (default 1).
+
+    Returns
+    -------
+    list of str
+    """
     steps = np.asarray(steps, dtype=int)
     sw = np.sort(np.asarray([] if switch_steps is None else list(switch_steps), dtype=int))
     out = []
@@ -692,7 +847,34 @@ def render_switch_clip(
     """One clip of the windows around each task switch, captioned with task and time.
 
     ``panels`` is a (T, 2 nq) state array (one arm; no ghost) or ``[(label, states,
-    reference), ...]`` (side by side).  Extra keywords go to :func:`render_side_by_side`."""
+    reference), ...]`` (side by side).  Extra keywords go to :func:`render_side_by_side`.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The video file, ``.mp4`` or ``.gif``.
+    panels : array_like or sequence of tuple
+        A (T, 2 nq) state array, or ``[(label, states, reference), ...]``.
+    switch_steps : sequence of int
+        The switch samples.
+    before_s, after_s : float
+        Seconds before and after each switch (default 3 each).
+    dt : float
+        Sample time, s (default 0.01).
+    stride : int
+        Draw every ``stride``-th sample (default 2).
+    fps : float, optional
+        Default real time, 1 / (dt * stride).
+    model_path : mujoco.MjModel, str or path-like
+        The arm (default the paper arm).
+    **kwargs
+        Passed to :func:`render_side_by_side` (camera, width, height, fast, ...).
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+    """
     if isinstance(panels, np.ndarray):
         panels = [("", panels, None)]
     if not panels:
@@ -712,7 +894,28 @@ def render_switch_clip(
 
 def benchmark(sizes=((320, 240), (640, 360)), n_frames: int = 60, *, camera="front", ghost: bool = True,
               fast: bool = False, model_path: ModelLike = ARM_XML) -> dict:
-    """Frames per second of render (+ ghost + caption) at each (width, height)."""
+    """Frames per second of render (+ ghost + caption) at each (width, height).
+
+    Parameters
+    ----------
+    sizes : sequence of (int, int)
+        Frame sizes (width, height) to time, px.
+    n_frames : int
+        Frames per size (default 60, after one warm-up frame).
+    camera : str or int
+        The MJCF camera, by name or id (default 'front', on the packaged arms).
+    ghost : bool
+        Draw a reference ghost too (default True).
+    fast : bool
+        Turn shadows and reflections off, about 2-4x faster to render (default False).
+    model_path : mujoco.MjModel, str or path-like
+        The arm (default the paper arm).
+
+    Returns
+    -------
+    dict
+        {(width, height): frames per second}.
+    """
     model = _as_model(model_path)
     t = np.arange(n_frames) * DT * 5
     q = np.stack([np.sin(t), np.cos(t)], axis=1)

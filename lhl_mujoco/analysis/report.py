@@ -39,6 +39,9 @@ from lhl_mujoco.runs.record import jsonable
 from lhl_mujoco.runs.rundir import RunDirectory, safe_stem
 from lhl_mujoco.runs.studies import CONTEXT, StudyResult, recost, versions
 
+__all__ = ["deviation_titles", "deviations_for", "deviation_matrix", "family_records", "feedforward_at_rest", "hybrid_convergence",
+           "build_metrics", "seed_warning", "build_report", "write_run", "render_video", "VIDEO_QUALITY", "MIN_SEEDS"]
+
 #: The deviation catalogue: package data in a wheel (``lhl_mujoco/docs``), ``docs/`` in a checkout.
 DEVIATIONS_PATH = next((p for p in (Path(__file__).resolve().parent.parent / "docs" / "deviations.md",
                                     Path(__file__).resolve().parent.parent.parent / "docs" / "deviations.md") if p.is_file()),
@@ -63,7 +66,22 @@ def deviation_titles() -> dict:
 
 
 def deviations_for(cfg, plant: str = "mujoco", restart_clock: bool = True) -> list[str]:
-    """The deviations (docs/deviations.md) in effect for one controller configuration."""
+    """The deviations (docs/deviations.md) in effect for one controller configuration.
+
+    Parameters
+    ----------
+    cfg : ControllerConfig
+        The configuration.
+    plant : {'mujoco', 'analytic'}
+        The engine the run used (default 'mujoco'; D28 applies to MuJoCo).
+    restart_clock : bool
+        Whether each task's clock restarted (D9; default True).
+
+    Returns
+    -------
+    list of str
+        Deviation ids ("D1", ...), in docs/deviations.md's order.
+    """
     c, a = cfg.critic, cfg.actor
     ids = ["D1", "D2", "D3", "D6", "D8", "D21", "D23", "D24"]
     if restart_clock:
@@ -109,7 +127,18 @@ PAPER = {
 
 
 def family_records(result: StudyResult, fam: str) -> dict:
-    """{label: [records]} of one family, the context rows scored with the family's (Q, R)."""
+    """{label: [records]} of one family, the context rows scored with the family's (Q, R).
+
+    Parameters
+    ----------
+    result : StudyResult
+    fam : str
+        The family's name (a key of ``result.families``).
+
+    Returns
+    -------
+    dict of str to list of Record
+    """
     info = result.families[fam]
     cfg = get_preset(info["cost_preset"]).replace(**dict(info.get("overrides", ())))
     Q, R = np.diag(cfg.Q), np.diag(cfg.R)
@@ -181,7 +210,27 @@ def hybrid_convergence(groups: dict, baseline: str, factor: float = 1.5, window:
 
     Only the first ``phase`` steps count: there the policy is still u0 plus probing noise (the
     `stable` actor starts learning at step 1000), so the TD error measures how fast the critic
-    converges, not when the noise is switched off."""
+    converges, not when the noise is switched off.
+
+    Parameters
+    ----------
+    groups : dict of str to list of Record
+        The family's records by label (:func:`family_records`).
+    baseline : str
+        The label whose floor sets the level.
+    factor : float
+        The multiple of the baseline's floor that counts as converged (default 1.5).
+    window : int
+        Steps of the moving RMS (default 100 = 1 s).
+    phase : int
+        The first steps that count (default ``HYBRID_PHASE`` = 1000).
+
+    Returns
+    -------
+    dict
+        JSON-able, per label: ``steps_to_baseline_level`` and ``steps_to_own_floor`` (summaries
+        over seeds), ``per_seed``, and ``faster_than_baseline`` (seeds that reached the level sooner).
+    """
     out = {}
     base = {r.seed: r for r in groups.get(baseline, [])}
     for label, recs in groups.items():
@@ -224,6 +273,20 @@ def _rests_at_zero(spec) -> bool:
 
 
 def build_metrics(result: StudyResult, command: str = "") -> dict:
+    """metrics.json of a study: its options, versions, configurations, per-run metrics and, per
+    family, the seed statistics and the paper's claims (paired by seed).
+
+    Parameters
+    ----------
+    result : StudyResult
+    command : str
+        The command line that ran the study (recorded as given).
+
+    Returns
+    -------
+    dict
+        JSON-able.
+    """
     configs = {}
     for s in result.specs:
         if s.controller not in CONTEXT and s.label not in configs:
@@ -286,7 +349,18 @@ MIN_SEEDS = 3
 
 
 def seed_warning(n_seeds: int) -> str | None:
-    """The warning a report (and the CLI) prints when a study has fewer than :data:`MIN_SEEDS` seeds."""
+    """The warning a report (and the CLI) prints when a study has fewer than :data:`MIN_SEEDS` seeds.
+
+    Parameters
+    ----------
+    n_seeds : int
+        The seeds of the study.
+
+    Returns
+    -------
+    str or None
+        None with enough seeds.
+    """
     if n_seeds >= MIN_SEEDS:
         return None
     return (f"Only {n_seeds} seed{'s' if n_seeds != 1 else ''}: every ± below is over n = {n_seeds}, which says nothing about the "
@@ -332,7 +406,27 @@ class _Named:
 def build_report(result: StudyResult, metrics: dict, figs: list, video: str | None, out=None, failed: list | None = None) -> str:
     """report.md's text.  ``failed``: a list the names of the parts that could not be built (and
     the figures that were not drawn, given as ``(name, error)`` beforehand) are appended to; each
-    is a note in the report in place of the part."""
+    is a note in the report in place of the part.
+
+    Parameters
+    ----------
+    result : StudyResult
+    metrics : dict
+        What :func:`build_metrics` returned.
+    figs : list of path-like
+        The figures drawn.
+    video : str or None
+        The task-switch video's file name, or None.
+    out : path-like, optional
+        The run directory; not read (the report links its files by name, relative to report.md).
+    failed : list, optional
+        Collects the parts that could not be built.
+
+    Returns
+    -------
+    str
+        Markdown.
+    """
     guard = _Sections()
     if failed:
         guard.failed += [f for f in failed]

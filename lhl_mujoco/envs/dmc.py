@@ -50,9 +50,11 @@ class ArmPhysics(mujoco.Physics):
     """Physics with readouts for the two-link arm."""
 
     def position(self) -> np.ndarray:
+        """qpos, a copy (rad for hinge joints)."""
         return self.data.qpos.copy()
 
     def velocity(self) -> np.ndarray:
+        """qvel, a copy (rad/s for hinge joints)."""
         return self.data.qvel.copy()
 
     def state_vector(self) -> np.ndarray:
@@ -60,6 +62,13 @@ class ArmPhysics(mujoco.Physics):
         return np.concatenate([self.data.qpos, self.data.qvel])
 
     def set_state_vector(self, x) -> None:
+        """Set qpos and qvel from a state vector (no forward pass: dm_control runs it after).
+
+        Parameters
+        ----------
+        x : array_like of shape (2 nv,)
+            [qpos, qvel].
+        """
         x = check_vector(x, 2 * self.model.nv, "state")
         self.data.qpos[:] = x[: self.model.nq]
         self.data.qvel[:] = x[self.model.nq :]
@@ -74,7 +83,24 @@ class TrackingTask(base.Task):
 
     The task itself (schedule, weights, x0 and its perturbation, the sample counter, the
     reward and its terms) is a :class:`~lhl_mujoco.envs.task.TrackingEpisode`, shared with the
-    Gymnasium environment; this class adapts it to dm_control's ``base.Task``."""
+    Gymnasium environment; this class adapts it to dm_control's ``base.Task``.
+
+    Parameters
+    ----------
+    schedule : ReferenceSchedule
+        The reference tasks.
+    Q, R : array_like, optional
+        Weights of the stage cost (7): matrices or diagonals; default I and 0.01 I.
+    x0 : array_like of shape (n,)
+        Initial state (default the paper's [0, 1, 1, 0]).
+    perturbation : float
+        Half-width of the uniform x0 perturbation drawn at each episode start (default 0: none).
+    random : int or numpy.random.RandomState, optional
+        dm_control's random source (a seed), used for the perturbation.
+    action_bound : float, optional
+        The bound of actuators without a ``ctrlrange`` (default
+        :data:`~lhl_mujoco.envs.task.DEFAULT_ACTION_BOUND`, N m).
+    """
 
     def __init__(self, schedule: trajectories.ReferenceSchedule, Q=None, R=None, x0=PAPER_X0,
                  perturbation: float = 0.0, random=None, action_bound: float | None = None):
@@ -85,14 +111,15 @@ class TrackingTask(base.Task):
         self.action_clipped = False  # the last action was outside the bounds and clipped to them
         self._last: Transition | None = None  # the step in progress (before_step -> get_reward)
 
-    schedule = property(lambda self: self.episode.schedule)
-    Q = property(lambda self: self.episode.Q)
-    R = property(lambda self: self.episode.R)
-    x0 = property(lambda self: self.episode.x0)
-    perturbation = property(lambda self: self.episode.perturbation)
+    schedule = property(lambda self: self.episode.schedule, doc="The reference schedule.")
+    Q = property(lambda self: self.episode.Q, doc="The error weight of the stage cost, (n, n).")
+    R = property(lambda self: self.episode.R, doc="The control weight of the stage cost, (m, m).")
+    x0 = property(lambda self: self.episode.x0, doc="The unperturbed initial state, (n,).")
+    perturbation = property(lambda self: self.episode.perturbation, doc="Half-width of the x0 perturbation.")
 
     @property
     def step_index(self) -> int:
+        """k: the sample the current state belongs to (0 at the episode's start)."""
         return self.episode.step_index
 
     @property
@@ -101,6 +128,7 @@ class TrackingTask(base.Task):
         return self._last
 
     def reference(self) -> np.ndarray:
+        """x_d(k), the reference at the current sample."""
         return self.episode.reference()
 
     def initialize_episode(self, physics: ArmPhysics) -> None:
@@ -136,7 +164,19 @@ class TrackingTask(base.Task):
         return obs
 
     def stage_cost(self, e, u) -> float:
-        """L(X_a, u) = e'Qe + u'Ru."""
+        """L(X_a, u) = e'Qe + u'Ru of eq (7).
+
+        Parameters
+        ----------
+        e : array_like of shape (n,)
+            The tracking error.
+        u : array_like of shape (m,)
+            The action.
+
+        Returns
+        -------
+        float
+        """
         return self.episode.stage_cost(e, u)
 
     def get_reward(self, physics: ArmPhysics) -> float:
@@ -152,6 +192,12 @@ class TrackingEnvironment(control.Environment):
     A ``PhysicsError`` (MuJoCo flagged a NaN, inf or huge value and reset its data) propagates
     to the caller, and the next :meth:`step` starts a new episode: the episode never
     continues silently from the state MuJoCo reset to.
+
+    Parameters
+    ----------
+    physics, task, time_limit, control_timestep, n_sub_steps, flat_observation, legacy_step
+        As ``dm_control.rl.control.Environment``; :func:`load` passes the arm's physics, a
+        :class:`TrackingTask`, the schedule's duration (s) and its dt (s).
     """
 
     def step(self, action):

@@ -118,7 +118,11 @@ class ArmTrackEnv(gymnasium.Env):
     Parameters
     ----------
     schedule : {'paper', 'single'}, path or ReferenceSchedule
-        The reference tasks (:func:`make_schedule`); ``steps``, ``restart_clock`` go with it.
+        The reference tasks (:func:`make_schedule`; default 'paper').
+    steps : int or sequence of 3 int, optional
+        Samples per task of a named schedule (default 3000 / (3000, 3000, 4000)).
+    restart_clock : bool
+        'paper' only: restart each task's clock at its onset (D9; default True).
     model_path : path
         The MJCF arm (default the paper's two-link arm); any fully actuated model whose joint
         count matches the schedule's references.
@@ -174,6 +178,7 @@ class ArmTrackEnv(gymnasium.Env):
     # -- properties
     @property
     def schedule(self) -> ReferenceSchedule:
+        """The reference schedule the episodes track."""
         return self.episode.schedule
 
     @property

@@ -59,24 +59,51 @@ def action_bounds(ctrllimited, ctrlrange, action_bound: float | None = None) -> 
 
 
 def default_x0(n: int) -> tuple:
-    """The paper's x0 = [0, 1, 1, 0] for a two-link arm (n = 4), zeros otherwise (as scenarios do)."""
+    """The paper's x0 = [0, 1, 1, 0] for a two-link arm (n = 4), zeros otherwise (as scenarios do).
+
+    Parameters
+    ----------
+    n : int
+        The state size.
+
+    Returns
+    -------
+    tuple of float
+    """
     return PAPER_X0 if n == len(PAPER_X0) else (0.0,) * n
 
 
 @dataclass(frozen=True)
 class Transition:
     """What one step k -> k+1 is scored with: the error e(k) and the action u(k), the stage cost
-    L = e'Qe + u'Ru and its terms, and the task the step belongs to."""
+    L = e'Qe + u'Ru and its terms, and the task the step belongs to.
+
+    Parameters
+    ----------
+    step : int
+        k.
+    task : int
+        The index of the task step k belongs to.
+    e : numpy.ndarray of shape (n,)
+        The tracking error x(k) - x_d(k).
+    u : numpy.ndarray of shape (m,)
+        The action applied.
+    tracking_cost : float
+        e' Q e.
+    control_cost : float
+        u' R u.
+    """
 
     step: int
     task: int
     e: np.ndarray
     u: np.ndarray
-    tracking_cost: float  # e' Q e
-    control_cost: float  # u' R u
+    tracking_cost: float
+    control_cost: float
 
     @property
     def stage_cost(self) -> float:
+        """L(X_a(k), u(k)) = e'Qe + u'Ru of eq (7)."""
         return self.tracking_cost + self.control_cost
 
     @property
@@ -123,8 +150,15 @@ class TrackingEpisode:
     def initial_state(self, random=None) -> np.ndarray:
         """x0, plus ``perturbation * random.uniform(-1, 1, n)`` when the perturbation is on.
 
-        ``random``: anything with ``uniform(low, high, size)`` (``numpy.random.RandomState`` or
-        ``Generator``); required only when ``perturbation > 0``."""
+        Parameters
+        ----------
+        random : numpy.random.RandomState or numpy.random.Generator, optional
+            Anything with ``uniform(low, high, size)``; required only when ``perturbation > 0``.
+
+        Returns
+        -------
+        numpy.ndarray of shape (n,)
+        """
         x = self.x0.copy()
         if self.perturbation > 0:
             if random is None:
@@ -161,7 +195,17 @@ class TrackingEpisode:
         return int(self._task[min(self.k, self.total_steps - 1)])
 
     def observation(self, x) -> dict:
-        """``{"x": x(k), "x_d": x_d(k), "e": x(k) - x_d(k)}`` (new arrays)."""
+        """``{"x": x(k), "x_d": x_d(k), "e": x(k) - x_d(k)}`` (new arrays).
+
+        Parameters
+        ----------
+        x : array_like of shape (n,)
+            The state x(k).
+
+        Returns
+        -------
+        dict of str to numpy.ndarray
+        """
         x = np.array(x, dtype=float)
         xd = self.reference()
         return {"x": x, "x_d": xd, "e": x - xd}
@@ -169,16 +213,60 @@ class TrackingEpisode:
     # -- scoring a step
     def cost_terms(self, e, u) -> tuple[float, float]:
         """(e'Qe, u'Ru), each by :func:`~lhl_mujoco.core.problem.stage_cost` with the other
-        argument zero, so their sum is the stage cost to the last bit."""
+        argument zero, so their sum is the stage cost to the last bit.
+
+        Parameters
+        ----------
+        e : array_like of shape (n,)
+            The tracking error x(k) - x_d(k).
+        u : array_like of shape (m,)
+            The action u(k), N m on the paper arm.
+
+        Returns
+        -------
+        (float, float)
+        """
         return stage_cost(e, self._zero_u, self.Q, self.R), stage_cost(self._zero_e, u, self.Q, self.R)
 
     def stage_cost(self, e, u) -> float:
-        """L(X_a, u) = e'Qe + u'Ru of eq (7)."""
+        """L(X_a, u) = e'Qe + u'Ru of eq (7).
+
+        Parameters
+        ----------
+        e : array_like of shape (n,)
+            The tracking error x(k) - x_d(k).
+        u : array_like of shape (m,)
+            The action u(k), N m on the paper arm.
+
+        Returns
+        -------
+        float
+        """
         return stage_cost(e, u, self.Q, self.R)
 
     def check_action(self, u, low=None, high=None) -> tuple[np.ndarray, bool]:
         """The action as the step applies it: shape exactly ``(m,)``, finite, and clipped to
-        ``[low, high]`` when given.  Returns (action, whether it was clipped)."""
+        ``[low, high]`` when given.
+
+        Parameters
+        ----------
+        u : array_like of shape (m,)
+            The action.
+        low, high : array_like of shape (m,), optional
+            Bounds to clip to (both or neither).
+
+        Returns
+        -------
+        u : numpy.ndarray of shape (m,)
+            The action applied.
+        clipped : bool
+            Whether it was clipped.
+
+        Raises
+        ------
+        ConfigError
+            A wrong shape or a non-finite entry.
+        """
         shape = np.shape(u)
         if shape != (self.m,):
             raise ConfigError(f"action must have shape ({self.m},), got {shape}")
@@ -189,8 +277,19 @@ class TrackingEpisode:
         return c, bool(np.any(c != u))
 
     def transition(self, x, u) -> Transition:
-        """Score the step about to be taken from state ``x`` = x(k) with action ``u`` = u(k)
-        (checked: shape (m,), finite).  The counter moves on with :meth:`advance`."""
+        """Score the step about to be taken; the counter moves on with :meth:`advance`.
+
+        Parameters
+        ----------
+        x : array_like of shape (n,)
+            The state x(k).
+        u : array_like of shape (m,)
+            The action u(k) (checked: shape (m,), finite).
+
+        Returns
+        -------
+        Transition
+        """
         u, _ = self.check_action(u)
         e = np.asarray(x, dtype=float) - self.reference()
         qe, ru = self.cost_terms(e, u)
@@ -201,5 +300,11 @@ class TrackingEpisode:
         self.k += 1
 
     def diverge(self, reason: str) -> None:
-        """The physics blew up on this step: the episode ends, for ``reason``."""
+        """The physics blew up on this step: the episode ends.
+
+        Parameters
+        ----------
+        reason : str
+            Why (kept in ``diverged``).
+        """
         self.diverged = str(reason)

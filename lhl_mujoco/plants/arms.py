@@ -196,7 +196,21 @@ def _poses(model: mujoco.MjModel, poses) -> np.ndarray:
 
 
 def mass_matrix(model: mujoco.MjModel, q, data: mujoco.MjData | None = None) -> np.ndarray:
-    """M(q), the joint-space inertia (armature included), from ``mj_fullM``; shape (nv, nv)."""
+    """M(q), the joint-space inertia (armature included), from ``mj_fullM``.
+
+    Parameters
+    ----------
+    model : mujoco.MjModel
+    q : array_like of shape (nq,)
+        The pose (rad for hinge joints).
+    data : mujoco.MjData, optional
+        Scratch data to reuse (its qpos is overwritten); default a new one.
+
+    Returns
+    -------
+    numpy.ndarray of shape (nv, nv)
+        kg m^2 for hinge joints.
+    """
     d = mujoco.MjData(model) if data is None else data
     d.qpos[:] = check_vector(q, model.nq, "q")
     mujoco.mj_fwdPosition(model, d)
@@ -240,7 +254,13 @@ def _compiled(path: str) -> mujoco.MjModel:
 class HoldingTorque:
     """:func:`holding_torques` of the model at ``path``, over many poses at once: ``HoldingTorque(path)(q)``
     with ``q`` of shape (T, nq) gives (T, nv).  A picklable value (the model compiles on first use in
-    each process), for the true-gravity line of the feed-forward figure."""
+    each process), for the true-gravity line of the feed-forward figure.
+
+    Parameters
+    ----------
+    path : str
+        The MJCF file.
+    """
 
     path: str
 
@@ -284,7 +304,18 @@ def inertia_gains(model: mujoco.MjModel, poses=None, dt: float = DT, damping: fl
 def noise_scale(model: mujoco.MjModel, poses=None) -> float:
     """The probing noise's scale for this arm: lambda_min(M) / PAPER_LAMBDA_MIN, the smallest
     eigenvalue of M over ``poses`` against the paper arm's at q = 0 (D29: the noise moves every arm
-    about as much as 1 N m moves the paper's).  Rounded to 2 significant digits."""
+    about as much as 1 N m moves the paper's).  Rounded to 2 significant digits.
+
+    Parameters
+    ----------
+    model : mujoco.MjModel
+    poses : array_like of shape (P, nq), optional
+        The poses to take the minimum over; default the model's qpos0 (clipped to the joint ranges).
+
+    Returns
+    -------
+    float
+    """
     d = mujoco.MjData(model)
     lam = min(float(np.linalg.eigvalsh(mass_matrix(model, q, d))[0]) for q in _poses(model, poses))
     return float(f"{lam / PAPER_LAMBDA_MIN:.2g}")
@@ -353,7 +384,17 @@ def propose_gains(model: mujoco.MjModel, poses=None, dt: float = DT, damping: fl
 
 
 def joint_ranges(model: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray]:
-    """(low, high) of every joint; +-inf where a joint is not limited."""
+    """(low, high) of every joint; +-inf where a joint is not limited.
+
+    Parameters
+    ----------
+    model : mujoco.MjModel
+
+    Returns
+    -------
+    (numpy.ndarray, numpy.ndarray)
+        Each of shape (njnt,), in the joints' units (rad for hinges, m for slides).
+    """
     lo = np.where(model.jnt_limited, model.jnt_range[:, 0], -np.inf)
     hi = np.where(model.jnt_limited, model.jnt_range[:, 1], np.inf)
     return lo.astype(float), hi.astype(float)
@@ -361,6 +402,14 @@ def joint_ranges(model: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray]:
 
 def check_x0(model: mujoco.MjModel, x0, key: str = "x0") -> None:
     """Refuse an initial state whose position lies outside a joint's range.
+
+    Parameters
+    ----------
+    model : mujoco.MjModel
+    x0 : array_like of shape (nq + nv,)
+        The initial state [qpos, qvel].
+    key : str
+        Its name in the message (default 'x0'; a scenario's key, for instance).
 
     Raises
     ------
@@ -383,7 +432,26 @@ def _pair_ids(model: mujoco.MjModel) -> list:
 
 def min_contact_distance(model: mujoco.MjModel, q, data: mujoco.MjData | None = None, pairs=None, cap: float = 1.0) -> float:
     """The smallest distance between the geom pairs that can touch at pose ``q`` (m; negative when
-    they overlap, ``cap`` when none is closer or no pair can touch), from ``mj_geomDistance``."""
+    they overlap, ``cap`` when none is closer or no pair can touch), from ``mj_geomDistance``.
+
+    Parameters
+    ----------
+    model : mujoco.MjModel
+    q : array_like of shape (nq,)
+        The pose.
+    data : mujoco.MjData, optional
+        Scratch data to reuse (its qpos is overwritten).
+    pairs : list of (int, int), optional
+        Geom id pairs to measure; default every pair that can touch
+        (:func:`~lhl_mujoco.plants.model.contact_pairs`).
+    cap : float
+        The largest distance measured, m (default 1).
+
+    Returns
+    -------
+    float
+        m.
+    """
     pairs = _pair_ids(model) if pairs is None else pairs
     if not pairs:
         return float(cap)

@@ -57,13 +57,45 @@ def is_finite_vector(v, shape: tuple) -> bool:
     """True when ``v`` is a float64 ndarray of ``shape`` = (size,) with finite entries: what
     :func:`~lhl_mujoco.core.checks.check_vector` accepts as is.  A sufficient test, in ~0.3 us
     (against ~3 us): a finite sum of plain floats has no NaN/inf term; False sends the caller
-    to check_vector, which decides and words the error."""
+    to check_vector, which decides and words the error.
+
+    Parameters
+    ----------
+    v : object
+        The candidate vector.
+    shape : tuple of int
+        ``(size,)``.
+
+    Returns
+    -------
+    bool
+    """
     return type(v) is np.ndarray and v.dtype is _F64 and v.shape == shape and _isfinite(sum(v.tolist()))
 
 
 def checked_vector(v, shape: tuple, name: str) -> np.ndarray:
     """``check_vector(v, shape[0], name)`` (a finite float copy of shape ``shape`` = (size,)), with
-    :func:`is_finite_vector` as its fast path: the same results and the same errors."""
+    :func:`is_finite_vector` as its fast path: the same results and the same errors.
+
+    Parameters
+    ----------
+    v : array_like
+        The vector.
+    shape : tuple of int
+        ``(size,)``.
+    name : str
+        Its name in the error message.
+
+    Returns
+    -------
+    numpy.ndarray of shape ``shape``
+        A float64 copy.
+
+    Raises
+    ------
+    ConfigError
+        A wrong size or a non-finite entry.
+    """
     if is_finite_vector(v, shape):
         return v.copy()
     return check_vector(v, shape[0], name)
@@ -77,13 +109,26 @@ def installed() -> bool:
 class ControlCallback:
     """Context manager that installs ``policy`` as MuJoCo's control callback for one MjData.
 
-    ``advance`` runs one sample with the current ctrl (default: ``substeps`` x ``mj_step``); it
-    may return the new state [qpos, qvel] (a new array), which :meth:`step` then returns as is.
-    ``state_buffer``: the float64 array of ``mj_stateSize(model, mjSTATE_INTEGRATION)`` entries
-    that :meth:`step` saves the pre-step state into (default: its own), e.g. to share it with
-    ``advance``.
     Attributes after each :meth:`step`: ``last_control`` (the held u), ``n_calls`` (policy
-    evaluations so far), ``samples`` (completed samples), ``active``."""
+    evaluations so far), ``samples`` (completed samples), ``active``.
+
+    Parameters
+    ----------
+    model : mujoco.MjModel
+    data : mujoco.MjData
+        The data the callback controls (the callback ignores every other MjData).
+    policy : callable
+        ``policy(time, state) -> u``: time in s, the state [qpos, qvel], the control (nu,);
+        called once per sample, at its start, and the control held over its substeps.
+    advance : callable, optional
+        Runs one sample with the current ctrl (default: ``substeps`` x ``mj_step``); it may return
+        the new state [qpos, qvel] (a new array), which :meth:`step` then returns as is.
+    substeps : int
+        ``mj_step`` calls per sample for the default ``advance`` (default 1).
+    state_buffer : numpy.ndarray, optional
+        The float64 array of ``mj_stateSize(model, mjSTATE_INTEGRATION)`` entries that :meth:`step`
+        saves the pre-step state into (default: its own), e.g. to share it with ``advance``.
+    """
 
     def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, policy: Policy,
                  advance: Callable[[], None] | None = None, substeps: int = 1, state_buffer: np.ndarray | None = None):
@@ -214,5 +259,28 @@ class ControlCallback:
 def control_callback(model: mujoco.MjModel, data: mujoco.MjData, policy: Policy,
                      advance: Callable[[], None] | None = None, substeps: int = 1,
                      state_buffer: np.ndarray | None = None) -> ControlCallback:
-    """``with control_callback(model, data, policy) as cb: cb.step()`` -- see :class:`ControlCallback`."""
+    """``with control_callback(model, data, policy) as cb: cb.step()`` -- see :class:`ControlCallback`.
+
+    Parameters
+    ----------
+    model : mujoco.MjModel
+    data : mujoco.MjData
+        The data the callback controls (the callback ignores every other MjData).
+    policy : callable
+        ``policy(time, state) -> u``: time in s, the state [qpos, qvel], the control (nu,);
+        called once per sample, at its start, and the control held over its substeps.
+    advance : callable, optional
+        Runs one sample with the current ctrl (default: ``substeps`` x ``mj_step``); it may return
+        the new state [qpos, qvel] (a new array), which :meth:`step` then returns as is.
+    substeps : int
+        ``mj_step`` calls per sample for the default ``advance`` (default 1).
+    state_buffer : numpy.ndarray, optional
+        The float64 array of ``mj_stateSize(model, mjSTATE_INTEGRATION)`` entries that :meth:`step`
+        saves the pre-step state into (default: its own), e.g. to share it with ``advance``.
+
+    Returns
+    -------
+    ControlCallback
+        Not yet installed: ``with`` installs it, and removes it at the block's end.
+    """
     return ControlCallback(model, data, policy, advance=advance, substeps=substeps, state_buffer=state_buffer)

@@ -225,7 +225,18 @@ def load_model(path) -> mujoco.MjModel:
 
 
 def joint_name(model: mujoco.MjModel, j: int) -> str:
-    """Joint ``j``'s name, or ``#j`` when it has none."""
+    """Joint ``j``'s name, or ``#j`` when it has none.
+
+    Parameters
+    ----------
+    model : mujoco.MjModel
+    j : int
+        The joint's id.
+
+    Returns
+    -------
+    str
+    """
     return mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j) or f"#{j}"
 
 
@@ -324,6 +335,10 @@ def contact_pairs(model: mujoco.MjModel) -> list:
     geoms of bodies that are neither the same nor parent and child, whose contype / conaffinity
     match and that no ``<exclude>`` removes; empty when contact is disabled.
 
+    Parameters
+    ----------
+    model : mujoco.MjModel
+
     Returns
     -------
     list of (str, str)
@@ -404,7 +419,17 @@ def mujoco_input_matrix(model: mujoco.MjModel, data: mujoco.MjData | None, x, dt
 
 
 def is_paper_arm(path) -> bool:
-    """Whether ``path`` (a path or a model name) is the packaged paper arm (models/two_link_arm.xml)."""
+    """Whether ``path`` is the packaged paper arm (models/two_link_arm.xml).
+
+    Parameters
+    ----------
+    path : str or path-like
+        A path or a packaged model name.
+
+    Returns
+    -------
+    bool
+    """
     try:
         target = MODEL_NAMES.get(str(path), path)
         if target == MODEL_NAMES.get("paper"):

@@ -69,9 +69,20 @@ def _runaway(x: np.ndarray) -> bool:
 
 
 def control_limits(model: mujoco.MjModel):
-    """The control range MuJoCo applies, per actuator, in control units: ``ctrlrange`` where
-    ctrl-limited, intersected with ``forcerange / gain`` where force-limited (an affine motor's
-    force is gain * ctrl).  Returns (low, high) arrays, or None when nothing is limited."""
+    """The control range MuJoCo applies, per actuator, in control units.
+
+    ``ctrlrange`` where ctrl-limited, intersected with ``forcerange / gain`` where force-limited
+    (an affine motor's force is gain * ctrl).
+
+    Parameters
+    ----------
+    model : mujoco.MjModel
+
+    Returns
+    -------
+    tuple of numpy.ndarray or None
+        (low, high), each of shape (nu,), with infinities where unlimited; None when nothing is limited.
+    """
     nu = model.nu
     lo, hi = np.full(nu, -np.inf), np.full(nu, np.inf)
     for k in range(nu):
@@ -87,13 +98,36 @@ def control_limits(model: mujoco.MjModel):
 
 
 def has_contacts(model: mujoco.MjModel) -> bool:
-    """Whether MuJoCo may generate contacts: contact not disabled, and an explicit pair or two geoms
-    of different, non-parent-child bodies whose contype / conaffinity match (:func:`contact_pairs`)."""
+    """Whether MuJoCo may generate contacts in ``model``.
+
+    Contact not disabled, and an explicit pair or two geoms of different, non-parent-child bodies
+    whose contype / conaffinity match (:func:`~lhl_mujoco.plants.model.contact_pairs`).
+
+    Parameters
+    ----------
+    model : mujoco.MjModel
+
+    Returns
+    -------
+    bool
+    """
     return bool(contact_pairs(model))
 
 
 def contact_warning(model: mujoco.MjModel, name: str) -> str | None:
-    """The one-line warning for a model whose geoms can touch, naming the pairs; None when none can."""
+    """The one-line warning for a model whose geoms can touch, naming the pairs.
+
+    Parameters
+    ----------
+    model : mujoco.MjModel
+    name : str
+        The model's name in the message (its file name).
+
+    Returns
+    -------
+    str or None
+        The warning; None when no geoms can touch.
+    """
     pairs = contact_pairs(model)
     if not pairs:
         return None
@@ -108,7 +142,8 @@ def contact_warning(model: mujoco.MjModel, name: str) -> str | None:
 class Plant(abc.ABC):
     """A sampled plant of eq (1): ``x(k+1) = f(x(k)) + g(x(k)) u(k)`` with ``u`` held over ``dt``.
 
-    Attributes ``n`` (state size), ``m`` (input size) and ``dt`` (sample time, s)."""
+    Attributes ``n`` (state size), ``m`` (input size) and ``dt`` (sample time, s).
+    """
 
     n: int
     m: int
@@ -116,11 +151,39 @@ class Plant(abc.ABC):
 
     @abc.abstractmethod
     def reset(self, x0=None) -> np.ndarray:
-        """Set the state to ``x0`` (zeros / the model's qpos0 if None), time to 0; return the state."""
+        """Set the state to ``x0`` and the time to 0.
+
+        Parameters
+        ----------
+        x0 : array_like of shape (n,), optional
+            The state [qpos, qvel] (rad, rad/s for hinge joints); default zeros (MuJoCo: the
+            model's qpos0 and zero velocity).
+
+        Returns
+        -------
+        numpy.ndarray of shape (n,)
+            The state after the reset.
+        """
 
     @abc.abstractmethod
     def step(self, u) -> np.ndarray:
-        """Hold ``u`` (shape (m,)) over one sample; return the new state (shape (n,))."""
+        """Hold ``u`` over one sample of ``dt`` seconds (zero-order hold).
+
+        Parameters
+        ----------
+        u : array_like of shape (m,)
+            The control, in actuator units (N m for the paper arm's motors); it must be finite.
+
+        Returns
+        -------
+        numpy.ndarray of shape (n,)
+            The state at the end of the sample.
+
+        Raises
+        ------
+        PlantDiverged
+            The physics left the finite range; the plant is back at the pre-step state.
+        """
 
     @property
     @abc.abstractmethod
@@ -134,7 +197,17 @@ class Plant(abc.ABC):
 
     @abc.abstractmethod
     def input_matrix(self, x=None) -> np.ndarray:
-        """The known discrete input matrix g(x) of (1), shape (n, m); x defaults to the current state."""
+        """The known discrete input matrix g(x) of eq (1).
+
+        Parameters
+        ----------
+        x : array_like of shape (n,), optional
+            The state at which to evaluate it; default the current state.
+
+        Returns
+        -------
+        numpy.ndarray of shape (n, m)
+        """
 
     def paper_arm_input_dt(self) -> float | None:
         """dt when :meth:`input_matrix` is the paper arm's analytic g(x) = [dt^2 M^-1; dt M^-1]
@@ -146,7 +219,22 @@ class Plant(abc.ABC):
         return self.state if x is None else check_vector(x, self.n, "state")
 
     def rollout(self, policy: Callable[[float, np.ndarray], np.ndarray], steps: int) -> tuple[np.ndarray, np.ndarray]:
-        """Run ``steps`` samples of ``u = policy(time, x)``; return states (steps+1, n) and controls (steps, m)."""
+        """Run ``steps`` samples of ``u = policy(time, x)`` from the current state.
+
+        Parameters
+        ----------
+        policy : callable
+            ``policy(time, x) -> u``: time in s, the state (n,), the control (m,).
+        steps : int
+            Samples to run.
+
+        Returns
+        -------
+        xs : numpy.ndarray of shape (steps + 1, n)
+            The states, the current one first.
+        us : numpy.ndarray of shape (steps, m)
+            The controls applied.
+        """
         xs = np.empty((steps + 1, self.n))
         us = np.empty((steps, self.m))
         xs[0] = self.state
@@ -160,7 +248,17 @@ class AnalyticPlant(Plant):
     """The closed-form arm of eqs (38)-(40), stepped by :func:`lhl_mujoco.plants.dynamics.step`.
 
     ``integrator='rk4'`` reproduces MuJoCo's RK4 (one step per sample); ``'euler'`` is
-    semi-implicit Euler, what MuJoCo's Euler and implicitfast compute for this arm."""
+    semi-implicit Euler, what MuJoCo's Euler and implicitfast compute for this arm.
+
+    Parameters
+    ----------
+    integrator : {'rk4', 'euler'}
+        How one sample is integrated (default 'rk4', as the paper arm's XML).
+    dt : float
+        Sample time, s (default 0.01, the paper's 10 ms).
+    x0 : array_like of shape (4,), optional
+        Initial state [q1, q2, q1_dot, q2_dot] (rad, rad/s); default zeros.
+    """
 
     n = dynamics.N_STATE
     m = dynamics.N_INPUT
@@ -220,9 +318,29 @@ class MujocoPlant(Plant):
     ``substeps = dt / timestep`` ``mj_step`` calls with the control held (the paper arm has
     timestep = dt = 0.01, so one ``mj_step`` per sample -- what the analytic model matches).
 
-    ``integrator``: None keeps the XML's, or 'rk4' | 'euler' | 'implicitfast' | 'implicit'.
-    ``g_source``: 'analytic' (eq (39), paper arm only) or 'mujoco' (:func:`mujoco_input_matrix`).
-    ``expect_joints``: strict joint count; defaults to 2 when ``model_path`` is the paper arm.
+    Parameters
+    ----------
+    model_path : str or path-like
+        The MJCF model: a file path, a packaged model name (``"jaco"``) or ``package://PKG/PATH``;
+        default the paper arm (``ARM_XML``).
+    integrator : {None, 'rk4', 'euler', 'implicitfast', 'implicit'}
+        None (default) keeps the XML's integrator.
+    g_source : {'analytic', 'mujoco'}
+        Where the controller's g(x) comes from: 'analytic' (default; eq (39), the paper arm only)
+        or 'mujoco' (:func:`~lhl_mujoco.plants.model.mujoco_input_matrix`, any fully actuated arm).
+    dt : float
+        Sample time, s (default 0.01); a positive integer multiple of the model's timestep.
+    expect_joints : int, optional
+        Require exactly this many joints; default 2 for the paper arm, no check otherwise.
+    x0 : array_like of shape (n,), optional
+        Initial state [qpos, qvel]; default the model's qpos0 at rest.
+
+    Raises
+    ------
+    FileNotFoundError, ModelError
+        The model is missing, or one the controller cannot drive (the message says why).
+    ConfigError
+        A bad integrator, g_source or dt.
     """
 
     def __init__(
@@ -283,7 +401,18 @@ class MujocoPlant(Plant):
         return self._limits
 
     def clip_control(self, u) -> np.ndarray:
-        """``u`` as MuJoCo applies it (within ctrlrange / forcerange), counting clipped samples."""
+        """``u`` as MuJoCo applies it (within ctrlrange / forcerange), counting clipped samples.
+
+        Parameters
+        ----------
+        u : numpy.ndarray of shape (m,)
+            The commanded control.
+
+        Returns
+        -------
+        numpy.ndarray of shape (m,)
+            The applied control (``u`` itself when the actuators are unlimited).
+        """
         if self._limits is None:
             return u
         c = np.minimum(np.maximum(u, self._limits[0]), self._limits[1])
@@ -292,8 +421,18 @@ class MujocoPlant(Plant):
         return c
 
     def limit_policy(self, act):
-        """``act`` (a policy returning u), returning the applied (clipped) control instead; ``act``
-        itself when the actuators are unlimited."""
+        """A policy that returns the applied (clipped) control of ``act``.
+
+        Parameters
+        ----------
+        act : callable
+            A policy returning the commanded control u.
+
+        Returns
+        -------
+        callable
+            ``act`` wrapped by :meth:`clip_control`; ``act`` itself when the actuators are unlimited.
+        """
         if self._limits is None:
             return act
         clip = self.clip_control
@@ -323,14 +462,17 @@ class MujocoPlant(Plant):
     # -- views
     @property
     def model(self) -> mujoco.MjModel:
+        """The compiled ``mujoco.MjModel`` (the plant's own; edit it only between rollouts)."""
         return self._model
 
     @property
     def data(self) -> mujoco.MjData:
+        """The ``mujoco.MjData`` the plant steps."""
         return self._data
 
     @property
     def integrator(self) -> str:
+        """The model's integrator: 'rk4', 'euler', 'implicitfast' or 'implicit'."""
         return _INTEGRATOR_NAMES[int(self._model.opt.integrator)]
 
     @property
@@ -353,8 +495,25 @@ class MujocoPlant(Plant):
         return self.state
 
     def step(self, u=None) -> np.ndarray:
-        """Hold ``u`` over one sample.  With ``u=None`` inside :meth:`controlled_by`, the
-        control callback computes it (one policy call per sample)."""
+        """Hold ``u`` over one sample (``substeps`` mj_step calls).
+
+        Parameters
+        ----------
+        u : array_like of shape (m,), optional
+            The control, in actuator units; clipped to the actuator limits as MuJoCo applies them.
+            ``None`` inside :meth:`controlled_by`: the control callback computes it (one policy call
+            per sample).
+
+        Returns
+        -------
+        numpy.ndarray of shape (n,)
+            The state [qpos, qvel] at the end of the sample.
+
+        Raises
+        ------
+        PlantDiverged
+            The physics diverged; the data is back at the pre-step state.
+        """
         if u is None:
             if self._controller is None:
                 raise ConfigError("control is required (or step inside `with plant.controlled_by(policy)`)")
@@ -408,6 +567,13 @@ class MujocoPlant(Plant):
         return s
 
     def restore(self, snapshot: np.ndarray) -> None:
+        """Put the data back to a :meth:`snapshot`.
+
+        Parameters
+        ----------
+        snapshot : numpy.ndarray
+            What :meth:`snapshot` returned on this plant.
+        """
         mujoco.mj_setState(self._model, self._data, snapshot, self._snapshot_spec)
 
     def input_matrix(self, x=None) -> np.ndarray:
@@ -427,7 +593,18 @@ class MujocoPlant(Plant):
 
         ``with plant.controlled_by(policy) as cb: cb.step()`` (or ``plant.step()``) does one
         sample with ``u`` computed once from the state at its start and held.  Divergence
-        raises PlantDiverged with the data restored to the pre-step state."""
+        raises PlantDiverged with the data restored to the pre-step state.
+
+        Parameters
+        ----------
+        policy : callable
+            ``policy(time, x) -> u``: time in s, the state (n,), the control (m,).
+
+        Yields
+        ------
+        ControlCallback
+            The installed callback (removed when the block ends).
+        """
         if self._controller is not None:
             raise RuntimeError("this plant is already controlled by a callback")
         saved = self._saved  # the callback saves the pre-step state here; _advance reads it on an error
@@ -444,7 +621,19 @@ class MujocoPlant(Plant):
 
 
 def make_plant(engine: str = "mujoco", **kw) -> Plant:
-    """``make_plant('mujoco', integrator='rk4')`` or ``make_plant('analytic', integrator='euler')``."""
+    """A plant by engine name: ``make_plant('mujoco', integrator='rk4')``, ``make_plant('analytic')``.
+
+    Parameters
+    ----------
+    engine : {'mujoco', 'analytic'}
+        :class:`MujocoPlant` (default) or :class:`AnalyticPlant`.
+    **kw
+        Passed to the plant's constructor.
+
+    Returns
+    -------
+    Plant
+    """
     engines = {"mujoco": MujocoPlant, "analytic": AnalyticPlant}
     if engine not in engines:
         raise ConfigError(f"unknown plant engine {engine!r}; expected one of {tuple(engines)}")

@@ -19,6 +19,8 @@ from lhl_mujoco._deprecation import deprecated_attribute
 from lhl_mujoco.core.checks import gain_vector, pd_gain
 from lhl_mujoco.plants import dynamics as dyn
 
+__all__ = ["PDController", "ComputedTorqueController", "LQTrackingController"]
+
 
 class PDController:
     """The paper's initial admissible policy u0 = -K e, K = [diag(kp), diag(kd)] (Section IV).
@@ -42,9 +44,24 @@ class PDController:
         self.R = 0.01 * np.eye(m) if R is None else np.asarray(R, float)
 
     def act(self, x, xd, xd_next=None):
+        """The control for state ``x`` and reference ``xd``.
+
+        Parameters
+        ----------
+        x, xd : array_like of shape (n,)
+            The state and the reference [qpos, qvel].
+        xd_next : array_like of shape (4,), optional
+            The reference one sample on (unused: the PD law needs none).
+
+        Returns
+        -------
+        numpy.ndarray of shape (m,)
+            u = -K (x - xd), in actuator units (N m on the paper arm).
+        """
         return -self.K @ (np.asarray(x) - np.asarray(xd))
 
     def task_switch(self):
+        """Called by the rollout at each task switch: nothing changes (the policy is fixed)."""
         pass
 
 
@@ -61,7 +78,7 @@ class ComputedTorqueController:
     dt : float
         Sampling period, s.
     Q, R : array_like, optional
-        Weights its cost is scored with.
+        Weights its cost is scored with (default I and 0.01 I).
     """
 
     name = "computed torque (true model)"
@@ -72,6 +89,20 @@ class ComputedTorqueController:
         self.R = 0.01 * np.eye(2) if R is None else np.asarray(R, float)
 
     def act(self, x, xd, xd_next=None):
+        """The control for state ``x`` and reference ``xd``.
+
+        Parameters
+        ----------
+        x, xd : array_like of shape (4,)
+            The state and the reference [q1, q2, q1_dot, q2_dot] (rad, rad/s).
+        xd_next : array_like of shape (4,), optional
+            The reference one sample on (its velocity gives the reference's acceleration; None: zero).
+
+        Returns
+        -------
+        numpy.ndarray of shape (2,)
+            The torque, N m.
+        """
         x, xd = np.asarray(x, float), np.asarray(xd, float)
         qdd_d = np.zeros(2) if xd_next is None else (np.asarray(xd_next)[2:] - xd[2:]) / self.dt
         e = x - xd
@@ -79,6 +110,7 @@ class ComputedTorqueController:
         return dyn.mass_matrix(x[:2]) @ a + dyn.bias_forces(x)
 
     def task_switch(self):
+        """Called by the rollout at each task switch: nothing changes (the law needs no task)."""
         pass
 
 
@@ -116,7 +148,23 @@ def arm_linearization(dt: float = dyn.DT, integrator: str = "rk4"):
 
 
 class LQTrackingController:
-    """Model-based discounted LQ tracker on Z = [e; x_d; 1] (context row, not a learner)."""
+    """Model-based discounted LQ tracker on Z = [e; x_d; 1] (context row, not a learner).
+
+    The arm is linearised at rest (q = 0); each task's reference generator enters through its exact
+    transition, so each task has its own gain, solved once here by the discrete Riccati equation.
+
+    Parameters
+    ----------
+    schedule : ReferenceSchedule
+        The tasks to track (one gain per task; :meth:`task_switch` moves to the next).
+    gamma : float
+        Discount factor of the cost (7), in (0, 1] (default 0.99).
+    Q, R : array_like, optional
+        Weights of the cost (7): Q on the 4 tracking errors (default I), R on the 2 torques
+        (default 1e-4 I).
+    dt : float
+        Sample time, s (default 0.01).
+    """
 
     name = "LQ tracker (model-based)"
 
@@ -136,6 +184,7 @@ class LQTrackingController:
 
     @property
     def K(self):
+        """The current task's gain on Z = [e; x_d; 1], shape (2, 9)."""
         return self.gains[self.task]
 
     def feedforward(self):
@@ -143,10 +192,25 @@ class LQTrackingController:
         return -self.K[:, -1]
 
     def act(self, x, xd, xd_next=None):
+        """The control for state ``x`` and reference ``xd``.
+
+        Parameters
+        ----------
+        x, xd : array_like of shape (4,)
+            The state and the reference [q1, q2, q1_dot, q2_dot] (rad, rad/s).
+        xd_next : array_like of shape (4,), optional
+            The reference one sample on (unused: the gain holds the reference's transition).
+
+        Returns
+        -------
+        numpy.ndarray of shape (2,)
+            The torque, N m.
+        """
         Z = np.concatenate([np.asarray(x) - np.asarray(xd), np.asarray(xd), [1.0]])
         return -self.K @ Z
 
     def task_switch(self):
+        """Called by the rollout at each task switch: the next task's gain is used."""
         self.task = min(self.task + 1, len(self.gains) - 1)
 
 

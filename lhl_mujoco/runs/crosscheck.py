@@ -113,7 +113,22 @@ def _gaps(mj: MujocoPlant, an: AnalyticPlant, xd: np.ndarray | None, steps: int,
 
 
 def crosscheck(seed: int = 0, n_states: int = 1000, model_path=ARM_XML) -> dict:
-    """Compare MuJoCo with (38)-(40); returns a JSON-ready dict with ``passed``."""
+    """Compare MuJoCo with (38)-(40); returns a JSON-ready dict with ``passed``.
+
+    Parameters
+    ----------
+    seed : int
+        Seed of the random states and controls (default 0).
+    n_states : int
+        Random states the model terms are compared at (default 1000).
+    model_path : str or path-like
+        The MJCF of the arm (default the paper arm's); it must be the arm of (38)-(40).
+
+    Returns
+    -------
+    dict
+        ``passed``, ``checks`` (name, value, tolerance, ok) and the per-integrator ``pairs``.
+    """
     if int(n_states) != n_states or n_states < 1:
         raise ConfigError(f"n_states must be a positive integer, got {n_states!r}")
     rng = np.random.default_rng(seed)
@@ -171,7 +186,17 @@ def crosscheck(seed: int = 0, n_states: int = 1000, model_path=ARM_XML) -> dict:
 
 
 def format_table(result: dict) -> str:
-    """The crosscheck result as a plain-text table."""
+    """The crosscheck result as a plain-text table.
+
+    Parameters
+    ----------
+    result : dict
+        What :func:`crosscheck` returned.
+
+    Returns
+    -------
+    str
+    """
     lines = [f"MuJoCo {result['mujoco_version']} vs analytic arm (38)-(40): seed {result['seed']}, "
              f"{result['n_states']} random states, dt = {result['dt']} s", ""]
     w = max(len(c["name"]) for c in result["checks"])

@@ -58,7 +58,19 @@ DEFAULT_EVERY_QUARTER = 25
 # ----------------------------------------------------------------------------------------- models
 @dataclass(frozen=True)
 class LinearModel:
-    """One sample of the plant at pose ``q`` held at rest: dx+ = A dx + B (u - u_hold)."""
+    """One sample of the plant at pose ``q`` held at rest: dx+ = A dx + B (u - u_hold).
+
+    Parameters
+    ----------
+    q : numpy.ndarray of shape (nq,)
+        The pose, rad.
+    A : numpy.ndarray of shape (n, n)
+        d x(k+1) / d x(k) at [q; 0].
+    B : numpy.ndarray of shape (n, m)
+        d x(k+1) / d u(k) there.
+    u_hold : numpy.ndarray of shape (m,)
+        The control that holds the plant at rest at ``q`` (the holding torque), N m.
+    """
 
     q: np.ndarray
     A: np.ndarray
@@ -172,7 +184,21 @@ def policy_linearization(policy, x_p, h: float = 1e-5, batch: bool = False):
 
 @dataclass(frozen=True)
 class PolicyValue:
-    """The true value of a linear(ised) policy at an operating point: V(X_a) = z' P z, z = [e; x_d - x_p; 1]."""
+    """The true value of a linear(ised) policy at an operating point: V(X_a) = z' P z, z = [e; x_d - x_p; 1].
+
+    Parameters
+    ----------
+    model : LinearModel
+        The plant linearised at the operating point x_p.
+    F : numpy.ndarray of shape (n, n)
+        The reference's linear transition, d+ = F d for d = x_d - x_p.
+    P : numpy.ndarray of shape (2 n + 1, 2 n + 1)
+        The value's quadratic form in z.
+    Q, R : numpy.ndarray
+        The cost weights of eq (7), (n, n) and (m, m).
+    gamma : float
+        The discount factor.
+    """
 
     model: LinearModel
     F: np.ndarray
@@ -182,12 +208,33 @@ class PolicyValue:
     gamma: float
 
     def z(self, X) -> np.ndarray:
+        """z = [e; x_d - x_p; 1] of an augmented state.
+
+        Parameters
+        ----------
+        X : array_like of shape (2 n,)
+            X_a = [e; x_d].
+
+        Returns
+        -------
+        numpy.ndarray of shape (2 n + 1,)
+        """
         X = np.asarray(X, float)
         n = self.model.A.shape[0]
         return np.concatenate([X[:n], X[n:] - self.model.x, [1.0]])
 
     def value(self, X) -> float:
-        """V(X_a)."""
+        """V(X_a).
+
+        Parameters
+        ----------
+        X : array_like of shape (2 n,)
+            The augmented state X_a = [e; x_d].
+
+        Returns
+        -------
+        float
+        """
         z = self.z(X)
         return float(z @ self.P @ z)
 
@@ -198,7 +245,20 @@ class PolicyValue:
         return -np.linalg.solve(self.R + self.gamma * B.T @ Pee @ B, self.gamma * B.T @ Pee @ A)
 
     def greedy(self, X1, u_applied) -> np.ndarray:
-        """argmin_u L(e, u) + gamma V(z(k+1)(u)), z(k+1)(u) = z(X_a(k+1)) + [B; 0; 0] (u - u_applied)."""
+        """argmin_u L(e, u) + gamma V(z(k+1)(u)), z(k+1)(u) = z(X_a(k+1)) + [B; 0; 0] (u - u_applied).
+
+        Parameters
+        ----------
+        X1 : array_like of shape (2 n,)
+            The augmented state X_a(k+1) reached with ``u_applied``.
+        u_applied : array_like of shape (m,)
+            The control applied at step k.
+
+        Returns
+        -------
+        numpy.ndarray of shape (m,)
+            The true greedy control at step k.
+        """
         B, n = self.model.B, self.model.A.shape[0]
         Pee = self.P[:n, :n]
         z1 = self.z(X1)
@@ -490,7 +550,17 @@ class Diagnoser:
         self.seconds = 0.0  # wall time spent in observe(): the diagnostic's cost
 
     def steps(self, total_steps: int) -> list[int]:
-        """The global steps at which :meth:`observe` is due."""
+        """The global steps at which :meth:`observe` is due.
+
+        Parameters
+        ----------
+        total_steps : int
+            Steps of the run.
+
+        Returns
+        -------
+        list of int
+        """
         s = set(range(self.every - 1, int(total_steps), self.every))
         for a, b in self.quarters:
             s |= set(range(a, b, self.every_quarter)) | {b - 1}
@@ -506,7 +576,21 @@ class Diagnoser:
         return next(i for i, (b0, b1) in enumerate(self.schedule.bounds) if b0 <= k < b1)
 
     def observe(self, k: int, ctrl, x, xd, u, x1, xd1) -> None:
-        """Sample the transition of step ``k`` (after the controller learned from it)."""
+        """Sample the transition of step ``k`` (after the controller learned from it).
+
+        Parameters
+        ----------
+        k : int
+            The step.
+        ctrl : object
+            The controller (a continual wrapper is unwrapped; a context controller is ignored).
+        x, xd : numpy.ndarray of shape (n,)
+            State and reference at step k.
+        u : numpy.ndarray of shape (m,)
+            The control applied.
+        x1, xd1 : numpy.ndarray of shape (n,)
+            State and reference at step k + 1.
+        """
         ctrl = unwrap(ctrl)  # the LHL controller inside a continual wrapper (core/continual.py)
         if not isinstance(ctrl, LHLController):
             return

@@ -49,7 +49,15 @@ THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"
 
 @dataclass(frozen=True)
 class Lost:
-    """An item whose worker died before it returned: ``index`` into the items and ``why``."""
+    """An item whose worker died before it returned: ``index`` into the items and ``why``.
+
+    Parameters
+    ----------
+    index : int
+        The item's index in the list given to :meth:`Executor.run`.
+    why : str
+        The worker's fate (its exit code or signal).
+    """
 
     index: int
     why: str
@@ -71,7 +79,13 @@ def die_with_parent() -> None:
 
 def limit_threads(n: int = 1) -> None:
     """Give this process ``n`` BLAS / OpenMP threads: the pools already loaded (threadpoolctl)
-    and those loaded later (the environment variables)."""
+    and those loaded later (the environment variables).
+
+    Parameters
+    ----------
+    n : int
+        Threads per pool (default 1).
+    """
     for var in THREAD_VARIABLES:
         os.environ[var] = str(n)
     try:
@@ -126,6 +140,8 @@ class Executor:
         Worker processes (at most one per item); 1 runs in this process.
     initializer : callable, optional
         Called in each worker (after the thread limit) with ``initargs``.
+    initargs : tuple
+        The initializer's arguments (default none).
     threads : int
         BLAS / OpenMP threads per worker (0 leaves them as inherited).
     start_method : str, optional
@@ -163,7 +179,13 @@ class Executor:
         return parent
 
     def close(self, kill: bool = True) -> None:
-        """End every worker: a polite stop when idle, else SIGTERM, then SIGKILL after ``grace_s``."""
+        """End every worker: a polite stop when idle, else SIGTERM, then SIGKILL after ``grace_s``.
+
+        Parameters
+        ----------
+        kill : bool
+            Terminate busy and idle workers alike (default True); False asks the idle ones to stop.
+        """
         procs = list(self._procs.items())
         self._procs.clear()
         for conn, (p, busy) in procs:

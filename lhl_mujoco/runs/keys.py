@@ -30,6 +30,16 @@ def model_files(path) -> list[Path]:
     MuJoCo resolves it); ``file`` attributes of meshes, skins, height fields and textures are
     resolved with ``<compiler meshdir / texturedir / assetdir>``.  Files that do not exist or do
     not parse are listed as they are (MuJoCo itself refuses such a model).
+
+    Parameters
+    ----------
+    path : str or path-like
+        The main MJCF file.
+
+    Returns
+    -------
+    list of pathlib.Path
+        Resolved paths, the main file first.
     """
     main = Path(path).resolve()
     base = main.parent
@@ -65,7 +75,18 @@ def model_files(path) -> list[Path]:
 
 
 def files_digest(paths) -> str:
-    """SHA-256 over the names and bytes of ``paths`` (a missing file counts as missing)."""
+    """SHA-256 over the names and bytes of ``paths`` (a missing file counts as missing).
+
+    Parameters
+    ----------
+    paths : iterable of path-like
+        The files, in the order hashed.
+
+    Returns
+    -------
+    str
+        The hex digest.
+    """
     h = hashlib.sha256()
     for p in paths:
         p = Path(p)

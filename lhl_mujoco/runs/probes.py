@@ -234,7 +234,17 @@ class Prober:
 
     def checkpoints(self, total_steps: int) -> list[int]:
         """The steps k at which :meth:`checkpoint` is due: 0, every, 2 every, ..., every switch (the
-        end of each task) and ``total_steps``."""
+        end of each task) and ``total_steps``.
+
+        Parameters
+        ----------
+        total_steps : int
+            Steps of the run.
+
+        Returns
+        -------
+        list of int
+        """
         switches = {int(s) for s in self.schedule.switch_steps if 0 < s < total_steps}
         return sorted(set(range(0, int(total_steps), self.every)) | switches | {int(total_steps)})
 
@@ -261,13 +271,29 @@ class Prober:
         return math.sqrt(sq / W)
 
     def checkpoint(self, k: int, controller) -> None:
-        """Evaluate a frozen copy of ``controller`` (its weights before step ``k``) on every probe window."""
+        """Evaluate a frozen copy of ``controller`` (its weights before step ``k``) on every probe window.
+
+        Parameters
+        ----------
+        k : int
+            The step.
+        controller : LHLController
+            The learning controller (copied and frozen; it is not changed).
+        """
         act, _ = frozen_policy(frozen_copy(controller))
         self.steps.append(int(k))
         self.rms.append(np.array([self._track(act, w) for w in self.windows]))
 
     def task_end(self, k: int, controller) -> None:
-        """Snapshot the feed-forward along the segment (the controller as it ends the task before step ``k``)."""
+        """Snapshot the feed-forward along the segment (the controller as it ends the task before step ``k``).
+
+        Parameters
+        ----------
+        k : int
+            The step.
+        controller : LHLController
+            The learning controller (copied and frozen; it is not changed).
+        """
         _, ff = frozen_policy(frozen_copy(controller))
         n = self.schedule.n_state
         out = []

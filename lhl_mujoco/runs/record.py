@@ -54,7 +54,18 @@ def jsonable(obj: Any) -> Any:
 
     numpy scalars -> int/float/bool, arrays and tuples -> lists, Paths -> str, and every
     non-finite float (NaN, +-inf) -> None, so ``json.dumps(jsonable(obj))`` always works and
-    emits strict JSON."""
+    emits strict JSON.
+
+    Parameters
+    ----------
+    obj : object
+        Anything; objects of no JSON type (and no dataclass) become their ``str``.
+
+    Returns
+    -------
+    object
+        ``obj`` in dicts, lists, str, int, float, bool and None.
+    """
     if obj is None or isinstance(obj, (str, bool)):
         return obj
     if isinstance(obj, np.bool_):
@@ -78,7 +89,20 @@ def jsonable(obj: Any) -> Any:
 
 
 def pad_nan(a, length: int) -> np.ndarray:
-    """``a`` (float) extended along axis 0 to ``length`` rows with NaN (for stopped runs)."""
+    """``a`` (float) extended along axis 0 to ``length`` rows with NaN (for stopped runs).
+
+    Parameters
+    ----------
+    a : array_like
+        At most ``length`` rows.
+    length : int
+        Rows of the result.
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape ``(length,) + a.shape[1:]``.
+    """
     a = np.asarray(a, dtype=float)
     if a.shape[0] > length:
         raise ConfigError(f"cannot pad an array of {a.shape[0]} rows to {length}")
@@ -110,6 +134,11 @@ class Probes:
     * ``ff_s`` (G,), ``ff_q`` (G, nq), ``ff_points`` (2, nq): the poses q = A + s (B - A);
     * ``ff`` (S, G, m): u_hat at e = 0, q_d' = 0 there; ``gravity`` (G, m): the torque that holds the
       plant at rest there.
+
+    Parameters
+    ----------
+    steps, tasks, names, same_as, window, rms, ff_steps, ff_s, ff_q, ff_points, ff, gravity
+        The arrays listed above (``names``: a list of str).
     """
 
     steps: np.ndarray
@@ -157,7 +186,18 @@ class Probes:
 
     @classmethod
     def from_arrays(cls, z) -> Probes | None:
-        """The probes in an npz mapping written from :meth:`arrays`; None when it has none."""
+        """The probes in an npz mapping written from :meth:`arrays`.
+
+        Parameters
+        ----------
+        z : mapping
+            An open ``numpy.load`` result (or a dict) holding the ``probes/<field>`` entries.
+
+        Returns
+        -------
+        Probes or None
+            Validated; None when ``z`` has no probes.
+        """
         if "probes/steps" not in getattr(z, "files", z):
             return None
         kw = {name: z[f"probes/{name}"] for name, _ in _PROBE_ARRAYS}
@@ -166,7 +206,61 @@ class Probes:
 
 @dataclass
 class Record:
-    """Arrays of one rollout; see the module docstring for the indexing conventions."""
+    """The arrays of one rollout (K control steps, n states, m inputs); what :func:`rollout` returns.
+
+    See the module docstring for the indexing conventions.  Optional traces are None when not
+    recorded and NaN at steps where they do not apply; :meth:`validate` checks every shape.
+
+    Parameters
+    ----------
+    label : str
+        The controller's name in tables and legends (seeds of one controller share it).
+    seed : int
+        The seed the controller was made with.
+    dt : float
+        Sample time, s.
+    x, xd : array_like of shape (K + 1, n)
+        States and references [qpos, qvel] at samples 0..K (rad, rad/s on the paper arm).
+    u : array_like of shape (K, m)
+        The controls applied at steps 0..K-1 (N m on the paper arm).
+    cost : array_like of shape (K,)
+        The stage cost e' Q e + u' R u of eq (7) at each step.
+    task : array_like of int, shape (K,)
+        The index of the task in force at each step.
+    td : array_like of shape (K,), optional
+        The critic's TD error, eq (14).
+    u_tilde : array_like of shape (K, m), optional
+        The actor's control-input error, eq (25).
+    critic_norm, actor_norm : array_like of shape (K,), optional
+        The Frobenius norms of the critic's and the actor's weights after each step.
+    replay_rank : array_like of shape (K,), optional
+        The rank of the concurrent-learning replay stack (the rank condition of (19)-(22)).
+    replay_sigma_min : array_like of shape (K,), optional
+        The smallest singular value of the replay stack.
+    feedforward : array_like of shape (K, m), optional
+        The learned feed-forward part of u (the actor at zero error), N m.
+    inner_iterations : array_like of shape (K,), optional
+        Critic iterations done at each step (hybrid learning, eq (23)).
+    probes : Probes, optional
+        The continual-learning probes (:mod:`lhl_mujoco.runs.probes`), when asked for.
+    diverged_at : int, optional
+        The step at which the run was stopped (0 <= d <= K); steps from it on are NaN.  None: it ran to the end.
+    meta : dict
+        JSON-able facts about the run (backend, why it diverged, diagnostics, ...); default empty.
+
+    Attributes
+    ----------
+    time : numpy.ndarray of shape (K + 1,)
+        t = k dt, s.
+    e : numpy.ndarray of shape (K + 1, n)
+        The tracking error x - xd.
+    n_steps, n_state, n_input : int
+        K, n and m.
+    switch_steps : list of int
+        Steps at which the task changes.
+    task_bounds : list of (int, int)
+        The [start, stop) range of each task segment.
+    """
 
     label: str
     seed: int
@@ -217,10 +311,12 @@ class Record:
 
     @property
     def n_state(self) -> int:
+        """n, the state size."""
         return int(self.x.shape[1])
 
     @property
     def n_input(self) -> int:
+        """m, the input size."""
         return int(self.u.shape[1])
 
     @property
@@ -253,7 +349,17 @@ class Record:
         return [int(self.task[s]) for s, _ in self.task_bounds]
 
     def has_trace(self, name: str) -> bool:
-        """True if the optional trace ``name`` was recorded and has a finite entry."""
+        """Whether the optional trace ``name`` was recorded and has a finite entry.
+
+        Parameters
+        ----------
+        name : str
+            One of ``OPTIONAL_TRACES`` (``'td'``, ``'u_tilde'``, ``'feedforward'``, ...).
+
+        Returns
+        -------
+        bool
+        """
         if name not in OPTIONAL_TRACES:
             raise ConfigError(f"unknown trace {name!r}; known: {', '.join(OPTIONAL_TRACES)}")
         a = getattr(self, name)
@@ -310,7 +416,18 @@ class Record:
 
     # ------------------------------------------------------------------ persistence
     def save_npz(self, path) -> Path:
-        """Write a compressed .npz (no pickles; meta as a JSON string).  Returns the path."""
+        """Write the record as a compressed .npz (no pickles; meta as a JSON string), validated first.
+
+        Parameters
+        ----------
+        path : str or path-like
+            The file, written under exactly this name (no suffix is added); parents are created.
+
+        Returns
+        -------
+        pathlib.Path
+            ``path``.
+        """
         self.validate()
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -337,7 +454,23 @@ class Record:
 
     @classmethod
     def load_npz(cls, path) -> Record:
-        """Read a record written by ``save_npz`` (validated)."""
+        """Read a record written by :meth:`save_npz`.
+
+        Parameters
+        ----------
+        path : str or path-like
+            The .npz file.
+
+        Returns
+        -------
+        Record
+            The record, validated.
+
+        Raises
+        ------
+        ConfigError
+            The file is not a Record file (the message names what is missing) or fails :meth:`validate`.
+        """
         with np.load(Path(path), allow_pickle=False) as z:
             keys = set(z.files)
             missing = [k for k in ("label", "seed", "dt", *_REQUIRED_ARRAYS) if k not in keys]

@@ -18,6 +18,8 @@ from lhl_mujoco.core.problem import PAPER_X0, stage_cost
 from lhl_mujoco.errors import DIVERGED, ConfigError
 from lhl_mujoco.runs.record import Record
 
+__all__ = ["rollout"]
+
 
 def _takes_trace(learn) -> bool:
     """Whether ``learn`` accepts ``trace=`` (LHLController.learn does; a user's learner may not)."""
@@ -32,13 +34,55 @@ def rollout(plant, controller, schedule, x0=None, *, label: str = "", seed: int 
             diagnose=None) -> Record:
     """Run ``controller`` on ``plant`` over ``schedule`` and return the record.
 
-    ``callback_route=True`` drives a MuJoCo plant through its control callback (the controller
-    runs inside mj_step, latched once per sample) instead of writing data.ctrl.
-    ``probe``: a :class:`~lhl_mujoco.runs.probes.Prober` (on a plant of its own), called with the
-    controller at its checkpoints and before each switch; its result becomes ``record.probes``.
-    ``diagnose``: a :class:`~lhl_mujoco.runs.diagnostics.Diagnoser` (on a plant of its own), shown each
-    transition of its ``steps`` after the controller learned from it; its result becomes
-    ``record.meta["diagnostics"]``."""
+    Each sample: ``u = controller.act(x, xd, xd_next)``, one plant step, then
+    ``controller.learn(...)`` where the controller learns; ``controller.task_switch()`` at each
+    switch of the schedule.  A divergence (:data:`~lhl_mujoco.errors.DIVERGED`) ends the run early
+    and is kept in the record (``diverged_at``, NaN-padded traces), not raised.
+
+    Parameters
+    ----------
+    plant : Plant
+        The plant to run (reset to ``x0`` first).
+    controller : object
+        An :class:`~lhl_mujoco.core.controller.LHLController` or a context controller of
+        :mod:`lhl_mujoco.runs.baselines`: anything with ``act(x, xd, xd_next)``; ``learn`` and
+        ``task_switch`` are used when present.
+    schedule : ReferenceSchedule
+        The tasks and their references; its ``dt`` is the record's.
+    x0 : array_like of shape (n,), optional
+        Initial state; default the paper's x0 of Section IV.
+    label : str
+        Name of the controller in the record (tables and legends).
+    seed : int
+        The seed the controller was made with, stored in the record (the rollout draws nothing).
+    progress : callable, optional
+        Called with 1 after every sample (a tqdm ``update``).
+    divergence_state : float
+        The run counts as diverged when any |x| entry exceeds this (default 1e3).
+    callback_route : bool
+        Drive a MuJoCo plant through its control callback (the controller runs inside mj_step,
+        latched once per sample) instead of writing data.ctrl (default False).
+    Q, R : array_like, optional
+        Weights the record's cost (7) is scored with; default the controller's ``Q``, ``R``
+        (I and 0.01 I when it has none).
+    probe : Prober, optional
+        A :class:`~lhl_mujoco.runs.probes.Prober` (on a plant of its own), called with the
+        controller at its checkpoints and before each switch; its result becomes ``record.probes``.
+    diagnose : Diagnoser, optional
+        A :class:`~lhl_mujoco.runs.diagnostics.Diagnoser` (on a plant of its own), shown each
+        transition of its ``steps`` after the controller learned from it; its result becomes
+        ``record.meta["diagnostics"]``.
+
+    Returns
+    -------
+    Record
+        States, references, controls, stage costs, tasks and the learning traces, per sample.
+
+    Raises
+    ------
+    ConfigError
+        The schedule's state size differs from the plant's, or ``callback_route`` on a non-MuJoCo plant.
+    """
     K = schedule.total_steps
     n, m = plant.n, plant.m
     if schedule.n_state != n:

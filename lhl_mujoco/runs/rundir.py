@@ -89,7 +89,18 @@ def check_name(name: str, key: str) -> str:
 
 
 def safe_stem(text: str) -> str:
-    """A file-name stem from a label: letters, digits, ``-``, ``_`` and ``.`` only."""
+    """A file-name stem from a label: letters, digits, ``-``, ``_`` and ``.`` only.
+
+    Parameters
+    ----------
+    text : str
+        The label.
+
+    Returns
+    -------
+    str
+        At most 120 characters; ``'run'`` when nothing is left.
+    """
     out = "".join(c if c.isalnum() or c in "-_." else "_" for c in str(text)).strip("._")
     return out[:120] or "run"
 
@@ -121,6 +132,16 @@ def atomic_path(path):
 
     On any error (a full disk, an interrupt) the temporary file is removed and ``path`` keeps
     what it held before.  A file renamed into an open run directory is entered in its journal.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The final file; its folder is created.
+
+    Yields
+    ------
+    pathlib.Path
+        The temporary path to write.
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -227,7 +248,17 @@ def _legacy_sweep(p: Path) -> list[str]:
 
 
 def inspect(path) -> DirState:
-    """Read what a directory holds and who wrote it, changing nothing (see :class:`DirState`)."""
+    """Read what a directory holds and who wrote it, changing nothing (see :class:`DirState`).
+
+    Parameters
+    ----------
+    path : str or path-like
+        The directory (it need not exist).
+
+    Returns
+    -------
+    DirState
+    """
     p = Path(path)
     st = DirState()
     if not p.is_dir():
@@ -347,7 +378,30 @@ class RunDirectory:
     # ----------------------------------------------------------------------------- lifecycle
     @classmethod
     def open(cls, path, overwrite: bool = False, *, kind: str = "run", resume: bool = False) -> RunDirectory:
-        """Check the directory, take its lock, move an old run aside and mark it incomplete."""
+        """Check the directory, take its lock, move an old run aside and mark it incomplete.
+
+        Parameters
+        ----------
+        path : str or path-like
+            The run directory (``--out``).
+        overwrite : bool
+            Replace a run that lhl-mujoco wrote there (it is moved to ``previous-run/`` until the new
+            one completes); default False: refuse.  A folder that lhl-mujoco did not write is always refused.
+        kind : str
+            What the directory holds, one of ``KINDS`` (default 'run').
+        resume : bool
+            Continue an incomplete run of the same kind in place (default False).
+
+        Returns
+        -------
+        RunDirectory
+            Open and locked; :meth:`finish` or :meth:`abandon` ends it.
+
+        Raises
+        ------
+        ConfigError
+            The directory cannot be used (the message says why and what to do).
+        """
         rd = cls(path, overwrite, kind, resume)
         state = rd.check()
         rd._created = not state.exists
@@ -519,7 +573,13 @@ class RunDirectory:
         return j.is_file() and any(ln and (self.path / ln).exists() for ln in j.read_text().splitlines())
 
     def mark_incomplete(self, reason: str) -> None:
-        """Say, in ``INCOMPLETE``, that the directory does not hold a complete run, and why."""
+        """Say, in ``INCOMPLETE``, that the directory does not hold a complete run, and why.
+
+        Parameters
+        ----------
+        reason : str
+            Why, in words (it ends a sentence).
+        """
         kept = (f"The {self.kind} this one replaces is kept, complete, in {PREVIOUS}/.\n"
                 if (self.path / PREVIOUS).is_dir() else "")
         with atomic_path(self.path / INCOMPLETE) as tmp:
@@ -531,7 +591,18 @@ class RunDirectory:
     def file(self, name: str) -> Path:
         """The final path of ``name`` (``'records/x.npz'`` is allowed); refuses names that escape.
 
-        The name is entered in the directory's journal: the file is the run's own."""
+        The name is entered in the directory's journal: the file is the run's own.
+
+        Parameters
+        ----------
+        name : str
+            A path relative to the run directory (``'records/x.npz'``); ``..``, absolute paths and the
+            directory's own control files are refused.
+
+        Returns
+        -------
+        pathlib.Path
+        """
         rel = Path(name)
         if rel.is_absolute() or any(part in ("", ".", "..") for part in rel.parts):
             raise ConfigError(f"file name {name!r} would leave the run directory")
@@ -546,22 +617,67 @@ class RunDirectory:
 
     @contextlib.contextmanager
     def atomic(self, name: str):
-        """Yield a temporary path for ``name``; it is renamed into place when the block succeeds."""
+        """Yield a temporary path for ``name``; it is renamed into place when the block succeeds.
+
+        Parameters
+        ----------
+        name : str
+            A path relative to the run directory (``'records/x.npz'``); ``..``, absolute paths and the
+            directory's own control files are refused.
+
+        Yields
+        ------
+        pathlib.Path
+            The temporary path to write.
+        """
         with atomic_path(self.file(name)) as tmp:
             yield tmp
 
     def write_text(self, name: str, text: str) -> Path:
-        """Write ``text`` to ``name`` atomically; returns the final path."""
+        """Write ``text`` to ``name`` atomically; returns the final path.
+
+        Parameters
+        ----------
+        name : str
+            A path relative to the run directory (``'records/x.npz'``); ``..``, absolute paths and the
+            directory's own control files are refused.
+        text : str
+            The content.
+
+        Returns
+        -------
+        pathlib.Path
+        """
         with self.atomic(name) as tmp:
             tmp.write_text(text)
         return self.file(name)
 
     def write_json(self, name: str, obj) -> Path:
-        """Write ``obj`` as strict JSON (no NaN) atomically; returns the final path."""
+        """Write ``obj`` as strict JSON (no NaN) atomically; returns the final path.
+
+        Parameters
+        ----------
+        name : str
+            A path relative to the run directory (``'records/x.npz'``); ``..``, absolute paths and the
+            directory's own control files are refused.
+        obj : object
+            JSON-able (see :func:`~lhl_mujoco.runs.record.jsonable`), with no NaN or infinity.
+
+        Returns
+        -------
+        pathlib.Path
+        """
         return self.write_text(name, json.dumps(obj, indent=2, allow_nan=False) + "\n")
 
     def remove(self, name: str) -> None:
-        """Remove a file or folder of the run (e.g. the rollout checkpoints once the run is written)."""
+        """Remove a file or folder of the run (e.g. the rollout checkpoints once the run is written).
+
+        Parameters
+        ----------
+        name : str
+            A path relative to the run directory (``'records/x.npz'``); ``..``, absolute paths and the
+            directory's own control files are refused.
+        """
         _remove(self.file(name))
 
     def finish(self, *, command: str = "", versions: dict | None = None, complete: bool = True, reason: str = "") -> Path:

@@ -25,15 +25,31 @@ from lhl_mujoco._deprecation import deprecated_attribute
 from lhl_mujoco.core.problem import DT
 from lhl_mujoco.errors import ConfigError
 
+__all__ = ["DecayingSinusoid", "Setpoint", "Blended", "Task", "ReferenceSchedule", "paper_reference", "single_task_schedule", "paper_schedule", "build_schedule"]
+
 
 @dataclass(frozen=True)
 class DecayingSinusoid:
     """q_d,i(t) = A_i e^{-a t} sin(w t + phase_i), velocities its exact derivative.
 
-    The default phases (0, pi/2) give the paper's [sin, cos] pair."""
+    The default phases (0, pi/2) give the paper's [sin, cos] pair.
 
-    frequency: float = 1.0  # w, rad/s
-    decay: float = 0.25  # a, 1/s
+    Parameters
+    ----------
+    frequency : float
+        w, rad/s (default 1, eq (41)).
+    decay : float
+        a, 1/s (default 0.25, eq (41)).
+    amplitude : tuple of float
+        A_i per joint, rad (default (1, 1)).
+    phase : tuple of float
+        Per joint, rad (default (0, pi/2)).
+    offset : tuple of float
+        A constant added to each joint's angle, rad (default 0).
+    """
+
+    frequency: float = 1.0
+    decay: float = 0.25
     amplitude: tuple[float, ...] = (1.0, 1.0)
     phase: tuple[float, ...] = (0.0, np.pi / 2)
     offset: tuple[float, ...] = (0.0, 0.0)
@@ -51,11 +67,23 @@ class DecayingSinusoid:
 
     @property
     def n_joints(self) -> int:
+        """The joints the reference drives (x_d has 2 n_joints entries)."""
         return len(self.amplitude)
 
     def transition(self, dt: float):
         """(Phi, c) with x_d(t + dt) = Phi x_d(t) + c exactly: each joint's q - offset obeys
-        q'' + 2 a q' + (a^2 + w^2) q = 0, so the reference generator h of (2) is affine."""
+        q'' + 2 a q' + (a^2 + w^2) q = 0, so the reference generator h of (2) is affine.
+
+        Parameters
+        ----------
+        dt : float
+            The step, s.
+
+        Returns
+        -------
+        Phi : numpy.ndarray of shape (2 n, 2 n)
+        c : numpy.ndarray of shape (2 n,)
+        """
         from scipy.linalg import expm
 
         n = self.n_joints
@@ -82,15 +110,34 @@ class DecayingSinusoid:
 
 @dataclass(frozen=True)
 class Setpoint:
-    """A constant joint-space goal q_d with zero velocity."""
+    """A constant joint-space goal q_d with zero velocity.
+
+    Parameters
+    ----------
+    position : tuple of float
+        q_d per joint, rad (default (0, 0)).
+    """
 
     position: tuple[float, ...] = (0.0, 0.0)
 
     @property
     def n_joints(self) -> int:
+        """The joints the reference drives (x_d has 2 n_joints entries)."""
         return len(self.position)
 
     def transition(self, dt: float):
+        """(Phi, c) = (I, 0): x_d(t + dt) = x_d(t).
+
+        Parameters
+        ----------
+        dt : float
+            The step, s (any).
+
+        Returns
+        -------
+        Phi : numpy.ndarray of shape (2 n, 2 n)
+        c : numpy.ndarray of shape (2 n,)
+        """
         n = self.n_joints
         return np.eye(2 * n), np.zeros(2 * n)
 
@@ -107,11 +154,21 @@ class Blended:
     ``q_d(t) = reference(t).q + (1 - s(t / blend)) (start - target)`` with the quintic
     s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5 (s' = s'' = 0 at both ends), velocities its exact derivative;
     ``target`` is the reference's own centre (a sinusoid's offset, a setpoint's position).  On a
-    sinusoid with decay 0 this is the suites' blended sinusoid (runs/suites.py)."""
+    sinusoid with decay 0 this is the suites' blended sinusoid (runs/suites.py).
+
+    Parameters
+    ----------
+    reference : DecayingSinusoid or Setpoint
+        The reference blended into.
+    start : tuple of float
+        The pose the blend starts from, rad (one entry per joint).
+    blend : float
+        The blend's duration, s (default 3).
+    """
 
     reference: object
     start: tuple
-    blend: float = 3.0  # s
+    blend: float = 3.0
 
     def __post_init__(self):
         if len(self.start) != self.reference.n_joints:
@@ -121,10 +178,12 @@ class Blended:
 
     @property
     def n_joints(self) -> int:
+        """The joints the reference drives (x_d has 2 n_joints entries)."""
         return self.reference.n_joints
 
     @property
     def target(self) -> np.ndarray:
+        """The reference's centre: a sinusoid's offset, a setpoint's position (rad)."""
         ref = self.reference
         return np.asarray(ref.offset if hasattr(ref, "offset") else ref.position, float)
 
@@ -142,13 +201,39 @@ class Blended:
 
 
 def paper_reference(frequency: float = 1.0) -> DecayingSinusoid:
-    """Eq (41) (frequency 1) and Section IV-B's second task (frequency 2)."""
+    """Eq (41) (frequency 1) and Section IV-B's second task (frequency 2).
+
+    Parameters
+    ----------
+    frequency : float
+        rad/s (default 1).
+
+    Returns
+    -------
+    DecayingSinusoid
+    """
     return DecayingSinusoid(frequency=frequency, decay=0.25)
 
 
 @dataclass(frozen=True)
 class Task:
-    reference: object  # a callable t -> x_d(t) with attribute n_joints
+    """One task of a schedule: a reference tracked for a number of samples.
+
+    Parameters
+    ----------
+    reference : callable
+        ``t -> x_d(t)`` (s -> [q_d, q_d'] of 2 n_joints entries), with an ``n_joints`` attribute
+        (:class:`DecayingSinusoid`, :class:`Setpoint`, :class:`Blended`, ...).
+    steps : int
+        Samples of the task.
+    restart_clock : bool
+        The reference's clock starts at 0 at the task's onset (default True, D9); False reads
+        the schedule's global clock.
+    name : str
+        Its name in tables and figures.
+    """
+
+    reference: object
     steps: int
     restart_clock: bool = True
     name: str = ""
@@ -163,7 +248,15 @@ class ReferenceSchedule:
     """A sequence of tasks sampled at ``dt``; sample k lies in exactly one task.
 
     ``xd_array()`` gives x_d(0..K) (K + 1 samples: the state after the last step has a
-    reference too); ``task_array()`` gives the task index of steps 0..K-1."""
+    reference too); ``task_array()`` gives the task index of steps 0..K-1.
+
+    Parameters
+    ----------
+    tasks : tuple of Task
+        At least one; all with references of the same size.
+    dt : float
+        Sample time, s (default 0.01).
+    """
 
     tasks: tuple[Task, ...]
     dt: float = DT
@@ -179,10 +272,12 @@ class ReferenceSchedule:
 
     @property
     def n_state(self) -> int:
+        """n = 2 n_joints, the size of x_d."""
         return 2 * self.tasks[0].reference.n_joints
 
     @property
     def total_steps(self) -> int:
+        """K, the samples of all tasks."""
         return int(sum(t.steps for t in self.tasks))
 
     @property
@@ -197,6 +292,7 @@ class ReferenceSchedule:
         return [(edges[i], edges[i + 1]) for i in range(len(self.tasks))]
 
     def task_array(self) -> np.ndarray:
+        """The task index of steps 0..K-1, shape (K,), int."""
         return np.concatenate([np.full(t.steps, i, dtype=int) for i, t in enumerate(self.tasks)])
 
     def xd_next_array(self) -> np.ndarray:
@@ -214,6 +310,7 @@ class ReferenceSchedule:
         return np.concatenate(out, axis=0)
 
     def xd_array(self) -> np.ndarray:
+        """x_d at samples 0..K, shape (K + 1, n); each task on its own clock when it restarts it."""
         out = []
         start = 0
         for i, task in enumerate(self.tasks):

@@ -34,38 +34,84 @@ CONTEXT = ("u0", "computed-torque", "lq")
 
 @dataclass(frozen=True)
 class RunSpec:
-    label: str  # unique name of the variant in the study
-    controller: str  # a preset name or one of CONTEXT
+    """One run, fully specified: a frozen, picklable value that :func:`run_spec` rolls out.
+
+    Parameters
+    ----------
+    label : str
+        The variant's name in the study (unique there); the record's label.
+    controller : str
+        A preset name (:data:`~lhl_mujoco.core.presets.PRESETS`) for the learning controller, or
+        one of ``CONTEXT``: ``'u0'`` (the PD policy alone), ``'computed-torque'``, ``'lq'``.
+    seed : int
+        The controller's seed (its initial weights and probing noise); default 0.
+    overrides : tuple of (str, object)
+        Configuration overrides on the preset, in order: ``(("critic.inner_iterations", 3), ...)``.
+    cost_preset : str
+        The preset whose (gamma, Q, R, kp, kd) the context rows use; '' means ``'stable'``.
+    plant : {'mujoco', 'analytic'}
+        The engine (default 'mujoco').
+    model_path : str
+        The MJCF model (a path or a packaged name); '' = the paper arm.
+    g_source : {'analytic', 'mujoco'}
+        Where the controller's g(x) comes from (default 'analytic', the paper arm's eq (39)).
+    callback_route : bool
+        Run the controller as MuJoCo's control callback (default True).
+    steps : tuple of int
+        Samples per task of the paper's schedule (default (3000, 3000, 4000)); one entry: the
+        single task of Section IV-A.  With ``suite``: the suite's per-task steps.
+    restart_clock : bool
+        Restart each task's clock at its onset (deviation D9; default True).
+    x0 : tuple of float
+        Initial state [qpos, qvel]; default the paper's.
+    tasks : tuple of dict
+        A scenario's tasks (``reference``, ``steps``, ``restart_clock`` and the reference's
+        parameters); when given they replace the paper's schedule.
+    suite : str
+        A lifelong suite of :mod:`lhl_mujoco.runs.suites` (``SUITES``); '' = the paper's schedule.
+    backend : {'numba', 'numpy'}
+        Who runs the learning controller's step: compiled (default) or the numpy reference; a run
+        option, not part of the configuration (the context rows ignore it).
+    probe_every : int
+        Steps between the continual-learning probes (:mod:`lhl_mujoco.runs.probes`): a frozen copy
+        run on each distinct task over ``probe_window``, and the feed-forward at each task's end;
+        0 (default) = off.
+    probe_window : tuple of (int, int)
+        The task-local steps [start, stop) each probe tracks.
+    segment : int
+        A suite's task ``segment`` alone, run by a fresh learner (the forward-transfer reference of
+        :mod:`lhl_mujoco.analysis.continual`): the same reference (its blend from the previous
+        task's point), the arm starting on it, and the probing noise at the draw that task starts
+        with in the whole suite; -1 (default) = the whole schedule.
+    diagnose_every : int
+        Steps between the samples of the critic / actor diagnostic (:mod:`lhl_mujoco.runs.diagnostics`):
+        the critic's greedy gain and control against the true value of the frozen policy at each
+        task's operating point, the feed-forward against the holding torque, the clipped fraction;
+        0 (default) = off.
+    diagnose_mc : int
+        Visited states per task checked by Monte-Carlo returns (0 = off).
+    diagnose_fixed_point : int
+        Steps of the frozen-critic actor extension at each window's end (0 = off).
+    """
+
+    label: str
+    controller: str
     seed: int = 0
-    overrides: tuple = ()  # (("critic.inner_iterations", 3), ...)
-    cost_preset: str = ""  # whose (gamma, Q, R) the context rows use
-    plant: str = "mujoco"  # 'mujoco' | 'analytic'
+    overrides: tuple = ()
+    cost_preset: str = ""
+    plant: str = "mujoco"
     model_path: str = ""
     g_source: str = "analytic"
     callback_route: bool = True
     steps: tuple = (3000, 3000, 4000)
     restart_clock: bool = True
     x0: tuple = PAPER_X0
-    tasks: tuple = ()  # scenario tasks: dicts with kind, steps, restart_clock and reference parameters
-    suite: str = ""  # a lifelong suite of runs/suites.py (SUITES); '' = the paper's schedule
-    # who runs the learning controller's step (lhl_mujoco.backends): 'numba' (compiled, default) or
-    # 'numpy' (the reference); a run option, not part of the config.  The context rows ignore it
+    tasks: tuple = ()
+    suite: str = ""
     backend: str = DEFAULT_BACKEND
-    # continual-learning probes (runs/probes.py): a frozen copy evaluated on each distinct task every
-    # probe_every steps over the task-local window probe_window, and the feed-forward at each task's end;
-    # 0 = off (the default: a study that does not plot them pays nothing)
     probe_every: int = 0
     probe_window: tuple = DEFAULT_WINDOW
-    # a suite's task ``segment`` alone, run by a fresh learner (the forward-transfer reference of
-    # analysis/continual.py): the same reference (its blend from the previous task's point), the arm
-    # starting on it (task 0: at x0), and the probing noise at the draw that task starts with in the whole suite;
-    # -1 = the whole schedule
     segment: int = -1
-    # the critic / actor diagnostic (runs/diagnostics.py, issue 17): the critic's greedy gain and control against
-    # the true value of the frozen policy at each task's operating point, the feed-forward against the holding
-    # torque, the clipped fraction; a sample every diagnose_every steps (denser in each task's last quarter of the
-    # actor's window); 0 = off.  diagnose_mc: visited states per task checked by Monte-Carlo returns (0 = off);
-    # diagnose_fixed_point: steps of the frozen-critic actor extension at each window's end (0 = off)
     diagnose_every: int = 0
     diagnose_mc: int = 0
     diagnose_fixed_point: int = 0
@@ -76,6 +122,12 @@ class RunSpec:
             raise ConfigError("RunSpec.segment needs a suite (and no scenario tasks)")
 
     def schedule(self):
+        """The run's reference schedule: the scenario's tasks, the suite (or its segment), or the paper's.
+
+        Returns
+        -------
+        ReferenceSchedule
+        """
         if self.tasks:
             return build_schedule(self.tasks)
         if self.suite and self.segment >= 0:
@@ -87,10 +139,26 @@ class RunSpec:
         return paper_schedule(self.steps, self.restart_clock)
 
     def config(self):
+        """The learning controller's configuration: the preset with the overrides applied.
+
+        Returns
+        -------
+        ControllerConfig
+        """
         return get_preset(self.controller).replace(**dict(self.overrides))
 
 
 def make_plant(spec: RunSpec):
+    """The plant of a spec (a fresh one: each run owns its plant).
+
+    Parameters
+    ----------
+    spec : RunSpec
+
+    Returns
+    -------
+    Plant
+    """
     if spec.plant == "analytic":
         return _make_plant("analytic")
     kw = {"g_source": spec.g_source}
@@ -100,6 +168,22 @@ def make_plant(spec: RunSpec):
 
 
 def make_controller(spec: RunSpec, plant, schedule):
+    """The controller of a spec: a context controller, or an LHLController (wrapped for switch
+    detection / rehearsal when its configuration asks, :mod:`lhl_mujoco.core.continual`).
+
+    Parameters
+    ----------
+    spec : RunSpec
+    plant : Plant
+        The plant it will drive (its sizes, dt and g(x)).
+    schedule : ReferenceSchedule
+        The run's schedule (the LQ tracker solves one gain per task).
+
+    Returns
+    -------
+    object
+        Something :func:`~lhl_mujoco.runs.rollout.rollout` can run.
+    """
     if spec.controller in CONTEXT:
         cfg = get_preset(spec.cost_preset or "stable").replace(**dict(spec.overrides))
         Q, R = np.diag(cfg.Q), np.diag(cfg.R)
@@ -115,7 +199,18 @@ def make_controller(spec: RunSpec, plant, schedule):
 
 
 def run_spec(spec: RunSpec) -> Record:
-    """One rollout; a top-level function so that worker processes can run it."""
+    """One rollout; a top-level function so that worker processes can run it.
+
+    Parameters
+    ----------
+    spec : RunSpec
+
+    Returns
+    -------
+    Record
+        With ``meta`` holding the controller, its overrides, the backend, the wall time (``wall_s``) and
+        the samples whose control the actuator limits clipped.
+    """
     schedule = spec.schedule()
     plant = make_plant(spec)
     outer = make_controller(spec, plant, schedule)
@@ -158,7 +253,16 @@ def run_spec(spec: RunSpec) -> Record:
 def fresh_specs(specs) -> list[RunSpec]:
     """The fresh learners of a suite study's learning rows (the forward-transfer reference of
     analysis/continual.py): for each spec over a whole suite, one spec per first visit of an
-    operating point after the first task (``segment=i``); context rows and other specs have none."""
+    operating point after the first task (``segment=i``); context rows and other specs have none.
+
+    Parameters
+    ----------
+    specs : iterable of RunSpec
+
+    Returns
+    -------
+    list of RunSpec
+    """
     out = []
     for s in specs:
         if not s.suite or s.tasks or s.segment >= 0 or s.controller in CONTEXT:

@@ -240,9 +240,36 @@ def run_study(kind: str, families=("stable", "paper"), seeds=(0,), workers: int 
               store: RolloutStore | None = None, **kw) -> StudyResult:
     """Build a study's specs (:func:`build_specs`), run them (:func:`run_many`) and return the result.
 
-    ``store`` keeps each finished rollout (and resumes from those already kept).  On Ctrl-C
-    (:class:`RunInterrupted`) or a lost worker (:class:`RunIncomplete`) the exception's ``result``
-    is the finished part of the study (:func:`partial_result`)."""
+    Parameters
+    ----------
+    kind : {'lifelong', 'hybrid'}
+        Section IV-B (three tasks: LHL against no-LHL and the ablations) or Section IV-A (one task,
+        L inner iterations).
+    families : sequence of str
+        Preset families to run (default ``('stable', 'paper')``); each is a set of rows, the method,
+        its baseline and the context controllers, sharing the family's cost.
+    seeds : sequence of int
+        Seeds of every row (default ``(0,)``).
+    workers : int
+        Worker processes (default 1: in this process).
+    progress : bool
+        Show a progress bar on stderr (default True).
+    store : RolloutStore, optional
+        Keeps each finished rollout, and resumes from those already kept.
+    **kw
+        Passed to :func:`build_specs` (``plant``, ``steps``, ``suite``, ``backend``, ``L_values``, ...).
+
+    Returns
+    -------
+    StudyResult
+        The records, their specs, the families and the options.
+
+    Raises
+    ------
+    RunInterrupted, RunIncomplete
+        Ctrl-C, or a worker died; the exception's ``result`` is the finished part of the study
+        (:func:`partial_result`).
+    """
     specs, fam = build_specs(kind, list(families), list(seeds), **kw)
     options = {"seeds": list(seeds), **kw}
     try:

@@ -46,13 +46,29 @@ class BlendedSinusoid:
     """A sinusoid around the operating point ``point``, blended in from ``start`` over ``blend`` s.
 
     ``q_d,i(t) = start_i + s(t / blend) (point_i - start_i) + amplitude_i sin(frequency t + phase_i)``,
-    velocities its exact derivative.  ``blend`` 0 jumps to the point at t = 0."""
+    velocities its exact derivative.  ``blend`` 0 jumps to the point at t = 0.
+
+    Parameters
+    ----------
+    point : tuple of float
+        The operating point q_p, rad (one entry per joint).
+    start : tuple of float
+        Where the blend starts (the previous task's point), rad.
+    blend : float
+        The blend's duration, s (default 3; 0 jumps at once).
+    amplitude : tuple of float
+        The sinusoid's amplitude per joint, rad (default 0.2).
+    frequency : float
+        rad/s (default 1).
+    phase : tuple of float
+        Per joint, rad (default 0).
+    """
 
     point: tuple[float, ...] = (0.0, 0.0)
     start: tuple[float, ...] = (0.0, 0.0)
-    blend: float = 3.0  # s
+    blend: float = 3.0
     amplitude: tuple[float, ...] = (0.2, 0.2)
-    frequency: float = 1.0  # rad/s
+    frequency: float = 1.0
     phase: tuple[float, ...] = (0.0, 0.0)
 
     def __post_init__(self):
@@ -65,6 +81,7 @@ class BlendedSinusoid:
 
     @property
     def n_joints(self) -> int:
+        """The joints the reference drives."""
         return len(self.point)
 
     def __call__(self, t) -> np.ndarray:
@@ -83,27 +100,70 @@ class BlendedSinusoid:
 
 @dataclass(frozen=True)
 class SuiteTask:
-    point: tuple[float, float]  # operating point q_p, rad
-    frequency: float  # of the sinusoid around it, rad/s
+    """One task of a suite: a sinusoid around an operating point.
+
+    Parameters
+    ----------
+    point : tuple of float
+        The operating point q_p, rad.
+    frequency : float
+        The sinusoid's frequency around it, rad/s.
+    name : str
+        Its name in tables and figures ('' = "task i (q=...)").
+    """
+
+    point: tuple[float, float]
+    frequency: float
     name: str = ""
 
 
 @dataclass(frozen=True)
 class Suite:
-    """A named list of tasks at operating points, with one amplitude and blend time for all."""
+    """A named list of tasks at operating points, with one amplitude and blend time for all.
+
+    Parameters
+    ----------
+    name : str
+        The suite's name (``reproduce lifelong --suite NAME``).
+    tasks : tuple of SuiteTask
+        The tasks, in order.
+    amplitude : tuple of float
+        The sinusoid's amplitude per joint, rad (default 0.2).
+    blend : float
+        Seconds each task blends in from the previous task's point (default 3).
+    description : str
+        One line for reports.
+    steps : tuple of int
+        The default samples per task (default (3000, 3000, 4000)).
+    family : str
+        The preset family ``reproduce lifelong --suite`` runs by default (default 'lifelong-rbf').
+    """
 
     name: str
     tasks: tuple[SuiteTask, ...]
     amplitude: tuple[float, float] = (0.2, 0.2)
     blend: float = 3.0
     description: str = ""
-    steps: tuple[int, ...] = (3000, 3000, 4000)  # the default samples per task
-    family: str = "lifelong-rbf"  # the preset family ``reproduce lifelong --suite`` runs by default
+    steps: tuple[int, ...] = (3000, 3000, 4000)
+    family: str = "lifelong-rbf"
 
     def schedule(self, steps: Sequence[int] | None = None, dt: float = DT, q0=None) -> ReferenceSchedule:
         """The schedule: task i blends from task i-1's point (task 1 from ``q0``, default the
         paper's initial pose) to its own, then circles it; each task's clock restarts.
-        ``steps``: samples per task (default the suite's own :attr:`steps`)."""
+
+        Parameters
+        ----------
+        steps : sequence of int, optional
+            Samples per task (default the suite's own :attr:`steps`).
+        dt : float
+            Sample time, s (default 0.01).
+        q0 : sequence of float, optional
+            Where task 1 blends from, rad (default the paper's initial pose).
+
+        Returns
+        -------
+        ReferenceSchedule
+        """
         steps = tuple(int(s) for s in (self.steps if steps is None else steps))
         if len(steps) != len(self.tasks):
             raise ConfigError(f"suite {self.name!r} has {len(self.tasks)} tasks, got {len(steps)} step counts")
@@ -118,6 +178,7 @@ class Suite:
 
     @property
     def points(self) -> np.ndarray:
+        """The tasks' operating points, (T, nq), rad."""
         return np.array([t.point for t in self.tasks], float)
 
     @property
@@ -178,7 +239,19 @@ SUITES = {
 
 def get_suite(name: str, model="") -> Suite:
     """Suite ``name`` of :data:`SUITES`; with ``model`` (another arm than the paper's), the same
-    tasks at that arm's operating points (:func:`arm_suite`)."""
+    tasks at that arm's operating points (:func:`arm_suite`).
+
+    Parameters
+    ----------
+    name : str
+        One of :data:`SUITES`.
+    model : str or path-like
+        Another arm's MJCF (path or packaged name); '' (default) or the paper arm: the suite as posed.
+
+    Returns
+    -------
+    Suite
+    """
     if name not in SUITES:
         raise ConfigError(f"unknown suite {name!r}; available: {', '.join(SUITES)}")
     if model and not is_paper_arm(model):

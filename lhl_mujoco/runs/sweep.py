@@ -68,7 +68,32 @@ class PlotAxes(BaseModel):
 
 
 class SweepSpec(BaseModel):
-    """A validated sweep file; unknown keys and wrong types are errors naming the key."""
+    """A validated sweep file; unknown keys and wrong types are errors naming the key.
+
+    Parameters
+    ----------
+    name : str
+        The sweep's name (a safe file-name stem; it names the run directory).
+    seeds : int or list of int
+        A count N (seeds 0..N-1; default 1) or a list of distinct seeds >= 0; at most ``MAX_SEEDS``.
+    presets : list of str
+        The presets each cell runs (default ``["stable"]``).
+    baseline : str, optional
+        A preset run with the same overrides and seeds in every cell, for paired reductions.
+    scenarios : list of str
+        Scenario files (relative to the sweep file); none (default) = the paper's three tasks.
+    steps : list of int
+        Samples per task of the paper's schedule (default [3000, 3000, 4000]; a scenario gives its own).
+    plant : {'mujoco', 'analytic'}
+        The engine (default 'mujoco').
+    backend : {'numba', 'numpy'}
+        Who runs the controller's step (default 'numba').
+    grid : dict of str to list
+        Configuration keys (``"actor.alpha_u"``) and the values to sweep; every combination is a cell.
+        Each key and value is checked against the configuration.
+    plot : PlotAxes, optional
+        ``{x = KEY, y = KEY}``: the two grid keys of the heat map.
+    """
 
     model_config = ConfigDict(extra="forbid", frozen=True)
     name: StrictStr
@@ -195,7 +220,16 @@ def load_sweep(path) -> tuple[SweepSpec, Path]:
 
 
 def count_units(spec: SweepSpec) -> int:
-    """The number of runs of a sweep, counted without building any (presets x scenarios x grid x seeds x roles)."""
+    """The number of runs of a sweep, counted without building any (presets x scenarios x grid x seeds x roles).
+
+    Parameters
+    ----------
+    spec : SweepSpec
+
+    Returns
+    -------
+    int
+    """
     grid = math.prod(len(v) for v in spec.grid.values())
     return len(spec.presets) * max(1, len(spec.scenarios)) * grid * len(_seeds(spec)) * (2 if spec.baseline else 1)
 
@@ -211,6 +245,16 @@ def sweep_units(spec: SweepSpec, base_dir: Path = Path(".")) -> list[dict]:
     The cell is keyed by its preset, scenario, overrides and baseline; the run by
     :func:`~lhl_mujoco.runs.keys.spec_key` of its RunSpec and its scenario file, so a changed
     setting, model or scenario is a new run, never a stale hit.
+
+    Parameters
+    ----------
+    spec : SweepSpec
+    base_dir : path-like
+        The folder the scenario paths are relative to (the sweep file's; default the cwd).
+
+    Returns
+    -------
+    list of dict
 
     Raises
     ------

@@ -87,7 +87,22 @@ def plan_all(records, outdir, prefix: str = "", *, configs: Mapping | None = Non
              subtitle: str = "") -> list[tuple]:
     """The figures :func:`make_all` would draw, as ``(function, args, kwargs)`` jobs for :func:`draw`.
 
-    Parameters and selection as in :func:`make_all`.
+    The selection is :func:`make_all`'s.
+
+    Parameters
+    ----------
+    records : Record or list of Record
+        The runs to draw.
+    outdir : str or os.PathLike
+        The directory the figures will be written to.
+    prefix : str
+        Prefix of every file name.
+    configs : mapping, optional
+        ``{label: ControllerConfig or its dict}``, as in :func:`make_all`.
+    gravity : None, bool or callable
+        The true gravity torque line of the feed-forward figure.
+    subtitle : str
+        Appended to every figure title.
 
     Returns
     -------
