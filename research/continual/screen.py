@@ -3,7 +3,7 @@ learners of each first visit, saved as npz (resumable: a record already there is
 
     python research/continual/screen.py SUITE SEEDS OUTDIR [ROW ...]
 
-ROW: a preset name, optionally with overrides as in docs/science/suite/study.py
+ROW: a preset name, optionally with overrides joined by "+"
 ("lifelong-cl-hybrid-only+actor.rehearsal=2"); default the lifelong-cl family's rows.  FRESH=0 in
 the environment skips the fresh learners (no forward transfer for those rows).
 Then ``python research/continual/report.py OUTDIR`` prints the tables.
