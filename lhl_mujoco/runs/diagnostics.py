@@ -422,7 +422,7 @@ def _clipped(ut: np.ndarray, clip: float, mode: str) -> np.ndarray:
 def _copy_controller(ctrl: LHLController, **changes) -> LHLController:
     """A numpy copy of ``ctrl`` with config ``changes``, carrying its whole state."""
     cfg = ctrl.config.replace(**changes)
-    c = LHLController(cfg, ctrl.n, ctrl.m, ctrl.input_matrix, ctrl.seed)
+    c = LHLController(cfg, n=ctrl.n, m=ctrl.m, input_matrix=ctrl.input_matrix, seed=ctrl.seed, backend="numpy")
     s = ctrl.state_dict()
     s["config_fingerprint"] = c.state_dict()["config_fingerprint"]
     c.load_state_dict(s)

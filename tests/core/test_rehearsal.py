@@ -15,7 +15,7 @@ G = np.array([[0.0, 0.0], [0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
 
 def _controller(**changes):
     cfg = get_preset("lifelong-cl-hybrid-only").replace(**{"actor.learn_window": (0, 10**6), "noise_steps": 10**6, **changes})
-    return LHLController(cfg, 4, 2, lambda x: 0.01 * G, seed=3)
+    return LHLController(cfg, n=4, m=2, input_matrix=lambda x: 0.01 * G, seed=3)
 
 
 def _drive(ctrl, ref, steps, k0=0, rng=None):

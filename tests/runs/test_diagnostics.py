@@ -110,7 +110,7 @@ def _exact_critic_controller(p, sch, K0=(60.0, 12.0)):
     quadratic critic holds the exact value of that policy, and the PolicyValue it was set from."""
     cfg = get_preset("stable").replace(**{"Q": (1.0, 1.0, 1.0, 1.0), "R": (1e-3, 1e-3), "gamma": 0.98,
                                          "kp": K0[0], "kd": K0[1], "actor.kind": "affine", "actor.consolidation": False})
-    ctrl = LHLController(cfg, 4, 2, p.input_matrix, seed=0)
+    ctrl = LHLController(cfg, n=4, m=2, input_matrix=p.input_matrix, seed=0)
     mdl = linear_model(p, np.zeros(2))
     F = reference_dynamics(sch.xd_array()[:500], np.zeros(4))
     u_c, J_e, J_d = policy_linearization(lambda x, xd: ctrl.policy(x, xd)[0], np.zeros(4))
@@ -165,7 +165,7 @@ def test_diagnoser_on_the_linear_plant_reports_the_true_gain_for_an_exact_critic
     ctrl, pv, _ = _exact_critic_controller(p, sch)
     cfg = ctrl.config.replace(**{"noise_std": 0.0, "critic.learn_only_with_noise": True, "actor.alpha_u": 0.0,
                                  "actor.learn_window": (0, 400)})
-    c2 = LHLController(cfg, 4, 2, p.input_matrix, seed=0)
+    c2 = LHLController(cfg, n=4, m=2, input_matrix=p.input_matrix, seed=0)
     c2.w_c = ctrl.w_c.copy()
     diag = Diagnoser(sch, LinearPlant(), cfg, points=[(0.0, 0.0)], every=50, every_quarter=20)
     rec = rollout(p, c2, sch, np.array([0.0, 0.0, 0.1, 0.05]), diagnose=diag)
@@ -246,7 +246,7 @@ def test_lifelong_rbf_critic_gain_has_the_wrong_sign_at_A_and_B():
 def test_batched_policy_is_the_controllers_policy(preset):
     from lhl_mujoco.runs.diagnostics import _policy_batch
 
-    ctrl = LHLController(get_preset(preset), 4, 2, LinearPlant().input_matrix, seed=3)
+    ctrl = LHLController(get_preset(preset), n=4, m=2, input_matrix=LinearPlant().input_matrix, seed=3)
     ctrl.W_a = np.random.default_rng(0).normal(size=ctrl.W_a.shape)
     rng = np.random.default_rng(1)
     x, xd = rng.normal(size=(5, 4)), rng.normal(size=(5, 4))
