@@ -1,8 +1,8 @@
 """dm_control environments for viewer-free rollouts of the tracking problem, suite style.
 
-``load("track")``: Section IV-A, one task on eq (41) (``trajectories.single_task``).
+``load("track")``: Section IV-A, one task on eq (41) (``trajectories.single_task_schedule``).
 ``load("multitask")``: Section IV-B, tasks eq (41) / doubled frequency / eq (41)
-(``trajectories.paper_multitask``, clock restarted at each task by default).
+(``trajectories.paper_schedule``, clock restarted at each task by default).
 
 One env step = one 10 ms sample = one physics step (the paper arm has timestep = dt).
 Observations (OrderedDict): ``position`` q, ``velocity`` q_dot, ``reference`` x_d(k) (4),
@@ -37,6 +37,7 @@ from dm_env import specs
 from lhl_mujoco.core.checks import check_vector
 from lhl_mujoco.core.problem import PAPER_X0
 from lhl_mujoco.envs.task import TrackingEpisode, Transition, action_bounds
+from lhl_mujoco.errors import ConfigError
 from lhl_mujoco.plants.model import ARM_XML, INTEGRATORS
 from lhl_mujoco.runs import schedule as trajectories
 
@@ -49,9 +50,11 @@ class ArmPhysics(mujoco.Physics):
     """Physics with readouts for the two-link arm."""
 
     def position(self) -> np.ndarray:
+        """qpos, a copy (rad for hinge joints)."""
         return self.data.qpos.copy()
 
     def velocity(self) -> np.ndarray:
+        """qvel, a copy (rad/s for hinge joints)."""
         return self.data.qvel.copy()
 
     def state_vector(self) -> np.ndarray:
@@ -59,6 +62,13 @@ class ArmPhysics(mujoco.Physics):
         return np.concatenate([self.data.qpos, self.data.qvel])
 
     def set_state_vector(self, x) -> None:
+        """Set qpos and qvel from a state vector (no forward pass: dm_control runs it after).
+
+        Parameters
+        ----------
+        x : array_like of shape (2 nv,)
+            [qpos, qvel].
+        """
         x = check_vector(x, 2 * self.model.nv, "state")
         self.data.qpos[:] = x[: self.model.nq]
         self.data.qvel[:] = x[self.model.nq :]
@@ -73,7 +83,24 @@ class TrackingTask(base.Task):
 
     The task itself (schedule, weights, x0 and its perturbation, the sample counter, the
     reward and its terms) is a :class:`~lhl_mujoco.envs.task.TrackingEpisode`, shared with the
-    Gymnasium environment; this class adapts it to dm_control's ``base.Task``."""
+    Gymnasium environment; this class adapts it to dm_control's ``base.Task``.
+
+    Parameters
+    ----------
+    schedule : ReferenceSchedule
+        The reference tasks.
+    Q, R : array_like, optional
+        Weights of the stage cost (7): matrices or diagonals; default I and 0.01 I.
+    x0 : array_like of shape (n,)
+        Initial state (default the paper's [0, 1, 1, 0]).
+    perturbation : float
+        Half-width of the uniform x0 perturbation drawn at each episode start (default 0: none).
+    random : int or numpy.random.RandomState, optional
+        dm_control's random source (a seed), used for the perturbation.
+    action_bound : float, optional
+        The bound of actuators without a ``ctrlrange`` (default
+        :data:`~lhl_mujoco.envs.task.DEFAULT_ACTION_BOUND`, N m).
+    """
 
     def __init__(self, schedule: trajectories.ReferenceSchedule, Q=None, R=None, x0=PAPER_X0,
                  perturbation: float = 0.0, random=None, action_bound: float | None = None):
@@ -84,14 +111,15 @@ class TrackingTask(base.Task):
         self.action_clipped = False  # the last action was outside the bounds and clipped to them
         self._last: Transition | None = None  # the step in progress (before_step -> get_reward)
 
-    schedule = property(lambda self: self.episode.schedule)
-    Q = property(lambda self: self.episode.Q)
-    R = property(lambda self: self.episode.R)
-    x0 = property(lambda self: self.episode.x0)
-    perturbation = property(lambda self: self.episode.perturbation)
+    schedule = property(lambda self: self.episode.schedule, doc="The reference schedule.")
+    Q = property(lambda self: self.episode.Q, doc="The error weight of the stage cost, (n, n).")
+    R = property(lambda self: self.episode.R, doc="The control weight of the stage cost, (m, m).")
+    x0 = property(lambda self: self.episode.x0, doc="The unperturbed initial state, (n,).")
+    perturbation = property(lambda self: self.episode.perturbation, doc="Half-width of the x0 perturbation.")
 
     @property
     def step_index(self) -> int:
+        """k: the sample the current state belongs to (0 at the episode's start)."""
         return self.episode.step_index
 
     @property
@@ -100,6 +128,7 @@ class TrackingTask(base.Task):
         return self._last
 
     def reference(self) -> np.ndarray:
+        """x_d(k), the reference at the current sample."""
         return self.episode.reference()
 
     def initialize_episode(self, physics: ArmPhysics) -> None:
@@ -135,7 +164,19 @@ class TrackingTask(base.Task):
         return obs
 
     def stage_cost(self, e, u) -> float:
-        """L(X_a, u) = e'Qe + u'Ru."""
+        """L(X_a, u) = e'Qe + u'Ru of eq (7).
+
+        Parameters
+        ----------
+        e : array_like of shape (n,)
+            The tracking error.
+        u : array_like of shape (m,)
+            The action.
+
+        Returns
+        -------
+        float
+        """
         return self.episode.stage_cost(e, u)
 
     def get_reward(self, physics: ArmPhysics) -> float:
@@ -151,6 +192,12 @@ class TrackingEnvironment(control.Environment):
     A ``PhysicsError`` (MuJoCo flagged a NaN, inf or huge value and reset its data) propagates
     to the caller, and the next :meth:`step` starts a new episode: the episode never
     continues silently from the state MuJoCo reset to.
+
+    Parameters
+    ----------
+    physics, task, time_limit, control_timestep, n_sub_steps, flat_observation, legacy_step
+        As ``dm_control.rl.control.Environment``; :func:`load` passes the arm's physics, a
+        :class:`TrackingTask`, the schedule's duration (s) and its dt (s).
     """
 
     def step(self, action):
@@ -167,7 +214,7 @@ def _environment(schedule, seed, integrator=None, model_path=ARM_XML, **task_kw)
     physics = ArmPhysics.from_xml_path(str(model_path))
     if integrator is not None:
         if integrator not in INTEGRATORS:
-            raise ValueError(f"unknown MuJoCo integrator {integrator!r}; expected None or one of {tuple(INTEGRATORS)}")
+            raise ConfigError(f"unknown MuJoCo integrator {integrator!r}; expected None or one of {tuple(INTEGRATORS)}")
         physics.model.opt.integrator = INTEGRATORS[integrator]
     task = TrackingTask(schedule, random=seed, **task_kw)
     return TrackingEnvironment(
@@ -178,11 +225,11 @@ def _environment(schedule, seed, integrator=None, model_path=ARM_XML, **task_kw)
 
 
 def _track(seed, steps: int = 3000, frequency: float = 1.0, **kw) -> control.Environment:
-    return _environment(trajectories.single_task(steps, frequency), seed, **kw)
+    return _environment(trajectories.single_task_schedule(steps, frequency), seed, **kw)
 
 
 def _multitask(seed, steps=(3000, 3000, 4000), restart_clock: bool = True, **kw) -> control.Environment:
-    return _environment(trajectories.paper_multitask(steps, restart_clock), seed, **kw)
+    return _environment(trajectories.paper_schedule(steps, restart_clock), seed, **kw)
 
 
 _BUILDERS = {"track": _track, "multitask": _multitask}
@@ -207,5 +254,5 @@ def load(name: str, seed=None, **kw) -> control.Environment:
     dm_control.rl.control.Environment
     """
     if name not in _BUILDERS:
-        raise ValueError(f"unknown environment {name!r}; available: {', '.join(ENV_NAMES)}")
+        raise ConfigError(f"unknown environment {name!r}; available: {', '.join(ENV_NAMES)}")
     return _BUILDERS[name](seed, **kw)

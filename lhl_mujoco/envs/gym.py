@@ -64,11 +64,11 @@ from lhl_mujoco.analysis.rendering import _ArmScene
 from lhl_mujoco.core.checks import check_vector
 from lhl_mujoco.core.problem import DT
 from lhl_mujoco.envs.task import DEFAULT_ACTION_BOUND, TrackingEpisode, action_bounds
-from lhl_mujoco.errors import PlantDiverged
+from lhl_mujoco.errors import ConfigError, PlantDiverged
 from lhl_mujoco.plants.model import ARM_XML, MAX_VALUE, is_paper_arm
 from lhl_mujoco.plants.plant import MujocoPlant
 from lhl_mujoco.runs.scenario import load_scenario
-from lhl_mujoco.runs.schedule import ReferenceSchedule, build_schedule, paper_multitask, single_task
+from lhl_mujoco.runs.schedule import ReferenceSchedule, build_schedule, paper_schedule, single_task_schedule
 
 __all__ = ["ENV_ID", "DEFAULT_ACTION_BOUND", "SCHEDULES", "ArmTrackEnv", "make_env", "make_schedule", "register"]
 
@@ -84,8 +84,8 @@ def make_schedule(schedule="paper", steps=None, restart_clock: bool = True) -> R
     Parameters
     ----------
     schedule : {'paper', 'single'}, path or ReferenceSchedule
-        ``'paper'``: Section IV-B's three tasks (:func:`~lhl_mujoco.runs.schedule.paper_multitask`);
-        ``'single'``: Section IV-A's one (:func:`~lhl_mujoco.runs.schedule.single_task`); a
+        ``'paper'``: Section IV-B's three tasks (:func:`~lhl_mujoco.runs.schedule.paper_schedule`);
+        ``'single'``: Section IV-A's one (:func:`~lhl_mujoco.runs.schedule.single_task_schedule`); a
         scenario TOML file: its ``[[task]]`` tables; a schedule: itself.
     steps : int or sequence of 3 int, optional
         Samples per task for the named schedules (default 3000 / (3000, 3000, 4000)).
@@ -98,17 +98,17 @@ def make_schedule(schedule="paper", steps=None, restart_clock: bool = True) -> R
     """
     if isinstance(schedule, ReferenceSchedule):
         if steps is not None:
-            raise ValueError("steps applies to the named schedules only, not to a ReferenceSchedule")
+            raise ConfigError("steps applies to the named schedules only, not to a ReferenceSchedule")
         return schedule
     if schedule == "paper":
-        return paper_multitask((3000, 3000, 4000) if steps is None else tuple(steps), restart_clock)
+        return paper_schedule((3000, 3000, 4000) if steps is None else tuple(steps), restart_clock)
     if schedule == "single":
-        return single_task(3000 if steps is None else int(steps))
+        return single_task_schedule(3000 if steps is None else int(steps))
     if isinstance(schedule, (str, Path)) and (Path(schedule).suffix == ".toml" or Path(schedule).is_file()):
         if steps is not None:
-            raise ValueError("steps applies to the named schedules only; a scenario gives each task's steps")
+            raise ConfigError("steps applies to the named schedules only; a scenario gives each task's steps")
         return build_schedule(load_scenario(schedule).tasks)
-    raise ValueError(f"unknown schedule {schedule!r}; expected one of {', '.join(map(repr, SCHEDULES))}, "
+    raise ConfigError(f"unknown schedule {schedule!r}; expected one of {', '.join(map(repr, SCHEDULES))}, "
                      "a scenario .toml path or a ReferenceSchedule")
 
 
@@ -118,7 +118,11 @@ class ArmTrackEnv(gymnasium.Env):
     Parameters
     ----------
     schedule : {'paper', 'single'}, path or ReferenceSchedule
-        The reference tasks (:func:`make_schedule`); ``steps``, ``restart_clock`` go with it.
+        The reference tasks (:func:`make_schedule`; default 'paper').
+    steps : int or sequence of 3 int, optional
+        Samples per task of a named schedule (default 3000 / (3000, 3000, 4000)).
+    restart_clock : bool
+        'paper' only: restart each task's clock at its onset (D9; default True).
     model_path : path
         The MJCF arm (default the paper's two-link arm); any fully actuated model whose joint
         count matches the schedule's references.
@@ -148,11 +152,11 @@ class ArmTrackEnv(gymnasium.Env):
         self.plant = MujocoPlant(model_path, integrator=integrator, dt=sched.dt,
                                  g_source="analytic" if is_paper_arm(model_path) else "mujoco")
         if sched.n_state != self.plant.n:
-            raise ValueError(f"the schedule's references have {sched.n_state} states but {model_path} has n = {self.plant.n} "
+            raise ConfigError(f"the schedule's references have {sched.n_state} states but {model_path} has n = {self.plant.n} "
                              f"({self.plant.n // 2} joints)")
         self.episode = TrackingEpisode(sched, Q=Q, R=R, x0=x0, perturbation=perturbation)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
+            raise ConfigError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
         self.render_mode = render_mode
         self.metadata = dict(self.metadata, render_fps=float(1.0 / sched.dt))
 
@@ -174,6 +178,7 @@ class ArmTrackEnv(gymnasium.Env):
     # -- properties
     @property
     def schedule(self) -> ReferenceSchedule:
+        """The reference schedule the episodes track."""
         return self.episode.schedule
 
     @property
@@ -195,13 +200,13 @@ class ArmTrackEnv(gymnasium.Env):
         options = dict(options or {})
         x0 = options.pop("x0", None)
         if options:
-            raise ValueError(f"unknown reset option(s) {sorted(options)}; the only one is 'x0'")
+            raise ConfigError(f"unknown reset option(s) {sorted(options)}; the only one is 'x0'")
         if x0 is None:
             x = self.episode.initial_state(self.np_random)
         else:
             x = check_vector(x0, self.plant.n, "x0")
         if np.any(np.abs(x) > MAX_VALUE):
-            raise ValueError(f"x0 lies beyond MuJoCo's valid range |x| <= {MAX_VALUE:g}: {x}")
+            raise ConfigError(f"x0 lies beyond MuJoCo's valid range |x| <= {MAX_VALUE:g}: {x}")
         self._x = self.plant.reset(x)
         self.episode.reset()
         self._needs_reset = False

@@ -22,6 +22,7 @@ import numpy as np
 
 from lhl_mujoco.core.checks import check_vector, check_weight
 from lhl_mujoco.core.problem import PAPER_X0, stage_cost
+from lhl_mujoco.errors import ConfigError, ConfigTypeError
 from lhl_mujoco.runs.schedule import ReferenceSchedule
 
 __all__ = ["TrackingEpisode", "Transition", "default_x0", "action_bounds", "DEFAULT_ACTION_BOUND"]
@@ -51,31 +52,58 @@ def action_bounds(ctrllimited, ctrlrange, action_bound: float | None = None) -> 
     """
     bound = DEFAULT_ACTION_BOUND if action_bound is None else float(action_bound)
     if not (np.isfinite(bound) and bound > 0):
-        raise ValueError(f"action_bound must be a positive number, got {action_bound!r}")
+        raise ConfigError(f"action_bound must be a positive number, got {action_bound!r}")
     limited = np.asarray(ctrllimited, dtype=bool).ravel()
     rng = np.asarray(ctrlrange, dtype=float).reshape(limited.size, 2)
     return np.where(limited, rng[:, 0], -bound), np.where(limited, rng[:, 1], bound)
 
 
 def default_x0(n: int) -> tuple:
-    """The paper's x0 = [0, 1, 1, 0] for a two-link arm (n = 4), zeros otherwise (as scenarios do)."""
+    """The paper's x0 = [0, 1, 1, 0] for a two-link arm (n = 4), zeros otherwise (as scenarios do).
+
+    Parameters
+    ----------
+    n : int
+        The state size.
+
+    Returns
+    -------
+    tuple of float
+    """
     return PAPER_X0 if n == len(PAPER_X0) else (0.0,) * n
 
 
 @dataclass(frozen=True)
 class Transition:
     """What one step k -> k+1 is scored with: the error e(k) and the action u(k), the stage cost
-    L = e'Qe + u'Ru and its terms, and the task the step belongs to."""
+    L = e'Qe + u'Ru and its terms, and the task the step belongs to.
+
+    Parameters
+    ----------
+    step : int
+        k.
+    task : int
+        The index of the task step k belongs to.
+    e : numpy.ndarray of shape (n,)
+        The tracking error x(k) - x_d(k).
+    u : numpy.ndarray of shape (m,)
+        The action applied.
+    tracking_cost : float
+        e' Q e.
+    control_cost : float
+        u' R u.
+    """
 
     step: int
     task: int
     e: np.ndarray
     u: np.ndarray
-    tracking_cost: float  # e' Q e
-    control_cost: float  # u' R u
+    tracking_cost: float
+    control_cost: float
 
     @property
     def stage_cost(self) -> float:
+        """L(X_a(k), u(k)) = e'Qe + u'Ru of eq (7)."""
         return self.tracking_cost + self.control_cost
 
     @property
@@ -101,7 +129,7 @@ class TrackingEpisode:
 
     def __init__(self, schedule: ReferenceSchedule, Q=None, R=None, x0=None, perturbation: float = 0.0):
         if not isinstance(schedule, ReferenceSchedule):
-            raise TypeError(f"schedule must be a ReferenceSchedule, got {type(schedule).__name__}")
+            raise ConfigTypeError(f"schedule must be a ReferenceSchedule, got {type(schedule).__name__}")
         self.schedule = schedule
         n = schedule.n_state
         self.n, self.m = n, n // 2
@@ -109,7 +137,7 @@ class TrackingEpisode:
         self.R = 0.01 * np.eye(self.m) if R is None else check_weight(R, self.m, "R", definite=True)
         self.x0 = check_vector(default_x0(n) if x0 is None else x0, n, "x0")
         if not (np.isfinite(perturbation) and perturbation >= 0):
-            raise ValueError(f"perturbation must be a non-negative number, got {perturbation}")
+            raise ConfigError(f"perturbation must be a non-negative number, got {perturbation}")
         self.perturbation = float(perturbation)
         self.total_steps = schedule.total_steps
         self._xd = schedule.xd_array()  # x_d(0..K)
@@ -122,12 +150,19 @@ class TrackingEpisode:
     def initial_state(self, random=None) -> np.ndarray:
         """x0, plus ``perturbation * random.uniform(-1, 1, n)`` when the perturbation is on.
 
-        ``random``: anything with ``uniform(low, high, size)`` (``numpy.random.RandomState`` or
-        ``Generator``); required only when ``perturbation > 0``."""
+        Parameters
+        ----------
+        random : numpy.random.RandomState or numpy.random.Generator, optional
+            Anything with ``uniform(low, high, size)``; required only when ``perturbation > 0``.
+
+        Returns
+        -------
+        numpy.ndarray of shape (n,)
+        """
         x = self.x0.copy()
         if self.perturbation > 0:
             if random is None:
-                raise ValueError("a random source is needed to perturb x0")
+                raise ConfigError("a random source is needed to perturb x0")
             x += self.perturbation * random.uniform(-1.0, 1.0, size=x.shape)
         return x
 
@@ -160,7 +195,17 @@ class TrackingEpisode:
         return int(self._task[min(self.k, self.total_steps - 1)])
 
     def observation(self, x) -> dict:
-        """``{"x": x(k), "x_d": x_d(k), "e": x(k) - x_d(k)}`` (new arrays)."""
+        """``{"x": x(k), "x_d": x_d(k), "e": x(k) - x_d(k)}`` (new arrays).
+
+        Parameters
+        ----------
+        x : array_like of shape (n,)
+            The state x(k).
+
+        Returns
+        -------
+        dict of str to numpy.ndarray
+        """
         x = np.array(x, dtype=float)
         xd = self.reference()
         return {"x": x, "x_d": xd, "e": x - xd}
@@ -168,19 +213,63 @@ class TrackingEpisode:
     # -- scoring a step
     def cost_terms(self, e, u) -> tuple[float, float]:
         """(e'Qe, u'Ru), each by :func:`~lhl_mujoco.core.problem.stage_cost` with the other
-        argument zero, so their sum is the stage cost to the last bit."""
+        argument zero, so their sum is the stage cost to the last bit.
+
+        Parameters
+        ----------
+        e : array_like of shape (n,)
+            The tracking error x(k) - x_d(k).
+        u : array_like of shape (m,)
+            The action u(k), N m on the paper arm.
+
+        Returns
+        -------
+        (float, float)
+        """
         return stage_cost(e, self._zero_u, self.Q, self.R), stage_cost(self._zero_e, u, self.Q, self.R)
 
     def stage_cost(self, e, u) -> float:
-        """L(X_a, u) = e'Qe + u'Ru of eq (7)."""
+        """L(X_a, u) = e'Qe + u'Ru of eq (7).
+
+        Parameters
+        ----------
+        e : array_like of shape (n,)
+            The tracking error x(k) - x_d(k).
+        u : array_like of shape (m,)
+            The action u(k), N m on the paper arm.
+
+        Returns
+        -------
+        float
+        """
         return stage_cost(e, u, self.Q, self.R)
 
     def check_action(self, u, low=None, high=None) -> tuple[np.ndarray, bool]:
         """The action as the step applies it: shape exactly ``(m,)``, finite, and clipped to
-        ``[low, high]`` when given.  Returns (action, whether it was clipped)."""
+        ``[low, high]`` when given.
+
+        Parameters
+        ----------
+        u : array_like of shape (m,)
+            The action.
+        low, high : array_like of shape (m,), optional
+            Bounds to clip to (both or neither).
+
+        Returns
+        -------
+        u : numpy.ndarray of shape (m,)
+            The action applied.
+        clipped : bool
+            Whether it was clipped.
+
+        Raises
+        ------
+        ConfigError
+            A wrong shape or a non-finite entry.
+        """
         shape = np.shape(u)
         if shape != (self.m,):
-            raise ValueError(f"action must have shape ({self.m},), got {shape}")
+            raise ConfigError(f"action must have shape ({self.m},), got {shape}")
         u = check_vector(u, self.m, "action")
         if low is None:
             return u, False
@@ -188,8 +277,19 @@ class TrackingEpisode:
         return c, bool(np.any(c != u))
 
     def transition(self, x, u) -> Transition:
-        """Score the step about to be taken from state ``x`` = x(k) with action ``u`` = u(k)
-        (checked: shape (m,), finite).  The counter moves on with :meth:`advance`."""
+        """Score the step about to be taken; the counter moves on with :meth:`advance`.
+
+        Parameters
+        ----------
+        x : array_like of shape (n,)
+            The state x(k).
+        u : array_like of shape (m,)
+            The action u(k) (checked: shape (m,), finite).
+
+        Returns
+        -------
+        Transition
+        """
         u, _ = self.check_action(u)
         e = np.asarray(x, dtype=float) - self.reference()
         qe, ru = self.cost_terms(e, u)
@@ -200,5 +300,11 @@ class TrackingEpisode:
         self.k += 1
 
     def diverge(self, reason: str) -> None:
-        """The physics blew up on this step: the episode ends, for ``reason``."""
+        """The physics blew up on this step: the episode ends.
+
+        Parameters
+        ----------
+        reason : str
+            Why (kept in ``diverged``).
+        """
         self.diverged = str(reason)

@@ -32,6 +32,7 @@ import mujoco
 import numpy as np
 
 from lhl_mujoco.core.problem import DT, PAPER_X0
+from lhl_mujoco.errors import ConfigError
 from lhl_mujoco.plants import dynamics
 from lhl_mujoco.plants.model import ARM_XML
 from lhl_mujoco.plants.plant import AnalyticPlant, MujocoPlant, load_model, mujoco_input_matrix
@@ -112,16 +113,31 @@ def _gaps(mj: MujocoPlant, an: AnalyticPlant, xd: np.ndarray | None, steps: int,
 
 
 def crosscheck(seed: int = 0, n_states: int = 1000, model_path=ARM_XML) -> dict:
-    """Compare MuJoCo with (38)-(40); returns a JSON-ready dict with ``passed``."""
+    """Compare MuJoCo with (38)-(40); returns a JSON-ready dict with ``passed``.
+
+    Parameters
+    ----------
+    seed : int
+        Seed of the random states and controls (default 0).
+    n_states : int
+        Random states the model terms are compared at (default 1000).
+    model_path : str or path-like
+        The MJCF of the arm (default the paper arm's); it must be the arm of (38)-(40).
+
+    Returns
+    -------
+    dict
+        ``passed``, ``checks`` (name, value, tolerance, ok) and the per-integrator ``pairs``.
+    """
     if int(n_states) != n_states or n_states < 1:
-        raise ValueError(f"n_states must be a positive integer, got {n_states!r}")
+        raise ConfigError(f"n_states must be a positive integer, got {n_states!r}")
     rng = np.random.default_rng(seed)
     states = _random_states(rng, int(n_states))
     controls = rng.uniform(-20.0, 20.0, size=(int(n_states), 2))
     terms = _model_terms(states, model_path)
 
     steps_1s, steps_10s = round(1.0 / DT), round(10.0 / DT)
-    xd = trajectories.single_task(steps_10s).xd_array()
+    xd = trajectories.single_task_schedule(steps_10s).xd_array()
     marks = {"step": 1, "1s": steps_1s, "10s": steps_10s}
     pairs = []
     for mj_name, an_name, role in PAIRS:
@@ -170,7 +186,17 @@ def crosscheck(seed: int = 0, n_states: int = 1000, model_path=ARM_XML) -> dict:
 
 
 def format_table(result: dict) -> str:
-    """The crosscheck result as a plain-text table."""
+    """The crosscheck result as a plain-text table.
+
+    Parameters
+    ----------
+    result : dict
+        What :func:`crosscheck` returned.
+
+    Returns
+    -------
+    str
+    """
     lines = [f"MuJoCo {result['mujoco_version']} vs analytic arm (38)-(40): seed {result['seed']}, "
              f"{result['n_states']} random states, dt = {result['dt']} s", ""]
     w = max(len(c["name"]) for c in result["checks"])

@@ -27,6 +27,8 @@ from typing import Any
 
 import numpy as np
 
+from lhl_mujoco.errors import ConfigError
+
 __all__ = [
     "Probes",
     "Record",
@@ -52,7 +54,18 @@ def jsonable(obj: Any) -> Any:
 
     numpy scalars -> int/float/bool, arrays and tuples -> lists, Paths -> str, and every
     non-finite float (NaN, +-inf) -> None, so ``json.dumps(jsonable(obj))`` always works and
-    emits strict JSON."""
+    emits strict JSON.
+
+    Parameters
+    ----------
+    obj : object
+        Anything; objects of no JSON type (and no dataclass) become their ``str``.
+
+    Returns
+    -------
+    object
+        ``obj`` in dicts, lists, str, int, float, bool and None.
+    """
     if obj is None or isinstance(obj, (str, bool)):
         return obj
     if isinstance(obj, np.bool_):
@@ -76,10 +89,23 @@ def jsonable(obj: Any) -> Any:
 
 
 def pad_nan(a, length: int) -> np.ndarray:
-    """``a`` (float) extended along axis 0 to ``length`` rows with NaN (for stopped runs)."""
+    """``a`` (float) extended along axis 0 to ``length`` rows with NaN (for stopped runs).
+
+    Parameters
+    ----------
+    a : array_like
+        At most ``length`` rows.
+    length : int
+        Rows of the result.
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape ``(length,) + a.shape[1:]``.
+    """
     a = np.asarray(a, dtype=float)
     if a.shape[0] > length:
-        raise ValueError(f"cannot pad an array of {a.shape[0]} rows to {length}")
+        raise ConfigError(f"cannot pad an array of {a.shape[0]} rows to {length}")
     out = np.full((length,) + a.shape[1:], np.nan)
     out[: a.shape[0]] = a
     return out
@@ -108,6 +134,11 @@ class Probes:
     * ``ff_s`` (G,), ``ff_q`` (G, nq), ``ff_points`` (2, nq): the poses q = A + s (B - A);
     * ``ff`` (S, G, m): u_hat at e = 0, q_d' = 0 there; ``gravity`` (G, m): the torque that holds the
       plant at rest there.
+
+    Parameters
+    ----------
+    steps, tasks, names, same_as, window, rms, ff_steps, ff_s, ff_q, ff_points, ff, gravity
+        The arrays listed above (``names``: a list of str).
     """
 
     steps: np.ndarray
@@ -129,21 +160,21 @@ class Probes:
         self.names = [str(v) for v in self.names]
 
     def validate(self) -> Probes:
-        """Check the shapes against each other; raise ValueError naming the field.  Returns self."""
+        """Check the shapes against each other; raise ConfigError naming the field.  Returns self."""
         C, P, S, G = self.steps.size, self.tasks.size, self.ff_steps.size, self.ff_s.size
         want = {"steps": (C,), "tasks": (P,), "window": (2,), "rms": (C, P), "ff_steps": (S,), "ff_s": (G,)}
         for name, shape in want.items():
             if getattr(self, name).shape != shape:
-                raise ValueError(f"probes.{name} must have shape {shape}, got {getattr(self, name).shape}")
+                raise ConfigError(f"probes.{name} must have shape {shape}, got {getattr(self, name).shape}")
         if len(self.names) != P:
-            raise ValueError(f"probes.names must have {P} entries, got {len(self.names)}")
+            raise ConfigError(f"probes.names must have {P} entries, got {len(self.names)}")
         if self.same_as.ndim != 1 or (self.same_as.size and not (0 <= self.same_as.min() and self.same_as.max() < P)):
-            raise ValueError(f"probes.same_as must map each task to a probe column in [0, {P}), got {self.same_as}")
+            raise ConfigError(f"probes.same_as must map each task to a probe column in [0, {P}), got {self.same_as}")
         if self.ff_q.ndim != 2 or self.ff_q.shape[0] != G or self.ff_points.shape != (2, self.ff_q.shape[1]):
-            raise ValueError(f"probes.ff_q must be (G, nq) = ({G}, nq) and ff_points (2, nq), got {self.ff_q.shape}, "
+            raise ConfigError(f"probes.ff_q must be (G, nq) = ({G}, nq) and ff_points (2, nq), got {self.ff_q.shape}, "
                              f"{self.ff_points.shape}")
         if self.ff.ndim != 3 or self.ff.shape[:2] != (S, G) or self.gravity.shape != (G, self.ff.shape[2]):
-            raise ValueError(f"probes.ff must be (S, G, m) = ({S}, {G}, m) and gravity (G, m), got {self.ff.shape}, "
+            raise ConfigError(f"probes.ff must be (S, G, m) = ({S}, {G}, m) and gravity (G, m), got {self.ff.shape}, "
                              f"{self.gravity.shape}")
         return self
 
@@ -155,7 +186,18 @@ class Probes:
 
     @classmethod
     def from_arrays(cls, z) -> Probes | None:
-        """The probes in an npz mapping written from :meth:`arrays`; None when it has none."""
+        """The probes in an npz mapping written from :meth:`arrays`.
+
+        Parameters
+        ----------
+        z : mapping
+            An open ``numpy.load`` result (or a dict) holding the ``probes/<field>`` entries.
+
+        Returns
+        -------
+        Probes or None
+            Validated; None when ``z`` has no probes.
+        """
         if "probes/steps" not in getattr(z, "files", z):
             return None
         kw = {name: z[f"probes/{name}"] for name, _ in _PROBE_ARRAYS}
@@ -164,7 +206,61 @@ class Probes:
 
 @dataclass
 class Record:
-    """Arrays of one rollout; see the module docstring for the indexing conventions."""
+    """The arrays of one rollout (K control steps, n states, m inputs); what :func:`rollout` returns.
+
+    See the module docstring for the indexing conventions.  Optional traces are None when not
+    recorded and NaN at steps where they do not apply; :meth:`validate` checks every shape.
+
+    Parameters
+    ----------
+    label : str
+        The controller's name in tables and legends (seeds of one controller share it).
+    seed : int
+        The seed the controller was made with.
+    dt : float
+        Sample time, s.
+    x, xd : array_like of shape (K + 1, n)
+        States and references [qpos, qvel] at samples 0..K (rad, rad/s on the paper arm).
+    u : array_like of shape (K, m)
+        The controls applied at steps 0..K-1 (N m on the paper arm).
+    cost : array_like of shape (K,)
+        The stage cost e' Q e + u' R u of eq (7) at each step.
+    task : array_like of int, shape (K,)
+        The index of the task in force at each step.
+    td : array_like of shape (K,), optional
+        The critic's TD error, eq (14).
+    u_tilde : array_like of shape (K, m), optional
+        The actor's control-input error, eq (25).
+    critic_norm, actor_norm : array_like of shape (K,), optional
+        The Frobenius norms of the critic's and the actor's weights after each step.
+    replay_rank : array_like of shape (K,), optional
+        The rank of the concurrent-learning replay stack (the rank condition of (19)-(22)).
+    replay_sigma_min : array_like of shape (K,), optional
+        The smallest singular value of the replay stack.
+    feedforward : array_like of shape (K, m), optional
+        The learned feed-forward part of u (the actor at zero error), N m.
+    inner_iterations : array_like of shape (K,), optional
+        Critic iterations done at each step (hybrid learning, eq (23)).
+    probes : Probes, optional
+        The continual-learning probes (:mod:`lhl_mujoco.runs.probes`), when asked for.
+    diverged_at : int, optional
+        The step at which the run was stopped (0 <= d <= K); steps from it on are NaN.  None: it ran to the end.
+    meta : dict
+        JSON-able facts about the run (backend, why it diverged, diagnostics, ...); default empty.
+
+    Attributes
+    ----------
+    time : numpy.ndarray of shape (K + 1,)
+        t = k dt, s.
+    e : numpy.ndarray of shape (K + 1, n)
+        The tracking error x - xd.
+    n_steps, n_state, n_input : int
+        K, n and m.
+    switch_steps : list of int
+        Steps at which the task changes.
+    task_bounds : list of (int, int)
+        The [start, stop) range of each task segment.
+    """
 
     label: str
     seed: int
@@ -215,10 +311,12 @@ class Record:
 
     @property
     def n_state(self) -> int:
+        """n, the state size."""
         return int(self.x.shape[1])
 
     @property
     def n_input(self) -> int:
+        """m, the input size."""
         return int(self.u.shape[1])
 
     @property
@@ -251,64 +349,85 @@ class Record:
         return [int(self.task[s]) for s, _ in self.task_bounds]
 
     def has_trace(self, name: str) -> bool:
-        """True if the optional trace ``name`` was recorded and has a finite entry."""
+        """Whether the optional trace ``name`` was recorded and has a finite entry.
+
+        Parameters
+        ----------
+        name : str
+            One of ``OPTIONAL_TRACES`` (``'td'``, ``'u_tilde'``, ``'feedforward'``, ...).
+
+        Returns
+        -------
+        bool
+        """
         if name not in OPTIONAL_TRACES:
-            raise ValueError(f"unknown trace {name!r}; known: {', '.join(OPTIONAL_TRACES)}")
+            raise ConfigError(f"unknown trace {name!r}; known: {', '.join(OPTIONAL_TRACES)}")
         a = getattr(self, name)
         return a is not None and a.size > 0 and bool(np.any(np.isfinite(a)))
 
     # ------------------------------------------------------------------ checks
     def validate(self) -> Record:
-        """Check shapes and types; raise ValueError naming the offending field.  Returns self."""
+        """Check shapes and types; raise ConfigError naming the offending field.  Returns self."""
         if not isinstance(self.label, str):
-            raise ValueError(f"label must be a str, got {type(self.label).__name__}")
+            raise ConfigError(f"label must be a str, got {type(self.label).__name__}")
         if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)):
-            raise ValueError(f"seed must be an int, got {self.seed!r}")
+            raise ConfigError(f"seed must be an int, got {self.seed!r}")
         try:
             dt = float(self.dt)
         except (TypeError, ValueError):
-            raise ValueError(f"dt must be a positive number, got {self.dt!r}") from None
+            raise ConfigError(f"dt must be a positive number, got {self.dt!r}") from None
         if not (math.isfinite(dt) and dt > 0):
-            raise ValueError(f"dt must be a positive number, got {self.dt!r}")
+            raise ConfigError(f"dt must be a positive number, got {self.dt!r}")
         if self.x.ndim != 2:
-            raise ValueError(f"x must have shape (K+1, n), got {self.x.shape}")
+            raise ConfigError(f"x must have shape (K+1, n), got {self.x.shape}")
         if self.x.shape[0] < 1:
-            raise ValueError("x must hold at least the initial state")
+            raise ConfigError("x must hold at least the initial state")
         if self.xd.shape != self.x.shape:
-            raise ValueError(f"xd must have the shape of x {self.x.shape}, got {self.xd.shape}")
+            raise ConfigError(f"xd must have the shape of x {self.x.shape}, got {self.xd.shape}")
         K = self.x.shape[0] - 1
         if self.u.ndim != 2 or self.u.shape[0] != K:
-            raise ValueError(f"u must have shape (K, m) = ({K}, m) for x of {K + 1} samples, got {self.u.shape}")
+            raise ConfigError(f"u must have shape (K, m) = ({K}, m) for x of {K + 1} samples, got {self.u.shape}")
         m = self.u.shape[1]
         if self.cost.shape != (K,):
-            raise ValueError(f"cost must have shape ({K},), got {self.cost.shape}")
+            raise ConfigError(f"cost must have shape ({K},), got {self.cost.shape}")
         if self.task.shape != (K,):
-            raise ValueError(f"task must have shape ({K},), got {self.task.shape}")
+            raise ConfigError(f"task must have shape ({K},), got {self.task.shape}")
         if K and self.task.dtype.kind not in "iu":
-            raise ValueError(f"task must be an integer array, got dtype {self.task.dtype}")
+            raise ConfigError(f"task must be an integer array, got dtype {self.task.dtype}")
         for name in SCALAR_TRACES:
             a = getattr(self, name)
             if a is not None and a.shape != (K,):
-                raise ValueError(f"{name} must have shape ({K},), got {a.shape}")
+                raise ConfigError(f"{name} must have shape ({K},), got {a.shape}")
         for name in VECTOR_TRACES:
             a = getattr(self, name)
             if a is not None and a.shape != (K, m):
-                raise ValueError(f"{name} must have shape ({K}, {m}), got {a.shape}")
+                raise ConfigError(f"{name} must have shape ({K}, {m}), got {a.shape}")
         if self.diverged_at is not None and not (0 <= self.diverged_at <= K):
-            raise ValueError(f"diverged_at must be None or in [0, {K}], got {self.diverged_at}")
+            raise ConfigError(f"diverged_at must be None or in [0, {K}], got {self.diverged_at}")
         if not isinstance(self.meta, dict):
-            raise ValueError(f"meta must be a dict, got {type(self.meta).__name__}")
+            raise ConfigError(f"meta must be a dict, got {type(self.meta).__name__}")
         if self.probes is not None:
             if not isinstance(self.probes, Probes):
-                raise ValueError(f"probes must be None or a Probes, got {type(self.probes).__name__}")
+                raise ConfigError(f"probes must be None or a Probes, got {type(self.probes).__name__}")
             self.probes.validate()
             if self.probes.same_as.size != len(self.task_bounds) and K:
-                raise ValueError(f"probes.same_as has {self.probes.same_as.size} entries for {len(self.task_bounds)} task segments")
+                raise ConfigError(f"probes.same_as has {self.probes.same_as.size} entries for {len(self.task_bounds)} task segments")
         return self
 
     # ------------------------------------------------------------------ persistence
     def save_npz(self, path) -> Path:
-        """Write a compressed .npz (no pickles; meta as a JSON string).  Returns the path."""
+        """Write the record as a compressed .npz (no pickles; meta as a JSON string), validated first.
+
+        Parameters
+        ----------
+        path : str or path-like
+            The file, written under exactly this name (no suffix is added); parents are created.
+
+        Returns
+        -------
+        pathlib.Path
+            ``path``.
+        """
         self.validate()
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -335,12 +454,28 @@ class Record:
 
     @classmethod
     def load_npz(cls, path) -> Record:
-        """Read a record written by ``save_npz`` (validated)."""
+        """Read a record written by :meth:`save_npz`.
+
+        Parameters
+        ----------
+        path : str or path-like
+            The .npz file.
+
+        Returns
+        -------
+        Record
+            The record, validated.
+
+        Raises
+        ------
+        ConfigError
+            The file is not a Record file (the message names what is missing) or fails :meth:`validate`.
+        """
         with np.load(Path(path), allow_pickle=False) as z:
             keys = set(z.files)
             missing = [k for k in ("label", "seed", "dt", *_REQUIRED_ARRAYS) if k not in keys]
             if missing:
-                raise ValueError(f"{path}: not a Record file, missing {', '.join(missing)}")
+                raise ConfigError(f"{path}: not a Record file, missing {', '.join(missing)}")
             kw = {name: z[name] for name in _REQUIRED_ARRAYS}
             for name in OPTIONAL_TRACES:
                 if name in keys:

@@ -199,13 +199,13 @@ def build_specs(kind: str, families, seeds, plant="mujoco", steps=None, restart_
     ``x0`` (default the paper's) and ``overrides`` (put before every row's own: another arm's sizes,
     gains and noise, ``reproduce --model``) apply to every row."""
     if suite and kind != "lifelong":
-        raise ValueError("a suite is a lifelong schedule; use it with the lifelong study")
+        raise ConfigError("a suite is a lifelong schedule; use it with the lifelong study")
     if kind == "lifelong":
         steps = tuple(steps or (3000, 3000, 4000))
     elif kind == "hybrid":
         steps = tuple(steps or (3000,))
     else:
-        raise ValueError(f"unknown study {kind!r}; expected 'lifelong' or 'hybrid'")
+        raise ConfigError(f"unknown study {kind!r}; expected 'lifelong' or 'hybrid'")
     n = 4 if x0 is None else len(x0)
     check_size(sum(int(k) for k in steps), n, n // 2, len(list(seeds)) * 12 * max(1, len(list(families))), "--steps")
     common = dict(plant=plant, steps=steps, restart_clock=restart_clock, model_path=model_path, **({} if x0 is None else {"x0": tuple(x0)}),
@@ -240,9 +240,36 @@ def run_study(kind: str, families=("stable", "paper"), seeds=(0,), workers: int 
               store: RolloutStore | None = None, **kw) -> StudyResult:
     """Build a study's specs (:func:`build_specs`), run them (:func:`run_many`) and return the result.
 
-    ``store`` keeps each finished rollout (and resumes from those already kept).  On Ctrl-C
-    (:class:`RunInterrupted`) or a lost worker (:class:`RunIncomplete`) the exception's ``result``
-    is the finished part of the study (:func:`partial_result`)."""
+    Parameters
+    ----------
+    kind : {'lifelong', 'hybrid'}
+        Section IV-B (three tasks: LHL against no-LHL and the ablations) or Section IV-A (one task,
+        L inner iterations).
+    families : sequence of str
+        Preset families to run (default ``('stable', 'paper')``); each is a set of rows, the method,
+        its baseline and the context controllers, sharing the family's cost.
+    seeds : sequence of int
+        Seeds of every row (default ``(0,)``).
+    workers : int
+        Worker processes (default 1: in this process).
+    progress : bool
+        Show a progress bar on stderr (default True).
+    store : RolloutStore, optional
+        Keeps each finished rollout, and resumes from those already kept.
+    **kw
+        Passed to :func:`build_specs` (``plant``, ``steps``, ``suite``, ``backend``, ``L_values``, ...).
+
+    Returns
+    -------
+    StudyResult
+        The records, their specs, the families and the options.
+
+    Raises
+    ------
+    RunInterrupted, RunIncomplete
+        Ctrl-C, or a worker died; the exception's ``result`` is the finished part of the study
+        (:func:`partial_result`).
+    """
     specs, fam = build_specs(kind, list(families), list(seeds), **kw)
     options = {"seeds": list(seeds), **kw}
     try:

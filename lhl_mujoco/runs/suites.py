@@ -25,6 +25,7 @@ from typing import Sequence
 import numpy as np
 
 from lhl_mujoco.core.problem import DT, PAPER_X0
+from lhl_mujoco.errors import ConfigError
 from lhl_mujoco.plants.arms import SUITE_AMPLITUDE, operating_points
 from lhl_mujoco.plants.model import is_paper_arm, load_model, resolve_model
 from lhl_mujoco.runs.schedule import ReferenceSchedule, Task
@@ -45,25 +46,42 @@ class BlendedSinusoid:
     """A sinusoid around the operating point ``point``, blended in from ``start`` over ``blend`` s.
 
     ``q_d,i(t) = start_i + s(t / blend) (point_i - start_i) + amplitude_i sin(frequency t + phase_i)``,
-    velocities its exact derivative.  ``blend`` 0 jumps to the point at t = 0."""
+    velocities its exact derivative.  ``blend`` 0 jumps to the point at t = 0.
+
+    Parameters
+    ----------
+    point : tuple of float
+        The operating point q_p, rad (one entry per joint).
+    start : tuple of float
+        Where the blend starts (the previous task's point), rad.
+    blend : float
+        The blend's duration, s (default 3; 0 jumps at once).
+    amplitude : tuple of float
+        The sinusoid's amplitude per joint, rad (default 0.2).
+    frequency : float
+        rad/s (default 1).
+    phase : tuple of float
+        Per joint, rad (default 0).
+    """
 
     point: tuple[float, ...] = (0.0, 0.0)
     start: tuple[float, ...] = (0.0, 0.0)
-    blend: float = 3.0  # s
+    blend: float = 3.0
     amplitude: tuple[float, ...] = (0.2, 0.2)
-    frequency: float = 1.0  # rad/s
+    frequency: float = 1.0
     phase: tuple[float, ...] = (0.0, 0.0)
 
     def __post_init__(self):
         n = len(self.point)
         if not (len(self.start) == len(self.amplitude) == len(self.phase) == n):
-            raise ValueError(f"point, start, amplitude and phase must have the same length, got "
+            raise ConfigError(f"point, start, amplitude and phase must have the same length, got "
                              f"{len(self.point)}, {len(self.start)}, {len(self.amplitude)}, {len(self.phase)}")
         if not (np.isfinite(self.blend) and self.blend >= 0 and np.isfinite(self.frequency)):
-            raise ValueError(f"blend must be finite and >= 0 and frequency finite, got {self.blend}, {self.frequency}")
+            raise ConfigError(f"blend must be finite and >= 0 and frequency finite, got {self.blend}, {self.frequency}")
 
     @property
     def n_joints(self) -> int:
+        """The joints the reference drives."""
         return len(self.point)
 
     def __call__(self, t) -> np.ndarray:
@@ -82,30 +100,73 @@ class BlendedSinusoid:
 
 @dataclass(frozen=True)
 class SuiteTask:
-    point: tuple[float, float]  # operating point q_p, rad
-    frequency: float  # of the sinusoid around it, rad/s
+    """One task of a suite: a sinusoid around an operating point.
+
+    Parameters
+    ----------
+    point : tuple of float
+        The operating point q_p, rad.
+    frequency : float
+        The sinusoid's frequency around it, rad/s.
+    name : str
+        Its name in tables and figures ('' = "task i (q=...)").
+    """
+
+    point: tuple[float, float]
+    frequency: float
     name: str = ""
 
 
 @dataclass(frozen=True)
 class Suite:
-    """A named list of tasks at operating points, with one amplitude and blend time for all."""
+    """A named list of tasks at operating points, with one amplitude and blend time for all.
+
+    Parameters
+    ----------
+    name : str
+        The suite's name (``reproduce lifelong --suite NAME``).
+    tasks : tuple of SuiteTask
+        The tasks, in order.
+    amplitude : tuple of float
+        The sinusoid's amplitude per joint, rad (default 0.2).
+    blend : float
+        Seconds each task blends in from the previous task's point (default 3).
+    description : str
+        One line for reports.
+    steps : tuple of int
+        The default samples per task (default (3000, 3000, 4000)).
+    family : str
+        The preset family ``reproduce lifelong --suite`` runs by default (default 'lifelong-rbf').
+    """
 
     name: str
     tasks: tuple[SuiteTask, ...]
     amplitude: tuple[float, float] = (0.2, 0.2)
     blend: float = 3.0
     description: str = ""
-    steps: tuple[int, ...] = (3000, 3000, 4000)  # the default samples per task
-    family: str = "lifelong-rbf"  # the preset family ``reproduce lifelong --suite`` runs by default
+    steps: tuple[int, ...] = (3000, 3000, 4000)
+    family: str = "lifelong-rbf"
 
     def schedule(self, steps: Sequence[int] | None = None, dt: float = DT, q0=None) -> ReferenceSchedule:
         """The schedule: task i blends from task i-1's point (task 1 from ``q0``, default the
         paper's initial pose) to its own, then circles it; each task's clock restarts.
-        ``steps``: samples per task (default the suite's own :attr:`steps`)."""
+
+        Parameters
+        ----------
+        steps : sequence of int, optional
+            Samples per task (default the suite's own :attr:`steps`).
+        dt : float
+            Sample time, s (default 0.01).
+        q0 : sequence of float, optional
+            Where task 1 blends from, rad (default the paper's initial pose).
+
+        Returns
+        -------
+        ReferenceSchedule
+        """
         steps = tuple(int(s) for s in (self.steps if steps is None else steps))
         if len(steps) != len(self.tasks):
-            raise ValueError(f"suite {self.name!r} has {len(self.tasks)} tasks, got {len(steps)} step counts")
+            raise ConfigError(f"suite {self.name!r} has {len(self.tasks)} tasks, got {len(steps)} step counts")
         start = tuple(float(v) for v in (PAPER_X0[:2] if q0 is None else q0))
         out = []
         for i, (t, k) in enumerate(zip(self.tasks, steps)):
@@ -117,6 +178,7 @@ class Suite:
 
     @property
     def points(self) -> np.ndarray:
+        """The tasks' operating points, (T, nq), rad."""
         return np.array([t.point for t in self.tasks], float)
 
     @property
@@ -177,9 +239,21 @@ SUITES = {
 
 def get_suite(name: str, model="") -> Suite:
     """Suite ``name`` of :data:`SUITES`; with ``model`` (another arm than the paper's), the same
-    tasks at that arm's operating points (:func:`arm_suite`)."""
+    tasks at that arm's operating points (:func:`arm_suite`).
+
+    Parameters
+    ----------
+    name : str
+        One of :data:`SUITES`.
+    model : str or path-like
+        Another arm's MJCF (path or packaged name); '' (default) or the paper arm: the suite as posed.
+
+    Returns
+    -------
+    Suite
+    """
     if name not in SUITES:
-        raise ValueError(f"unknown suite {name!r}; available: {', '.join(SUITES)}")
+        raise ConfigError(f"unknown suite {name!r}; available: {', '.join(SUITES)}")
     if model and not is_paper_arm(model):
         return arm_suite(name, model)
     return SUITES[name]
@@ -190,7 +264,7 @@ def _arm_suite(name: str, path: str, mtime: float) -> Suite:
     base = SUITES[name]
     kind = _ARM_KINDS.get(name)
     if kind is None:
-        raise ValueError(f"suite {name!r} is posed at the paper arm's points; with another arm use one of "
+        raise ConfigError(f"suite {name!r} is posed at the paper arm's points; with another arm use one of "
                          f"{', '.join(_ARM_KINDS)}")
     model = load_model(path)
     op = operating_points(model, kind, amplitude=SUITE_AMPLITUDE)
@@ -269,5 +343,5 @@ def suite_segment(name: str, segment: int, steps: Sequence[int] | None = None, d
     """
     full = suite_schedule(name, steps, dt, model)
     if not 0 <= int(segment) < len(full.tasks):
-        raise ValueError(f"suite {name!r} has tasks 0..{len(full.tasks) - 1}, got segment {segment!r}")
+        raise ConfigError(f"suite {name!r} has tasks 0..{len(full.tasks) - 1}, got segment {segment!r}")
     return ReferenceSchedule((full.tasks[int(segment)],), full.dt)
