@@ -166,7 +166,7 @@ def test_closed_loop_with_rehearsal_and_switch_detection():
     rehearses task 1's memory, and the detector (not the schedule) switches."""
     cfg = PRESETS["lifelong-cl-rehearsal-detect-td"]
     assert cfg.actor.rehearsal > 0 and cfg.switch_detect == "td"
-    _closed_loop(cfg, paper_multitask((1100, 1050, 20)))
+    _closed_loop(cfg, paper_schedule((1100, 1050, 20)))
 
 
 def _closed_loop(cfg, sched, compare=None):
