@@ -46,12 +46,15 @@ Greedy = Literal["measured", "implicit"]
 ClipMode = Literal["elementwise", "norm"]
 ConsolidationForm = Literal["explicit", "proximal"]
 Policy = Literal["replace", "residual"]
+EeBlock = Literal["learned", "u0"]
+ActorTarget = Literal["greedy", "greedy-at-zero-error"]
 
 # the choices as tuples, for messages and for code that lists them
 CRITIC_KINDS, CRITIC_FEATURES, CRITIC_LAWS = typing.get_args(CriticKind), typing.get_args(CriticFeatures), typing.get_args(CriticLaw)
 HIDDEN_LAWS, INNER_TD, REPLAY_GATES = typing.get_args(HiddenLaw), typing.get_args(InnerTD), typing.get_args(ReplayGate)
 ACTOR_KINDS, ACTOR_INPUTS, GREEDY = typing.get_args(ActorKind), typing.get_args(ActorInputs), typing.get_args(Greedy)
 CLIP_MODES, CONSOLIDATION_FORMS, POLICIES = typing.get_args(ClipMode), typing.get_args(ConsolidationForm), typing.get_args(Policy)
+EE_BLOCKS, ACTOR_TARGETS = typing.get_args(EeBlock), typing.get_args(ActorTarget)
 
 MAX_LAYER_WIDTH = 4096  # hidden units per layer
 MAX_PARAMETERS = 50_000_000  # weights of one network (8 bytes each: 400 MB)
@@ -266,6 +269,12 @@ class CriticConfig(_Normalise):
     rbf_grid, rbf_range, rbf_width : int, (float, float), float
         features 'quadratic+rbf' only: a rbf_grid^n_q lattice of Gaussian gates over rbf_range
         (rad, every joint) with standard deviation rbf_width rad (D30).
+    ee_block : {'learned', 'u0'}
+        The weights of the e-e monomials of a quadratic critic: fitted by the law ('learned', the
+        paper), or pinned at every critic update to the value of u0's closed loop on the sampled
+        double integrator with the known g(x), P_ee = dlyap(sqrt(gamma) (A_kin - g(x) K0)^T,
+        Q + K0^T R K0), A_kin = [[I, dt I], [0, I]], the LSPE fitting the other features with the
+        pinned part moved into its target (D33; needs law 'lspe' and policy 'residual').
     """
 
     kind: CriticKind = "mlp"
@@ -300,6 +309,7 @@ class CriticConfig(_Normalise):
     rbf_grid: Annotated[int, Field(ge=1)] = 3
     rbf_range: Interval = (-1.0, 2.0)
     rbf_width: Positive = 0.75
+    ee_block: EeBlock = "learned"
 
     @model_validator(mode="after")
     def _rules(self):
@@ -311,6 +321,8 @@ class CriticConfig(_Normalise):
             raise ValueError("CriticConfig.features other than 'quadratic' needs kind='quadratic'")
         if self.law == "lspe" and self.kind != "quadratic":
             raise ValueError("CriticConfig.law='lspe' needs kind='quadratic' (a critic linear in its weights)")
+        if self.ee_block != "learned" and self.law != "lspe":
+            raise ValueError(f"CriticConfig.ee_block={self.ee_block!r} needs law='lspe' (and kind='quadratic')")
         if 0 < self.lspe_tolerance < 1:
             raise ValueError(f"CriticConfig.lspe_tolerance must be 0 (automatic) or >= 1, got {self.lspe_tolerance!r}")
         if self.kind == "mlp":
@@ -370,6 +382,11 @@ class ActorConfig(_Normalise):
         earlier tasks are replayed through (29) toward the actor's own output when that task was
         left; the memory keeps rehearsal_memory states (reservoir-sampled from each task's learning
         window) of each of the last rehearsal_tasks tasks.
+    target : {'greedy', 'greedy-at-zero-error'}
+        What u~ of (25) compares: the policy u0(e) + u_hat(X_a) with the critic's greedy control at
+        X_a(k+1) ('greedy', the paper), or u_hat(X_a) with the greedy control at the transition
+        whose error is zero, X_a(k+1) - [A_kin e(k); 0] (A_kin as in ``CriticConfig.ee_block``), so
+        the critic's own gain on e leaves the target (D33; needs policy 'residual').
     """
 
     kind: ActorKind = "mlp"
@@ -403,6 +420,7 @@ class ActorConfig(_Normalise):
     rehearsal: Annotated[int, Field(ge=0, le=100_000)] = 0
     rehearsal_memory: Annotated[int, Field(ge=1, le=100_000)] = 200
     rehearsal_tasks: Annotated[int, Field(ge=1, le=100_000)] = 1
+    target: ActorTarget = "greedy"
 
     @model_validator(mode="after")
     def _rules(self):
@@ -519,6 +537,10 @@ class ControllerConfig(_Normalise):
             raise ValueError("ActorConfig.pi_block > 0 needs actor.greedy='implicit', critic.law='lspe' and actor.hidden_law='frozen'")
         if ac.greedy == "implicit" and cc.kind != "quadratic":
             raise ValueError("ActorConfig.greedy='implicit' needs a quadratic critic (CriticConfig.kind='quadratic')")
+        if cc.ee_block != "learned" and self.policy != "residual":
+            raise ValueError(f"CriticConfig.ee_block={cc.ee_block!r} needs policy='residual' (the pinned block is u0's value)")
+        if ac.target != "greedy" and self.policy != "residual":
+            raise ValueError(f"ActorConfig.target={ac.target!r} needs policy='residual' (u_hat is the feed-forward beside u0)")
         if 0 < self.switch_threshold <= 1:
             raise ValueError(f"ControllerConfig.switch_threshold must be 0 (the detector's default) or > 1, got {self.switch_threshold!r}")
         inputs = 2 * len(self.Q) + 1

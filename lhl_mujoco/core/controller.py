@@ -39,6 +39,7 @@ from lhl_mujoco.core.checks import check_weight, pd_gain
 from lhl_mujoco.core.config import ControllerConfig
 from lhl_mujoco.core.consolidation import OnlineEWC
 from lhl_mujoco.core.laws import proximal_factor
+from lhl_mujoco.core.problem import DT
 from lhl_mujoco.core.networks import ACTOR_AFFINE, ACTOR_MLP, ACTOR_RBF, ACTOR_REFERENCE, CRITIC_CODES, MLPFeatures, actor_features, critic_features
 from lhl_mujoco.core.replay import ReplayBuffer, ReplaySums
 from lhl_mujoco.errors import ConfigError, ControllerDiverged
@@ -166,6 +167,9 @@ class LHLController:
             n, m, input_matrix = plant.n, plant.m, plant.input_matrix
         if n is None or m is None or input_matrix is None:
             raise TypeError("LHLController needs a plant, or n, m and input_matrix (keywords)")
+        # the sample time of the kinematic model A_kin (critic.ee_block, actor.target; D33)
+        dt = getattr(plant, "dt", None) or getattr(getattr(input_matrix, "__self__", None), "dt", None)
+        self.dt = float(dt) if isinstance(dt, (int, float)) and not isinstance(dt, bool) and dt > 0 else DT
         if not callable(input_matrix):
             raise TypeError(f"input_matrix must be callable as input_matrix(x) -> g(x), got {type(input_matrix).__name__}")
         n, m = int(n), int(m)
@@ -314,6 +318,12 @@ class LHLController:
         if nva and ac.hidden_law == "frozen" and all(np.all(np.abs(V) <= lim) for V in Va):
             va_sq = float(sum(np.sum(V * V) for V in Va))
         f64, i64 = float, int
+        ee_u0 = cc.ee_block == "u0"
+        if ee_u0:  # the e-e monomials z_a z_b, a, b < n, of the quadratic block (D33)
+            ee_idx = np.flatnonzero((cf.iu[0] < n) & (cf.iu[1] < n)).astype(np.int64)
+        else:
+            ee_idx = zi
+        S_ee = np.ascontiguousarray(self.Q + self.K0.T @ self.R @ self.K0)
         return kernels.StepContext(
             n=n, m=m, d=d, p=p, gamma=f64(c.gamma), Q=self.Q, R=self.R, R_inv=self.R_inv, K0=self.K0,
             residual=c.policy == "residual", u0_steps=i64(c.u0_steps), noise_std=f64(c.noise_std),
@@ -330,6 +340,7 @@ class LHLController:
             diag_ridge=cc.lspe_ridge == "diagonal", tol_scale=f64(math.sqrt(self.tolerance)), critic_only_noise=bool(cc.learn_only_with_noise),
             ewc=bool(cc.ewc), ewc_w_on=ew.active and ew.lam[0] > 0, lam_w=f64(ew.lam[0]),
             ewc_v_on=ew.active and nvc > 0 and cc.lambda_v > 0, lam_v=f64(cc.lambda_v),
+            ee_u0=ee_u0, ee_idx=ee_idx, S_ee=S_ee, dt=f64(self.dt),
             actor_kind=akind, V_a=pad(Va, tl_a, z2), n_va=nva, acts_a=af.codes if nva else zi,
             bias_a=bool(getattr(af, "input_bias", False)), centres_a=af.centres if akind == ACTOR_RBF else z2,
             width_a=f64(getattr(af, "width", 1.0)), B_a=pad(self.B_a, tl_a, z2), alpha_u=f64(ac.alpha_u),
@@ -338,7 +349,7 @@ class LHLController:
             clip_norm=ac.error_clip_mode == "norm", win_start=i64(win[0]) if win else 0, win_stop=i64(win[1]) if win else -1,
             consolidation=bool(ac.consolidation), fisher_in_window=bool(ac.fisher_in_window), cons_mode=cons_mode,
             lam_a=f64(lam_a), average_from=i64(ac.average_from), pi_block=i64(ac.pi_block), pi_warmup=i64(ac.pi_warmup),
-            va_sq=va_sq,
+            va_sq=va_sq, target_e0=ac.target == "greedy-at-zero-error",
             w_c=st.w_c, W_a=st.W_a,
             buf_Xp=buf.X_prev if buf is not None else z2, buf_Xn=buf.X_now if buf is not None else z2,
             buf_L=buf.L if buf is not None else z1, buf_counters=buf.counters if buf is not None else np.zeros(3, np.int64),
@@ -362,6 +373,7 @@ class LHLController:
             u_star=np.zeros(m), u_hat=np.zeros(m), u_pol=np.zeros(m), CG=np.zeros((q, m)),
             H_a=np.zeros((nva + 1, wa)), A_a=np.zeros((max(nva, 1), wa)),
             D_a=np.zeros((q, nq)) if akind == ACTOR_RBF else z2, be_a=np.zeros(wa),
+            P_ee=np.zeros((n, n)), A_ee=np.zeros((n, n)), T_ee=np.zeros((n, n)), U_ee=np.zeros((n, n)), Xe0=np.zeros(d),
         )
 
     # ------------------------------------------------------------------ helpers
@@ -532,6 +544,9 @@ class LHLController:
     def _learn_failed(self, status, args):
         if status == kernels.NOT_POSITIVE_DEFINITE:
             raise np.linalg.LinAlgError("critic normal matrix is not positive definite even with jitter")
+        if status == kernels.EE_UNSTABLE:
+            raise ControllerDiverged(self.k, "critic.ee_block 'u0': u0's sampled loop A_kin - g(x) K0 is not stable "
+                                     "under the discount at this state, so it has no value to pin (D33)")
         if status == kernels.DIVERGED:
             self.check_divergence()
             raise ControllerDiverged(self.k, "a weight left the finite range")  # pragma: no cover - check_divergence raises

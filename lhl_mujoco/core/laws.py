@@ -224,6 +224,94 @@ def greedy_control_implicit_quadratic(P, X_next, G, u_applied, R, gamma: float):
     return out, bool(ok)
 
 
+# --------------------------------------------------------------------------- u0's value on the error (D33)
+#: doublings of :func:`discrete_lyapunov_into` before it gives up (2^64 terms of the series)
+LYAPUNOV_DOUBLINGS = 64
+
+
+@kernel
+def discrete_lyapunov_into(A, S, P, T, U):
+    """P = S + A^T P A for a Schur-stable A (spectral radius < 1), by Smith's doubling:
+    P_{j+1} = P_j + A_j^T P_j A_j, A_{j+1} = A_j^2 from P_0 = S, A_0 = A, so P_j sums the first 2^j
+    terms of sum_k (A^T)^k S A^k.  ``A`` is overwritten (by A^(2^j)); ``T``, ``U`` are (n, n)
+    scratch.  Returns whether the series converged (the last term below 1e-15 of the sum) within
+    :data:`LYAPUNOV_DOUBLINGS` doublings; False as soon as the sum or A^(2^j) grows past 1e150 / 1e50
+    (not Schur-stable), before anything overflows."""
+    n = A.shape[0]
+    P[:, :] = S
+    for _ in range(LYAPUNOV_DOUBLINGS):
+        matmul(P, A, T)
+        matmul_tn(A, T, U)
+        P += U
+        big = 0.0
+        top = 0.0
+        for i in range(n):
+            for j in range(n):
+                big = max(big, abs(U[i, j]))
+                top = max(top, abs(P[i, j]))
+        if not (top <= 1e150):  # growing without bound (or not finite): not Schur-stable
+            return False
+        if big <= 1e-15 * top:
+            return True
+        matmul(A, A, T)
+        grow = 0.0
+        for i in range(n):
+            for j in range(n):
+                A[i, j] = T[i, j]
+                grow = max(grow, abs(T[i, j]))
+        if not (grow <= 1e50):
+            return False
+    return False
+
+
+@kernel
+def u0_error_value_into(g, K0, S, gamma, dt, P, A, T, U):
+    """P_ee (n, n) of the value e^T P_ee e of u0 = -K0 e on the sampled double integrator with the
+    known input matrix, e(k+1) = (A_kin - g K0) e(k), A_kin = [[I, dt I], [0, I]], under the cost
+    e^T S e (S = Q + K0^T R K0) discounted by gamma: P_ee = S + gamma A_cl^T P_ee A_cl (D33).
+    ``g`` (n, m), ``K0`` (m, n); ``A``, ``T``, ``U`` (n, n) scratch.  Returns whether
+    sqrt(gamma) A_cl is Schur-stable (the series converged)."""
+    n = S.shape[0]
+    nq = n // 2
+    matmul(g, K0, T)
+    r = np.sqrt(gamma)
+    for i in range(n):
+        for j in range(n):
+            a = -T[i, j]
+            if i == j:
+                a += 1.0
+            elif i < nq and j == i + nq:
+                a += dt
+            A[i, j] = r * a
+    return discrete_lyapunov_into(A, S, P, T, U)
+
+
+@kernel
+def pin_quadratic_block(P, iu0, iu1, idx, w):
+    """w[f] for the monomials f in ``idx`` (z_a z_b, a = iu0[f], b = iu1[f]) so that their part of
+    w^T phi is z^T P z on those entries: P[a, a] on the diagonal, 2 P[a, b] off it."""
+    for k in range(idx.shape[0]):
+        f = idx[k]
+        a, b = iu0[f], iu1[f]
+        w[f] = P[a, a] if a == b else 2.0 * P[a, b]
+    return w
+
+
+def u0_error_value(g, K0, Q, R, gamma: float, dt: float):
+    """P_ee of :func:`u0_error_value_into` for the diagonal or full weights ``Q`` (n) / ``R`` (m);
+    ValueError if sqrt(gamma) (A_kin - g K0) is not Schur-stable."""
+    g, K0 = np.ascontiguousarray(g, dtype=float), np.ascontiguousarray(K0, dtype=float)
+    Q, R = np.asarray(Q, float), np.asarray(R, float)
+    Q = np.diag(Q) if Q.ndim == 1 else Q
+    R = np.diag(R) if R.ndim == 1 else R
+    n = K0.shape[1]
+    S = np.ascontiguousarray(Q + K0.T @ R @ K0)
+    P, A, T, U = (np.zeros((n, n)) for _ in range(4))
+    if not u0_error_value_into(g, K0, S, float(gamma), float(dt), P, A, T, U):
+        raise ValueError("u0's sampled closed loop A_kin - g K0 is not stable under the discount (sqrt(gamma) A_cl not Schur)")
+    return P
+
+
 # --------------------------------------------------------------------------- actor, (25)/(29)
 @kernel
 def actor_error_into(u_hat, u_star, clip, norm_mode, out):

@@ -39,9 +39,11 @@ from lhl_mujoco.core.laws import (
     hidden_step_into,
     lspe_direction,
     lspe_preconditioner,
+    pin_quadratic_block,
     proximal_into,
     replay_hidden_sum,
     td_error_into,
+    u0_error_value_into,
     utility,
 )
 from lhl_mujoco.core.linalg import matmul, matvec, vecmat
@@ -49,12 +51,13 @@ from lhl_mujoco.core.networks import actor_phi, critic_jacobian, critic_local_ma
 from lhl_mujoco.core.problem import paper_arm_input_matrix
 from lhl_mujoco.core.replay import replay_admit, replay_is_independent, sums_add
 
-__all__ = ["FIELDS", "OK", "BAD_SHAPE", "NOT_FINITE", "NOT_POSITIVE_DEFINITE", "DIVERGED", "StepContext",
+__all__ = ["FIELDS", "OK", "BAD_SHAPE", "NOT_FINITE", "NOT_POSITIVE_DEFINITE", "DIVERGED", "EE_UNSTABLE", "StepContext",
            "act_step", "learn_step", "noise_active", "actor_learns", "pi_position"]
 
 OK = 0
 NOT_POSITIVE_DEFINITE = 3  # the critic's normal matrix, even with jitter (LinAlgError)
 DIVERGED = 4  # a weight left the finite / divergence_weights range (ControllerDiverged)
+EE_UNSTABLE = 5  # critic.ee_block 'u0': u0's sampled loop is not stable under the discount (D33)
 BAD_SHAPE = 10  # + the argument's index: x, x_d, u, x_next, x_d_next
 NOT_FINITE = 20  # + the argument's index
 NO_WINDOW = 1 << 62  # an open-ended learning window
@@ -68,10 +71,12 @@ FIELDS = (
     "critic_mlp", "critic_kind", "lspe", "iu0", "iu1", "centres_c", "width_c", "V_c", "n_vc", "acts_c", "bias_c",
     "B_c", "alpha_J", "hidden_c", "k_v_c", "L", "frozen_td", "replay", "gate_full_rank", "tolerance", "rho", "eta",
     "delta", "diag_ridge", "tol_scale", "critic_only_noise", "ewc", "ewc_w_on", "lam_w", "ewc_v_on", "lam_v",
+    # critic.ee_block 'u0' (D33): the e-e monomials' indices, Q + K0^T R K0, the sample time of A_kin
+    "ee_u0", "ee_idx", "S_ee", "dt",
     # the actor (24)/(36): features, law, consolidation, averaging, policy iteration
     "actor_kind", "V_a", "n_va", "acts_a", "bias_a", "centres_a", "width_a", "B_a", "alpha_u", "hidden_a", "sign_a",
     "k_v_a", "implicit", "clip", "clip_norm", "win_start", "win_stop", "consolidation", "fisher_in_window",
-    "cons_mode", "lam_a", "average_from", "pi_block", "pi_warmup", "va_sq",
+    "cons_mode", "lam_a", "average_from", "pi_block", "pi_warmup", "va_sq", "target_e0",
     # state arrays (references into ControllerState)
     "w_c", "W_a", "buf_Xp", "buf_Xn", "buf_L", "buf_counters", "Sff", "Sfd", "SfL", "n_eff", "chol", "rscale",
     "acc_w", "cnt_w", "F_w", "w_star", "acc_V", "cnt_V", "F_V", "V_star", "acc_a", "cnt_a", "F_a", "W_star",
@@ -79,7 +84,7 @@ FIELDS = (
     # scratch
     "Xa", "Xa1", "z", "t_c", "D_c", "H_c0", "H_c1", "A_c0", "A_c1", "H_p", "H_n", "A_s", "dphi", "dphi_j", "E_j",
     "g_w", "g_V", "grads0", "grads1", "be", "r_rep", "delta_b", "da", "M", "tmp_p", "r", "step", "J", "grad_d",
-    "P", "G", "u_star", "u_hat", "u_pol", "CG", "H_a", "A_a", "D_a", "be_a",
+    "P", "G", "u_star", "u_hat", "u_pol", "CG", "H_a", "A_a", "D_a", "be_a", "P_ee", "A_ee", "T_ee", "U_ee", "Xe0",
 )
 
 
@@ -205,15 +210,34 @@ def critic_td(c, X, X1, L):
 
 
 @kernel
+def pin_ee_block(c, g):
+    """critic.ee_block 'u0' (D33): the e-e monomials' weights <- u0's value on the sampled double
+    integrator with g = g(x(k)) (:func:`~lhl_mujoco.core.laws.u0_error_value_into`).  Returns
+    whether that loop is stable under the discount (the weights are left as they were if not)."""
+    if not u0_error_value_into(g, c.K0, c.S_ee, c.gamma, c.dt, c.P_ee, c.A_ee, c.T_ee, c.U_ee):
+        return False
+    pin_quadratic_block(c.P_ee, c.iu0, c.iu1, c.ee_idx, c.w_c)
+    return True
+
+
+@kernel
 def lspe_critic(c, X, X1, L, hold):
     """Least-squares TD critic (D13): the forgetting sums of current + replayed samples, the
     preconditioner's factor (:func:`lspe_preconditioner`), then 1 + L preconditioned steps, stopped
     early when a step grows; with critic consolidation the term (32) enters with weight n_eff (the
-    sums are sums, F_w a mean).  Returns (E_TD before the steps, steps taken), -1 steps when the
+    sums are sums, F_w a mean).  With critic.ee_block 'u0' the e-e monomials' weights are already
+    pinned (:func:`pin_ee_block`): the sums see those features as zero and the target as
+    L + w_ee^T (gamma phi_ee(X1) - phi_ee(X)), so only the other weights are fitted (D33).  Returns (E_TD before the steps, steps taken), -1 steps when the
     normal matrix is not positive definite even with jitter."""
     p = c.p
     E0 = critic_td(c, X, X1, L)
     phi = c.H_c0[0, :p]
+    if c.ee_u0:  # the pinned e-e block (D33): its part of the TD error moves into the target
+        for k in range(c.ee_idx.shape[0]):
+            f = c.ee_idx[k]
+            L += c.w_c[f] * c.dphi[f]
+            phi[f] = 0.0
+            c.dphi[f] = 0.0
     sums_add(c.Sff, c.Sfd, c.SfL, c.n_eff, c.rho, phi, c.dphi, L)
     if c.ewc:
         fisher_add_full(c.acc_w, c.cnt_w, c.dphi)
@@ -332,7 +356,9 @@ def value_gradient(c, X):
 def actor_step(c, X, X1, u, g, task_k, ut):
     """u* of (10) (or its implicit form, D15), input error (25) into ``ut``, the law (29)/(37) with
     consolidation (D18: explicit gradient or proximal), the hidden layers' laws, and the iterate
-    average of ``actor.average_from``."""
+    average of ``actor.average_from``.  With actor.target 'greedy-at-zero-error' (D33) u~ is
+    u_hat(X_a) - u*(X_a(k+1) - [A_kin e(k); 0]): the feed-forward against the greedy control of the
+    transition with zero error (the critic's gain on e(k) drops out of the target)."""
     n = c.n
     learns = actor_learns(c, task_k)
     q = actor_phi(c.actor_kind, X, c.V_a, c.n_va, c.acts_a, c.bias_a, c.centres_a, c.width_a, c.D_a, c.H_a, c.A_a)
@@ -342,13 +368,21 @@ def actor_step(c, X, X1, u, g, task_k, ut):
     G = c.G  # G(X_a) = [g; 0], eq (6)
     G[:n] = g
     G[n:] = 0.0
+    Xg = X1
+    if c.target_e0:  # actor.target 'greedy-at-zero-error' (D33): X_a(k+1) - [A_kin e(k); 0]
+        Xg = c.Xe0
+        Xg[:] = X1
+        nq = n // 2
+        for i in range(nq):
+            Xg[i] -= X[i] + c.dt * X[nq + i]
+            Xg[nq + i] -= X[nq + i]
     if c.implicit:
-        critic_local_matrix(c.critic_kind, c.w_c, X1, c.iu0, c.iu1, c.centres_c, c.width_c, c.t_c, c.D_c, c.P)
-        greedy_implicit_into(c.P, X1, G, u, c.R, c.R_inv, c.gamma, c.u_star)
+        critic_local_matrix(c.critic_kind, c.w_c, Xg, c.iu0, c.iu1, c.centres_c, c.width_c, c.t_c, c.D_c, c.P)
+        greedy_implicit_into(c.P, Xg, G, u, c.R, c.R_inv, c.gamma, c.u_star)
     else:
-        greedy_control_into(G, value_gradient(c, X1), c.R_inv, c.gamma, c.u_star)
+        greedy_control_into(G, value_gradient(c, Xg), c.R_inv, c.gamma, c.u_star)
     vecmat(phi, c.W_a, c.u_hat)  # (25): the actor's own output against u*
-    if c.residual:
+    if c.residual and not c.target_e0:
         matvec(c.K0, X[:n], c.u_pol)
         c.u_pol[:] = c.u_hat - c.u_pol
     else:
@@ -427,7 +461,7 @@ def learn_step(c, x, xd, u, x1, xd1, g, k, task_k, rank, out, ut):
     """learn() on the transition (x, x_d) -u-> (x_next, x_d_next) at step k (task-local task_k):
     the critic, then the actor.  Writes (E_TD, iterations, critic norm, actor norm) into ``out``
     and u~ into ``ut``; returns OK, the status of a bad argument (nothing learned),
-    NOT_POSITIVE_DEFINITE or DIVERGED.  ``g`` is the plant's g(x) (n, m), or scratch the paper arm's
+    NOT_POSITIVE_DEFINITE, EE_UNSTABLE or DIVERGED.  ``g`` is the plant's g(x) (n, m), or scratch the paper arm's
     is written into (c.g_dt > 0); ``rank`` the replay stack's rank at the last check."""
     n, m = c.n, c.m
     s = check_input(x, n, 0)
@@ -456,6 +490,8 @@ def learn_step(c, x, xd, u, x1, xd1, g, k, task_k, rank, out, ut):
     if c.critic_only_noise and not noise_active(c, k, task_k):
         E0, iters = critic_td(c, X, X1, L), 0
     elif c.lspe:
+        if c.ee_u0 and not pin_ee_block(c, g):
+            return EE_UNSTABLE
         E0, iters = lspe_critic(c, X, X1, L, pos >= 0 and pos < c.pi_warmup)
         if iters < 0:
             return NOT_POSITIVE_DEFINITE
