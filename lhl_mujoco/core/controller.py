@@ -39,8 +39,8 @@ from lhl_mujoco.core.checks import check_weight, pd_gain
 from lhl_mujoco.core.config import ControllerConfig
 from lhl_mujoco.core.consolidation import OnlineEWC
 from lhl_mujoco.core.laws import proximal_factor
-from lhl_mujoco.core.problem import DT
 from lhl_mujoco.core.networks import ACTOR_AFFINE, ACTOR_MLP, ACTOR_RBF, ACTOR_REFERENCE, CRITIC_CODES, MLPFeatures, actor_features, critic_features
+from lhl_mujoco.core.problem import DT
 from lhl_mujoco.core.replay import ReplayBuffer, ReplaySums
 from lhl_mujoco.errors import ConfigError, ControllerDiverged
 
