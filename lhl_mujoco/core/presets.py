@@ -11,7 +11,8 @@
                       full method (hybrid L = 10, replay, actor consolidation in its proximal
                       form); probing sigma 1 N m, the norm clip of u~ (D16), LSPE ridge delta 1e-5 and
                       forgetting rho 0.98 (docs/science-notes.md, round 5).
-* ``stable-*``       its ablations, each differing from ``stable`` in one feature.
+* ``stable-*``       its ablations, each differing from ``stable`` in one feature (``stable-d33``:
+                      the learner of D33, the ``lifelong-rbf`` default).
 
 The paper never says how u0 enters once the actor runs (D3): the ``paper-*`` presets replace u0
 by u_hat after the 200-step probing period; the ``stable`` family adds u_hat to u0 (residual).
@@ -86,6 +87,10 @@ PRESETS = {
         # targets); the evaluation is too ill-posed to reach the LQ gains, see the notes; not STABLE
         STABLE_PI,
         STABLE_PI.replace(name="stable-pi-no-lhl", **{"critic.inner_iterations": 0, "actor.consolidation": False}),
+        # D33 on the paper arm: the critic's e-e block pinned to u0's value and the actor's target at zero
+        # error (the lifelong-rbf default); stable's actor is of X_a, so the pinned block is exact only up
+        # to the actor's own small feedback on e (docs/deviations.md D33 gives the 10-seed comparison)
+        STABLE.replace(name="stable-d33", **{"critic.ee_block": "u0", "actor.target": "greedy-at-zero-error"}),
     )
 }
 

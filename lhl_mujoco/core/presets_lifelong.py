@@ -22,9 +22,10 @@ LHL beats no-LHL on task 3 through the hybrid iterations, not through consolidat
 
 Round 3's ``lifelong-rbf`` family (below): the actor on normalized Gaussian RBFs of q_d, with the same
 rows plus ``-qrbf*`` (the critic's feed-forward term gated per region, ``critic.features =
-'quadratic+rbf'``); it beats u0's task RMS in every task on every seed (task 2's noise-free tail only on 3/10:
-its feed-forward overshoots, issue 17) and consolidation no longer blocks task 2,
-but consolidation ties hybrid-only on cost (docs/lifelong-suite.md, round 3).
+'quadratic+rbf'``), with D33's learner (the critic's e-e block pinned to u0's value, the actor's target
+at zero error) and ``-paper-learner`` (the paper's learned block and greedy target, the family before
+D33: its feed-forward overshoots the holding torque, issue 17) and ``-e0`` (the target alone) beside it;
+measured results: docs/lifelong-suite.md.
 """
 from __future__ import annotations
 
@@ -87,10 +88,17 @@ LIFELONG_CONFLICT_ROWS = ("lifelong-conflict", "lifelong-conflict-no-lhl", "life
 #: the full-Fisher consolidation leaves task 2 free and the actor's output at a new point starts at 0
 #: (u = u0).  alpha_u 0.1: the features' squared norm is ~0.2 (tanh: ~10), so the normalised step (29)
 #: needs a larger gain for the same rate (docs/lifelong-suite.md, round 3)
+#: The learner converges at every operating point (D33): the critic's e-e block pinned to u0's value
+#: (``critic.ee_block = 'u0'``), so its greedy gain on e has the true sign, and the actor trained toward
+#: the greedy control of the zero-error transition (``actor.target = 'greedy-at-zero-error'``), so the
+#: critic's gain leaves the actor's target.  ``-paper-learner`` is the same controller with the paper's
+#: learned block and target (what the family was before D33), ``-e0`` the target alone.
 LIFELONG_RBF = LIFELONG_CONFLICT.replace(name="lifelong-rbf", **{"actor.inputs": "rbf", "actor.alpha_u": 0.1,
                                                                 "actor.rbf_grid": 5, "actor.rbf_range": (-1.0, 2.0),
-                                                                "actor.rbf_width": 0.5})
+                                                                "actor.rbf_width": 0.5, "critic.ee_block": "u0",
+                                                                "actor.target": "greedy-at-zero-error"})
 _QRBF = {"critic.features": "quadratic+rbf"}
+_PAPER_LEARNER = {"critic.ee_block": "learned", "actor.target": "greedy"}
 
 
 def _r(suffix: str, **changes) -> ControllerConfig:
@@ -108,6 +116,8 @@ LIFELONG_RBF_PRESETS = {
         _r("-qrbf", **_QRBF),
         _r("-qrbf-no-lhl", **_QRBF, **_NO_LHL),
         _r("-qrbf-hybrid-only", **_QRBF, **{"actor.consolidation": False}),
+        _r("-paper-learner", **_PAPER_LEARNER),
+        _r("-e0", **{"critic.ee_block": "learned"}),
     )
 }
 LIFELONG_PRESETS.update(LIFELONG_RBF_PRESETS)

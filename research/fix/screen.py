@@ -1,27 +1,22 @@
-"""Screen a prototype learner on a suite: one JSON per seed under research/fix/out/.
+"""Screen a learner on a suite: one JSON per seed under research/fix/out/.
 
-    python research/fix/screen.py LABEL SEEDS PRESET [ee=model] [target=e0] [key=value ...]
+    python research/fix/screen.py [--suite S] [--steps N,...] [--fixed N] [--backend B] LABEL SEEDS PRESET [key=value ...]
 SEEDS: '0-2' or '0,3,5'.  Suite: --suite conflict (default) | paper (the paper's schedule; --steps 3000: task 1 alone).
-PRESET 'u0': the PD alone (deterministic).  Options go before LABEL.
+PRESET 'u0': the PD alone (deterministic).  The learners of round 8 are presets now (D33): lifelong-rbf
+(the pinned e-e block and the target at zero error), lifelong-rbf-e0 (the target alone),
+lifelong-rbf-paper-learner (neither), stable / stable-d33; or any preset with critic.ee_block=u0,
+actor.target=greedy-at-zero-error overrides.  Options go before LABEL.
 """
 import argparse
 import json
 import os
-import sys
 import time
 import warnings
 
 import numpy as np
 
-sys.path.insert(0, os.path.dirname(__file__))
-from learners import FixLHL, copy_fix  # noqa: E402
-
-from lhl_mujoco.core.presets import get_preset  # noqa: E402
-from lhl_mujoco.runs.diagnostics import Diagnoser  # noqa: E402
-from lhl_mujoco.runs.record import jsonable  # noqa: E402
-from lhl_mujoco.runs.rollout import rollout  # noqa: E402
-from lhl_mujoco.runs.spec import RunSpec, make_controller, make_plant  # noqa: E402
-from lhl_mujoco.runs.suites import get_suite  # noqa: E402
+from lhl_mujoco.runs.record import jsonable
+from lhl_mujoco.runs.spec import RunSpec, run_spec
 
 warnings.simplefilter("ignore")
 OUT = os.path.join(os.path.dirname(__file__), "out")
@@ -60,29 +55,21 @@ def frozen_error(rec, quarter_len=250):
     return out
 
 
-def run_one(label, seed, preset, opts, overrides, suite, fixed, steps=None):
+def run_one(label, seed, preset, overrides, suite, fixed, steps=None, backend="numba"):
     kw = {"suite": suite} if suite != "paper" else {}
     if steps:
         kw["steps"] = tuple(steps)
-    spec = RunSpec(label, preset, seed=seed, overrides=tuple(overrides), backend="numpy", **kw)
-    sched = spec.schedule()
-    plant = make_plant(spec)
-    if preset == "u0":
-        ctrl = make_controller(spec, plant, sched)
-        diag = None
-    else:
-        cfg = get_preset(preset).replace(**dict(overrides))
-        ctrl = FixLHL(cfg, plant.n, plant.m, plant.input_matrix, seed, **opts)
-        points = get_suite(suite).points if suite != "paper" else None
-        diag = Diagnoser(sched, make_plant(spec), cfg, points=points, fixed_point_steps=fixed, copy_controller=copy_fix)
+    learner = preset != "u0"
+    spec = RunSpec(label, preset, seed=seed, overrides=tuple(overrides), backend=backend, cost_preset="" if learner else "lifelong-rbf",
+                   diagnose_every=100 if learner else 0, diagnose_fixed_point=fixed, **kw)
     t = time.perf_counter()
-    rec = rollout(plant, ctrl, sched, np.array(spec.x0), seed=seed, callback_route=True, diagnose=diag,
-                  divergence_state=1e3)
-    res = {"label": label, "seed": seed, "preset": preset, "opts": opts, "overrides": overrides, "suite": suite,
+    rec = run_spec(spec)
+    diag = rec.meta.get("diagnostics")
+    res = {"label": label, "seed": seed, "preset": preset, "overrides": overrides, "suite": suite, "backend": backend,
            "diverged_at": rec.diverged_at, "wall_s": time.perf_counter() - t, "tails": tails(rec), "rms": rms(rec),
-           "frozen_blocks": frozen_error(rec), "diagnostics": rec.meta.get("diagnostics")}
+           "frozen_blocks": frozen_error(rec), "diagnostics": diag}
     if diag is not None:
-        res["samples"] = res["diagnostics"].pop("samples")
+        res["samples"] = diag.pop("samples")
     return res
 
 
@@ -93,22 +80,17 @@ if __name__ == "__main__":
     ap.add_argument("preset")
     ap.add_argument("--suite", default="conflict")
     ap.add_argument("--fixed", type=int, default=0)
+    ap.add_argument("--backend", default="numba")
     ap.add_argument("--steps", default="", help="e.g. 3000 (the paper's task 1 alone) or 3000,3000,4000")
     ap.add_argument("rest", nargs="*")
     a = ap.parse_args()
-    opts, ov = {}, []
-    for r in a.rest:
-        k, v = r.split("=", 1)
-        if k in ("ee", "target"):
-            opts[k] = v
-        else:
-            ov.append((k, value(v)))
+    ov = [(k, value(v)) for k, v in (r.split("=", 1) for r in a.rest)]
     os.makedirs(OUT, exist_ok=True)
     for s in seeds_of(a.seeds):
         path = os.path.join(OUT, f"{a.suite}__{a.label}__{s}.json")
         if os.path.exists(path):
             continue
-        r = run_one(a.label, s, a.preset, opts, ov, a.suite, a.fixed, [int(v) for v in a.steps.split(",")] if a.steps else None)
+        r = run_one(a.label, s, a.preset, ov, a.suite, a.fixed, [int(v) for v in a.steps.split(",")] if a.steps else None, a.backend)
         with open(path, "w") as f:
             json.dump(jsonable(r), f)
         ops = r["diagnostics"]["operating_points"] if r["diagnostics"] else []

@@ -2,42 +2,41 @@
 zero error u*_0 (what the 'e0' target trains u_hat toward) against the true value's u*_0 (the closed
 loop linearised at A, Lyapunov, the same transition), and u_hat at A.
 
-    python research/fix/trace_target.py SEED [ee=model] [target=e0] [key=value ...]
+    python research/fix/trace_target.py SEED [PRESET] [key=value ...]
+PRESET: lifelong-rbf (default; D33's learner) or e.g. lifelong-rbf-e0, lifelong-rbf-paper-learner.
 """
 import json
-import os
 import sys
 import warnings
 
 import numpy as np
 
-sys.path.insert(0, os.path.dirname(__file__))
-from learners import FixLHL  # noqa: E402
-
-from lhl_mujoco.core.presets import get_preset  # noqa: E402
-from lhl_mujoco.runs import diagnostics as D  # noqa: E402
-from lhl_mujoco.runs.rollout import rollout  # noqa: E402
-from lhl_mujoco.runs.spec import RunSpec, make_plant  # noqa: E402
-from lhl_mujoco.runs.suites import get_suite  # noqa: E402
+from lhl_mujoco.runs import diagnostics as D
+from lhl_mujoco.runs.rollout import rollout
+from lhl_mujoco.runs.spec import RunSpec, make_controller, make_plant
+from lhl_mujoco.runs.suites import get_suite
 
 warnings.simplefilter("ignore")
 seed = int(sys.argv[1])
-opts, ov = {}, []
-for r in sys.argv[2:]:
+args = sys.argv[2:]
+preset = args.pop(0) if args and "=" not in args[0] else "lifelong-rbf"
+ov = []
+for r in args:
     k, v = r.split("=", 1)
-    if k in ("ee", "target"):
-        opts[k] = v
-    else:
+    try:
         ov.append((k, json.loads(v)))
-spec = RunSpec("t", "lifelong-rbf", seed=seed, suite="conflict", steps=(2000, 100, 100), backend="numpy", overrides=tuple(ov))
+    except json.JSONDecodeError:
+        ov.append((k, v))
+spec = RunSpec("t", preset, seed=seed, suite="conflict", steps=(2000, 100, 100), overrides=tuple(ov))
 sched = spec.schedule()
 plant = make_plant(spec)
-cfg = get_preset("lifelong-rbf").replace(**dict(ov))
-ctrl = FixLHL(cfg, plant.n, plant.m, plant.input_matrix, seed, **opts)
+ctrl = make_controller(spec, plant, sched)
+cfg = ctrl.config
 mdl = D.linear_model(make_plant(spec), get_suite("conflict").points[0])
 xd_all = sched.xd_array()
 F = D.reference_dynamics(xd_all[1750:2001], mdl.x)
-A_kin = ctrl.A_kin
+A_kin = np.eye(4)
+A_kin[:2, 2:] = ctrl.dt * np.eye(2)
 rows = []
 
 

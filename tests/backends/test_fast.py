@@ -107,9 +107,9 @@ def test_random_transitions_per_step(name):
     """Every shipped preset as it is: one step from the same state agrees to 1e-9 relative (or
     100 cond(M) eps where the LSPE preconditioner's conditioning allows no better)."""
     # the literal laws diverge within a few steps, and on random data the LSPE presets' short memory
-    # (rho 0.98) lets w_c pass divergence_weights after ~40: on both backends at the same step
+    # (rho 0.98) lets w_c pass divergence_weights after 35-50: on both backends at the same step
     steps = _random_transitions(PRESETS[name])
-    assert steps >= (2 if name.startswith(("paper", "aotc", "no-lhl")) else 40)
+    assert steps >= (2 if name.startswith(("paper", "aotc", "no-lhl")) else 30)
 
 
 @pytest.mark.parametrize("name", [n for n, c in PRESETS.items() if c.critic.law == "lspe"])
