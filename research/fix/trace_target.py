@@ -56,7 +56,8 @@ class Obs:
         dt = np.zeros(8)
         dt[:4] = mdl.A @ e
         us0_t = pv.greedy(X1 - dt, u)
-        rows.append([k, *us0_c, *us0_t, *c.policy(mdl.x, mdl.x)[1]])
+        uh = c.feedforward(np.concatenate([e, xd]))  # u_hat at the visited state: u~ before the clip is uh - us0_c
+        rows.append([k, *us0_c, *us0_t, *c.policy(mdl.x, mdl.x)[1], *uh])
 
     def result(self, rec):
         return {}
@@ -68,4 +69,6 @@ print("holding", np.round(mdl.u_hold, 2))
 for a in range(1000, 2000, 125):
     blk = R[(R[:, 0] >= a) & (R[:, 0] < a + 125)]
     print(f"k {a}-{a + 124}: u*0 critic mean {blk[:, 1:3].mean(0).round(1)} sd {blk[:, 1:3].std(0).round(1)} | "
-          f"true mean {blk[:, 3:5].mean(0).round(1)} sd {blk[:, 3:5].std(0).round(1)} | ff {blk[-1, 5:7].round(1)}")
+          f"true mean {blk[:, 3:5].mean(0).round(1)} sd {blk[:, 3:5].std(0).round(1)} | ff {blk[-1, 5:7].round(1)} | "
+          f"|u~| before the clip: median {np.median(np.linalg.norm(blk[:, 7:9] - blk[:, 1:3], axis=1)):.1f}, "
+          f"share > clip {np.mean(np.linalg.norm(blk[:, 7:9] - blk[:, 1:3], axis=1) > cfg.actor.error_clip):.2f}")

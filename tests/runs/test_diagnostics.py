@@ -1,7 +1,7 @@
 """The issue-17 diagnostic (runs/diagnostics.py) against cases whose truth is known: a linear plant
 with a linear policy (the Lyapunov value equals the Monte-Carlo return; a critic set to that value
 has the true greedy gain), the arm's holding torque at the conflict suite's points A and B, and the
-wrong-signed critic gain of ``lifelong-rbf`` at A (slow)."""
+critic's gain at A and B of the paper's learner (wrong-signed) and of D33's (right-signed) (slow)."""
 from __future__ import annotations
 
 import numpy as np
@@ -222,24 +222,33 @@ def test_diagnostic_in_a_short_suite_run_has_every_operating_point_key():
 
 
 @pytest.mark.slow
-def test_lifelong_rbf_critic_gain_has_the_wrong_sign_at_A_and_B():
-    """Issue 17's finding, pinned (the feed-forward test at A and B): on the conflict suite, seed 0, the
-    `lifelong-rbf` critic's greedy gain on the position error is positive at A and at B (a runaway target)
-    where the true value's is negative, and the feed-forward it learns ends more than 10 % beyond the
-    holding torque at both points.  A learner that converges (docs/science-notes.md, round 8) turns
-    these assertions round: the gain's sign right and the feed-forward within 10 %."""
-    # tasks 1 and 2 of the suite's protocol (3000 steps each; a short task 3): the issue's measurement
-    spec = RunSpec("x", "lifelong-rbf", seed=0, suite="conflict", steps=(3000, 3000, 100), backend="numpy")
+@pytest.mark.parametrize("preset", ["lifelong-rbf", "lifelong-rbf-paper-learner"])
+def test_the_critic_gain_sign_and_the_feedforward_at_A_and_B(preset):
+    """Issue 17's finding and D33's answer, pinned (the feed-forward test at A and B), on the conflict
+    suite, seed 0, tasks 1 and 2 of its protocol (3000 steps each; a short task 3).  The true value's
+    greedy gain on the position error is negative at both points.  The paper's learner
+    (``-paper-learner``: learned e-e block, greedy target) has a positive critic gain there (a runaway
+    target) and a feed-forward more than 10 % beyond the holding torque at both points; D33's learner
+    (``lifelong-rbf``: the e-e block pinned to u0's value, the target at zero error) has the true sign,
+    its feed-forward ends within 10 % of the holding torque at A on each joint, and at B within 50 %
+    (no runaway: the paper's learner ends 93-188 % beyond on joint 1 there over seeds 0-9; D33's B is
+    within 10 % on few seeds, docs/deviations.md D33)."""
+    spec = RunSpec("x", preset, seed=0, suite="conflict", steps=(3000, 3000, 100))
     sch = spec.schedule()
     plant = make_plant(spec)
     ctrl = make_controller(spec, plant, sch)
     diag = Diagnoser(sch, make_plant(spec), ctrl.config, points=get_suite("conflict").points)
     rec = rollout(plant, ctrl, sch, np.array(spec.x0), callback_route=True, diagnose=diag)
+    fixed = preset == "lifelong-rbf"
     for op in rec.meta["diagnostics"]["operating_points"][:2]:
-        assert np.all(np.diag(np.asarray(op["greedy_gain_critic"])) > 0)
-        assert np.all(np.diag(np.asarray(op["greedy_gain_true"])) < 0)
+        kc, kt = np.diag(np.asarray(op["greedy_gain_critic"])), np.diag(np.asarray(op["greedy_gain_true"]))
+        assert np.all(kt < 0)
+        assert np.all(kc < 0) if fixed else np.all(kc > 0)
         ff, g = np.asarray(op["feedforward"]), np.asarray(op["holding_torque"])
-        assert np.all(ff / g > 1.1)  # beyond the holding torque, whatever its sign
+        if fixed:
+            assert np.all(np.abs(ff / g - 1) <= (0.1 if op["task"] == 0 else 0.5))
+        else:
+            assert np.all(ff / g > 1.1)  # beyond the holding torque, whatever its sign
 
 
 @pytest.mark.parametrize("preset", ["stable", "lifelong-rbf", "paper-hybrid"])
