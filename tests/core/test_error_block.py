@@ -157,7 +157,8 @@ def test_an_unstable_u0_loop_is_a_named_error():
 @pytest.mark.parametrize("changes, needle", [
     ({"critic.ee_block": "u0", "critic.law": "gradient", "critic.kind": "quadratic"}, "CriticConfig.ee_block='u0' needs law='lspe'"),
     ({"critic.ee_block": "u0", "policy": "replace"}, "CriticConfig.ee_block='u0' needs policy='residual'"),
-    ({"actor.target": "greedy-at-zero-error", "policy": "replace"}, "ActorConfig.target='greedy-at-zero-error' needs policy='residual'"),
+    ({"critic.ee_block": "learned", "actor.target": "greedy-at-zero-error", "policy": "replace"},
+     "ActorConfig.target='greedy-at-zero-error' needs policy='residual'"),
     ({"actor.target": "zero"}, "ActorConfig.target"),
     ({"critic.ee_block": "model"}, "CriticConfig.ee_block"),
 ])
