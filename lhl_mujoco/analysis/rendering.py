@@ -29,7 +29,7 @@ import mujoco  # the package __init__ has chosen MUJOCO_GL before this
 import numpy as np
 
 from lhl_mujoco.core.problem import DT
-from lhl_mujoco.errors import RenderError
+from lhl_mujoco.errors import ConfigError, RenderError
 from lhl_mujoco.plants.model import ARM_XML, load_model
 
 __all__ = [
@@ -166,7 +166,7 @@ def draw_caption(frame: np.ndarray, text: str | None, *, font_size: int | None =
         A new (H, W, 3) uint8 image.
     """
     if where not in ("top", "bottom"):
-        raise ValueError(f"where must be 'top' or 'bottom', got {where!r}")
+        raise ConfigError(f"where must be 'top' or 'bottom', got {where!r}")
     if not text:
         return frame
     from PIL import Image, ImageDraw
@@ -254,7 +254,18 @@ def framing_camera(model: ModelLike, qpos, *, azimuth: float = 135.0, elevation:
 
 def default_camera(model: ModelLike, qpos) -> Union[str, mujoco.MjvCamera]:
     """The model's ``front`` camera where it has one (the packaged arms), else
-    :func:`framing_camera` over ``qpos``."""
+    :func:`framing_camera` over ``qpos``.
+
+    Parameters
+    ----------
+    model : mujoco.MjModel, str or path-like
+    qpos : array_like of shape (T, nq)
+        The poses to keep in view.
+
+    Returns
+    -------
+    str or mujoco.MjvCamera
+    """
     m = _as_model(model)
     if mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_CAMERA, "front") >= 0:
         return "front"
@@ -269,37 +280,37 @@ def _as_qpos(name: str, arr, nq: int, *, allow_state: bool) -> np.ndarray:
     ok = a.ndim == 2 and (a.shape[1] == nq or (allow_state and a.shape[1] == 2 * nq))
     if not ok:
         want = f"(T, {nq}) or (T, {2 * nq})" if allow_state else f"(T, {nq})"
-        raise ValueError(f"{name} must have shape {want}, got {a.shape}")
+        raise ConfigError(f"{name} must have shape {want}, got {a.shape}")
     if a.shape[0] == 0:
-        raise ValueError(f"{name} is empty (0 samples)")
+        raise ConfigError(f"{name} is empty (0 samples)")
     bad = ~np.isfinite(a)
     if bad.any():
         k = int(np.argwhere(bad)[0, 0])
-        raise ValueError(f"{name} contains NaN/inf ({int(bad.sum())} entries, first at sample {k})")
+        raise ConfigError(f"{name} contains NaN/inf ({int(bad.sum())} entries, first at sample {k})")
     return np.ascontiguousarray(a[:, :nq])
 
 
 def _as_states(name: str, states, nq: int) -> np.ndarray:
     if states is None:
-        raise ValueError(f"{name} is required: a (T, {2 * nq}) array of [qpos, qvel] samples")
+        raise ConfigError(f"{name} is required: a (T, {2 * nq}) array of [qpos, qvel] samples")
     a = np.asarray(states, dtype=float)
     if a.ndim != 2 or a.shape[1] != 2 * nq:
-        raise ValueError(f"{name} must have shape (T, {2 * nq}) = [qpos, qvel] per sample, got {a.shape}")
+        raise ConfigError(f"{name} must have shape (T, {2 * nq}) = [qpos, qvel] per sample, got {a.shape}")
     return _as_qpos(name, a, nq, allow_state=True)
 
 
 def _check_size(width, height, *, even: bool):
     for n, v in (("width", width), ("height", height)):
         if int(v) != v or v < 16:
-            raise ValueError(f"{n} must be an integer >= 16, got {v!r}")
+            raise ConfigError(f"{n} must be an integer >= 16, got {v!r}")
         if even and int(v) % 2:
-            raise ValueError(f"{n} must be even for MP4 (H.264 yuv420p), got {v}")
+            raise ConfigError(f"{n} must be even for MP4 (H.264 yuv420p), got {v}")
 
 
 def _check_path(path) -> Path:
     p = Path(path)
     if p.suffix.lower() not in VIDEO_SUFFIXES:
-        raise ValueError(f"video path must end in {' or '.join(VIDEO_SUFFIXES)}, got {str(p)!r}")
+        raise ConfigError(f"video path must end in {' or '.join(VIDEO_SUFFIXES)}, got {str(p)!r}")
     if p.is_dir():
         raise IsADirectoryError(f"cannot write video to {p}: it is a directory")
     try:
@@ -315,12 +326,12 @@ def _select_steps(n: int, stride: int, steps) -> np.ndarray:
     if steps is not None:
         s = np.asarray(steps)
         if s.ndim != 1 or s.size == 0 or not np.issubdtype(s.dtype, np.integer):
-            raise ValueError(f"steps must be a non-empty 1-D integer array, got shape {s.shape} dtype {s.dtype}")
+            raise ConfigError(f"steps must be a non-empty 1-D integer array, got shape {s.shape} dtype {s.dtype}")
         if s.min() < 0 or s.max() >= n:
-            raise ValueError(f"steps must lie in [0, {n}), got range [{s.min()}, {s.max()}]")
+            raise ConfigError(f"steps must lie in [0, {n}), got range [{s.min()}, {s.max()}]")
         return s.astype(int)
     if int(stride) != stride or stride < 1:
-        raise ValueError(f"stride must be a positive integer, got {stride!r}")
+        raise ConfigError(f"stride must be a positive integer, got {stride!r}")
     return np.arange(0, n, int(stride))
 
 
@@ -332,13 +343,13 @@ def _frame_captions(captions: Captions, steps: np.ndarray, n_samples: int) -> li
     if callable(captions):
         return [captions(int(k)) for k in steps]
     if isinstance(captions, str):
-        raise ValueError("captions must be a sequence of strings (one per frame or per sample), not a single string")
+        raise ConfigError("captions must be a sequence of strings (one per frame or per sample), not a single string")
     captions = list(captions)
     if len(captions) == len(steps):
         return captions
     if len(captions) == n_samples:
         return [captions[int(k)] for k in steps]
-    raise ValueError(
+    raise ConfigError(
         f"captions has {len(captions)} entries; expected one per frame ({len(steps)}) or per sample ({n_samples})"
     )
 
@@ -362,7 +373,7 @@ class _ArmScene:
             model.vis.headlight.diffuse[:] = np.maximum(model.vis.headlight.diffuse, 0.75)
         if isinstance(camera, str) and mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, camera) < 0:
             names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_CAMERA, i) for i in range(model.ncam)]
-            raise ValueError(f"camera {camera!r} not in the model (cameras: {names})")
+            raise ConfigError(f"camera {camera!r} not in the model (cameras: {names})")
         self.model = model
         self.camera = camera
         self.data = mujoco.MjData(model)
@@ -464,7 +475,31 @@ def render_frames(
     ``qpos_traj`` is (T, nq) (a (T, 2 nq) state array is accepted too; velocities are
     ignored).  ``reference_qpos`` (same length) adds a translucent ghost of the arm at the
     reference pose.  ``captions``: one string per frame (None or '' for none), drawn top
-    left."""
+    left.
+
+    Parameters
+    ----------
+    model : mujoco.MjModel, str or path-like
+        The arm, compiled or as an MJCF path.
+    qpos_traj : array_like of shape (T, nq) or (T, 2 nq)
+        Joint positions per frame.
+    reference_qpos : array_like of shape (T, nq) or (T, 2 nq), optional
+        The reference pose per frame, drawn as a ghost.
+    camera : str or int
+        The MJCF camera, by name or id (default 'front', on the packaged arms).
+    width, height : int
+        Frame size, px (even, at least 16, for MP4).
+    captions : sequence of str or None, or callable, optional
+        One caption per frame, or a function of the frame index.
+    fast : bool
+        Turn shadows and reflections off, about 2-4x faster to render (default False).
+    ghost_rgba : tuple of 4 float
+        Colour and opacity of the reference ghost (default translucent green).
+
+    Returns
+    -------
+    numpy.ndarray of uint8, shape (T, height, width, 3)
+    """
     model = _as_model(model)
     nq = model.nq
     q = _as_qpos("qpos_traj", qpos_traj, nq, allow_state=True)
@@ -472,7 +507,7 @@ def render_frames(
     if reference_qpos is not None:
         g = _as_qpos("reference_qpos", reference_qpos, nq, allow_state=True)
         if len(g) != len(q):
-            raise ValueError(f"reference_qpos has {len(g)} samples but qpos_traj has {len(q)}")
+            raise ConfigError(f"reference_qpos has {len(g)} samples but qpos_traj has {len(q)}")
     _check_size(width, height, even=False)
     steps = np.arange(len(q))
     caps = _frame_captions(captions, steps, len(q))
@@ -504,10 +539,10 @@ def _write(path: Path, frames: Iterable[np.ndarray], fps: float, *, qp: int | No
 
 def _fps(fps, dt, stride):
     if not (dt > 0 and np.isfinite(dt)):
-        raise ValueError(f"dt must be positive, got {dt}")
+        raise ConfigError(f"dt must be positive, got {dt}")
     fps = 1.0 / (dt * stride) if fps is None else fps
     if not (np.isfinite(fps) and fps > 0):
-        raise ValueError(f"fps must be positive, got {fps}")
+        raise ConfigError(f"fps must be positive, got {fps}")
     return float(fps)
 
 
@@ -536,7 +571,44 @@ def render_video(
     (T, 2 nq) or (T, nq) draws the ghost.  ``captions``: a callable of the sample index,
     or a list with one string per rendered frame or per sample.  Returns the path.
 
-    GIF note: browsers slow down GIFs faster than 50 fps; use stride >= 2 for GIFs."""
+    GIF note: browsers slow down GIFs faster than 50 fps; use stride >= 2 for GIFs.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The video file, ``.mp4`` or ``.gif``; its folder is created.
+    model_path : mujoco.MjModel, str or path-like
+        The arm (default the paper arm).
+    states : array_like of shape (T, 2 nq)
+        The trajectory [qpos, qvel] per sample (required).
+    reference : array_like of shape (T, 2 nq) or (T, nq), optional
+        The reference, drawn as a ghost.
+    fps : float, optional
+        Frames per second; default real time, 1 / (dt * stride).
+    stride : int
+        Draw every ``stride``-th sample (default 1).
+    steps : array_like of int, optional
+        Exactly these sample indices instead (overrides ``stride``).
+    dt : float
+        Sample time of the states, s (default 0.01).
+    camera : str or int
+        The MJCF camera, by name or id (default 'front', on the packaged arms).
+    width, height : int
+        Frame size, px (even, at least 16, for MP4).
+    captions : sequence of str, or callable, optional
+        Per rendered frame or per sample, or a function of the sample index.
+    fast : bool
+        Turn shadows and reflections off, about 2-4x faster to render (default False).
+    ghost_rgba : tuple of 4 float
+        Colour and opacity of the reference ghost (default translucent green).
+    qp : int or None
+        H.264 constant-quality parameter, lower is better (default 20); None: mediapy's default. Ignored for GIFs.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+    """
     model = _as_model(model_path)
     nq = model.nq
     q = _as_states("states", states, nq)
@@ -544,7 +616,7 @@ def render_video(
     if reference is not None:
         g = _as_qpos("reference", reference, nq, allow_state=True)
         if len(g) != len(q):
-            raise ValueError(f"reference has {len(g)} samples but states has {len(q)}")
+            raise ConfigError(f"reference has {len(g)} samples but states has {len(q)}")
     p = Path(path)
     _check_size(width, height, even=p.suffix.lower() == ".mp4")
     sel = _select_steps(len(q), stride, steps)
@@ -581,28 +653,65 @@ def render_side_by_side(
     video is ``len(panels) * width`` wide.  Each panel's caption is its label followed by
     the shared per-frame ``captions`` (e.g. "LHL  task 2  t = 31.20 s").  ``legend``: one line
     at the bottom of the first panel (e.g. what the ghost shows).  ``fast=True`` turns shadows
-    and reflections off, about 2-4x faster to render."""
+    and reflections off, about 2-4x faster to render.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The video file, ``.mp4`` or ``.gif``.
+    panels : sequence of tuple
+        ``(label, states)`` or ``(label, states, reference)`` per panel, states (T, 2 nq).
+    model_path : mujoco.MjModel, str or path-like
+        The arm (default the paper arm).
+    fps : float, optional
+        Frames per second; default real time, 1 / (dt * stride).
+    stride : int
+        Draw every ``stride``-th sample (default 1).
+    steps : array_like of int, optional
+        Exactly these sample indices instead (overrides ``stride``).
+    dt : float
+        Sample time of the states, s (default 0.01).
+    camera : str or int
+        The MJCF camera, by name or id (default 'front', on the packaged arms).
+    width, height : int
+        Size of one panel, px (default 480 x 360).
+    captions : sequence of str, or callable, optional
+        The shared per-frame captions (after each panel's label).
+    fast : bool
+        Turn shadows and reflections off, about 2-4x faster to render (default False).
+    ghost_rgba : tuple of 4 float
+        Colour and opacity of the reference ghost (default translucent green).
+    qp : int or None
+        H.264 constant-quality parameter, lower is better (default 20); None: mediapy's default. Ignored for GIFs.
+    legend : str, optional
+        One line at the bottom of the first panel.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+    """
     if isinstance(panels, (str, bytes)) or not isinstance(panels, Sequence) or len(panels) == 0:
-        raise ValueError("panels must be a non-empty list of (label, states, reference) tuples")
+        raise ConfigError("panels must be a non-empty list of (label, states, reference) tuples")
     model = _as_model(model_path)
     nq = model.nq
     parsed = []
     n = None
     for j, panel in enumerate(panels):
         if not isinstance(panel, (tuple, list)) or len(panel) not in (2, 3):
-            raise ValueError(f"panels[{j}] must be (label, states) or (label, states, reference), got {type(panel).__name__}")
+            raise ConfigError(f"panels[{j}] must be (label, states) or (label, states, reference), got {type(panel).__name__}")
         label, states = panel[0], panel[1]
         ref = panel[2] if len(panel) == 3 else None
         q = _as_states(f"panels[{j}] ({label}) states", states, nq)
         if n is None:
             n = len(q)
         elif len(q) != n:
-            raise ValueError(f"panels[{j}] ({label}) has {len(q)} samples but panels[0] has {n}")
+            raise ConfigError(f"panels[{j}] ({label}) has {len(q)} samples but panels[0] has {n}")
         g = None
         if ref is not None:
             g = _as_qpos(f"panels[{j}] ({label}) reference", ref, nq, allow_state=True)
             if len(g) != n:
-                raise ValueError(f"panels[{j}] ({label}) reference has {len(g)} samples but its states have {n}")
+                raise ConfigError(f"panels[{j}] ({label}) reference has {len(g)} samples but its states have {n}")
         parsed.append((str(label) if label is not None else "", q, g))
     p = Path(path)
     _check_size(width, height, even=p.suffix.lower() == ".mp4")
@@ -625,17 +734,33 @@ def render_side_by_side(
 def switch_windows(switch_steps, total_steps: int, before_s: float = 3.0, after_s: float = 3.0,
                    dt: float = DT) -> list[tuple[int, int]]:
     """[start, stop) sample windows from ``before_s`` before to ``after_s`` after each task
-    switch, clipped to [0, total_steps) and merged where they overlap or touch."""
+    switch, clipped to [0, total_steps) and merged where they overlap or touch.
+
+    Parameters
+    ----------
+    switch_steps : sequence of int
+        The switch samples.
+    total_steps : int
+        Samples in the run.
+    before_s, after_s : float
+        Seconds before and after each switch (default 3 each).
+    dt : float
+        Sample time, s (default 0.01).
+
+    Returns
+    -------
+    list of (int, int)
+    """
     if int(total_steps) != total_steps or total_steps <= 0:
-        raise ValueError(f"total_steps must be a positive integer, got {total_steps!r}")
+        raise ConfigError(f"total_steps must be a positive integer, got {total_steps!r}")
     if before_s < 0 or after_s < 0 or not (dt > 0):
-        raise ValueError(f"before_s, after_s must be >= 0 and dt > 0, got {before_s}, {after_s}, {dt}")
+        raise ConfigError(f"before_s, after_s must be >= 0 and dt > 0, got {before_s}, {after_s}, {dt}")
     total_steps = int(total_steps)
     b, a = int(round(before_s / dt)), int(round(after_s / dt))
     out: list[list[int]] = []
     for s in sorted(int(x) for x in switch_steps):
         if not 0 <= s <= total_steps:
-            raise ValueError(f"switch step {s} outside [0, {total_steps}]")
+            raise ConfigError(f"switch step {s} outside [0, {total_steps}]")
         lo, hi = max(0, s - b), min(total_steps, s + a)
         if hi <= lo:
             continue
@@ -647,11 +772,23 @@ def switch_windows(switch_steps, total_steps: int, before_s: float = 3.0, after_
 
 
 def window_steps(windows: Sequence[tuple[int, int]], stride: int = 1) -> np.ndarray:
-    """The sample indices of the windows, one after another, every ``stride``-th."""
+    """The sample indices of the windows, one after another, every ``stride``-th.
+
+    Parameters
+    ----------
+    windows : sequence of (int, int)
+        [start, stop) sample windows, as :func:`switch_windows` gives.
+    stride : int
+        Keep every ``stride``-th sample (default 1).
+
+    Returns
+    -------
+    numpy.ndarray of int
+    """
     if int(stride) != stride or stride < 1:
-        raise ValueError(f"stride must be a positive integer, got {stride!r}")
+        raise ConfigError(f"stride must be a positive integer, got {stride!r}")
     if not windows:
-        raise ValueError("no windows given")
+        raise ConfigError("no windows given")
     return np.concatenate([np.arange(lo, hi, int(stride)) for lo, hi in windows]).astype(int)
 
 
@@ -659,7 +796,25 @@ def step_captions(steps, *, dt: float = DT, switch_steps=None, label: str | None
                   mark_switch_s: float = 1.0) -> list[str]:
     """Captions "label  task i  t = 12.34 s" for sample indices ``steps``; the task number
     (from 1) follows ``switch_steps``, and the first ``mark_switch_s`` seconds after a switch
-    are marked "[switch]"."""
+    are marked "[switch]".
+
+    Parameters
+    ----------
+    steps : array_like of int
+        Sample indices.
+    dt : float
+        Sample time, s (default 0.01).
+    switch_steps : sequence of int, optional
+        The switch samples; None: one task.
+    label : str, optional
+        Put in front of each caption.
+    mark_switch_s : float
+        Seconds after a switch marked "[switch]" (default 1).
+
+    Returns
+    -------
+    list of str
+    """
     steps = np.asarray(steps, dtype=int)
     sw = np.sort(np.asarray([] if switch_steps is None else list(switch_steps), dtype=int))
     out = []
@@ -692,15 +847,42 @@ def render_switch_clip(
     """One clip of the windows around each task switch, captioned with task and time.
 
     ``panels`` is a (T, 2 nq) state array (one arm; no ghost) or ``[(label, states,
-    reference), ...]`` (side by side).  Extra keywords go to :func:`render_side_by_side`."""
+    reference), ...]`` (side by side).  Extra keywords go to :func:`render_side_by_side`.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The video file, ``.mp4`` or ``.gif``.
+    panels : array_like or sequence of tuple
+        A (T, 2 nq) state array, or ``[(label, states, reference), ...]``.
+    switch_steps : sequence of int
+        The switch samples.
+    before_s, after_s : float
+        Seconds before and after each switch (default 3 each).
+    dt : float
+        Sample time, s (default 0.01).
+    stride : int
+        Draw every ``stride``-th sample (default 2).
+    fps : float, optional
+        Default real time, 1 / (dt * stride).
+    model_path : mujoco.MjModel, str or path-like
+        The arm (default the paper arm).
+    **kwargs
+        Passed to :func:`render_side_by_side` (camera, width, height, fast, ...).
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+    """
     if isinstance(panels, np.ndarray):
         panels = [("", panels, None)]
     if not panels:
-        raise ValueError("panels must be a state array or a non-empty list of (label, states, reference)")
+        raise ConfigError("panels must be a state array or a non-empty list of (label, states, reference)")
     n = len(np.asarray(panels[0][1]))
     wins = switch_windows(switch_steps, n, before_s, after_s, dt)
     if not wins:
-        raise ValueError(f"no switch windows: switch_steps {list(switch_steps)} with {n} samples")
+        raise ConfigError(f"no switch windows: switch_steps {list(switch_steps)} with {n} samples")
     sel = window_steps(wins, stride)
     caps = step_captions(sel, dt=dt, switch_steps=switch_steps)
     return render_side_by_side(path, panels, model_path=model_path, steps=sel, dt=dt, stride=stride,
@@ -712,7 +894,28 @@ def render_switch_clip(
 
 def benchmark(sizes=((320, 240), (640, 360)), n_frames: int = 60, *, camera="front", ghost: bool = True,
               fast: bool = False, model_path: ModelLike = ARM_XML) -> dict:
-    """Frames per second of render (+ ghost + caption) at each (width, height)."""
+    """Frames per second of render (+ ghost + caption) at each (width, height).
+
+    Parameters
+    ----------
+    sizes : sequence of (int, int)
+        Frame sizes (width, height) to time, px.
+    n_frames : int
+        Frames per size (default 60, after one warm-up frame).
+    camera : str or int
+        The MJCF camera, by name or id (default 'front', on the packaged arms).
+    ghost : bool
+        Draw a reference ghost too (default True).
+    fast : bool
+        Turn shadows and reflections off, about 2-4x faster to render (default False).
+    model_path : mujoco.MjModel, str or path-like
+        The arm (default the paper arm).
+
+    Returns
+    -------
+    dict
+        {(width, height): frames per second}.
+    """
     model = _as_model(model_path)
     t = np.arange(n_frames) * DT * 5
     q = np.stack([np.sin(t), np.cos(t)], axis=1)

@@ -25,6 +25,7 @@ from scipy.stats import qmc
 
 from lhl_mujoco.core.checks import check_vector
 from lhl_mujoco.core.problem import DT
+from lhl_mujoco.errors import ConfigError
 from lhl_mujoco.plants.linear import PDCheck, check_pd
 from lhl_mujoco.plants.model import (
     _INTEGRATOR_NAMES,
@@ -69,7 +70,7 @@ def actuated(model_or_name, base=None) -> mujoco.MjModel:
 
     Raises
     ------
-    ValueError, FileNotFoundError
+    ModelError, ConfigError, FileNotFoundError
         One line naming the joint, actuator, option or file that fails.
     """
     if isinstance(model_or_name, mujoco.MjModel):
@@ -190,12 +191,26 @@ def _poses(model: mujoco.MjModel, poses) -> np.ndarray:
         return np.clip(model.qpos0, *joint_ranges(model))[None]
     poses = np.atleast_2d(np.asarray(poses, dtype=float))
     if poses.shape[1] != model.nq:
-        raise ValueError(f"poses must have {model.nq} entries per pose (one per joint), got shape {poses.shape}")
+        raise ConfigError(f"poses must have {model.nq} entries per pose (one per joint), got shape {poses.shape}")
     return poses
 
 
 def mass_matrix(model: mujoco.MjModel, q, data: mujoco.MjData | None = None) -> np.ndarray:
-    """M(q), the joint-space inertia (armature included), from ``mj_fullM``; shape (nv, nv)."""
+    """M(q), the joint-space inertia (armature included), from ``mj_fullM``.
+
+    Parameters
+    ----------
+    model : mujoco.MjModel
+    q : array_like of shape (nq,)
+        The pose (rad for hinge joints).
+    data : mujoco.MjData, optional
+        Scratch data to reuse (its qpos is overwritten); default a new one.
+
+    Returns
+    -------
+    numpy.ndarray of shape (nv, nv)
+        kg m^2 for hinge joints.
+    """
     d = mujoco.MjData(model) if data is None else data
     d.qpos[:] = check_vector(q, model.nq, "q")
     mujoco.mj_fwdPosition(model, d)
@@ -239,7 +254,13 @@ def _compiled(path: str) -> mujoco.MjModel:
 class HoldingTorque:
     """:func:`holding_torques` of the model at ``path``, over many poses at once: ``HoldingTorque(path)(q)``
     with ``q`` of shape (T, nq) gives (T, nv).  A picklable value (the model compiles on first use in
-    each process), for the true-gravity line of the feed-forward figure."""
+    each process), for the true-gravity line of the feed-forward figure.
+
+    Parameters
+    ----------
+    path : str
+        The MJCF file.
+    """
 
     path: str
 
@@ -283,7 +304,18 @@ def inertia_gains(model: mujoco.MjModel, poses=None, dt: float = DT, damping: fl
 def noise_scale(model: mujoco.MjModel, poses=None) -> float:
     """The probing noise's scale for this arm: lambda_min(M) / PAPER_LAMBDA_MIN, the smallest
     eigenvalue of M over ``poses`` against the paper arm's at q = 0 (D29: the noise moves every arm
-    about as much as 1 N m moves the paper's).  Rounded to 2 significant digits."""
+    about as much as 1 N m moves the paper's).  Rounded to 2 significant digits.
+
+    Parameters
+    ----------
+    model : mujoco.MjModel
+    poses : array_like of shape (P, nq), optional
+        The poses to take the minimum over; default the model's qpos0 (clipped to the joint ranges).
+
+    Returns
+    -------
+    float
+    """
     d = mujoco.MjData(model)
     lam = min(float(np.linalg.eigvalsh(mass_matrix(model, q, d))[0]) for q in _poses(model, poses))
     return float(f"{lam / PAPER_LAMBDA_MIN:.2g}")
@@ -352,7 +384,17 @@ def propose_gains(model: mujoco.MjModel, poses=None, dt: float = DT, damping: fl
 
 
 def joint_ranges(model: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray]:
-    """(low, high) of every joint; +-inf where a joint is not limited."""
+    """(low, high) of every joint; +-inf where a joint is not limited.
+
+    Parameters
+    ----------
+    model : mujoco.MjModel
+
+    Returns
+    -------
+    (numpy.ndarray, numpy.ndarray)
+        Each of shape (njnt,), in the joints' units (rad for hinges, m for slides).
+    """
     lo = np.where(model.jnt_limited, model.jnt_range[:, 0], -np.inf)
     hi = np.where(model.jnt_limited, model.jnt_range[:, 1], np.inf)
     return lo.astype(float), hi.astype(float)
@@ -361,9 +403,17 @@ def joint_ranges(model: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray]:
 def check_x0(model: mujoco.MjModel, x0, key: str = "x0") -> None:
     """Refuse an initial state whose position lies outside a joint's range.
 
+    Parameters
+    ----------
+    model : mujoco.MjModel
+    x0 : array_like of shape (nq + nv,)
+        The initial state [qpos, qvel].
+    key : str
+        Its name in the message (default 'x0'; a scenario's key, for instance).
+
     Raises
     ------
-    ValueError
+    ConfigError
         One line naming the joint, its start and its range.
     """
     q = np.asarray(x0, dtype=float)[: model.nq]
@@ -371,7 +421,7 @@ def check_x0(model: mujoco.MjModel, x0, key: str = "x0") -> None:
     for j in range(model.njnt):
         a = int(model.jnt_qposadr[j])
         if not (lo[j] <= q[a] <= hi[j]):
-            raise ValueError(f"{key}: joint {joint_name(model, j)!r} starts at {q[a]:.4g}, outside its range "
+            raise ConfigError(f"{key}: joint {joint_name(model, j)!r} starts at {q[a]:.4g}, outside its range "
                              f"[{lo[j]:.4g}, {hi[j]:.4g}]; start inside it (lhl-mujoco arm MODEL proposes an x0)")
 
 
@@ -382,7 +432,26 @@ def _pair_ids(model: mujoco.MjModel) -> list:
 
 def min_contact_distance(model: mujoco.MjModel, q, data: mujoco.MjData | None = None, pairs=None, cap: float = 1.0) -> float:
     """The smallest distance between the geom pairs that can touch at pose ``q`` (m; negative when
-    they overlap, ``cap`` when none is closer or no pair can touch), from ``mj_geomDistance``."""
+    they overlap, ``cap`` when none is closer or no pair can touch), from ``mj_geomDistance``.
+
+    Parameters
+    ----------
+    model : mujoco.MjModel
+    q : array_like of shape (nq,)
+        The pose.
+    data : mujoco.MjData, optional
+        Scratch data to reuse (its qpos is overwritten).
+    pairs : list of (int, int), optional
+        Geom id pairs to measure; default every pair that can touch
+        (:func:`~lhl_mujoco.plants.model.contact_pairs`).
+    cap : float
+        The largest distance measured, m (default 1).
+
+    Returns
+    -------
+    float
+        m.
+    """
     pairs = _pair_ids(model) if pairs is None else pairs
     if not pairs:
         return float(cap)
@@ -451,11 +520,11 @@ def operating_points(model: mujoco.MjModel, kind: str = "conflict", amplitude: f
 
     Raises
     ------
-    ValueError
+    ConfigError
         When no two candidates qualify (the message says which test none passed).
     """
     if kind not in ("conflict", "similar"):
-        raise ValueError(f"kind must be 'conflict' or 'similar', got {kind!r}")
+        raise ConfigError(f"kind must be 'conflict' or 'similar', got {kind!r}")
     nq = model.nq
     lo, hi = joint_ranges(model)
     qlo = np.where(np.isfinite(lo), lo + amplitude + limit_margin, -np.pi)
@@ -475,7 +544,7 @@ def operating_points(model: mujoco.MjModel, kind: str = "conflict", amplitude: f
     gaps = np.array([clear(q + s[:, None] * amplitude) for q in cand]) if pairs else np.full(len(cand), np.inf)
     ok = gaps > clearance
     if ok.sum() < 2:
-        raise ValueError(f"operating points: fewer than two of {candidates} poses keep {clearance} m clear of self-contact "
+        raise ConfigError(f"operating points: fewer than two of {candidates} poses keep {clearance} m clear of self-contact "
                          f"on a {amplitude} rad sinusoid; lower the amplitude or the clearance")
     cand, gaps = cand[ok], gaps[ok]
     tau = np.array([holding_torques(model, q, d) for q in cand])
@@ -507,6 +576,6 @@ def operating_points(model: mujoco.MjModel, kind: str = "conflict", amplitude: f
                    f"{kind}: of {candidates} Sobol poses (seed {seed}) inside the limits less {amplitude + limit_margin:g} rad "
                    f"(no contacts possible); the pair at most {max_travel:g} rad apart with {rule}")
             return OperatingPoints(pts, torques, gap, how)
-    raise ValueError(f"operating points: no two of the {int(ok.sum())} contact-free poses within {max_travel} rad of each other "
+    raise ConfigError(f"operating points: no two of the {int(ok.sum())} contact-free poses within {max_travel} rad of each other "
                      "qualify with a contact-free way between them")
 

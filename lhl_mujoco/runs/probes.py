@@ -26,7 +26,7 @@ import numpy as np
 
 from lhl_mujoco.core.continual import unwrap
 from lhl_mujoco.core.controller import LHLController
-from lhl_mujoco.errors import DIVERGED
+from lhl_mujoco.errors import DIVERGED, ConfigError
 from lhl_mujoco.plants import dynamics
 from lhl_mujoco.plants.linear import holding_control
 from lhl_mujoco.runs.record import Probes
@@ -107,7 +107,7 @@ def probe_references(schedule: ReferenceSchedule, window: Sequence[int] = DEFAUL
     start, stop = (int(v) for v in window)
     shortest = min(t.steps for t in schedule.tasks)
     if not 0 <= start < stop <= shortest:
-        raise ValueError(f"probe window [{start}, {stop}) must lie within the shortest task (0..{shortest})")
+        raise ConfigError(f"probe window [{start}, {stop}) must lie within the shortest task (0..{shortest})")
     tasks, refs, same_as = [], [], []
     for i, (task, (b0, _)) in enumerate(zip(schedule.tasks, schedule.bounds)):
         local = np.arange(start, stop + 1)
@@ -141,7 +141,7 @@ def segment(points, extend: float = 0.25, n: int = 61) -> tuple[np.ndarray, np.n
     """
     p = np.asarray(points, float)
     if p.ndim != 2 or p.shape[0] != 2:
-        raise ValueError(f"points must have shape (2, nq), got {p.shape}")
+        raise ConfigError(f"points must have shape (2, nq), got {p.shape}")
     s = np.linspace(-float(extend), 1.0 + float(extend), int(n))
     return s, p[0] + s[:, None] * (p[1] - p[0])
 
@@ -209,7 +209,7 @@ class Prober:
     def __init__(self, schedule: ReferenceSchedule, plant, every: int = DEFAULT_EVERY, window=DEFAULT_WINDOW, points=None,
                  extend: float = 0.25, n_points: int = 61, divergence_state: float = 1e3):
         if int(every) != every or every < 1:
-            raise ValueError(f"probe every must be a positive integer, got {every!r}")
+            raise ConfigError(f"probe every must be a positive integer, got {every!r}")
         self.schedule, self.plant, self.every = schedule, plant, int(every)
         # tasks shorter than the window (a short --steps): the window ends with the shortest task
         shortest = min(t.steps for t in schedule.tasks)
@@ -234,7 +234,17 @@ class Prober:
 
     def checkpoints(self, total_steps: int) -> list[int]:
         """The steps k at which :meth:`checkpoint` is due: 0, every, 2 every, ..., every switch (the
-        end of each task) and ``total_steps``."""
+        end of each task) and ``total_steps``.
+
+        Parameters
+        ----------
+        total_steps : int
+            Steps of the run.
+
+        Returns
+        -------
+        list of int
+        """
         switches = {int(s) for s in self.schedule.switch_steps if 0 < s < total_steps}
         return sorted(set(range(0, int(total_steps), self.every)) | switches | {int(total_steps)})
 
@@ -261,13 +271,29 @@ class Prober:
         return math.sqrt(sq / W)
 
     def checkpoint(self, k: int, controller) -> None:
-        """Evaluate a frozen copy of ``controller`` (its weights before step ``k``) on every probe window."""
+        """Evaluate a frozen copy of ``controller`` (its weights before step ``k``) on every probe window.
+
+        Parameters
+        ----------
+        k : int
+            The step.
+        controller : LHLController
+            The learning controller (copied and frozen; it is not changed).
+        """
         act, _ = frozen_policy(frozen_copy(controller))
         self.steps.append(int(k))
         self.rms.append(np.array([self._track(act, w) for w in self.windows]))
 
     def task_end(self, k: int, controller) -> None:
-        """Snapshot the feed-forward along the segment (the controller as it ends the task before step ``k``)."""
+        """Snapshot the feed-forward along the segment (the controller as it ends the task before step ``k``).
+
+        Parameters
+        ----------
+        k : int
+            The step.
+        controller : LHLController
+            The learning controller (copied and frozen; it is not changed).
+        """
         _, ff = frozen_policy(frozen_copy(controller))
         n = self.schedule.n_state
         out = []
