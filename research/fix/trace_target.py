@@ -2,42 +2,41 @@
 zero error u*_0 (what the 'e0' target trains u_hat toward) against the true value's u*_0 (the closed
 loop linearised at A, Lyapunov, the same transition), and u_hat at A.
 
-    python research/fix/trace_target.py SEED [ee=model] [target=e0] [key=value ...]
+    python research/fix/trace_target.py SEED [PRESET] [key=value ...]
+PRESET: lifelong-rbf (default; D33's learner) or e.g. lifelong-rbf-e0, lifelong-rbf-paper-learner.
 """
 import json
-import os
 import sys
 import warnings
 
 import numpy as np
 
-sys.path.insert(0, os.path.dirname(__file__))
-from learners import FixLHL  # noqa: E402
-
-from lhl_mujoco.core.presets import get_preset  # noqa: E402
-from lhl_mujoco.runs import diagnostics as D  # noqa: E402
-from lhl_mujoco.runs.rollout import rollout  # noqa: E402
-from lhl_mujoco.runs.spec import RunSpec, make_plant  # noqa: E402
-from lhl_mujoco.runs.suites import get_suite  # noqa: E402
+from lhl_mujoco.runs import diagnostics as D
+from lhl_mujoco.runs.rollout import rollout
+from lhl_mujoco.runs.spec import RunSpec, make_controller, make_plant
+from lhl_mujoco.runs.suites import get_suite
 
 warnings.simplefilter("ignore")
 seed = int(sys.argv[1])
-opts, ov = {}, []
-for r in sys.argv[2:]:
+args = sys.argv[2:]
+preset = args.pop(0) if args and "=" not in args[0] else "lifelong-rbf"
+ov = []
+for r in args:
     k, v = r.split("=", 1)
-    if k in ("ee", "target"):
-        opts[k] = v
-    else:
+    try:
         ov.append((k, json.loads(v)))
-spec = RunSpec("t", "lifelong-rbf", seed=seed, suite="conflict", steps=(2000, 100, 100), backend="numpy", overrides=tuple(ov))
+    except json.JSONDecodeError:
+        ov.append((k, v))
+spec = RunSpec("t", preset, seed=seed, suite="conflict", steps=(2000, 100, 100), overrides=tuple(ov))
 sched = spec.schedule()
 plant = make_plant(spec)
-cfg = get_preset("lifelong-rbf").replace(**dict(ov))
-ctrl = FixLHL(cfg, plant.n, plant.m, plant.input_matrix, seed, **opts)
+ctrl = make_controller(spec, plant, sched)
+cfg = ctrl.config
 mdl = D.linear_model(make_plant(spec), get_suite("conflict").points[0])
 xd_all = sched.xd_array()
 F = D.reference_dynamics(xd_all[1750:2001], mdl.x)
-A_kin = ctrl.A_kin
+A_kin = np.eye(4)
+A_kin[:2, 2:] = ctrl.dt * np.eye(2)
 rows = []
 
 
@@ -57,7 +56,8 @@ class Obs:
         dt = np.zeros(8)
         dt[:4] = mdl.A @ e
         us0_t = pv.greedy(X1 - dt, u)
-        rows.append([k, *us0_c, *us0_t, *c.policy(mdl.x, mdl.x)[1]])
+        uh = c.feedforward(np.concatenate([e, xd]))  # u_hat at the visited state: u~ before the clip is uh - us0_c
+        rows.append([k, *us0_c, *us0_t, *c.policy(mdl.x, mdl.x)[1], *uh])
 
     def result(self, rec):
         return {}
@@ -69,4 +69,6 @@ print("holding", np.round(mdl.u_hold, 2))
 for a in range(1000, 2000, 125):
     blk = R[(R[:, 0] >= a) & (R[:, 0] < a + 125)]
     print(f"k {a}-{a + 124}: u*0 critic mean {blk[:, 1:3].mean(0).round(1)} sd {blk[:, 1:3].std(0).round(1)} | "
-          f"true mean {blk[:, 3:5].mean(0).round(1)} sd {blk[:, 3:5].std(0).round(1)} | ff {blk[-1, 5:7].round(1)}")
+          f"true mean {blk[:, 3:5].mean(0).round(1)} sd {blk[:, 3:5].std(0).round(1)} | ff {blk[-1, 5:7].round(1)} | "
+          f"|u~| before the clip: median {np.median(np.linalg.norm(blk[:, 7:9] - blk[:, 1:3], axis=1)):.1f}, "
+          f"share > clip {np.mean(np.linalg.norm(blk[:, 7:9] - blk[:, 1:3], axis=1) > cfg.actor.error_clip):.2f}")
