@@ -775,7 +775,9 @@ def _figure_jobs(result, rd, fam, info, groups, one_seed, metrics, gravity, firs
         jobs.append((figures.plot_forgetting, (probed, rd.file(f"{stem}_forgetting.png")), sub))
         if any(r.probes.ff_steps.size for r in probed if r.meta.get("controller") not in CONTEXT):
             jobs.append((figures.plot_workspace_feedforward, (probed, rd.file(f"{stem}_workspace_feedforward.png")), sub))
-    diagnosed = [r for lab in dict.fromkeys([info["method"], f"{info['method']}-hybrid-only", info["baseline"]])
+    # the method, its hybrid-only and no-LHL rows, and the same learner without D33 where the family has it
+    diagnosed = [r for lab in dict.fromkeys([info["method"], f"{info['method']}-hybrid-only", info["baseline"],
+                                            f"{info['method']}-paper-learner"])
                  for r in groups.get(lab, []) if (r.meta.get("diagnostics") or {}).get("samples")]
     if diagnosed:  # RunSpec(diagnose_every=...): the critic's greedy gain over training, every seed
         jobs.append((figures.plot_greedy_gain, (diagnosed, rd.file(f"{stem}_greedy_gain.png")), {"subtitle": f"family {fam}"}))

@@ -10,6 +10,7 @@ from matplotlib.transforms import blended_transform_factory
 
 from lhl_mujoco.analysis.figures.style import (
     STYLE,
+    distinct_colors,
     legend_columns,
     literal,
     new_figure,
@@ -51,8 +52,7 @@ def plot_seed_bars(summary, path, *, subtitle: str = "") -> Path:
     if not summary:
         raise ConfigError("empty summary")
     allnames = list(summary)
-    cmap = matplotlib.colormaps["tab10"]
-    color = {nm: cmap(i % 10) for i, nm in enumerate(allnames)}
+    color = distinct_colors(allnames)
 
     def entries(s):
         return list(s["tasks"]) + [None] * (n_tasks - len(s["tasks"])) + [s["total"]]

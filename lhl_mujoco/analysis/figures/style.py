@@ -60,10 +60,24 @@ def as_list(records) -> list[Record]:
     return recs
 
 
+def distinct_colors(names: Sequence[str]) -> dict[str, tuple]:
+    """One colour per name, none repeated: tab10 for up to 10 names, tab20 for up to 20, then a
+    sampled hsv ring."""
+    names = list(dict.fromkeys(names))
+    if len(names) <= 10:
+        cmap, n = matplotlib.colormaps["tab10"], 10
+        return {nm: cmap(i) for i, nm in enumerate(names)}
+    if len(names) <= 20:
+        cmap = matplotlib.colormaps["tab20"]
+        order = [*range(0, 20, 2), *range(1, 20, 2)]  # the ten strong colours first, then their light twins
+        return {nm: cmap(order[i]) for i, nm in enumerate(names)}
+    cmap, n = matplotlib.colormaps["hsv"], len(names)
+    return {nm: cmap(i / n) for i, nm in enumerate(names)}
+
+
 def label_colors(recs: Sequence[Record]) -> dict[str, tuple]:
-    cmap = matplotlib.colormaps["tab10"]
-    labels = list(dict.fromkeys(r.label for r in recs))
-    return {lab: cmap(i % 10) for i, lab in enumerate(labels)}
+    """One colour per record label, in order of first appearance, none repeated (:func:`distinct_colors`)."""
+    return distinct_colors([r.label for r in recs])
 
 
 def label_counts(recs: Sequence[Record]) -> dict[str, int]:
