@@ -16,6 +16,7 @@ from __future__ import annotations
 from lhl_mujoco.backends import numba_step
 from lhl_mujoco.core.controller import BACKENDS as _NAMES
 from lhl_mujoco.core.controller import DEFAULT_BACKEND
+from lhl_mujoco.errors import ConfigError
 
 #: name -> module with ``unsupported(config)``; None: the numpy reference
 BACKENDS = {"numba": numba_step, "numpy": None}
@@ -25,26 +26,73 @@ __all__ = ["BACKENDS", "DEFAULT_BACKEND", "attach", "check_backend", "compiled_s
 
 
 def check_backend(name: str) -> str:
+    """``name`` if it names a backend, else a one-line error listing them.
+
+    Parameters
+    ----------
+    name : str
+
+    Returns
+    -------
+    str
+
+    Raises
+    ------
+    ConfigError
+        An unknown backend.
+    """
     if name not in BACKENDS:
-        raise ValueError(f"unknown backend {name!r}; expected one of {', '.join(BACKENDS)}")
+        raise ConfigError(f"unknown backend {name!r}; expected one of {', '.join(BACKENDS)}")
     return name
 
 
 def unsupported(name: str, config) -> list[str]:
-    """The options of ``config`` that backend ``name`` does not cover: none, for every backend."""
+    """The options of ``config`` that backend ``name`` does not cover: none, for every backend.
+
+    Parameters
+    ----------
+    name : {'numba', 'numpy'}
+        The backend.
+    config : ControllerConfig
+
+    Returns
+    -------
+    list of str
+    """
     mod = BACKENDS[check_backend(name)]
     return [] if mod is None else mod.unsupported(config)
 
 
 def compiled_step(name: str):
     """The compiled step of backend ``name`` (``bind(context) -> (context, act, learn)``), for
-    :meth:`LHLController.use_backend`."""
+    :meth:`LHLController.use_backend`.
+
+    Parameters
+    ----------
+    name : {'numba'}
+        A compiling backend.
+
+    Returns
+    -------
+    callable
+    """
     if check_backend(name) == "numpy":
-        raise ValueError("the numpy backend runs the kernels as Python; nothing to compile")
+        raise ConfigError("the numpy backend runs the kernels as Python; nothing to compile")
     return BACKENDS[name].compiled
 
 
 def attach(controller, name: str = DEFAULT_BACKEND):
     """Let backend ``name`` run ``controller``'s act() / learn() from its current state on (the same
-    as ``controller.use_backend(name)``).  Returns the controller."""
+    as ``controller.use_backend(name)``).  Returns the controller.
+
+    Parameters
+    ----------
+    controller : LHLController
+    name : {'numba', 'numpy'}
+        The backend (default 'numba').
+
+    Returns
+    -------
+    LHLController
+    """
     return controller.use_backend(check_backend(name))

@@ -30,11 +30,13 @@ import inspect
 import math
 import os
 import sys
+import warnings
 
 import numpy as np
 from numba import njit, types
 from numba import typeof as numba_typeof
 from numba.core import caching
+from numba.core.errors import NumbaPerformanceWarning
 from numba.experimental import structref
 from numba.extending import overload, register_jitable
 
@@ -51,7 +53,17 @@ _U = np.uint64
 
 
 def unsupported(config) -> list[str]:
-    """The options of ``config`` the compiled step does not cover: none (every kernel compiles)."""
+    """The options of ``config`` the compiled step does not cover: none (every kernel compiles).
+
+    Parameters
+    ----------
+    config : ControllerConfig
+
+    Returns
+    -------
+    list of str
+        Empty.
+    """
     return []
 
 
@@ -433,7 +445,9 @@ def _direct(dispatcher, args):
             _ANNOUNCED.append(sig)
             print("lhl-mujoco: compiling the controller step, once for these network shapes (1-3 min; then cached on disk)",
                   file=sys.stderr, flush=True)
-        return dispatcher.compile(sig)
+        with warnings.catch_warnings():  # numba's advice on its own codegen ('@' on strided slices) is not the user's
+            warnings.simplefilter("ignore", NumbaPerformanceWarning)
+            return dispatcher.compile(sig)
 
 
 _ANNOUNCED: list = []  # the first compile of this process was announced
@@ -445,6 +459,18 @@ class Compiled:
     name = "numba"
 
     def bind(self, bag):
+        """The compiled context of a step context, and the compiled act / learn bound to it.
+
+        Parameters
+        ----------
+        bag : StepContext
+            The reference context (:class:`lhl_mujoco.core.step.StepContext`).
+
+        Returns
+        -------
+        tuple
+            (compiled context, act, learn).
+        """
         ctx = new_context(*bag.values())
         n, m = bag.n, bag.m
         v, f, g = np.zeros(n), np.zeros(m), np.zeros((n, m))

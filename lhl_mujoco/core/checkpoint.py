@@ -43,7 +43,15 @@ def _integer(s, key, low, high):
 
 
 def check(ctrl, s: dict) -> None:
-    """Raise ConfigError unless ``s`` is a state ``ctrl`` can continue from (see the module docstring)."""
+    """Raise ConfigError unless ``s`` is a state ``ctrl`` can continue from (see the module docstring).
+
+    Parameters
+    ----------
+    ctrl : LHLController
+        The controller that would continue.
+    s : dict
+        A :meth:`~lhl_mujoco.core.controller.LHLController.state_dict`.
+    """
     if not isinstance(s, dict):
         _fail(f"a state is a dict of arrays and scalars, got {type(s).__name__}")
     ref = ctrl.state_dict()

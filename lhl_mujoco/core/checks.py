@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from lhl_mujoco.errors import ConfigError
+
 __all__ = ["check_vector", "check_weight", "gain_vector", "pd_gain"]
 
 
@@ -25,22 +27,22 @@ def check_vector(v, size: int, name: str) -> np.ndarray:
 
     Raises
     ------
-    ValueError
+    ConfigError
         Wrong size, a scalar, or a non-finite entry; the message names ``name``.
     """
     a = np.array(v, dtype=float)
     if a.ndim == 0:
-        raise ValueError(f"{name} must be a vector of {size} entries, got a scalar")
+        raise ConfigError(f"{name} must be a vector of {size} entries, got a scalar")
     if a.ndim > 1:
         if a.size != size:
-            raise ValueError(f"{name} must be a vector of {size} entries, got shape {a.shape}")
+            raise ConfigError(f"{name} must be a vector of {size} entries, got shape {a.shape}")
         a = a.reshape(-1)
     if a.size != size:
-        raise ValueError(f"{name} must have {size} entries, got {a.size}")
+        raise ConfigError(f"{name} must have {size} entries, got {a.size}")
     bad = ~np.isfinite(a)
     if bad.any():
         kind = "NaN" if np.isnan(a).any() else "inf"
-        raise ValueError(f"{name} contains {kind} at index {int(np.flatnonzero(bad)[0])}: {a}")
+        raise ConfigError(f"{name} contains {kind} at index {int(np.flatnonzero(bad)[0])}: {a}")
     return a
 
 
@@ -65,22 +67,22 @@ def check_weight(A, size: int, name: str, *, definite: bool) -> np.ndarray:
 
     Raises
     ------
-    ValueError
+    ConfigError
         Wrong shape, non-finite, asymmetric or indefinite; the message names ``name``.
     """
     a = np.array(A, dtype=float)
     if a.ndim == 1:
         a = np.diag(check_vector(a, size, f"{name} diagonal"))
     if a.shape != (size, size):
-        raise ValueError(f"{name} must be {size}x{size} (or its diagonal), got shape {a.shape}")
+        raise ConfigError(f"{name} must be {size}x{size} (or its diagonal), got shape {a.shape}")
     if not np.all(np.isfinite(a)):
-        raise ValueError(f"{name} contains NaN or inf")
+        raise ConfigError(f"{name} contains NaN or inf")
     if not np.allclose(a, a.T, rtol=1e-12, atol=1e-12 * max(1.0, float(np.abs(a).max()))):
-        raise ValueError(f"{name} must be symmetric")
+        raise ConfigError(f"{name} must be symmetric")
     lo = float(np.linalg.eigvalsh(a).min())
     tol = 1e-12 * max(1.0, float(np.abs(a).max()))
     if (definite and lo <= tol) or (not definite and lo < -tol):
-        raise ValueError(f"{name} must be positive {'definite' if definite else 'semidefinite'}; its smallest eigenvalue is {lo:g}")
+        raise ConfigError(f"{name} must be positive {'definite' if definite else 'semidefinite'}; its smallest eigenvalue is {lo:g}")
     return a
 
 
@@ -103,7 +105,7 @@ def gain_vector(k, m: int, name: str) -> np.ndarray:
 
     Raises
     ------
-    ValueError
+    ConfigError
         A sequence of another length than ``m``, or a negative or non-finite entry; the message
         names ``name``.
     """
@@ -111,9 +113,9 @@ def gain_vector(k, m: int, name: str) -> np.ndarray:
     if a.ndim == 0:
         a = np.full(m, float(a))
     elif a.ndim != 1 or a.size != m:
-        raise ValueError(f"{name} must be one number or {m} numbers (one per joint), got {k!r}")
+        raise ConfigError(f"{name} must be one number or {m} numbers (one per joint), got {k!r}")
     if not (np.isfinite(a).all() and (a >= 0).all()):
-        raise ValueError(f"{name} must be finite and non-negative, got {k!r}")
+        raise ConfigError(f"{name} must be finite and non-negative, got {k!r}")
     return a
 
 

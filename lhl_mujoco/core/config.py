@@ -169,19 +169,19 @@ _CLASSES: dict = {}
 
 def _check_network(name: str, hidden, activation, inputs: int) -> None:
     if not hidden:
-        raise ValueError(f"{name}.hidden needs at least one layer")
+        raise ConfigError(f"{name}.hidden needs at least one layer")
     if len(activation) != len(hidden):
-        raise ValueError(f"{name}.activation needs one entry per hidden layer ({len(hidden)}), got {activation}")
+        raise ConfigError(f"{name}.activation needs one entry per hidden layer ({len(hidden)}), got {activation}")
     widths = (inputs,) + tuple(hidden)
     params = sum(a * b for a, b in zip(widths, widths[1:])) + widths[-1] * 8
     if params > MAX_PARAMETERS:
-        raise ValueError(f"{name}.hidden {tuple(hidden)} has ~{params:.3g} weights (~{params * 8 / 2**30:.1f} GiB with "
+        raise ConfigError(f"{name}.hidden {tuple(hidden)} has ~{params:.3g} weights (~{params * 8 / 2**30:.1f} GiB with "
                          f"its gradients); at most {MAX_PARAMETERS:.0e}")
 
 
 def _ordered(name: str, field: str, v, strict: bool = False) -> None:
     if v[0] > v[1] or (strict and v[0] == v[1]):
-        raise ValueError(f"{name}.{field} must be (low, high) with low {'<' if strict else '<='} high, got {v!r}")
+        raise ConfigError(f"{name}.{field} must be (low, high) with low {'<' if strict else '<='} high, got {v!r}")
 
 
 class _Normalise:

@@ -22,6 +22,7 @@ import numpy as np
 
 from lhl_mujoco.core.kernel import kernel
 from lhl_mujoco.core.linalg import rank1
+from lhl_mujoco.errors import ConfigError
 
 
 @kernel
@@ -71,9 +72,9 @@ class OnlineEWC:
             lam = [lam] * len(shapes)
         for v in lam:
             if not (v >= 0 and np.isfinite(v)):
-                raise ValueError(f"consolidation strength lambda must be finite and >= 0, got {v!r}")
+                raise ConfigError(f"consolidation strength lambda must be finite and >= 0, got {v!r}")
         if not 0 <= decay <= 1:
-            raise ValueError(f"online-EWC decay must be in [0, 1], got {decay!r}")
+            raise ConfigError(f"online-EWC decay must be in [0, 1], got {decay!r}")
         self.lam = [float(v) for v in lam]
         self.decay = float(decay)
         self.acc = []

@@ -27,7 +27,13 @@ __all__ = ["ContinualController", "wrap", "unwrap"]
 
 
 class ContinualController:
-    """An LHL controller with switch detection and / or rehearsal (see the module docstring)."""
+    """An LHL controller with switch detection and / or rehearsal (see the module docstring).
+
+    Parameters
+    ----------
+    inner : LHLController
+        The controller it wraps (its configuration says what to detect and rehearse).
+    """
 
     def __init__(self, inner):
         self.inner = inner
@@ -45,9 +51,35 @@ class ContinualController:
         return getattr(self.inner, name)
 
     def act(self, x, xd, xd_next=None):
+        """The inner controller's :meth:`~lhl_mujoco.core.controller.LHLController.act`.
+
+        Parameters
+        ----------
+        x, xd : array_like of shape (n,)
+            The state and the reference at step k.
+        xd_next : array_like of shape (n,), optional
+            Passed on.
+
+        Returns
+        -------
+        numpy.ndarray of shape (m,)
+        """
         return self.inner.act(x, xd, xd_next)
 
     def learn(self, x, xd, u, x_next, xd_next, trace=None):
+        """The inner controller's :meth:`~lhl_mujoco.core.controller.LHLController.learn`, then a rehearsal
+        step while the actor learns, then the switch detector's update (a detected switch is acted on).
+
+        Parameters
+        ----------
+        x, xd, u, x_next, xd_next, trace
+            As :meth:`~lhl_mujoco.core.controller.LHLController.learn`.
+
+        Returns
+        -------
+        dict or None
+            The inner controller's diagnostics.
+        """
         inner = self.inner
         ac = inner.config.actor
         rehearse = self.rehearsal is not None and ac.alpha_u > 0 and inner.actor_learns()
@@ -95,7 +127,17 @@ class ContinualController:
 
 def wrap(controller):
     """``controller`` itself, or a :class:`ContinualController` around it when its config asks for
-    switch detection or rehearsal."""
+    switch detection or rehearsal.
+
+    Parameters
+    ----------
+    controller : object
+        An LHLController (anything else is returned as it is).
+
+    Returns
+    -------
+    object
+    """
     c = getattr(controller, "config", None)
     if c is None or not hasattr(c, "switch_detect"):
         return controller
@@ -105,5 +147,15 @@ def wrap(controller):
 
 
 def unwrap(controller):
-    """The LHL controller inside a :class:`ContinualController` (anything else: itself)."""
+    """The LHL controller inside a :class:`ContinualController` (anything else: itself).
+
+    Parameters
+    ----------
+    controller : object
+        An LHLController (anything else is returned as it is).
+
+    Returns
+    -------
+    object
+    """
     return controller.inner if isinstance(controller, ContinualController) else controller

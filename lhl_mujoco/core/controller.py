@@ -42,7 +42,7 @@ from lhl_mujoco.core.laws import proximal_factor
 from lhl_mujoco.core.networks import ACTOR_AFFINE, ACTOR_MLP, ACTOR_RBF, ACTOR_REFERENCE, CRITIC_CODES, MLPFeatures, actor_features, critic_features
 from lhl_mujoco.core.problem import DT
 from lhl_mujoco.core.replay import ReplayBuffer, ReplaySums
-from lhl_mujoco.errors import ConfigError, ControllerDiverged
+from lhl_mujoco.errors import ConfigError, ConfigTypeError, ControllerDiverged
 
 __all__ = ["BACKENDS", "CHECKPOINT_VERSION", "DEFAULT_BACKEND", "DIAGNOSTICS", "ControllerState", "LHLController"]
 
@@ -67,7 +67,35 @@ class ControllerState:
 
     The step updates the arrays in place and holds references to them, bound once per ``epoch``:
     a task switch, a checkpoint load and the controller's setters (``controller.w_c = ...``) bump
-    it.  Whoever assigns an array field of the state directly bumps ``epoch`` too."""
+    it.  Whoever assigns an array field of the state directly bumps ``epoch`` too.
+
+    Attributes
+    ----------
+    w_c : numpy.ndarray
+        The critic's output weights, (13)/(34).
+    W_a : numpy.ndarray
+        The actor's output weights, (24)/(36).
+    V_c, V_a : list of numpy.ndarray
+        The critic's and the actor's hidden weights (the networks' own lists).
+    buffer : ReplayBuffer or None
+        The replay stack (19)-(22) of the gradient critic.
+    sums : ReplaySums or None
+        The forgetting sums of the LSPE critic (D13).
+    critic_ewc, actor_ewc : OnlineEWC
+        Consolidation (31)-(33), and the actor's (D18).
+    k, task_k, task : int
+        The global step, the step within the current task, the task index.
+    rank : tuple of (int, float)
+        (rank, sigma_min) of the replay stack at the last check.
+    feedforward : numpy.ndarray or None
+        u_hat of the last act().
+    epoch : int
+        Bumped whenever an array is replaced, so a backend binds again.
+    W_sum, W_cnt : numpy.ndarray or None
+        ``actor.average_from``: the running sum of W_a in the window and its count.
+    pi_data : list
+        ``actor.pi_block``: (X_a, X_a(k+1), G, u_applied) of the current block.
+    """
 
     w_c: np.ndarray  # critic output weights, (13)/(34)
     W_a: np.ndarray  # actor output weights, (24)/(36)
@@ -133,6 +161,9 @@ class LHLController:
         (``plant.input_matrix``).  Without a plant, pass ``n``, ``m`` and ``input_matrix``.
     seed : int
         Seeds the initial weights and the probing noise (the same noise for every variant of a seed).
+    *legacy
+        The deprecated positional form ``(config, n, m, input_matrix, seed)``: ``plant`` and ``seed``
+        then hold n and m, and these the input matrix and the seed (a DeprecationWarning says so).
     n, m : int, optional, keyword-only
         State and input sizes, for a controller without a Plant object.
     input_matrix : callable, optional, keyword-only
@@ -149,36 +180,36 @@ class LHLController:
     def __init__(self, config: ControllerConfig, plant=None, seed: int = 0, *legacy, n: int | None = None,
                  m: int | None = None, input_matrix=None, backend: str = DEFAULT_BACKEND):
         if not isinstance(config, ControllerConfig):
-            raise TypeError(f"config must be a ControllerConfig, got {type(config).__name__}")
+            raise ConfigTypeError(f"config must be a ControllerConfig, got {type(config).__name__}")
         if isinstance(plant, (int, np.integer)) and not isinstance(plant, bool):
             # LHLController(config, n, m, input_matrix, seed): the signature before the plant was passed
             warnings.warn("LHLController(config, n, m, input_matrix, seed) is deprecated; use LHLController(config, plant, seed) "
                           "or LHLController(config, n=..., m=..., input_matrix=..., seed=...)", DeprecationWarning, stacklevel=2)
             if not legacy:
-                raise TypeError("LHLController(config, n, m, input_matrix, seed): input_matrix missing")
+                raise ConfigTypeError("LHLController(config, n, m, input_matrix, seed): input_matrix missing")
             n, m, input_matrix = int(plant), int(seed), legacy[0]
             seed = legacy[1] if len(legacy) > 1 else 0
             plant = None
         elif legacy:
-            raise TypeError(f"LHLController takes config, plant and seed positionally, got {2 + len(legacy) + 1} arguments")
+            raise ConfigTypeError(f"LHLController takes config, plant and seed positionally, got {2 + len(legacy) + 1} arguments")
         if plant is not None:
             if n is not None or m is not None or input_matrix is not None:
-                raise TypeError("pass either a plant or n, m and input_matrix, not both")
+                raise ConfigTypeError("pass either a plant or n, m and input_matrix, not both")
             n, m, input_matrix = plant.n, plant.m, plant.input_matrix
         if n is None or m is None or input_matrix is None:
-            raise TypeError("LHLController needs a plant, or n, m and input_matrix (keywords)")
+            raise ConfigTypeError("LHLController needs a plant, or n, m and input_matrix (keywords)")
         # the sample time of the kinematic model A_kin (critic.ee_block, actor.target; D33)
         dt = getattr(plant, "dt", None) or getattr(getattr(input_matrix, "__self__", None), "dt", None)
         self.dt = float(dt) if isinstance(dt, (int, float)) and not isinstance(dt, bool) and dt > 0 else DT
         if not callable(input_matrix):
-            raise TypeError(f"input_matrix must be callable as input_matrix(x) -> g(x), got {type(input_matrix).__name__}")
+            raise ConfigTypeError(f"input_matrix must be callable as input_matrix(x) -> g(x), got {type(input_matrix).__name__}")
         n, m = int(n), int(m)
         if n % 2 or n <= 0 or m <= 0:
-            raise ValueError(f"state size n must be even (positions, velocities) and m > 0, got n={n}, m={m}")
+            raise ConfigError(f"state size n must be even (positions, velocities) and m > 0, got n={n}, m={m}")
         if len(config.Q) != n:
-            raise ValueError(f"config Q has {len(config.Q)} diagonal entries but the plant state has n={n}")
+            raise ConfigError(f"config Q has {len(config.Q)} diagonal entries but the plant state has n={n}")
         if len(config.R) != m:
-            raise ValueError(f"config R has {len(config.R)} diagonal entries but the plant has m={m} inputs")
+            raise ConfigError(f"config R has {len(config.R)} diagonal entries but the plant has m={m} inputs")
         self.config = c = config
         self.n, self.m, self.d = n, m, 2 * n
         self.input_matrix = input_matrix
@@ -227,9 +258,20 @@ class LHLController:
     # ------------------------------------------------------------------ backends
     def use_backend(self, name: str) -> LHLController:
         """Run the step on backend ``name`` ('numba' or 'numpy') from the current state on; returns
-        the controller.  The state is the same object whichever backend runs."""
+        the controller.  The state is the same object whichever backend runs.
+
+        Parameters
+        ----------
+        name : {'numba', 'numpy'}
+            The backend.
+
+        Returns
+        -------
+        LHLController
+            This controller.
+        """
         if name not in BACKENDS:
-            raise ValueError(f"unknown backend {name!r}; expected one of {', '.join(BACKENDS)}")
+            raise ConfigError(f"unknown backend {name!r}; expected one of {', '.join(BACKENDS)}")
         if name == "numpy":
             self._compiled = None
         else:
@@ -243,7 +285,19 @@ class LHLController:
 
     def attach_step(self, step, name: str):
         """Compatibility: ``lhl_mujoco.backends.attach`` before the step was written once; the same
-        as :meth:`use_backend` (``step`` is ignored)."""
+        as :meth:`use_backend` (``step`` is ignored).
+
+        Parameters
+        ----------
+        step : object or None
+            Ignored except that None selects the numpy reference.
+        name : str
+            The backend otherwise.
+
+        Returns
+        -------
+        LHLController
+        """
         return self.use_backend("numpy" if step is None else name)
 
     def _bind(self):
@@ -378,40 +432,104 @@ class LHLController:
 
     # ------------------------------------------------------------------ helpers
     def augmented(self, x, xd):
-        """X_a = [e; x_d], eq (6)."""
+        """X_a = [e; x_d], eq (6).
+
+        Parameters
+        ----------
+        x, xd : array_like of shape (n,)
+            The state x(k) and the reference x_d(k).
+
+        Returns
+        -------
+        numpy.ndarray of shape (2 n,)
+        """
         return np.concatenate([x - xd, xd])
 
     def u0(self, e):
-        """The initial admissible policy of Section IV: u0 = -[diag(kp), diag(kd)] e."""
+        """The initial admissible policy of Section IV: u0 = -[diag(kp), diag(kd)] e.
+
+        Parameters
+        ----------
+        e : array_like of shape (n,)
+            The tracking error x - x_d.
+
+        Returns
+        -------
+        numpy.ndarray of shape (m,)
+        """
         return -self.K0 @ e
 
     def value(self, X):
-        """J_hat(X_a), eq (13)/(34)."""
+        """J_hat(X_a), eq (13)/(34).
+
+        Parameters
+        ----------
+        X : array_like of shape (2 n,)
+            The augmented state X_a = [e; x_d] of eq (6).
+
+        Returns
+        -------
+        float
+        """
         return float(self.w_c @ self.cfeat(X))
 
     def value_gradient(self, X):
-        """d J_hat / d X_a = (d phi_c / d X_a)^T w_c, used in (10) and (25)."""
+        """d J_hat / d X_a = (d phi_c / d X_a)^T w_c, used in (10) and (25).
+
+        Parameters
+        ----------
+        X : array_like of shape (2 n,)
+            The augmented state X_a = [e; x_d] of eq (6).
+
+        Returns
+        -------
+        numpy.ndarray of shape (2 n,)
+        """
         return self.cfeat.jacobian(X).T @ self.w_c
 
     def feedforward(self, X):
-        """u_hat(X_a) = W_a^T phi_a(X_a), eq (24)/(36)."""
+        """u_hat(X_a) = W_a^T phi_a(X_a), eq (24)/(36).
+
+        Parameters
+        ----------
+        X : array_like of shape (2 n,)
+            The augmented state X_a = [e; x_d] of eq (6).
+
+        Returns
+        -------
+        numpy.ndarray of shape (m,)
+        """
         return self.afeat(X) @ self.W_a
 
     def G(self, x):
-        """G(X_a) = [g(x); 0] of eq (6), g(x) the plant's known input matrix."""
+        """G(X_a) = [g(x); 0] of eq (6), g(x) the plant's known input matrix.
+
+        Parameters
+        ----------
+        x : array_like of shape (n,)
+            The state.
+
+        Returns
+        -------
+        numpy.ndarray of shape (2 n, m)
+        """
         return np.vstack([self._plant_g(x), np.zeros((self.n, self.m))])
 
     def _plant_g(self, x):
         g = np.asarray(self.input_matrix(x), float)
         if g.shape != (self.n, self.m):
-            raise ValueError(f"input_matrix(x) must return shape ({self.n}, {self.m}), got {g.shape}")
+            raise ConfigError(f"input_matrix(x) must return shape ({self.n}, {self.m}), got {g.shape}")
         return g
 
     def noise_active(self) -> bool:
+        """Whether the probing noise is on at the current step (``noise_std`` > 0 and the step, per
+        task when ``noise_per_task``, before ``noise_steps``)."""
         kk = self.task_k if self.config.noise_per_task else self.k
         return self.config.noise_std > 0 and kk < self.config.noise_steps
 
     def actor_learns(self) -> bool:
+        """Whether the actor learns at the current task-local step (inside ``actor.learn_window``,
+        or always when the window is empty)."""
         w = self.config.actor.learn_window
         return not w or w[0] <= self.task_k < w[1]
 
@@ -424,7 +542,7 @@ class LHLController:
                 and x.strides == _S8 and xd.strides == _S8):  # 1-D, float64, contiguous: as the step takes them
             x, xd = _vector(x), _vector(xd)
             if x.ndim != 1 or xd.ndim != 1:
-                raise ValueError(f"state and reference must have shape ({self.n},), got {x.shape} and {xd.shape}")
+                raise ConfigError(f"state and reference must have shape ({self.n},), got {x.shape} and {xd.shape}")
         if self._nz_i == NOISE_BLOCK:
             self._draw_noise()
         i = self._nz_i
@@ -432,14 +550,31 @@ class LHLController:
         status = self._act_fn(self._ctx, x, xd, st.k, st.task_k, self._nz, i, with_noise, u, uh)
         if status:
             if status < kernels.NOT_FINITE:
-                raise ValueError(f"state and reference must have shape ({self.n},), got {x.shape} and {xd.shape}")
-            raise ValueError(f"state or reference contains NaN/inf at step {st.k}: x={_one_line(x)}, x_d={_one_line(xd)}")
+                raise ConfigError(f"state and reference must have shape ({self.n},), got {x.shape} and {xd.shape}")
+            raise ConfigError(f"state or reference contains NaN/inf at step {st.k}: x={_one_line(x)}, x_d={_one_line(xd)}")
         return u, uh, i
 
     def act(self, x, xd, xd_next=None):
         """u(k) at the state x(k) and reference x_d(k): the policy (u0, the actor) plus the probing
         noise while it is on; one noise draw every accepted call, whether or not the noise is on
-        (the same sequence for every variant of a seed)."""
+        (the same sequence for every variant of a seed).
+
+        Parameters
+        ----------
+        x, xd : array_like of shape (n,)
+            The state x(k) and the reference x_d(k).
+        xd_next : array_like of shape (n,), optional
+            Unused (the interface of the context controllers).
+
+        Returns
+        -------
+        numpy.ndarray of shape (m,)
+
+        Raises
+        ------
+        ControllerDiverged
+            After a failed step the controller refuses to act (``broken`` says why).
+        """
         if self.broken is not None:
             self._refuse()
         u, uh, i = self._act(x, xd, True)
@@ -448,7 +583,20 @@ class LHLController:
         return u
 
     def policy(self, x, xd):
-        """The noise-free policy at X_a(k) and its learned part u_hat (no state changes)."""
+        """The noise-free policy at X_a(k) and its learned part u_hat (no state changes).
+
+        Parameters
+        ----------
+        x, xd : array_like of shape (n,)
+            The state x(k) and the reference x_d(k).
+
+        Returns
+        -------
+        u : numpy.ndarray of shape (m,)
+            The policy's control.
+        u_hat : numpy.ndarray of shape (m,)
+            Its learned part.
+        """
         u, uh, _ = self._act(x, xd, False)
         return u, uh
 
@@ -479,7 +627,23 @@ class LHLController:
         """One learning step on the transition (x, x_d) -u-> (x_next, x_d_next); returns the step's
         diagnostics as a dict keyed by :data:`DIAGNOSTICS`.  With ``trace`` (a callable) they are
         instead passed to ``trace(*values)`` in that order, after the divergence check, and learn
-        returns None: a loop that records every step then builds no dict (rollout.py does this)."""
+        returns None: a loop that records every step then builds no dict (rollout.py does this).
+
+        Parameters
+        ----------
+        x, xd : array_like of shape (n,)
+            State and reference at step k.
+        u : array_like of shape (m,)
+            The control applied at step k.
+        x_next, xd_next : array_like of shape (n,)
+            State at k + 1 and the reference the task continues with there.
+        trace : callable, optional
+            Receives the diagnostics as positional values instead of a dict.
+
+        Returns
+        -------
+        dict or None
+        """
         if self.broken is not None:
             self._refuse()
         st = self.state
@@ -533,13 +697,13 @@ class LHLController:
     _NAMES = ("x", "x_d", "u", "x_next", "x_d_next")
 
     def _check_inputs(self, args):
-        """learn()'s arguments have the right sizes and are finite (ValueError naming the first that is not)."""
+        """learn()'s arguments have the right sizes and are finite (ConfigError naming the first that is not)."""
         sizes = (self.n, self.n, self.m, self.n, self.n)
         for name, v, size in zip(self._NAMES, args, sizes):  # in the kernels' order
             if v.shape != (size,):
-                raise ValueError(f"learn(): {name} must have shape ({size},), got {v.shape}")
+                raise ConfigError(f"learn(): {name} must have shape ({size},), got {v.shape}")
             if not np.all(np.isfinite(v)):
-                raise ValueError(f"learn(): {name} contains NaN/inf at step {self.k}: {_one_line(v)}")
+                raise ConfigError(f"learn(): {name} contains NaN/inf at step {self.k}: {_one_line(v)}")
 
     def _learn_failed(self, status, args):
         if status == kernels.NOT_POSITIVE_DEFINITE:
@@ -551,7 +715,7 @@ class LHLController:
             self.check_divergence()
             raise ControllerDiverged(self.k, "a weight left the finite range")  # pragma: no cover - check_divergence raises
         self._check_inputs(args)  # BAD_SHAPE / NOT_FINITE: the wording
-        raise ValueError(f"learn(): bad arguments (status {status})")  # pragma: no cover
+        raise ConfigError(f"learn(): bad arguments (status {status})")  # pragma: no cover
 
     def _refuse(self):
         raise ControllerDiverged(self.k, f"the controller diverged earlier ({self.broken}) and is not used again; "
@@ -612,6 +776,8 @@ class LHLController:
 
     # ------------------------------------------------------------------ checkpoints
     def state_dict(self) -> dict:
+        """Everything learned and counted, as plain arrays and numbers: what :meth:`save` writes and
+        :meth:`load_state_dict` continues from (format version and configuration fingerprint included)."""
         cfg = json.dumps(self.config.to_dict(), sort_keys=True)
         st = self.state
         s = {
@@ -644,11 +810,23 @@ class LHLController:
         """Refuse a state this controller cannot continue from: another format version or
         configuration (fingerprint); any array of another shape or dtype, not finite, or with
         weights past divergence_weights; any counter that is not an integer in its range; a noise
-        state that is not one.  Raises ConfigError (one line, naming the key)."""
+        state that is not one.  Raises ConfigError (one line, naming the key).
+
+        Parameters
+        ----------
+        s : dict
+            A :meth:`state_dict`.
+        """
         checkpoint.check(self, s)
 
     def load_state_dict(self, s: dict):
-        """Continue from a :meth:`state_dict` (checked first: :meth:`check_state_dict`)."""
+        """Continue from a :meth:`state_dict` (checked first: :meth:`check_state_dict`).
+
+        Parameters
+        ----------
+        s : dict
+            A :meth:`state_dict` (of a controller with the same configuration and sizes).
+        """
         s = dict(s)
         self.check_state_dict(s)
         self._load(s)
@@ -656,7 +834,17 @@ class LHLController:
     def copy(self, backend: str | None = None) -> LHLController:
         """An independent controller in this one's state (weights, sums, Fisher, counters, noise
         stream), on ``backend`` (default: this one's): what :meth:`load_state_dict` of this
-        controller's own :meth:`state_dict` gives, without re-checking a state it wrote itself."""
+        controller's own :meth:`state_dict` gives, without re-checking a state it wrote itself.
+
+        Parameters
+        ----------
+        backend : {'numba', 'numpy'}, optional
+            Default: this controller's.
+
+        Returns
+        -------
+        LHLController
+        """
         c = LHLController(self.config, n=self.n, m=self.m, input_matrix=self.input_matrix, seed=self.seed,
                           backend=backend or self.backend)
         c._load(self.state_dict())
@@ -688,7 +876,17 @@ class LHLController:
     def save(self, path) -> Path:
         """Write the whole controller state (weights, anchors, Fisher, replay, counters, RNG, the
         format version and the configuration's fingerprint); returns the path written (``.npz``
-        is appended when ``path`` lacks it, as numpy does)."""
+        is appended when ``path`` lacks it, as numpy does).
+
+        Parameters
+        ----------
+        path : str or path-like
+            The file; parents are created.
+
+        Returns
+        -------
+        pathlib.Path
+        """
         path = Path(path)
         if path.suffix != ".npz":
             path = path.with_name(path.name + ".npz")
@@ -723,7 +921,7 @@ class LHLController:
         if plant is not None and not hasattr(plant, "input_matrix") and callable(plant):
             plant, input_matrix = None, plant
         if plant is None and input_matrix is None:
-            raise TypeError("LHLController.load needs the plant (or input_matrix=g) the controller runs on")
+            raise ConfigTypeError("LHLController.load needs the plant (or input_matrix=g) the controller runs on")
         try:
             with np.load(path, allow_pickle=False) as z:
                 s = {}

@@ -29,13 +29,33 @@ PRIMITIVES: dict = {}
 
 
 def kernel(fn):
-    """Mark ``fn`` as written in the compiled subset (returns ``fn`` unchanged)."""
+    """Mark ``fn`` as written in the compiled subset (returns ``fn`` unchanged).
+
+    Parameters
+    ----------
+    fn : function
+
+    Returns
+    -------
+    function
+        ``fn``.
+    """
     KERNELS.append(fn)
     return fn
 
 
 def primitive(fn):
     """Mark ``fn`` as a linear-algebra primitive that a compiled backend replaces by its own loop
-    (returns ``fn`` unchanged; the reference keeps numpy / scipy)."""
+    (returns ``fn`` unchanged; the reference keeps numpy / scipy).
+
+    Parameters
+    ----------
+    fn : function
+
+    Returns
+    -------
+    function
+        ``fn``.
+    """
     PRIMITIVES[fn.__name__] = fn
     return fn

@@ -17,6 +17,7 @@ import scipy.linalg
 
 from lhl_mujoco.core.kernel import kernel
 from lhl_mujoco.core.linalg import cho_solve, chol_update, cholesky, gemv, matmul, matmul_tn, matvec, quad, rank1, vecmat
+from lhl_mujoco.errors import ConfigError
 
 HIDDEN_FORMS = ("literal", "normalized")
 CLIP_MODES = ("elementwise", "norm")
@@ -135,7 +136,7 @@ def hidden_step(V, h, E, B, k_v: float, h_replay=None, E_replay=None, form: str 
     critic; replayed layer inputs ``h_replay`` (l, a) with TDEs ``E_replay``) or ``B`` (b, m) times
     the input error ``E`` (m,) (the actor)."""
     if form not in HIDDEN_FORMS:
-        raise ValueError(f"unknown hidden-law form {form!r}; expected one of {HIDDEN_FORMS}")
+        raise ConfigError(f"unknown hidden-law form {form!r}; expected one of {HIDDEN_FORMS}")
     V = np.array(V, float)
     h = np.asarray(h, float)
     B = np.asarray(B, float)
@@ -145,7 +146,7 @@ def hidden_step(V, h, E, B, k_v: float, h_replay=None, E_replay=None, form: str 
     Brep = B if B.ndim == 1 else np.zeros(V.shape[1])
     if h_replay is not None and len(h_replay):
         if B.ndim != 1:
-            raise ValueError("replayed samples enter the critic's hidden law (B a vector)")
+            raise ConfigError("replayed samples enter the critic's hidden law (B a vector)")
         replay_hidden_sum(np.asarray(h_replay, float), np.asarray(E_replay, float), k_v, normalized, r)
     g = np.zeros_like(V) if ewc_grad is None else np.asarray(ewc_grad, float)
     hidden_step_into(V, h, np.asarray(be, float), normalized, float(sign))
@@ -299,7 +300,7 @@ def pin_quadratic_block(P, iu0, iu1, idx, w):
 
 def u0_error_value(g, K0, Q, R, gamma: float, dt: float):
     """P_ee of :func:`u0_error_value_into` for the diagonal or full weights ``Q`` (n) / ``R`` (m);
-    ValueError if sqrt(gamma) (A_kin - g K0) is not Schur-stable."""
+    ConfigError if sqrt(gamma) (A_kin - g K0) is not Schur-stable."""
     g, K0 = np.ascontiguousarray(g, dtype=float), np.ascontiguousarray(K0, dtype=float)
     Q, R = np.asarray(Q, float), np.asarray(R, float)
     Q = np.diag(Q) if Q.ndim == 1 else Q
@@ -308,7 +309,7 @@ def u0_error_value(g, K0, Q, R, gamma: float, dt: float):
     S = np.ascontiguousarray(Q + K0.T @ R @ K0)
     P, A, T, U = (np.zeros((n, n)) for _ in range(4))
     if not u0_error_value_into(g, K0, S, float(gamma), float(dt), P, A, T, U):
-        raise ValueError("u0's sampled closed loop A_kin - g K0 is not stable under the discount (sqrt(gamma) A_cl not Schur)")
+        raise ConfigError("u0's sampled closed loop A_kin - g K0 is not stable under the discount (sqrt(gamma) A_cl not Schur)")
     return P
 
 
@@ -335,7 +336,7 @@ def actor_error_into(u_hat, u_star, clip, norm_mode, out):
 def actor_error(u_hat, u_star, clip: float | None = None, mode: str = "elementwise"):
     """:func:`actor_error_into` into a new array (``clip`` None: no clip)."""
     if mode not in CLIP_MODES:
-        raise ValueError(f"unknown clip mode {mode!r}; expected one of {CLIP_MODES}")
+        raise ConfigError(f"unknown clip mode {mode!r}; expected one of {CLIP_MODES}")
     u_hat = np.asarray(u_hat, float)
     return actor_error_into(u_hat, np.asarray(u_star, float), np.inf if clip is None else float(clip), mode == "norm",
                             np.empty_like(u_hat))

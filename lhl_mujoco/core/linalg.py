@@ -23,27 +23,74 @@ __all__ = ["quad", "matvec", "vecmat", "gemv", "matmul", "matmul_tn", "rank1", "
 
 @primitive
 def quad(A, x):
-    """x^T A x."""
+    """x^T A x.
+
+    Parameters
+    ----------
+    A : numpy.ndarray of shape (p, p)
+    x : numpy.ndarray of shape (p,)
+
+    Returns
+    -------
+    float
+    """
     return float(x @ (A @ x))
 
 
 @primitive
 def matvec(A, x, out):
-    """out = A x, ``A`` (r, c), ``x`` (c,), ``out`` (r,)."""
+    """out = A x, ``A`` (r, c), ``x`` (c,), ``out`` (r,).
+
+    Parameters
+    ----------
+    A : numpy.ndarray of shape (r, c)
+    x : numpy.ndarray of shape (c,)
+    out : numpy.ndarray
+        Written in place and returned.
+
+    Returns
+    -------
+    numpy.ndarray of shape (r,)
+    """
     np.dot(A, x, out=out)
     return out
 
 
 @primitive
 def vecmat(x, A, out):
-    """out = x^T A (= A^T x), ``x`` (r,), ``A`` (r, c), ``out`` (c,)."""
+    """out = x^T A (= A^T x), ``x`` (r,), ``A`` (r, c), ``out`` (c,).
+
+    Parameters
+    ----------
+    x : numpy.ndarray of shape (r,)
+    A : numpy.ndarray of shape (r, c)
+    out : numpy.ndarray
+        Written in place and returned.
+
+    Returns
+    -------
+    numpy.ndarray of shape (c,)
+    """
     np.dot(x, A, out=out)
     return out
 
 
 @primitive
 def gemv(A, x, b, out):
-    """out = b + A x."""
+    """out = b + A x.
+
+    Parameters
+    ----------
+    A : numpy.ndarray of shape (r, c)
+    x : numpy.ndarray of shape (c,)
+    b : numpy.ndarray of shape (r,)
+    out : numpy.ndarray
+        Written in place and returned.
+
+    Returns
+    -------
+    numpy.ndarray of shape (r,)
+    """
     np.dot(A, x, out=out)
     out += b
     return out
@@ -51,21 +98,60 @@ def gemv(A, x, b, out):
 
 @primitive
 def matmul(A, B, out):
-    """out = A B."""
+    """out = A B.
+
+    Parameters
+    ----------
+    A : numpy.ndarray of shape (r, k)
+    B : numpy.ndarray of shape (k, c)
+    out : numpy.ndarray
+        Written in place and returned.
+
+    Returns
+    -------
+    numpy.ndarray of shape (r, c)
+    """
     np.dot(A, B, out=out)
     return out
 
 
 @primitive
 def matmul_tn(A, B, out):
-    """out = A^T B."""
+    """out = A^T B.
+
+    Parameters
+    ----------
+    A : numpy.ndarray of shape (k, r)
+    B : numpy.ndarray of shape (k, c)
+    out : numpy.ndarray
+        Written in place and returned.
+
+    Returns
+    -------
+    numpy.ndarray of shape (r, c)
+    """
     np.dot(A.T, B, out=out)
     return out
 
 
 @primitive
 def rank1(A, rho, x, y):
-    """A <- rho A + x y^T in place (the forgetting sums of :mod:`lhl_mujoco.core.replay`)."""
+    """A <- rho A + x y^T in place (the forgetting sums of :mod:`lhl_mujoco.core.replay`).
+
+    Parameters
+    ----------
+    A : numpy.ndarray of shape (r, c)
+        Updated in place.
+    rho : float
+        The forgetting factor.
+    x : numpy.ndarray of shape (r,)
+    y : numpy.ndarray of shape (c,)
+
+    Returns
+    -------
+    numpy.ndarray
+        ``A``.
+    """
     A *= rho
     A += np.outer(x, y)
     return A
@@ -75,7 +161,22 @@ def rank1(A, rho, x, y):
 def cholesky(M, shift, R):
     """R <- the upper Cholesky factor of M + shift I, R^T R = M + shift I (LAPACK dpotrf; only M's
     upper triangle is read).  Returns 0, or as dpotrf's ``info`` the 1-based index of the first
-    pivot that is not positive (R is then unspecified)."""
+    pivot that is not positive (R is then unspecified).
+
+    Parameters
+    ----------
+    M : numpy.ndarray of shape (p, p)
+        Symmetric; only its upper triangle is read.
+    shift : float
+        Added to the diagonal.
+    R : numpy.ndarray of shape (p, p)
+        Written in place.
+
+    Returns
+    -------
+    int
+        0 on success, else dpotrf's ``info``.
+    """
     A = np.triu(M)
     if shift != 0.0:
         A[np.diag_indices_from(A)] += shift
@@ -88,7 +189,20 @@ def cholesky(M, shift, R):
 
 @primitive
 def cho_solve(R, r, out):
-    """out = (R^T R)^-1 r (LAPACK dpotrs through scipy.linalg.cho_solve)."""
+    """out = (R^T R)^-1 r (LAPACK dpotrs through scipy.linalg.cho_solve).
+
+    Parameters
+    ----------
+    R : numpy.ndarray of shape (p, p)
+        An upper Cholesky factor.
+    r : numpy.ndarray of shape (p,)
+    out : numpy.ndarray
+        Written in place and returned.
+
+    Returns
+    -------
+    numpy.ndarray of shape (p,)
+    """
     out[...] = scipy.linalg.cho_solve((R, False), r, check_finite=False)
     return out
 
@@ -96,7 +210,20 @@ def cho_solve(R, r, out):
 @primitive
 def chol_update(R, x):
     """R <- the upper Cholesky factor of R^T R + x x^T, in place, in O(p^2) (one Givens-like rotation
-    per row; adding a positive semidefinite term, so it cannot fail).  ``x`` is overwritten."""
+    per row; adding a positive semidefinite term, so it cannot fail).  ``x`` is overwritten.
+
+    Parameters
+    ----------
+    R : numpy.ndarray of shape (p, p)
+        An upper Cholesky factor, updated in place.
+    x : numpy.ndarray of shape (p,)
+        Overwritten.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``R``.
+    """
     n = len(x)
     for k in range(n):
         rkk = R[k, k]

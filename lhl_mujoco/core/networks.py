@@ -27,6 +27,7 @@ import numpy as np
 
 from lhl_mujoco.core.kernel import kernel
 from lhl_mujoco.core.linalg import matvec, rank1, vecmat
+from lhl_mujoco.errors import ConfigError
 
 ACT_CODES = {"sigmoid": 0, "tanh": 1, "linear": 2, "square": 3}
 ACTIVATIONS = tuple(ACT_CODES)
@@ -42,13 +43,13 @@ def _checked_input(X, dim_in: int):
     """X as floats with its last dimension checked."""
     X = np.asarray(X, dtype=float)
     if X.shape[-1] != dim_in:
-        raise ValueError(f"network input must have {dim_in} entries, got shape {X.shape}")
+        raise ConfigError(f"network input must have {dim_in} entries, got shape {X.shape}")
     return X
 
 
 def _code(name: str) -> int:
     if name not in ACT_CODES:
-        raise ValueError(f"unknown activation {name!r}; expected one of {ACTIVATIONS}")
+        raise ConfigError(f"unknown activation {name!r}; expected one of {ACTIVATIONS}")
     return ACT_CODES[name]
 
 
@@ -322,15 +323,15 @@ class MLPFeatures:
     def __init__(self, dim_in: int, widths, activations, rng: np.random.Generator, init_range=(-0.1, 0.1), input_bias: bool = False):
         widths = tuple(int(w) for w in widths)
         if not widths or min(widths) <= 0:
-            raise ValueError(f"hidden layer widths must be positive integers, got {widths}")
+            raise ConfigError(f"hidden layer widths must be positive integers, got {widths}")
         if isinstance(activations, str):
             activations = (activations,) * len(widths)
         if len(activations) != len(widths):
-            raise ValueError(f"need one activation per hidden layer: {len(widths)} widths, {len(activations)} activations")
+            raise ConfigError(f"need one activation per hidden layer: {len(widths)} widths, {len(activations)} activations")
         codes = [_code(a) for a in activations]
         lo, hi = float(init_range[0]), float(init_range[1])
         if not lo <= hi:
-            raise ValueError(f"init_range must be (low, high) with low <= high, got {init_range}")
+            raise ConfigError(f"init_range must be (low, high) with low <= high, got {init_range}")
         self.dim_in = int(dim_in)
         self.input_bias = bool(input_bias)
         self.activations = tuple(activations)
@@ -365,7 +366,7 @@ class MLPFeatures:
         at one input X (h_0 carries the constant 1 with ``input_bias``)."""
         x = np.ascontiguousarray(_checked_input(X, self.dim_in))
         if x.ndim != 1:
-            raise ValueError("forward takes one input")
+            raise ConfigError("forward takes one input")
         H, A = self._run(x)
         widths = [V.shape[0] for V in self.weights] + [self.dim]
         return [H[i, :w].copy() for i, w in enumerate(widths)], [A[i, :V.shape[1]].copy() for i, V in enumerate(self.weights)]
@@ -405,7 +406,7 @@ class MLPFeatures:
     def set_params(self, params):
         """Copy ``params`` into the hidden weights (in place: the controller step holds the arrays)."""
         if len(params) != len(self.weights) or any(np.shape(p) != V.shape for p, V in zip(params, self.weights)):
-            raise ValueError("hidden weights have the wrong shapes for this network")
+            raise ConfigError("hidden weights have the wrong shapes for this network")
         for V, p in zip(self.weights, params):
             V[...] = p
 
@@ -423,7 +424,7 @@ class _FixedFeatures:
 
     def set_params(self, params):
         if params:
-            raise ValueError(f"{type(self).__name__} has no hidden weights")
+            raise ConfigError(f"{type(self).__name__} has no hidden weights")
 
     def __call__(self, X):
         return _batch(self._one, X, self.dim_in, self.dim)
@@ -496,7 +497,7 @@ class QuadraticFeatures(_FixedFeatures):
     def jacobian(self, X):
         x = np.ascontiguousarray(_checked_input(X, self.dim_in))
         if x.ndim != 1:
-            raise ValueError("jacobian takes one input")
+            raise ConfigError("jacobian takes one input")
         if not self.constant:
             return quadratic_jacobian(x, self.iu[0], self.iu[1], np.zeros((self.dim, self.dim_in)))
         z, t, D = self.scratch()
@@ -517,7 +518,7 @@ class QuadraticFeatures(_FixedFeatures):
         """P of the quadratic z^T P z that equals w^T phi(.) in e at the x_d of X (for the plain
         quadratic features: to_matrix(w)).  The implicit greedy control (D15) uses it."""
         if not self.constant:
-            raise ValueError("local_matrix needs the constant feature")
+            raise ConfigError("local_matrix needs the constant feature")
         x = np.ascontiguousarray(_checked_input(X, self.dim_in))
         d = self.dim_in
         z, t, D = self.scratch()
@@ -541,9 +542,9 @@ class QuadraticTrigFeatures(QuadraticFeatures):
     def __init__(self, dim_in: int, constant: bool = True):
         super().__init__(dim_in, constant)
         if self.dim_in % 4:
-            raise ValueError(f"quadratic+trig features need X_a = [e; x_d] with x = [q; q_dot], got dim {self.dim_in}")
+            raise ConfigError(f"quadratic+trig features need X_a = [e; x_d] with x = [q; q_dot], got dim {self.dim_in}")
         if not self.constant:
-            raise ValueError("quadratic+trig features need the constant feature")
+            raise ConfigError("quadratic+trig features need the constant feature")
         self.n_e = self.dim_in // 2  # e, then x_d = [q_d; q_d_dot]
         self.n_q = self.dim_in // 4
         self.n_t = 2 * self.n_q
@@ -561,7 +562,7 @@ class ReferenceMLPFeatures(MLPFeatures):
 
     def __init__(self, dim_in: int, widths, activations, rng: np.random.Generator, init_range=(-0.1, 0.1), input_bias: bool = False):
         if int(dim_in) % 2:
-            raise ValueError(f"reference features need X_a = [e; x_d] of even size, got {dim_in}")
+            raise ConfigError(f"reference features need X_a = [e; x_d] of even size, got {dim_in}")
         self.n_skip = int(dim_in) // 2
         super().__init__(int(dim_in), widths, activations, rng, init_range, input_bias)
         self.dim_in_augmented = int(dim_in)
@@ -596,7 +597,7 @@ def rbf_centres(n_q: int, grid: int, low: float, high: float) -> np.ndarray:
         The centres, last joint fastest.
     """
     if int(grid) < 1 or not low < high:
-        raise ValueError(f"an RBF grid needs grid >= 1 and low < high, got {grid}, ({low}, {high})")
+        raise ConfigError(f"an RBF grid needs grid >= 1 and low < high, got {grid}, ({low}, {high})")
     axis = np.linspace(low, high, int(grid)) if int(grid) > 1 else np.array([0.5 * (low + high)])
     mesh = np.meshgrid(*([axis] * int(n_q)), indexing="ij")
     return np.ascontiguousarray(np.stack([m.ravel() for m in mesh], axis=-1))
@@ -627,7 +628,7 @@ def gaussian_rbf(q, centres, width: float, normalized: bool = True):
         d phi / d q, shape (..., K, n_q).
     """
     if not width > 0:
-        raise ValueError(f"RBF width must be > 0, got {width!r}")
+        raise ConfigError(f"RBF width must be > 0, got {width!r}")
     q = np.asarray(q, dtype=float)
     centres = np.ascontiguousarray(centres, dtype=float)
     K, n_q = centres.shape
@@ -655,9 +656,9 @@ class RBFReferenceFeatures(_FixedFeatures):
 
     def __init__(self, dim_in: int, grid: int = 5, low: float = -1.0, high: float = 2.0, width: float = 0.5):
         if int(dim_in) % 4:
-            raise ValueError(f"RBF reference features need X_a = [e; x_d] with x = [q; q_dot], got dim {dim_in}")
+            raise ConfigError(f"RBF reference features need X_a = [e; x_d] with x = [q; q_dot], got dim {dim_in}")
         if not width > 0:
-            raise ValueError(f"RBF width must be > 0, got {width!r}")
+            raise ConfigError(f"RBF width must be > 0, got {width!r}")
         self.dim_in = int(dim_in)
         self.n_e = self.dim_in // 2
         self.n_q = self.dim_in // 4
@@ -699,7 +700,7 @@ class QuadraticRBFFeatures(QuadraticTrigFeatures):
                  width: float = 0.75):
         super().__init__(dim_in, constant)
         if not width > 0:
-            raise ValueError(f"RBF width must be > 0, got {width!r}")
+            raise ConfigError(f"RBF width must be > 0, got {width!r}")
         self.centres = rbf_centres(self.n_q, grid, low, high)
         self.width = float(width)
         self.n_t = len(self.centres)

@@ -52,7 +52,22 @@ def paper_arm_input_matrix(x, dt, g):
     """The paper arm's known input matrix g(x) = [dt^2 M^-1; dt M^-1] of (1) for one state, with
     M(q) of eq (39), into ``g`` (4, 2): exact for the semi-implicit Euler map.  The controller step
     evaluates it itself when the plant says its g(x) is this one (``paper_arm_input_dt``);
-    :func:`lhl_mujoco.plants.dynamics.input_matrix` is the batched form (tested equal)."""
+    :func:`lhl_mujoco.plants.dynamics.input_matrix` is the batched form (tested equal).
+
+    Parameters
+    ----------
+    x : numpy.ndarray of shape (4,)
+        The state [q1, q2, q1_dot, q2_dot] (rad, rad/s).
+    dt : float
+        Sample time, s.
+    g : numpy.ndarray of shape (4, 2)
+        Written in place.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``g``.
+    """
     c2 = np.cos(x[1])
     det = (3.0 + 2.0 * c2) - (1.0 + c2) * (1.0 + c2)
     m00, m01, m11 = 1.0 / det, -(1.0 + c2) / det, (3.0 + 2.0 * c2) / det

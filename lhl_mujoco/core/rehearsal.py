@@ -22,6 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from lhl_mujoco.core import laws
+from lhl_mujoco.errors import ConfigError
 
 __all__ = ["ActorRehearsal"]
 
@@ -44,7 +45,7 @@ class ActorRehearsal:
     def __init__(self, per_step: int, memory: int, tasks: int, seed: int = 0):
         for name, v, low in (("per_step", per_step, 1), ("memory", memory, 1), ("tasks", tasks, 1)):
             if int(v) != v or v < low:
-                raise ValueError(f"rehearsal {name} must be an integer >= {low}, got {v!r}")
+                raise ConfigError(f"rehearsal {name} must be an integer >= {low}, got {v!r}")
         self.per_step, self.capacity, self.tasks = int(per_step), int(memory), int(tasks)
         self.rng = np.random.default_rng([int(seed), 2])
         self.current: list[np.ndarray] = []
@@ -55,7 +56,13 @@ class ActorRehearsal:
         self.replayed = 0
 
     def observe(self, X) -> None:
-        """A state the actor learned on in the current task (reservoir sampling)."""
+        """A state the actor learned on in the current task (reservoir sampling).
+
+        Parameters
+        ----------
+        X : array_like of shape (2 n,)
+            The augmented state X_a.
+        """
         self.seen += 1
         if len(self.current) < self.capacity:
             self.current.append(np.array(X, float))
@@ -65,7 +72,13 @@ class ActorRehearsal:
             self.current[j] = np.array(X, float)
 
     def on_switch(self, feedforward) -> None:
-        """The task ends: its reservoir joins the memory with targets ``feedforward(X)`` (the actor now)."""
+        """The task ends: its reservoir joins the memory with targets ``feedforward(X)`` (the actor now).
+
+        Parameters
+        ----------
+        feedforward : callable
+            ``feedforward(X_a) -> u_hat`` of the actor as the task ends.
+        """
         if self.current:
             X = np.array(self.current)
             T = np.array([feedforward(x) for x in X])
@@ -76,12 +89,32 @@ class ActorRehearsal:
 
     @property
     def size(self) -> int:
+        """States in the memory (0 before the first switch)."""
         return 0 if self.X is None else len(self.X)
 
     def step(self, W, features, alpha_u: float, clip: float, clip_mode: str) -> np.ndarray:
         """``per_step`` replayed steps of (29) on the output weights ``W`` (returns the new W).
 
-        ``features(X) -> phi`` is the actor's last hidden layer (its frozen features)."""
+        ``features(X) -> phi`` is the actor's last hidden layer (its frozen features).
+
+        Parameters
+        ----------
+        W : numpy.ndarray
+            The actor's output weights.
+        features : callable
+            ``features(X_a) -> phi``.
+        alpha_u : float
+            The actor's step size (29).
+        clip : float
+            The control-input error's clip (``actor.error_clip``).
+        clip_mode : str
+            How it clips (``actor.error_clip_mode``).
+
+        Returns
+        -------
+        numpy.ndarray
+            The new W (``W`` itself when the memory is empty).
+        """
         if self.X is None:
             return W
         for j in self.rng.integers(len(self.X), size=self.per_step):
@@ -92,4 +125,5 @@ class ActorRehearsal:
         return W
 
     def state(self) -> dict:
+        """``{"size", "tasks_kept", "replayed"}``: the memory's size, the tasks in it and the replayed steps so far."""
         return {"size": self.size, "tasks_kept": len(self.parts), "replayed": self.replayed}

@@ -23,6 +23,7 @@ import numpy as np
 
 from lhl_mujoco.core.kernel import kernel
 from lhl_mujoco.core.linalg import matvec, rank1
+from lhl_mujoco.errors import ConfigError
 
 RANK_RTOL = 1e-6  # singular values below RANK_RTOL * s_max count as zero in the rank of Psi (22)
 
@@ -78,9 +79,9 @@ def sums_add(Sff, Sfd, SfL, n_eff, rho, phi, dphi, L):
 class ReplayBuffer:
     def __init__(self, capacity: int, dim: int, tolerance: float = 0.05):
         if int(capacity) != capacity or capacity < 1:
-            raise ValueError(f"replay capacity must be a positive integer, got {capacity!r}")
+            raise ConfigError(f"replay capacity must be a positive integer, got {capacity!r}")
         if not tolerance >= 0:
-            raise ValueError(f"replay tolerance must be >= 0, got {tolerance!r}")
+            raise ConfigError(f"replay tolerance must be >= 0, got {tolerance!r}")
         self.capacity = int(capacity)
         self.dim = int(dim)
         self.tolerance = float(tolerance)
@@ -151,7 +152,7 @@ class ReplaySums:
 
     def __init__(self, dim: int, rho: float):
         if not 0.0 <= rho < 1.0:
-            raise ValueError(f"replay forgetting factor rho must be in [0, 1), got {rho!r}")
+            raise ConfigError(f"replay forgetting factor rho must be in [0, 1), got {rho!r}")
         self.dim = int(dim)
         self.rho = float(rho)
         self.Sff = np.zeros((dim, dim))

@@ -50,6 +50,7 @@ from lhl_mujoco.core.linalg import matmul, matvec, vecmat
 from lhl_mujoco.core.networks import actor_phi, critic_jacobian, critic_local_matrix, critic_phi, mlp_backward, mlp_forward
 from lhl_mujoco.core.problem import paper_arm_input_matrix
 from lhl_mujoco.core.replay import replay_admit, replay_is_independent, sums_add
+from lhl_mujoco.errors import ConfigError
 
 __all__ = ["FIELDS", "OK", "BAD_SHAPE", "NOT_FINITE", "NOT_POSITIVE_DEFINITE", "DIVERGED", "EE_UNSTABLE", "StepContext",
            "act_step", "learn_step", "noise_active", "actor_learns", "pi_position"]
@@ -89,13 +90,19 @@ FIELDS = (
 
 
 class StepContext:
-    """A plain attribute bag with the fields of :data:`FIELDS` (what the reference kernels get)."""
+    """A plain attribute bag with the fields of :data:`FIELDS` (what the reference kernels get).
+
+    Parameters
+    ----------
+    **fields
+        Every name of :data:`FIELDS`, and no other.
+    """
 
     def __init__(self, **fields):
         missing = set(FIELDS) - set(fields)
         extra = set(fields) - set(FIELDS)
         if missing or extra:
-            raise ValueError(f"step context: missing {sorted(missing)}, unknown {sorted(extra)}")
+            raise ConfigError(f"step context: missing {sorted(missing)}, unknown {sorted(extra)}")
         self.__dict__.update(fields)
 
     def values(self) -> tuple:
@@ -106,21 +113,59 @@ class StepContext:
 # ----------------------------------------------------------------------------- schedules
 @kernel
 def noise_active(c, k, task_k):
-    """Whether the probing noise is on at step k (task-local task_k with noise_per_task)."""
+    """Whether the probing noise is on at step k (task-local task_k with noise_per_task).
+
+    Parameters
+    ----------
+    c : StepContext
+        The step's context (the controller's configuration and state, :data:`FIELDS`).
+    k : int
+        The global step.
+    task_k : int
+        The task-local step.
+
+    Returns
+    -------
+    bool
+    """
     kk = task_k if c.noise_per_task else k
     return c.noise_std > 0.0 and kk < c.noise_steps
 
 
 @kernel
 def actor_learns(c, task_k):
-    """Whether task-local step task_k lies in the actor's learn_window (D17)."""
+    """Whether task-local step task_k lies in the actor's learn_window (D17).
+
+    Parameters
+    ----------
+    c : StepContext
+        The step's context (the controller's configuration and state, :data:`FIELDS`).
+    task_k : int
+        The task-local step.
+
+    Returns
+    -------
+    bool
+    """
     return c.win_stop < 0 or (c.win_start <= task_k and task_k < c.win_stop)
 
 
 @kernel
 def pi_position(c, task_k):
     """actor.pi_block: the position of task_k in its evaluation block, -1 outside blocks (an
-    incomplete last block is not used)."""
+    incomplete last block is not used).
+
+    Parameters
+    ----------
+    c : StepContext
+        The step's context (the controller's configuration and state, :data:`FIELDS`).
+    task_k : int
+        The task-local step.
+
+    Returns
+    -------
+    int
+    """
     N = c.pi_block
     if N <= 0:
         return -1
@@ -174,7 +219,32 @@ def policy_mix(c, X, k, u_hat, u):
 def act_step(c, x, xd, k, task_k, noise, i_noise, with_noise, u, u_hat):
     """act(): u(k) of the policy at X_a(k) into ``u`` (plus ``noise[i_noise]`` scaled by noise_std
     while the probing noise is on and ``with_noise``) and the learned part u_hat = W_a^T phi_a(X_a)
-    into ``u_hat``.  Returns OK or the status of a bad x / x_d."""
+    into ``u_hat``.  Returns OK or the status of a bad x / x_d.
+
+    Parameters
+    ----------
+    c : StepContext
+        The step's context (the controller's configuration and state, :data:`FIELDS`).
+    x, xd : numpy.ndarray of shape (n,)
+        State and reference at step k.
+    k : int
+        The global step.
+    task_k : int
+        The task-local step.
+    noise : numpy.ndarray of shape (B, m)
+        A block of standard normal draws.
+    i_noise : int
+        The row of ``noise`` this step uses.
+    with_noise : bool
+        Add the probing noise while it is on.
+    u, u_hat : numpy.ndarray of shape (m,)
+        Written in place: the control and its learned part.
+
+    Returns
+    -------
+    int
+        A status code (OK = 0).
+    """
     s = check_input(x, c.n, 0)
     if s == OK:
         s = check_input(xd, c.n, 1)
@@ -462,7 +532,36 @@ def learn_step(c, x, xd, u, x1, xd1, g, k, task_k, rank, out, ut):
     the critic, then the actor.  Writes (E_TD, iterations, critic norm, actor norm) into ``out``
     and u~ into ``ut``; returns OK, the status of a bad argument (nothing learned),
     NOT_POSITIVE_DEFINITE, EE_UNSTABLE or DIVERGED.  ``g`` is the plant's g(x) (n, m), or scratch the paper arm's
-    is written into (c.g_dt > 0); ``rank`` the replay stack's rank at the last check."""
+    is written into (c.g_dt > 0); ``rank`` the replay stack's rank at the last check.
+
+    Parameters
+    ----------
+    c : StepContext
+        The step's context (the controller's configuration and state, :data:`FIELDS`).
+    x, xd : numpy.ndarray of shape (n,)
+        State and reference at step k.
+    u : numpy.ndarray of shape (m,)
+        The control applied.
+    x1, xd1 : numpy.ndarray of shape (n,)
+        State at k + 1 and the reference the task continues with.
+    g : numpy.ndarray of shape (n, m)
+        g(x), or scratch for the paper arm's.
+    k : int
+        The global step.
+    task_k : int
+        The task-local step.
+    rank : int
+        The replay stack's rank at the last check.
+    out : numpy.ndarray of shape (4,)
+        Written in place: E_TD, iterations, critic norm, actor norm.
+    ut : numpy.ndarray of shape (m,)
+        Written in place: u~.
+
+    Returns
+    -------
+    int
+        A status code (OK = 0).
+    """
     n, m = c.n, c.m
     s = check_input(x, n, 0)
     if s == OK:

@@ -28,6 +28,8 @@ import math
 
 import numpy as np
 
+from lhl_mujoco.errors import ConfigError
+
 __all__ = ["ReferenceChangeDetector", "TDSurgeDetector", "make_detector", "score_detections", "DEFAULT_THRESHOLD",
            "DEFAULT_TOLERANCE"]
 
@@ -47,9 +49,9 @@ class _Alarm:
     def __init__(self, threshold: float, holdoff: int, floor: float, slow: float, geometric: bool = False,
                  growth: float = math.inf):
         if not (math.isfinite(threshold) and threshold > 1):
-            raise ValueError(f"switch detector threshold must be a finite number > 1, got {threshold!r}")
+            raise ConfigError(f"switch detector threshold must be a finite number > 1, got {threshold!r}")
         if int(holdoff) != holdoff or holdoff < 1:
-            raise ValueError(f"switch detector holdoff must be a positive integer, got {holdoff!r}")
+            raise ConfigError(f"switch detector holdoff must be a positive integer, got {holdoff!r}")
         self.threshold, self.holdoff, self.floor, self.slow = float(threshold), int(holdoff), float(floor), float(slow)
         self.geometric = bool(geometric)
         # once armed, a sample enters the level at most ``growth`` times the level: a surge that builds
@@ -116,9 +118,9 @@ class ReferenceChangeDetector(_Alarm):
                  window: int = 100, floor: float = 1e-7):
         super().__init__(threshold, holdoff, floor, slow=0.99, geometric=True)
         if n % 2 or n <= 0:
-            raise ValueError(f"state size n must be even and > 0, got {n}")
+            raise ConfigError(f"state size n must be even and > 0, got {n}")
         if int(window) != window or window < 4:
-            raise ValueError(f"reference detector window must be an integer >= 4, got {window!r}")
+            raise ConfigError(f"reference detector window must be an integer >= 4, got {window!r}")
         self.nq, self.window = n // 2, int(window)
         self.Zbuf = np.zeros((self.window, self.nq, 3))
         self.Ybuf = np.zeros((self.window, self.nq, 2))
@@ -128,7 +130,17 @@ class ReferenceChangeDetector(_Alarm):
         self.filled = 0
 
     def residual(self, xd, xd_next) -> float:
-        """The a-priori one-step residual of every joint's fit (max-norm), then the fit's update."""
+        """The a-priori one-step residual of every joint's fit (max-norm), then the fit's update.
+
+        Parameters
+        ----------
+        xd, xd_next : array_like of shape (n,)
+            The reference at step k and the one the task continues with at k + 1.
+
+        Returns
+        -------
+        float
+        """
         xd, xd_next = np.asarray(xd, float), np.asarray(xd_next, float)
         nq, W = self.nq, self.window
         Z = np.stack([xd[:nq], xd[nq:], np.ones(nq)], axis=1)  # (nq, 3): joint i's regressor
@@ -151,7 +163,19 @@ class ReferenceChangeDetector(_Alarm):
         return float(np.max(np.abs(r)))
 
     def update(self, xd, xd_next, td=None) -> bool:
-        """One sample: True when a switch is detected (it takes effect before the next step)."""
+        """One sample: True when a switch is detected (it takes effect before the next step).
+
+        Parameters
+        ----------
+        xd, xd_next : array_like of shape (n,)
+            The reference at step k and the one the task continues with at k + 1.
+        td : float, optional
+            Unused (the interface of every detector).
+
+        Returns
+        -------
+        bool
+        """
         return self._observe(self.residual(xd, xd_next))
 
 
@@ -177,11 +201,24 @@ class TDSurgeDetector(_Alarm):
                  slow: float = 0.995, floor: float = 1e-12, growth: float = 2.0):
         super().__init__(threshold, holdoff, floor, slow, growth=growth)
         if not 0 <= fast < slow < 1:
-            raise ValueError(f"TD detector needs 0 <= fast < slow < 1, got {fast!r}, {slow!r}")
+            raise ConfigError(f"TD detector needs 0 <= fast < slow < 1, got {fast!r}, {slow!r}")
         self.fast = float(fast)
         self.short = None
 
     def update(self, xd=None, xd_next=None, td=None) -> bool:
+        """One sample: True when a switch is detected (it takes effect before the next step).
+
+        Parameters
+        ----------
+        xd, xd_next : array_like, optional
+            Unused (the interface of every detector).
+        td : float, optional
+            The step's TD error; None or non-finite: the sample is skipped.
+
+        Returns
+        -------
+        bool
+        """
         if td is None or not math.isfinite(td):
             self.k += 1
             return False
@@ -194,7 +231,19 @@ class TDSurgeDetector(_Alarm):
 
 
 def make_detector(config, n: int):
-    """The detector a :class:`~lhl_mujoco.core.config.ControllerConfig` asks for, or None ('given')."""
+    """The detector a :class:`~lhl_mujoco.core.config.ControllerConfig` asks for, or None ('given').
+
+    Parameters
+    ----------
+    config : ControllerConfig
+        Its ``switch_detect``, ``switch_threshold`` and ``switch_holdoff``.
+    n : int
+        The state size.
+
+    Returns
+    -------
+    ReferenceChangeDetector, TDSurgeDetector or None
+    """
     kind = config.switch_detect
     if kind == "given":
         return None
@@ -203,7 +252,7 @@ def make_detector(config, n: int):
         return ReferenceChangeDetector(n, thr, config.switch_holdoff)
     if kind == "td":
         return TDSurgeDetector(thr, config.switch_holdoff)
-    raise ValueError(f"unknown switch detector {kind!r}")
+    raise ConfigError(f"unknown switch detector {kind!r}")
 
 
 def score_detections(given, detected, tolerance: int = DEFAULT_TOLERANCE) -> dict:

@@ -31,10 +31,7 @@ import lhl_mujoco
 #: Subpackages whose gaps are reported as expected failures for now, and why.  Their names are
 #: still checked (a complete one passes), and test_deferred_folders_still_have_gaps fails once a
 #: folder has none left, so the entry cannot outlive its reason.
-DEFERRED: dict[str, str] = {
-    "lhl_mujoco.core": "core/ is being edited on another branch this session (issue 17); the lead writes its docstrings after that merge",
-    "lhl_mujoco.backends": "backends/ is owned by the perf branch this session (issue 18); its docstrings follow that merge",
-}
+DEFERRED: dict[str, str] = {}
 
 _SECTION = re.compile(r"^([A-Z][A-Za-z ]+)\n-{3,}\s*$", re.M)
 _ENTRY = re.compile(r"^(\*{0,2}[A-Za-z_][\w]*(?:\s*,\s*\*{0,2}[A-Za-z_][\w]*)*)\s*(?::.*)?$")

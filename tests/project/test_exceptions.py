@@ -22,10 +22,7 @@ BUILTINS = {"ValueError", "TypeError"}
 VALIDATORS = {"field_validator", "model_validator"}
 
 #: Folders not converted yet, and why.  Remove an entry when its folder is converted.
-ALLOWED = {
-    "core": "being edited by another branch this session (issue 17); the lead converts it when that branch is merged",
-    "backends": "owned by the perf branch this session (issue 18); the lead converts its two raises after that merge",
-}
+ALLOWED: dict[str, str] = {}
 
 
 def _is_validator(fn) -> bool:
