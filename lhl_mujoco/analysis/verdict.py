@@ -82,11 +82,24 @@ def _change(r: dict) -> str:
 
 
 def _judge(r: dict) -> str:
-    if r["n_improved"] >= CLEAR_FRACTION * r["n"] and r["mean"] > 0:
+    """"clearly better" / "clearly worse" when at least CLEAR_FRACTION of the seeds agree *and* the mean
+    lies more than two standard errors (sd / sqrt(n)) from zero; else "no clear difference"."""
+    n = r["n"]
+    beyond = n > 1 and abs(r["mean"]) > 2.0 * r["sd"] / math.sqrt(n)
+    if beyond and r["n_improved"] >= CLEAR_FRACTION * n and r["mean"] > 0:
         return "clearly better"
-    if r["n_improved"] <= (1 - CLEAR_FRACTION) * r["n"] and r["mean"] < 0:
+    if beyond and r["n_improved"] <= (1 - CLEAR_FRACTION) * n and r["mean"] < 0:
         return "clearly worse"
     return "no clear difference"
+
+
+def _judge_both(rms: dict, tail: dict | None) -> str:
+    """The judgement of the RMS, unless the noise-free tail says the opposite."""
+    a = _judge(rms)
+    b = _judge(tail) if tail else a
+    if {a, b} == {"clearly better", "clearly worse"}:
+        return "mixed (the RMS and the noise-free tail disagree)"
+    return a
 
 
 def _learn_start(configs: dict, label: str) -> int | None:
@@ -196,7 +209,7 @@ def verdict(metrics: dict) -> list[str]:
                 out.append(f"{prefix}Consolidation alone ({md_code(method)} against {md_code(hybrid_only)}, which differs only in having none): "
                            f"the last task's RMS is {_change(r)}"
                            + (f", its noise-free tail {_change(tail)}" if tail else "")
-                           + f", the total cost {_change(tot)}: {_judge(r)} on the last task.")
+                           + f", the total cost {_change(tot)}: {_judge_both(r, tail)} on the last task.")
         for label in dict.fromkeys([method, baseline]):
             line = _tracking(summary, label, n_tasks) if label else None
             if line:

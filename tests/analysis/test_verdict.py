@@ -49,3 +49,15 @@ def test_the_verdict_gives_n_mean_sd_seeds_and_judges_the_tail():
 def test_a_run_too_short_to_learn_says_it_is_a_smoke_run():
     text = "\n".join(verdict(_metrics(steps=(300, 300, 300))))
     assert "**This is a smoke run.** Every task (300, 300, 300 steps) ends before the actor's learning window opens" in text
+
+
+def test_clearly_needs_the_mean_beyond_two_standard_errors_as_well_as_the_seeds():
+    from lhl_mujoco.analysis.verdict import _judge, _judge_both
+    # 4 of 5 seeds better, but the mean (1.3) is within two standard errors (2 * 1.6 / sqrt(5) = 1.43)
+    assert _judge({"mean": 1.3, "sd": 1.6, "n": 5, "n_improved": 4}) == "no clear difference"
+    assert _judge({"mean": 2.2, "sd": 0.8, "n": 5, "n_improved": 5}) == "clearly better"
+    assert _judge({"mean": -2.2, "sd": 0.8, "n": 5, "n_improved": 0}) == "clearly worse"
+    assert _judge({"mean": 5.0, "sd": 0.0, "n": 1, "n_improved": 1}) == "no clear difference"  # one seed says nothing
+    better, worse = {"mean": 2.2, "sd": 0.8, "n": 5, "n_improved": 5}, {"mean": -2.2, "sd": 0.8, "n": 5, "n_improved": 0}
+    assert _judge_both(better, worse).startswith("mixed")
+    assert _judge_both(better, None) == "clearly better"
