@@ -94,7 +94,7 @@ def run(args) -> int:
         raise ConfigError("--model builds a suite for that arm: use it with 'reproduce lifelong --suite conflict'")
     if args.model and args.plant == "analytic":
         raise ConfigError("--plant analytic simulates the paper's arm; --model needs --plant mujoco")
-    fams = families(args.preset or ((("stable" if args.model else SUITES[args.suite].family)) if args.suite else None), args.study)
+    fams = families(args.preset or (("stable" if args.model else SUITES[args.suite].family) if args.suite else None), args.study)
     seeds = args.seeds or [0]
     workers = args.workers or min(default_workers(), max(1, len(seeds) * 4))
     out = Path(args.out or f"runs/{args.study}")

@@ -268,9 +268,7 @@ def _arm_suite(name: str, path: str, mtime: float) -> Suite:
                          f"{', '.join(_ARM_KINDS)}")
     model = load_model(path)
     op = operating_points(model, kind, amplitude=SUITE_AMPLITUDE)
-    labels = [t.name for t in base.tasks]
-    tasks = tuple(SuiteTask(tuple(op.points[d]), float(t.frequency), lab)
-                  for t, d, lab in zip(base.tasks, base.distinct, labels))
+    tasks = tuple(SuiteTask(tuple(op.points[d]), float(t.frequency), t.name) for t, d in zip(base.tasks, base.distinct))
     return Suite(name, tasks, (SUITE_AMPLITUDE,) * model.nq, base.blend, f"{base.description}; {Path(path).name}: {op.how}",
                  steps=base.steps, family=base.family)
 

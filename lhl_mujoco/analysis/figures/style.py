@@ -65,7 +65,7 @@ def distinct_colors(names: Sequence[str]) -> dict[str, tuple]:
     sampled hsv ring."""
     names = list(dict.fromkeys(names))
     if len(names) <= 10:
-        cmap, n = matplotlib.colormaps["tab10"], 10
+        cmap = matplotlib.colormaps["tab10"]
         return {nm: cmap(i) for i, nm in enumerate(names)}
     if len(names) <= 20:
         cmap = matplotlib.colormaps["tab20"]
