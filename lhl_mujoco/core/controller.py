@@ -600,6 +600,20 @@ class LHLController:
         u, uh, _ = self._act(x, xd, False)
         return u, uh
 
+    def compiled_policy(self):
+        """What a compiled loop needs to run :meth:`policy` itself (the frozen probes of
+        lhl_mujoco.runs.probes): ``(context, k, task_k)`` of the compiled step, or None on the numpy backend.
+
+        Returns
+        -------
+        tuple or None
+        """
+        if self._compiled is None:
+            return None
+        if self.state.epoch != self._bound:
+            self._bind()
+        return self._ctx, int(self.state.k), int(self.state.task_k)
+
     def _draw_noise(self):
         """The next NOISE_BLOCK draws of noise_rng (the state before them kept for checkpoints)."""
         rng = self.noise_rng

@@ -43,6 +43,7 @@ from lhl_mujoco.plants.model import (
     mujoco_input_matrix,
     resolve_model,
 )
+from lhl_mujoco.plants.native import mj_step_address
 
 __all__ = ["Plant", "AnalyticPlant", "MujocoPlant", "control_limits", "has_contacts", "contact_warning", "make_plant"]
 
@@ -559,6 +560,25 @@ class MujocoPlant(Plant):
                 x0 = pre[self._x_in_snapshot].copy() if x0 is None else x0
                 raise PlantDiverged(f"MuJoCo step diverged at t={float(t0):.4f} s (ctrl={np.array(d.ctrl)}): {why}", x0, float(t0))
         return x
+
+    def native(self):
+        """Handles for a compiled loop that steps this plant itself, without Python between the samples
+        (:mod:`lhl_mujoco.backends.numba_rollout`): ``(qpos, qvel, ctrl, warning counts, the bad-state
+        warnings' indices, clip, low, high, substeps, mj_step's address, the model's address, the
+        data's address)``; None where mj_step's address is unknown.  ``clip``: whether the actuators
+        are limited (low / high then bound the control, :meth:`clip_control`).
+
+        Returns
+        -------
+        tuple or None
+        """
+        fn = mj_step_address()
+        if fn is None:
+            return None  # pragma: no cover - no shared library beside the bindings
+        lo, hi = self._limits if self._limits is not None else (np.zeros(self.m), np.zeros(self.m))
+        return (self._qpos, self._qvel, self._ctrl, self._warnings, np.array(self._bad_idx, np.int64), self._limits is not None,
+                np.ascontiguousarray(lo, float), np.ascontiguousarray(hi, float), self.substeps, np.uint64(fn),
+                np.uint64(self._model._address), np.uint64(self._data._address))
 
     def snapshot(self) -> np.ndarray:
         """The full integration state (qpos, qvel, act, time, ctrl, warmstart, ...)."""

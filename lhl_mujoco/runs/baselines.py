@@ -37,6 +37,8 @@ class PDController:
     """
 
     name = "u0 (PD)"
+    #: act depends on its arguments alone (the probes evaluate such a policy once, runs/probes.py)
+    fixed_policy = True
 
     def __init__(self, n: int = 4, m: int = 2, kp: float = 100.0, kd: float = 20.0, Q=None, R=None):
         self.K = pd_gain(kp, kd, n, m)
@@ -82,6 +84,8 @@ class ComputedTorqueController:
     """
 
     name = "computed torque (true model)"
+    #: act depends on its arguments alone (the probes evaluate such a policy once, runs/probes.py)
+    fixed_policy = True
 
     def __init__(self, kp: float = 100.0, kd: float = 20.0, dt: float = dyn.DT, Q=None, R=None):
         self.kp, self.kd, self.dt = gain_vector(kp, 2, "kp"), gain_vector(kd, 2, "kd"), dt

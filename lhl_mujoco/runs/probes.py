@@ -24,11 +24,14 @@ from typing import Sequence
 import mujoco
 import numpy as np
 
+from lhl_mujoco.backends import numba_rollout
 from lhl_mujoco.core.continual import unwrap
 from lhl_mujoco.core.controller import LHLController
 from lhl_mujoco.errors import DIVERGED, ConfigError
 from lhl_mujoco.plants import dynamics
 from lhl_mujoco.plants.linear import holding_control
+from lhl_mujoco.plants.model import MAX_VALUE
+from lhl_mujoco.plants.native import native_ready
 from lhl_mujoco.runs.record import Probes
 from lhl_mujoco.runs.schedule import ReferenceSchedule
 
@@ -216,7 +219,7 @@ class Prober:
         start, stop = int(window[0]), int(window[1])
         self.window = (start, stop) if stop <= shortest else (min(start, shortest // 2), shortest)
         self.tasks, self.same_as, refs = probe_references(schedule, self.window)
-        self.windows = [_Window(r, list(r), r[0].copy()) for r in refs]
+        self.windows = [_Window(np.ascontiguousarray(r, float), list(r), r[0].copy()) for r in refs]
         self.names = [schedule.tasks[i].name or f"task {i + 1}" for i in self.tasks]
         nq = schedule.n_state // 2
         if points is None:
@@ -231,6 +234,12 @@ class Prober:
         self.ff_steps: list[int] = []
         self.ff: list[np.ndarray] = []
         self.n_probe_steps = 0
+        self.n_compiled = 0  # windows run by the compiled loop (the rest: the Python loop)
+        self._fixed: dict = {}  # a fixed policy's window results (it scores the same at every checkpoint)
+        native = getattr(plant, "native", None)
+        self._native = native() if callable(native) else None
+        n, m = schedule.n_state, plant.m
+        self._scratch = (np.zeros(n), np.zeros(m), np.zeros(m), np.zeros(3), np.zeros((1, m)))
 
     def checkpoints(self, total_steps: int) -> list[int]:
         """The steps k at which :meth:`checkpoint` is due: 0, every, 2 every, ..., every switch (the
@@ -270,8 +279,38 @@ class Prober:
             return math.nan
         return math.sqrt(sq / W)
 
+    def _compiled_track(self, compiled, w: _Window) -> float | None:
+        """:meth:`_track` of a compiled controller's frozen policy as one compiled loop
+        (:func:`lhl_mujoco.backends.numba_rollout.frozen_window`): the same samples, the same result;
+        None when the Python loop must run it (it words an error the compiled loop only detected)."""
+        ctx, k, task_k = compiled
+        x, u, uh, out, noise = self._scratch
+        self.plant.reset(w.x0)
+        status = numba_rollout.frozen_window(ctx, k, task_k, noise, w.xd, self._native, min(self.lim, MAX_VALUE), x, u, uh, out)
+        if status in (numba_rollout.ACT_FAILED, numba_rollout.CONTROL_NOT_FINITE):
+            return None
+        self.n_compiled += 1
+        self.n_probe_steps += int(out[1])
+        if hasattr(self.plant, "clipped"):
+            self.plant.clipped += int(out[2])
+        if status != numba_rollout.OK:  # PLANT_DIVERGED, OUT_OF_BOUND
+            return math.nan
+        return math.sqrt(out[0] / (len(w.rows) - 1))
+
+    def _score(self, frozen, w: _Window) -> float:
+        compiled = frozen.compiled_policy() if isinstance(frozen, LHLController) else None
+        if compiled is not None and self._native is not None and native_ready():
+            r = self._compiled_track(compiled, w)
+            if r is not None:
+                return r
+        return self._track(frozen_policy(frozen)[0], w)
+
     def checkpoint(self, k: int, controller) -> None:
         """Evaluate a frozen copy of ``controller`` (its weights before step ``k``) on every probe window.
+
+        A compiled controller's windows run as one compiled loop each on a MuJoCo plant
+        (:meth:`_compiled_track`); a fixed policy (``fixed_policy``: u0, computed torque) is scored
+        once and its scores reused, as they cannot change.
 
         Parameters
         ----------
@@ -280,9 +319,17 @@ class Prober:
         controller : LHLController
             The learning controller (copied and frozen; it is not changed).
         """
-        act, _ = frozen_policy(frozen_copy(controller))
+        live = unwrap(controller)
+        fixed = getattr(live, "fixed_policy", False) is True
+        if fixed and self._fixed:
+            rms = self._fixed["rms"]
+        else:
+            frozen = frozen_copy(controller)
+            rms = np.array([self._score(frozen, w) for w in self.windows])
+            if fixed:
+                self._fixed["rms"] = rms
         self.steps.append(int(k))
-        self.rms.append(np.array([self._track(act, w) for w in self.windows]))
+        self.rms.append(rms.copy())
 
     def task_end(self, k: int, controller) -> None:
         """Snapshot the feed-forward along the segment (the controller as it ends the task before step ``k``).

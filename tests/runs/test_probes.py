@@ -144,3 +144,57 @@ def test_suite_study_writes_the_probe_figures_with_captions(probed, tmp_path, mo
     for caption in figures.CAPTIONS.values():
         assert f"*{caption}*" in report
     assert Record.load_npz(tmp_path / "run" / "records" / "lhl_lhl_seed0.npz").probes is not None
+
+
+def _learned(spec, scale):
+    sched = spec.schedule()
+    plant = make_plant(spec)
+    ctrl = make_controller(spec, plant, sched)
+    ctrl.W_a[:] = scale * np.random.default_rng(0).standard_normal(ctrl.W_a.shape)  # as if learned
+    return sched, ctrl
+
+
+@pytest.mark.parametrize("scale,limits,bound", [(0.05, None, 1e3), (0.05, 3.0, 1e3), (50.0, None, 2.0)],
+                         ids=["learned", "clipped", "diverging"])
+def test_compiled_probe_window_matches_the_python_loop(scale, limits, bound):
+    sched, ctrl = _learned(SPEC, scale)
+    plant = make_plant(SPEC)
+    if limits is not None:  # actuator limits, applied by both loops as MuJoCo would apply them
+        plant._limits = (np.full(plant.m, -limits), np.full(plant.m, limits))
+    pr = Prober(sched, plant, every=400, window=(300, 500), divergence_state=bound)
+    frozen = frozen_copy(ctrl)
+    compiled = frozen.compiled_policy()
+    assert compiled is not None and pr._native is not None
+    for w in pr.windows:
+        c0 = plant.clipped
+        fast = pr._compiled_track(compiled, w)
+        c1 = plant.clipped
+        slow = pr._track(frozen_policy(frozen)[0], w)
+        assert fast is not None
+        if np.isnan(slow):
+            assert np.isnan(fast)
+        else:
+            assert fast == pytest.approx(slow, rel=1e-12, abs=0)
+        if limits is not None:
+            assert c1 - c0 > 0 and plant.clipped - c1 == c1 - c0  # the same samples clipped
+    assert pr.n_compiled == len(pr.windows)
+    pr.checkpoint(0, ctrl)  # the checkpoint takes the compiled loop
+    assert pr.n_compiled == 2 * len(pr.windows)
+    if bound < 10:
+        assert np.all(np.isnan(pr.rms[-1]))
+
+
+def test_a_fixed_policy_is_probed_once():
+    spec = dataclasses.replace(SPEC, controller="u0")
+    sched = spec.schedule()
+    pr = Prober(sched, make_plant(spec), every=400, window=(300, 500))
+    ctrl = make_controller(spec, pr.plant, sched)
+    assert ctrl.fixed_policy
+    pr.checkpoint(0, ctrl)
+    steps = pr.n_probe_steps
+    pr.checkpoint(400, ctrl)
+    assert pr.n_probe_steps == steps  # reused, not run again
+    fresh = Prober(sched, make_plant(spec), every=400, window=(300, 500))
+    fresh.checkpoint(400, ctrl)
+    np.testing.assert_array_equal(pr.rms[1], fresh.rms[0])
+    np.testing.assert_array_equal(pr.rms[0], pr.rms[1])
