@@ -385,8 +385,16 @@ def critic_gain(ctrl: LHLController, x, u, X1, A, h: float = 1e-4, G=None) -> np
 
 
 def _policy_batch(ctrl: LHLController, x, xd) -> np.ndarray:
-    """``ctrl.policy(x, x_d)[0]`` for rows of x and x_d at once (the actor's features take a batch)."""
-    x, xd = np.atleast_2d(x), np.atleast_2d(xd)
+    """``ctrl.policy(x, x_d)[0]`` for rows of x and x_d at once: row by row through the compiled act
+    kernel on a compiled controller (~5 us a row), else through the actor's features on the batch."""
+    x, xd = np.ascontiguousarray(np.atleast_2d(x), float), np.ascontiguousarray(np.atleast_2d(xd), float)
+    if ctrl.compiled_policy() is not None:
+        return np.array([ctrl.policy(a, b)[0] for a, b in zip(x, xd)])
+    return _policy_rows(ctrl, x, xd)
+
+
+def _policy_rows(ctrl: LHLController, x, xd) -> np.ndarray:
+    """:func:`_policy_batch` through the actor's (numpy) features on the whole batch."""
     e = x - xd
     uh = ctrl.afeat(np.concatenate([e, xd], axis=1)) @ ctrl.W_a
     c = ctrl.config

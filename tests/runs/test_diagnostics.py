@@ -253,7 +253,7 @@ def test_the_critic_gain_sign_and_the_feedforward_at_A_and_B(preset):
 
 @pytest.mark.parametrize("preset", ["stable", "lifelong-rbf", "paper-hybrid"])
 def test_batched_policy_is_the_controllers_policy(preset):
-    from lhl_mujoco.runs.diagnostics import _policy_batch
+    from lhl_mujoco.runs.diagnostics import _policy_batch, _policy_rows
 
     ctrl = LHLController(get_preset(preset), n=4, m=2, input_matrix=LinearPlant().input_matrix, seed=3)
     ctrl.W_a = np.random.default_rng(0).normal(size=ctrl.W_a.shape)
@@ -261,7 +261,9 @@ def test_batched_policy_is_the_controllers_policy(preset):
     x, xd = rng.normal(size=(5, 4)), rng.normal(size=(5, 4))
     for k in (0, 10**6):  # paper-hybrid: u0 before u0_steps, the actor after
         ctrl.state.k = k
-        np.testing.assert_allclose(_policy_batch(ctrl, x, xd), [ctrl.policy(a, b)[0] for a, b in zip(x, xd)], rtol=1e-12, atol=1e-12)
+        rows = [ctrl.policy(a, b)[0] for a, b in zip(x, xd)]
+        np.testing.assert_array_equal(_policy_batch(ctrl, x, xd), rows)  # a compiled controller: row by row
+        np.testing.assert_allclose(_policy_rows(ctrl, x, xd), rows, rtol=1e-12, atol=1e-12)  # the numpy features' batch
 
 
 def test_closed_form_critic_gain_equals_central_differences():
