@@ -204,4 +204,5 @@ def frozen_window(ctx, k, task_k, noise, rows, native, bound, x, u, u_hat, out) 
     if f is None:
         with numba_step._compile_lock(_entry):
             f = _direct[sig] = _entry.compile(sig)
+            numba_step.prune_cache(_entry)
     return f(*args)

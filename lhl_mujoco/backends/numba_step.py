@@ -39,6 +39,7 @@ from numba.core import caching
 from numba.core.errors import NumbaPerformanceWarning
 from numba.experimental import structref
 from numba.extending import overload, register_jitable
+from numba.np.linalg import _LAPACK
 
 from lhl_mujoco.core import kernel, linalg, step
 
@@ -214,32 +215,64 @@ def _rank1(A, rho, x, y):
     return impl
 
 
+@register_jitable(**_LA)
+def cholesky_loop(M, shift, R):
+    """The hand-written Cholesky factor: right-looking, by rows: row k of R from the updated row k of
+    the trailing matrix, then the trailing upper triangle minus the outer product of that row (all
+    loops along rows).  Returns 0, or k + 1 where the pivot of row k is not positive."""
+    n = M.shape[0]
+    for i in range(n):
+        for j in range(i):
+            R[i, j] = 0.0
+        for j in range(i, n):
+            R[i, j] = M[i, j]
+        R[i, i] += shift
+    for k in range(n):
+        d = R[k, k]
+        if not d > 0.0:
+            return k + 1
+        d = math.sqrt(d)
+        R[k, k] = d
+        inv = 1.0 / d
+        for j in range(_U(k + 1), _U(n)):
+            R[k, j] *= inv
+        for i in range(_U(k + 1), _U(n)):
+            a = R[k, i]
+            for j in range(_U(i), _U(n)):
+                R[i, j] -= a * R[k, j]
+    return 0
+
+
+#: from this size on the refresh's factor is LAPACK's (dpotrf): ``lhl-mujoco bench --linalg`` measures the
+#: hand loop faster below it (no call and copy overhead) and LAPACK's blocked factor faster above
+LAPACK_CHOLESKY_FROM = 64
+_potrf = _LAPACK().numba_xxpotrf(types.float64)
+_D, _LOWER = ord("d"), ord("L")
+
+
+@register_jitable(**_LA)
+def cholesky_lapack(M, shift, R):
+    """LAPACK's factor (dpotrf) of M + shift I into the upper triangle of the C-order R (the lower
+    triangle of its Fortran view), the rest zeroed.  Returns 0, or the order of the leading minor
+    that is not positive definite."""
+    n = M.shape[0]
+    for i in range(n):
+        for j in range(n):
+            R[i, j] = M[i, j]
+        R[i, i] += shift
+    info = _potrf(_D, _LOWER, n, R.ctypes, n)
+    for i in range(n):
+        for j in range(i):
+            R[i, j] = 0.0
+    return info
+
+
 @overload(linalg.cholesky, jit_options=_LA)
 def _cholesky(M, shift, R):
     def impl(M, shift, R):
-        # right-looking, by rows: row k of R from the updated row k of the trailing matrix, then
-        # the trailing upper triangle minus the outer product of that row (all loops along rows)
-        n = M.shape[0]
-        for i in range(n):
-            for j in range(i):
-                R[i, j] = 0.0
-            for j in range(i, n):
-                R[i, j] = M[i, j]
-            R[i, i] += shift
-        for k in range(n):
-            d = R[k, k]
-            if not d > 0.0:
-                return k + 1
-            d = math.sqrt(d)
-            R[k, k] = d
-            inv = 1.0 / d
-            for j in range(_U(k + 1), _U(n)):
-                R[k, j] *= inv
-            for i in range(_U(k + 1), _U(n)):
-                a = R[k, i]
-                for j in range(_U(i), _U(n)):
-                    R[i, j] -= a * R[k, j]
-        return 0
+        if M.shape[0] >= LAPACK_CHOLESKY_FROM:
+            return cholesky_lapack(M, shift, R)
+        return cholesky_loop(M, shift, R)
     return impl
 
 
@@ -431,6 +464,41 @@ def _compile_lock(dispatcher):
             fcntl.flock(f, fcntl.LOCK_UN)
 
 
+def prune_cache(dispatcher) -> list[str]:
+    """Remove the on-disk cache files of ``dispatcher``'s function left by earlier versions of its
+    source (its index and data files under another line number: numba names them
+    ``<module>.<function>-<line>.pyXY[.N].nbi/.nbc`` and never removes the old ones).  Only files
+    of that function, in its own cache directory, are touched.
+
+    Parameters
+    ----------
+    dispatcher : numba Dispatcher
+        A compiled entry with the source-keyed cache.
+
+    Returns
+    -------
+    list of str
+        The files removed.
+    """
+    removed = []
+    try:
+        folder = dispatcher._cache.cache_path
+        index = dispatcher._cache._cache_file._index_name  # <module>.<function>-<line>.pyXY.nbi
+        base = index[: -len(".nbi")]
+        stem = base.rsplit("-", 1)[0] + "-"
+        suffix = base[len(stem):].split(".", 1)[1]  # pyXY: another Python's files are left alone
+        for name in os.listdir(folder):
+            if not name.startswith(stem) or not name.endswith((".nbi", ".nbc")) or name.startswith(base + "."):
+                continue
+            line, _, rest = name[len(stem):].partition(".")
+            if line.isdigit() and rest.startswith(suffix + "."):
+                os.remove(os.path.join(folder, name))
+                removed.append(name)
+    except (AttributeError, OSError, IndexError):  # pragma: no cover - numba's cache internals changed, or a read-only tree
+        pass
+    return removed
+
+
 def _direct(dispatcher, args):
     """The compiled overload of ``dispatcher`` for arguments typed like ``args``: a callable that
     skips the dispatcher's per-call type resolution (~1 us for a structref argument, more than
@@ -447,7 +515,9 @@ def _direct(dispatcher, args):
                   file=sys.stderr, flush=True)
         with warnings.catch_warnings():  # numba's advice on its own codegen ('@' on strided slices) is not the user's
             warnings.simplefilter("ignore", NumbaPerformanceWarning)
-            return dispatcher.compile(sig)
+            entry = dispatcher.compile(sig)
+        prune_cache(dispatcher)
+        return entry
 
 
 _ANNOUNCED: list = []  # the first compile of this process was announced

@@ -33,7 +33,7 @@ import mujoco
 import numpy as np
 from numba import njit
 
-from lhl_mujoco.backends import numba_step  # noqa: F401 - registers the compiled primitives time_linalg calls
+from lhl_mujoco.backends import numba_step  # registers the compiled primitives time_linalg calls
 from lhl_mujoco.core import linalg
 from lhl_mujoco.core.controller import LHLController
 from lhl_mujoco.core.presets import get_preset
@@ -383,8 +383,10 @@ def _hand_update(M, R, x, y):
 
 # each pair: the hand-written primitive (compiled) and numba's numpy for the same job
 _PAIRS = {
-    "cholesky: the preconditioner's refresh": (
-        _repeat(lambda M, R, x, y: linalg.cholesky(M, 0.0, R)), _repeat(lambda M, R, x, y: np.linalg.cholesky(M))),
+    "cholesky: the refresh, hand loop (below 64)": (
+        _repeat(lambda M, R, x, y: numba_step.cholesky_loop(M, 0.0, R)), _repeat(lambda M, R, x, y: np.linalg.cholesky(M))),
+    "cholesky: the refresh, LAPACK dpotrf (from 64)": (
+        _repeat(lambda M, R, x, y: numba_step.cholesky_lapack(M, 0.0, R)), _repeat(lambda M, R, x, y: np.linalg.cholesky(M))),
     "cho_solve: two triangular solves (each inner step)": (
         _repeat(lambda M, R, x, y: linalg.cho_solve(R, x, y)), _repeat(_np_solves)),
     "gemv: S_phidphi w + S_phiL (each inner step)": (
