@@ -140,7 +140,7 @@ class ControlCallback:
         self._advance = advance if advance is not None else self._mj_steps
         self._substeps = int(substeps)
         self._shape_u = (model.nu,)
-        self._qpos, self._qvel = data.qpos, data.qvel  # views, fetched once (each access builds one)
+        self._qpos, self._qvel, self._ctrl = data.qpos, data.qvel, data.ctrl  # views, fetched once (each access builds one)
         size = mujoco.mj_stateSize(model, _SPEC)
         if state_buffer is not None and (not isinstance(state_buffer, np.ndarray) or state_buffer.dtype != np.float64
                                          or state_buffer.shape != (size,) or not state_buffer.flags.c_contiguous):
@@ -193,7 +193,7 @@ class ControlCallback:
             self._unhook()
             if self._error is not None:
                 return
-        d.ctrl[:] = self._latched
+        self._ctrl[:] = self._latched
 
     def _unhook(self) -> None:
         """Unset the callback for the rest of the sample (ctrl holds the latched u)."""

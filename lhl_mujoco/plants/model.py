@@ -368,11 +368,14 @@ def contact_pairs(model: mujoco.MjModel) -> list:
 
 def _check_actuators_affine(model: mujoco.MjModel, name: str = "") -> None:
     where = f"{name}: " if name else ""
+    none, fixed = int(mujoco.mjtDyn.mjDYN_NONE), int(mujoco.mjtGain.mjGAIN_FIXED)
+    if all(int(d) == none for d in model.actuator_dyntype) and all(int(g) == fixed for g in model.actuator_gaintype):
+        return  # the per-sample case (mujoco_input_matrix): no names looked up
     for i in range(model.nu):
         aname = _actuator_name(model, i)
-        if int(model.actuator_dyntype[i]) != int(mujoco.mjtDyn.mjDYN_NONE):
+        if int(model.actuator_dyntype[i]) != none:
             raise ModelError(f"{where}actuator {aname!r} has activation dynamics; g(x) needs force = gain * ctrl (dyntype none)")
-        if int(model.actuator_gaintype[i]) != int(mujoco.mjtGain.mjGAIN_FIXED):
+        if int(model.actuator_gaintype[i]) != fixed:
             raise ModelError(f"{where}actuator {aname!r} has a state-dependent gain; g(x) needs a fixed gain")
 
 
