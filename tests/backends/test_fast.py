@@ -237,7 +237,7 @@ def _compiled_primitive(name):
     return njit(lambda *a: fn(*a))
 
 
-@pytest.mark.parametrize("n", [1, 2, 3, 5, 8, 45, 46, 91])
+@pytest.mark.parametrize("n", [1, 2, 3, 5, 8, 45, 46, 63, 64, 91])  # 64 on: LAPACK's factor
 def test_each_compiled_primitive_matches_its_reference(n):
     """core.linalg's primitives (numpy / LAPACK) against their hand-written compiled forms."""
     rng = np.random.default_rng(n)
