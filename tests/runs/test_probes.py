@@ -154,8 +154,8 @@ def _learned(spec, scale):
     return sched, ctrl
 
 
-@pytest.mark.parametrize("scale,limits,bound", [(0.05, None, 1e3), (0.05, 3.0, 1e3), (50.0, None, 2.0)],
-                         ids=["learned", "clipped", "diverging"])
+@pytest.mark.parametrize("scale,limits,bound", [(0.05, None, 1e3), (0.05, 3.0, 1e3), (50.0, None, 2.0), (1e9, None, 1e12)],
+                         ids=["learned", "clipped", "out-of-bound", "mujoco-flags-qacc"])
 def test_compiled_probe_window_matches_the_python_loop(scale, limits, bound):
     sched, ctrl = _learned(SPEC, scale)
     plant = make_plant(SPEC)
@@ -180,7 +180,7 @@ def test_compiled_probe_window_matches_the_python_loop(scale, limits, bound):
     assert pr.n_compiled == len(pr.windows)
     pr.checkpoint(0, ctrl)  # the checkpoint takes the compiled loop
     assert pr.n_compiled == 2 * len(pr.windows)
-    if bound < 10:
+    if scale > 1:  # left the bound, or MuJoCo flagged a bad acceleration (PlantDiverged): NaN on both loops
         assert np.all(np.isnan(pr.rms[-1]))
 
 
