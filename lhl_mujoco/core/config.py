@@ -47,7 +47,7 @@ ClipMode = Literal["elementwise", "norm"]
 ConsolidationForm = Literal["explicit", "proximal"]
 Policy = Literal["replace", "residual"]
 EeBlock = Literal["learned", "u0"]
-ActorTarget = Literal["greedy", "greedy-at-zero-error"]
+ActorTarget = Literal["greedy", "greedy-at-zero-error", "observed-drift"]
 
 # the choices as tuples, for messages and for code that lists them
 CRITIC_KINDS, CRITIC_FEATURES, CRITIC_LAWS = typing.get_args(CriticKind), typing.get_args(CriticFeatures), typing.get_args(CriticLaw)
@@ -382,11 +382,14 @@ class ActorConfig(_Normalise):
         earlier tasks are replayed through (29) toward the actor's own output when that task was
         left; the memory keeps rehearsal_memory states (reservoir-sampled from each task's learning
         window) of each of the last rehearsal_tasks tasks.
-    target : {'greedy', 'greedy-at-zero-error'}
+    target : {'greedy', 'greedy-at-zero-error', 'observed-drift'}
         What u~ of (25) compares: the policy u0(e) + u_hat(X_a) with the critic's greedy control at
         X_a(k+1) ('greedy', the paper), or u_hat(X_a) with the greedy control at the transition
         whose error is zero, X_a(k+1) - [A_kin e(k); 0] (A_kin as in ``CriticConfig.ee_block``), so
-        the critic's own gain on e leaves the target (D33; needs policy 'residual').
+        the critic's own gain on e leaves the target (D33), or u_hat(X_a) with the torque that the
+        measured transition and the known g ask for, u(k) - g^+ (e(k+1) - A_kin e(k))
+        ('observed-drift', D34: the feed-forward is learned from the observed f, the critic does
+        not enter the actor's target). Both but 'greedy' need policy 'residual'.
     """
 
     kind: ActorKind = "mlp"

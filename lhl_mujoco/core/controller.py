@@ -404,6 +404,7 @@ class LHLController:
             consolidation=bool(ac.consolidation), fisher_in_window=bool(ac.fisher_in_window), cons_mode=cons_mode,
             lam_a=f64(lam_a), average_from=i64(ac.average_from), pi_block=i64(ac.pi_block), pi_warmup=i64(ac.pi_warmup),
             va_sq=va_sq, target_e0=ac.target == "greedy-at-zero-error",
+            target_drift=ac.target == "observed-drift",
             w_c=st.w_c, W_a=st.W_a,
             buf_Xp=buf.X_prev if buf is not None else z2, buf_Xn=buf.X_now if buf is not None else z2,
             buf_L=buf.L if buf is not None else z1, buf_counters=buf.counters if buf is not None else np.zeros(3, np.int64),

@@ -225,6 +225,39 @@ def greedy_control_implicit_quadratic(P, X_next, G, u_applied, R, gamma: float):
     return out, bool(ok)
 
 
+@kernel
+def drift_torque_into(g, e_inc, u_applied, out):
+    """The input that the measured transition says holds the arm on the reference (D34):
+    out = u(k) - (g^T g)^-1 g^T e_inc, e_inc = e(k+1) - A_kin e(k), ``g`` (n, m) = g(x(k)) known.
+
+    With x(k+1) = f(x) + g u measured, f(x(k)) = x(k+1) - g u(k) is observed, and the input that
+    would have moved the error by A_kin alone, g u' = x_d(k+1) - f(x(k)) + A_kin e(k), is ``out`` in
+    least squares: the holding torque plus the reference's inverse dynamics at x(k), free of the
+    probing noise (u(k) enters with it).  Returns whether g^T g was positive definite (else ``out``
+    is u(k))."""
+    n, m = g.shape
+    H = np.empty((m, m))
+    matmul_tn(g, g, H)
+    rhs = np.empty(m)
+    vecmat(e_inc, g, rhs)
+    Lh = np.zeros((m, m))
+    out[:] = u_applied
+    if cholesky(H, 0.0, Lh) != 0:
+        return False
+    s = np.empty(m)
+    cho_solve(Lh, rhs, s)
+    out -= s
+    return True
+
+
+def drift_torque(g, e_inc, u_applied):
+    """:func:`drift_torque_into` into a new array."""
+    g = np.ascontiguousarray(g, dtype=float)
+    out = np.empty(g.shape[1])
+    drift_torque_into(g, np.asarray(e_inc, float), np.asarray(u_applied, float), out)
+    return out
+
+
 # --------------------------------------------------------------------------- u0's value on the error (D33)
 #: doublings of :func:`discrete_lyapunov_into` before it gives up (2^64 terms of the series)
 LYAPUNOV_DOUBLINGS = 64

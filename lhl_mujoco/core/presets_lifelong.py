@@ -22,9 +22,11 @@ LHL beats no-LHL on task 3 through the hybrid iterations, not through consolidat
 
 Round 3's ``lifelong-rbf`` family (below): the actor on normalized Gaussian RBFs of q_d, with the same
 rows plus ``-qrbf*`` (the critic's feed-forward term gated per region, ``critic.features =
-'quadratic+rbf'``), with D33's learner (the critic's e-e block pinned to u0's value, the actor's target
-at zero error) and ``-paper-learner`` (the paper's learned block and greedy target, the family before
-D33: its feed-forward overshoots the holding torque, issue 17) and ``-e0`` (the target alone) beside it;
+'quadratic+rbf'``), with D34's learner (the feed-forward learned from the observed drift, its iterates averaged over the
+last quarter of the window; the critic's e-e block pinned to u0's value, D33) and beside it ``-d33``
+(D33's target at zero error, the family before D34), ``-drift-no-average`` / ``-d33-average`` (one
+change at a time), ``-paper-learner`` (the paper's learned block and greedy target, the family before
+D33: its feed-forward overshoots the holding torque, issue 17) and ``-e0`` (D33's target alone);
 measured results: docs/lifelong-suite.md.
 """
 from __future__ import annotations
@@ -93,12 +95,21 @@ LIFELONG_CONFLICT_ROWS = ("lifelong-conflict", "lifelong-conflict-no-lhl", "life
 #: the greedy control of the zero-error transition (``actor.target = 'greedy-at-zero-error'``), so the
 #: critic's gain leaves the actor's target.  ``-paper-learner`` is the same controller with the paper's
 #: learned block and target (what the family was before D33), ``-e0`` the target alone.
+#: The feed-forward is learned from the observed drift (D34): with g known and x(k), u(k), x(k+1)
+#: measured, the torque that would have held the arm on the reference at x(k) is observed, free of
+#: the probing noise (``actor.target = 'observed-drift'``), and the actor's iterates are averaged over
+#: the last quarter of its window (``actor.average_from = 1750``), so that u_hat at a point is a
+#: regression over the reference's sweep and not the torque of the last ~60 steps.  The critic (its
+#: pinned block, D33) no longer enters the actor's target.  ``-d33`` is the family before D34 (D33's
+#: target, no averaging), ``-drift-no-average`` / ``-d33-average`` the two changes one at a time.
 LIFELONG_RBF = LIFELONG_CONFLICT.replace(name="lifelong-rbf", **{"actor.inputs": "rbf", "actor.alpha_u": 0.1,
                                                                 "actor.rbf_grid": 5, "actor.rbf_range": (-1.0, 2.0),
                                                                 "actor.rbf_width": 0.5, "critic.ee_block": "u0",
-                                                                "actor.target": "greedy-at-zero-error"})
+                                                                "actor.target": "observed-drift",
+                                                                "actor.average_from": 1750})
 _QRBF = {"critic.features": "quadratic+rbf"}
-_PAPER_LEARNER = {"critic.ee_block": "learned", "actor.target": "greedy"}
+_D33 = {"actor.target": "greedy-at-zero-error", "actor.average_from": -1}
+_PAPER_LEARNER = {"critic.ee_block": "learned", "actor.target": "greedy", "actor.average_from": -1}
 
 
 def _r(suffix: str, **changes) -> ControllerConfig:
@@ -117,7 +128,10 @@ LIFELONG_RBF_PRESETS = {
         _r("-qrbf-no-lhl", **_QRBF, **_NO_LHL),
         _r("-qrbf-hybrid-only", **_QRBF, **{"actor.consolidation": False}),
         _r("-paper-learner", **_PAPER_LEARNER),
-        _r("-e0", **{"critic.ee_block": "learned"}),
+        _r("-e0", **_D33, **{"critic.ee_block": "learned"}),
+        _r("-d33", **_D33),
+        _r("-drift-no-average", **{"actor.average_from": -1}),
+        _r("-d33-average", **{"actor.target": "greedy-at-zero-error"}),
     )
 }
 LIFELONG_PRESETS.update(LIFELONG_RBF_PRESETS)

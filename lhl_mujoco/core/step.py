@@ -31,6 +31,7 @@ from lhl_mujoco.core.laws import (
     actor_error_into,
     actor_output_step_into,
     critic_output_step_into,
+    drift_torque_into,
     ewc_grad_diagonal_into,
     ewc_grad_full_into,
     greedy_control_into,
@@ -78,6 +79,7 @@ FIELDS = (
     "actor_kind", "V_a", "n_va", "acts_a", "bias_a", "centres_a", "width_a", "B_a", "alpha_u", "hidden_a", "sign_a",
     "k_v_a", "implicit", "clip", "clip_norm", "win_start", "win_stop", "consolidation", "fisher_in_window",
     "cons_mode", "lam_a", "average_from", "pi_block", "pi_warmup", "va_sq", "target_e0",
+    "target_drift",
     # state arrays (references into ControllerState)
     "w_c", "W_a", "buf_Xp", "buf_Xn", "buf_L", "buf_counters", "Sff", "Sfd", "SfL", "n_eff", "chol", "rscale",
     "acc_w", "cnt_w", "F_w", "w_star", "acc_V", "cnt_V", "F_V", "V_star", "acc_a", "cnt_a", "F_a", "W_star",
@@ -428,7 +430,10 @@ def actor_step(c, X, X1, u, g, task_k, ut):
     consolidation (D18: explicit gradient or proximal), the hidden layers' laws, and the iterate
     average of ``actor.average_from``.  With actor.target 'greedy-at-zero-error' (D33) u~ is
     u_hat(X_a) - u*(X_a(k+1) - [A_kin e(k); 0]): the feed-forward against the greedy control of the
-    transition with zero error (the critic's gain on e(k) drops out of the target)."""
+    transition with zero error (the critic's gain on e(k) drops out of the target).  With
+    'observed-drift' (D34) u~ is u_hat(X_a) - [u(k) - g^+ (e(k+1) - A_kin e(k))]: the feed-forward
+    against the torque the measured transition asks for (:func:`~lhl_mujoco.core.laws.drift_torque_into`;
+    the critic does not enter the target)."""
     n = c.n
     learns = actor_learns(c, task_k)
     q = actor_phi(c.actor_kind, X, c.V_a, c.n_va, c.acts_a, c.bias_a, c.centres_a, c.width_a, c.D_a, c.H_a, c.A_a)
@@ -439,20 +444,22 @@ def actor_step(c, X, X1, u, g, task_k, ut):
     G[:n] = g
     G[n:] = 0.0
     Xg = X1
-    if c.target_e0:  # actor.target 'greedy-at-zero-error' (D33): X_a(k+1) - [A_kin e(k); 0]
+    if c.target_e0 or c.target_drift:  # D33 / D34: X_a(k+1) - [A_kin e(k); 0]
         Xg = c.Xe0
         Xg[:] = X1
         nq = n // 2
         for i in range(nq):
             Xg[i] -= X[i] + c.dt * X[nq + i]
             Xg[nq + i] -= X[nq + i]
-    if c.implicit:
+    if c.target_drift:  # actor.target 'observed-drift' (D34): the torque the measured f(x(k)) asks for
+        drift_torque_into(g, Xg[:n], u, c.u_star)
+    elif c.implicit:
         critic_local_matrix(c.critic_kind, c.w_c, Xg, c.iu0, c.iu1, c.centres_c, c.width_c, c.t_c, c.D_c, c.P)
         greedy_implicit_into(c.P, Xg, G, u, c.R, c.R_inv, c.gamma, c.u_star)
     else:
         greedy_control_into(G, value_gradient(c, Xg), c.R_inv, c.gamma, c.u_star)
     vecmat(phi, c.W_a, c.u_hat)  # (25): the actor's own output against u*
-    if c.residual and not c.target_e0:
+    if c.residual and not (c.target_e0 or c.target_drift):
         matvec(c.K0, X[:n], c.u_pol)
         c.u_pol[:] = c.u_hat - c.u_pol
     else:

@@ -44,11 +44,12 @@ from lhl_mujoco.plants.linear import holding_control, sample_linearization
 from lhl_mujoco.runs.schedule import ReferenceSchedule
 
 __all__ = ["DEFAULT_EVERY", "OPERATING_POINT_KEYS", "Diagnoser", "LinearModel", "PolicyValue", "critic_greedy", "critic_gain",
-           "linear_model", "mc_return", "measure_quarter", "policy_linearization", "policy_value",
+           "linear_model", "mc_return", "measure_quarter", "window_climb", "policy_linearization", "policy_value",
            "reference_dynamics"]
 
 #: The keys of each task's entry in a run's ``operating_points`` (metrics.json); the other measures are in ``details``.
-OPERATING_POINT_KEYS = ("task", "q", "feedforward", "holding_torque", "greedy_gain_critic", "greedy_gain_true", "clipped_fraction")
+OPERATING_POINT_KEYS = ("task", "q", "feedforward", "holding_torque", "greedy_gain_critic", "greedy_gain_true", "clipped_fraction",
+                        "climb")
 #: Steps between samples outside the measurement quarters.
 DEFAULT_EVERY = 100
 #: Steps between samples inside each task's measurement quarter.
@@ -469,6 +470,45 @@ def measure_quarter(window, task_steps: int) -> tuple[int, int]:
     return stop - max(1, (stop - start) // 4), stop
 
 
+def window_climb(probes, task_bounds, learn_window) -> list:
+    """The climb of each task's frozen error inside its own learning window (issue 17's aim: the error
+    does not climb back): from the continual probes (:class:`lhl_mujoco.runs.record.Probes`), the
+    error of the task's probe column at the checkpoints in [start + w0, start + w1] of the task.
+
+    Parameters
+    ----------
+    probes : Probes or None
+        The record's probes (``RunSpec(probe_every=...)``); None gives None per task.
+    task_bounds : sequence of (int, int)
+        Each task's global [start, stop).
+    learn_window : tuple
+        ``actor.learn_window`` (task-local [w0, w1)); () = the whole task.
+
+    Returns
+    -------
+    list of dict or None
+        Per task: ``{"climb": end - lowest (>= 0), "lowest", "end", "lowest_at" (task-local step),
+        "relative": climb / lowest, "checkpoints"}``; None where no checkpoint falls in the window
+        or the probe diverged there.
+    """
+    out = []
+    for i, (a, b) in enumerate(task_bounds):
+        if probes is None or i >= probes.same_as.size:
+            out.append(None)
+            continue
+        w0, w1 = (learn_window if len(learn_window) == 2 else (0, b - a))
+        sel = (probes.steps >= a + w0) & (probes.steps <= min(a + w1, b))
+        e = probes.rms[sel, int(probes.same_as[i])]
+        if e.size < 2 or not np.all(np.isfinite(e)):
+            out.append(None)
+            continue
+        j = int(np.argmin(e))
+        lo, end = float(e[j]), float(e[-1])
+        out.append({"climb": end - lo, "lowest": lo, "end": end, "lowest_at": int(probes.steps[sel][j] - a),
+                    "relative": (end - lo) / lo if lo > 0 else math.nan, "checkpoints": int(e.size)})
+    return out
+
+
 def _clipped(ut: np.ndarray, clip: float, mode: str) -> np.ndarray:
     """Which recorded u~ rows sit at the clip (D16)."""
     if not np.isfinite(clip):
@@ -688,6 +728,7 @@ class Diagnoser:
         ac = self.config.actor
         nq = self.n // 2
         ops, details = [], []
+        climbs = window_climb(getattr(record, "probes", None), self.schedule.bounds, ac.learn_window)
         for i, (a, b) in enumerate(self.quarters):
             rows = [r for r in S if r["task"] == i and r["in_quarter"]]
             mdl = self._model(i)
@@ -711,6 +752,7 @@ class Diagnoser:
                 ut = ut[np.all(np.isfinite(ut), axis=1)]
                 op["clipped_fraction"] = float(np.mean(_clipped(ut, ac.error_clip, ac.error_clip_mode))) if len(ut) else None
                 op["mean_u_tilde"] = ut.mean(axis=0) if len(ut) else None
+            op["climb"] = climbs[i]
             if i in self.mc:
                 op["monte_carlo"] = self.mc[i]
             if i in self.fixed_points:
