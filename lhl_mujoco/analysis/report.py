@@ -579,7 +579,8 @@ def _operating_points_lines(entry: dict) -> list:
             "linearised there by MuJoCo, discrete Lyapunov; runs/diagnostics.py). **A positive critic gain is the "
             "wrong sign: the target grows with the error the actor's own overshoot causes.** Then the learned "
             "feed-forward at the task's end against the torque that holds the arm there, and the fraction of the "
-            "actor's steps at the clip of u~ (a target that ramps, or one too noisy for the clip).", "",
+            "actor's steps at the clip of u~ (a target that ramps, or one too noisy for the clip), and the climb: the "
+            "frozen task error at the window's end above its lowest probe inside the window (0: it does not climb back).", "",
             operating_points_markdown(entry["operating_points"]), ""]
 
 

@@ -91,6 +91,9 @@ PRESETS = {
         # error (the lifelong-rbf default); stable's actor is of X_a, so the pinned block is exact only up
         # to the actor's own small feedback on e (docs/deviations.md D33 gives the 10-seed comparison)
         STABLE.replace(name="stable-d33", **{"critic.ee_block": "u0", "actor.target": "greedy-at-zero-error"}),
+        # D34 on the paper arm: the actor trained toward the torque the observed drift asks for, its
+        # iterates averaged over the window's last quarter (the lifelong-rbf default; docs/deviations.md D34)
+        STABLE.replace(name="stable-drift", **{"actor.target": "observed-drift", "actor.average_from": 1750}),
     )
 }
 

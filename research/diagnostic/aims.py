@@ -5,10 +5,10 @@
 RUN_DIR/metrics.json gives, per run: the noise-free tails (each task's last 1000 steps), the diagnostic's
 operating points (the learned feed-forward at the task's end against the holding torque, the critic's and the
 true greedy gain du*/de_q over the last quarter of the actor's window, the clipped fraction there).
-ROLLOUTS_DIR (the study's rollouts/*.npz: the run directory drops that folder once the run completes, so pass a
-copy taken while it ran) gives the frozen-probe error of each task during its own learning window: the climb is
-the error at the window's end minus the lowest error at the probe checkpoints inside the window (>= 0; 0 = no
-climb back).  ``--points N``: only the first N tasks count for the feed-forward aim (default: every task).
+The climb is the error at the window's end minus the lowest error at the probe checkpoints inside the window
+(>= 0; 0 = no climb back): metrics.json's ``operating_points[i]["climb"]`` where the run has it (runs made since
+round 12), else from ROLLOUTS_DIR (the study's rollouts/*.npz: the run directory drops that folder once the run
+completes, so pass a copy taken while it ran).  ``--points N``: only the first N tasks count for the feed-forward aim (default: every task).
 
 Per row: n; tail per task (mean ± sd) and the seeds whose tail is below u0's; the seeds whose feed-forward is
 within 10 % of the holding torque on every joint (per task, and at every task together); the seeds whose critic
@@ -93,6 +93,8 @@ def main():
         better = "/".join(str(int(v)) for v in (T < U).sum(0))
         tails = " / ".join(pm(T[:, i]) for i in range(T.shape[1]))
         cw = [cl.get((lab, int(r["seed"]))) for r in rs]
+        if not all(cw) and all(all(op.get("climb") for op in o) for o in ops):  # metrics.json's own climb (D34 on)
+            cw = [[(op["climb"]["climb"], op["climb"]["lowest"]) for op in o] for o in ops]
         if all(cw):
             C = np.array([[c[0] for c in x] for x in cw])
             low = np.array([[c[1] for c in x] for x in cw])

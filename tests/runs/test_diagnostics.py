@@ -222,30 +222,33 @@ def test_diagnostic_in_a_short_suite_run_has_every_operating_point_key():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("preset", ["lifelong-rbf", "lifelong-rbf-paper-learner"])
+@pytest.mark.parametrize("preset", ["lifelong-rbf", "lifelong-rbf-d33", "lifelong-rbf-paper-learner"])
 def test_the_critic_gain_sign_and_the_feedforward_at_A_and_B(preset):
-    """Issue 17's finding and D33's answer, pinned (the feed-forward test at A and B), on the conflict
-    suite, seed 0, tasks 1 and 2 of its protocol (3000 steps each; a short task 3).  The true value's
-    greedy gain on the position error is negative at both points.  The paper's learner
+    """Issue 17's finding, D33's and D34's answers, pinned (the feed-forward test at A and B), on the
+    conflict suite, seed 0, tasks 1 and 2 of its protocol (3000 steps each; a short task 3).  The true
+    value's greedy gain on the position error is negative at both points.  The paper's learner
     (``-paper-learner``: learned e-e block, greedy target) has a positive critic gain there (a runaway
-    target) and a feed-forward more than 10 % beyond the holding torque at both points; D33's learner
-    (``lifelong-rbf``: the e-e block pinned to u0's value, the target at zero error) has the true sign,
-    its feed-forward ends within 10 % of the holding torque at A on each joint, and at B within 50 %
-    (no runaway: the paper's learner ends 93-188 % beyond on joint 1 there over seeds 0-9; D33's B is
-    within 10 % on few seeds, docs/deviations.md D33)."""
+    target) and a feed-forward more than 10 % beyond the holding torque at both points.  D33's learner
+    (``-d33``: the e-e block pinned to u0's value, the target at zero error) has the true sign, its
+    feed-forward ends within 10 % of the holding torque at A on each joint, and at B within 50 % (its
+    target spreads by the critic's refit; within 10 % on few seeds, docs/deviations.md D33).  D34's
+    (``lifelong-rbf``: the target from the observed drift, iterates averaged over the window's last
+    quarter) ends within 10 % at both points and clips under 10 % of its last-quarter steps."""
     spec = RunSpec("x", preset, seed=0, suite="conflict", steps=(3000, 3000, 100))
     sch = spec.schedule()
     plant = make_plant(spec)
     ctrl = make_controller(spec, plant, sch)
     diag = Diagnoser(sch, make_plant(spec), ctrl.config, points=get_suite("conflict").points)
     rec = rollout(plant, ctrl, sch, np.array(spec.x0), callback_route=True, diagnose=diag)
-    fixed = preset == "lifelong-rbf"
+    pinned = preset != "lifelong-rbf-paper-learner"
     for op in rec.meta["diagnostics"]["operating_points"][:2]:
         kc, kt = np.diag(np.asarray(op["greedy_gain_critic"])), np.diag(np.asarray(op["greedy_gain_true"]))
         assert np.all(kt < 0)
-        assert np.all(kc < 0) if fixed else np.all(kc > 0)
+        assert np.all(kc < 0) if pinned else np.all(kc > 0)
         ff, g = np.asarray(op["feedforward"]), np.asarray(op["holding_torque"])
-        if fixed:
+        if preset == "lifelong-rbf":
+            assert np.all(np.abs(ff / g - 1) <= 0.1) and op["clipped_fraction"] < 0.1
+        elif pinned:
             assert np.all(np.abs(ff / g - 1) <= (0.1 if op["task"] == 0 else 0.5))
         else:
             assert np.all(ff / g > 1.1)  # beyond the holding torque, whatever its sign
@@ -276,3 +279,44 @@ def test_closed_form_critic_gain_equals_central_differences():
     fd = np.column_stack([(critic_greedy(ctrl, x, u, X1 + np.r_[h * mdl.A[:, i], np.zeros(4)])
                            - critic_greedy(ctrl, x, u, X1 - np.r_[h * mdl.A[:, i], np.zeros(4)])) / (2 * h) for i in range(4)])
     np.testing.assert_allclose(critic_gain(ctrl, x, u, X1, mdl.A), fd, rtol=1e-6, atol=1e-6)
+
+
+def test_window_climb_is_the_end_above_the_lowest_inside_each_tasks_window():
+    """Two tasks of 1000 steps, window (200, 800): checkpoints outside it do not count; task 2 shares
+    the probe column of task 1 (same_as) and has its own."""
+    from types import SimpleNamespace
+
+    from lhl_mujoco.runs.diagnostics import window_climb
+
+    steps = np.arange(0, 2001, 100)
+    rms = np.full((steps.size, 2), 0.5)
+    rms[steps == 100, 0] = 0.01  # before task 1's window: not its lowest
+    rms[(steps >= 200) & (steps <= 800), 0] = [0.30, 0.20, 0.10, 0.12, 0.15, 0.18, 0.25]  # lowest at 400, end 0.25
+    rms[(steps >= 1200) & (steps <= 1800), 1] = [0.4, 0.3, 0.2, 0.2, 0.2, 0.2, 0.2]  # no climb
+    pr = SimpleNamespace(steps=steps, same_as=np.array([0, 1]), rms=rms)
+    c1, c2 = window_climb(pr, [(0, 1000), (1000, 2000)], (200, 800))
+    assert c1["climb"] == pytest.approx(0.15) and c1["lowest"] == pytest.approx(0.10) and c1["lowest_at"] == 400
+    assert c1["relative"] == pytest.approx(1.5) and c1["checkpoints"] == 7
+    assert c2["climb"] == pytest.approx(0.0) and c2["end"] == pytest.approx(0.2)
+    assert window_climb(None, [(0, 1000)], (200, 800)) == [None]
+    rms[steps == 500, 0] = np.nan  # a diverged probe inside the window: no climb is stated
+    assert window_climb(pr, [(0, 1000)], (200, 800)) == [None]
+
+
+def test_the_climb_is_in_a_runs_operating_points():
+    """A short suite run with probes and the diagnostic (the actor's window (100, 600) of 600-step
+    tasks): each task's entry in operating_points states its climb from the probes inside that window."""
+    from lhl_mujoco.runs.spec import run_spec
+
+    spec = RunSpec("x", "lifelong-rbf", seed=0, suite="conflict", steps=(600, 600, 600), probe_every=100,
+                   probe_window=(0, 200), diagnose_every=100,
+                   overrides=(("actor.learn_window", (100, 600)), ("actor.average_from", 475)))
+    rec = run_spec(spec)
+    assert "climb" in OPERATING_POINT_KEYS
+    for op, (a, _b) in zip(rec.meta["diagnostics"]["operating_points"], rec.task_bounds):
+        c = op["climb"]
+        assert c["checkpoints"] == 6  # task-local 100, 200, ..., 600
+        pr = rec.probes
+        sel = (pr.steps >= a + 100) & (pr.steps <= a + 600)
+        e = pr.rms[sel, int(pr.same_as[op["task"]])]
+        assert c["end"] == pytest.approx(e[-1]) and c["lowest"] == pytest.approx(e.min()) and c["climb"] >= 0
