@@ -83,7 +83,9 @@ def test_rehearsal_keeps_the_task_left_and_the_given_switch_is_acted_on():
         _drive(c, B, 250, 100)
         out[n] = (fa, unwrap(c).feedforward(np.r_[np.zeros(4), A(0.0)]))
     drift = {n: float(np.linalg.norm(b - a)) for n, (a, b) in out.items()}
-    assert drift[0] > 1.0 and drift[4] < 0.5 * drift[0], drift
+    # without rehearsal training at B moves the answer at A (by ~0.5 N m of 5 with D34's target, > 1 with
+    # D33's); rehearsal keeps it to less than half that
+    assert drift[0] > 0.25 and drift[4] < 0.5 * drift[0], drift
 
 
 def test_a_detected_switch_replaces_the_given_one():
