@@ -100,3 +100,25 @@ def test_the_drift_target_needs_the_residual_policy():
     with pytest.raises(ConfigError, match=r"ActorConfig\.target='observed-drift' needs policy='residual'"):
         get_preset("lifelong-rbf").replace(**{"actor.target": "observed-drift", "critic.ee_block": "learned",
                                                "policy": "replace"})
+
+
+def _flat(cfg, prefix=""):
+    out = {}
+    for k, v in cfg.to_dict().items() if not isinstance(cfg, dict) else cfg.items():
+        if isinstance(v, dict):
+            out.update(_flat(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
+
+
+@pytest.mark.parametrize("row, changed", [
+    ("lifelong-rbf-d33", {"actor.target", "actor.average_from"}),
+    ("lifelong-rbf-drift-no-average", {"actor.average_from"}),
+    ("lifelong-rbf-d33-average", {"actor.target"}),
+    ("stable-drift", {"actor.target", "actor.average_from"}),
+])
+def test_each_comparison_row_differs_only_in_the_feature_under_study(row, changed):
+    base = get_preset("stable" if row.startswith("stable") else "lifelong-rbf")
+    a, b = _flat(base), _flat(get_preset(row))
+    assert {k for k in a if a[k] != b[k] and k != "name"} == changed
