@@ -14,6 +14,9 @@ Every error that lhl-mujoco raises on purpose derives from :class:`LHLError`:
   ``mjMAXVAL``); the plant is restored to the last good sample.  dm_control's
   ``PhysicsError`` plays the same role inside :mod:`lhl_mujoco.envs`.
 * :class:`RunIncomplete`: worker processes died; their runs are lost, every other one is kept.
+* :class:`StateError` (also a ``RuntimeError``): a call that the object's state does not allow: a
+  finished episode stepped before ``reset()``, a MuJoCo control callback nested or entered twice, a
+  model compiled while a callback is installed.
 
 :class:`RunInterrupted` (Ctrl-C) is a ``KeyboardInterrupt`` that carries the finished runs.
 """
@@ -22,7 +25,7 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = ["LHLError", "ConfigError", "ScenarioError", "ModelError", "ConfigTypeError", "ControllerDiverged", "PlantDiverged", "RenderError", "ReportError",
-           "RunInterrupted", "RunIncomplete", "DIVERGED"]
+           "RunInterrupted", "RunIncomplete", "StateError", "DIVERGED"]
 
 
 class LHLError(Exception):
@@ -83,6 +86,11 @@ class PlantDiverged(LHLError, RuntimeError):
 
 class RenderError(LHLError, RuntimeError):
     """Off-screen rendering is not available (no usable OpenGL for ``MUJOCO_GL``)."""
+
+
+class StateError(LHLError, RuntimeError):
+    """A call that the object's state does not allow (step a finished episode, nest a control callback);
+    the message says what to do instead.  Also a ``RuntimeError``, so code that catches it keeps working."""
 
 
 class ReportError(LHLError, RuntimeError):

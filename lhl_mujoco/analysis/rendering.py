@@ -78,7 +78,7 @@ def configure_ffmpeg() -> str:
 
         exe = shutil.which("ffmpeg")
         if exe is None:
-            raise RuntimeError(
+            raise RenderError(
                 "no ffmpeg found: install imageio-ffmpeg (pip install imageio-ffmpeg) or put ffmpeg on PATH"
             ) from exc
     mediapy.set_ffmpeg(exe)

@@ -64,7 +64,7 @@ from lhl_mujoco.analysis.rendering import _ArmScene
 from lhl_mujoco.core.checks import check_vector
 from lhl_mujoco.core.problem import DT
 from lhl_mujoco.envs.task import DEFAULT_ACTION_BOUND, TrackingEpisode, action_bounds
-from lhl_mujoco.errors import ConfigError, PlantDiverged
+from lhl_mujoco.errors import ConfigError, PlantDiverged, StateError
 from lhl_mujoco.plants.model import ARM_XML, MAX_VALUE, is_paper_arm
 from lhl_mujoco.plants.plant import MujocoPlant
 from lhl_mujoco.runs.scenario import load_scenario
@@ -215,8 +215,8 @@ class ArmTrackEnv(gymnasium.Env):
     def step(self, action):
         if self._needs_reset:
             if self.episode.diverged is not None:
-                raise RuntimeError(f"the episode ended ({self.episode.diverged}); call reset() before step()")
-            raise RuntimeError("the episode was truncated at the end of its schedule; call reset() before step()"
+                raise StateError(f"the episode ended ({self.episode.diverged}); call reset() before step()")
+            raise StateError("the episode was truncated at the end of its schedule; call reset() before step()"
                                if self.episode.time_up else "call reset() before step()")
         u, clipped = self.episode.check_action(action, self.action_space.low, self.action_space.high)
         tr = self.episode.transition(self._x, u)

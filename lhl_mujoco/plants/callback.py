@@ -30,7 +30,7 @@ Facts about MuJoCo 4.0.1 this module is built around:
 
 The callback ignores every firing outside :meth:`ControlCallback.step` and for any other
 MjData (e.g. ``mj_forward`` in a reset, or a scratch MjData), so those leave ``ctrl`` alone.
-Nesting is refused: installing while any control callback is set raises RuntimeError.
+Nesting is refused: installing while any control callback is set raises StateError (a RuntimeError).
 """
 from __future__ import annotations
 
@@ -42,7 +42,7 @@ import mujoco
 import numpy as np
 
 from lhl_mujoco.core.checks import check_vector
-from lhl_mujoco.errors import ConfigError, ConfigTypeError
+from lhl_mujoco.errors import ConfigError, ConfigTypeError, StateError
 
 __all__ = ["ControlCallback", "checked_vector", "control_callback", "installed", "is_finite_vector"]
 
@@ -161,10 +161,10 @@ class ControlCallback:
     # -- install / remove
     def __enter__(self) -> ControlCallback:
         if self._entered:
-            raise RuntimeError("a ControlCallback can be entered only once; make a new one")
+            raise StateError("a ControlCallback can be entered only once; make a new one")
         current = mujoco.get_mjcb_control()
         if current is not None:
-            raise RuntimeError(f"a MuJoCo control callback is already installed ({current!r}); nesting is not supported")
+            raise StateError(f"a MuJoCo control callback is already installed ({current!r}); nesting is not supported")
         mujoco.set_mjcb_control(self._fn)
         self._entered = self.active = True
         return self
@@ -229,7 +229,7 @@ class ControlCallback:
     def step(self) -> np.ndarray:
         """One sample with u = policy(time, x(k)) held; returns x(k+1) = [qpos, qvel]."""
         if not self.active:
-            raise RuntimeError("the control callback is not installed (use it inside its `with` block; it is removed after an error)")
+            raise StateError("the control callback is not installed (use it inside its `with` block; it is removed after an error)")
         m, d, saved = self._model, self._data, self._saved
         mujoco.mj_getState(m, d, saved, _SPEC_INT)
         self._error, self._pending, self._in_step = None, True, True
@@ -245,7 +245,7 @@ class ControlCallback:
         if self._error is not None:
             failure = self._error
         elif failure is None and self._pending:
-            failure = RuntimeError("the control callback did not fire during the step (was it replaced?)")
+            failure = StateError("the control callback did not fire during the step (was it replaced?)")
         if failure is not None:
             mujoco.mj_setState(m, d, saved, _SPEC)
             self._error = None

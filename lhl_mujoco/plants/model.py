@@ -22,7 +22,7 @@ import numpy as np
 
 from lhl_mujoco.core.checks import check_vector
 from lhl_mujoco.core.problem import DT
-from lhl_mujoco.errors import ModelError
+from lhl_mujoco.errors import ModelError, StateError
 
 __all__ = ["MODELS_DIR", "ARM_XML", "MODEL_NAMES", "INTEGRATORS", "MAX_VALUE", "MAX_SUBSTEPS", "resolve_model", "compile_model",
            "load_model", "check_model", "contact_pairs", "joint_name", "is_paper_arm", "mujoco_input_matrix"]
@@ -191,7 +191,7 @@ def compile_model(path, base=None) -> tuple[mujoco.MjModel, tuple]:
     """
     path = resolve_model(path, base)
     if mujoco.get_mjcb_control() is not None:  # MuJoCo would fail with "Python exception raised"
-        raise RuntimeError(f"cannot compile {path} while a MuJoCo control callback is installed; compile before `controlled_by`")
+        raise StateError(f"cannot compile {path} while a MuJoCo control callback is installed; compile before `controlled_by`")
     try:
         model = mujoco.MjModel.from_xml_path(str(path))
         if model.nu or not model.njnt:

@@ -27,7 +27,7 @@ import mujoco
 import numpy as np
 
 from lhl_mujoco.core.checks import check_vector
-from lhl_mujoco.errors import ConfigError, PlantDiverged
+from lhl_mujoco.errors import ConfigError, PlantDiverged, StateError
 from lhl_mujoco.plants import dynamics
 from lhl_mujoco.plants.callback import control_callback, is_finite_vector
 from lhl_mujoco.plants.model import (
@@ -606,7 +606,7 @@ class MujocoPlant(Plant):
             The installed callback (removed when the block ends).
         """
         if self._controller is not None:
-            raise RuntimeError("this plant is already controlled by a callback")
+            raise StateError("this plant is already controlled by a callback")
         saved = self._saved  # the callback saves the pre-step state here; _advance reads it on an error
         policy = self.limit_policy(policy)  # last_control: the applied (clipped) u
         with control_callback(self._model, self._data, policy, advance=lambda: self._advance(saved), state_buffer=saved) as cb:

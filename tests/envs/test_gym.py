@@ -13,6 +13,7 @@ from gymnasium.utils.env_checker import check_env
 
 from lhl_mujoco import envs
 from lhl_mujoco.envs.gym import DEFAULT_ACTION_BOUND, ENV_ID, ArmTrackEnv, make_env, make_schedule
+from lhl_mujoco.errors import StateError
 from lhl_mujoco.plants.model import MODELS_DIR
 from lhl_mujoco.plants.plant import MujocoPlant
 from lhl_mujoco.runs import schedule as trajectories
@@ -144,7 +145,7 @@ def test_blow_up_terminates_and_says_why():
     assert terminated and not truncated and "BADCTRL" in info["diverged"]
     assert np.array_equal(obs["x"], obs1["x"]) and np.all(np.isfinite(obs["x"]))  # the last good state
     assert np.isfinite(reward) and info["step"] == 1
-    with pytest.raises(RuntimeError, match="episode ended .*BADCTRL.*call reset"):
+    with pytest.raises(StateError, match="episode ended .*BADCTRL.*call reset"):
         env.step(np.zeros(2))
     obs, _ = env.reset()
     assert np.array_equal(obs["x"], obs0["x"])
@@ -157,11 +158,11 @@ def test_bare_env_truncates_at_the_end_of_its_schedule():
     env.reset()
     flags = [env.step(np.zeros(2))[2:4] for _ in range(3)]
     assert flags == [(False, False), (False, False), (False, True)]
-    with pytest.raises(RuntimeError, match="truncated at the end of its schedule; call reset"):
+    with pytest.raises(StateError, match="truncated at the end of its schedule; call reset"):
         env.step(np.zeros(2))
     env.reset()
     env.step(np.zeros(2))
-    with pytest.raises(RuntimeError, match="call reset"):
+    with pytest.raises(StateError, match="call reset"):
         ArmTrackEnv(schedule="single", steps=3).step(np.zeros(2))
 
 

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from lhl_mujoco import ARM_XML
-from lhl_mujoco.errors import PlantDiverged
+from lhl_mujoco.errors import PlantDiverged, StateError
 from lhl_mujoco.plants.callback import control_callback, installed
 from lhl_mujoco.plants.plant import MujocoPlant
 
@@ -86,7 +86,7 @@ def test_policy_exception_is_reraised_and_data_restored():
             assert np.array_equal(getattr(d, k), v), k
         assert mujoco.get_mjcb_control() is None  # removed at once, not only on exit
         assert not cb.active
-        with pytest.raises(RuntimeError, match="not installed"):
+        with pytest.raises(StateError, match="not installed"):
             cb.step()
     assert mujoco.get_mjcb_control() is None
     mujoco.MjModel.from_xml_path(str(ARM_XML))  # compiling works again
@@ -115,10 +115,10 @@ def test_nesting_is_refused():
     plant = MujocoPlant()
     other = MujocoPlant()
     with plant.controlled_by(CountingPolicy()):
-        with pytest.raises(RuntimeError, match="already installed"):
+        with pytest.raises(StateError, match="already installed"):
             with control_callback(other.model, other.data, CountingPolicy()):
                 pass
-        with pytest.raises(RuntimeError, match="already controlled"):
+        with pytest.raises(StateError, match="already controlled"):
             with plant.controlled_by(CountingPolicy()):
                 pass
         assert installed()  # the outer one is untouched
@@ -130,7 +130,7 @@ def test_compiling_inside_fails_and_after_exit_works():
     with plant.controlled_by(CountingPolicy()):
         with pytest.raises(ValueError, match="Python exception raised"):
             mujoco.MjModel.from_xml_path(str(ARM_XML))
-        with pytest.raises(RuntimeError, match="while a MuJoCo control callback is installed"):
+        with pytest.raises(StateError, match="while a MuJoCo control callback is installed"):
             MujocoPlant()
     assert MujocoPlant().model.nu == 2
 
