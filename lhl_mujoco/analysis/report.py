@@ -403,7 +403,7 @@ class _Named:
         return self.guard(name + self.suffix, build)
 
 
-def build_report(result: StudyResult, metrics: dict, figs: list, video: str | None, out=None, failed: list | None = None) -> str:
+def build_report(result: StudyResult, metrics: dict, figs: list, video: str | None, *, failed: list | None = None) -> str:
     """report.md's text.  ``failed``: a list the names of the parts that could not be built (and
     the figures that were not drawn, given as ``(name, error)`` beforehand) are appended to; each
     is a note in the report in place of the part.
@@ -416,9 +416,7 @@ def build_report(result: StudyResult, metrics: dict, figs: list, video: str | No
     figs : list of path-like
         The figures drawn.
     video : str or None
-        The task-switch video's file name, or None.
-    out : path-like, optional
-        The run directory; not read (the report links its files by name, relative to report.md).
+        The task-switch video's file name, or None (the report links its files by name, relative to report.md).
     failed : list, optional
         Collects the parts that could not be built.
 
@@ -701,7 +699,7 @@ def write_run(result: StudyResult, out, video: bool = True, command: str = "", v
                 figs.append(str(f))
         if DEVIATIONS_PATH.is_file():
             rd.write_text("deviations.md", DEVIATIONS_PATH.read_text())
-        md = build_report(result, metrics, figs, None, out, failed)
+        md = build_report(result, metrics, figs, None, failed=failed)
         rd.write_text("report.md", md)
         _write_html(rd, md, failed)  # the same report as one self-contained page (figures embedded)
         if video:
@@ -717,7 +715,7 @@ def write_run(result: StudyResult, out, video: bool = True, command: str = "", v
                 if isinstance(exc, KeyboardInterrupt) or why.startswith("interrupted"):
                     raise KeyboardInterrupt from exc
                 raise RenderError(f"the task-switch video failed ({exc}); everything else is in {out}; rerun with --no-video") from exc
-            md = build_report(result, metrics, figs, vid, out, failed)
+            md = build_report(result, metrics, figs, vid, failed=failed)
             rd.write_text("report.md", md)
             _write_html(rd, md, failed)
         if failed:
