@@ -25,3 +25,17 @@ def no_leaked_mujoco_control_callback():
     if after is not None:
         mujoco.set_mjcb_control(None)
         pytest.fail(f"test left a MuJoCo control callback installed: {after!r} (cleared)")
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_collection_modifyitems(config, items):
+    """Under ``pytest -n N --dist loadgroup`` (pytest-xdist), the tests that share a module-scoped
+    fixture of their module run on one worker, so the fixture (a study, a rendered run) is built once,
+    not once per worker; the module's other tests are spread like any test."""
+    for item in items:
+        info = getattr(item, "_fixtureinfo", None)
+        if info is None:
+            continue
+        module = item.nodeid.split("::")[0]
+        if any(fd.scope == "module" and fd.baseid == module for defs in info.name2fixturedefs.values() for fd in defs):
+            item.add_marker(pytest.mark.xdist_group(module))

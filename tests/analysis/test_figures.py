@@ -77,12 +77,14 @@ def test_each_figure_writes_png(fn, records, tmp_path):
     check_png(fn(records[0], tmp_path / "single.png"))  # a lone Record works too
 
 
+@pytest.mark.slow
 def test_seed_bars_from_summary_and_records(records, tmp_path):
     summary = M.seed_summary(records)
     check_png(F.plot_seed_bars(summary, tmp_path / "bars.png"))
     check_png(F.plot_seed_bars({"lhl": records[:2], "no-lhl": records[2:]}, tmp_path / "bars2.png"))
 
 
+@pytest.mark.slow
 def test_make_all_skips_empty_traces(tmp_path):
     a = synth("a", 0, traces=False)
     a.td = np.full(a.n_steps, np.nan)  # recorded but all NaN

@@ -32,6 +32,7 @@ def test_presets_json_one(capsys):
     assert "unknown preset 'no-such-preset'" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_module_and_console_script_report_the_same_version():
     script = Path(sys.executable).with_name("lhl-mujoco")
     script = str(script) if script.is_file() else shutil.which("lhl-mujoco")

@@ -1,6 +1,6 @@
 """The whole pipeline (arm tool -> run -> metrics -> report, figures, video) on arms that no one here
 wrote a scenario for: dm_control's 6-DoF Jaco (no actuators in its file) and a two-joint arm whose
-first joint carries no gravity.  Short runs here; the longer ones are marked slow."""
+first joint carries no gravity.  Each runs a study and is marked slow; the compiled backend runs them, except where a test names numpy."""
 import json
 import re
 from pathlib import Path
@@ -44,6 +44,7 @@ def _check_run(out, labels, n_joints, video):
     return m, text
 
 
+@pytest.mark.slow
 def test_pipeline_on_an_arm_with_a_gravity_free_joint(tmp_path):
     p = _scenario(tmp_path, YAW_PITCH, 80)
     out = tmp_path / "out"
@@ -74,7 +75,7 @@ def test_pipeline_on_the_jaco_with_video(tmp_path):
 def test_reproduce_the_conflict_suite_on_another_arm(tmp_path, capsys, model):
     out = tmp_path / "out"
     rc = main(["reproduce", "lifelong", "--suite", "conflict", "--model", model, "--steps", "120,120,120", "--seeds", "1",
-               "--no-video", "--quiet", "--workers", "1", "--backend", "numpy", "--out", str(out)])
+               "--no-video", "--quiet", "--workers", "1", "--out", str(out)])  # compiled: the numpy reference costs 2-4x here
     assert rc == 0
     said = capsys.readouterr().out
     assert "point A = (" in said and "u0: kp = (" in said

@@ -244,6 +244,7 @@ def test_make_schedule_names():
     assert make_schedule(sched) is sched
 
 
+@pytest.mark.slow
 def test_fresh_interpreter_finds_the_id_through_the_module_prefix(tmp_path):
     """Gymnasium 1.x has no env-plugin entry points: the ``module:`` prefix (or importing
     lhl_mujoco.envs) registers the id; a bare id in a fresh interpreter is not found."""

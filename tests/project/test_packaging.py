@@ -15,6 +15,8 @@ from pathlib import Path
 
 import pytest
 
+from lhl_mujoco.backends.numba_step import source_stamp
+
 ROOT = Path(__file__).resolve().parents[2]
 
 
@@ -40,9 +42,14 @@ def test_wheel_runs_a_study_and_reports_deviations(tmp_path):
     where = subprocess.run([str(py), "-c", "import lhl_mujoco.plants.model as m; print(m.__file__); print(m.ARM_XML.is_file())"],
                            cwd=work, env=env, check=True, capture_output=True, text=True).stdout.split()
     assert Path(where[0]).is_relative_to(site) and where[1] == "True"
+    # the compiled backend ships whole: the installed sources hash to the checkout's (the on-disk cache's key)
+    stamp = subprocess.run([str(py), "-c", "from lhl_mujoco.backends.numba_step import source_stamp; print(source_stamp())"],
+                           cwd=work, env=env, check=True, capture_output=True, text=True).stdout.strip()
+    assert stamp == source_stamp()
+    # the study runs on the numpy reference: a compile in the fresh site (~120 CPU-s) would test numba, not the wheel
     out = work / "run"
     res = subprocess.run([str(py), "-m", "lhl_mujoco", "reproduce", "lifelong", "--preset", "stable", "--seeds", "1",
-                          "--steps", "60,60,60", "--no-video", "--no-context", "--quiet", "--out", str(out)],
+                          "--steps", "60,60,60", "--no-video", "--no-context", "--quiet", "--backend", "numpy", "--out", str(out)],
                          cwd=work, env=env, capture_output=True, text=True, timeout=600)
     assert res.returncode == 0, res.stderr[-2000:]
     report = (out / "report.md").read_text()

@@ -88,6 +88,7 @@ def test_the_bench_arms_build_and_run_the_six_and_seven_dof_models(tmp_path):
         c.learn(x, xd[0], u, plant.step(u), xd[1])
 
 
+@pytest.mark.slow
 def test_linalg_section_smoke():
     from lhl_mujoco.runs.bench import format_linalg, time_linalg
 

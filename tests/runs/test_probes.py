@@ -126,6 +126,7 @@ def test_probes_validate_names_the_field(probed):
         dataclasses.replace(probed, probes=dataclasses.replace(probed.probes, same_as=np.array([0, 1]))).validate()
 
 
+@pytest.mark.slow
 def test_suite_study_writes_the_probe_figures_with_captions(probed, tmp_path, monkeypatch):
     monkeypatch.setattr(figures, "plan_all", lambda *a, **k: [])  # only the probe figures: seconds, not tens
     specs, _ = build_specs("lifelong", ["lifelong-conflict"], [0], suite="conflict")

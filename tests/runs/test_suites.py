@@ -147,6 +147,7 @@ def test_suite_presets_differ_from_their_method_in_one_feature():
 
 
 @pytest.mark.parametrize("seed", [0, 1])
+@pytest.mark.slow
 def test_consolidation_keeps_task_1_actor_on_the_return(seed):
     """Deliverable 5 of issue 13: on the conflict suite, with actor features shared by both operating points
     (stable's sigmoid units, here on the fast quadratic critic), the actor without consolidation leaves
