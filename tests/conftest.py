@@ -39,3 +39,26 @@ def pytest_collection_modifyitems(config, items):
         module = item.nodeid.split("::")[0]
         if any(fd.scope == "module" and fd.baseid == module for defs in info.name2fixturedefs.values() for fd in defs):
             item.add_marker(pytest.mark.xdist_group(module))
+
+
+@pytest.hookimpl(wrapper=True)
+def pytest_runtest_protocol(item, nextitem):
+    """With ``LHL_TEST_CPU_LOG=DIR`` set: one line per test, its CPU-seconds (this process and the
+    children it waited for: setup, call and teardown) and its marks, in ``DIR/<worker>.tsv``.  On a
+    shared machine CPU-seconds, not ``--durations``' wall time, say what a test costs."""
+    folder = os.environ.get("LHL_TEST_CPU_LOG")
+    if not folder:
+        return (yield)
+    import resource
+
+    def cpu():
+        s, c = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+        return s.ru_utime + s.ru_stime + c.ru_utime + c.ru_stime
+
+    t0 = cpu()
+    try:
+        return (yield)
+    finally:
+        worker = os.environ.get("PYTEST_XDIST_WORKER", "main")
+        with open(os.path.join(folder, f"{worker}.tsv"), "a") as f:
+            f.write(f"{cpu() - t0:.3f}\t{'slow' if item.get_closest_marker('slow') else 'fast'}\t{item.nodeid}\n")
