@@ -3,14 +3,16 @@
 Layers (data flows down, never back):  core -> backends -> plants -> runs -> analysis / envs -> cli.
 ``errors`` is importable from everywhere; ``core`` imports neither MuJoCo nor dm_control.
 
-Each rule is one test over every module of the package; a failure lists every violation.  Each
-rule is a function of the parsed modules, so that :func:`test_each_rule_catches_its_violation`
-can show it fails on a small package that breaks it.
+Each rule is a function of the parsed modules that returns every violation; one test per rule runs
+it over the whole package and lists them all, and :func:`test_each_rule_catches_its_violation` shows
+that each fails on a small package that breaks it.
 """
 from __future__ import annotations
 
 import ast
 from pathlib import Path
+
+import pytest
 
 PKG = Path(__file__).resolve().parents[2] / "lhl_mujoco"
 
@@ -178,10 +180,6 @@ def exceptions_outside_errors(modules) -> list[str]:
 MODULES = parse_package(PKG)
 
 
-def _report(bad):
-    return f"{len(bad)} violation(s):\n  " + "\n  ".join(bad)
-
-
 def test_the_package_is_all_there():
     """The rules below see every layer (a wrong root would make them pass over nothing)."""
     layers = {_layer(name) for _, name, _ in MODULES}
@@ -189,35 +187,17 @@ def test_the_package_is_all_there():
     assert len(MODULES) > 50
 
 
-def test_layers():
-    bad = layer_violations(MODULES)
-    assert not bad, _report(bad)
+#: The rules: each a function of the parsed modules that returns its violations.
+RULES = [layer_violations, mujoco_in_core, imports_inside_functions, unused_lazy_exceptions, import_cycles,
+         definition_violations, exceptions_outside_errors]
 
 
-def test_core_imports_no_mujoco():
-    bad = mujoco_in_core(MODULES)
-    assert not bad, _report(bad)
-
-
-def test_no_package_import_inside_functions():
-    bad = imports_inside_functions(MODULES) + unused_lazy_exceptions(MODULES)
-    assert not bad, _report(bad)
-
-
-def test_no_import_cycles():
-    bad = import_cycles(MODULES)
-    assert not bad, _report(bad)
-
-
-def test_one_definition_each():
-    """The stage cost, the paper's x0, dt and model loading are defined once."""
-    bad = definition_violations(MODULES)
-    assert not bad, _report(bad)
-
-
-def test_one_errors_module():
-    bad = exceptions_outside_errors(MODULES)
-    assert not bad, _report(bad)
+@pytest.mark.parametrize("rule", RULES, ids=[r.__name__ for r in RULES])
+def test_rule_holds_over_every_module(rule):
+    """Layers; no MuJoCo in core; no package imports in functions (none stale allowed); no import cycles;
+    the stage cost, the paper's x0, dt and model loading defined once; exceptions only in errors.py."""
+    bad = rule(MODULES)
+    assert not bad, f"{rule.__name__}: {len(bad)} violation(s):\n  " + "\n  ".join(bad)
 
 
 def test_each_rule_catches_its_violation(tmp_path):
