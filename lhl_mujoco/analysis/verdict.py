@@ -143,6 +143,20 @@ def _tracking(summary: dict, label: str, n_tasks: int) -> str | None:
     return head + " (" + "; ".join(parts) + ")."
 
 
+def _critic_free_note(configs: dict, label: str | None, summary: dict) -> str | None:
+    """A sentence for a learner whose actor target does not read the critic (D34's observed drift)."""
+    actor = ((configs.get(label) or {}).get("actor") or {}) if label else {}
+    if actor.get("target") != "observed-drift":
+        return None
+    others = [lab for lab in summary if lab != label and lab.startswith(f"{label}-")
+              and ((configs.get(lab) or {}).get("actor") or {}).get("target") not in (None, "observed-drift")]
+    tail = (" The rows whose actor does follow the critic: " + ", ".join(md_code(o) for o in others) + "."
+            if others else "")
+    return (f"In {md_code(label)} the actor learns the feed-forward from the observed drift (D34), not from the critic: "
+            "the hybrid inner iterations and the critic's consolidation cannot change its control, so the paper's "
+            "claims about them are not tested by this row; what consolidation does here is the actor's." + tail)
+
+
 def verdict(metrics: dict) -> list[str]:
     """The verdict of a study, one paragraph (a Markdown bullet) per finding.
 
@@ -192,6 +206,9 @@ def verdict(metrics: dict) -> list[str]:
                 if gone:
                     out.append(f"{prefix}The paper's claims cannot be measured here: every run of "
                                + " and ".join(f"{md_code(g)}" for g in gone) + " diverged.")
+        critic_free = _critic_free_note(metrics.get("configs", {}), method, summary)
+        if critic_free:
+            out.append(prefix + critic_free)
         for lab, c in (entry.get("convergence") or {}).items():
             fb, st = c.get("faster_than_baseline"), c.get("steps_to_baseline_level") or {}
             base = (entry.get("convergence") or {}).get(baseline, {}).get("steps_to_baseline_level") or {}

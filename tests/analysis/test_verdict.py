@@ -61,3 +61,14 @@ def test_clearly_needs_the_mean_beyond_two_standard_errors_as_well_as_the_seeds(
     better, worse = {"mean": 2.2, "sd": 0.8, "n": 5, "n_improved": 5}, {"mean": -2.2, "sd": 0.8, "n": 5, "n_improved": 0}
     assert _judge_both(better, worse).startswith("mixed")
     assert _judge_both(better, None) == "clearly better"
+
+
+def test_a_learner_whose_actor_ignores_the_critic_says_so():
+    m = _metrics()
+    assert "observed drift" not in "\n".join(verdict(m))
+    m["configs"]["lhl"]["actor"]["target"] = "observed-drift"
+    m["configs"]["lhl-d33"] = {"actor": {"target": "greedy-at-zero-error"}}
+    m["summary"]["fam"]["per_controller"]["lhl-d33"] = m["summary"]["fam"]["per_controller"]["lhl-no"]
+    text = "\n".join(verdict(m))
+    assert "In `lhl` the actor learns the feed-forward from the observed drift (D34), not from the critic" in text
+    assert "The rows whose actor does follow the critic: `lhl-d33`." in text
