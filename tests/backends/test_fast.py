@@ -135,14 +135,16 @@ def test_random_transitions_accumulated(name):
 
 
 def _closed_loop_schedule():
-    # the stable family's actor learns from task-local step 1000 on: 1200-step tasks reach it
-    return paper_schedule((1200, 200, 200))
+    # the stable family's actor learns from task-local step 1000 on: a 1200-step task 1 reaches it.
+    # Tasks 2-3 need only the switches: the detectors (holdoff 500) flag the first at step 1201 and
+    # hold off the second, for 100- and 200-step tasks alike; the actor does not learn in them
+    return paper_schedule((1200, 100, 100))
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", list(PRESETS))
 def test_closed_loop_every_preset(name):
-    """Both backends in the closed loop (analytic arm, 1600 steps, two task switches): the states,
+    """Both backends in the closed loop (analytic arm, 1400 steps, two task switches): the states,
     controls and every diagnostic agree to the accuracy the conditioning allows."""
     _closed_loop(PRESETS[name], _closed_loop_schedule())
 
