@@ -27,6 +27,15 @@ def no_leaked_mujoco_control_callback():
         pytest.fail(f"test left a MuJoCo control callback installed: {after!r} (cleared)")
 
 
+@pytest.fixture
+def no_figures(monkeypatch):
+    """For a test that runs a study in this process and checks everything but its figures: the run's
+    figure jobs are an empty list, so nothing is drawn (drawing dominates a short run's cost).  The
+    figures are checked by the tests that do not ask for this fixture."""
+    from lhl_mujoco.analysis import report
+    monkeypatch.setattr(report, "_figure_jobs", lambda *args, **kwargs: [])
+
+
 @pytest.hookimpl(tryfirst=True)
 def pytest_collection_modifyitems(config, items):
     """Under ``pytest -n N --dist loadgroup`` (pytest-xdist), the tests that share a module-scoped

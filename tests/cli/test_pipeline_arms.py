@@ -72,7 +72,7 @@ def test_pipeline_on_the_jaco_with_video(tmp_path):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("model", ["jaco", str(YAW_PITCH)], ids=["jaco", "yaw_pitch"])
-def test_reproduce_the_conflict_suite_on_another_arm(tmp_path, capsys, model):
+def test_reproduce_the_conflict_suite_on_another_arm(tmp_path, capsys, model, no_figures):
     out = tmp_path / "out"
     rc = main(["reproduce", "lifelong", "--suite", "conflict", "--model", model, "--steps", "120,120,120", "--seeds", "1",
                "--no-video", "--quiet", "--workers", "1", "--out", str(out)])  # compiled: the numpy reference costs 2-4x here
