@@ -614,7 +614,7 @@ steps = 30
 
 
 @pytest.mark.slow
-def test_scenario_backend_key_and_cli_option(tmp_path):
+def test_scenario_backend_key_and_cli_option(tmp_path, no_figures):
     from lhl_mujoco.cli import main
     from lhl_mujoco.errors import ScenarioError
     from lhl_mujoco.runs.scenario import load_scenario, scenario_specs

@@ -69,7 +69,7 @@ def test_out_is_checked_before_any_computation(tmp_path, capsys, monkeypatch):
 
 
 @pytest.mark.slow
-def test_overwrite_replaces_the_old_run_and_reproduce_line_records_options(tmp_path, capsys):
+def test_overwrite_replaces_the_old_run_and_reproduce_line_records_options(tmp_path, capsys, no_figures):
     p = _scenario(tmp_path, SCEN.replace("seeds = [0]", "seeds = [0, 1]"))
     out = tmp_path / "out"
     first = _scenario(tmp_path, SCEN.replace('name = "t"', 'name = "old"'), name="old.toml")
@@ -117,7 +117,7 @@ def test_preset_families_are_accepted_by_presets_and_preset(capsys):
 
 
 @pytest.mark.slow
-def test_preset_dump_only_with_verbose(tmp_path, capsys):
+def test_preset_dump_only_with_verbose(tmp_path, capsys, no_figures):
     p = _scenario(tmp_path)
     assert main(["run", str(p), "--out", str(tmp_path / "a"), "--no-video", "--quiet", "--workers", "1"]) == 0
     assert "critic:" not in capsys.readouterr().out

@@ -120,7 +120,7 @@ def test_the_revisit_suite_shows_its_own_forgetting_evidence():
 
 
 @pytest.mark.slow
-def test_cli_reproduce_a_revisit_suite(tmp_path):
+def test_cli_reproduce_a_revisit_suite(tmp_path, no_figures):
     from lhl_mujoco.cli import main
 
     out = tmp_path / "cl"

@@ -177,7 +177,7 @@ def test_hybrid_study_reports_convergence(tmp_path):
 
 
 @pytest.mark.slow
-def test_scenario_on_another_arm(tmp_path):
+def test_scenario_on_another_arm(tmp_path, no_figures):
     """Any fully actuated MJCF: n, m from the model, g(x) from MuJoCo's mass matrix."""
     from pathlib import Path
 

@@ -198,7 +198,7 @@ def test_continual_windows_stay_inside_short_tasks():
 
 
 @pytest.mark.slow
-def test_cli_reproduce_lifelong_suite(tmp_path, capsys):
+def test_cli_reproduce_lifelong_suite(tmp_path, capsys, no_figures):
     from lhl_mujoco.cli import main
 
     out = tmp_path / "suite"
@@ -344,7 +344,7 @@ def test_actor_fisher_in_window_counts_only_the_learning_steps(in_window):
 
 
 @pytest.mark.slow
-def test_cli_reproduce_lifelong_suite_with_the_rbf_family(tmp_path):
+def test_cli_reproduce_lifelong_suite_with_the_rbf_family(tmp_path, no_figures):
     from lhl_mujoco.cli import main
 
     out = tmp_path / "rbf"  # the suite's default family
