@@ -21,6 +21,7 @@ import sys
 import warnings
 
 import numpy as np
+from _args import seed_preset_overrides  # research/fix/_args.py (the script's own folder is on sys.path)
 
 from lhl_mujoco.core import laws
 from lhl_mujoco.plants.linear import holding_control
@@ -30,17 +31,8 @@ from lhl_mujoco.runs.spec import RunSpec, make_controller, make_plant
 from lhl_mujoco.runs.suites import get_suite
 
 warnings.simplefilter("ignore")
-seed = int(sys.argv[1])
-args = sys.argv[2:]
-preset = args.pop(0) if args and "=" not in args[0] else "lifelong-rbf"
-ov = []
-for r in args:
-    k, v = r.split("=", 1)
-    try:
-        ov.append((k, json.loads(v)))
-    except json.JSONDecodeError:
-        ov.append((k, v))
-spec = RunSpec("t", preset, seed=seed, suite="conflict", steps=(2000, 2000, 100), overrides=tuple(ov))
+seed, preset, ov = seed_preset_overrides(sys.argv[1:])
+spec = RunSpec("t", preset, seed=seed, suite="conflict", steps=(2000, 2000, 100), overrides=ov)
 sched = spec.schedule()
 plant = make_plant(spec)
 ctrl = make_controller(spec, plant, sched)

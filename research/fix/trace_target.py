@@ -5,11 +5,11 @@ loop linearised at A, Lyapunov, the same transition), and u_hat at A.
     python research/fix/trace_target.py SEED [PRESET] [key=value ...]
 PRESET: lifelong-rbf (default; D33's learner) or e.g. lifelong-rbf-e0, lifelong-rbf-paper-learner.
 """
-import json
 import sys
 import warnings
 
 import numpy as np
+from _args import seed_preset_overrides  # research/fix/_args.py (the script's own folder is on sys.path)
 
 from lhl_mujoco.runs import diagnostics as D
 from lhl_mujoco.runs.rollout import rollout
@@ -17,17 +17,8 @@ from lhl_mujoco.runs.spec import RunSpec, make_controller, make_plant
 from lhl_mujoco.runs.suites import get_suite
 
 warnings.simplefilter("ignore")
-seed = int(sys.argv[1])
-args = sys.argv[2:]
-preset = args.pop(0) if args and "=" not in args[0] else "lifelong-rbf"
-ov = []
-for r in args:
-    k, v = r.split("=", 1)
-    try:
-        ov.append((k, json.loads(v)))
-    except json.JSONDecodeError:
-        ov.append((k, v))
-spec = RunSpec("t", preset, seed=seed, suite="conflict", steps=(2000, 100, 100), overrides=tuple(ov))
+seed, preset, ov = seed_preset_overrides(sys.argv[1:])
+spec = RunSpec("t", preset, seed=seed, suite="conflict", steps=(2000, 100, 100), overrides=ov)
 sched = spec.schedule()
 plant = make_plant(spec)
 ctrl = make_controller(spec, plant, sched)
