@@ -449,6 +449,44 @@ def _pct(p) -> str:
     return "—" if p is None or p.get("mean") is None else f"{p['mean']:+.1f} ± {p['sd']:.1f} % ({p['n_improved']}/{p['n']})"
 
 
+def _mean(p) -> float | None:
+    return None if p is None or p.get("mean") is None else float(p["mean"])
+
+
+def aim_reason(p: dict) -> str | None:
+    """Why a row paired with the baseline misses the aim of issue 17, item 3, in words from its own
+    paired reductions: the recall (each revisit's start), the revisit tail (its end), the revisit RMS
+    and the new tasks' RMS.  None where the aim is met or nothing was measured.
+
+    Parameters
+    ----------
+    p : dict
+        One entry of :func:`suite_summary`'s ``paired``.
+
+    Returns
+    -------
+    str or None
+    """
+    if p.get("aim_met"):
+        return None
+    rv, rc, tl, nw = (_mean(p.get(k)) for k in ("revisit_rms", "revisit_recall", "revisit_tail", "new_rms"))
+    if rv is None:
+        return None
+    parts = []
+    if rc is not None and tl is not None and rc > 0 > tl:
+        parts.append(f"it starts each revisit {rc:.0f} % lower (recall) but ends it {-tl:.0f} % higher (tail): what it "
+                     f"holds from the earlier visits is what the revisit has to move, and the baseline relearns within the visit")
+    elif rc is not None and rc <= 0:
+        parts.append(f"it does not start the revisits lower (recall {rc:+.0f} %)")
+    if rv < AIM_REVISIT:
+        parts.append(f"net, the revisits' RMS is {rv:+.1f} % against the aim's {AIM_REVISIT:.0f} %")
+    elif p.get("revisit_seeds_20", 0) < AIM_SEEDS * p["revisit_rms"].get("n", 0):
+        parts.append(f"{rv:+.1f} % on the mean, but only {p['revisit_seeds_20']}/{p['revisit_rms']['n']} seeds reach {AIM_REVISIT:.0f} %")
+    if nw is not None and nw < -AIM_NEW_COST:
+        parts.append(f"and it costs the new tasks {-nw:.1f} % (the aim allows {AIM_NEW_COST:.0f} %)")
+    return "; ".join(parts) if parts else None
+
+
 def suite_markdown(summary: dict, suite: str = "") -> str:
     """The tables of :func:`suite_summary`: per row, per segment, the paired reductions and the aim,
     the forgetting evidence, and the switch detection.
@@ -499,6 +537,11 @@ def suite_markdown(summary: dict, suite: str = "") -> str:
             L.append(f"| {label} | {p['n_pairs']} | {_pct(p['revisit_rms'])} | {p['revisit_seeds_20']} | {_pct(p['revisit_recall'])} | "
                      f"{_pct(p['revisit_tail'])} | {_pct(p['new_rms'])} | {_pct(p['new_tail'])} | {_pct(p['acc'])} | "
                      f"{_pct(p['total_cost'])} | {'met' if p['aim_met'] else 'not met'} |")
+        why = {label: aim_reason(p) for label, p in summary["paired"].items()}
+        why = {k: v for k, v in why.items() if v}
+        if why:
+            L += ["", "Why the aim is missed (from the paired means above):", ""]
+            L += [f"- {label}: {text}." for label, text in why.items()]
     det = {k: e["detection"] for k, e in per.items() if "detection" in e}
     if det:
         L += ["", "Switch detection (delay in steps of 10 ms over the switches found; a false alarm is a detection "

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lhl_mujoco.analysis.continual import suite_markdown, suite_metrics, suite_summary
+from lhl_mujoco.analysis.continual import aim_reason, suite_markdown, suite_metrics, suite_summary
 from lhl_mujoco.runs.record import Probes, Record
 
 SEG = 100  # steps per segment
@@ -79,6 +79,26 @@ def test_suite_summary_pairs_rows_and_judges_the_aim():
     assert s["vs_given"]["cons-detect-td"]["revisit_rms"]["mean"] == pytest.approx(0.0)
     md = suite_markdown(s, "revisit")
     assert "Forgetting evidence" in md and "| cons | 5 |" in md and "| met |" in md and "td" in md
+
+
+def _p(mean, n=10, improved=10):
+    return {"mean": mean, "sd": 0.1, "n": n, "n_improved": improved}
+
+
+def test_the_aim_reason_states_the_measured_cause():
+    """A row that starts each revisit lower but ends it higher is told so, with its numbers; a met aim
+    has no reason; a mean over 20 % on too few seeds says how many."""
+    anchor = {"aim_met": False, "revisit_rms": _p(-12.7, improved=0), "revisit_recall": _p(18.4), "revisit_tail": _p(-46.9, improved=0),
+              "new_rms": _p(-4.8, improved=0), "revisit_seeds_20": 0}
+    text = aim_reason(anchor)
+    assert "18 % lower (recall)" in text and "47 % higher (tail)" in text and "-12.7 %" in text and "new tasks" not in text
+    assert "costs the new tasks 9.0 %" in aim_reason({**anchor, "new_rms": _p(-9.0)})
+    assert aim_reason({**anchor, "aim_met": True}) is None
+    few = {**anchor, "revisit_rms": _p(21.0), "revisit_recall": _p(30.0), "revisit_tail": _p(5.0), "new_rms": _p(0.0), "revisit_seeds_20": 6}
+    assert aim_reason(few) == "+21.0 % on the mean, but only 6/10 seeds reach 20 %"
+    md_rows = suite_markdown({"per_row": {}, "baseline": "hyb", "paired": {"cl": {**anchor, "n_pairs": 10, "acc": _p(0.0),
+                                                                                  "new_tail": _p(0.0), "total_cost": _p(0.0)}}})
+    assert "Why the aim is missed" in md_rows and "- cl: it starts each revisit 18 % lower" in md_rows
 
 
 def test_no_evidence_when_nothing_is_forgotten():
