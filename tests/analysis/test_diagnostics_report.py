@@ -78,3 +78,32 @@ def test_run_directory_has_the_diagnostic(tmp_path, diagnosed):
     # the samples survive the record's save / load (the figure reads them)
     rec = Record.load_npz(tmp_path / "run" / "records" / "lhl_lhl_seed0.npz")
     assert len(rec.meta["diagnostics"]["samples"]["k"]) == len(diagnosed.meta["diagnostics"]["samples"]["k"])
+
+
+def test_the_greedy_gain_figure_names_identical_rows_together(diagnosed, tmp_path, monkeypatch):
+    """Two rows with the same gains on every seed are one line whose legend names both; a row with
+    other gains keeps its own line."""
+    import copy
+
+    import matplotlib.pyplot as plt
+
+    from lhl_mujoco.analysis.figures import diagnostics as F
+
+    twin = copy.deepcopy(diagnosed)
+    twin.label = "twin"
+    other = copy.deepcopy(diagnosed)
+    other.label = "other"
+    samples = other.meta["diagnostics"]["samples"]
+    samples["gain_critic"] = (np.asarray(samples["gain_critic"]) * 2).tolist()
+    seen = {}
+    real_save = F.save
+
+    def keep(fig, path):
+        seen["labels"] = [t.get_text() for lg in fig.legends for t in lg.get_texts()]
+        return real_save(fig, path)
+
+    monkeypatch.setattr(F, "save", keep)
+    F.plot_greedy_gain([diagnosed, twin, other], tmp_path / "g.png")
+    plt.close("all")
+    assert "lhl = twin: critic" in seen["labels"] and "other: critic" in seen["labels"]
+    assert not any(lab.startswith("twin") for lab in seen["labels"])

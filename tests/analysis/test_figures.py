@@ -401,6 +401,20 @@ def test_forgetting_figure_reads_as_described(probe_records, figs, tmp_path):
     legend_off_the_data(fig)
 
 
+def test_forgetting_figure_names_identical_rows_together(probe_records, figs, tmp_path):
+    """A row whose probes equal another's on every seed (no-LHL and hybrid-only under D34) is drawn
+    once, its legend naming both; a row that differs keeps its own line."""
+    import copy
+
+    twins = [copy.deepcopy(r) for r in probe_records if r.label == "lhl"]
+    for r in twins:
+        r.label = "twin"
+    F.plot_forgetting(probe_records + twins, tmp_path / "f.png")
+    texts = legend_texts(figs[-1])
+    assert "lhl = twin (n = 3 seeds)" in texts and not any(t.startswith("twin") for t in texts)
+    assert any(t.startswith("no-lhl (n = 3 seeds)") for t in texts)
+
+
 def test_workspace_feedforward_figure_reads_as_described(probe_records, figs, tmp_path):
     F.plot_workspace_feedforward(probe_records, tmp_path / "w.png")
     fig = figs[-1]

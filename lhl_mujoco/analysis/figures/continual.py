@@ -77,7 +77,8 @@ def plot_forgetting(records, path, *, band: str = "sd", subtitle: str = "") -> P
 
     Reads ``Record.probes`` (:mod:`lhl_mujoco.runs.probes`); records without probes are left out.
     A panel's task is shaded where the run trains on it; a context controller (u0, computed torque)
-    is a thin dashed line without a band.
+    is a thin dashed line without a band.  Rows whose probes are identical on every seed are drawn
+    once and named together ("a = b").
 
     Parameters
     ----------
@@ -100,6 +101,15 @@ def plot_forgetting(records, path, *, band: str = "sd", subtitle: str = "") -> P
     if not recs:
         raise ConfigError("no record has probes (run with RunSpec(probe_every=...))")
     colors, counts = label_colors(recs), label_counts(recs)
+    # rows whose probes are identical on every seed (e.g. no-LHL and hybrid-only under D34) are one line, named together
+    same: dict[bytes, list[str]] = {}
+    for lab in counts:
+        mine = sorted((r for r in recs if r.label == lab), key=lambda r: int(r.seed))
+        key = b"".join(np.round(np.nan_to_num(r.probes.rms, nan=-1.0), 9).tobytes() + str(int(r.seed)).encode() for r in mine)
+        same.setdefault(key, []).append(lab)
+    shown = {labs[0]: " = ".join(labs) for labs in same.values()}
+    counts = {lab: c for lab, c in counts.items() if lab in shown}
+    recs = [r for r in recs if r.label in shown]
     ref = max(recs, key=lambda r: r.n_steps)
     pr = ref.probes
     P = pr.tasks.size
@@ -138,7 +148,7 @@ def plot_forgetting(records, path, *, band: str = "sd", subtitle: str = "") -> P
                                 annotation_clip=False, gid=f"context-value:{lab}")
                 div = f", {n_nan} probes diverged (gap)" if n_nan else ""
                 handles.setdefault(lab, Line2D([], [], color=colors[lab], lw=1.0 if ctx else 1.8, ls="--" if ctx else "-",
-                                               label=f"{lab} (n = {len(group)} seed{'s' if len(group) != 1 else ''}){div}"))
+                                               label=f"{shown[lab]} (n = {len(group)} seed{'s' if len(group) != 1 else ''}){div}"))
             others = [names[p]] + [f"task {i + 1}" for i in same if i != pr.tasks[p]]
             ax.set_title(f"probe on {' = '.join(others)}: frozen controller's RMS $\\|e\\|$ over its task-local steps "
                          f"[{w0}, {w1})", pad=14 if p == 0 and task_names else 6)

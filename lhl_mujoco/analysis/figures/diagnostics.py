@@ -17,7 +17,8 @@ __all__ = ["DIAGNOSTIC_CAPTIONS", "plot_greedy_gain"]
 DIAGNOSTIC_CAPTIONS = {
     "greedy_gain": "The greedy gain du*/de_q on each joint's own position error over training, from the critic (solid) "
                    "and from the true value of the frozen policy (dashed; the closed loop linearised at each task's "
-                   "operating point, discrete Lyapunov), every seed; symmetric log scale, linear within +-10. Above zero (red) the actor's "
+                   "operating point, discrete Lyapunov), every seed; rows with identical gains on every seed are one line, named "
+                   "'a = b'; symmetric log scale, linear within +-10. Above zero (red) the actor's "
                    "target grows with the error its own overshoot causes: a runaway.",
 }
 
@@ -32,6 +33,7 @@ def _samples(r: Record):
 
 def plot_greedy_gain(records: Sequence[Record], path, *, subtitle: str = ""):
     """du*/de_q (diagonal, one panel per joint) from the critic and from the true value, over the run.
+    Rows whose gains are identical on every seed are drawn once and named together ("a = b").
 
     Parameters
     ----------
@@ -50,6 +52,15 @@ def plot_greedy_gain(records: Sequence[Record], path, *, subtitle: str = ""):
     if not recs:
         raise ConfigError("no record has diagnostic samples (run with RunSpec(diagnose_every=...))")
     colors = label_colors(recs)
+    # rows whose gains are identical on every seed (e.g. rows that share one critic) are drawn once, named together
+    same: dict[bytes, list[str]] = {}
+    for label in dict.fromkeys(r.label for r in recs):
+        mine = sorted((r for r in recs if r.label == label), key=lambda r: int(r.seed))
+        key = b"".join(np.round(np.r_[_samples(r)["gain_critic"].ravel(), _samples(r)["gain_true"].ravel()], 9).tobytes()
+                       + str(int(r.seed)).encode() for r in mine)
+        same.setdefault(key, []).append(label)
+    name = {labels[0]: " = ".join(labels) for labels in same.values()}
+    recs = [r for r in recs if r.label in name]
     m = _samples(recs[0])["gain_critic"].shape[1]
     fig = new_figure()
     axes = fig.subplots(m, 1, sharex=True, squeeze=False)[:, 0]
@@ -62,8 +73,8 @@ def plot_greedy_gain(records: Sequence[Record], path, *, subtitle: str = ""):
             t = s["k"] * dt
             kc, kt = s["gain_critic"][:, j, j], s["gain_true"][:, j, j]
             first = r.label not in seen and j == 0
-            ax.plot(t, kc, color=colors[r.label], lw=1.0, alpha=0.8, label=f"{r.label}: critic" if first else None)
-            ax.plot(t, kt, color=colors[r.label], lw=1.0, ls="--", alpha=0.8, label=f"{r.label}: true value" if first else None)
+            ax.plot(t, kc, color=colors[r.label], lw=1.0, alpha=0.8, label=f"{name[r.label]}: critic" if first else None)
+            ax.plot(t, kt, color=colors[r.label], lw=1.0, ls="--", alpha=0.8, label=f"{name[r.label]}: true value" if first else None)
             if j == 0:
                 seen.add(r.label)
             lo.append(np.nanmin(np.r_[kc, kt]))
