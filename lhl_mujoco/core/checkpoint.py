@@ -116,7 +116,7 @@ def check(ctrl, s: dict) -> None:
         _fail(f"rank[1] = {float(rank[1]):g} must be >= 0 (the replay stack's smallest singular value)")
     # the actor's iterate average and evaluation block
     win = ac.learn_window
-    _integer(s, "W_cnt", 0, (win[1] - win[0]) if (win and ac.average_from >= 0) else 0)
+    _integer(s, "W_cnt", 0, (win[1] - win[0]) if (win and ac.average_start >= 0) else 0)
     _integer(s, "pi_n", 0, max(ac.pi_block - 1, 0))
     for key, shape in (("pi_X", (ctrl.d,)), ("pi_X1", (ctrl.d,)), ("pi_G", (ctrl.d, m)), ("pi_u", (m,))):
         v = np.asarray(s[key])

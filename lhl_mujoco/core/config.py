@@ -369,6 +369,10 @@ class ActorConfig(_Normalise):
     average_from : int
         Iterate averaging: -1 = off; else the task-local step inside learn_window from which W_a is
         averaged, replaced by the average at the window's last step (science-notes round 3).
+    average_last : float
+        Iterate averaging relative to the window: 0 = off; else the last fraction of learn_window over
+        which W_a is averaged (0.25 = its last quarter; the start is stop - round(average_last (stop -
+        start))), so that moving learn_window moves the average with it. Exclusive with average_from.
     pi_block, pi_beta, pi_ridge, pi_warmup : int, float, float, int
         Approximate policy iteration (science-notes round 4): 0 = off; else evaluation blocks of
         pi_block steps, after each a damped (pi_beta in (0, 1]) batch fit of (29) with a Marquardt
@@ -412,6 +416,7 @@ class ActorConfig(_Normalise):
     consolidation_decay: Fraction = 1.0
     consolidation_form: ConsolidationForm = "explicit"
     average_from: Annotated[int, Field(ge=-1)] = -1
+    average_last: Fraction = 0.0
     pi_block: Annotated[int, Field(ge=0, le=10**6)] = 0
     pi_beta: Annotated[float, Field(gt=0, le=1, allow_inf_nan=False)] = 1.0
     pi_ridge: NonNegative = 1e-6
@@ -437,6 +442,12 @@ class ActorConfig(_Normalise):
             raise ValueError(f"ActorConfig.learn_window must be () or (start, stop) with 0 <= start < stop, got {self.learn_window!r}")
         if self.average_from != -1 and (not self.learn_window or not self.learn_window[0] <= self.average_from < self.learn_window[1]):
             raise ValueError(f"ActorConfig.average_from must be -1 (off) or a step inside learn_window, got {self.average_from!r}")
+        if self.average_last > 0:
+            if self.average_from != -1:
+                raise ValueError(f"ActorConfig.average_last needs average_from -1 (one of the two), got average_from {self.average_from!r}")
+            if not self.learn_window or round(self.average_last * (self.learn_window[1] - self.learn_window[0])) < 1:
+                raise ValueError(f"ActorConfig.average_last must cover at least one step of learn_window, got {self.average_last!r} "
+                                 f"with learn_window {self.learn_window!r}")
         if self.inputs != "augmented" and self.kind != "mlp":
             raise ValueError(f"ActorConfig.inputs={self.inputs!r} needs kind='mlp'")
         if not self.pi_warmup < max(self.pi_block, 1):
@@ -444,6 +455,22 @@ class ActorConfig(_Normalise):
         if self.kind == "mlp":
             _check_network(n, self.hidden, self.activation, 9)
         return self
+
+    @property
+    def average_start(self) -> int:
+        """The task-local step from which the actor's iterates are averaged: ``average_from``, or the
+        start that ``average_last`` gives inside ``learn_window``; -1 when neither is set.
+
+        Returns
+        -------
+        int
+        """
+        if self.average_from >= 0:
+            return self.average_from
+        if self.average_last > 0:
+            start, stop = self.learn_window
+            return stop - round(self.average_last * (stop - start))
+        return -1
 
 
 @_config

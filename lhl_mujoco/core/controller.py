@@ -402,7 +402,7 @@ class LHLController:
             k_v_a=f64(ac.k_v), implicit=ac.greedy == "implicit", clip=f64(ac.error_clip),
             clip_norm=ac.error_clip_mode == "norm", win_start=i64(win[0]) if win else 0, win_stop=i64(win[1]) if win else -1,
             consolidation=bool(ac.consolidation), fisher_in_window=bool(ac.fisher_in_window), cons_mode=cons_mode,
-            lam_a=f64(lam_a), average_from=i64(ac.average_from), pi_block=i64(ac.pi_block), pi_warmup=i64(ac.pi_warmup),
+            lam_a=f64(lam_a), average_from=i64(ac.average_start), pi_block=i64(ac.pi_block), pi_warmup=i64(ac.pi_warmup),
             va_sq=va_sq, target_e0=ac.target == "greedy-at-zero-error",
             target_drift=ac.target == "observed-drift",
             w_c=st.w_c, W_a=st.W_a,

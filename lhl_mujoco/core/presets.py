@@ -93,7 +93,7 @@ PRESETS = {
         STABLE.replace(name="stable-d33", **{"critic.ee_block": "u0", "actor.target": "greedy-at-zero-error"}),
         # D34 on the paper arm: the actor trained toward the torque the observed drift asks for, its
         # iterates averaged over the window's last quarter (the lifelong-rbf default; docs/deviations.md D34)
-        STABLE.replace(name="stable-drift", **{"actor.target": "observed-drift", "actor.average_from": 1750}),
+        STABLE.replace(name="stable-drift", **{"actor.target": "observed-drift", "actor.average_last": 0.25}),
     )
 }
 

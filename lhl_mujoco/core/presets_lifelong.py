@@ -98,7 +98,7 @@ LIFELONG_CONFLICT_ROWS = ("lifelong-conflict", "lifelong-conflict-no-lhl", "life
 #: The feed-forward is learned from the observed drift (D34): with g known and x(k), u(k), x(k+1)
 #: measured, the torque that would have held the arm on the reference at x(k) is observed, free of
 #: the probing noise (``actor.target = 'observed-drift'``), and the actor's iterates are averaged over
-#: the last quarter of its window (``actor.average_from = 1750``), so that u_hat at a point is a
+#: the last quarter of its window (``actor.average_last = 0.25``: steps 1750-1999), so that u_hat at a point is a
 #: regression over the reference's sweep and not the torque of the last ~60 steps.  The critic (its
 #: pinned block, D33) no longer enters the actor's target.  ``-d33`` is the family before D34 (D33's
 #: target, no averaging), ``-drift-no-average`` / ``-d33-average`` the two changes one at a time.
@@ -106,10 +106,10 @@ LIFELONG_RBF = LIFELONG_CONFLICT.replace(name="lifelong-rbf", **{"actor.inputs":
                                                                 "actor.rbf_grid": 5, "actor.rbf_range": (-1.0, 2.0),
                                                                 "actor.rbf_width": 0.5, "critic.ee_block": "u0",
                                                                 "actor.target": "observed-drift",
-                                                                "actor.average_from": 1750})
+                                                                "actor.average_last": 0.25})
 _QRBF = {"critic.features": "quadratic+rbf"}
-_D33 = {"actor.target": "greedy-at-zero-error", "actor.average_from": -1}
-_PAPER_LEARNER = {"critic.ee_block": "learned", "actor.target": "greedy", "actor.average_from": -1}
+_D33 = {"actor.target": "greedy-at-zero-error", "actor.average_last": 0.0}
+_PAPER_LEARNER = {"critic.ee_block": "learned", "actor.target": "greedy", "actor.average_last": 0.0}
 
 
 def _r(suffix: str, **changes) -> ControllerConfig:
@@ -130,7 +130,7 @@ LIFELONG_RBF_PRESETS = {
         _r("-paper-learner", **_PAPER_LEARNER),
         _r("-e0", **_D33, **{"critic.ee_block": "learned"}),
         _r("-d33", **_D33),
-        _r("-drift-no-average", **{"actor.average_from": -1}),
+        _r("-drift-no-average", **{"actor.average_last": 0.0}),
         _r("-d33-average", **{"actor.target": "greedy-at-zero-error"}),
     )
 }
@@ -149,7 +149,13 @@ LIFELONG_RBF_ROWS = tuple(LIFELONG_RBF_PRESETS)
 #: summed over every task (decay 1), on the critic (31)-(33) and the actor (D18); ``-just-left`` = the
 #: same consolidation of the task just left only (decay 0, the actor's Fisher from its learning
 #: window); ``-rehearsal`` = replay of the task just left (core/rehearsal.py); ``-no-lhl`` = L = 0.
-LIFELONG_CL = LIFELONG_RBF.replace(name="lifelong-cl", **{"actor.rbf_grid": 3, "actor.rbf_width": 0.8, "critic.ewc": True})
+#: D35: on this basis the actor's iterates are averaged over the window's last 600 steps (``actor.average_last =
+#: 0.6``), one whole period of the suites' reference (W1, 6 s): the point's features are shared by the whole
+#: sweep, so u_hat there follows the target along it, and an average over part of a period is biased toward the
+#: part it saw (round 13: A' ends at (7.96, -0.07) N m with the last quarter, (9.45, 0.64) with one period,
+#: against (9.58, 0.69)).
+LIFELONG_CL = LIFELONG_RBF.replace(name="lifelong-cl", **{"actor.rbf_grid": 3, "actor.rbf_width": 0.8, "critic.ewc": True,
+                                                          "actor.average_last": 0.6})
 _NO_CONS = {"actor.consolidation": False, "critic.ewc": False}
 _JUST_LEFT = {"actor.consolidation_decay": 0.0, "actor.fisher_in_window": True, "critic.ewc_decay": 0.0}
 _REHEARSAL = {**_NO_CONS, "actor.rehearsal": 1}

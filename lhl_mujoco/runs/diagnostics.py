@@ -692,7 +692,7 @@ class Diagnoser:
         if ac.pi_block or ac.alpha_u == 0:
             return
         c = self.copy_controller(ctrl, **{"noise_std": 0.0, "critic.learn_only_with_noise": True, "actor.learn_window": (),
-                                      "actor.average_from": -1})
+                                      "actor.average_from": -1, "actor.average_last": 0.0})
         task, (b0, _) = self.schedule.tasks[i], self.schedule.bounds[i]
         t0 = ((k + 1 - b0) if task.restart_clock else k + 1) * self.schedule.dt
         N = self.fixed_point_steps

@@ -82,6 +82,21 @@ def test_cross_field_rules_are_checked_after_the_fields():
         ActorConfig(learn_window=(0, 10), average_from=20)
 
 
+def test_average_last_is_relative_to_the_learning_window():
+    """actor.average_last: the last fraction of learn_window, so moving the window moves the average;
+    lifelong-rbf's 0.25 of (1000, 2000) is the absolute 1750 it replaced; one of the two, at least a step."""
+    rbf = get_preset("lifelong-rbf")
+    assert rbf.actor.average_start == 1750 and get_preset("lifelong-cl").actor.average_start == 1400
+    assert rbf.replace(**{"actor.learn_window": (100, 600)}).actor.average_start == 475
+    assert ActorConfig(learn_window=(0, 10), average_from=4).average_start == 4 and ActorConfig().average_start == -1
+    with pytest.raises(ConfigError, match="average_last needs average_from -1"):
+        rbf.replace(**{"actor.average_from": 1800})
+    with pytest.raises(ConfigError, match="average_last must cover at least one step"):
+        ActorConfig(learn_window=(0, 10), average_last=0.01)
+    with pytest.raises(ConfigError, match="average_last"):
+        ActorConfig(average_last=0.5)
+
+
 def test_config_keys_lists_every_field_once():
     keys = config_keys()
     assert len(keys) == len(set(keys)) and "critic.inner_iterations" in keys and "actor.lambda_a" in keys and "gamma" in keys

@@ -77,7 +77,7 @@ def test_the_learned_feedforward_settles_on_the_holding_torque(preset, converges
     clipped; D33's target, refitted by a critic from these samples, ends 1-16 % off on a joint
     (seeds 1-2: (14.35, -2.71) and (14.19, -3.34) against (14.19, -3.23))."""
     p = DoubleIntegrator()
-    cfg = get_preset(preset).replace(**{"actor.learn_window": (500, 3000), "actor.average_from": -1, "noise_steps": 3000})
+    cfg = get_preset(preset).replace(**{"actor.learn_window": (500, 3000), "actor.average_last": 0.0, "noise_steps": 3000})
     ctrl = LHLController(cfg, n=4, m=2, input_matrix=p.input_matrix, seed=1, backend="numba")
     x = XD.copy()
     ut = []
@@ -113,10 +113,10 @@ def _flat(cfg, prefix=""):
 
 
 @pytest.mark.parametrize("row, changed", [
-    ("lifelong-rbf-d33", {"actor.target", "actor.average_from"}),
-    ("lifelong-rbf-drift-no-average", {"actor.average_from"}),
+    ("lifelong-rbf-d33", {"actor.target", "actor.average_last"}),
+    ("lifelong-rbf-drift-no-average", {"actor.average_last"}),
     ("lifelong-rbf-d33-average", {"actor.target"}),
-    ("stable-drift", {"actor.target", "actor.average_from"}),
+    ("stable-drift", {"actor.target", "actor.average_last"}),
 ])
 def test_each_comparison_row_differs_only_in_the_feature_under_study(row, changed):
     base = get_preset("stable" if row.startswith("stable") else "lifelong-rbf")

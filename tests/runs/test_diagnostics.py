@@ -312,7 +312,7 @@ def test_the_climb_is_in_a_runs_operating_points():
 
     spec = RunSpec("x", "lifelong-rbf", seed=0, suite="conflict", steps=(600, 600, 600), probe_every=100,
                    probe_window=(0, 200), diagnose_every=100,
-                   overrides=(("actor.learn_window", (100, 600)), ("actor.average_from", 475)))
+                   overrides=(("actor.learn_window", (100, 600)),))  # average_last 0.25: from step 475
     rec = run_spec(spec)
     assert "climb" in OPERATING_POINT_KEYS
     for op, (a, _b) in zip(rec.meta["diagnostics"]["operating_points"], rec.task_bounds):

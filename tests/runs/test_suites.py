@@ -334,7 +334,7 @@ def test_actor_fisher_in_window_counts_only_the_learning_steps(in_window):
     from lhl_mujoco.runs.rollout import rollout
 
     plant = AnalyticPlant()
-    cfg = get_preset("lifelong-rbf").replace(**{"actor.learn_window": (20, 30), "actor.average_from": -1,
+    cfg = get_preset("lifelong-rbf").replace(**{"actor.learn_window": (20, 30), "actor.average_last": 0.0,
                                                "actor.fisher_in_window": in_window})
     ctrl = LHLController(cfg, plant, 0)
     rollout(plant, ctrl, suite_schedule("conflict", steps=(40, 40, 40)))
