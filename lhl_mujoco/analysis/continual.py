@@ -449,8 +449,19 @@ def _pct(p) -> str:
     return "—" if p is None or p.get("mean") is None else f"{p['mean']:+.1f} ± {p['sd']:.1f} % ({p['n_improved']}/{p['n']})"
 
 
+#: paired means (percent) below this are read as the baseline's own numbers (a row equal to it)
+SAME_AS_BASELINE = 0.05
+#: the smallest recall gain and tail loss (percent) that :func:`aim_reason` calls starting better and ending worse
+START_END_MIN = 5.0
+
+
 def _mean(p) -> float | None:
     return None if p is None or p.get("mean") is None else float(p["mean"])
+
+
+def _is_context_label(label: str) -> bool:
+    """A context row of a family ('u0 [family]', 'computed-torque [family]'): no learner, no reason to give."""
+    return label.endswith("]") and " [" in label
 
 
 def aim_reason(p: dict) -> str | None:
@@ -470,12 +481,12 @@ def aim_reason(p: dict) -> str | None:
     if p.get("aim_met"):
         return None
     rv, rc, tl, nw = (_mean(p.get(k)) for k in ("revisit_rms", "revisit_recall", "revisit_tail", "new_rms"))
-    if rv is None:
-        return None
+    if rv is None or all(v is None or abs(v) < SAME_AS_BASELINE for v in (rv, rc, tl, nw)):
+        return None  # nothing measured, or the baseline's own numbers (a row equal to it)
     parts = []
-    if rc is not None and tl is not None and rc > 0 > tl:
-        parts.append(f"it starts each revisit {rc:.0f} % lower (recall) but ends it {-tl:.0f} % higher (tail): what it "
-                     f"holds from the earlier visits is what the revisit has to move, and the baseline relearns within the visit")
+    if rc is not None and tl is not None and rc >= START_END_MIN and tl <= -START_END_MIN:
+        parts.append(f"it starts each revisit {rc:.0f} % lower (recall) but ends it {-tl:.0f} % higher (tail): it holds "
+                     f"from the earlier visits what the revisit has to move, while the baseline relearns within the visit")
     elif rc is not None and rc <= 0:
         parts.append(f"it does not start the revisits lower (recall {rc:+.0f} %)")
     if rv < AIM_REVISIT:
@@ -537,7 +548,7 @@ def suite_markdown(summary: dict, suite: str = "") -> str:
             L.append(f"| {label} | {p['n_pairs']} | {_pct(p['revisit_rms'])} | {p['revisit_seeds_20']} | {_pct(p['revisit_recall'])} | "
                      f"{_pct(p['revisit_tail'])} | {_pct(p['new_rms'])} | {_pct(p['new_tail'])} | {_pct(p['acc'])} | "
                      f"{_pct(p['total_cost'])} | {'met' if p['aim_met'] else 'not met'} |")
-        why = {label: aim_reason(p) for label, p in summary["paired"].items()}
+        why = {label: aim_reason(p) for label, p in summary["paired"].items() if not _is_context_label(label)}
         why = {k: v for k, v in why.items() if v}
         if why:
             L += ["", "Why the aim is missed (from the paired means above):", ""]

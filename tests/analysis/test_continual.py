@@ -94,11 +94,16 @@ def test_the_aim_reason_states_the_measured_cause():
     assert "18 % lower (recall)" in text and "47 % higher (tail)" in text and "-12.7 %" in text and "new tasks" not in text
     assert "costs the new tasks 9.0 %" in aim_reason({**anchor, "new_rms": _p(-9.0)})
     assert aim_reason({**anchor, "aim_met": True}) is None
+    zero = {k: (_p(0.0) if isinstance(v, dict) else v) for k, v in anchor.items()}
+    assert aim_reason(zero) is None  # a row equal to the baseline
+    small = aim_reason({**anchor, "revisit_recall": _p(3.0), "revisit_tail": _p(-1.0)})
+    assert "recall" not in small and "-12.7 %" in small  # too small to call it starting better and ending worse
     few = {**anchor, "revisit_rms": _p(21.0), "revisit_recall": _p(30.0), "revisit_tail": _p(5.0), "new_rms": _p(0.0), "revisit_seeds_20": 6}
     assert aim_reason(few) == "+21.0 % on the mean, but only 6/10 seeds reach 20 %"
-    md_rows = suite_markdown({"per_row": {}, "baseline": "hyb", "paired": {"cl": {**anchor, "n_pairs": 10, "acc": _p(0.0),
-                                                                                  "new_tail": _p(0.0), "total_cost": _p(0.0)}}})
+    row = {**anchor, "n_pairs": 10, "acc": _p(0.0), "new_tail": _p(0.0), "total_cost": _p(0.0)}
+    md_rows = suite_markdown({"per_row": {}, "baseline": "hyb", "paired": {"cl": row, "u0 [cl]": row}})
     assert "Why the aim is missed" in md_rows and "- cl: it starts each revisit 18 % lower" in md_rows
+    assert "- u0 [cl]:" not in md_rows  # a context row is no learner
 
 
 def test_no_evidence_when_nothing_is_forgotten():
