@@ -18,7 +18,7 @@ DIAGNOSTIC_CAPTIONS = {
     "greedy_gain": "The greedy gain du*/de_q on each joint's own position error over training, from the critic (solid) "
                    "and from the true value of the frozen policy (dashed; the closed loop linearised at each task's "
                    "operating point, discrete Lyapunov), every seed; rows with identical gains on every seed are one line, named "
-                   "'a = b'; symmetric log scale, linear within +-10. Above zero (red) the actor's "
+                   "'a = b', and each row is drawn thinner than the one before, so a row lying on another shows as its border; symmetric log scale, linear within +-10. Above zero (red) the actor's "
                    "target grows with the error its own overshoot causes: a runaway.",
 }
 
@@ -33,7 +33,8 @@ def _samples(r: Record):
 
 def plot_greedy_gain(records: Sequence[Record], path, *, subtitle: str = ""):
     """du*/de_q (diagonal, one panel per joint) from the critic and from the true value, over the run.
-    Rows whose gains are identical on every seed are drawn once and named together ("a = b").
+    Rows whose gains are identical on every seed are drawn once and named together ("a = b"); each
+    row is drawn thinner than the one before, so a row lying on another shows as its border.
 
     Parameters
     ----------
@@ -66,6 +67,9 @@ def plot_greedy_gain(records: Sequence[Record], path, *, subtitle: str = ""):
     axes = fig.subplots(m, 1, sharex=True, squeeze=False)[:, 0]
     dt = recs[0].dt
     seen = set()
+    # the first row drawn widest, each later one thinner: a row lying on another shows as its border
+    order = list(dict.fromkeys(r.label for r in recs))
+    width = {lab: max(3.4 - 1.2 * i, 0.9) for i, lab in enumerate(order)}
     for j, ax in enumerate(axes):
         lo, hi = [0.0], [0.0]
         for r in recs:
@@ -73,8 +77,8 @@ def plot_greedy_gain(records: Sequence[Record], path, *, subtitle: str = ""):
             t = s["k"] * dt
             kc, kt = s["gain_critic"][:, j, j], s["gain_true"][:, j, j]
             first = r.label not in seen and j == 0
-            ax.plot(t, kc, color=colors[r.label], lw=1.0, alpha=0.8, label=f"{name[r.label]}: critic" if first else None)
-            ax.plot(t, kt, color=colors[r.label], lw=1.0, ls="--", alpha=0.8, label=f"{name[r.label]}: true value" if first else None)
+            ax.plot(t, kc, color=colors[r.label], lw=width[r.label], alpha=0.9, label=f"{name[r.label]}: critic" if first else None)
+            ax.plot(t, kt, color=colors[r.label], lw=width[r.label], ls="--", alpha=0.9, label=f"{name[r.label]}: true value" if first else None)
             if j == 0:
                 seen.add(r.label)
             lo.append(np.nanmin(np.r_[kc, kt]))
