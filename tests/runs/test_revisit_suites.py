@@ -134,3 +134,24 @@ def test_cli_reproduce_a_revisit_suite(tmp_path, no_figures):
     fam = data["families"]["lifelong-cl-hybrid-only"]
     assert fam["per_row"]["lifelong-cl-hybrid-only"]["fwt"]["n"] == 1  # the fresh learner of B' ran
     assert set(SUITES["revisit"].distinct) == {0, 1}
+
+
+@pytest.mark.parametrize("average_last, within", [(0.6, True), (0.25, False)])
+def test_the_feedforward_at_a_prime_needs_an_average_over_a_whole_period(average_last, within):
+    """D35: task 1 of ``revisit`` (A', holding torque (9.58, 0.69) N m), the actor's window (1000, 2000):
+    averaged over its last 600 steps (one period of the reference) the feed-forward at A' ends within 10 %
+    of the holding torque on each joint; over the last quarter (D34) it ends short (about (7.96, -0.07))."""
+    from lhl_mujoco.plants.linear import holding_control
+
+    spec = RunSpec("t", "lifelong-cl-hybrid-only", seed=0, suite="revisit", steps=(2000, 1, 1, 1, 1),
+                   overrides=(("actor.average_last", average_last),))
+    sched = spec.schedule()
+    plant = make_plant(spec)
+    ctrl = make_controller(spec, plant, sched)
+    k1 = sched.bounds[0][1]
+    rollout(plant, ctrl, sched, np.array(spec.x0))  # tasks 2-5 are one step each: the actor does not learn there
+    a = np.asarray(get_suite("revisit").points[0])
+    ff = ctrl.policy(np.r_[a, 0 * a], np.r_[a, 0 * a])[1]
+    hold = holding_control(make_plant(spec).model, a)
+    err = np.abs(ff - hold) / np.abs(hold)
+    assert k1 == 2000 and bool(np.all(err < 0.10)) is within, (ff, hold)
