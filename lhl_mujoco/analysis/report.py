@@ -42,6 +42,10 @@ from lhl_mujoco.runs.studies import CONTEXT, StudyResult, recost, versions
 __all__ = ["deviation_titles", "deviations_for", "deviation_matrix", "family_records", "feedforward_at_rest", "hybrid_convergence",
            "build_metrics", "seed_warning", "build_report", "write_run", "render_video", "VIDEO_QUALITY", "MIN_SEEDS"]
 
+#: What report.md says in place of the figures of a run written with ``--no-figures``.
+FIGURES_SKIPPED = ("No figures: this run was written with `--no-figures` (metrics, tables and records only); "
+                   "the same command without it draws them")
+
 #: The deviation catalogue: package data in a wheel (``lhl_mujoco/docs``), ``docs/`` in a checkout.
 DEVIATIONS_PATH = next((p for p in (Path(__file__).resolve().parent.parent / "docs" / "deviations.md",
                                     Path(__file__).resolve().parent.parent.parent / "docs" / "deviations.md") if p.is_file()),
@@ -403,7 +407,8 @@ class _Named:
         return self.guard(name + self.suffix, build)
 
 
-def build_report(result: StudyResult, metrics: dict, figs: list, video: str | None, *, failed: list | None = None) -> str:
+def build_report(result: StudyResult, metrics: dict, figs: list, video: str | None, *, failed: list | None = None,
+                 figures_skipped: bool = False) -> str:
     """report.md's text.  ``failed``: a list the names of the parts that could not be built (and
     the figures that were not drawn, given as ``(name, error)`` beforehand) are appended to; each
     is a note in the report in place of the part.
@@ -419,6 +424,8 @@ def build_report(result: StudyResult, metrics: dict, figs: list, video: str | No
         The task-switch video's file name, or None (the report links its files by name, relative to report.md).
     failed : list, optional
         Collects the parts that could not be built.
+    figures_skipped : bool
+        The run was written without figures (``--no-figures``): the report says so where they would be.
 
     Returns
     -------
@@ -428,13 +435,13 @@ def build_report(result: StudyResult, metrics: dict, figs: list, video: str | No
     guard = _Sections()
     if failed:
         guard.failed += [f for f in failed]
-    text = _build_report(result, metrics, figs, video, guard)
+    text = _build_report(result, metrics, figs, video, guard, figures_skipped)
     if failed is not None:
         failed[:] = guard.failed
     return text
 
 
-def _build_report(result: StudyResult, metrics: dict, figs: list, video: str | None, guard) -> str:
+def _build_report(result: StudyResult, metrics: dict, figs: list, video: str | None, guard, figures_skipped: bool = False) -> str:
     opts = result.options
     seeds = metrics["seeds"]
     v = metrics["versions"]
@@ -461,6 +468,8 @@ def _build_report(result: StudyResult, metrics: dict, figs: list, video: str | N
         L += [f"## Preset family {md_code(fam)} (cost of preset {md_code(entry['cost_preset'])})", ""]
         L += _family_tables(entry, _Named(guard, f" of family {fam}"))
     L += guard("the divergence reports", lambda: _divergence_lines(metrics))
+    if figures_skipped:
+        L += ["## Figures", "", f"{FIGURES_SKIPPED}.", ""]
     if figs or guard.failed:
         L += ["## Figures", ""]
         for f in figs:
@@ -627,7 +636,7 @@ def deviation_matrix(configs: dict, plant: str = "mujoco", restart_clock: bool =
 
 
 def write_run(result: StudyResult, out, video: bool = True, command: str = "", video_quality: str = "draft", *,
-              overwrite: bool = False, incomplete: str = "", figure_workers: int | None = None) -> dict:
+              overwrite: bool = False, incomplete: str = "", figure_workers: int | None = None, draw_figures: bool = True) -> dict:
     """Write a study's run directory: metrics.json, figures, records, report.md, then the video.
 
     The directory is all or nothing (:mod:`lhl_mujoco.runs.rundir`): every file is renamed into
@@ -652,6 +661,9 @@ def write_run(result: StudyResult, out, video: bool = True, command: str = "", v
         When ``out`` is a path: replace a non-empty directory's old run.
     figure_workers : int, optional
         Processes that draw the figures (default: 2 where the machine has them).
+    draw_figures : bool
+        Draw the figures (PNG; default).  False (``--no-figures``): metrics.json, the tables, the
+        records, report.md and report.html only, the report saying that the figures were skipped.
     incomplete : str
         Non-empty: the run did not finish (e.g. interrupted); the directory is written as an
         incomplete run with this reason (``INCOMPLETE`` stays, the manifest says so).
@@ -688,6 +700,8 @@ def write_run(result: StudyResult, out, video: bool = True, command: str = "", v
             stem = safe_stem(fam)
             for r in one_seed:
                 r.save_npz(rd.file(f"records/{stem}_{safe_stem(r.label)}_seed{r.seed}.npz"))
+            if not draw_figures:
+                continue
             try:
                 jobs += _figure_jobs(result, rd, fam, info, groups, one_seed, metrics, gravity, first)
             except Exception as exc:
@@ -700,7 +714,7 @@ def write_run(result: StudyResult, out, video: bool = True, command: str = "", v
                 figs.append(str(f))
         if DEVIATIONS_PATH.is_file():
             rd.write_text("deviations.md", DEVIATIONS_PATH.read_text())
-        md = build_report(result, metrics, figs, None, failed=failed)
+        md = build_report(result, metrics, figs, None, failed=failed, figures_skipped=not draw_figures)
         rd.write_text("report.md", md)
         _write_html(rd, md, failed)  # the same report as one self-contained page (figures embedded)
         if video:
@@ -716,7 +730,7 @@ def write_run(result: StudyResult, out, video: bool = True, command: str = "", v
                 if isinstance(exc, KeyboardInterrupt) or why.startswith("interrupted"):
                     raise KeyboardInterrupt from exc
                 raise RenderError(f"the task-switch video failed ({exc}); everything else is in {out}; rerun with --no-video") from exc
-            md = build_report(result, metrics, figs, vid, failed=failed)
+            md = build_report(result, metrics, figs, vid, failed=failed, figures_skipped=not draw_figures)
             rd.write_text("report.md", md)
             _write_html(rd, md, failed)
         if failed:

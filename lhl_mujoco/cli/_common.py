@@ -129,6 +129,9 @@ def add_run_options(p: argparse.ArgumentParser, default_out: str):
     p.add_argument("--plant", choices=("mujoco", "analytic"), default=None,
                    help="MuJoCo physics or the analytic model of the paper's arm (default: mujoco / the scenario's engine)")
     p.add_argument("--no-video", action="store_true", help="skip the off-screen task-switch video (default: render it)")
+    p.add_argument("--no-figures", action="store_true",
+                   help="skip the figures (PNG): metrics.json, the tables, the records and the report only, the report saying "
+                        "so; the quick way to get the numbers of a long run (default: draw them)")
     p.add_argument("--quiet", action="store_true", help="no progress bar (default: show it)")
     p.add_argument("--verbose", action="store_true", help="print every preset's configuration in full before the run (default: off)")
     p.add_argument("--backend", choices=tuple(BACKENDS), default=None,
@@ -182,11 +185,12 @@ def resumed(store, specs) -> None:
         print(f"resuming: {have} of {len(specs)} rollouts already finished in {store.rd.path}; running the other {len(specs) - have}")
 
 
-def write_interrupted(exc, partial, rd: RunDirectory, command: str) -> int:
+def write_interrupted(exc, partial, rd: RunDirectory, command: str, draw_figures: bool = True) -> int:
     """After Ctrl-C (``exc``, a RunInterrupted) or lost workers (a RunIncomplete): write what
     finished (``partial``, a StudyResult or None) as an incomplete run that says so, without a
-    video; the finished rollouts stay in ``rollouts/`` for ``--resume``.  Returns the exit status:
-    130 after Ctrl-C, 1 after lost workers."""
+    video (and without figures when ``draw_figures`` is False: ``--no-figures``); the finished
+    rollouts stay in ``rollouts/`` for ``--resume``.  Returns the exit status: 130 after Ctrl-C, 1
+    after lost workers."""
     n, total = sum(r is not None for r in exc.records), len(exc.specs)
     if isinstance(exc, RunIncomplete):
         names = "; ".join(f"{exc.specs[i].label} seed {exc.specs[i].seed} ({why})" for i, why in exc.lost)
@@ -197,7 +201,7 @@ def write_interrupted(exc, partial, rd: RunDirectory, command: str) -> int:
     written = False
     if partial is not None:
         try:
-            write_run(partial, rd, video=False, command=command, incomplete=reason)
+            write_run(partial, rd, video=False, command=command, incomplete=reason, draw_figures=draw_figures)
             written = True
         except Exception as err:  # a partial study that cannot be scored (e.g. no baseline yet)
             reason += f" (the report could not be built: {type(err).__name__})"
@@ -211,11 +215,12 @@ def write_interrupted(exc, partial, rd: RunDirectory, command: str) -> int:
     return 130
 
 
-def finish(result, rd, video, command):
+def finish(result, rd, video, command, draw_figures: bool = True):
     t0 = time.perf_counter()
-    metrics = write_run(result, rd, video=video, command=command)
+    metrics = write_run(result, rd, video=video, command=command, draw_figures=draw_figures)
     out = rd.path if isinstance(rd, RunDirectory) else rd
-    print(f"wrote {out}/report.md, report.html, metrics.json and figures ({time.perf_counter() - t0:.0f} s)")
+    drawn = "figures" if draw_figures else "no figures (--no-figures)"
+    print(f"wrote {out}/report.md, report.html, metrics.json and {drawn} ({time.perf_counter() - t0:.0f} s)")
     found = verdict(metrics)
     if found:
         print("Verdict:")

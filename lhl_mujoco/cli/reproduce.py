@@ -111,7 +111,7 @@ def run(args) -> int:
         ("--preset", ",".join(fams)), ("--seeds", format_seeds(seeds)), ("--plant", plant), ("--backend", backend),
         ("--steps", ",".join(map(str, steps))), ("--global-clock", args.global_clock), ("--no-context", args.no_context),
         ("--L", ",".join(map(str, L_values)) if args.study == "hybrid" else None), ("--suite", args.suite),
-        ("--model", args.model), ("--no-video", args.no_video), ("--out", str(out))])
+        ("--model", args.model), ("--no-video", args.no_video), ("--no-figures", args.no_figures), ("--out", str(out))])
     study_kw = dict(plant=plant, backend=backend, steps=steps, restart_clock=not args.global_clock, context=not args.no_context,
                     **({"suite": args.suite} if args.suite else {}), **arm, **({"L_values": L_values} if args.study == "hybrid" else {}))
     check_out(out, args.overwrite, args.resume)  # before any computation, and before --out is touched
@@ -132,16 +132,16 @@ def run(args) -> int:
         try:
             res = run_study(args.study, fams, seeds, workers, progress=not args.quiet, store=store, **study_kw)
         except (RunInterrupted, RunIncomplete) as exc:
-            return write_interrupted(exc, exc.result, rd, command)
+            return write_interrupted(exc, exc.result, rd, command, not args.no_figures)
         if args.suite:  # forgetting, backward / forward transfer, ACC; every row against hybrid-only, per seed
             try:
                 parts = continual_report(res, args.suite, workers, not args.quiet)
             except RunInterrupted as exc:
-                return write_interrupted(exc, exc.result, rd, command)
+                return write_interrupted(exc, exc.result, rd, command, not args.no_figures)
             rd.write_text("continual.md", parts["markdown"])  # before the manifest, which lists them
             rd.write_text("continual.json", parts["json"])
             print(parts["markdown"])
-        finish(res, rd, video, command)
+        finish(res, rd, video, command, not args.no_figures)
     return 0
 
 

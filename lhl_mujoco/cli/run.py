@@ -28,7 +28,7 @@ def run(args) -> int:
     video = not args.no_video
     command = command_line(["run", args.scenario], [
         ("--seeds", format_seeds(seeds)), ("--plant", plant), ("--backend", backend),
-        ("--no-video", args.no_video), ("--out", str(out))])
+        ("--no-video", args.no_video), ("--no-figures", args.no_figures), ("--out", str(out))])
     check_out(out, args.overwrite, args.resume)  # before any computation, and before --out is touched
     preflight(specs)  # the plants, schedules and controllers build (model timestep, actuators, ...)
     rd = open_run(out, args.overwrite, video, sc.model or None, resume=args.resume)
@@ -47,6 +47,7 @@ def run(args) -> int:
         try:
             records = run_many(specs, workers, progress=not args.quiet, store=store)
         except (RunInterrupted, RunIncomplete) as exc:
-            return write_interrupted(exc, partial_result(StudyResult("scenario", exc.records, specs, fam, options)), rd, command)
-        finish(StudyResult("scenario", records, specs, fam, options), rd, video, command)
+            return write_interrupted(exc, partial_result(StudyResult("scenario", exc.records, specs, fam, options)), rd, command,
+                                     not args.no_figures)
+        finish(StudyResult("scenario", records, specs, fam, options), rd, video, command, not args.no_figures)
     return 0
