@@ -69,22 +69,42 @@ def test_out_is_checked_before_any_computation(tmp_path, capsys, monkeypatch):
 
 
 @pytest.mark.slow
-def test_overwrite_replaces_the_old_run_and_reproduce_line_records_options(tmp_path, capsys, no_figures):
+def test_overwrite_replaces_the_old_run_and_reproduce_line_records_options(tmp_path, capsys):
     p = _scenario(tmp_path, SCEN.replace("seeds = [0]", "seeds = [0, 1]"))
     out = tmp_path / "out"
     first = _scenario(tmp_path, SCEN.replace('name = "t"', 'name = "old"'), name="old.toml")
-    assert main(["run", str(first), "--out", str(out), "--no-video", "--quiet", "--workers", "1", "--backend", "numpy"]) == 0
+    assert main(["run", str(first), "--out", str(out), "--no-video", "--no-figures", "--quiet", "--workers", "1", "--backend", "numpy"]) == 0
     stale = sorted(p.relative_to(out).as_posix() for p in (out / "records").iterdir())
     assert stale and all("old_" in n for n in stale)
-    assert main(["run", str(p), "--out", str(out), "--no-video", "--quiet", "--workers", "1", "--overwrite",
+    assert main(["run", str(p), "--out", str(out), "--no-video", "--no-figures", "--quiet", "--workers", "1", "--overwrite",
                  "--backend", "numpy", "--seeds", "0,2"]) == 0
     assert not any((out / n).exists() for n in stale) and not (out / "INCOMPLETE").exists() and not (out / "previous-run").exists()
     m = json.loads((out / "metrics.json").read_text())
-    for opt in ("--seeds 0,2", "--plant analytic", "--backend numpy", "--no-video", "--out"):
+    for opt in ("--seeds 0,2", "--plant analytic", "--backend numpy", "--no-video", "--no-figures", "--out"):
         assert opt in m["command"], m["command"]
     assert m["command"] in (out / "report.md").read_text()
     man = json.loads((out / "manifest.json").read_text())
     assert man["complete"] and "metrics.json" in man["files"]
+
+
+def test_no_figures_writes_the_numbers_and_says_the_figures_were_skipped(tmp_path, capsys):
+    """``--no-figures``: metrics, tables, records and both reports, no PNG; report.md says why there
+    are none, the Reproduce-with line keeps the option, and the run is complete."""
+    from lhl_mujoco.analysis.report import FIGURES_SKIPPED
+
+    out = tmp_path / "out"
+    assert main(["run", str(_scenario(tmp_path)), "--out", str(out), "--no-video", "--no-figures", "--quiet", "--workers", "1",
+                 "--backend", "numpy"]) == 0
+    assert "no figures (--no-figures)" in capsys.readouterr().out
+    assert not list(out.rglob("*.png")) and not list(out.rglob("*.svg"))
+    report = (out / "report.md").read_text()
+    assert "## Figures" in report and FIGURES_SKIPPED in report and "![" not in report
+    assert "| stable |" in report  # the tables are there
+    assert "--no-figures" in json.loads((out / "metrics.json").read_text())["command"]
+    assert "data:image/png" not in (out / "report.html").read_text() and "--no-figures" in (out / "report.html").read_text()
+    man = json.loads((out / "manifest.json").read_text())
+    assert man["complete"] and "records/t_stable_seed0.npz" in man["files"]
+    assert main(["verify", str(out)]) == 0
 
 
 @pytest.mark.parametrize("argv,needle", [
@@ -117,11 +137,11 @@ def test_preset_families_are_accepted_by_presets_and_preset(capsys):
 
 
 @pytest.mark.slow
-def test_preset_dump_only_with_verbose(tmp_path, capsys, no_figures):
+def test_preset_dump_only_with_verbose(tmp_path, capsys):
     p = _scenario(tmp_path)
-    assert main(["run", str(p), "--out", str(tmp_path / "a"), "--no-video", "--quiet", "--workers", "1"]) == 0
+    assert main(["run", str(p), "--out", str(tmp_path / "a"), "--no-video", "--no-figures", "--quiet", "--workers", "1"]) == 0
     assert "critic:" not in capsys.readouterr().out
-    assert main(["run", str(p), "--out", str(tmp_path / "b"), "--no-video", "--quiet", "--workers", "1", "--verbose"]) == 0
+    assert main(["run", str(p), "--out", str(tmp_path / "b"), "--no-video", "--no-figures", "--quiet", "--workers", "1", "--verbose"]) == 0
     assert "critic:" in capsys.readouterr().out
 
 
@@ -170,7 +190,7 @@ def test_interrupted_study_is_written_as_an_incomplete_run(tmp_path):
     rd = RunDirectory.open(tmp_path / "o")
     part = partial_result(StudyResult("scenario", recs, specs, fam, {"plant": "analytic", "seeds": [0, 1]}))
     assert len(part.records) == 2
-    assert write_interrupted(exc, part, rd, "lhl-mujoco run x") == 130
+    assert write_interrupted(exc, part, rd, "lhl-mujoco run x", draw_figures=False) == 130
     out = tmp_path / "o"
     man = json.loads((out / "manifest.json").read_text())
     assert man["complete"] is False and "2 of 4" in man["incomplete_reason"]
@@ -265,7 +285,7 @@ def test_ctrl_c_stops_every_worker_and_keeps_finished_runs(tmp_path):
 def test_ctrl_c_on_the_cli_leaves_an_incomplete_run_that_says_so(tmp_path):
     p = _scenario(tmp_path, SCEN.replace("steps = 40", "steps = 300000").replace("seeds = [0]", "seeds = [0, 1]"))
     out = tmp_path / "o"
-    proc = _interruptible([sys.executable, "-m", "lhl_mujoco", "run", str(p), "--out", str(out), "--no-video",
+    proc = _interruptible([sys.executable, "-m", "lhl_mujoco", "run", str(p), "--out", str(out), "--no-video", "--no-figures",
                              "--workers", "2", "--backend", "numpy"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True)
     try:
@@ -345,8 +365,8 @@ def test_a_killed_worker_loses_only_its_rollout_and_resume_finishes_the_run(tmp_
     named (exit 1, no 'internal error'), and --resume runs only that one."""
     p = _scenario(tmp_path, SCEN.replace("steps = 40", "steps = 1500").replace("seeds = [0]", "seeds = [0, 1]"))
     out = tmp_path / "o"
-    argv = [sys.executable, "-m", "lhl_mujoco", "run", str(p), "--out", str(out), "--no-video", "--workers", "2", "--backend", "numpy",
-            "--quiet"]
+    argv = [sys.executable, "-m", "lhl_mujoco", "run", str(p), "--out", str(out), "--no-video", "--no-figures", "--workers", "2",
+            "--backend", "numpy", "--quiet"]
     proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
     try:
         t_end = time.time() + 120
