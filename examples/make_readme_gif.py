@@ -28,7 +28,8 @@ run = Path(args.run)
 switch = 3000
 if args.short:
     run = Path(tempfile.mkdtemp()) / "lifelong"
-    write_run(run_study("lifelong", ("stable",), (0,), 1, progress=False, steps=(200, 200, 200), context=False), run, video=False)
+    res = run_study("lifelong", ("stable",), (0,), 1, progress=False, steps=(200, 200, 200), context=False)
+    write_run(res, run, video=False, draw_figures=False)  # a stand-in for a lifelong run directory: its records only
     switch = 200
 paths = {name: run / "records" / f"stable_{name}_seed0.npz" for name in ("stable", "stable-no-lhl")}
 if all(p.is_file() for p in paths.values()):

@@ -96,13 +96,20 @@ def test_make_all_skips_empty_traces(tmp_path):
         check_png(p)
 
 
+@pytest.fixture(scope="module")
+def every_figure(records, tmp_path_factory):
+    """make_all of the synthetic records, drawn once for the tests that read it."""
+    out = tmp_path_factory.mktemp("every-figure")
+    return out, F.make_all(records, out, prefix="x_")
+
+
 @pytest.mark.slow
-def test_make_all_full(records, tmp_path):
-    names = {p.name for p in F.make_all(records, tmp_path)}
-    assert names == {
-        "states.png", "errors.png", "controls.png", "td.png", "cumulative_cost.png", "u_tilde.png",
-        "weight_norms.png", "replay_rank.png", "feedforward.png", "seed_bars.png",
-    }
+def test_make_all_full(every_figure):
+    out, paths = every_figure
+    assert {p.name for p in paths} == {
+        f"x_{name}.png" for name in ("states", "errors", "controls", "td", "cumulative_cost", "u_tilde", "weight_norms",
+                                     "replay_rank", "feedforward", "seed_bars")}
+    assert all(p.parent == out for p in paths)
 
 
 def test_no_global_matplotlib_state_leaks(records, tmp_path):
@@ -311,15 +318,15 @@ def test_replay_diagnostics_are_readable(figs, tmp_path):
 
 
 @pytest.mark.slow
-def test_every_figure_is_also_written_as_svg(records, tmp_path):
-    for p in F.make_all(records, tmp_path, prefix="x_"):
+def test_every_figure_is_also_written_as_svg(every_figure, records, tmp_path):
+    out, paths = every_figure
+    for p in paths:
         assert p.suffix == ".png"
         svg = p.with_suffix(".svg").read_text()
         assert svg.lstrip().startswith("<?xml") and "<svg" in svg
-    assert not list(tmp_path.glob(".*"))  # no temporary files left (atomic writes)
-    first = (tmp_path / "x_errors.svg").read_bytes()
+    assert not list(out.glob(".*"))  # no temporary files left (atomic writes)
     F.plot_errors(records, tmp_path / "x_errors.png")
-    assert (tmp_path / "x_errors.svg").read_bytes() == first  # reproducible bytes
+    assert (tmp_path / "x_errors.svg").read_bytes() == (out / "x_errors.svg").read_bytes()  # reproducible bytes
 
 
 def test_seed_bars_leave_out_all_diverged_controllers(figs, tmp_path):

@@ -63,8 +63,8 @@ def small(tmp_path_factory):
 
 
 @pytest.mark.slow
-def test_a_joint_with_no_gravity_shows_na(study, tmp_path, no_figures):
-    m = write_run(study, tmp_path / "run", video=False, figure_workers=1)
+def test_a_joint_with_no_gravity_shows_na(study, tmp_path):
+    m = write_run(study, tmp_path / "run", video=False, figure_workers=1, draw_figures=False)
     ff = m["summary"]["yp"]["feedforward_at_rest"]["stable"]
     assert ff["gravity"][0] == pytest.approx(0.0, abs=1e-12) and abs(ff["gravity"][1]) > 1
     assert ff["joints"] == ["yaw", "pitch"]

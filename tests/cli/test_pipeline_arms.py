@@ -22,16 +22,19 @@ def _scenario(tmp_path, model, steps, seeds=1):
     return p
 
 
-def _check_run(out, labels, n_joints, video):
+def _check_run(out, labels, n_joints, video, figures=True):
     m = json.loads((out / "metrics.json").read_text())
     assert {r["label"] for r in m["runs"]} == set(labels)
     assert all(r["diverged_at"] is None for r in m["runs"])
     assert all(len(r["tasks"]) == 3 and all(np.isfinite(t["rms_error"]) for t in r["tasks"]) for r in m["runs"])
     assert (out / "manifest.json").is_file() and not (out / "INCOMPLETE").exists()
     text = (out / "report.md").read_text()
-    assert "### Per task" in text and (out / "report.html").stat().st_size > 10_000
+    assert "### Per task" in text and ">Per task (" in (out / "report.html").read_text()
     pngs = sorted(out.glob("*.png"))
-    assert len(pngs) >= 6 and all(p.stat().st_size > 5000 for p in pngs)
+    if figures:
+        assert len(pngs) >= 6 and all(p.stat().st_size > 5000 for p in pngs) and (out / "report.html").stat().st_size > 10_000
+    else:  # --no-figures: the report says so
+        assert not pngs and "`--no-figures`" in text
     rec = np.load(next((out / "records").iterdir()))
     assert rec["x"].shape[1] == 2 * n_joints
     if video:
@@ -56,10 +59,11 @@ def test_pipeline_on_an_arm_with_a_gravity_free_joint(tmp_path):
 def test_pipeline_on_the_jaco_short(tmp_path, capsys):
     p = _scenario(tmp_path, "jaco", 40)
     out = tmp_path / "out"
-    assert main(["run", str(p), "--out", str(out), "--quiet", "--workers", "1", "--backend", "numpy", "--no-video"]) == 0
+    assert main(["run", str(p), "--out", str(out), "--quiet", "--workers", "1", "--backend", "numpy", "--no-video",
+                 "--no-figures"]) == 0  # the Jaco's figures and video: the next test
     said = capsys.readouterr().out
     assert "changed in memory (the file is not): added 6 torque motors" in said
-    _check_run(out, {"stable", "u0"}, 6, video=False)
+    _check_run(out, {"stable", "u0"}, 6, video=False, figures=False)
 
 
 @pytest.mark.slow
@@ -72,10 +76,10 @@ def test_pipeline_on_the_jaco_with_video(tmp_path):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("model", ["jaco", str(YAW_PITCH)], ids=["jaco", "yaw_pitch"])
-def test_reproduce_the_conflict_suite_on_another_arm(tmp_path, capsys, model, no_figures):
+def test_reproduce_the_conflict_suite_on_another_arm(tmp_path, capsys, model):
     out = tmp_path / "out"
     rc = main(["reproduce", "lifelong", "--suite", "conflict", "--model", model, "--steps", "120,120,120", "--seeds", "1",
-               "--no-video", "--quiet", "--workers", "1", "--out", str(out)])  # compiled: the numpy reference costs 2-4x here
+               "--no-video", "--no-figures", "--quiet", "--workers", "1", "--out", str(out)])  # compiled: the numpy reference costs 2-4x here
     assert rc == 0
     said = capsys.readouterr().out
     assert "point A = (" in said and "u0: kp = (" in said

@@ -10,6 +10,10 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 SCRIPTS = sorted(p for p in (ROOT / "examples").glob("*.py") if not p.name.startswith("_"))
+#: The examples that write a run directory take --no-figures here: what is checked is that they run
+#: and say what they did; the figures of a run are checked by tests/analysis (test_figures,
+#: test_report_html) and tests/runs/test_studies.py's every-file run directory.
+NO_FIGURES = {"hybrid_study.py", "lifelong_study.py"}
 
 
 def _tracked_state():
@@ -26,7 +30,8 @@ def test_example_runs_short(script, tmp_path):
         pytest.importorskip("gymnasium")
     before = _tracked_state()
     env = {**os.environ, "PYTHONPATH": str(ROOT / "examples")}
-    res = subprocess.run([sys.executable, str(script), "--short"], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
+    argv = [sys.executable, str(script), "--short", *(["--no-figures"] if script.name in NO_FIGURES else [])]
+    res = subprocess.run(argv, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
     assert res.returncode == 0, res.stderr[-3000:]
     assert res.stdout.strip(), "an example should say what it did"
     assert "Traceback" not in res.stderr

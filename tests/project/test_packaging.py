@@ -46,10 +46,13 @@ def test_wheel_runs_a_study_and_reports_deviations(tmp_path):
     stamp = subprocess.run([str(py), "-c", "from lhl_mujoco.backends.numba_step import source_stamp; print(source_stamp())"],
                            cwd=work, env=env, check=True, capture_output=True, text=True).stdout.strip()
     assert stamp == source_stamp()
-    # the study runs on the numpy reference: a compile in the fresh site (~120 CPU-s) would test numba, not the wheel
+    # the study runs on the numpy reference: a compile in the fresh site (~120 CPU-s) would test numba, not the wheel;
+    # without figures: report.py imports every figures module (so a figures module missing from the wheel fails here),
+    # and drawing them is the checkout's tests' job
     out = work / "run"
     res = subprocess.run([str(py), "-m", "lhl_mujoco", "reproduce", "lifelong", "--preset", "stable", "--seeds", "1",
-                          "--steps", "60,60,60", "--no-video", "--no-context", "--quiet", "--backend", "numpy", "--out", str(out)],
+                          "--steps", "60,60,60", "--no-video", "--no-figures", "--no-context", "--quiet", "--backend", "numpy",
+                          "--out", str(out)],
                          cwd=work, env=env, capture_output=True, text=True, timeout=600)
     assert res.returncode == 0, res.stderr[-2000:]
     report = (out / "report.md").read_text()

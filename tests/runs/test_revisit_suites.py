@@ -120,13 +120,13 @@ def test_the_revisit_suite_shows_its_own_forgetting_evidence():
 
 
 @pytest.mark.slow
-def test_cli_reproduce_a_revisit_suite(tmp_path, no_figures):
+def test_cli_reproduce_a_revisit_suite(tmp_path):
     from lhl_mujoco.cli import main
 
     out = tmp_path / "cl"
     assert main(["reproduce", "lifelong", "--suite", "revisit", "--steps", "150,150,150,150,150", "--preset",
                  "lifelong-cl-hybrid-only,lifelong-cl-rehearsal-detect-ref", "--no-context", "--seeds", "1", "--workers", "1",
-                 "--no-video", "--quiet", "--plant", "analytic", "--out", str(out)]) == 0
+                 "--no-video", "--no-figures", "--quiet", "--plant", "analytic", "--out", str(out)]) == 0
     text = (out / "continual.md").read_text()
     assert "Forgetting evidence" in text and "| lifelong-cl-hybrid-only | 1 | 0 |" in text
     assert "Switch detection" in text and "| reference |" in text

@@ -163,7 +163,7 @@ def test_ctrl_c_during_the_video_keeps_the_rest(tmp_path, monkeypatch):
     monkeypatch.setattr(report, "render_video", interrupted)
     out = tmp_path / "run"
     with pytest.raises(KeyboardInterrupt):
-        report.write_run(res, out, video=True)
+        report.write_run(res, out, video=True, draw_figures=False)  # the video comes after the figures either way
     assert (out / "report.md").is_file() and (out / "metrics.json").is_file()
     assert "video interrupted" in (out / INCOMPLETE).read_text()
     assert json.loads((out / MANIFEST).read_text())["complete"] is False and not (out / LOCK).exists()

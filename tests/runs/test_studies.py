@@ -15,16 +15,23 @@ SHORT = (150, 150, 150)
 
 
 @pytest.fixture(scope="module")
-def lifelong_run(tmp_path_factory):
+def lifelong_study():
+    return run_study("lifelong", ("stable", "paper"), seeds=(0, 1), workers=1, progress=False, plant="mujoco", steps=SHORT)
+
+
+@pytest.fixture(scope="module")
+def lifelong_run(tmp_path_factory, lifelong_study):
+    """The study's numbers: metrics.json, the tables and report.md, without figures or video (the
+    test of the whole run directory writes those)."""
     out = tmp_path_factory.mktemp("lifelong")
-    res = run_study("lifelong", ("stable", "paper"), seeds=(0, 1), workers=1, progress=False, plant="mujoco", steps=SHORT)
-    metrics = write_run(res, out, video=True, command="pytest")
-    return out, res, metrics
+    metrics = write_run(lifelong_study, out, video=False, command="pytest", draw_figures=False)
+    return out, lifelong_study, metrics
 
 
 @pytest.mark.slow
-def test_run_directory_has_every_file(lifelong_run):
-    out, res, metrics = lifelong_run
+def test_run_directory_has_every_file(lifelong_study, tmp_path):
+    out = tmp_path / "run"
+    write_run(lifelong_study, out, video=True, command="pytest")
     assert (out / "metrics.json").is_file() and (out / "report.md").is_file()
     for name in ("states", "errors", "controls", "td", "cumulative_cost", "u_tilde", "weight_norms", "replay_rank", "seed_bars"):
         assert (out / f"stable_{name}.png").stat().st_size > 1000, name
@@ -118,7 +125,7 @@ def test_scenario_runs(tmp_path):
     p.write_text(SCENARIO)
     sc = load_scenario(p)
     assert sc.config.critic.inner_iterations == 2 and len(sc.tasks) == 2
-    assert main(["run", str(p), "--out", str(tmp_path / "out"), "--no-video", "--quiet", "--workers", "1"]) == 0
+    assert main(["run", str(p), "--out", str(tmp_path / "out"), "--no-video", "--no-figures", "--quiet", "--workers", "1"]) == 0
     assert (tmp_path / "out" / "metrics.json").is_file()
 
 
@@ -167,7 +174,7 @@ def test_cli_presets_prints_a_preset_in_full(capsys):
 @pytest.mark.slow
 def test_hybrid_study_reports_convergence(tmp_path):
     res = run_study("hybrid", ("stable",), seeds=(0,), workers=1, progress=False, plant="analytic", steps=(1000,), context=False, L_values=(0, 10))
-    m = write_run(res, tmp_path, video=False)
+    m = write_run(res, tmp_path, video=False, draw_figures=False)
     conv = m["summary"]["stable"]["convergence"]
     assert set(conv) == {"stable L=0", "stable L=10"}
     for c in conv.values():  # per-seed steps (None where the level is not reached and kept)
@@ -177,7 +184,7 @@ def test_hybrid_study_reports_convergence(tmp_path):
 
 
 @pytest.mark.slow
-def test_scenario_on_another_arm(tmp_path, no_figures):
+def test_scenario_on_another_arm(tmp_path):
     """Any fully actuated MJCF: n, m from the model, g(x) from MuJoCo's mass matrix."""
     from pathlib import Path
 
@@ -198,7 +205,7 @@ steps = 100
     sc = load_scenario(p)
     assert (sc.n, sc.m, sc.g_source) == (6, 3, "mujoco")
     assert len(sc.config.Q) == 6 and len(sc.config.R) == 3 and len(sc.x0) == 6
-    assert main(["run", str(p), "--out", str(tmp_path / "out"), "--quiet", "--workers", "1"]) == 0
+    assert main(["run", str(p), "--out", str(tmp_path / "out"), "--quiet", "--workers", "1", "--no-figures"]) == 0
     m = json.loads((tmp_path / "out" / "metrics.json").read_text())
     assert {r["label"] for r in m["runs"]} == {"stable", "u0"}
     assert all(r["diverged_at"] is None for r in m["runs"])

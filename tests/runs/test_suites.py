@@ -198,12 +198,12 @@ def test_continual_windows_stay_inside_short_tasks():
 
 
 @pytest.mark.slow
-def test_cli_reproduce_lifelong_suite(tmp_path, capsys, no_figures):
+def test_cli_reproduce_lifelong_suite(tmp_path, capsys):
     from lhl_mujoco.cli import main
 
     out = tmp_path / "suite"
     assert main(["reproduce", "lifelong", "--suite", "conflict", "--preset", "lifelong-conflict", "--steps", "150,150,150",
-                 "--seeds", "1", "--workers", "1", "--no-video", "--quiet", "--plant", "analytic", "--out", str(out)]) == 0
+                 "--seeds", "1", "--workers", "1", "--no-video", "--no-figures", "--quiet", "--plant", "analytic", "--out", str(out)]) == 0
     text = (out / "continual.md").read_text()
     assert "suite conflict" in text and "| lifelong-conflict-no-lhl |" in text and "| lifelong-conflict-hybrid-only |" in text
     assert (out / "report.md").is_file()
@@ -344,12 +344,12 @@ def test_actor_fisher_in_window_counts_only_the_learning_steps(in_window):
 
 
 @pytest.mark.slow
-def test_cli_reproduce_lifelong_suite_with_the_rbf_family(tmp_path, no_figures):
+def test_cli_reproduce_lifelong_suite_with_the_rbf_family(tmp_path):
     from lhl_mujoco.cli import main
 
     out = tmp_path / "rbf"  # the suite's default family
     assert main(["reproduce", "lifelong", "--suite", "conflict", "--steps", "120,120,120",
-                 "--seeds", "1", "--workers", "1", "--no-video", "--quiet", "--plant", "analytic", "--out", str(out)]) == 0
+                 "--seeds", "1", "--workers", "1", "--no-video", "--no-figures", "--quiet", "--plant", "analytic", "--out", str(out)]) == 0
     text = (out / "continual.md").read_text()
     assert "lifelong-rbf against each baseline" in text and "| lifelong-rbf-hybrid-only |" in text
     assert "| lifelong-rbf-qrbf-no-lhl |" in text
