@@ -68,7 +68,6 @@ def test_out_is_checked_before_any_computation(tmp_path, capsys, monkeypatch):
     assert not calls and (full / "old.txt").read_text() == "old" and sorted(os.listdir(full)) == ["old.txt"]
 
 
-@pytest.mark.slow
 def test_overwrite_replaces_the_old_run_and_reproduce_line_records_options(tmp_path, capsys):
     p = _scenario(tmp_path, SCEN.replace("seeds = [0]", "seeds = [0, 1]"))
     out = tmp_path / "out"
@@ -136,7 +135,6 @@ def test_preset_families_are_accepted_by_presets_and_preset(capsys):
     assert families("paper", "lifelong") == ["paper"]
 
 
-@pytest.mark.slow
 def test_preset_dump_only_with_verbose(tmp_path, capsys):
     p = _scenario(tmp_path)
     assert main(["run", str(p), "--out", str(tmp_path / "a"), "--no-video", "--no-figures", "--quiet", "--workers", "1"]) == 0
@@ -180,7 +178,6 @@ def _short(label, seed, steps=30, controller="u0"):
                    backend="numpy")
 
 
-@pytest.mark.slow
 def test_interrupted_study_is_written_as_an_incomplete_run(tmp_path):
     specs = [_short("stable", 0, controller="stable"), _short("stable", 1, controller="stable"), _short("u0", 0), _short("u0", 1)]
     fam = {"t": {"method": "stable", "baseline": "stable", "labels": ["stable", "u0"], "cost_preset": "stable", "overrides": ()}}

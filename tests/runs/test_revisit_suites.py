@@ -119,7 +119,6 @@ def test_the_revisit_suite_shows_its_own_forgetting_evidence():
     assert rise["lifelong-cl-just-left"] < 0.1, rise
 
 
-@pytest.mark.slow
 def test_cli_reproduce_a_revisit_suite(tmp_path):
     from lhl_mujoco.cli import main
 

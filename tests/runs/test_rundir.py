@@ -150,7 +150,6 @@ def test_kill_9_never_leaves_a_mix(tmp_path):
     assert seen  # every kill left one of the two legal states
 
 
-@pytest.mark.slow
 def test_ctrl_c_during_the_video_keeps_the_rest(tmp_path, monkeypatch):
     from lhl_mujoco.analysis import report
     from lhl_mujoco.runs.studies import run_study

@@ -119,7 +119,6 @@ steps = 80
 """
 
 
-@pytest.mark.slow
 def test_scenario_runs(tmp_path):
     p = tmp_path / "s.toml"
     p.write_text(SCENARIO)
@@ -171,7 +170,6 @@ def test_cli_presets_prints_a_preset_in_full(capsys):
     assert "inner_iterations = 10" in out and "gamma = 0.99" in out
 
 
-@pytest.mark.slow
 def test_hybrid_study_reports_convergence(tmp_path):
     res = run_study("hybrid", ("stable",), seeds=(0,), workers=1, progress=False, plant="analytic", steps=(1000,), context=False, L_values=(0, 10))
     m = write_run(res, tmp_path, video=False, draw_figures=False)
@@ -183,7 +181,6 @@ def test_hybrid_study_reports_convergence(tmp_path):
     assert "Hybrid learning" in (tmp_path / "report.md").read_text()
 
 
-@pytest.mark.slow
 def test_scenario_on_another_arm(tmp_path):
     """Any fully actuated MJCF: n, m from the model, g(x) from MuJoCo's mass matrix."""
     from pathlib import Path
