@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 hypothesis = pytest.importorskip("hypothesis")
-from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import HealthCheck, example, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
 from lhl_mujoco.core.controller import LHLController  # noqa: E402
@@ -93,6 +93,7 @@ vec = st.lists(st.floats(allow_nan=True, allow_infinity=True, width=64), min_siz
 
 @settings(max_examples=80, deadline=None)
 @given(x=vec, u=vec, x1=vec)
+@example(x=[0.0, 0.0, 0.0, 5.64e102], u=[0.0, 0.0], x1=[0.0] * 4)  # a huge but finite state: the step fails half way
 def test_generated_learn_inputs_step_or_refuse_cleanly(x, u, x1):
     p = AnalyticPlant()
     c = LHLController(get_preset("stable"), p, 0)
@@ -102,7 +103,11 @@ def test_generated_learn_inputs_step_or_refuse_cleanly(x, u, x1):
         c.learn(np.array(x), xd, np.array(u), np.array(x1), xd)
     except (ValueError, ControllerDiverged) as exc:
         assert str(exc) and "\n" not in str(exc)
-        if isinstance(exc, ValueError):  # refused: nothing changed
+        if isinstance(exc, (ControllerDiverged, np.linalg.LinAlgError)):  # failed half way: never used again
+            assert c.broken
+            with pytest.raises(ControllerDiverged):
+                c.learn(np.zeros(4), xd, np.zeros(2), np.zeros(4), xd)
+        else:  # refused: nothing changed
             after = c.state_dict()
             assert c.k == 0 and all(np.array_equal(v, after[k], equal_nan=True) for k, v in before.items())
         return
