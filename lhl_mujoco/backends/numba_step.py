@@ -544,9 +544,28 @@ class Compiled:
         ctx = new_context(*bag.values())
         n, m = bag.n, bag.m
         v, f, g = np.zeros(n), np.zeros(m), np.zeros((n, m))
-        act = _direct(act_entry, (ctx, v, v, 0, 0, np.zeros((2, m)), 0, True, f, f))
-        learn = _direct(learn_entry, (ctx, v, v, f, v, v, g, 0, 0, 0, np.zeros(4), f))
+        act = _lazy(act_entry, (ctx, v, v, 0, 0, np.zeros((2, m)), 0, True, f, f))
+        learn = _lazy(learn_entry, (ctx, v, v, f, v, v, g, 0, 0, 0, np.zeros(4), f))
         return ctx, act, learn
+
+
+def _lazy(dispatcher, args):
+    """:func:`_direct` of ``dispatcher`` for ``args``' types: the compiled entry where this process has it,
+    else a callable that compiles (or loads) it on its first call.  A closed loop on the compiled route
+    (:mod:`lhl_mujoco.backends.numba_loop`) may never call act() or learn() from Python: then neither
+    is compiled (each costs 20-100 CPU-s cold)."""
+    sig = tuple(numba_typeof(a) for a in args)
+    if sig in dispatcher.overloads:
+        return dispatcher.overloads[sig].entry_point
+    entry = None
+
+    def first(*a):
+        nonlocal entry
+        if entry is None:
+            entry = _direct(dispatcher, args)
+        return entry(*a)
+
+    return first
 
 
 compiled = Compiled()

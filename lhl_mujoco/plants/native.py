@@ -14,8 +14,9 @@ import functools
 from pathlib import Path
 
 import mujoco
+import numpy as np
 
-__all__ = ["mj_step_address", "native_ready"]
+__all__ = ["mj_address", "mj_step_address", "native_ready"]
 
 _GETTERS = tuple(getattr(mujoco, n) for n in dir(mujoco) if n.startswith("get_mjcb_"))
 
@@ -56,10 +57,37 @@ def mj_step_address() -> int | None:
     -------
     int or None
     """
+    return mj_address("mj_step")
+
+
+@functools.cache
+def _checked_library() -> ctypes.CDLL | None:
     lib = _library()
     if lib is None or not _same_instance(lib):
         return None  # pragma: no cover - the Python loop then runs
-    return int(ctypes.cast(lib.mj_step, ctypes.c_void_p).value)
+    return lib
+
+
+def mj_address(name: str) -> int | None:
+    """The address of MuJoCo's C function ``name`` (e.g. ``'mj_getState'``) in the bindings' own
+    libmujoco, or None where that library cannot be established or has no such function.
+
+    Parameters
+    ----------
+    name : str
+        A function of MuJoCo's C API.
+
+    Returns
+    -------
+    int or None
+    """
+    lib = _checked_library()
+    if lib is None:
+        return None  # pragma: no cover - the Python loop then runs
+    try:
+        return int(ctypes.cast(getattr(lib, name), ctypes.c_void_p).value)
+    except AttributeError:  # pragma: no cover - a MuJoCo without it
+        return None
 
 
 def native_ready() -> bool:
@@ -71,3 +99,48 @@ def native_ready() -> bool:
     bool
     """
     return mj_step_address() is not None and all(get() is None for get in _GETTERS)
+
+
+def loop_handles(plant, controller=None) -> tuple[dict | None, str]:
+    """What :class:`lhl_mujoco.backends.numba_loop.NativeLoop` needs to run ``controller`` on ``plant``
+    as one compiled loop, or (None, the one-line reason it cannot).
+
+    Parameters
+    ----------
+    plant : Plant
+        The plant of the closed loop.
+    controller : LHLController, optional
+        Its controller (its ``input_matrix`` decides how g(x) is computed); None: a policy that needs no g(x).
+
+    Returns
+    -------
+    tuple of (dict or None, str)
+        The handles and '' , or None and why not.
+    """
+    cls = type(plant)
+    if (cls.__module__, cls.__qualname__) != ("lhl_mujoco.plants.plant", "MujocoPlant"):  # plant.py imports this module
+        return None, f"the plant is a {cls.__name__}, not lhl-mujoco's MujocoPlant"
+    native = plant.native()
+    names = ("mj_getState", "mj_setState", "mj_fwdPosition", "mj_solveM")
+    extra = [mj_address(n) for n in names]
+    if native is None or any(a is None for a in extra):
+        return None, "MuJoCo's C functions are not reachable from compiled code here"  # pragma: no cover
+    g_dt = getattr(controller, "_g_dt", 0.0)
+    im = getattr(controller, "input_matrix", None)
+    plant_g = getattr(im, "__self__", None) is plant and getattr(im, "__func__", None) is cls.input_matrix
+    if g_dt > 0.0 or controller is None:
+        g_mujoco = False
+    elif plant_g and plant.g_source == "mujoco":
+        g_mujoco = True
+    else:
+        return None, "g(x) is computed in Python (not the paper arm's, nor this plant's MuJoCo g_source)"
+    qpos, qvel, ctrl, warn, bad, clip, lo, hi, substeps, fn, model, data = native
+    s = plant._scratch
+    m = plant.model
+    handles = dict(qpos=qpos, qvel=qvel, ctrl=ctrl, warn=warn, bad=bad, clip=bool(clip), lo=lo, hi=hi, substeps=int(substeps),
+                   fns=np.array([int(fn)] + extra, np.uint64), model=model, data=data, saved=plant._saved,
+                   spec=int(plant._spec_int), g_mujoco=g_mujoco, scratch=np.uint64(s._address), s_qpos=s.qpos, s_qvel=s.qvel,
+                   moment=s.actuator_moment, rownnz=s.moment_rownnz, rowadr=s.moment_rowadr, colind=s.moment_colind,
+                   gain=np.ascontiguousarray(m.actuator_gainprm[:, 0], float), Bt=np.zeros((m.nu, m.nv)),
+                   MinvBt=np.zeros((m.nu, m.nv)), dt=float(plant.dt), plant=plant)
+    return handles, ""

@@ -14,11 +14,18 @@ import math
 
 import numpy as np
 
+from lhl_mujoco.backends.numba_loop import NativeLoop
 from lhl_mujoco.core.problem import PAPER_X0, stage_cost
 from lhl_mujoco.errors import DIVERGED, ConfigError
+from lhl_mujoco.plants.native import loop_handles, native_ready
+from lhl_mujoco.runs.baselines import PDController
 from lhl_mujoco.runs.record import Record
 
 __all__ = ["rollout"]
+
+#: On the callback route, run the learning controller's samples as one compiled loop where it can
+#: (lhl_mujoco.backends.numba_loop; the record is the same to the bit); False: every sample in Python
+NATIVE = True
 
 
 def _takes_trace(learn) -> bool:
@@ -143,9 +150,18 @@ def rollout(plant, controller, schedule, x0=None, *, label: str = "", seed: int 
         # the controller runs inside mj_step as MuJoCo's control callback, latched per sample
         cb = stack.enter_context(plant.controlled_by(lambda t, x: act(x, xdk, xdn)))
     suspended = cb.suspended if cb is not None else contextlib.nullcontext
+    native, native_why = None, "callback_route is off"
+    if cb is not None:
+        pd = controller.K if type(controller) is PDController else None
+        native, native_why = NativeLoop.prepare(controller, *loop_handles(plant, None if pd is not None else controller), pd_gain=pd, traces={
+            "X": X, "U": U, "feedforward": ff, "td": td, "u_tilde": ut, "critic_norm": cn, "actor_norm": an,
+            "inner_iterations": iters, "replay_rank": rank, "replay_sigma_min": smin}, xd=xd[:K], xd_next=xd_next[:K],
+            divergence_state=divergence_state) if NATIVE else (None, "lhl_mujoco.runs.rollout.NATIVE is off")
     x = X[0]
+    k = 0
+    skip = -1  # a sample the compiled loop handed back runs here, in Python
     with stack:
-            for k in range(K):
+            while k < K:
                 xdk, xdn = xd_rows[k], xdn_rows[k]
                 if k == next_probe:
                     next_probe = probe_at.pop(0) if probe_at else -1
@@ -158,6 +174,33 @@ def rollout(plant, controller, schedule, x0=None, *, label: str = "", seed: int 
                     next_switch = switch.pop(0) if switch else -1
                     if task_switch is not None:
                         task_switch()
+                if native is not None and k != skip:
+                    # samples k .. before the next probe / switch, up to a diagnostics step, as one compiled loop
+                    stop = min([K] + [v for v in (next_probe, next_switch) if v > k] + ([next_diag + 1] if next_diag >= k else []))
+                    with suspended():
+                        k1, fail, replay = native.run(k, stop) if native_ready() else (k, None, True)
+                    if progress is not None:
+                        for _ in range(k1 - k):
+                            progress(1)
+                    if fail is not None:
+                        k = k1
+                        try:
+                            fail()
+                        except DIVERGED as exc:
+                            diverged_at, reason = k, str(exc)
+                            X[k + 1:] = np.nan
+                            U[k:] = np.nan
+                            break
+                    if k1 - 1 == next_diag and k1 > k:
+                        next_diag = diag_at.pop(0) if diag_at else -1
+                        j = k1 - 1
+                        diagnose.observe(j, controller, X[j], xd_rows[j], U[j], X[k1], xdn_rows[j])
+                    if replay or k1 == k:
+                        skip = k1  # that sample runs in Python, which words what stopped the compiled loop
+                    if k1 > k:
+                        k = k1
+                        x = X[k]
+                        continue
                 try:
                     if cb is not None:
                         X[k + 1] = cb.step()
@@ -193,6 +236,7 @@ def rollout(plant, controller, schedule, x0=None, *, label: str = "", seed: int 
                     U[k:] = np.nan
                     break
                 x = x1
+                k += 1
                 if progress is not None:
                     progress(1)
             if probe is not None and diverged_at is None:
@@ -206,7 +250,8 @@ def rollout(plant, controller, schedule, x0=None, *, label: str = "", seed: int 
     rec = Record(label=label, seed=seed, dt=schedule.dt, x=X, xd=xd, u=U, cost=cost, task=task,
                  td=td, u_tilde=ut, critic_norm=cn, actor_norm=an, replay_rank=rank, replay_sigma_min=smin,
                  feedforward=ff, inner_iterations=iters, diverged_at=diverged_at,
-                 probes=None if probe is None else probe.result(), meta={"divergence_reason": reason})
+                 probes=None if probe is None else probe.result(),
+                 meta={"divergence_reason": reason, "native_loop": "on" if native is not None else f"off: {native_why}"})
     if diagnose is not None:
         rec.meta["diagnostics"] = diagnose.result(rec)
     return rec
