@@ -11,7 +11,10 @@ Nothing here re-implements the controller's maths.  On import this module
   against numba's own numpy functions, docs/results/bench.txt);
 * declares a numba structref with the fields of :data:`lhl_mujoco.core.step.FIELDS` (the step's
   context: references to the controller's arrays, so the kernels update the controller's own state)
-  and compiles :func:`~lhl_mujoco.core.step.act_step` and :func:`~lhl_mujoco.core.step.learn_step`.
+  and compiles :func:`~lhl_mujoco.core.step.act_step` and :func:`~lhl_mujoco.core.step.learn_step`, each on the
+  first call from Python (:func:`_lazy`): a rollout on the callback route runs its samples through the compiled
+  closed loop of :mod:`lhl_mujoco.backends.numba_loop` and may never call them, and each costs 20-100 CPU-s to
+  compile cold.
 
 The compiled code is cached on disk, keyed on the sources of every module it is made from
 (:class:`_SourceKeyedCache`): numba's own cache looks only at the file of the function it compiles

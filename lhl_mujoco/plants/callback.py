@@ -28,6 +28,12 @@ Facts about MuJoCo 4.0.1 this module is built around:
   the pre-step integration state (qpos, qvel, act, time, ctrl, warmstart, ...) is
   restored, the callback removed and the ORIGINAL exception re-raised.
 
+On this route the rollout runs the learning controller's samples between its Python events as one
+compiled loop where it can (:mod:`lhl_mujoco.backends.numba_loop`): inside :meth:`ControlCallback.suspended`,
+so no Python callback is installed while compiled code calls ``mj_step``; it computes u where the
+callback's first firing would (the state at the sample's start, held over its substeps), and hands
+any unusual sample back to :meth:`ControlCallback.step`, the reference.
+
 The callback ignores every firing outside :meth:`ControlCallback.step` and for any other
 MjData (e.g. ``mj_forward`` in a reset, or a scratch MjData), so those leave ``ctrl`` alone.
 Nesting is refused: installing while any control callback is set raises StateError (a RuntimeError).
