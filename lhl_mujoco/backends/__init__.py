@@ -8,7 +8,7 @@ The step is written once, as kernels in :mod:`lhl_mujoco.core` (:mod:`lhl_mujoco
   rounding (tests/backends/test_fast.py).
 
 On a MuJoCo plant's callback route the rollout runs the samples between its Python events (switches,
-probes) as one compiled loop, :mod:`lhl_mujoco.backends.numba_loop` (the same record to the bit;
+probes) as one compiled loop, :mod:`lhl_mujoco.backends.numba_loop` (the same record up to rounding;
 ``Record.meta['native_loop']`` says whether it ran, or why not).
 
 Every option of every configuration runs compiled (:func:`unsupported` is empty); the backend is a

@@ -11,8 +11,13 @@ MuJoCo's pre-step state saved, ``substeps`` ``mj_step`` calls through their C ad
 bad-state warnings and the state's range checked, g(x) (the paper arm's, or MuJoCo's
 ``mj_fwdPosition`` + ``mj_solveM`` on the plant's scratch data, as
 :func:`~lhl_mujoco.plants.model.mujoco_input_matrix`), the learn kernel, and every trace into the
-record's arrays -- the Python loop's arithmetic in its order, so the record is the same to the
-bit (tests/backends/test_native_loop.py checks it against the Python callback route).
+record's arrays -- the Python loop's arithmetic in its order.  The record is the Python callback
+route's up to rounding: the kernels are the same, but this is another compile unit, and the linear
+algebra may reassociate sums (``numba_step._LA``), so LLVM may order a reduction differently here.
+tests/backends/test_native_loop.py checks short loops to 1e-12 (stable, lifelong-rbf with a switch,
+the 6-DoF Jaco and u0 come out bit for bit); lifelong-rbf-d33-average differs by ~1e-16 from step 4,
+which a 10 000-step learning loop grows to ~1e-5 in the TD error (the conflict suite's report: every
+printed number the same, docs/results/bench.txt).
 
 The control is computed where the callback would compute it: at the sample's start, before the
 first ``mj_step`` reads ``ctrl`` (MuJoCo calls ``mjcb_control`` after the position and velocity

@@ -24,7 +24,7 @@ from lhl_mujoco.runs.record import Record
 __all__ = ["rollout"]
 
 #: On the callback route, run the learning controller's samples as one compiled loop where it can
-#: (lhl_mujoco.backends.numba_loop; the record is the same to the bit); False: every sample in Python
+#: (lhl_mujoco.backends.numba_loop; the same record up to rounding); False: every sample in Python
 NATIVE = True
 
 

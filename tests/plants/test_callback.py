@@ -216,18 +216,24 @@ def _records_equal(a, b):
 
     for f in ("x", "xd", "u", "cost", "task") + OPTIONAL_TRACES:
         assert np.array_equal(getattr(a, f), getattr(b, f), equal_nan=True), f
-    assert a.diverged_at == b.diverged_at and a.meta == b.meta
+    # meta['native_loop']: whether the compiled closed loop ran (on the callback route, for an LHLController)
+    assert a.diverged_at == b.diverged_at
+    assert {k: v for k, v in a.meta.items() if k != "native_loop"} == {k: v for k, v in b.meta.items() if k != "native_loop"}
 
 
 @pytest.mark.parametrize("preset, steps", [("stable", (120, 120, 120)), ("paper-hybrid", (60, 60, 60))])
-def test_rollout_routes_record_the_same_bits(preset, steps):
+def test_rollout_routes_record_the_same_bits(preset, steps, monkeypatch):
     """rollout's lean loop: learn(..., trace=) and the returned dict, data.ctrl and the callback,
     give the same trajectories and traces bit for bit (paper-hybrid also diverges, at the same
-    step with the same reason); every trace is recorded."""
+    step with the same reason); every trace is recorded.  The Python routes: the compiled closed
+    loop (equal up to rounding) is checked against them in tests/backends/test_native_loop.py."""
     from lhl_mujoco.core.controller import LHLController
     from lhl_mujoco.core.presets import get_preset
+    from lhl_mujoco.runs import rollout as rollout_mod
     from lhl_mujoco.runs.rollout import rollout
     from lhl_mujoco.runs.schedule import paper_schedule
+
+    monkeypatch.setattr(rollout_mod, "NATIVE", False)
 
     sched = paper_schedule(steps)
     cfg = get_preset(preset)
