@@ -11,7 +11,10 @@ Nothing here re-implements the controller's maths.  On import this module
   against numba's own numpy functions, docs/results/bench.txt);
 * declares a numba structref with the fields of :data:`lhl_mujoco.core.step.FIELDS` (the step's
   context: references to the controller's arrays, so the kernels update the controller's own state)
-  and compiles :func:`~lhl_mujoco.core.step.act_step` and :func:`~lhl_mujoco.core.step.learn_step`.
+  and compiles :func:`~lhl_mujoco.core.step.act_step` and :func:`~lhl_mujoco.core.step.learn_step`, each on the
+  first call from Python (:func:`_lazy`): a rollout on the callback route runs its samples through the compiled
+  closed loop of :mod:`lhl_mujoco.backends.numba_loop` and may never call them, and each costs 20-100 CPU-s to
+  compile cold.
 
 The compiled code is cached on disk, keyed on the sources of every module it is made from
 (:class:`_SourceKeyedCache`): numba's own cache looks only at the file of the function it compiles
@@ -544,9 +547,28 @@ class Compiled:
         ctx = new_context(*bag.values())
         n, m = bag.n, bag.m
         v, f, g = np.zeros(n), np.zeros(m), np.zeros((n, m))
-        act = _direct(act_entry, (ctx, v, v, 0, 0, np.zeros((2, m)), 0, True, f, f))
-        learn = _direct(learn_entry, (ctx, v, v, f, v, v, g, 0, 0, 0, np.zeros(4), f))
+        act = _lazy(act_entry, (ctx, v, v, 0, 0, np.zeros((2, m)), 0, True, f, f))
+        learn = _lazy(learn_entry, (ctx, v, v, f, v, v, g, 0, 0, 0, np.zeros(4), f))
         return ctx, act, learn
+
+
+def _lazy(dispatcher, args):
+    """:func:`_direct` of ``dispatcher`` for ``args``' types: the compiled entry where this process has it,
+    else a callable that compiles (or loads) it on its first call.  A closed loop on the compiled route
+    (:mod:`lhl_mujoco.backends.numba_loop`) may never call act() or learn() from Python: then neither
+    is compiled (each costs 20-100 CPU-s cold)."""
+    sig = tuple(numba_typeof(a) for a in args)
+    if sig in dispatcher.overloads:
+        return dispatcher.overloads[sig].entry_point
+    entry = None
+
+    def first(*a):
+        nonlocal entry
+        if entry is None:
+            entry = _direct(dispatcher, args)
+        return entry(*a)
+
+    return first
 
 
 compiled = Compiled()
