@@ -464,6 +464,13 @@ def _is_context_label(label: str) -> bool:
     return label.endswith("]") and " [" in label
 
 
+def _aim_cell(label: str, p: dict) -> str:
+    """The aim column: 'met' / 'not met' for a learner, '—' for a context row (no learner to judge)."""
+    if _is_context_label(label):
+        return "— (context)"
+    return "met" if p["aim_met"] else "not met"
+
+
 def aim_reason(p: dict) -> str | None:
     """Why a row paired with the baseline misses the aim of issue 17, item 3, in words from its own
     paired reductions: the recall (each revisit's start), the revisit tail (its end), the revisit RMS
@@ -547,7 +554,7 @@ def suite_markdown(summary: dict, suite: str = "") -> str:
         for label, p in summary["paired"].items():
             L.append(f"| {label} | {p['n_pairs']} | {_pct(p['revisit_rms'])} | {p['revisit_seeds_20']} | {_pct(p['revisit_recall'])} | "
                      f"{_pct(p['revisit_tail'])} | {_pct(p['new_rms'])} | {_pct(p['new_tail'])} | {_pct(p['acc'])} | "
-                     f"{_pct(p['total_cost'])} | {'met' if p['aim_met'] else 'not met'} |")
+                     f"{_pct(p['total_cost'])} | {_aim_cell(label, p)} |")
         why = {label: aim_reason(p) for label, p in summary["paired"].items() if not _is_context_label(label)}
         why = {k: v for k, v in why.items() if v}
         if why:

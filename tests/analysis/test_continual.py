@@ -104,6 +104,11 @@ def test_the_aim_reason_states_the_measured_cause():
     md_rows = suite_markdown({"per_row": {}, "baseline": "hyb", "paired": {"cl": row, "u0 [cl]": row}})
     assert "Why the aim is missed" in md_rows and "- cl: it starts each revisit 18 % lower" in md_rows
     assert "- u0 [cl]:" not in md_rows  # a context row is no learner
+    met = {**row, "aim_met": True}
+    md_met = suite_markdown({"per_row": {}, "baseline": "hyb", "paired": {"cl": met, "computed-torque [cl]": met}})
+    lines = {ln.split(" | ")[0]: ln for ln in md_met.splitlines() if ln.startswith("| cl ") or ln.startswith("| computed")}
+    assert lines["| cl"].endswith("| met |")
+    assert lines["| computed-torque [cl]"].endswith("| — (context) |")  # a context row is not judged by the aim
 
 
 def test_no_evidence_when_nothing_is_forgotten():
