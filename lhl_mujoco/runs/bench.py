@@ -477,14 +477,14 @@ def format_loop(r: dict) -> list[str]:
     desc = {"bare": "bare Python loop: mj_step + PD torque, state recorded",
             "u0": "rollout, u0 PD controller (callback route)",
             "stable": f"rollout, stable L={r['L']} {r.get('backend', 'numba')}, callback route, all traces",
-            "controller": "  of which the controller alone (act + learn replayed)"}
+            "controller": "  the controller alone (act + learn from Python, replayed)"}
     for k in ("bare", "u0", "stable", "controller"):
         if k not in us:
             continue
         if k == "bare":
             tail = f"{1.0:>7.2f}x{'':>8}"
         elif k == "controller":
-            tail = f"{r['ratio'][k]:>7.2f}x{'':>8}  (stable's floor: {1 + r['ratio'][k]:.2f}x)"
+            tail = f"{r['ratio'][k]:>7.2f}x{'':>8}  (the Python route's floor: {1 + r['ratio'][k]:.2f}x)"
         else:
             ok = "met" if r["met"][k] else "NOT met"
             tail = f"{r['ratio'][k]:>7.2f}x{'<= ' + format(r['aims'][k], 'g') + 'x':>8}  {ok}"
