@@ -29,23 +29,35 @@ def _both(monkeypatch, plant, make, sched, x0=None, **kw):
     return out
 
 
-def _same_record(out, tol=1e-12):
+# The loop is its own compiled unit, so LLVM may order a sum differently from the separately compiled
+# act / learn entries: one rounding (1e-16) at a step, grown by the learning closed loop to ~1e-11
+# relative over these 260-600 steps (measured).  "Up to rounding" is therefore judged as the project's
+# other closed-loop parity tests judge it, relative to each trace's largest value, at 1e-8: three
+# orders above what rounding gave and seven below any change of the arithmetic.
+TOL = 1e-8
+
+
+def _rel(a, b) -> float:
+    a, b = np.nan_to_num(np.asarray(a, float)), np.nan_to_num(np.asarray(b, float))
+    return float(np.max(np.abs(a - b)) / max(np.max(np.abs(a)), 1e-300)) if a.size else 0.0
+
+
+def _same_record(out, tol=TOL):
     (a, _, clip_a, xa), (b, _, clip_b, xb) = out[False], out[True]
     assert a.meta["native_loop"].startswith("off") and b.meta["native_loop"] == "on"
     for f in TRACES:
         A, B = getattr(a, f), getattr(b, f)
         assert np.array_equal(np.isnan(A), np.isnan(B)), f
-        np.testing.assert_allclose(B, A, rtol=tol, atol=tol, err_msg=f)
+        assert _rel(A, B) <= tol, f"{f}: relative difference {_rel(A, B):.3g} > {tol:g}"
     assert a.diverged_at == b.diverged_at and a.meta["divergence_reason"] == b.meta["divergence_reason"]
     assert clip_a == clip_b
-    np.testing.assert_allclose(xb, xa, rtol=tol, atol=tol)
+    assert _rel(xa, xb) <= tol
 
 
-def _same(out, tol=1e-12):
+def _same(out, tol=TOL):
     _same_record(out, tol)
     ca, cb = out[False][1], out[True][1]
-    np.testing.assert_allclose(cb.w_c, ca.w_c, rtol=tol, atol=tol)
-    np.testing.assert_allclose(cb.W_a, ca.W_a, rtol=tol, atol=tol)
+    assert _rel(ca.w_c, cb.w_c) <= tol and _rel(ca.W_a, cb.W_a) <= tol
     assert (cb.state.k, cb.state.task_k, cb.task, cb._nz_i, cb.state.rank) == (ca.state.k, ca.state.task_k, ca.task, ca._nz_i,
                                                                            ca.state.rank)
     np.testing.assert_allclose(cb.state.feedforward, ca.state.feedforward, rtol=tol, atol=tol)
