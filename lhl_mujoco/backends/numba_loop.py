@@ -11,13 +11,13 @@ MuJoCo's pre-step state saved, ``substeps`` ``mj_step`` calls through their C ad
 bad-state warnings and the state's range checked, g(x) (the paper arm's, or MuJoCo's
 ``mj_fwdPosition`` + ``mj_solveM`` on the plant's scratch data, as
 :func:`~lhl_mujoco.plants.model.mujoco_input_matrix`), the learn kernel, and every trace into the
-record's arrays -- the Python loop's arithmetic in its order.  The record is the Python callback
-route's up to rounding: the kernels are the same, but this is another compile unit, and the linear
-algebra may reassociate sums (``numba_step._LA``), so LLVM may order a reduction differently here.
-tests/backends/test_native_loop.py checks short loops to 1e-12 (stable, lifelong-rbf with a switch,
-the 6-DoF Jaco and u0 come out bit for bit); lifelong-rbf-d33-average differs by ~1e-16 from step 4,
-which a 10 000-step learning loop grows to ~1e-5 in the TD error (the conflict suite's report: every
-printed number the same, docs/results/bench.txt).
+record's arrays -- the Python loop's arithmetic in its order.  The act and learn kernels are called
+as the compiled entries ``numba_step.act_entry`` / ``learn_entry`` themselves, not inlined into this
+loop: they are compiled once for both routes (a cold compile of the loop no longer compiles them a
+second time), and the same machine code runs on both, so the paper arm's record (stable, lifelong-rbf
+across a switch) is the Python callback route's to the bit.  What the loop computes itself (the clip,
+g(x) from MuJoCo) follows the Python route's order; tests/backends/test_native_loop.py judges the
+records up to rounding (1e-8 relative to each trace's largest value).
 
 The control is computed where the callback would compute it: at the sample's start, before the
 first ``mj_step`` reads ``ctrl`` (MuJoCo calls ``mjcb_control`` after the position and velocity
@@ -208,7 +208,7 @@ def _closed_window(c, r, k, task_k, stop, noise, i_noise, xd, xdn, g, rank,
     i_n = i_noise
     while r < stop:
         x = X[r]
-        if step.act_step(c, x, xd[r], k, task_k, noise, i_n, True, u, u_hat) != step.OK:
+        if numba_step.act_entry(c, x, xd[r], k, task_k, noise, i_n, True, u, u_hat) != step.OK:
             status = REPLAY
             break
         got = _sample(u, clip, lo, hi, qpos, qvel, ctrl, warn, bad, before, maxval, lim, substeps, fns, model, data, s_ptr, spec,
@@ -241,7 +241,7 @@ def _closed_window(c, r, k, task_k, stop, noise, i_noise, xd, xdn, g, rank,
                 for i in range(m):
                     g[j, i] = dt2 * MinvBt[i, j]
                     g[nv + j, i] = dt * MinvBt[i, j]
-        s = step.learn_step(c, x, xd[r], uk, x1, xdn[r], g, k, task_k, rank, out, ut)
+        s = numba_step.learn_entry(c, x, xd[r], uk, x1, xdn[r], g, k, task_k, rank, out, ut)
         if s != step.OK:
             res[1] = s
             status = LEARN_FAILED

@@ -29,11 +29,12 @@ def _both(monkeypatch, plant, make, sched, x0=None, **kw):
     return out
 
 
-# The loop is its own compiled unit, so LLVM may order a sum differently from the separately compiled
-# act / learn entries: one rounding (1e-16) at a step, grown by the learning closed loop to ~1e-11
-# relative over these 260-600 steps (measured).  "Up to rounding" is therefore judged as the project's
-# other closed-loop parity tests judge it, relative to each trace's largest value, at 1e-8: three
-# orders above what rounding gave and seven below any change of the arithmetic.
+# The loop calls the same compiled act / learn entries as the Python route (bit for bit on the paper arm,
+# measured), but what it computes itself (g(x) from MuJoCo, the clip) and numba's compile of a different
+# overload can round differently, and a learning closed loop grows one rounding (1e-16) to ~1e-11 over
+# these 260-600 steps (measured when the kernels were inlined into the loop).  "Up to rounding" is judged
+# as the project's other closed-loop parity tests judge it, relative to each trace's largest value, at
+# 1e-8: three orders above what rounding gave and seven below any change of the arithmetic.
 TOL = 1e-8
 
 
