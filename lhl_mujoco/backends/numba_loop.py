@@ -45,7 +45,6 @@ import mujoco
 import numpy as np
 from llvmlite import ir
 from numba import njit, types
-from numba.core import caching
 from numba.core.errors import NumbaPerformanceWarning
 from numba.extending import intrinsic, register_jitable
 
@@ -271,33 +270,8 @@ def _stamp() -> str:
     return h.hexdigest()
 
 
-class _DirLocator(caching.UserProvidedCacheLocator):
-    def get_source_stamp(self):
-        return _stamp()
-
-
-class _TreeLocator(caching.InTreeCacheLocator):
-    def get_source_stamp(self):
-        return _stamp()
-
-
-class _UserLocator(caching.UserWideCacheLocator):
-    def get_source_stamp(self):
-        return _stamp()
-
-
-class _Impl(caching.CompileResultCacheImpl):
-    _locator_classes = [_DirLocator, _TreeLocator, _UserLocator]
-
-
-class _Cache(caching.FunctionCache):
-    _impl_class = _Impl
-
-
-_entry = njit(**numba_step._JIT)(_closed_window)
-_entry._cache = _Cache(_entry.py_func)
-_pd_entry = njit(**numba_step._JIT)(_pd_window)
-_pd_entry._cache = _Cache(_pd_entry.py_func)
+_entry = numba_step._cached(njit(**numba_step._JIT)(_closed_window), _stamp)
+_pd_entry = numba_step._cached(njit(**numba_step._JIT)(_pd_window), _stamp)
 _direct: dict = {}
 
 

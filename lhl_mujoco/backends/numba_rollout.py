@@ -24,7 +24,6 @@ import sys
 import numpy as np
 from llvmlite import ir
 from numba import njit, types
-from numba.core import caching
 from numba.extending import intrinsic
 
 from lhl_mujoco.backends import numba_step
@@ -141,31 +140,7 @@ def _stamp() -> str:
     return h.hexdigest()
 
 
-class _DirLocator(caching.UserProvidedCacheLocator):
-    def get_source_stamp(self):
-        return _stamp()
-
-
-class _TreeLocator(caching.InTreeCacheLocator):
-    def get_source_stamp(self):
-        return _stamp()
-
-
-class _UserLocator(caching.UserWideCacheLocator):
-    def get_source_stamp(self):
-        return _stamp()
-
-
-class _Impl(caching.CompileResultCacheImpl):
-    _locator_classes = [_DirLocator, _TreeLocator, _UserLocator]
-
-
-class _Cache(caching.FunctionCache):
-    _impl_class = _Impl
-
-
-_entry = njit(**numba_step._JIT)(_frozen_window)
-_entry._cache = _Cache(_entry.py_func)
+_entry = numba_step._cached(njit(**numba_step._JIT)(_frozen_window), _stamp)
 _direct: dict = {}
 
 

@@ -17,7 +17,7 @@ Nothing here re-implements the controller's maths.  On import this module
   compile cold.
 
 The compiled code is cached on disk, keyed on the sources of every module it is made from
-(:class:`_SourceKeyedCache`): numba's own cache looks only at the file of the function it compiles
+(:func:`_source_keyed_cache`): numba's own cache looks only at the file of the function it compiles
 and would not see a change in a kernel it calls.  Where, as numba decides: ``NUMBA_CACHE_DIR`` when
 set, else ``__pycache__`` beside the sources, else the user-wide cache directory.
 
@@ -381,38 +381,38 @@ def source_stamp() -> str:
     return h.hexdigest()
 
 
-class _SourceKeyedDirLocator(caching.UserProvidedCacheLocator):
-    """numba's ``NUMBA_CACHE_DIR`` when it is set (first, as in numba), invalidated by any change in the sources."""
+@functools.cache
+def _source_keyed_cache(stamp):
+    """numba's ``FunctionCache`` with every locator's source stamp replaced by ``stamp()``: numba's
+    ``NUMBA_CACHE_DIR`` when set (first, as in numba), the in-tree ``__pycache__`` beside the source,
+    and the user-wide directory (an installed, read-only package), each invalidated by any change in
+    the sources that ``stamp`` hashes."""
 
-    def get_source_stamp(self):
-        return source_stamp()
+    class DirLocator(caching.UserProvidedCacheLocator):
+        def get_source_stamp(self):
+            return stamp()
+
+    class TreeLocator(caching.InTreeCacheLocator):
+        def get_source_stamp(self):
+            return stamp()
+
+    class UserLocator(caching.UserWideCacheLocator):
+        def get_source_stamp(self):
+            return stamp()
+
+    class Impl(caching.CompileResultCacheImpl):
+        _locator_classes = [DirLocator, TreeLocator, UserLocator]
+
+    class Cache(caching.FunctionCache):
+        _impl_class = Impl
+
+    return Cache
 
 
-class _SourceKeyedLocator(caching.InTreeCacheLocator):
-    """numba's in-tree cache (``__pycache__`` beside the source), invalidated by any change in the sources."""
-
-    def get_source_stamp(self):
-        return source_stamp()
-
-
-class _SourceKeyedUserLocator(caching.UserWideCacheLocator):
-    """The same in the user-wide cache directory (an installed, read-only package)."""
-
-    def get_source_stamp(self):
-        return source_stamp()
-
-
-class _SourceKeyedImpl(caching.CompileResultCacheImpl):
-    _locator_classes = [_SourceKeyedDirLocator, _SourceKeyedLocator, _SourceKeyedUserLocator]
-
-
-class _SourceKeyedCache(caching.FunctionCache):
-    _impl_class = _SourceKeyedImpl
-
-
-def _cached(dispatcher):
-    """``dispatcher`` with the source-keyed on-disk cache (numba's ``cache=True`` keyed on one file)."""
-    dispatcher._cache = _SourceKeyedCache(dispatcher.py_func)
+def _cached(dispatcher, stamp=source_stamp):
+    """``dispatcher`` with the source-keyed on-disk cache (numba's ``cache=True``, keyed on ``stamp()``,
+    by default the compiled step's sources, instead of one file)."""
+    dispatcher._cache = _source_keyed_cache(stamp)(dispatcher.py_func)
     return dispatcher
 
 
