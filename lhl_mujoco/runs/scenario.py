@@ -30,6 +30,7 @@ from lhl_mujoco.core.problem import DT, PAPER_X0
 from lhl_mujoco.errors import ConfigError, ScenarioError
 from lhl_mujoco.plants.arms import check_x0
 from lhl_mujoco.plants.model import check_model, compile_model, is_paper_arm, resolve_model
+from lhl_mujoco.runs.diagnostics import DEFAULT_EVERY as DIAGNOSE_EVERY
 from lhl_mujoco.runs.rundir import MAX_NAME, check_name
 from lhl_mujoco.runs.schedule import build_schedule
 from lhl_mujoco.runs.spec import RunSpec
@@ -54,6 +55,13 @@ class _Noise(BaseModel):
     std: Annotated[float, Field(ge=0, allow_inf_nan=False)] | None = None
     steps: Count | None = None
     per_task: bool | None = None
+
+
+class _Diagnostics(BaseModel):
+    model_config = _FORBID
+    every: Count = DIAGNOSE_EVERY
+    mc_states: Count = 0
+    fixed_point_steps: Count = 0
 
 
 class _Compare(BaseModel):
@@ -124,6 +132,7 @@ class _Scenario(BaseModel):
     controller: _Controller = _Controller()
     task: Annotated[list[_Task], Field(min_length=1)]
     compare: _Compare = _Compare()
+    diagnostics: _Diagnostics = _Diagnostics()
     dt: Number | None = None
     backend: str | None = None
 
@@ -260,6 +269,12 @@ class Scenario:
         Presets run beside it with the same overrides.
     context : bool
         Whether u0 runs beside it.
+    diagnose : tuple of int
+        The learning rows' critic / actor diagnostic (:mod:`lhl_mujoco.runs.diagnostics`), from the
+        ``[diagnostics]`` table: (``every``: steps between samples, 0 = off, default
+        ``diagnostics.DEFAULT_EVERY``; ``mc_states``: visited states per task checked by Monte Carlo;
+        ``fixed_point_steps``: the frozen-critic actor extension), as ``RunSpec.diagnose_every``,
+        ``diagnose_mc`` and ``diagnose_fixed_point``.
     """
 
     name: str
@@ -279,6 +294,7 @@ class Scenario:
     compare: tuple
     context: bool
     model_changes: tuple = ()
+    diagnose: tuple = (DIAGNOSE_EVERY, 0, 0)
 
     def replace(self, **changes) -> Scenario:
         """A copy with some fields changed (e.g. shorter ``tasks`` for a smoke run)."""
@@ -427,12 +443,17 @@ def load_scenario(path) -> Scenario:
             raise ScenarioError(f"compare.presets[{i}]: unknown preset {p!r}")
         if p == preset or comp.presets.index(p) != i:
             raise ScenarioError(f"compare.presets[{i}]: {p!r} is already a row of the scenario; each label once")
+    dg = doc.diagnostics
+    for key in ("mc_states", "fixed_point_steps"):
+        if getattr(dg, key) and not dg.every:
+            raise ScenarioError(f"diagnostics.{key} = {getattr(dg, key)} needs the diagnostic on (diagnostics.every > 0, got 0)")
     rollouts = len(seeds) * (1 + len(comp.presets) + int(comp.context))
     check_size(sum(t["steps"] for t in parsed), n, m, rollouts, "task[].steps")
     build_schedule(tuple(parsed))  # validates
     return Scenario(name=name, source=str(path), engine=engine, g_source=g_source, model=model, n=n, m=m, preset=preset,
                     overrides=tuple(sorted(overrides.items())), config=cfg, backend=backend, seeds=tuple(seeds), x0=x0,
-                    tasks=tuple(parsed), compare=tuple(comp.presets), context=comp.context, model_changes=changes)
+                    tasks=tuple(parsed), compare=tuple(comp.presets), context=comp.context, model_changes=changes,
+                    diagnose=(dg.every, dg.mc_states, dg.fixed_point_steps))
 
 
 def scenario_specs(sc: Scenario, seeds=None, plant: str | None = None, backend: str | None = None):
@@ -469,10 +490,13 @@ def scenario_specs(sc: Scenario, seeds=None, plant: str | None = None, backend: 
                   steps=tuple(t["steps"] for t in sc.tasks), backend=backend or sc.backend)
     rows = [(sc.preset, sc.preset)] + [(p, p) for p in sc.compare]
     labels = [r[0] for r in rows]
+    every, mc, fixed = sc.diagnose
+    diag = dict(diagnose_every=every, diagnose_mc=mc, diagnose_fixed_point=fixed)
     specs = []
     for label, preset in rows:
         for s in seeds:
-            specs.append(RunSpec(label=label, controller=preset, seed=int(s), overrides=sc.overrides, cost_preset=sc.preset, **common))
+            specs.append(RunSpec(label=label, controller=preset, seed=int(s), overrides=sc.overrides, cost_preset=sc.preset,
+                                 **common, **diag))
     if sc.context:
         labels.append("u0")
         for s in seeds:

@@ -86,7 +86,8 @@ class RunSpec:
     diagnose_every : int
         Steps between the samples of the critic / actor diagnostic (:mod:`lhl_mujoco.runs.diagnostics`):
         the critic's greedy gain and control against the true value of the frozen policy at each
-        task's operating point, the feed-forward against the holding torque, the clipped fraction;
+        task's operating point (a suite's point; a scenario task's ``offset`` or setpoint ``position``),
+        the feed-forward against the holding torque, the clipped fraction;
         0 (default) = off.
     diagnose_mc : int
         Visited states per task checked by Monte-Carlo returns (0 = off).
@@ -230,7 +231,13 @@ def run_spec(spec: RunSpec) -> Record:
         probe = Prober(schedule, make_plant(spec), spec.probe_every, spec.probe_window, points, divergence_state=lim)
     diagnose = None
     if spec.diagnose_every and isinstance(ctrl, LHLController):
-        points = get_suite(spec.suite, spec.model_path).points if spec.suite and not spec.tasks else None
+        if spec.suite and not spec.tasks:
+            points = get_suite(spec.suite, spec.model_path).points
+        elif spec.tasks:  # a scenario's tasks: each one's centre, as the scenario file states it
+            points = [t.get("offset", t.get("position")) for t in spec.tasks]
+            points = None if any(p is None for p in points) else points
+        else:
+            points = None
         diagnose = Diagnoser(schedule, make_plant(spec), ctrl.config, points=points, every=spec.diagnose_every,
                              mc_states=spec.diagnose_mc, fixed_point_steps=spec.diagnose_fixed_point)
     rec = rollout(plant, outer, schedule, x0, label=spec.label, seed=spec.seed, divergence_state=lim,

@@ -59,3 +59,25 @@ def test_a_missing_model_says_paths_are_relative_to_the_scenario_file(tmp_path):
     p = write(tmp_path, extra='model = "arms/mine.xml"')  # in [plant]
     with pytest.raises(ScenarioError, match="relative to the scenario file"):
         load_scenario(p)
+
+
+def test_the_learning_rows_are_diagnosed_unless_the_scenario_turns_it_off(tmp_path):
+    from lhl_mujoco.runs.diagnostics import DEFAULT_EVERY
+    specs, _ = scenario_specs(load_scenario(write(tmp_path, extra='[compare]\npresets = ["stable-no-lhl"]')))
+    assert {(s.label, s.diagnose_every) for s in specs} == {("stable", DEFAULT_EVERY), ("stable-no-lhl", DEFAULT_EVERY),
+                                                             ("u0", 0)}  # u0 learns nothing
+    sc = load_scenario(write(tmp_path, extra="[diagnostics]\nevery = 0"))
+    assert sc.diagnose == (0, 0, 0) and {s.diagnose_every for s in scenario_specs(sc)[0]} == {0}
+    sc = load_scenario(write(tmp_path, extra="[diagnostics]\nevery = 50\nmc_states = 2\nfixed_point_steps = 300"))
+    assert {(s.diagnose_every, s.diagnose_mc, s.diagnose_fixed_point) for s in scenario_specs(sc)[0]} == {(50, 2, 300), (0, 0, 0)}
+
+
+@pytest.mark.parametrize("extra,needle", [
+    ("[diagnostics]\nevry = 10", "unknown key diagnostics.evry; did you mean 'every'?"),
+    ("[diagnostics]\nevery = -1", "diagnostics.every"),
+    ("[diagnostics]\nevery = 0\nmc_states = 3", "diagnostics.mc_states = 3 needs the diagnostic on"),
+])
+def test_bad_diagnostics_keys_are_one_line_naming_the_key(tmp_path, extra, needle):
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(write(tmp_path, extra=extra))
+    assert needle in str(info.value) and "\n" not in str(info.value)
