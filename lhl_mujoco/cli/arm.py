@@ -14,13 +14,91 @@ from pathlib import Path
 
 import numpy as np
 
-from lhl_mujoco.core.presets import get_preset
+from lhl_mujoco.core.config import did_you_mean
+from lhl_mujoco.core.presets import PRESETS, get_preset
 from lhl_mujoco.errors import ConfigError
 from lhl_mujoco.plants.arms import PAPER_LAMBDA_MIN, SUITE_AMPLITUDE, holding_torques, inspect_arm, noise_scale, propose_gains
 from lhl_mujoco.plants.model import MODEL_NAMES, PACKAGE_PREFIX, check_model, compile_model, resolve_model
-from lhl_mujoco.runs.suites import SUITES, arm_suite
+from lhl_mujoco.core.networks import gaussian_rbf, rbf_centres
+from lhl_mujoco.runs.suites import SUITES, arm_suite, get_suite
 
 DEFAULT_STEPS = (3000, 3000, 4000)
+#: the learner of the scenario: D34's, which learns the holding torque at every operating point
+#: (docs/lifelong-suite.md; README "Other arms" for what it measured on each arm)
+DEFAULT_PRESET = "lifelong-rbf"
+#: the lattice of an RBF actor (``actor.inputs = 'rbf'``): at most this many centres (grid ** joints)
+MAX_RBF_CENTRES = 1000
+#: rad beyond the sweep of either operating point that the lattice covers
+RBF_MARGIN = 0.5
+
+
+def rbf_lattice(points, amplitude: float = SUITE_AMPLITUDE) -> tuple[int, tuple[float, float], float]:
+    """The RBF lattice of an ``actor.inputs = 'rbf'`` preset laid over an arm's operating points:
+    (grid, (low, high), width).  ``low``/``high`` cover every joint's sweep (point +- amplitude) of
+    every point with ``RBF_MARGIN`` to spare (one interval for every joint, as the configuration
+    takes it); the grid is the finest of 5, 4, 3, 2 per joint with at most ``MAX_RBF_CENTRES`` centres
+    in all; the width is 2/3 of the spacing, as ``lifelong-rbf``'s 0.5 rad on its 0.75 rad spacing.
+
+    Parameters
+    ----------
+    points : array_like, shape (P, nq)
+        The operating points (rad).
+    amplitude : float
+        The sinusoid's amplitude on every joint (rad).
+
+    Returns
+    -------
+    tuple
+        ``(grid, (low, high), width)``.
+    """
+    pts = np.asarray(points, float)
+    nq = pts.shape[1]
+    low = float(np.floor((pts.min() - amplitude - RBF_MARGIN) * 100) / 100)
+    high = float(np.ceil((pts.max() + amplitude + RBF_MARGIN) * 100) / 100)
+    grid = next(g for g in (5, 4, 3, 2) if g ** nq <= MAX_RBF_CENTRES or g == 2)
+    width = float(f"{2.0 / 3.0 * (high - low) / (grid - 1):.3g}")
+    return grid, (low, high), width
+
+
+def _rate(alpha: float, phi2: float) -> float:
+    """The fraction of u~ that one step of law (29) takes off u_hat at its own point:
+    alpha |phi|^2 / (|phi|^2 + 1)."""
+    return alpha * phi2 / (phi2 + 1.0)
+
+
+def _phi2(points, grid: int, rng: tuple, width: float) -> float:
+    """The mean squared norm of the normalized RBF features at ``points``."""
+    pts = np.asarray(points, float)
+    centres = rbf_centres(pts.shape[1], grid, rng[0], rng[1])
+    return float(np.mean([np.sum(gaussian_rbf(p, centres, width)[0] ** 2) for p in pts]))
+
+
+def rbf_alpha(config, points, lattice) -> float:
+    """The actor gain alpha_u that gives the RBF actor on ``lattice`` at the arm's ``points`` the rate
+    per step (:func:`_rate`) that ``config`` has on its own lattice at the paper arm's conflict
+    points.  Law (29) normalizes by |phi|^2 + 1, not by |phi|^2, so the rate falls with |phi|^2, and
+    |phi|^2 of a normalized lattice falls with the joints (about 0.19 for 2 joints, 0.08 for 3, 0.009
+    for 6 on :func:`rbf_lattice`'s): with the preset's alpha_u the actor of a 6-joint arm would learn
+    about 20 times slower than on the paper arm, and not finish inside its window.
+
+    Parameters
+    ----------
+    config : ControllerConfig
+        The preset (an ``actor.inputs = 'rbf'`` one).
+    points : array_like, shape (P, nq)
+        The arm's operating points.
+    lattice : tuple
+        :func:`rbf_lattice`'s ``(grid, (low, high), width)``.
+
+    Returns
+    -------
+    float
+        alpha_u, three significant digits.
+    """
+    a = config.actor
+    target = _rate(a.alpha_u, _phi2(get_suite("conflict").points[:2], a.rbf_grid, a.rbf_range, a.rbf_width))
+    phi2 = _phi2(points, *lattice)
+    return float(f"{target * (phi2 + 1.0) / phi2:.3g}")
 
 
 def add_parser(sub) -> None:
@@ -31,6 +109,9 @@ def add_parser(sub) -> None:
     ap.add_argument("--suite", choices=tuple(SUITES), default="conflict",
                     help="the tasks: conflict (two points whose holding torques differ most) or similar (default conflict)")
     ap.add_argument("--seeds", type=int, default=10, help="seeds the scenario runs (default 10)")
+    ap.add_argument("--preset", default=DEFAULT_PRESET,
+                    help=f"the learner (default {DEFAULT_PRESET}); a preset whose actor reads RBFs of q_d gets its lattice "
+                         "laid over the arm's operating points, and its no-LHL row beside it when the preset has one")
     ap.add_argument("--force", action="store_true", help="replace an existing scenario file (default: refuse)")
     ap.add_argument("--inspect-only", action="store_true", help="print the inspection, write nothing (default: write the scenario)")
     ap.set_defaults(handler=run)
@@ -46,8 +127,11 @@ def _vec(v, digits: int = 4) -> str:
     return "[" + ", ".join(one(x) for x in v) + "]"
 
 
-def scenario_text(model: str, name: str, seeds: int, x0, points, torques, gains, noise: float, suite, steps, how: list) -> str:
-    """The scenario file: a lifelong suite at the arm's points, with every choice said in a comment."""
+def scenario_text(model: str, name: str, seeds: int, x0, points, torques, gains, noise: float, suite, steps, how: list,
+                  preset: str = DEFAULT_PRESET, lattice=None, compare: tuple = (), alpha=None) -> str:
+    """The scenario file: a lifelong suite at the arm's points, with every choice said in a comment;
+    ``lattice`` (:func:`rbf_lattice`) for a preset whose actor reads RBFs of q_d, ``compare`` the rows
+    run beside it (u0 always)."""
     nj = len(points[0])
     w = suite.tasks[0].frequency
     L = [f"# Scenario for {model}, written by `lhl-mujoco arm`; edit freely, then `lhl-mujoco run THIS.toml`.",
@@ -59,10 +143,21 @@ def scenario_text(model: str, name: str, seeds: int, x0, points, torques, gains,
          "[plant]",
          f'model = "{model}"   # a path is read relative to this file; motors are added in memory when the model has none',
          'engine = "mujoco"', 'g_source = "mujoco"           # g(x) from MuJoCo\'s mass matrix', "",
-         "[controller]", 'preset = "stable"',
+         "[controller]", f'preset = "{preset}"            # `lhl-mujoco presets {preset}` prints it',
          f"kp = {_vec(gains.kp)}   # u0's per-joint gains (D29 rule; the sampled loop's max |lambda| {gains.check.rho:.3f})",
-         f"kd = {_vec(gains.kd)}", "",
-         "[compare]", "context = true                # and u0 alone", ""]
+         f"kd = {_vec(gains.kd)}", ""]
+    if lattice is not None:
+        grid, (low, high), width = lattice
+        L += ["[controller.actor]            # the actor's RBF lattice over q_d, laid over the operating points (arm.rbf_lattice)",
+              f"rbf_grid = {grid}                  # centres per joint ({grid}^{nj} = {grid ** nj} in all)",
+              f"rbf_range = {_vec([low, high])}   # rad, every joint: both points' sweeps with {RBF_MARGIN} rad to spare",
+              f"rbf_width = {width!r}              # rad: 2/3 of the spacing"]
+        if alpha is not None:
+            L.append(f"alpha_u = {alpha!r}               # the preset's rate per step at its own points, here (arm.rbf_alpha)")
+        L.append("")
+    L += ["[compare]", f"presets = [{', '.join(f'{c!r}'.replace(chr(39), chr(34)) for c in compare)}]"
+          + ("   # the paper's baseline: the same learner without LHL" if compare else ""),
+          "context = true                # and u0 alone", ""]
     names = ("task 1 (A)", "task 2 (B)", "task 3 (A again)")
     for i, (label, k) in enumerate(zip(names, steps)):
         p = points[0] if i != 1 else points[1]
@@ -81,6 +176,9 @@ def run(args) -> int:
     check_model(mj, name=path.name)
     if args.seeds < 1:
         raise ConfigError(f"--seeds must be >= 1, got {args.seeds}")
+    if args.preset not in PRESETS:
+        raise ConfigError(f"--preset: unknown preset {args.preset!r}" + (did_you_mean(args.preset, PRESETS) or
+                                                                         "; `lhl-mujoco presets` lists them"))
     out = Path(args.scenario or f"{path.stem}.toml")
     if not args.inspect_only and out.exists() and not args.force:  # before anything is computed
         raise FileExistsError(f"--scenario {out} exists; pass --force to replace it, or choose another file")
@@ -90,7 +188,10 @@ def run(args) -> int:
     points = suite.points[:2]
     torques = [holding_torques(mj, p) for p in points]
     gains = propose_gains(mj, points)
-    base = get_preset("stable")
+    base = get_preset(args.preset)
+    lattice = rbf_lattice(points) if base.actor.inputs == "rbf" else None
+    alpha = rbf_alpha(base, points, lattice) if lattice else None
+    compare = tuple(c for c in (f"{args.preset}-no-lhl",) if c in PRESETS)
     noise = float(f"{base.noise_std * noise_scale(mj, points):.3g}")
     x0 = suite.schedule(DEFAULT_STEPS, q0=points[0]).xd_array()[0]
     chosen = suite.description.split(f"{path.name}: ", 1)[-1]
@@ -99,7 +200,10 @@ def run(args) -> int:
         print(f"  {label} = {_vec(p)} rad: holding torque {_vec(tau, 3)} N m")
     print(f"x0 = x_d(0) = {_vec(x0)}")
     print(f"u0: kp = {_vec(gains.kp)}, kd = {_vec(gains.kd)}; {gains.how}")
-    print(f"probing noise std {noise:g} N m (stable's {base.noise_std:g} x lambda_min(M) / {PAPER_LAMBDA_MIN:.3f})")
+    print(f"probing noise std {noise:g} N m ({args.preset}'s {base.noise_std:g} x lambda_min(M) / {PAPER_LAMBDA_MIN:.3f})")
+    print(f"learner: {args.preset}" + (f", its actor's RBF lattice {lattice[0]}^{len(points[0])} over [{lattice[1][0]:g}, "
+                                       f"{lattice[1][1]:g}] rad, width {lattice[2]:g}, alpha_u {alpha:g}" if lattice else "")
+          + (f"; beside it {', '.join(compare)} and u0" if compare else "; beside it u0"))
     if args.inspect_only:
         return 0
     named = str(args.model) in MODEL_NAMES or str(args.model).startswith(PACKAGE_PREFIX)
@@ -107,9 +211,9 @@ def run(args) -> int:
     how = [f"changed in memory: {c}" for c in changes] + [
         f"operating points: {chosen}",
         f"u0: {gains.how}",
-        f"noise: stable's {base.noise_std:g} N m x lambda_min(M) / {PAPER_LAMBDA_MIN:.3f} (the paper arm's) = {noise:g}"]
+        f"noise: {args.preset}'s {base.noise_std:g} N m x lambda_min(M) / {PAPER_LAMBDA_MIN:.3f} (the paper arm's) = {noise:g}"]
     text = scenario_text(model, path.stem.replace("_", "-"), args.seeds, x0, np.asarray(points), torques, gains, noise, suite,
-                         DEFAULT_STEPS, how)
+                         DEFAULT_STEPS, how, preset=args.preset, lattice=lattice, compare=compare, alpha=alpha)
     tmp = out.with_name(f".{out.name}.partial")
     tmp.write_text(text)
     os.replace(tmp, out)

@@ -78,3 +78,54 @@ def test_bad_input_is_one_line_exit_2(tmp_path, capsys, argv, needle, monkeypatc
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and needle in err[0]
     assert list(tmp_path.iterdir()) == []  # nothing written
+
+
+def test_the_rbf_lattice_covers_both_sweeps_and_stays_small():
+    from lhl_mujoco.cli.arm import MAX_RBF_CENTRES, RBF_MARGIN, rbf_lattice
+    from lhl_mujoco.plants.arms import SUITE_AMPLITUDE
+    pts = np.array([[0.3, -0.3], [1.6, 1.2]])
+    grid, (low, high), width = rbf_lattice(pts)
+    assert grid == 5 and low <= -0.3 - SUITE_AMPLITUDE - RBF_MARGIN + 0.01 and high >= 1.6 + SUITE_AMPLITUDE + RBF_MARGIN - 0.01
+    assert width == pytest.approx(2 / 3 * (high - low) / (grid - 1), rel=1e-2)
+    for nq, expect in ((3, 5), (4, 5), (5, 3), (6, 3), (7, 2)):
+        g, _, _ = rbf_lattice(np.zeros((2, nq)))
+        assert g == expect and (g ** nq <= MAX_RBF_CENTRES or g == 2)
+
+
+def test_the_default_learner_gets_its_lattice_and_its_no_lhl_row(jaco_scenario):
+    from lhl_mujoco.cli.arm import DEFAULT_PRESET, rbf_lattice
+    sc = load_scenario(jaco_scenario)
+    assert sc.preset == DEFAULT_PRESET and sc.compare == (f"{DEFAULT_PRESET}-no-lhl",) and sc.context
+    grid, rng, width = rbf_lattice(arm_suite("conflict", "jaco").points[:2])
+    a = sc.config.actor
+    assert (a.inputs, a.rbf_grid, a.rbf_range, a.rbf_width) == ("rbf", grid, rng, width)
+    assert "centres per joint (3^6 = 729 in all)" in jaco_scenario.read_text()
+
+
+def test_another_preset_is_written_as_asked_and_a_bad_one_refused(tmp_path, capsys, monkeypatch):
+    out = tmp_path / "yp.toml"
+    assert main(["arm", str(YAW_PITCH), "--scenario", str(out), "--preset", "stable"]) == 0
+    sc = load_scenario(out)
+    assert sc.preset == "stable" and sc.compare == ("stable-no-lhl",) and "[controller.actor]" not in out.read_text()
+    monkeypatch.chdir(tmp_path)
+    capsys.readouterr()
+    assert main(["arm", str(YAW_PITCH), "--preset", "stabel"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--preset: unknown preset 'stabel'; did you mean 'stable'?" in err[0]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["yp.toml"]  # nothing else written
+
+
+def test_the_actor_gain_keeps_the_presets_rate_per_step_on_any_lattice():
+    from lhl_mujoco.cli.arm import _phi2, _rate, rbf_alpha, rbf_lattice
+    from lhl_mujoco.core.presets import get_preset
+    from lhl_mujoco.runs.suites import get_suite
+    c = get_preset("lifelong-rbf")
+    a = c.actor
+    paper = get_suite("conflict").points[:2]
+    assert rbf_alpha(c, paper, (a.rbf_grid, a.rbf_range, a.rbf_width)) == pytest.approx(a.alpha_u, rel=1e-2)
+    target = _rate(a.alpha_u, _phi2(paper, a.rbf_grid, a.rbf_range, a.rbf_width))
+    for pts in (np.array([[0.65, -0.4, -0.29], [2.13, 0.87, -0.19]]), np.linspace(0.5, 2.5, 12).reshape(2, 6)):
+        lat = rbf_lattice(pts)
+        alpha = rbf_alpha(c, pts, lat)
+        assert alpha > a.alpha_u  # more joints, smaller |phi|^2, a larger gain for the same rate
+        assert _rate(alpha, _phi2(pts, *lat)) == pytest.approx(target, rel=5e-3)
