@@ -60,6 +60,28 @@ def rbf_lattice(points, amplitude: float = SUITE_AMPLITUDE) -> tuple[int, tuple[
     return grid, (low, high), width
 
 
+def rbf_overrides(config, points) -> tuple:
+    """The configuration keys that lay an RBF actor (``actor.inputs = 'rbf'``) over an arm's operating
+    points: its lattice (:func:`rbf_lattice`) and its gain (:func:`rbf_alpha`); empty for another actor.
+
+    Parameters
+    ----------
+    config : ControllerConfig
+        The preset.
+    points : array_like, shape (P, nq)
+        The arm's operating points.
+
+    Returns
+    -------
+    tuple of (str, object)
+    """
+    if config.actor.inputs != "rbf":
+        return ()
+    grid, rng, width = rbf_lattice(points)
+    return (("actor.alpha_u", rbf_alpha(config, points, (grid, rng, width))), ("actor.rbf_grid", grid),
+            ("actor.rbf_range", rng), ("actor.rbf_width", width))
+
+
 def _rate(alpha: float, phi2: float) -> float:
     """The fraction of u~ that one step of law (29) takes off u_hat at its own point:
     alpha |phi|^2 / (|phi|^2 + 1)."""

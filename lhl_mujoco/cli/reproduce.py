@@ -8,6 +8,7 @@ from pathlib import Path
 from lhl_mujoco import __version__
 from lhl_mujoco.analysis.continual import continual_markdown, continual_summary, suite_markdown, suite_summary
 from lhl_mujoco.backends import DEFAULT_BACKEND
+from lhl_mujoco.cli.arm import DEFAULT_PRESET, rbf_overrides
 from lhl_mujoco.cli._common import add_run_options, check_out, command_line, families, finish, format_seeds, open_run, resumed, steps_arg, write_interrupted
 from lhl_mujoco.core.presets import get_preset
 from lhl_mujoco.core.presets_lifelong import SWITCH_SUFFIXES
@@ -54,15 +55,19 @@ def add_parser(sub) -> None:
     rp.add_argument("--model", default=None,
                     help="with --suite conflict, similar or revisit-conflict: another arm (an MJCF path, a name such as jaco, "
                          "or package://PKG/PATH); the suite's operating points, x0, u0's gains and the noise are chosen for it "
-                         "as 'lhl-mujoco arm' does, and the default family is stable (default: the paper's arm)")
+                         f"as 'lhl-mujoco arm' does, and the default family is {DEFAULT_PRESET} (default: the paper's arm)")
     rp.set_defaults(handler=run)
 
 
-def arm_settings(model, suite: str, steps, preset: str):
+def arm_settings(model, suite: str, steps, presets):
     """What ``--model`` changes, before anything is computed: the resolved model path, x0 = x_d(0)
     of the suite at the arm's operating points, and the overrides every row shares (Q, R sizes,
     u0's gains by the D29 rule with the sampled-loop check, the probing noise scaled like the
-    inertia); and the lines that say so."""
+    inertia of ``presets[0]``, and for the first preset whose actor reads RBFs of q_d its lattice and
+    gain laid over the points, as ``lhl-mujoco arm`` does); and the lines that say so."""
+    if isinstance(presets, str):
+        presets = [presets]
+    preset = presets[0]
     path = resolve_model(model)
     mj, changes = compile_model(path)
     check_model(mj, name=path.name)
@@ -75,13 +80,18 @@ def arm_settings(model, suite: str, steps, preset: str):
     base = get_preset(preset)
     noise = float(f"{base.noise_std * noise_scale(mj, pts):.3g}")
     n = 2 * mj.nq
-    overrides = (("Q", (1.0,) * n), ("R", (base.R[0],) * mj.nu), ("kd", gains.kd), ("kp", gains.kp), ("noise_std", noise))
+    overrides = (("Q", (1.0,) * n), ("R", (base.R[0],) * mj.nu), ("kd", gains.kd), ("kp", gains.kp), ("noise_std", noise),
+                 *next((o for o in (rbf_overrides(get_preset(p), pts) for p in presets) if o), ()))
     lines = [f"arm {path.name}: {mj.nq} joints" + (f"; {'; '.join(changes)}" if changes else "")]
     for name, p in zip("AB", pts):
         tau = holding_torques(mj, p)
         lines.append(f"  point {name} = ({', '.join(f'{v:.3g}' for v in p)}) rad, holding torque ({', '.join(f'{v:.3g}' for v in tau)}) N m")
     lines += [f"  {s.description}", f"  u0: kp = {gains.kp}, kd = {gains.kd} ({gains.how})",
               f"  probing noise std {noise} (the preset's {base.noise_std:g} x lambda_min(M) / {PAPER_LAMBDA_MIN:.3f}, D29)"]
+    rbf = {k: v for k, v in overrides if k.startswith("actor.")}
+    if rbf:
+        lines.append(f"  the actor's RBF lattice {rbf['actor.rbf_grid']}^{mj.nq} over {rbf['actor.rbf_range']} rad, width "
+                     f"{rbf['actor.rbf_width']:g}, alpha_u {rbf['actor.alpha_u']:g} (laid over the points, as `lhl-mujoco arm`)")
     return str(path), x0, overrides, lines
 
 
@@ -94,7 +104,7 @@ def run(args) -> int:
         raise ConfigError("--model builds a suite for that arm: use it with 'reproduce lifelong --suite conflict'")
     if args.model and args.plant == "analytic":
         raise ConfigError("--plant analytic simulates the paper's arm; --model needs --plant mujoco")
-    fams = families(args.preset or (("stable" if args.model else SUITES[args.suite].family) if args.suite else None), args.study)
+    fams = families(args.preset or ((DEFAULT_PRESET if args.model else SUITES[args.suite].family) if args.suite else None), args.study)
     seeds = args.seeds or [0]
     workers = args.workers or min(default_workers(), max(1, len(seeds) * 4))
     out = Path(args.out or f"runs/{args.study}")
@@ -103,7 +113,8 @@ def run(args) -> int:
     steps = args.steps or (SUITES[args.suite].steps if args.suite else DEFAULT_STEPS[args.study])
     arm = {}
     if args.model:  # the arm's suite, x0, gains and noise, checked before --out is touched
-        model, x0, overrides, arm_lines = arm_settings(args.model, args.suite, steps, "stable" if fams[0] == "paper" else fams[0])
+        model, x0, overrides, arm_lines = arm_settings(args.model, args.suite, steps,
+                                                       ["stable" if f == "paper" else f for f in fams])
         arm = {"model_path": model, "g_source": "mujoco", "x0": x0, "overrides": overrides}
     video = not args.no_video
     # every option that shaped the run, resolved (defaults written out), so the line reruns it as it was

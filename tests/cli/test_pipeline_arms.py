@@ -11,8 +11,11 @@ import pytest
 
 from lhl_mujoco.analysis.rendering import configure_ffmpeg
 from lhl_mujoco.cli import main
+from lhl_mujoco.cli.arm import DEFAULT_PRESET
 
 YAW_PITCH = Path(__file__).resolve().parents[1] / "data" / "yaw_pitch_arm.xml"
+#: the rows of the scenario `lhl-mujoco arm` writes: its default learner, that learner without LHL, u0
+ROWS = {DEFAULT_PRESET, f"{DEFAULT_PRESET}-no-lhl", "u0"}
 
 
 def _scenario(tmp_path, model, steps, seeds=1):
@@ -52,7 +55,7 @@ def test_pipeline_on_an_arm_with_a_gravity_free_joint(tmp_path):
     p = _scenario(tmp_path, YAW_PITCH, 80)
     out = tmp_path / "out"
     assert main(["run", str(p), "--out", str(out), "--quiet", "--workers", "1", "--backend", "numpy"]) == 0
-    _check_run(out, {"stable", "u0"}, 2, video=True)
+    _check_run(out, ROWS, 2, video=True)
 
 
 @pytest.mark.slow
@@ -63,7 +66,7 @@ def test_pipeline_on_the_jaco_short(tmp_path, capsys):
                  "--no-figures"]) == 0  # the Jaco's figures and video: the next test
     said = capsys.readouterr().out
     assert "changed in memory (the file is not): added 6 torque motors" in said
-    _check_run(out, {"stable", "u0"}, 6, video=False, figures=False)
+    _check_run(out, ROWS, 6, video=False, figures=False)
 
 
 @pytest.mark.slow
@@ -71,14 +74,14 @@ def test_pipeline_on_the_jaco_with_video(tmp_path):
     p = _scenario(tmp_path, "jaco", 300, seeds=2)
     out = tmp_path / "out"
     assert main(["run", str(p), "--out", str(out), "--quiet", "--workers", "1"]) == 0
-    _check_run(out, {"stable", "u0"}, 6, video=True)
+    _check_run(out, ROWS, 6, video=True)
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("model", ["jaco", str(YAW_PITCH)], ids=["jaco", "yaw_pitch"])
 def test_reproduce_the_conflict_suite_on_another_arm(tmp_path, capsys, model):
     out = tmp_path / "out"
-    rc = main(["reproduce", "lifelong", "--suite", "conflict", "--model", model, "--steps", "120,120,120", "--seeds", "1",
+    rc = main(["reproduce", "lifelong", "--suite", "conflict", "--model", model, "--preset", "stable", "--steps", "120,120,120", "--seeds", "1",
                "--no-video", "--no-figures", "--quiet", "--workers", "1", "--out", str(out)])  # compiled: the numpy reference costs 2-4x here
     assert rc == 0
     said = capsys.readouterr().out
@@ -93,3 +96,15 @@ def test_reproduce_the_conflict_suite_on_another_arm(tmp_path, capsys, model):
 def test_reproduce_model_needs_a_suite(capsys):
     assert main(["reproduce", "lifelong", "--model", "jaco", "--no-video"]) == 2
     assert "--model builds a suite" in capsys.readouterr().err
+
+
+def test_reproduce_model_lays_an_rbf_actor_over_the_arms_points():
+    from lhl_mujoco.cli.arm import rbf_overrides
+    from lhl_mujoco.cli.reproduce import arm_settings
+    from lhl_mujoco.core.presets import get_preset
+    from lhl_mujoco.runs.suites import arm_suite
+    _, _, ov, lines = arm_settings(str(YAW_PITCH), "conflict", (100, 100, 100), ["stable", "lifelong-rbf"])
+    want = rbf_overrides(get_preset("lifelong-rbf"), arm_suite("conflict", str(YAW_PITCH)).points[:2])
+    assert want and set(want) <= set(ov) and any("RBF lattice" in line for line in lines)
+    _, _, ov, _ = arm_settings(str(YAW_PITCH), "conflict", (100, 100, 100), ["stable"])
+    assert not any(k.startswith("actor.") for k, _ in ov)
