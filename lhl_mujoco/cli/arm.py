@@ -60,16 +60,45 @@ def rbf_lattice(points, amplitude: float = SUITE_AMPLITUDE) -> tuple[int, tuple[
     return grid, (low, high), width
 
 
-def rbf_overrides(config, points) -> tuple:
-    """The configuration keys that lay an RBF actor (``actor.inputs = 'rbf'``) over an arm's operating
-    points: its lattice (:func:`rbf_lattice`) and its gain (:func:`rbf_alpha`); empty for another actor.
+def rbf_clip(config, torques) -> float:
+    """The actor's error clip (D16, N m) scaled like the arm's torques: ``config``'s clip times the
+    ratio of the holding-torque swing between the arm's two operating points, |tau(A) - tau(B)|, to
+    the paper arm's between its conflict points (42.7 N m).  Law (29) moves u_hat at a point by at
+    most its rate x the clip per step, so with the paper arm's 3 N m the feed-forward of an arm whose
+    torques swing twice as far cannot cross its window (the heavy-tip arm's B ends 41 % short).
 
     Parameters
     ----------
     config : ControllerConfig
         The preset.
-    points : array_like, shape (P, nq)
-        The arm's operating points.
+    torques : array_like, shape (2, m)
+        The holding torques at the arm's two operating points.
+
+    Returns
+    -------
+    float
+        The clip, three significant digits.
+    """
+    tau = np.asarray(torques, float)
+    paper, _ = compile_model(resolve_model("paper"))
+    ref = np.asarray([holding_torques(paper, p) for p in get_suite("conflict").points[:2]])
+    swing = float(np.linalg.norm(tau[0] - tau[1])) / float(np.linalg.norm(ref[0] - ref[1]))
+    return float(f"{config.actor.error_clip * swing:.3g}")
+
+
+def rbf_overrides(config, points, torques) -> tuple:
+    """The configuration keys that lay an RBF actor (``actor.inputs = 'rbf'``) over an arm's operating
+    points: its lattice (:func:`rbf_lattice`), its gain (:func:`rbf_alpha`) and its error clip
+    (:func:`rbf_clip`); empty for another actor.
+
+    Parameters
+    ----------
+    config : ControllerConfig
+        The preset.
+    points : array_like, shape (2, nq)
+        The arm's two operating points.
+    torques : array_like, shape (2, m)
+        The holding torques there.
 
     Returns
     -------
@@ -78,8 +107,8 @@ def rbf_overrides(config, points) -> tuple:
     if config.actor.inputs != "rbf":
         return ()
     grid, rng, width = rbf_lattice(points)
-    return (("actor.alpha_u", rbf_alpha(config, points, (grid, rng, width))), ("actor.rbf_grid", grid),
-            ("actor.rbf_range", rng), ("actor.rbf_width", width))
+    return (("actor.alpha_u", rbf_alpha(config, points, (grid, rng, width))), ("actor.error_clip", rbf_clip(config, torques)),
+            ("actor.rbf_grid", grid), ("actor.rbf_range", rng), ("actor.rbf_width", width))
 
 
 def _rate(alpha: float, phi2: float) -> float:
@@ -150,10 +179,10 @@ def _vec(v, digits: int = 4) -> str:
 
 
 def scenario_text(model: str, name: str, seeds: int, x0, points, torques, gains, noise: float, suite, steps, how: list,
-                  preset: str = DEFAULT_PRESET, lattice=None, compare: tuple = (), alpha=None) -> str:
+                  preset: str = DEFAULT_PRESET, actor: dict | None = None, compare: tuple = ()) -> str:
     """The scenario file: a lifelong suite at the arm's points, with every choice said in a comment;
-    ``lattice`` (:func:`rbf_lattice`) for a preset whose actor reads RBFs of q_d, ``compare`` the rows
-    run beside it (u0 always)."""
+    ``actor`` (:func:`rbf_overrides` as a dict) for a preset whose actor reads RBFs of q_d, ``compare``
+    the rows run beside it (u0 always)."""
     nj = len(points[0])
     w = suite.tasks[0].frequency
     L = [f"# Scenario for {model}, written by `lhl-mujoco arm`; edit freely, then `lhl-mujoco run THIS.toml`.",
@@ -168,15 +197,15 @@ def scenario_text(model: str, name: str, seeds: int, x0, points, torques, gains,
          "[controller]", f'preset = "{preset}"            # `lhl-mujoco presets {preset}` prints it',
          f"kp = {_vec(gains.kp)}   # u0's per-joint gains (D29 rule; the sampled loop's max |lambda| {gains.check.rho:.3f})",
          f"kd = {_vec(gains.kd)}", ""]
-    if lattice is not None:
-        grid, (low, high), width = lattice
-        L += ["[controller.actor]            # the actor's RBF lattice over q_d, laid over the operating points (arm.rbf_lattice)",
+    if actor:
+        grid, (low, high), width = actor["actor.rbf_grid"], actor["actor.rbf_range"], actor["actor.rbf_width"]
+        L += ["[controller.actor]            # the actor laid over the operating points (cli/arm.py rbf_overrides)",
               f"rbf_grid = {grid}                  # centres per joint ({grid}^{nj} = {grid ** nj} in all)",
               f"rbf_range = {_vec([low, high])}   # rad, every joint: both points' sweeps with {RBF_MARGIN} rad to spare",
-              f"rbf_width = {width!r}              # rad: 2/3 of the spacing"]
-        if alpha is not None:
-            L.append(f"alpha_u = {alpha!r}               # the preset's rate per step at its own points, here (arm.rbf_alpha)")
-        L.append("")
+              f"rbf_width = {width!r}              # rad: 2/3 of the spacing",
+              f"alpha_u = {actor['actor.alpha_u']!r}               # the preset's rate per step at its own points, here",
+              f"error_clip = {actor['actor.error_clip']!r}            # N m: the preset's, scaled by this arm's torque swing "
+              "between the points", ""]
     L += ["[compare]", f"presets = [{', '.join(f'{c!r}'.replace(chr(39), chr(34)) for c in compare)}]"
           + ("   # the paper's baseline: the same learner without LHL" if compare else ""),
           "context = true                # and u0 alone", ""]
@@ -211,8 +240,7 @@ def run(args) -> int:
     torques = [holding_torques(mj, p) for p in points]
     gains = propose_gains(mj, points)
     base = get_preset(args.preset)
-    lattice = rbf_lattice(points) if base.actor.inputs == "rbf" else None
-    alpha = rbf_alpha(base, points, lattice) if lattice else None
+    actor = dict(rbf_overrides(base, points, torques))
     compare = tuple(c for c in (f"{args.preset}-no-lhl",) if c in PRESETS)
     noise = float(f"{base.noise_std * noise_scale(mj, points):.3g}")
     x0 = suite.schedule(DEFAULT_STEPS, q0=points[0]).xd_array()[0]
@@ -223,8 +251,9 @@ def run(args) -> int:
     print(f"x0 = x_d(0) = {_vec(x0)}")
     print(f"u0: kp = {_vec(gains.kp)}, kd = {_vec(gains.kd)}; {gains.how}")
     print(f"probing noise std {noise:g} N m ({args.preset}'s {base.noise_std:g} x lambda_min(M) / {PAPER_LAMBDA_MIN:.3f})")
-    print(f"learner: {args.preset}" + (f", its actor's RBF lattice {lattice[0]}^{len(points[0])} over [{lattice[1][0]:g}, "
-                                       f"{lattice[1][1]:g}] rad, width {lattice[2]:g}, alpha_u {alpha:g}" if lattice else "")
+    print(f"learner: {args.preset}" + (f", its actor's RBF lattice {actor['actor.rbf_grid']}^{len(points[0])} over "
+                                       f"{list(actor['actor.rbf_range'])} rad, width {actor['actor.rbf_width']:g}, alpha_u "
+                                       f"{actor['actor.alpha_u']:g}, error clip {actor['actor.error_clip']:g} N m" if actor else "")
           + (f"; beside it {', '.join(compare)} and u0" if compare else "; beside it u0"))
     if args.inspect_only:
         return 0
@@ -235,7 +264,7 @@ def run(args) -> int:
         f"u0: {gains.how}",
         f"noise: {args.preset}'s {base.noise_std:g} N m x lambda_min(M) / {PAPER_LAMBDA_MIN:.3f} (the paper arm's) = {noise:g}"]
     text = scenario_text(model, path.stem.replace("_", "-"), args.seeds, x0, np.asarray(points), torques, gains, noise, suite,
-                         DEFAULT_STEPS, how, preset=args.preset, lattice=lattice, compare=compare, alpha=alpha)
+                         DEFAULT_STEPS, how, preset=args.preset, actor=actor, compare=compare)
     tmp = out.with_name(f".{out.name}.partial")
     tmp.write_text(text)
     os.replace(tmp, out)

@@ -81,7 +81,8 @@ def arm_settings(model, suite: str, steps, presets):
     noise = float(f"{base.noise_std * noise_scale(mj, pts):.3g}")
     n = 2 * mj.nq
     overrides = (("Q", (1.0,) * n), ("R", (base.R[0],) * mj.nu), ("kd", gains.kd), ("kp", gains.kp), ("noise_std", noise),
-                 *next((o for o in (rbf_overrides(get_preset(p), pts) for p in presets) if o), ()))
+                 *next((o for o in (rbf_overrides(get_preset(p), pts[:2], [holding_torques(mj, q) for q in pts[:2]])
+                                    for p in presets) if o), ()))
     lines = [f"arm {path.name}: {mj.nq} joints" + (f"; {'; '.join(changes)}" if changes else "")]
     for name, p in zip("AB", pts):
         tau = holding_torques(mj, p)

@@ -99,6 +99,7 @@ def test_the_default_learner_gets_its_lattice_and_its_no_lhl_row(jaco_scenario):
     grid, rng, width = rbf_lattice(arm_suite("conflict", "jaco").points[:2])
     a = sc.config.actor
     assert (a.inputs, a.rbf_grid, a.rbf_range, a.rbf_width) == ("rbf", grid, rng, width)
+    assert a.alpha_u > 1 and 0 < a.error_clip < 3  # six joints: a larger gain; the Jaco's torques swing less than the paper arm's
     assert "centres per joint (3^6 = 729 in all)" in jaco_scenario.read_text()
 
 
@@ -129,3 +130,15 @@ def test_the_actor_gain_keeps_the_presets_rate_per_step_on_any_lattice():
         alpha = rbf_alpha(c, pts, lat)
         assert alpha > a.alpha_u  # more joints, smaller |phi|^2, a larger gain for the same rate
         assert _rate(alpha, _phi2(pts, *lat)) == pytest.approx(target, rel=5e-3)
+
+
+def test_the_clip_scales_with_the_arms_torque_swing():
+    from lhl_mujoco.cli.arm import rbf_clip
+    from lhl_mujoco.core.presets import get_preset
+    from lhl_mujoco.plants.arms import actuated, holding_torques
+    from lhl_mujoco.runs.suites import get_suite
+    c = get_preset("lifelong-rbf")
+    paper = actuated("paper")
+    tau = [holding_torques(paper, p) for p in get_suite("conflict").points[:2]]
+    assert rbf_clip(c, tau) == pytest.approx(c.actor.error_clip, rel=1e-2)
+    assert rbf_clip(c, 2 * np.asarray(tau)) == pytest.approx(2 * c.actor.error_clip, rel=1e-2)

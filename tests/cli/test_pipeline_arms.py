@@ -104,7 +104,10 @@ def test_reproduce_model_lays_an_rbf_actor_over_the_arms_points():
     from lhl_mujoco.core.presets import get_preset
     from lhl_mujoco.runs.suites import arm_suite
     _, _, ov, lines = arm_settings(str(YAW_PITCH), "conflict", (100, 100, 100), ["stable", "lifelong-rbf"])
-    want = rbf_overrides(get_preset("lifelong-rbf"), arm_suite("conflict", str(YAW_PITCH)).points[:2])
+    from lhl_mujoco.plants.arms import actuated, holding_torques
+    pts = arm_suite("conflict", str(YAW_PITCH)).points[:2]
+    mj = actuated(str(YAW_PITCH))
+    want = rbf_overrides(get_preset("lifelong-rbf"), pts, [holding_torques(mj, q) for q in pts])
     assert want and set(want) <= set(ov) and any("RBF lattice" in line for line in lines)
     _, _, ov, _ = arm_settings(str(YAW_PITCH), "conflict", (100, 100, 100), ["stable"])
     assert not any(k.startswith("actor.") for k, _ in ov)
