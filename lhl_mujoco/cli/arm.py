@@ -61,11 +61,14 @@ def rbf_lattice(points, amplitude: float = SUITE_AMPLITUDE) -> tuple[int, tuple[
 
 
 def rbf_clip(config, torques) -> float:
-    """The actor's error clip (D16, N m) scaled like the arm's torques: ``config``'s clip times the
-    ratio of the holding-torque swing between the arm's two operating points, |tau(A) - tau(B)|, to
-    the paper arm's between its conflict points (42.7 N m).  Law (29) moves u_hat at a point by at
-    most its rate x the clip per step, so with the paper arm's 3 N m the feed-forward of an arm whose
-    torques swing twice as far cannot cross its window (the heavy-tip arm's B ends 41 % short).
+    """The actor's error clip (D16, N m) raised for an arm whose torques swing further than the paper
+    arm's: ``config``'s clip times the ratio of the holding-torque swing between the arm's two
+    operating points, |tau(A) - tau(B)|, to the paper arm's between its conflict points (42.7 N m),
+    when that ratio is above 1.  Law (29) moves u_hat at a point by at most its rate x the clip per
+    step, so with the paper arm's 3 N m the feed-forward of an arm whose torques swing twice as far
+    cannot cross its window (the heavy-tip arm's B ends 41 % short).  It is never lowered: on a light
+    arm a smaller clip only slows the actor (the yaw-pitch arm's tails, 10 seeds: 0.0076 / 0.0048 /
+    0.0069 with 0.22 N m against 0.0027 / 0.0043 / 0.0011 with 3).
 
     Parameters
     ----------
@@ -83,7 +86,7 @@ def rbf_clip(config, torques) -> float:
     paper, _ = compile_model(resolve_model("paper"))
     ref = np.asarray([holding_torques(paper, p) for p in get_suite("conflict").points[:2]])
     swing = float(np.linalg.norm(tau[0] - tau[1])) / float(np.linalg.norm(ref[0] - ref[1]))
-    return float(f"{config.actor.error_clip * swing:.3g}")
+    return float(f"{config.actor.error_clip * max(1.0, swing):.3g}")
 
 
 def rbf_overrides(config, points, torques) -> tuple:

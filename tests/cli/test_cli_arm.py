@@ -99,7 +99,7 @@ def test_the_default_learner_gets_its_lattice_and_its_no_lhl_row(jaco_scenario):
     grid, rng, width = rbf_lattice(arm_suite("conflict", "jaco").points[:2])
     a = sc.config.actor
     assert (a.inputs, a.rbf_grid, a.rbf_range, a.rbf_width) == ("rbf", grid, rng, width)
-    assert a.alpha_u > 1 and 0 < a.error_clip < 3  # six joints: a larger gain; the Jaco's torques swing less than the paper arm's
+    assert a.alpha_u > 1 and a.error_clip == 3.0  # six joints: a larger gain; the Jaco's torques swing less than the paper arm's
     assert "centres per joint (3^6 = 729 in all)" in jaco_scenario.read_text()
 
 
@@ -142,3 +142,4 @@ def test_the_clip_scales_with_the_arms_torque_swing():
     tau = [holding_torques(paper, p) for p in get_suite("conflict").points[:2]]
     assert rbf_clip(c, tau) == pytest.approx(c.actor.error_clip, rel=1e-2)
     assert rbf_clip(c, 2 * np.asarray(tau)) == pytest.approx(2 * c.actor.error_clip, rel=1e-2)
+    assert rbf_clip(c, 0.1 * np.asarray(tau)) == c.actor.error_clip  # never lowered
