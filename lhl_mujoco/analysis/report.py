@@ -583,8 +583,9 @@ def _operating_points_lines(entry: dict) -> list:
             "At each task's operating point, over the last quarter of the actor's learning window: the diagonal of the "
             "greedy gain du*/de_q that the critic implies at the visited states (the actor's target moves by this much "
             "per rad of position error) against the one the true value of the frozen policy implies (the closed loop "
-            "linearised there by MuJoCo, discrete Lyapunov; runs/diagnostics.py). **A positive critic gain is the "
-            "wrong sign: the target grows with the error the actor's own overshoot causes.** Then the learned "
+            "linearised there by MuJoCo, discrete Lyapunov; runs/diagnostics.py). **A critic gain of the sign "
+            "opposite to the true one is wrong: the target grows with the error the actor's own overshoot causes (on "
+            "the paper arm the true gains are negative, so a positive critic gain is the runaway).** Then the learned "
             "feed-forward at the task's end against the torque that holds the arm there, and the fraction of the "
             "actor's steps at the clip of u~ (a target that ramps, or one too noisy for the clip), and the climb: the "
             "frozen task error at the window's end above its lowest probe inside the window (0: it does not climb back).", "",

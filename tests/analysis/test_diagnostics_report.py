@@ -107,3 +107,34 @@ def test_the_greedy_gain_figure_names_identical_rows_together(diagnosed, tmp_pat
     plt.close("all")
     assert "lhl = twin: critic" in seen["labels"] and "other: critic" in seen["labels"]
     assert not any(lab.startswith("twin") for lab in seen["labels"])
+
+
+def test_the_greedy_gain_figure_shades_the_sign_opposite_to_the_true_gain(diagnosed, tmp_path, monkeypatch):
+    """Where the true value's gain on a joint is positive (another arm can have one), the wrong sign
+    shaded is the negative half, not the positive one."""
+    import copy
+
+    import matplotlib.pyplot as plt
+
+    from lhl_mujoco.analysis.figures import diagnostics as F
+
+    flipped = copy.deepcopy(diagnosed)
+    s = flipped.meta["diagnostics"]["samples"]
+    s["gain_true"] = (-np.asarray(s["gain_true"])).tolist()
+    s["gain_critic"] = (-np.asarray(s["gain_critic"])).tolist()
+    spans = {}
+    real_save = F.save
+
+    def keep(fig, path):
+        spans[path.name] = [sorted([p.get_y(), p.get_y() + p.get_height()]) for ax in fig.axes[:1] for p in ax.patches]
+        return real_save(fig, path)
+
+    monkeypatch.setattr(F, "save", keep)
+    true0 = np.nanmedian(np.asarray(diagnosed.meta["diagnostics"]["samples"]["gain_true"])[:, 0, 0])
+    assert true0 < 0  # the fixture's arm: the paper's
+    F.plot_greedy_gain([diagnosed], tmp_path / "a.png")
+    F.plot_greedy_gain([flipped], tmp_path / "b.png")
+    plt.close("all")
+    (lo_a, hi_a), = spans["a.png"]
+    (lo_b, hi_b), = spans["b.png"]
+    assert lo_a == 0.0 and hi_a > 0 and hi_b == 0.0 and lo_b < 0

@@ -18,8 +18,9 @@ DIAGNOSTIC_CAPTIONS = {
     "greedy_gain": "The greedy gain du*/de_q on each joint's own position error over training, from the critic (solid) "
                    "and from the true value of the frozen policy (dashed; the closed loop linearised at each task's "
                    "operating point, discrete Lyapunov), every seed; rows with identical gains on every seed are one line, named "
-                   "'a = b', and each row is drawn thinner than the one before, so a row lying on another shows as its border; symmetric log scale, linear within +-10. Above zero (red) the actor's "
-                   "target grows with the error its own overshoot causes: a runaway.",
+                   "'a = b', and each row is drawn thinner than the one before, so a row lying on another shows as its border; symmetric log scale, linear within +-10. Shaded red: the sign opposite to the true value's "
+                   "on that joint (its median over the samples); there the actor's target grows with the error its own "
+                   "overshoot causes, a runaway (on the paper arm, above zero).",
 }
 
 
@@ -84,12 +85,16 @@ def plot_greedy_gain(records: Sequence[Record], path, *, subtitle: str = ""):
             lo.append(np.nanmin(np.r_[kc, kt]))
             hi.append(np.nanmax(np.r_[kc, kt]))
         top, bot = max(max(hi) * 1.5, 30.0), min(min(lo) * 1.5, -30.0)
-        ax.axhspan(0.0, top, color="tab:red", alpha=0.10, lw=0)
+        # the wrong sign is the one opposite to the true value's gain on this joint (negative on the paper arm)
+        true_sign = np.sign(np.nanmedian(np.concatenate([_samples(r)["gain_true"][:, j, j] for r in recs])))
+        wrong_up = not true_sign > 0
+        ax.axhspan(0.0, top, color="tab:red", alpha=0.10, lw=0) if wrong_up else ax.axhspan(bot, 0.0, color="tab:red", alpha=0.10, lw=0)
         ax.axhline(0.0, color="k", lw=1.2)
         ax.set_yscale("symlog", linthresh=10.0)  # both signs and their magnitudes (tens to thousands) readable
         ax.set_ylim(bot, top)
         ax.set_ylabel(f"du*$_{j + 1}$/de$_{{q{j + 1}}}$ (N m/rad)")
-        ax.text(0.005, 0.97, "wrong sign (runaway)", transform=ax.transAxes, va="top", color="tab:red", fontsize=8)
+        ax.text(0.005, 0.97 if wrong_up else 0.03, "wrong sign (runaway)", transform=ax.transAxes, va="top" if wrong_up else "bottom",
+                color="tab:red", fontsize=8)
         for b0, _ in recs[0].task_bounds[1:]:
             ax.axvline(b0 * dt, color="0.6", lw=0.8, ls=":")
     axes[-1].set_xlabel("time (s)")
