@@ -15,11 +15,11 @@ from pathlib import Path
 import numpy as np
 
 from lhl_mujoco.core.config import did_you_mean
+from lhl_mujoco.core.networks import gaussian_rbf, rbf_centres
 from lhl_mujoco.core.presets import PRESETS, get_preset
 from lhl_mujoco.errors import ConfigError
 from lhl_mujoco.plants.arms import PAPER_LAMBDA_MIN, SUITE_AMPLITUDE, holding_torques, inspect_arm, noise_scale, propose_gains
 from lhl_mujoco.plants.model import MODEL_NAMES, PACKAGE_PREFIX, check_model, compile_model, resolve_model
-from lhl_mujoco.core.networks import gaussian_rbf, rbf_centres
 from lhl_mujoco.runs.suites import SUITES, arm_suite, get_suite
 
 DEFAULT_STEPS = (3000, 3000, 4000)

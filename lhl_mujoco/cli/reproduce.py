@@ -8,8 +8,8 @@ from pathlib import Path
 from lhl_mujoco import __version__
 from lhl_mujoco.analysis.continual import continual_markdown, continual_summary, suite_markdown, suite_summary
 from lhl_mujoco.backends import DEFAULT_BACKEND
-from lhl_mujoco.cli.arm import DEFAULT_PRESET, rbf_overrides
 from lhl_mujoco.cli._common import add_run_options, check_out, command_line, families, finish, format_seeds, open_run, resumed, steps_arg, write_interrupted
+from lhl_mujoco.cli.arm import DEFAULT_PRESET, rbf_overrides
 from lhl_mujoco.core.presets import get_preset
 from lhl_mujoco.core.presets_lifelong import SWITCH_SUFFIXES
 from lhl_mujoco.errors import ConfigError, RunIncomplete, RunInterrupted
