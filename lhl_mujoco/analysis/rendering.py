@@ -33,6 +33,7 @@ from lhl_mujoco.errors import ConfigError, RenderError
 from lhl_mujoco.plants.model import ARM_XML, load_model
 
 __all__ = [
+    "caption_size",
     "GHOST_RGBA",
     "configure_ffmpeg",
     "render_frames",
@@ -146,6 +147,35 @@ def _font(size: int):
         return ImageFont.load_default()
 
 
+def caption_size(texts, width: int, height: int) -> int:
+    """The one font size (px) at which every caption of ``texts`` fits a ``width`` x ``height`` frame:
+    :func:`draw_caption`'s default, or smaller (to 7 px) for the longest; one size for a whole video,
+    so the captions do not change size from frame to frame.
+
+    Parameters
+    ----------
+    texts : iterable of str
+    width, height : int
+        The frame (panel) size, px.
+
+    Returns
+    -------
+    int
+    """
+    from PIL import Image, ImageDraw
+
+    draw = ImageDraw.Draw(Image.new("RGBA", (8, 8)))
+    unique = {t for t in texts if t}
+    size = max(9, int(round(height * 0.05)))
+    while size > 7 and unique:
+        pad, font = max(2, size // 3), _font(size)
+        right = max(draw.multiline_textbbox((2 * pad, 2 * pad), t, font=font, spacing=pad // 2)[2] for t in unique)
+        if right + 2 * pad <= width:
+            break
+        size -= 1
+    return size
+
+
 def draw_caption(frame: np.ndarray, text: str | None, *, font_size: int | None = None, where: str = "top") -> np.ndarray:
     """Draw ``text`` on a frame, white on a dark translucent box.
 
@@ -156,7 +186,8 @@ def draw_caption(frame: np.ndarray, text: str | None, *, font_size: int | None =
     text : str or None
         The caption (may contain newlines); nothing is drawn for None or ''.
     font_size : int, optional
-        Pixels; default 5 % of the frame height.
+        Pixels; default 5 % of the frame height; smaller (to 7 px) where the text would not fit the
+        frame's width.
     where : {'top', 'bottom'}
         The left corner the box sits in.
 
@@ -171,15 +202,19 @@ def draw_caption(frame: np.ndarray, text: str | None, *, font_size: int | None =
         return frame
     from PIL import Image, ImageDraw
 
-    h = frame.shape[0]
+    h, w = frame.shape[:2]
     size = font_size or max(9, int(round(h * 0.05)))
-    font = _font(size)
-    pad = max(2, size // 3)
     img = Image.fromarray(frame).convert("RGBA")
     overlay = Image.new("RGBA", img.size, (0, 0, 0, 0))
     draw = ImageDraw.Draw(overlay)
-    x0 = y0 = pad
-    left, top, right, bottom = draw.multiline_textbbox((x0 + pad, y0 + pad), text, font=font, spacing=pad // 2)
+    while True:  # the font shrinks (to 7 px at least) until the box fits the frame's width: a long label is not cut
+        font = _font(size)
+        pad = max(2, size // 3)
+        x0 = y0 = pad
+        left, top, right, bottom = draw.multiline_textbbox((x0 + pad, y0 + pad), text, font=font, spacing=pad // 2)
+        if right + 2 * pad <= w or size <= 7:
+            break
+        size -= 1
     if where == "bottom":
         shift = h - (bottom + 2 * pad)
         y0, top, bottom = y0 + shift, top + shift, bottom + shift
@@ -441,12 +476,13 @@ def _iter_frames(model, panels, steps, *, camera, width, height, fast, ghost_rgb
 
     ``legend``: a line drawn at the bottom left of the first panel of every frame."""
     scene = _ArmScene(model, width, height, camera, fast=fast, ghost_rgba=ghost_rgba)
+    size = caption_size([c for _, _, caps in panels for c in caps], width, height)
     try:
         for i, k in enumerate(steps):
             tiles = []
             for j, (q, g, caps) in enumerate(panels):
                 img = scene.render(q[k], None if g is None else g[k])
-                img = draw_caption(img, caps[i])
+                img = draw_caption(img, caps[i], font_size=size)
                 if legend and j == 0:
                     img = draw_caption(img, legend, where="bottom", font_size=max(9, int(round(height * 0.04))))
                 if j > 0:  # thin divider inside the panel: widths still add up

@@ -227,3 +227,20 @@ def test_check_rendering_names_the_backend(monkeypatch):
     monkeypatch.setattr(R.mujoco, "Renderer", broken)
     with pytest.raises(RenderError, match=r"MUJOCO_GL=.*no OpenGL context; pass --no-video"):
         R.check_rendering()
+
+
+def test_one_caption_size_fits_the_longest_label_of_a_video():
+    """A long row label with '[switch]' would run off a 360 px panel at the default size: the video's one
+    size is smaller, every caption then fits the panel, and a short caption keeps the default."""
+    import numpy as np
+
+    from lhl_mujoco.analysis.rendering import caption_size, draw_caption
+
+    short = ["u0  task 1  t = 0.00 s"]
+    long_ = short + ["lifelong-rbf-no-lhl  task 2  t = 12.34 s  [switch]"]
+    default = caption_size(short, 360, 270)
+    small = caption_size(long_, 360, 270)
+    assert default == max(9, round(270 * 0.05)) and 7 <= small < default
+    blank = np.zeros((270, 360, 3), np.uint8)
+    lit = draw_caption(blank, long_[1], font_size=small).max(axis=2) > 40
+    assert lit.any() and not lit[:, -1].any()
