@@ -56,7 +56,7 @@ from lhl_mujoco.errors import ControllerDiverged
 #: MuJoCo's mjMAXVAL: a state beyond it is a diverged plant (lhl_mujoco.plants.model.MAX_VALUE)
 MAX_VALUE = float(mujoco.mjMAXVAL)
 
-__all__ = ["DONE", "REPLAY", "LEARN_FAILED", "NativeLoop", "closed_window"]
+__all__ = ["DONE", "REPLAY", "LEARN_FAILED", "NativeLoop", "closed_window", "window_entry"]
 
 #: the window reached its stop
 DONE = 0
@@ -275,9 +275,11 @@ _pd_entry = numba_step._cached(njit(**numba_step._JIT)(_pd_window), _stamp)
 _direct: dict = {}
 
 
-def closed_window(args, entry=_entry) -> int:
-    """Run :func:`_closed_window` (or ``entry``, the compiled :func:`_pd_window`) on ``args`` (its arguments
-    in order), compiled for their types on first use (under the step's compile lock, cached on disk).
+def window_entry(args, entry=_entry):
+    """The compiled :func:`_closed_window` (or ``entry``, the compiled :func:`_pd_window`) for the types of
+    ``args`` (its arguments in order), compiled on first use (under the step's compile lock, cached on
+    disk).  Resolving the types costs ~10 us per array argument (numba's ``typeof``), ~0.5 ms for a
+    window's arguments, so :class:`NativeLoop` resolves them once and calls the entry it gets.
 
     Parameters
     ----------
@@ -288,8 +290,8 @@ def closed_window(args, entry=_entry) -> int:
 
     Returns
     -------
-    int
-        DONE, REPLAY or LEARN_FAILED.
+    callable
+        The compiled window for arguments typed as ``args``.
     """
     sig = tuple(numba_step.numba_typeof(a) for a in args)
     f = _direct.get((entry, sig))
@@ -303,8 +305,26 @@ def closed_window(args, entry=_entry) -> int:
                 warnings.simplefilter("ignore", NumbaPerformanceWarning)
                 f = _direct[(entry, sig)] = entry.compile(sig)
             numba_step.prune_cache(entry)
-    return f(*args)
+    return f
 
+
+def closed_window(args, entry=_entry) -> int:
+    """Run :func:`_closed_window` (or ``entry``, the compiled :func:`_pd_window`) on ``args`` (its arguments
+    in order) through :func:`window_entry`.
+
+    Parameters
+    ----------
+    args : tuple
+        The arguments of the window.
+    entry : numba Dispatcher
+        The window.
+
+    Returns
+    -------
+    int
+        DONE, REPLAY or LEARN_FAILED.
+    """
+    return window_entry(args, entry)(*args)
 
 
 class NativeLoop:
@@ -341,6 +361,9 @@ class NativeLoop:
         self._u, self._uh, self._ut = np.zeros(m), np.zeros(m), np.zeros(m)
         self._out, self._res = np.zeros(4), np.zeros(4, np.int64)
         self._g = np.zeros((n, m))
+        # the compiled window for this loop's argument types, and the context it was resolved for: every
+        # other argument keeps its type for the loop's life (the same arrays, or the noise block redrawn)
+        self._fn, self._fn_ctx = None, None
 
     @classmethod
     def prepare(cls, controller, handles: dict | None, reason: str, traces: dict, xd, xd_next, divergence_state: float,
@@ -424,7 +447,9 @@ class NativeLoop:
                 h["gain"], h["Bt"], h["MinvBt"], h["dt"],
                 t["X"], t["U"], t["feedforward"], t["td"], t["u_tilde"], t["critic_norm"], t["actor_norm"],
                 t["inner_iterations"], self._u, self._uh, self._out, self._ut, res)
-        status = closed_window(args)
+        if self._fn is None or self._fn_ctx is not c._ctx:
+            self._fn, self._fn_ctx = window_entry(args), c._ctx
+        status = self._fn(*args)
         n, k1 = int(res[0]), int(res[3])
         h["plant"].clipped += int(res[2])
         c._nz_i = i0 + n
@@ -461,6 +486,8 @@ class NativeLoop:
         args = (self.K, int(k), int(stop), self.xd, h["qpos"], h["qvel"], h["ctrl"], h["warn"], h["bad"], h["clip"], h["lo"],
                 h["hi"], MAX_VALUE, self.lim, h["substeps"], h["fns"], h["model"], h["data"], h["saved"], h["spec"],
                 t["X"], t["U"], self._u, np.zeros(self.K.shape[1]), res)
-        status = closed_window(args, _pd_entry)
+        if self._fn is None:
+            self._fn = window_entry(args, _pd_entry)
+        status = self._fn(*args)
         h["plant"].clipped += int(res[2])
         return int(res[3]), None, status == REPLAY

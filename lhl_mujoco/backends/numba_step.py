@@ -153,6 +153,15 @@ def _gemv(A, x, b, out):
     return impl
 
 
+@overload(linalg.axpy, jit_options=_JIT)  # no contraction: the product rounded, then added, as the reference
+def _axpy(a, x, y):
+    def impl(a, x, y):
+        for i in range(y.shape[0]):
+            y[i] += a * x[i]
+        return y
+    return impl
+
+
 @overload(linalg.vecmat, jit_options=_LA)
 def _vecmat(x, A, out):
     def impl(x, A, out):
@@ -358,7 +367,32 @@ def _chol_update(R, x):
     return impl
 
 
-_COMPILED_PRIMITIVES = {"quad", "matvec", "gemv", "vecmat", "matmul", "matmul_tn", "rank1", "cholesky", "cho_solve", "chol_update"}
+@overload(linalg.chol_update_scaled, jit_options=_LA)
+def _chol_update_scaled(R, s, x):
+    def impl(R, s, x):
+        # row k of the upper triangle scaled (stored), then its rotation as in chol_update: the same
+        # products and the same update as the two calls, in one sweep over R
+        n = x.shape[0]
+        for k in range(n):
+            for j in range(_U(k), _U(n)):
+                R[k, j] = R[k, j] * s
+            rkk = R[k, k]
+            xk = x[k]
+            r = math.sqrt(rkk * rkk + xk * xk)
+            c = r / rkk
+            sk = xk / rkk
+            ic = 1.0 / c
+            R[k, k] = r
+            for j in range(_U(k + 1), _U(n)):
+                v = (R[k, j] + sk * x[j]) * ic
+                R[k, j] = v
+                x[j] = c * x[j] - sk * v
+        return R
+    return impl
+
+
+_COMPILED_PRIMITIVES = {"quad", "matvec", "gemv", "axpy", "vecmat", "matmul", "matmul_tn", "rank1", "cholesky", "cho_solve",
+                        "chol_update", "chol_update_scaled"}
 assert _COMPILED_PRIMITIVES == set(kernel.PRIMITIVES), "every primitive of core.linalg needs its compiled form here"
 
 

@@ -16,7 +16,7 @@ import numpy as np
 import scipy.linalg
 
 from lhl_mujoco.core.kernel import kernel
-from lhl_mujoco.core.linalg import cho_solve, chol_update, cholesky, gemv, matmul, matmul_tn, matvec, quad, rank1, vecmat
+from lhl_mujoco.core.linalg import cho_solve, chol_update_scaled, cholesky, gemv, matmul, matmul_tn, matvec, quad, rank1, vecmat
 from lhl_mujoco.errors import ConfigError
 
 HIDDEN_FORMS = ("literal", "normalized")
@@ -539,9 +539,8 @@ def lspe_preconditioner(Sff, n_eff, delta, diagonal_ridge, F, lam_F, refresh, sc
         if lam_F > 0.0:
             M += (scale * lam_F * n_eff) * F
         return stable_cholesky_into(M, chol)
-    chol *= np.sqrt(rho)
     x[:] = phi
-    chol_update(chol, x)
+    chol_update_scaled(chol, np.sqrt(rho), x)
     return True
 
 

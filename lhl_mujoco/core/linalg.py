@@ -18,7 +18,8 @@ from scipy.linalg import lapack
 
 from lhl_mujoco.core.kernel import primitive
 
-__all__ = ["quad", "matvec", "vecmat", "gemv", "matmul", "matmul_tn", "rank1", "cholesky", "cho_solve", "chol_update"]
+__all__ = ["quad", "matvec", "vecmat", "gemv", "axpy", "matmul", "matmul_tn", "rank1", "cholesky", "cho_solve", "chol_update",
+           "chol_update_scaled"]
 
 
 @primitive
@@ -94,6 +95,27 @@ def gemv(A, x, b, out):
     np.dot(A, x, out=out)
     out += b
     return out
+
+
+@primitive
+def axpy(a, x, y):
+    """y <- y + a x in place: each product rounded, then added (no fused multiply-add, as numpy's
+    ``y += a * x``), without the temporary array ``a * x``.
+
+    Parameters
+    ----------
+    a : float
+    x : numpy.ndarray of shape (n,)
+    y : numpy.ndarray of shape (n,)
+        Updated in place.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``y``.
+    """
+    y += a * x
+    return y
 
 
 @primitive
@@ -236,3 +258,28 @@ def chol_update(R, x):
             row /= c
             x[k + 1:] = c * x[k + 1:] - s * row
     return R
+
+
+@primitive
+def chol_update_scaled(R, s, x):
+    """R <- the upper Cholesky factor of s^2 R^T R + x x^T, in place, in O(p^2): R scaled by ``s`` (its
+    zero lower triangle stays zero), then :func:`chol_update` with ``x`` (overwritten).  The compiled
+    form scales each row of the upper triangle just before that row's rotation, one sweep over R
+    instead of two, with the same products.
+
+    Parameters
+    ----------
+    R : numpy.ndarray of shape (p, p)
+        An upper Cholesky factor with a zero strict lower triangle, updated in place.
+    s : float
+        The scale.
+    x : numpy.ndarray of shape (p,)
+        Overwritten.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``R``.
+    """
+    R *= s
+    return chol_update(R, x)

@@ -47,7 +47,7 @@ from lhl_mujoco.core.laws import (
     u0_error_value_into,
     utility,
 )
-from lhl_mujoco.core.linalg import matmul, matvec, vecmat
+from lhl_mujoco.core.linalg import axpy, matmul, matvec, vecmat
 from lhl_mujoco.core.networks import actor_phi, critic_jacobian, critic_local_matrix, critic_phi, mlp_backward, mlp_forward
 from lhl_mujoco.core.problem import paper_arm_input_matrix
 from lhl_mujoco.core.replay import replay_admit, replay_is_independent, sums_add
@@ -340,7 +340,7 @@ def lspe_critic(c, X, X1, L, hold):
         if size > prev:
             break
         prev = size
-        w += c.eta * c.step
+        axpy(c.eta, c.step, w)
         iters += 1
     return E0, iters
 

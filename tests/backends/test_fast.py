@@ -267,6 +267,8 @@ def test_each_compiled_primitive_matches_its_reference(n):
         "cholesky": lambda: (M, 0.5, np.full((n, n), np.nan)),
         "cho_solve": lambda: (R, b.copy(), np.zeros(n)),
         "chol_update": lambda: (R.copy(), b.copy()),
+        "axpy": lambda: (0.75, b.copy(), x[:n].copy()),
+        "chol_update_scaled": lambda: (R.copy(), np.sqrt(0.98), b.copy()),
     }
     assert set(cases) == set(kernel.PRIMITIVES)  # every primitive is checked
     for name, make in cases.items():
@@ -283,6 +285,16 @@ def test_each_compiled_primitive_matches_its_reference(n):
     # the rank-one update is the factor of R^T R + x x^T
     Ru = linalg.chol_update(R.copy(), b.copy())
     assert np.allclose(Ru.T @ Ru, M + np.outer(b, b), rtol=1e-11, atol=1e-11 * np.abs(M).max())
+    # the scaled update is the factor of s^2 R^T R + x x^T, and the compiled one is the two calls to the bit
+    Rs = _compiled_primitive("chol_update_scaled")(R.copy(), 0.9, b.copy())
+    assert np.allclose(Rs.T @ Rs, 0.81 * M + np.outer(b, b), rtol=1e-11, atol=1e-11 * np.abs(M).max())
+    assert np.all(np.tril(Rs, -1) == 0.0)
+    R2 = R.copy()
+    R2 *= 0.9
+    assert np.array_equal(Rs, _compiled_primitive("chol_update")(R2, b.copy()))
+    # axpy rounds the product before the sum, as numpy's y += a * x (no fused multiply-add)
+    y = x[:n].copy()
+    assert np.array_equal(_compiled_primitive("axpy")(0.1, b, y.copy()), y + 0.1 * b)
 
 
 def test_the_cache_key_covers_every_source_of_the_compiled_step():
