@@ -103,11 +103,8 @@ def main() -> None:
     g = c._g_scratch if c._g_dt > 0.0 else np.zeros((plant.n, plant.m))
     rel = np.full((n, 1 + a.L), np.nan)
     assert replay(c._ctx, X, xd, xdn, U, g, np.zeros(plant.m), rel) == 0
-    w_ref = LHLController(cfg, plant, a.seed, backend="numba")
-    # the replay follows the same learning path as the rollout (its final critic weights)
     print(f"{a.arm}, {a.preset} L={a.L}, p={c.cfeat.dim}, seed {a.seed}, {n} samples (samples {a.skip}.. summarised); "
           f"load {os.getloadavg()[0]:.2f}")
-    del w_ref
     R = rel[a.skip:]
     print("  pass   taken   median |eta step|/|w|     p90        max      skipped at tol (previous pass <= tol)")
     for j in range(1 + a.L):

@@ -200,11 +200,10 @@ def main() -> None:
             return c, g
 
         ent, lrn, ins, cyc_all = [], [], [], []
-        for r in range(a.reps + 1):
+        for _ in range(a.reps + 1):
             c, g = fresh()
             cyc = replay_entries(c._ctx, X, xd, xdn, U, noise, g, np.zeros(4), np.zeros(m), np.zeros(m), np.zeros(m))
             assert cyc > 0, cyc
-            w_ent = c.state.critic_w.copy() if hasattr(c.state, "critic_w") else None
             ent.append(cyc / ghz / 1e3 / n)
             c, g = fresh()
             lrn.append(replay_learn_only(c._ctx, X, xd, xdn, U, g, np.zeros(4), np.zeros(m)) / ghz / 1e3 / n)
@@ -216,7 +215,6 @@ def main() -> None:
             ins.append(1e6 * (time.perf_counter() - t0) / n)
             assert s == 0, s
             cyc_all.append(cc / ghz / 1e3 / n)
-            del w_ent
         med = lambda v: float(np.median(v[1:]))  # noqa: E731 - the first round compiles / warms up
         comp = np.median(np.array(cyc_all[1:]), axis=0)
         print(f"{a.arm}, stable L={a.L}, p={c.cfeat.dim}, {n} samples; load average {os.getloadavg()[0]:.2f} / "

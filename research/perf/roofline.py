@@ -22,7 +22,6 @@ import numpy as np
 from numba import njit
 
 from lhl_mujoco.backends import numba_step  # noqa: F401 - registers the kernels with numba
-from lhl_mujoco.core import linalg
 from lhl_mujoco.core.laws import lspe_direction, lspe_preconditioner
 from lhl_mujoco.core.replay import sums_add
 
@@ -36,18 +35,20 @@ def passes(w, R, b, C, g, r, step, eta, n):
 
 
 @njit(cache=False, fastmath=True)  # the sum in any order: vectorised, so it is limited by the loads alone
-def stream_pass(C, R, n):
-    """Reads C once and R's upper triangle twice per repeat (the pass's bytes), summing."""
-    p = C.shape[0]
+def _stream(a):
+    s = 0.0
+    for i in range(a.shape[0]):
+        s += a[i]
+    return s
+
+
+@njit(cache=False)
+def stream_pass(C, T, n):
+    """Reads C (flat, p^2) once and T (the packed upper triangle, p (p + 1) / 2) twice per repeat: the
+    pass's bytes, streamed from contiguous memory."""
     s = 0.0
     for _ in range(n):
-        for i in range(p):
-            for j in range(p):
-                s += C[i, j]
-        for _sweep in range(2):
-            for i in range(p):
-                for j in range(i, p):
-                    s += R[i, j]
+        s += _stream(C) + _stream(T) + _stream(T)
     return s
 
 
@@ -103,7 +104,7 @@ def main() -> None:
         n = max(20, int(3e7 // (p * p)))
         # a contracting pass (M^-1 C ~ -I/2): w stays finite over many repeats
         t_pass = best(passes, (w, R, b, C, g, r, step, 0.5), n, a.repeats)
-        t_stream = best(stream_pass, (C, R), n, a.repeats)
+        t_stream = best(stream_pass, (C.ravel().copy(), R[np.triu_indices(p)].copy()), n, a.repeats)
         mb = (8 * p * p + 2 * 8 * p * (p + 1) / 2) / 1e6
         S1, S2 = Sff.copy(), C.copy()
         t_sums = best(sums, (S1, S2, np.zeros(p), np.ones(1), 0.98, b / np.sqrt(p), w / np.sqrt(p)), n, a.repeats)
