@@ -10,7 +10,7 @@
 3. The replay once more through an instrumented copy of ``core/step.learn_step`` on the path ``stable``
    takes (LSPE critic, no pinned block, no pi_block: asserted), with the CPU's cycle counter read between
    components: the checks / augment / utility / g(x), the critic's features + TD error (14), the sums'
-   rank-one updates (replay.sums_add), the preconditioner's factor (scale + chol_update, or a refresh),
+   rank-one updates (replay.sums_add), the preconditioner's factor (the scaled rank-one update linalg.chol_update_scaled, or a refresh),
    the 1 + L LSPE passes (gemv + cho_solve each), the actor step, the weight norms.  The cycle counter
    is converted to microseconds against ``time.perf_counter`` over the whole replay.
 
@@ -54,7 +54,7 @@ def _cycles(typingctx):
     return sig, codegen
 
 
-NAMES = ("act", "checks+augment+utility+g", "critic features + TD", "sums_add", "factor (scale+chol_update/refresh)",
+NAMES = ("act", "checks+augment+utility+g", "critic features + TD", "sums_add", "factor (scaled update / refresh)",
          "LSPE passes (1+L)", "actor step", "weight norms")
 
 

@@ -6,10 +6,10 @@ One LSPE pass (core/laws.lspe_direction, then w += eta step, as core/step.lspe_c
 S_phidphi (p x p, 8 p^2 bytes) once for the gemv and the factor's upper triangle (8 p (p + 1) / 2 bytes)
 twice, forward and backward sweep of cho_solve: about 16 p^2 bytes and 4 p^2 flops.  Timed here on the
 compiled primitives, the passes chained as in a sample (each pass needs the previous pass's w).  The
-roofline: the same bytes streamed by a plain compiled sum over a matrix and a triangle of the same sizes
-(the best this core reads them from wherever they live: L1 / L2 at small p, L3 at p >= ~250 on this
+roofline: the same bytes (S_phidphi flat, the triangle packed and read twice) streamed by a vectorised compiled sum from
+contiguous memory (the best this core reads them from wherever they live: L1 / L2 at small p, L3 at p >= ~250 on this
 machine's 512 KB L2), and the same for the sums' rank-one updates (replay.sums_add: S_phiphi and
-S_phidphi read and written) and the factor's update (scale by sqrt(rho), chol_update).  Timings are the
+S_phidphi read and written) and the factor's update (linalg.chol_update_scaled: scale by sqrt(rho) and the rank-one update in one sweep).  Timings are the
 best of ``--repeats``; quote the load average printed with them.
 """
 from __future__ import annotations
