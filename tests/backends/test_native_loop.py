@@ -71,6 +71,27 @@ def test_paper_arm_stable_L10_same_record(monkeypatch):
     _same(out)
 
 
+def test_window_types_resolved_once_per_loop(monkeypatch):
+    """A rollout's windows (here 7: rank checks every 100 samples) resolve the compiled window for their
+    argument types once, not at every window (numba's typeof of the 53 arguments costs ~0.5 ms), and the
+    record is the one the per-window resolution gives (the Python route's, up to rounding)."""
+    from lhl_mujoco.backends import numba_loop
+
+    calls = []
+    real = numba_loop.window_entry
+
+    def counted(args, entry=numba_loop._entry):
+        calls.append(entry)
+        return real(args, entry)
+
+    monkeypatch.setattr(numba_loop, "window_entry", counted)
+    plant = MujocoPlant()
+    sched = ReferenceSchedule((Task(single_task_schedule(1).tasks[0].reference, 600),))
+    out = _both(monkeypatch, plant, lambda: LHLController(bench_config("stable", 10), plant, 0), sched)
+    _same(out)
+    assert calls == [numba_loop._entry]
+
+
 def test_paper_arm_lifelong_switches_same_record(monkeypatch):
     """The suite's family on two tasks: a switch (consolidation in Python) between compiled stretches."""
     plant = MujocoPlant()
