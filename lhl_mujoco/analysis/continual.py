@@ -31,7 +31,8 @@ from lhl_mujoco.errors import ConfigError
 from lhl_mujoco.runs.record import Record, jsonable
 
 __all__ = ["continual_metrics", "continual_summary", "continual_markdown", "SCALARS", "suite_metrics", "suite_summary",
-           "suite_markdown", "detection_metrics", "SUITE_SCALARS", "EVIDENCE_RISE"]
+           "suite_markdown", "detection_metrics", "SUITE_SCALARS", "EVIDENCE_RISE", "aim_cell", "aim_reason", "aim_shortfall", "HOLDS_WHAT_MOVES",
+           "is_context_label"]
 
 SCALARS = ("end_rms", "return_rms", "recall_rms", "final_rms", "forgetting", "backward_transfer", "ff_drift",
            "rms_t1", "rms_t2", "rms_t3", "cost_t1", "cost_t2", "cost_t3", "total_cost")
@@ -459,16 +460,45 @@ def _mean(p) -> float | None:
     return None if p is None or p.get("mean") is None else float(p["mean"])
 
 
-def _is_context_label(label: str) -> bool:
+def is_context_label(label: str) -> bool:
     """A context row of a family ('u0 [family]', 'computed-torque [family]'): no learner, no reason to give."""
     return label.endswith("]") and " [" in label
 
 
-def _aim_cell(label: str, p: dict) -> str:
+def aim_cell(label: str, p: dict) -> str:
     """The aim column: 'met' / 'not met' for a learner, '—' for a context row (no learner to judge)."""
-    if _is_context_label(label):
+    if is_context_label(label):
         return "— (context)"
     return "met" if p["aim_met"] else "not met"
+
+
+#: the words of :func:`aim_reason`'s first cause, which the verdict explains once
+HOLDS_WHAT_MOVES = "holds from the earlier visits what the revisit has to move, while the baseline relearns within the visit"
+
+
+def _aim_parts(p: dict) -> list[tuple[str, str]]:
+    """The reasons a row paired with the baseline misses the aim, each as (long, short) words: the one
+    source of :func:`aim_reason` (continual.md) and :func:`aim_shortfall` (the report's verdict)."""
+    if p.get("aim_met"):
+        return []
+    rv, rc, tl, nw = (_mean(p.get(k)) for k in ("revisit_rms", "revisit_recall", "revisit_tail", "new_rms"))
+    if rv is None or all(v is None or abs(v) < SAME_AS_BASELINE for v in (rv, rc, tl, nw)):
+        return []  # nothing measured, or the baseline's own numbers (a row equal to it)
+    parts = []
+    if rc is not None and tl is not None and rc >= START_END_MIN and tl <= -START_END_MIN:
+        parts.append((f"it starts each revisit {rc:.0f} % lower (recall) but ends it {-tl:.0f} % higher (tail): it "
+                      f"{HOLDS_WHAT_MOVES}",
+                      f"starts the revisits {rc:.0f} % lower, ends them {-tl:.0f} % higher"))
+    elif rc is not None and rc <= 0:
+        parts.append((f"it does not start the revisits lower (recall {rc:+.0f} %)", f"no lower start (recall {rc:+.0f} %)"))
+    if rv < AIM_REVISIT:
+        parts.append((f"net, the revisits' RMS is {rv:+.1f} % against the aim's {AIM_REVISIT:.0f} %", f"revisit RMS {rv:+.1f} %"))
+    elif p.get("revisit_seeds_20", 0) < AIM_SEEDS * p["revisit_rms"].get("n", 0):
+        parts.append((f"{rv:+.1f} % on the mean, but only {p['revisit_seeds_20']}/{p['revisit_rms']['n']} seeds reach {AIM_REVISIT:.0f} %",
+                      f"revisit RMS {rv:+.1f} %, {p['revisit_seeds_20']}/{p['revisit_rms']['n']} seeds >= {AIM_REVISIT:.0f} %"))
+    if nw is not None and nw < -AIM_NEW_COST:
+        parts.append((f"and it costs the new tasks {-nw:.1f} % (the aim allows {AIM_NEW_COST:.0f} %)", f"new tasks {-nw:.1f} % worse"))
+    return parts
 
 
 def aim_reason(p: dict) -> str | None:
@@ -485,24 +515,24 @@ def aim_reason(p: dict) -> str | None:
     -------
     str or None
     """
-    if p.get("aim_met"):
-        return None
-    rv, rc, tl, nw = (_mean(p.get(k)) for k in ("revisit_rms", "revisit_recall", "revisit_tail", "new_rms"))
-    if rv is None or all(v is None or abs(v) < SAME_AS_BASELINE for v in (rv, rc, tl, nw)):
-        return None  # nothing measured, or the baseline's own numbers (a row equal to it)
-    parts = []
-    if rc is not None and tl is not None and rc >= START_END_MIN and tl <= -START_END_MIN:
-        parts.append(f"it starts each revisit {rc:.0f} % lower (recall) but ends it {-tl:.0f} % higher (tail): it holds "
-                     f"from the earlier visits what the revisit has to move, while the baseline relearns within the visit")
-    elif rc is not None and rc <= 0:
-        parts.append(f"it does not start the revisits lower (recall {rc:+.0f} %)")
-    if rv < AIM_REVISIT:
-        parts.append(f"net, the revisits' RMS is {rv:+.1f} % against the aim's {AIM_REVISIT:.0f} %")
-    elif p.get("revisit_seeds_20", 0) < AIM_SEEDS * p["revisit_rms"].get("n", 0):
-        parts.append(f"{rv:+.1f} % on the mean, but only {p['revisit_seeds_20']}/{p['revisit_rms']['n']} seeds reach {AIM_REVISIT:.0f} %")
-    if nw is not None and nw < -AIM_NEW_COST:
-        parts.append(f"and it costs the new tasks {-nw:.1f} % (the aim allows {AIM_NEW_COST:.0f} %)")
-    return "; ".join(parts) if parts else None
+    parts = _aim_parts(p)
+    return "; ".join(a for a, _ in parts) if parts else None
+
+
+def aim_shortfall(p: dict) -> str | None:
+    """:func:`aim_reason` in a few words (the same conditions and numbers), for the report's verdict.
+
+    Parameters
+    ----------
+    p : dict
+        One entry of :func:`suite_summary`'s ``paired``.
+
+    Returns
+    -------
+    str or None
+    """
+    parts = _aim_parts(p)
+    return "; ".join(b for _, b in parts) if parts else None
 
 
 def suite_markdown(summary: dict, suite: str = "") -> str:
@@ -554,8 +584,8 @@ def suite_markdown(summary: dict, suite: str = "") -> str:
         for label, p in summary["paired"].items():
             L.append(f"| {label} | {p['n_pairs']} | {_pct(p['revisit_rms'])} | {p['revisit_seeds_20']} | {_pct(p['revisit_recall'])} | "
                      f"{_pct(p['revisit_tail'])} | {_pct(p['new_rms'])} | {_pct(p['new_tail'])} | {_pct(p['acc'])} | "
-                     f"{_pct(p['total_cost'])} | {_aim_cell(label, p)} |")
-        why = {label: aim_reason(p) for label, p in summary["paired"].items() if not _is_context_label(label)}
+                     f"{_pct(p['total_cost'])} | {aim_cell(label, p)} |")
+        why = {label: aim_reason(p) for label, p in summary["paired"].items() if not is_context_label(label)}
         why = {k: v for k, v in why.items() if v}
         if why:
             L += ["", "Why the aim is missed (from the paired means above):", ""]

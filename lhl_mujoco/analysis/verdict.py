@@ -10,10 +10,12 @@ from __future__ import annotations
 
 import math
 
+from lhl_mujoco.analysis.continual import (AIM_NEW_COST, AIM_REVISIT, AIM_SEEDS, HOLDS_WHAT_MOVES, aim_cell, aim_shortfall,
+                                           is_context_label)
 from lhl_mujoco.analysis.markup import md_code, md_text
 from lhl_mujoco.analysis.metrics import PAPER_CLAIMS
 
-__all__ = ["verdict", "paired_reduction", "CLEAR_FRACTION"]
+__all__ = ["verdict", "paired_reduction", "suite_verdict", "CLEAR_FRACTION"]
 
 #: A comparison is called clear when the method is better on at least this fraction of the seeds.
 CLEAR_FRACTION = 0.8
@@ -157,13 +159,76 @@ def _critic_free_note(configs: dict, label: str | None, summary: dict) -> str | 
             "claims about them are not tested by this row; what consolidation does here is the actor's." + tail)
 
 
+def _continual_families(metrics: dict) -> dict:
+    """The suite measures of a suite study (continual.json's ``families``), where the metrics carry them."""
+    c = metrics.get("continual") or (metrics.get("options") or {}).get("continual") or {}
+    return c.get("families") or {}
+
+
+def suite_verdict(summary: dict) -> list[str]:
+    """The continual-learning verdict of one family on a suite, in words, from the summary that
+    continual.md's tables are written from (:func:`lhl_mujoco.analysis.continual.suite_summary`):
+    whether the forgetting evidence holds, which rows meet the consolidation aim (the table's aim
+    column, :func:`~lhl_mujoco.analysis.continual.aim_cell`) and, for those that miss, the measured
+    cause (:func:`~lhl_mujoco.analysis.continual.aim_reason`, the table's "Why the aim is missed").
+    Nothing is recomputed here, so the words cannot disagree with the table.
+
+    Parameters
+    ----------
+    summary : dict
+        One family of continual.json (``per_row``, ``baseline``, ``paired``, ``evidence``).
+
+    Returns
+    -------
+    list of str
+        Zero to three sentences: the evidence, the aim, the cause of a miss.
+    """
+    out = []
+    base, ev = summary.get("baseline"), summary.get("evidence")
+    if ev and (ev.get("max_rise") or {}).get("mean") is not None:
+        rise = ev["max_rise"]
+        held = "holds" if ev["holds"] else "does NOT hold on every seed"
+        out.append(f"Forgetting evidence {held}: while other tasks train, a left task's frozen error under {md_code(base)} rises by "
+                   f"up to {100 * rise['mean']:.0f} ± {100 * rise['sd']:.0f} % (mean ± sd), >= {100 * summary['evidence_rise']:.0f} % "
+                   f"on {len(ev['seeds'])}/{ev['n']} seeds" + ("." if ev["holds"] else "; consolidation has less to protect here."))
+    per = summary.get("per_row") or {}
+    detecting = "detection" in (per.get(base) or {})  # a detecting family is also paired with the given-switch rows: not its own
+    paired = {lab: p for lab, p in (summary.get("paired") or {}).items()
+              if not is_context_label(lab) and (not detecting or "detection" in (per.get(lab) or {}))}
+    if not paired:
+        return out
+    met = [lab for lab, p in paired.items() if aim_cell(lab, p) == "met"]
+    short = {lab: aim_shortfall(p) for lab, p in paired.items() if lab not in met}
+    aim = (f"the consolidation aim (revisit RMS >= {AIM_REVISIT:.0f} % below {md_code(base)}'s on >= {100 * AIM_SEEDS:.0f} % of the "
+           f"seeds, the new tasks at most {AIM_NEW_COST:.0f} % worse)")
+    if met:
+        text = f"On the revisits, {aim} is met by " + ", ".join(
+            f"{md_code(lab)} ({paired[lab]['revisit_rms']['mean']:+.1f} ± {paired[lab]['revisit_rms']['sd']:.1f} %, "
+            f"{paired[lab]['revisit_seeds_20']}/{paired[lab]['revisit_rms']['n']} seeds >= {AIM_REVISIT:.0f} %)" for lab in met)
+    else:
+        text = f"On the revisits, no row meets {aim}"
+    missed = [f"{md_code(lab)} ({why})" for lab, why in short.items() if why]
+    same = [md_code(lab) for lab, why in short.items() if not why]
+    if missed:
+        text += ("; it is missed by " if met else ": ") + ", ".join(missed)
+    if same:
+        text += f"; {', '.join(same)} {'has' if len(same) == 1 else 'have'} the baseline's own numbers"
+    out.append(text + ".")
+    if any("lower, ends them" in why for why in short.values() if why):
+        out.append("A row that starts the revisits lower but ends them higher " + HOLDS_WHAT_MOVES
+                   + " (continual.md, \"Why the aim is missed\").")
+    return out
+
+
 def verdict(metrics: dict) -> list[str]:
     """The verdict of a study, one paragraph (a Markdown bullet) per finding.
 
     Parameters
     ----------
     metrics : dict
-        metrics.json's content (``summary``, ``configs``, ``runs``, ``seeds``).
+        metrics.json's content (``summary``, ``configs``, ``runs``, ``seeds``; on a suite, its
+        continual-learning measures under ``continual`` or ``options.continual``: continual.json's
+        content, whose words :func:`suite_verdict` gives per family).
 
     Returns
     -------
@@ -231,6 +296,9 @@ def verdict(metrics: dict) -> list[str]:
             line = _tracking(summary, label, n_tasks) if label else None
             if line:
                 out.append(prefix + line)
+        cont = _continual_families(metrics).get(fam)
+        if cont:
+            out += [prefix + line for line in suite_verdict(cont)]
     div = [r for r in runs if r.get("diverged_at") is not None]
     if runs:
         if div:

@@ -12,10 +12,14 @@ short (issue 17, round 13). Over task 1's learning window, per 125-step block an
   same fit to the noise-free inverse dynamics along the reference (``ls_ref``: mj_inverse at x_d, x_d's
   acceleration), so that representation, drift estimate and convergence are told apart.
 
-    python research/fix/trace_revisit.py SEED [PRESET] [steps=N] [key=value ...]
+* ``avg_from_S``: the feed-forward at the point that the iterates' average over [S, stop) of the window
+  would give (S task-local), so that the averaging span can be chosen from the trace, not a run per span.
+
+    python research/fix/trace_revisit.py SEED [PRESET] [steps=N] [task=T] [key=value ...]
 
 PRESET: lifelong-cl (default) or any preset; ``steps=N`` sets task 1's length (default the suite's 2400;
-longer with a longer ``actor.learn_window``). Prints one JSON line per run (``LAST QUARTER``).
+longer with a longer ``actor.learn_window``); ``task=T`` traces task T (1-based, default 1; the tasks
+before it run whole, 2400 steps each). Prints one JSON line per run (``LAST QUARTER``).
 """
 import json
 import sys
@@ -32,10 +36,13 @@ from lhl_mujoco.runs.spec import RunSpec, make_controller, make_plant
 from lhl_mujoco.runs.suites import get_suite
 
 warnings.simplefilter("ignore")
-argv = [a for a in sys.argv[1:] if not a.startswith("steps=")]
+argv = [a for a in sys.argv[1:] if not a.startswith(("steps=", "task="))]
 steps1 = next((int(a.split("=", 1)[1]) for a in sys.argv[1:] if a.startswith("steps=")), 2400)
+task = next((int(a.split("=", 1)[1]) for a in sys.argv[1:] if a.startswith("task=")), 1)
 seed, preset, ov = seed_preset_overrides(argv, default="lifelong-cl")
-spec = RunSpec("t", preset, seed=seed, suite="revisit", steps=(steps1, 100, 100, 100, 100), overrides=ov)
+lengths = tuple([2400] * (task - 1) + [steps1 if task == 1 else 2400] + [100] * (5 - task))
+spec = RunSpec("t", preset, seed=seed, suite="revisit", steps=lengths, overrides=ov)
+off = sum(lengths[:task - 1])  # the traced task's first global step
 sched = spec.schedule()
 plant = make_plant(spec)
 ctrl = make_controller(spec, plant, sched)
@@ -43,7 +50,7 @@ cfg = ctrl.config
 ac = cfg.actor
 w0, w1 = ac.learn_window
 q_mid = quarter = (w1 - w0) // 4
-point = np.asarray(get_suite("revisit").points[0])
+point = np.asarray(get_suite("revisit").points[task - 1])
 model = make_plant(spec).model
 data = mujoco.MjData(model)
 hold = holding_control(model, point)
@@ -53,7 +60,7 @@ A_kin = np.eye(n)
 A_kin[:nq, nq:] = ctrl.dt * np.eye(nq)
 dt = ctrl.dt
 xd_all = sched.xd_array()
-rows, feats, feats_ref, inv_ref = [], [], [], []
+rows, feats, feats_ref, inv_ref, Ws = [], [], [], [], []
 
 
 def inverse(q, v, a):
@@ -65,7 +72,7 @@ def inverse(q, v, a):
 
 class Obs:
     def steps(self, K):
-        return list(range(w0, w1))
+        return list(range(off + w0, off + w1))
 
     def observe(self, k, c, x, xd, u, x1, xd1):
         X = np.concatenate([x - xd, xd])
@@ -86,7 +93,8 @@ class Obs:
         clipped = np.linalg.norm(uh - t) > ac.error_clip
         rows.append([k, *t, *uh, clipped, *ff, *inv, *hv, *x[:nq]])
         feats.append(c.afeat(X))
-        xr = xd_all[k]
+        Ws.append(np.array(c.W_a, copy=True))
+        xr = xd_all[k]  # global step
         xr1 = xd_all[k + 1]
         inv_ref.append(inverse(xr[:nq], xr[nq:], (xr1[nq:] - xr[nq:]) / dt))
         feats_ref.append(c.afeat(np.concatenate([0 * xr, xr])))
@@ -110,7 +118,8 @@ def fit(P, T, ridge=1e-8):
     return np.linalg.solve(P.T @ P + ridge * np.eye(P.shape[1]), P.T @ T)
 
 
-print(f"seed {seed} preset {preset} window {ac.learn_window} average_from {ac.average_from} clip {ac.error_clip} "
+R[:, 0] -= off  # task-local steps from here on
+print(f"task {task} seed {seed} preset {preset} window {ac.learn_window} average_from {ac.average_from} clip {ac.error_clip} "
       f"holding torque at A' {np.round(hold, 3)}")
 print("  block | target mean (sd) | target - inv mean (sd) | u_hat visited mean | clipped | ff at A'")
 for a in range(w0, w1, 125):
@@ -133,6 +142,8 @@ out = {"seed": seed, "preset": preset, "window": list(ac.learn_window), "holding
        "hold_visited_min": col("hv", R).min(0).tolist(), "hold_visited_max": col("hv", R).max(0).tolist(),
        "ls_target_at_point": (phi_p @ W_t).tolist(), "ls_inv_at_point": (phi_p @ W_inv).tolist(),
        "ls_ref_at_point": (phi_p @ W_ref).tolist(),
+       **{f"avg_from_{a}": (phi_p @ np.mean(Ws[a - w0:], axis=0)).tolist() for a in range(w0, w1, 100)},
+       **{f"ls_target_from_{a}": (phi_p @ fit(Phi[a - w0:], col("t", R)[a - w0:])).tolist() for a in range(w0, w1, 300)},
        "ls_target_resid_sd": (col("t", R) - Phi @ W_t).std(0).tolist(),
        "phi_point_norm2": float(phi_p @ phi_p), "phi_visited_norm2_mean": float((Phi ** 2).sum(1).mean())}
 print("  LAST QUARTER", json.dumps({k: np.round(v, 3).tolist() if isinstance(v, list) else v for k, v in out.items()}))

@@ -72,3 +72,98 @@ def test_a_learner_whose_actor_ignores_the_critic_says_so():
     text = "\n".join(verdict(m))
     assert "In `lhl` the actor learns the feed-forward from the observed drift (D34), not from the critic" in text
     assert "The rows whose actor does follow the critic: `lhl-d33`." in text
+
+
+# ------------------------------------------------------------------ the suite measures (continual.md) in words
+import copy  # noqa: E402
+import json  # noqa: E402
+import re  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+from lhl_mujoco.analysis.continual import suite_markdown  # noqa: E402
+from lhl_mujoco.analysis.verdict import suite_verdict  # noqa: E402
+
+_STORED = sorted(Path(__file__).resolve().parents[2].glob("docs/results/suite_*/continual.json"))
+
+
+def _stored_families():
+    out = []
+    for path in _STORED:
+        for fam, summary in json.loads(path.read_text())["families"].items():
+            if summary.get("paired"):
+                out.append(pytest.param(summary, id=f"{path.parent.name}:{fam}"))
+    return out
+
+
+def _table(md: str) -> dict:
+    """{row: (revisit RMS mean as printed, aim cell)} from continual.md's paired table."""
+    rows, inside = {}, False
+    for line in md.splitlines():
+        if line.startswith("| row | pairs | revisit RMS"):
+            inside = True
+            continue
+        if inside and not line.startswith("|"):
+            break
+        if inside and not line.startswith("|---"):
+            c = [x.strip() for x in line.strip("|").split("|")]
+            rows[c[0]] = (c[2].split(" ± ")[0], c[-1])
+    return rows
+
+
+def _said(text: str) -> tuple[set, dict]:
+    """The rows the verdict says meet the aim, and {row: revisit RMS} of those it says miss it."""
+    m = re.search(r"is met by (.*?)(; it is missed by|; `|\.$)", text)
+    met = set(re.findall(r"`([^`]+)` \(", m.group(1))) if m else set()
+    miss = dict(re.findall(r"`([^`]+)` \([^`]*?revisit RMS ([+-]\d+\.\d) %", text.split("missed by", 1)[-1]
+                           if "missed by" in text else text.split(": ", 1)[-1] if "no row meets" in text else ""))
+    return met, miss
+
+
+@pytest.mark.skipif(not _STORED, reason="no stored suite run")
+@pytest.mark.parametrize("summary", _stored_families())
+def test_the_suite_verdict_says_what_continual_md_tabulates(summary):
+    """On every stored suite: the rows the verdict says meet the aim are those continual.md's aim column
+    marks 'met', each row it says misses shows the table's revisit RMS, and the evidence word agrees."""
+    md, lines = suite_markdown(summary), suite_verdict(summary)
+    table = _table(md)
+    per = summary["per_row"]
+    own = {lab for lab in table if not lab.endswith("]")
+           and ("detection" in per[lab]) == ("detection" in per[summary["baseline"]])}
+    aim = next(line for line in lines if line.startswith("On the revisits"))
+    met, miss = _said(aim)
+    assert met == {lab for lab in own if table[lab][1] == "met"}
+    for lab, rv in miss.items():
+        assert table[lab][1] == "not met" and rv == table[lab][0], lab
+    same = aim.rsplit("; ", 1)[-1]
+    same = set(re.findall(r"`([^`]+)`", same)) if "the baseline's own numbers" in same else set()
+    assert {lab for lab in own if table[lab][1] == "not met"} == set(miss) | same
+    holds = "(holds)" in md
+    assert lines[0].startswith("Forgetting evidence holds" if holds else "Forgetting evidence does NOT hold")
+
+
+def test_the_suite_verdict_follows_the_table_when_the_numbers_change():
+    """A row flipped to meeting the aim, and the evidence to failing, change the words and the table alike."""
+    summary = copy.deepcopy(json.loads(_STORED[0].read_text())["families"]) if _STORED else None
+    if summary is None:
+        pytest.skip("no stored suite run")
+    s = next(iter(summary.values()))
+    row = next(lab for lab, p in s["paired"].items() if not p["aim_met"] and not lab.endswith("]"))
+    s["paired"][row]["aim_met"] = True
+    s["evidence"]["holds"] = False
+    met, _ = _said(suite_verdict(s)[1])
+    assert row in met and _table(suite_markdown(s))[row][1] == "met"
+    assert suite_verdict(s)[0].startswith("Forgetting evidence does NOT hold") and "does NOT hold" in suite_markdown(s)
+
+
+def test_the_report_verdict_carries_the_suite_measures_only_with_them():
+    m = _metrics()
+    plain = verdict(m)
+    s = {"baseline": "lhl-no", "evidence_rise": 0.3, "per_row": {"lhl": {}, "lhl-no": {}},
+         "evidence": {"seeds": [0, 1], "n": 2, "holds": True, "max_rise": {"mean": 1.5, "sd": 0.1}},
+         "paired": {"lhl": {"aim_met": True, "revisit_seeds_20": 2,
+                            "revisit_rms": {"mean": 30.0, "sd": 1.0, "n": 2}, "new_rms": {"mean": 0.0}}}}
+    m["continual"] = {"families": {"fam": s}}
+    lines = verdict(m)
+    assert lines[:len(plain) - 1] == plain[:-1]
+    words = "\n".join(lines)
+    assert "Forgetting evidence holds" in words and "is met by `lhl` (+30.0 ± 1.0 %, 2/2 seeds >= 20 %)" in words
