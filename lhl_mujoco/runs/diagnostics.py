@@ -17,6 +17,11 @@ learning window ends) the frozen, noise-free policy of the moment is compared wi
 * **the learned feed-forward** u_hat at e = 0, q_d = q_p, q_d' = 0 against the torque that holds
   the plant there;
 * **the clipped fraction** of the actor's steps (the recorded u~ at the clip) and the signed mean u~;
+  beside it **the net clipped fraction** (:func:`clipped_net`): per motor, the steps clipped upward less
+  those clipped downward, over all steps, its largest magnitude.  A ramp (a target that runs away from
+  u_hat) clips one way, so the net equals the clipped fraction; an actor that tracks a target sweeping
+  faster than the clip allows along the reference, or one at a noisy fixed point, clips both ways and
+  nets near zero.  The raw fraction counts both; the net one tells a ramp from tracking;
 * optionally **the actor's fixed point under the frozen critic**: a copy of the controller whose
   critic no longer learns (no probing noise, ``critic.learn_only_with_noise``) and whose actor keeps
   learning past its window, on a plant of its own: does u_hat at q_p settle or ramp?
@@ -43,13 +48,13 @@ from lhl_mujoco.errors import DIVERGED, ConfigError
 from lhl_mujoco.plants.linear import holding_control, sample_linearization
 from lhl_mujoco.runs.schedule import ReferenceSchedule
 
-__all__ = ["DEFAULT_EVERY", "OPERATING_POINT_KEYS", "Diagnoser", "LinearModel", "PolicyValue", "critic_greedy", "critic_gain",
+__all__ = ["DEFAULT_EVERY", "OPERATING_POINT_KEYS", "Diagnoser", "LinearModel", "PolicyValue", "clipped_net", "critic_greedy", "critic_gain",
            "linear_model", "mc_return", "measure_quarter", "window_climb", "policy_linearization", "policy_value",
            "reference_dynamics"]
 
 #: The keys of each task's entry in a run's ``operating_points`` (metrics.json); the other measures are in ``details``.
 OPERATING_POINT_KEYS = ("task", "q", "feedforward", "holding_torque", "greedy_gain_critic", "greedy_gain_true", "clipped_fraction",
-                        "climb")
+                        "climb", "clipped_net_fraction")
 #: Steps between samples outside the measurement quarters.
 DEFAULT_EVERY = 100
 #: Steps between samples inside each task's measurement quarter.
@@ -527,6 +532,39 @@ def _clipped(ut: np.ndarray, clip: float, mode: str) -> np.ndarray:
     return np.any(np.abs(ut) >= tol, axis=1)
 
 
+def clipped_net(ut: np.ndarray, clip: float, mode: str) -> float | None:
+    """The net clipped fraction of recorded u~ rows: per motor, the mean over the rows of the clip's
+    sign (+1 clipped upward, -1 downward, 0 not clipped; with the 'norm' clip, a clipped row counts
+    its unit direction's component), and the largest magnitude over the motors.  At most the clipped
+    fraction; equal to it when every clip on that motor has one sign (a ramp).
+
+    Parameters
+    ----------
+    ut : numpy.ndarray of shape (k, m)
+        u~ rows (finite).
+    clip : float
+        The actor's error clip (D16); inf: none.
+    mode : {'elementwise', 'norm'}
+        The clip's mode.
+
+    Returns
+    -------
+    float or None
+        None for no rows.
+    """
+    if not len(ut):
+        return None
+    if not np.isfinite(clip):
+        return 0.0
+    tol = clip * (1.0 - 1e-9)
+    if mode == "norm":
+        nrm = np.sqrt(np.sum(ut * ut, axis=1, keepdims=True))
+        s = np.where(nrm >= tol, ut / np.maximum(nrm, 1e-300), 0.0)
+    else:
+        s = np.where(np.abs(ut) >= tol, np.sign(ut), 0.0)
+    return float(np.max(np.abs(s.mean(axis=0))))
+
+
 def _copy_controller(ctrl: LHLController, **changes) -> LHLController:
     """A numpy copy of ``ctrl`` with config ``changes``, carrying its whole state."""
     cfg = ctrl.config.replace(**changes)
@@ -716,8 +754,10 @@ class Diagnoser:
         self.n_plant_steps += len(ut)
         ut = np.array(ut).reshape(-1, ctrl.m)
         last = ut[-max(1, len(ut) // 4):]
+        net = clipped_net(last, ac.error_clip, ac.error_clip_mode)
         self.fixed_points[i] = {"steps": steps, "feedforward": np.array(ff),
-                                "clipped_fraction_last_quarter": float(np.mean(_clipped(last, ac.error_clip, ac.error_clip_mode))) if len(last) else math.nan}
+                                "clipped_fraction_last_quarter": float(np.mean(_clipped(last, ac.error_clip, ac.error_clip_mode))) if len(last) else math.nan,
+                                "clipped_net_fraction_last_quarter": math.nan if net is None else net}
 
     def result(self, record=None) -> dict:
         """The samples (arrays over the sampled steps) and the per-task ``operating_points``.
@@ -759,6 +799,7 @@ class Diagnoser:
                 ut = record.u_tilde[a:b]
                 ut = ut[np.all(np.isfinite(ut), axis=1)]
                 op["clipped_fraction"] = float(np.mean(_clipped(ut, ac.error_clip, ac.error_clip_mode))) if len(ut) else None
+                op["clipped_net_fraction"] = clipped_net(ut, ac.error_clip, ac.error_clip_mode)
                 op["mean_u_tilde"] = ut.mean(axis=0) if len(ut) else None
             op["climb"] = climbs[i]
             if i in self.mc:

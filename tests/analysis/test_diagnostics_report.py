@@ -107,3 +107,19 @@ def test_the_greedy_gain_figure_names_identical_rows_together(diagnosed, tmp_pat
     plt.close("all")
     assert "lhl = twin: critic" in seen["labels"] and "other: critic" in seen["labels"]
     assert not any(lab.startswith("twin") for lab in seen["labels"])
+
+
+def test_the_table_gives_the_net_clipped_fraction_beside_the_raw_one():
+    from lhl_mujoco.analysis.diagnostics import NET_CLIPPED_NOTE, operating_points_markdown
+
+    row = {"task": 0, "q": [1.1, 0.4], "n": 3, "gain_critic": [-1.0, -2.0], "gain_true": [-1.0, -2.0], "n_gain_sign_right": 3,
+           "feedforward": [9.5, 0.7], "feedforward_sd": [0.1, 0.0], "holding_torque": [9.6, 0.7], "n_feedforward_within": 3,
+           "clipped_fraction": 0.78, "clipped_net_fraction": 0.04, "climb": None, "n_climb": 0, "n_climbing": 0}
+    md = operating_points_markdown({"lhl": [row], "old": [{**row, "clipped_net_fraction": None}]})
+    head, _, lhl, old = md.splitlines()[:4]
+    cols = [c.strip() for c in head.strip("|").split("|")]
+    i = cols.index("clipped (last quarter)")
+    assert cols[i + 1] == "net clipped (one-sided)"
+    assert [c.strip() for c in lhl.strip("|").split("|")][i:i + 2] == ["78 %", "4 %"]
+    assert [c.strip() for c in old.strip("|").split("|")][i:i + 2] == ["78 %", "n/a"]  # a record from before the measure
+    assert len(cols) == len(lhl.strip("|").split("|")) and NET_CLIPPED_NOTE in md

@@ -322,3 +322,24 @@ def test_the_climb_is_in_a_runs_operating_points():
         sel = (pr.steps >= a + 100) & (pr.steps <= a + 600)
         e = pr.rms[sel, int(pr.same_as[op["task"]])]
         assert c["end"] == pytest.approx(e[-1]) and c["lowest"] == pytest.approx(e.min()) and c["climb"] >= 0
+
+
+def test_the_net_clipped_fraction_tells_a_ramp_from_tracking():
+    """A ramp clips one way (net = the clipped fraction); a target swept both ways past the clip, as an
+    actor tracking a fast reference sees it, clips as often but nets zero; the norm clip counts directions."""
+    from lhl_mujoco.runs.diagnostics import _clipped, clipped_net
+
+    clip = 3.0
+    ramp = np.column_stack([np.r_[np.full(78, 3.0), np.full(22, 0.5)], np.full(100, 0.2)])
+    sweep = np.column_stack([np.r_[np.tile([3.0, -3.0], 39), np.full(22, 0.5)], np.full(100, -3.0 * 0.5)])
+    for ut in (ramp, sweep):
+        assert np.mean(_clipped(ut, clip, "elementwise")) == pytest.approx(0.78)
+    assert clipped_net(ramp, clip, "elementwise") == pytest.approx(0.78)
+    assert clipped_net(sweep, clip, "elementwise") == pytest.approx(0.0)
+    down = -ramp[:, ::-1]  # a ramp downward on the other motor
+    assert clipped_net(down, clip, "elementwise") == pytest.approx(0.78)
+    v = np.tile([[1.8, 2.4]], (10, 1))  # |u~| = 3, direction (0.6, 0.8)
+    assert clipped_net(v, clip, "norm") == pytest.approx(0.8)
+    assert clipped_net(np.r_[v, -v], clip, "norm") == pytest.approx(0.0)
+    assert clipped_net(ramp, np.inf, "elementwise") == 0.0 and clipped_net(np.zeros((0, 2)), clip, "elementwise") is None
+    assert clipped_net(sweep, clip, "elementwise") <= np.mean(_clipped(sweep, clip, "elementwise"))
