@@ -159,9 +159,10 @@ def _critic_free_note(configs: dict, label: str | None, summary: dict) -> str | 
             "claims about them are not tested by this row; what consolidation does here is the actor's." + tail)
 
 
-def _continual_families(metrics: dict) -> dict:
-    """The suite measures of a suite study (continual.json's ``families``), where the metrics carry them."""
-    c = metrics.get("continual") or (metrics.get("options") or {}).get("continual") or {}
+def _continual_families(metrics: dict, continual: dict | None = None) -> dict:
+    """The suite measures of a suite study (continual.json's ``families``): ``continual`` as given, else
+    where the metrics carry them."""
+    c = continual or metrics.get("continual") or (metrics.get("options") or {}).get("continual") or {}
     return c.get("families") or {}
 
 
@@ -220,7 +221,7 @@ def suite_verdict(summary: dict) -> list[str]:
     return out
 
 
-def verdict(metrics: dict) -> list[str]:
+def verdict(metrics: dict, continual: dict | None = None) -> list[str]:
     """The verdict of a study, one paragraph (a Markdown bullet) per finding.
 
     Parameters
@@ -229,6 +230,9 @@ def verdict(metrics: dict) -> list[str]:
         metrics.json's content (``summary``, ``configs``, ``runs``, ``seeds``; on a suite, its
         continual-learning measures under ``continual`` or ``options.continual``: continual.json's
         content, whose words :func:`suite_verdict` gives per family).
+    continual : dict, optional
+        continual.json's content (a suite study's continual-learning measures), in place of the one
+        the metrics may carry.
 
     Returns
     -------
@@ -296,7 +300,7 @@ def verdict(metrics: dict) -> list[str]:
             line = _tracking(summary, label, n_tasks) if label else None
             if line:
                 out.append(prefix + line)
-        cont = _continual_families(metrics).get(fam)
+        cont = _continual_families(metrics, continual).get(fam)
         if cont:
             out += [prefix + line for line in suite_verdict(cont)]
     div = [r for r in runs if r.get("diverged_at") is not None]

@@ -12,6 +12,10 @@ short (issue 17, round 13). Over task 1's learning window, per 125-step block an
   same fit to the noise-free inverse dynamics along the reference (``ls_ref``: mj_inverse at x_d, x_d's
   acceleration), so that representation, drift estimate and convergence are told apart.
 
+* ``ls_anchored``: with the actor's consolidation (D18), the fixed point of the anchored law over the
+  window's samples, unclipped: (Phi'Phi / N + lambda_a F) W = Phi'T / N + lambda_a F W*, read at the point,
+  and every fit's and the end's feed-forward at the suite's other points (``*_at_points``: what the
+  fit would do to them);
 * ``avg_from_S``: the feed-forward at the point that the iterates' average over [S, stop) of the window
   would give (S task-local), so that the averaging span can be chosen from the trace, not a run per span.
 
@@ -60,7 +64,7 @@ A_kin = np.eye(n)
 A_kin[:nq, nq:] = ctrl.dt * np.eye(nq)
 dt = ctrl.dt
 xd_all = sched.xd_array()
-rows, feats, feats_ref, inv_ref, Ws = [], [], [], [], []
+rows, feats, feats_ref, inv_ref, Ws, anchor = [], [], [], [], [], {}
 
 
 def inverse(q, v, a):
@@ -94,6 +98,9 @@ class Obs:
         rows.append([k, *t, *uh, clipped, *ff, *inv, *hv, *x[:nq]])
         feats.append(c.afeat(X))
         Ws.append(np.array(c.W_a, copy=True))
+        if not anchor and c.config.actor.consolidation:  # the anchor the window's law pulls toward (D18)
+            ew = c.state.actor_ewc
+            anchor.update(F=ew.fisher[0].copy(), W=ew.anchor_values[0].copy(), active=ew.active())
         xr = xd_all[k]  # global step
         xr1 = xd_all[k + 1]
         inv_ref.append(inverse(xr[:nq], xr[nq:], (xr1[nq:] - xr[nq:]) / dt))
@@ -146,4 +153,17 @@ out = {"seed": seed, "preset": preset, "window": list(ac.learn_window), "holding
        **{f"ls_target_from_{a}": (phi_p @ fit(Phi[a - w0:], col("t", R)[a - w0:])).tolist() for a in range(w0, w1, 300)},
        "ls_target_resid_sd": (col("t", R) - Phi @ W_t).std(0).tolist(),
        "phi_point_norm2": float(phi_p @ phi_p), "phi_visited_norm2_mean": float((Phi ** 2).sum(1).mean())}
+pts = np.asarray(get_suite("revisit").points)
+phis = np.array([ctrl.afeat(np.concatenate([0 * p, 0 * p, p, 0 * p])) for p in pts])
+out["points"] = pts.tolist()
+out["ls_target_at_points"] = (phis @ W_t).tolist()
+out["avg_end_at_points"] = (phis @ Ws[-1]).tolist() if Ws else None
+if anchor.get("active"):
+    N = len(Phi)
+    lam = ac.lambda_a
+    Wl = np.linalg.solve(Phi.T @ Phi / N + lam * anchor["F"] + 1e-10 * np.eye(Phi.shape[1]),
+                         Phi.T @ col("t", R) / N + lam * anchor["F"] @ anchor["W"])
+    out["ls_anchored_at_point"] = (phi_p @ Wl).tolist()
+    out["ls_anchored_at_points"] = (phis @ Wl).tolist()
+    out["anchor_at_points"] = (phis @ anchor["W"]).tolist()
 print("  LAST QUARTER", json.dumps({k: np.round(v, 3).tolist() if isinstance(v, list) else v for k, v in out.items()}))

@@ -162,8 +162,9 @@ def test_the_report_verdict_carries_the_suite_measures_only_with_them():
          "evidence": {"seeds": [0, 1], "n": 2, "holds": True, "max_rise": {"mean": 1.5, "sd": 0.1}},
          "paired": {"lhl": {"aim_met": True, "revisit_seeds_20": 2,
                             "revisit_rms": {"mean": 30.0, "sd": 1.0, "n": 2}, "new_rms": {"mean": 0.0}}}}
+    lines = verdict(m, {"families": {"fam": s}})
     m["continual"] = {"families": {"fam": s}}
-    lines = verdict(m)
+    assert verdict(m) == lines
     assert lines[:len(plain) - 1] == plain[:-1]
     words = "\n".join(lines)
     assert "Forgetting evidence holds" in words and "is met by `lhl` (+30.0 ± 1.0 %, 2/2 seeds >= 20 %)" in words
