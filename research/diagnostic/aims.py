@@ -12,7 +12,8 @@ completes, so pass a copy taken while it ran).  ``--points N``: only the first N
 
 Per row: n; tail per task (mean ± sd) and the seeds whose tail is below u0's; the seeds whose feed-forward is
 within 10 % of the holding torque on every joint (per task, and at every task together); the seeds whose critic
-gain diagonal has the true gain's sign on every joint (per task); the clipped fraction (mean, max over seeds); the
+gain diagonal has the true gain's sign on every joint (per task); the clipped fraction (mean, max over seeds) and the
+net (one-sided) clipped fraction beside it (runs/diagnostics.py, ``clipped_net``); the
 climb per task (mean ± sd, and the seeds whose climb exceeds 10 % of the window's lowest error).
 """
 import argparse
@@ -64,8 +65,8 @@ def main():
     cl = climbs(a.rollouts) if a.rollouts else {}
     print(f"{u0}: tail {' / '.join(f'{v:.3f}' for v in U)}")
     print("| row | n | tail per task | seeds tail < u0's | ff within 10 % (per task; every task) | gain sign right | "
-          "clipped, mean (max) | climb per task | seeds climbing > 10 % |")
-    print("|---|---|---|---|---|---|---|---|---|")
+          "clipped, mean (max) | net clipped, mean (max) | climb per task | seeds climbing > 10 % |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for lab, rs in runs.items():
         if lab.startswith(("u0", "computed-torque", "lq")):
             continue
@@ -75,7 +76,7 @@ def main():
         if not all(ops):
             continue
         nt = len(ops[0])
-        within, sign, clip, cmax = [], [], [], []
+        within, sign, clip, cmax, net = [], [], [], [], []
         every = np.ones(len(rs), bool)
         for i in range(nt):
             ff = np.array([o[i]["feedforward"] for o in ops], float)
@@ -90,6 +91,8 @@ def main():
             c = [o[i]["clipped_fraction"] for o in ops]
             clip.append(np.mean(c))
             cmax.append(np.max(c))
+            cn = [o[i].get("clipped_net_fraction") for o in ops]  # None: a run from before the measure
+            net.append(f"{np.mean(cn):.2f} ({np.max(cn):.2f})" if all(v is not None for v in cn) else "n/a")
         better = "/".join(str(int(v)) for v in (T < U).sum(0))
         tails = " / ".join(pm(T[:, i]) for i in range(T.shape[1]))
         cw = [cl.get((lab, int(r["seed"]))) for r in rs]
@@ -103,7 +106,8 @@ def main():
         else:
             climb, many = "", ""
         print(f"| {lab} | {len(rs)} | {tails} | {better} | {'/'.join(map(str, within))}; {int(every.sum())} | "
-              f"{'/'.join(map(str, sign))} | {' / '.join(f'{c:.2f} ({x:.2f})' for c, x in zip(clip, cmax))} | {climb} | {many} |")
+              f"{'/'.join(map(str, sign))} | {' / '.join(f'{c:.2f} ({x:.2f})' for c, x in zip(clip, cmax))} | {' / '.join(net)} | "
+              f"{climb} | {many} |")
 
 
 if __name__ == "__main__":
