@@ -13,10 +13,14 @@ __all__ = ["CLIMB_TOLERANCE", "FF_TOLERANCE", "NET_CLIPPED_NOTE", "operating_poi
 FF_TOLERANCE = 0.10
 #: The table's note on its two clip columns.
 NET_CLIPPED_NOTE = ("Net clipped: per motor, the actor's steps clipped upward less those clipped downward, as a fraction of "
-                    "the quarter's steps, the largest over the motors (runs/diagnostics.py, `clipped_net`). A ramp, a target "
-                    "that runs away from the actor, clips one way, so the net equals the clipped fraction; an actor tracking "
-                    "a target that sweeps along the reference faster than the clip allows clips both ways, and so does one "
-                    "at a noisy fixed point: the net is near zero. The aim is < 10 % net.")
+                    "the quarter's steps, the largest over the motors (runs/diagnostics.py, `clipped_net`). A ramp, or an actor "
+                    "held off its target (by a consolidation anchor, say), clips one way: the net equals the clipped fraction. "
+                    "An actor at a noisy fixed point, or tracking a target that sweeps past the clip both ways within the "
+                    "quarter, clips both ways: the net is near zero. A quarter shorter than the reference's period can see "
+                    "one side of the sweep only, and then a tracking actor clips one way too; the next column nets the "
+                    "window's last three quarters, a span longer than one period of the suites' reference (the first "
+                    "quarter, the start-up, left out). A net near the raw fraction over that span is a ramp or an actor "
+                    "held off its target.")
 #: A climb of the frozen error inside the learning window above this fraction of the window's lowest error counts.
 CLIMB_TOLERANCE = 0.10
 
@@ -42,7 +46,8 @@ def operating_point_summary(groups: dict) -> dict:
         "n_feedforward_within" (seeds within FF_TOLERANCE on every joint), "gain_critic" / "gain_true"
         (mean of the diagonal of du*/de_q, per joint), "n_gain_sign_right" (seeds whose critic gain
         diagonal has the true gain's sign on every joint), "clipped_fraction" (mean), "clipped_net_fraction"
-        (mean; :func:`lhl_mujoco.runs.diagnostics.clipped_net`, None for records without it), "climb" (mean of
+        (mean; :func:`lhl_mujoco.runs.diagnostics.clipped_net`, None for records without it),
+        "clipped_net_fraction_window" (the same over the window's last three quarters), "climb" (mean of
         the frozen error's climb inside the learning window, :func:`lhl_mujoco.runs.diagnostics.window_climb`;
         None without probes), "n_climb" (seeds that state one), "n_climbing" (seeds whose climb is
         above CLIMB_TOLERANCE of the window's lowest error)}]}``.
@@ -61,6 +66,7 @@ def operating_point_summary(groups: dict) -> dict:
             kt = np.array([np.diag(np.asarray(o["greedy_gain_true"], float)) for o in ops if o.get("greedy_gain_true") is not None])
             cf = [o["clipped_fraction"] for o in ops if o.get("clipped_fraction") is not None]
             cn = [o["clipped_net_fraction"] for o in ops if o.get("clipped_net_fraction") is not None]
+            cw = [o["clipped_net_fraction_window"] for o in ops if o.get("clipped_net_fraction_window") is not None]
             cl = [o["climb"] for o in ops if o.get("climb")]
             within = np.all(np.abs(ff - g) <= FF_TOLERANCE * np.abs(g), axis=1) if ff.size else np.zeros(0, bool)
             right = np.all(np.sign(kc) == np.sign(kt), axis=1) if kc.size and kt.shape == kc.shape else np.zeros(0, bool)
@@ -73,6 +79,7 @@ def operating_point_summary(groups: dict) -> dict:
                          "n_gain_sign_right": int(right.sum()),
                          "clipped_fraction": float(np.mean(cf)) if cf else None,
                          "clipped_net_fraction": float(np.mean(cn)) if cn else None,
+                         "clipped_net_fraction_window": float(np.mean(cw)) if cw else None,
                          "climb": float(np.mean([c["climb"] for c in cl])) if cl else None, "n_climb": len(cl),
                          "n_climbing": int(sum(c["climb"] > CLIMB_TOLERANCE * c["lowest"] for c in cl))})
         out[lab] = rows
@@ -98,16 +105,17 @@ def operating_points_markdown(summary: dict) -> str:
     """
     L = ["| controller | task | q (rad) | n | critic du*/de_q (diag, N m/rad) | true du*/de_q | seeds with the true sign | "
          "feed-forward (N m) | holding torque | seeds within 10 % | clipped (last quarter) | net clipped (one-sided) | "
-         "climb in the window (seeds > 10 %) |",
-         "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+         "net clipped, last 3/4 of the window | climb in the window (seeds > 10 %) |",
+         "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for lab, rows in summary.items():
         for t in rows:
             ff = "n/a" if t["feedforward"] is None else " / ".join(f"{m:.1f} ± {s:.1f}" for m, s in zip(t["feedforward"], t["feedforward_sd"]))
             cf = "n/a" if t["clipped_fraction"] is None else f"{100 * t['clipped_fraction']:.0f} %"
             cn = "n/a" if t.get("clipped_net_fraction") is None else f"{100 * t['clipped_net_fraction']:.0f} %"
+            cw = "n/a" if t.get("clipped_net_fraction_window") is None else f"{100 * t['clipped_net_fraction_window']:.0f} %"
             cl = "n/a" if t.get("climb") is None else f"{t['climb']:.3f} ({t['n_climbing']}/{t['n_climb']})"
             L.append(f"| {lab} | {t['task'] + 1} | ({_vec(t['q'], '.2f').replace(' / ', ', ')}) | {t['n']} | {_vec(t['gain_critic'], '+.0f')} | "
                      f"{_vec(t['gain_true'], '+.0f')} | {t['n_gain_sign_right']}/{t['n']} | {ff} | {_vec(t['holding_torque'])} | "
-                     f"{t['n_feedforward_within']}/{t['n']} | {cf} | {cn} | {cl} |")
+                     f"{t['n_feedforward_within']}/{t['n']} | {cf} | {cn} | {cw} | {cl} |")
     L += ["", NET_CLIPPED_NOTE]
     return "\n".join(L)

@@ -19,9 +19,12 @@ learning window ends) the frozen, noise-free policy of the moment is compared wi
 * **the clipped fraction** of the actor's steps (the recorded u~ at the clip) and the signed mean u~;
   beside it **the net clipped fraction** (:func:`clipped_net`): per motor, the steps clipped upward less
   those clipped downward, over all steps, its largest magnitude.  A ramp (a target that runs away from
-  u_hat) clips one way, so the net equals the clipped fraction; an actor that tracks a target sweeping
-  faster than the clip allows along the reference, or one at a noisy fixed point, clips both ways and
-  nets near zero.  The raw fraction counts both; the net one tells a ramp from tracking;
+  u_hat), or an actor held off its target, clips one way, so the net equals the clipped fraction; an
+  actor at a noisy fixed point, or one tracking a target that sweeps past the clip both ways within the
+  quarter, clips both ways and nets near zero.  Over a quarter shorter than the reference's period a
+  tracking actor may see one side of the sweep only and clip one way too, so the net is also measured
+  over the window's last three quarters (``clipped_net_fraction_window``: a longer span, after the
+  start-up's first quarter);
 * optionally **the actor's fixed point under the frozen critic**: a copy of the controller whose
   critic no longer learns (no probing noise, ``critic.learn_only_with_noise``) and whose actor keeps
   learning past its window, on a plant of its own: does u_hat at q_p settle or ramp?
@@ -54,7 +57,7 @@ __all__ = ["DEFAULT_EVERY", "OPERATING_POINT_KEYS", "Diagnoser", "LinearModel", 
 
 #: The keys of each task's entry in a run's ``operating_points`` (metrics.json); the other measures are in ``details``.
 OPERATING_POINT_KEYS = ("task", "q", "feedforward", "holding_torque", "greedy_gain_critic", "greedy_gain_true", "clipped_fraction",
-                        "climb", "clipped_net_fraction")
+                        "climb", "clipped_net_fraction", "clipped_net_fraction_window")
 #: Steps between samples outside the measurement quarters.
 DEFAULT_EVERY = 100
 #: Steps between samples inside each task's measurement quarter.
@@ -800,6 +803,12 @@ class Diagnoser:
                 ut = ut[np.all(np.isfinite(ut), axis=1)]
                 op["clipped_fraction"] = float(np.mean(_clipped(ut, ac.error_clip, ac.error_clip_mode))) if len(ut) else None
                 op["clipped_net_fraction"] = clipped_net(ut, ac.error_clip, ac.error_clip_mode)
+                # the same over the window's last three quarters (after its first quarter, the start-up's share):
+                # a span of more than one period of these suites' reference, over which tracking nets out
+                a3 = max(b - 3 * (b - a), self.schedule.bounds[i][0])
+                uw = record.u_tilde[a3:b]
+                uw = uw[np.all(np.isfinite(uw), axis=1)]
+                op["clipped_net_fraction_window"] = clipped_net(uw, ac.error_clip, ac.error_clip_mode)
                 op["mean_u_tilde"] = ut.mean(axis=0) if len(ut) else None
             op["climb"] = climbs[i]
             if i in self.mc:

@@ -100,7 +100,7 @@ class Obs:
         Ws.append(np.array(c.W_a, copy=True))
         if not anchor and c.config.actor.consolidation:  # the anchor the window's law pulls toward (D18)
             ew = c.state.actor_ewc
-            anchor.update(F=ew.fisher[0].copy(), W=ew.anchor_values[0].copy(), active=ew.active())
+            anchor.update(F=ew.fisher[0].copy(), W=ew.anchor_values[0].copy(), active=bool(ew.active))
         xr = xd_all[k]  # global step
         xr1 = xd_all[k + 1]
         inv_ref.append(inverse(xr[:nq], xr[nq:], (xr1[nq:] - xr[nq:]) / dt))
@@ -110,7 +110,8 @@ class Obs:
         return {}
 
 
-rollout(plant, ctrl, sched, np.array(spec.x0), callback_route=True, diagnose=Obs())
+rec = rollout(plant, ctrl, sched, np.array(spec.x0), callback_route=True, diagnose=Obs())
+UT = np.asarray(rec.u_tilde)[off + w0:off + w1]  # the recorded u~ of the window (clipped as the law used it)
 R = np.array(rows)
 Phi, Phi_r, T_r = np.array(feats), np.array(feats_ref), np.array(inv_ref)
 phi_p = ctrl.afeat(np.concatenate([0 * point, 0 * point, point, 0 * point]))
@@ -153,6 +154,11 @@ out = {"seed": seed, "preset": preset, "window": list(ac.learn_window), "holding
        **{f"ls_target_from_{a}": (phi_p @ fit(Phi[a - w0:], col("t", R)[a - w0:])).tolist() for a in range(w0, w1, 300)},
        "ls_target_resid_sd": (col("t", R) - Phi @ W_t).std(0).tolist(),
        "phi_point_norm2": float(phi_p @ phi_p), "phi_visited_norm2_mean": float((Phi ** 2).sum(1).mean())}
+out["clipped_recorded_window"] = float(np.mean(D._clipped(UT, ac.error_clip, ac.error_clip_mode)))
+out["clipped_recorded_last_quarter"] = float(np.mean(D._clipped(UT[-quarter:], ac.error_clip, ac.error_clip_mode)))
+out["net_clipped_last_quarter"] = D.clipped_net(UT[-quarter:], ac.error_clip, ac.error_clip_mode)
+out["net_clipped_window"] = D.clipped_net(UT, ac.error_clip, ac.error_clip_mode)
+out["net_clipped_per_block"] = [round(D.clipped_net(UT[a:a + 125], ac.error_clip, ac.error_clip_mode), 2) for a in range(0, len(UT), 125)]
 pts = np.asarray(get_suite("revisit").points)
 phis = np.array([ctrl.afeat(np.concatenate([0 * p, 0 * p, p, 0 * p])) for p in pts])
 out["points"] = pts.tolist()

@@ -114,12 +114,12 @@ def test_the_table_gives_the_net_clipped_fraction_beside_the_raw_one():
 
     row = {"task": 0, "q": [1.1, 0.4], "n": 3, "gain_critic": [-1.0, -2.0], "gain_true": [-1.0, -2.0], "n_gain_sign_right": 3,
            "feedforward": [9.5, 0.7], "feedforward_sd": [0.1, 0.0], "holding_torque": [9.6, 0.7], "n_feedforward_within": 3,
-           "clipped_fraction": 0.78, "clipped_net_fraction": 0.04, "climb": None, "n_climb": 0, "n_climbing": 0}
-    md = operating_points_markdown({"lhl": [row], "old": [{**row, "clipped_net_fraction": None}]})
+           "clipped_fraction": 0.78, "clipped_net_fraction": 0.70, "clipped_net_fraction_window": 0.05, "climb": None, "n_climb": 0, "n_climbing": 0}
+    md = operating_points_markdown({"lhl": [row], "old": [{**row, "clipped_net_fraction": None, "clipped_net_fraction_window": None}]})
     head, _, lhl, old = md.splitlines()[:4]
     cols = [c.strip() for c in head.strip("|").split("|")]
     i = cols.index("clipped (last quarter)")
-    assert cols[i + 1] == "net clipped (one-sided)"
-    assert [c.strip() for c in lhl.strip("|").split("|")][i:i + 2] == ["78 %", "4 %"]
-    assert [c.strip() for c in old.strip("|").split("|")][i:i + 2] == ["78 %", "n/a"]  # a record from before the measure
+    assert cols[i + 1:i + 3] == ["net clipped (one-sided)", "net clipped, last 3/4 of the window"]
+    assert [c.strip() for c in lhl.strip("|").split("|")][i:i + 3] == ["78 %", "70 %", "5 %"]
+    assert [c.strip() for c in old.strip("|").split("|")][i:i + 3] == ["78 %", "n/a", "n/a"]  # a record from before the measure
     assert len(cols) == len(lhl.strip("|").split("|")) and NET_CLIPPED_NOTE in md

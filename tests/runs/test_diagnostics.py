@@ -343,3 +343,23 @@ def test_the_net_clipped_fraction_tells_a_ramp_from_tracking():
     assert clipped_net(np.r_[v, -v], clip, "norm") == pytest.approx(0.0)
     assert clipped_net(ramp, np.inf, "elementwise") == 0.0 and clipped_net(np.zeros((0, 2)), clip, "elementwise") is None
     assert clipped_net(sweep, clip, "elementwise") <= np.mean(_clipped(sweep, clip, "elementwise"))
+
+
+def test_the_net_clips_of_a_run_are_its_recorded_u_tilde_over_the_quarter_and_the_windows_last_three_quarters():
+    """Each task's clipped_net_fraction nets the recorded u~ of its measurement quarter, and
+    clipped_net_fraction_window that of the window's last three quarters (actor window (100, 500) of 600-step
+    tasks: quarter [400, 500), window span [200, 500))."""
+    from lhl_mujoco.runs.diagnostics import clipped_net
+    from lhl_mujoco.runs.spec import run_spec
+
+    spec = RunSpec("x", "lifelong-rbf", seed=0, suite="conflict", steps=(600, 600, 600), diagnose_every=100,
+                   overrides=(("actor.learn_window", (100, 500)),))
+    rec = run_spec(spec)
+    ac = spec.config().actor
+    for op, (a, _b) in zip(rec.meta["diagnostics"]["operating_points"], rec.task_bounds):
+        q = rec.u_tilde[a + 400:a + 500]
+        w = rec.u_tilde[a + 200:a + 500]
+        assert op["clipped_net_fraction"] == pytest.approx(clipped_net(q, ac.error_clip, ac.error_clip_mode))
+        assert op["clipped_net_fraction_window"] == pytest.approx(clipped_net(w, ac.error_clip, ac.error_clip_mode))
+        assert 0.0 <= op["clipped_net_fraction"] <= op["clipped_fraction"] + 1e-12
+    assert any(op["clipped_net_fraction_window"] != op["clipped_net_fraction"] for op in rec.meta["diagnostics"]["operating_points"])
