@@ -461,12 +461,33 @@ def _mean(p) -> float | None:
 
 
 def is_context_label(label: str) -> bool:
-    """A context row of a family ('u0 [family]', 'computed-torque [family]'): no learner, no reason to give."""
+    """A context row of a family ('u0 [family]', 'computed-torque [family]'): no learner, no reason to give.
+
+    Parameters
+    ----------
+    label : str
+
+    Returns
+    -------
+    bool
+    """
     return label.endswith("]") and " [" in label
 
 
 def aim_cell(label: str, p: dict) -> str:
-    """The aim column: 'met' / 'not met' for a learner, '—' for a context row (no learner to judge)."""
+    """The aim column: 'met' / 'not met' for a learner, '—' for a context row (no learner to judge).
+
+    Parameters
+    ----------
+    label : str
+        The row.
+    p : dict
+        Its entry of :func:`suite_summary`'s ``paired``.
+
+    Returns
+    -------
+    str
+    """
     if is_context_label(label):
         return "— (context)"
     return "met" if p["aim_met"] else "not met"

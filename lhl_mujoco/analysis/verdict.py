@@ -10,8 +10,7 @@ from __future__ import annotations
 
 import math
 
-from lhl_mujoco.analysis.continual import (AIM_NEW_COST, AIM_REVISIT, AIM_SEEDS, HOLDS_WHAT_MOVES, aim_cell, aim_shortfall,
-                                           is_context_label)
+from lhl_mujoco.analysis.continual import AIM_NEW_COST, AIM_REVISIT, AIM_SEEDS, HOLDS_WHAT_MOVES, aim_cell, aim_shortfall, is_context_label
 from lhl_mujoco.analysis.markup import md_code, md_text
 from lhl_mujoco.analysis.metrics import PAPER_CLAIMS
 
