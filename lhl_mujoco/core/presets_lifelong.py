@@ -31,6 +31,8 @@ measured results: docs/lifelong-suite.md.
 """
 from __future__ import annotations
 
+import math
+
 from lhl_mujoco.core.config import ActorConfig, ControllerConfig, CriticConfig
 
 LIFELONG_CONFLICT = ControllerConfig(
@@ -163,19 +165,26 @@ _REHEARSAL = {**_NO_CONS, "actor.rehearsal": 1}
 SWITCH_SUFFIXES = {"given": "", "reference": "-detect-ref", "td": "-detect-td"}
 
 
-def _cl_rows(detect: str = "given") -> dict:
+#: ``lifelong-cl-no-clip``: the same family without D16's clip of u~ (a research family, science-notes round 14: under
+#: the online EWC the clip caps the data's pull on W_a but not the penalty's, and the actor is held off B′)
+NO_CLIP = {"actor.error_clip": math.inf}
+
+
+def _cl_rows(detect: str = "given", infix: str = "", base: dict | None = None) -> dict:
     suffix = SWITCH_SUFFIXES[detect]
     sw = {} if detect == "given" else {"switch_detect": detect}
 
     def c(row, **changes):
-        return LIFELONG_CL.replace(name=f"lifelong-cl{row}{suffix}", **changes, **sw)
+        return LIFELONG_CL.replace(name=f"lifelong-cl{infix}{row}{suffix}", **(base or {}), **changes, **sw)
 
     return {p.name: p for p in (c(""), c("-no-lhl", **{**_NO_LHL, **_NO_CONS}), c("-hybrid-only", **_NO_CONS),
                                 c("-just-left", **_JUST_LEFT), c("-rehearsal", **_REHEARSAL))}
 
 
 LIFELONG_CL_PRESETS = {k: v for d in SWITCH_SUFFIXES for k, v in _cl_rows(d).items()}
+LIFELONG_CL_PRESETS.update(_cl_rows("given", "-no-clip", NO_CLIP))
 LIFELONG_PRESETS.update(LIFELONG_CL_PRESETS)
 
 #: the rows of ``reproduce lifelong --suite ... --preset lifelong-cl[-detect-ref|-detect-td]``, per family
 LIFELONG_CL_ROWS = {f"lifelong-cl{s}": tuple(_cl_rows(d)) for d, s in SWITCH_SUFFIXES.items()}
+LIFELONG_CL_ROWS["lifelong-cl-no-clip"] = tuple(_cl_rows("given", "-no-clip", NO_CLIP))
