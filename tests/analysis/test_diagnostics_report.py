@@ -123,3 +123,34 @@ def test_the_table_gives_the_net_clipped_fraction_beside_the_raw_one():
     assert [c.strip() for c in lhl.strip("|").split("|")][i:i + 3] == ["78 %", "70 %", "5 %"]
     assert [c.strip() for c in old.strip("|").split("|")][i:i + 3] == ["78 %", "n/a", "n/a"]  # a record from before the measure
     assert len(cols) == len(lhl.strip("|").split("|")) and NET_CLIPPED_NOTE in md
+
+
+def test_the_greedy_gain_figure_shades_the_sign_opposite_to_the_true_gain(diagnosed, tmp_path, monkeypatch):
+    """Where the true value's gain on a joint is positive (another arm can have one), the wrong sign
+    shaded is the negative half, not the positive one."""
+    import copy
+
+    import matplotlib.pyplot as plt
+
+    from lhl_mujoco.analysis.figures import diagnostics as F
+
+    flipped = copy.deepcopy(diagnosed)
+    s = flipped.meta["diagnostics"]["samples"]
+    s["gain_true"] = (-np.asarray(s["gain_true"])).tolist()
+    s["gain_critic"] = (-np.asarray(s["gain_critic"])).tolist()
+    spans = {}
+    real_save = F.save
+
+    def keep(fig, path):
+        spans[path.name] = [sorted([p.get_y(), p.get_y() + p.get_height()]) for ax in fig.axes[:1] for p in ax.patches]
+        return real_save(fig, path)
+
+    monkeypatch.setattr(F, "save", keep)
+    true0 = np.nanmedian(np.asarray(diagnosed.meta["diagnostics"]["samples"]["gain_true"])[:, 0, 0])
+    assert true0 < 0  # the fixture's arm: the paper's
+    F.plot_greedy_gain([diagnosed], tmp_path / "a.png")
+    F.plot_greedy_gain([flipped], tmp_path / "b.png")
+    plt.close("all")
+    (lo_a, hi_a), = spans["a.png"]
+    (lo_b, hi_b), = spans["b.png"]
+    assert lo_a == 0.0 and hi_a > 0 and hi_b == 0.0 and lo_b < 0
