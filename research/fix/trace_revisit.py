@@ -12,10 +12,18 @@ short (issue 17, round 13). Over task 1's learning window, per 125-step block an
   same fit to the noise-free inverse dynamics along the reference (``ls_ref``: mj_inverse at x_d, x_d's
   acceleration), so that representation, drift estimate and convergence are told apart.
 
-    python research/fix/trace_revisit.py SEED [PRESET] [steps=N] [key=value ...]
+* ``ls_anchored``: with the actor's consolidation (D18), the fixed point of the anchored law over the
+  window's samples, unclipped: (Phi'Phi / N + lambda_a F) W = Phi'T / N + lambda_a F W*, read at the point,
+  and every fit's and the end's feed-forward at the suite's other points (``*_at_points``: what the
+  fit would do to them);
+* ``avg_from_S``: the feed-forward at the point that the iterates' average over [S, stop) of the window
+  would give (S task-local), so that the averaging span can be chosen from the trace, not a run per span.
+
+    python research/fix/trace_revisit.py SEED [PRESET] [steps=N] [task=T] [key=value ...]
 
 PRESET: lifelong-cl (default) or any preset; ``steps=N`` sets task 1's length (default the suite's 2400;
-longer with a longer ``actor.learn_window``). Prints one JSON line per run (``LAST QUARTER``).
+longer with a longer ``actor.learn_window``); ``task=T`` traces task T (1-based, default 1; the tasks
+before it run whole, 2400 steps each). Prints one JSON line per run (``LAST QUARTER``).
 """
 import json
 import sys
@@ -32,10 +40,13 @@ from lhl_mujoco.runs.spec import RunSpec, make_controller, make_plant
 from lhl_mujoco.runs.suites import get_suite
 
 warnings.simplefilter("ignore")
-argv = [a for a in sys.argv[1:] if not a.startswith("steps=")]
+argv = [a for a in sys.argv[1:] if not a.startswith(("steps=", "task="))]
 steps1 = next((int(a.split("=", 1)[1]) for a in sys.argv[1:] if a.startswith("steps=")), 2400)
+task = next((int(a.split("=", 1)[1]) for a in sys.argv[1:] if a.startswith("task=")), 1)
 seed, preset, ov = seed_preset_overrides(argv, default="lifelong-cl")
-spec = RunSpec("t", preset, seed=seed, suite="revisit", steps=(steps1, 100, 100, 100, 100), overrides=ov)
+lengths = tuple([2400] * (task - 1) + [steps1 if task == 1 else 2400] + [100] * (5 - task))
+spec = RunSpec("t", preset, seed=seed, suite="revisit", steps=lengths, overrides=ov)
+off = sum(lengths[:task - 1])  # the traced task's first global step
 sched = spec.schedule()
 plant = make_plant(spec)
 ctrl = make_controller(spec, plant, sched)
@@ -43,7 +54,7 @@ cfg = ctrl.config
 ac = cfg.actor
 w0, w1 = ac.learn_window
 q_mid = quarter = (w1 - w0) // 4
-point = np.asarray(get_suite("revisit").points[0])
+point = np.asarray(get_suite("revisit").points[task - 1])
 model = make_plant(spec).model
 data = mujoco.MjData(model)
 hold = holding_control(model, point)
@@ -53,7 +64,7 @@ A_kin = np.eye(n)
 A_kin[:nq, nq:] = ctrl.dt * np.eye(nq)
 dt = ctrl.dt
 xd_all = sched.xd_array()
-rows, feats, feats_ref, inv_ref = [], [], [], []
+rows, feats, feats_ref, inv_ref, Ws, anchor = [], [], [], [], [], {}
 
 
 def inverse(q, v, a):
@@ -65,7 +76,7 @@ def inverse(q, v, a):
 
 class Obs:
     def steps(self, K):
-        return list(range(w0, w1))
+        return list(range(off + w0, off + w1))
 
     def observe(self, k, c, x, xd, u, x1, xd1):
         X = np.concatenate([x - xd, xd])
@@ -86,7 +97,11 @@ class Obs:
         clipped = np.linalg.norm(uh - t) > ac.error_clip
         rows.append([k, *t, *uh, clipped, *ff, *inv, *hv, *x[:nq]])
         feats.append(c.afeat(X))
-        xr = xd_all[k]
+        Ws.append(np.array(c.W_a, copy=True))
+        if not anchor and c.config.actor.consolidation:  # the anchor the window's law pulls toward (D18)
+            ew = c.state.actor_ewc
+            anchor.update(F=ew.fisher[0].copy(), W=ew.anchor_values[0].copy(), active=bool(ew.active))
+        xr = xd_all[k]  # global step
         xr1 = xd_all[k + 1]
         inv_ref.append(inverse(xr[:nq], xr[nq:], (xr1[nq:] - xr[nq:]) / dt))
         feats_ref.append(c.afeat(np.concatenate([0 * xr, xr])))
@@ -95,7 +110,8 @@ class Obs:
         return {}
 
 
-rollout(plant, ctrl, sched, np.array(spec.x0), callback_route=True, diagnose=Obs())
+rec = rollout(plant, ctrl, sched, np.array(spec.x0), callback_route=True, diagnose=Obs())
+UT = np.asarray(rec.u_tilde)[off + w0:off + w1]  # the recorded u~ of the window (clipped as the law used it)
 R = np.array(rows)
 Phi, Phi_r, T_r = np.array(feats), np.array(feats_ref), np.array(inv_ref)
 phi_p = ctrl.afeat(np.concatenate([0 * point, 0 * point, point, 0 * point]))
@@ -110,7 +126,8 @@ def fit(P, T, ridge=1e-8):
     return np.linalg.solve(P.T @ P + ridge * np.eye(P.shape[1]), P.T @ T)
 
 
-print(f"seed {seed} preset {preset} window {ac.learn_window} average_from {ac.average_from} clip {ac.error_clip} "
+R[:, 0] -= off  # task-local steps from here on
+print(f"task {task} seed {seed} preset {preset} window {ac.learn_window} average_from {ac.average_from} clip {ac.error_clip} "
       f"holding torque at A' {np.round(hold, 3)}")
 print("  block | target mean (sd) | target - inv mean (sd) | u_hat visited mean | clipped | ff at A'")
 for a in range(w0, w1, 125):
@@ -133,6 +150,26 @@ out = {"seed": seed, "preset": preset, "window": list(ac.learn_window), "holding
        "hold_visited_min": col("hv", R).min(0).tolist(), "hold_visited_max": col("hv", R).max(0).tolist(),
        "ls_target_at_point": (phi_p @ W_t).tolist(), "ls_inv_at_point": (phi_p @ W_inv).tolist(),
        "ls_ref_at_point": (phi_p @ W_ref).tolist(),
+       **{f"avg_from_{a}": (phi_p @ np.mean(Ws[a - w0:], axis=0)).tolist() for a in range(w0, w1, 100)},
+       **{f"ls_target_from_{a}": (phi_p @ fit(Phi[a - w0:], col("t", R)[a - w0:])).tolist() for a in range(w0, w1, 300)},
        "ls_target_resid_sd": (col("t", R) - Phi @ W_t).std(0).tolist(),
        "phi_point_norm2": float(phi_p @ phi_p), "phi_visited_norm2_mean": float((Phi ** 2).sum(1).mean())}
+out["clipped_recorded_window"] = float(np.mean(D._clipped(UT, ac.error_clip, ac.error_clip_mode)))
+out["clipped_recorded_last_quarter"] = float(np.mean(D._clipped(UT[-quarter:], ac.error_clip, ac.error_clip_mode)))
+out["net_clipped_last_quarter"] = D.clipped_net(UT[-quarter:], ac.error_clip, ac.error_clip_mode)
+out["net_clipped_window"] = D.clipped_net(UT, ac.error_clip, ac.error_clip_mode)
+out["net_clipped_per_block"] = [round(D.clipped_net(UT[a:a + 125], ac.error_clip, ac.error_clip_mode), 2) for a in range(0, len(UT), 125)]
+pts = np.asarray(get_suite("revisit").points)
+phis = np.array([ctrl.afeat(np.concatenate([0 * p, 0 * p, p, 0 * p])) for p in pts])
+out["points"] = pts.tolist()
+out["ls_target_at_points"] = (phis @ W_t).tolist()
+out["avg_end_at_points"] = (phis @ Ws[-1]).tolist() if Ws else None
+if anchor.get("active"):
+    N = len(Phi)
+    lam = ac.lambda_a
+    Wl = np.linalg.solve(Phi.T @ Phi / N + lam * anchor["F"] + 1e-10 * np.eye(Phi.shape[1]),
+                         Phi.T @ col("t", R) / N + lam * anchor["F"] @ anchor["W"])
+    out["ls_anchored_at_point"] = (phi_p @ Wl).tolist()
+    out["ls_anchored_at_points"] = (phis @ Wl).tolist()
+    out["anchor_at_points"] = (phis @ anchor["W"]).tolist()
 print("  LAST QUARTER", json.dumps({k: np.round(v, 3).tolist() if isinstance(v, list) else v for k, v in out.items()}))

@@ -322,3 +322,44 @@ def test_the_climb_is_in_a_runs_operating_points():
         sel = (pr.steps >= a + 100) & (pr.steps <= a + 600)
         e = pr.rms[sel, int(pr.same_as[op["task"]])]
         assert c["end"] == pytest.approx(e[-1]) and c["lowest"] == pytest.approx(e.min()) and c["climb"] >= 0
+
+
+def test_the_net_clipped_fraction_tells_a_ramp_from_tracking():
+    """A ramp clips one way (net = the clipped fraction); a target swept both ways past the clip, as an
+    actor tracking a fast reference sees it, clips as often but nets zero; the norm clip counts directions."""
+    from lhl_mujoco.runs.diagnostics import _clipped, clipped_net
+
+    clip = 3.0
+    ramp = np.column_stack([np.r_[np.full(78, 3.0), np.full(22, 0.5)], np.full(100, 0.2)])
+    sweep = np.column_stack([np.r_[np.tile([3.0, -3.0], 39), np.full(22, 0.5)], np.full(100, -3.0 * 0.5)])
+    for ut in (ramp, sweep):
+        assert np.mean(_clipped(ut, clip, "elementwise")) == pytest.approx(0.78)
+    assert clipped_net(ramp, clip, "elementwise") == pytest.approx(0.78)
+    assert clipped_net(sweep, clip, "elementwise") == pytest.approx(0.0)
+    down = -ramp[:, ::-1]  # a ramp downward on the other motor
+    assert clipped_net(down, clip, "elementwise") == pytest.approx(0.78)
+    v = np.tile([[1.8, 2.4]], (10, 1))  # |u~| = 3, direction (0.6, 0.8)
+    assert clipped_net(v, clip, "norm") == pytest.approx(0.8)
+    assert clipped_net(np.r_[v, -v], clip, "norm") == pytest.approx(0.0)
+    assert clipped_net(ramp, np.inf, "elementwise") == 0.0 and clipped_net(np.zeros((0, 2)), clip, "elementwise") is None
+    assert clipped_net(sweep, clip, "elementwise") <= np.mean(_clipped(sweep, clip, "elementwise"))
+
+
+def test_the_net_clips_of_a_run_are_its_recorded_u_tilde_over_the_quarter_and_the_windows_last_three_quarters():
+    """Each task's clipped_net_fraction nets the recorded u~ of its measurement quarter, and
+    clipped_net_fraction_window that of the window's last three quarters (actor window (100, 500) of 600-step
+    tasks: quarter [400, 500), window span [200, 500))."""
+    from lhl_mujoco.runs.diagnostics import clipped_net
+    from lhl_mujoco.runs.spec import run_spec
+
+    spec = RunSpec("x", "lifelong-rbf", seed=0, suite="conflict", steps=(600, 600, 600), diagnose_every=100,
+                   overrides=(("actor.learn_window", (100, 500)),))
+    rec = run_spec(spec)
+    ac = spec.config().actor
+    for op, (a, _b) in zip(rec.meta["diagnostics"]["operating_points"], rec.task_bounds):
+        q = rec.u_tilde[a + 400:a + 500]
+        w = rec.u_tilde[a + 200:a + 500]
+        assert op["clipped_net_fraction"] == pytest.approx(clipped_net(q, ac.error_clip, ac.error_clip_mode))
+        assert op["clipped_net_fraction_window"] == pytest.approx(clipped_net(w, ac.error_clip, ac.error_clip_mode))
+        assert 0.0 <= op["clipped_net_fraction"] <= op["clipped_fraction"] + 1e-12
+    assert any(op["clipped_net_fraction_window"] != op["clipped_net_fraction"] for op in rec.meta["diagnostics"]["operating_points"])
