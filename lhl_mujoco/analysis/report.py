@@ -408,7 +408,7 @@ class _Named:
 
 
 def build_report(result: StudyResult, metrics: dict, figs: list, video: str | None, *, failed: list | None = None,
-                 figures_skipped: bool = False) -> str:
+                 figures_skipped: bool = False, continual: dict | None = None) -> str:
     """report.md's text.  ``failed``: a list the names of the parts that could not be built (and
     the figures that were not drawn, given as ``(name, error)`` beforehand) are appended to; each
     is a note in the report in place of the part.
@@ -426,6 +426,9 @@ def build_report(result: StudyResult, metrics: dict, figs: list, video: str | No
         Collects the parts that could not be built.
     figures_skipped : bool
         The run was written without figures (``--no-figures``): the report says so where they would be.
+    continual : dict, optional
+        continual.json's content (a suite study's continual-learning measures): the verdict then says
+        them in words (:func:`lhl_mujoco.analysis.verdict.suite_verdict`).
 
     Returns
     -------
@@ -435,13 +438,14 @@ def build_report(result: StudyResult, metrics: dict, figs: list, video: str | No
     guard = _Sections()
     if failed:
         guard.failed += [f for f in failed]
-    text = _build_report(result, metrics, figs, video, guard, figures_skipped)
+    text = _build_report(result, metrics, figs, video, guard, figures_skipped, continual)
     if failed is not None:
         failed[:] = guard.failed
     return text
 
 
-def _build_report(result: StudyResult, metrics: dict, figs: list, video: str | None, guard, figures_skipped: bool = False) -> str:
+def _build_report(result: StudyResult, metrics: dict, figs: list, video: str | None, guard, figures_skipped: bool = False,
+                  continual: dict | None = None) -> str:
     opts = result.options
     seeds = metrics["seeds"]
     v = metrics["versions"]
@@ -452,7 +456,7 @@ def _build_report(result: StudyResult, metrics: dict, figs: list, video: str | N
     if opts.get("interrupted"):
         L += [f"> **Incomplete run.** Interrupted: {opts.get('n_finished')} of {opts.get('n_planned')} rollouts finished; "
               "only those are reported here (see INCOMPLETE).", ""]
-    found = verdict(metrics)
+    found = verdict(metrics, continual)
     if found:
         L += ["## Verdict", ""] + [f"- {line}" for line in found] + [""]
     if metrics.get("command"):
@@ -637,7 +641,8 @@ def deviation_matrix(configs: dict, plant: str = "mujoco", restart_clock: bool =
 
 
 def write_run(result: StudyResult, out, video: bool = True, command: str = "", video_quality: str = "draft", *,
-              overwrite: bool = False, incomplete: str = "", figure_workers: int | None = None, draw_figures: bool = True) -> dict:
+              overwrite: bool = False, incomplete: str = "", figure_workers: int | None = None, draw_figures: bool = True,
+              continual: dict | None = None) -> dict:
     """Write a study's run directory: metrics.json, figures, records, report.md, then the video.
 
     The directory is all or nothing (:mod:`lhl_mujoco.runs.rundir`): every file is renamed into
@@ -665,6 +670,8 @@ def write_run(result: StudyResult, out, video: bool = True, command: str = "", v
     draw_figures : bool
         Draw the figures (PNG; default).  False (``--no-figures``): metrics.json, the tables, the
         records, report.md and report.html only, the report saying that the figures were skipped.
+    continual : dict, optional
+        continual.json's content, for the verdict's words on a suite (:func:`build_report`).
     incomplete : str
         Non-empty: the run did not finish (e.g. interrupted); the directory is written as an
         incomplete run with this reason (``INCOMPLETE`` stays, the manifest says so).
@@ -715,7 +722,7 @@ def write_run(result: StudyResult, out, video: bool = True, command: str = "", v
                 figs.append(str(f))
         if DEVIATIONS_PATH.is_file():
             rd.write_text("deviations.md", DEVIATIONS_PATH.read_text())
-        md = build_report(result, metrics, figs, None, failed=failed, figures_skipped=not draw_figures)
+        md = build_report(result, metrics, figs, None, failed=failed, figures_skipped=not draw_figures, continual=continual)
         rd.write_text("report.md", md)
         _write_html(rd, md, failed)  # the same report as one self-contained page (figures embedded)
         if video:
@@ -731,7 +738,7 @@ def write_run(result: StudyResult, out, video: bool = True, command: str = "", v
                 if isinstance(exc, KeyboardInterrupt) or why.startswith("interrupted"):
                     raise KeyboardInterrupt from exc
                 raise RenderError(f"the task-switch video failed ({exc}); everything else is in {out}; rerun with --no-video") from exc
-            md = build_report(result, metrics, figs, vid, failed=failed, figures_skipped=not draw_figures)
+            md = build_report(result, metrics, figs, vid, failed=failed, figures_skipped=not draw_figures, continual=continual)
             rd.write_text("report.md", md)
             _write_html(rd, md, failed)
         if failed:

@@ -215,13 +215,13 @@ def write_interrupted(exc, partial, rd: RunDirectory, command: str, draw_figures
     return 130
 
 
-def finish(result, rd, video, command, draw_figures: bool = True):
+def finish(result, rd, video, command, draw_figures: bool = True, continual: dict | None = None):
     t0 = time.perf_counter()
-    metrics = write_run(result, rd, video=video, command=command, draw_figures=draw_figures)
+    metrics = write_run(result, rd, video=video, command=command, draw_figures=draw_figures, continual=continual)
     out = rd.path if isinstance(rd, RunDirectory) else rd
     drawn = "figures" if draw_figures else "no figures (--no-figures)"
     print(f"wrote {out}/report.md, report.html, metrics.json and {drawn} ({time.perf_counter() - t0:.0f} s)")
-    found = verdict(metrics)
+    found = verdict(metrics, continual)
     if found:
         print("Verdict:")
         for line in found:

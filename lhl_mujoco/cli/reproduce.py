@@ -153,7 +153,7 @@ def run(args) -> int:
             rd.write_text("continual.md", parts["markdown"])  # before the manifest, which lists them
             rd.write_text("continual.json", parts["json"])
             print(parts["markdown"])
-        finish(res, rd, video, command, not args.no_figures)
+        finish(res, rd, video, command, not args.no_figures, continual=json.loads(parts["json"]) if args.suite else None)
     return 0
 
 

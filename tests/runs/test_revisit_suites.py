@@ -133,6 +133,8 @@ def test_cli_reproduce_a_revisit_suite(tmp_path):
     fam = data["families"]["lifelong-cl-hybrid-only"]
     assert fam["per_row"]["lifelong-cl-hybrid-only"]["fwt"]["n"] == 1  # the fresh learner of B' ran
     assert set(SUITES["revisit"].distinct) == {0, 1}
+    verdict = (out / "report.md").read_text().split("## Verdict", 1)[1].split("Reproduce with", 1)[0]
+    assert "Forgetting evidence does NOT hold" in verdict  # the suite's measures in words (150-step tasks: nothing learned)
 
 
 @pytest.mark.parametrize("average_last, within", [(0.6, True), (0.25, False)])
