@@ -7,7 +7,8 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["CLIMB_TOLERANCE", "FF_TOLERANCE", "NET_CLIPPED_NOTE", "operating_point_summary", "operating_points_markdown"]
+__all__ = ["CLIMB_TOLERANCE", "FF_TOLERANCE", "NET_CLIPPED_NOTE", "feedforward_within", "operating_point_summary",
+           "operating_points_markdown"]
 
 #: A learned feed-forward within this fraction of the holding torque counts as right (issue 17's aim).
 FF_TOLERANCE = 0.10
@@ -43,7 +44,9 @@ def operating_point_summary(groups: dict) -> dict:
     -------
     dict
         ``{label: [per task: {"task", "q", "n", "feedforward" (mean), "feedforward_sd", "holding_torque",
-        "n_feedforward_within" (seeds within FF_TOLERANCE on every joint), "gain_critic" / "gain_true"
+        "n_feedforward_within" (seeds within FF_TOLERANCE on every joint that carries gravity there; None
+        when none does), "feedforward_judged" (per joint: judged, i.e. its holding torque is not 0),
+        "gain_critic" / "gain_true"
         (mean of the diagonal of du*/de_q, per joint), "n_gain_sign_right" (seeds whose critic gain
         diagonal has the true gain's sign on every joint), "clipped_fraction" (mean), "clipped_net_fraction"
         (mean; :func:`lhl_mujoco.runs.diagnostics.clipped_net`, None for records without it),
@@ -68,12 +71,13 @@ def operating_point_summary(groups: dict) -> dict:
             cn = [o["clipped_net_fraction"] for o in ops if o.get("clipped_net_fraction") is not None]
             cw = [o["clipped_net_fraction_window"] for o in ops if o.get("clipped_net_fraction_window") is not None]
             cl = [o["climb"] for o in ops if o.get("climb")]
-            within = np.all(np.abs(ff - g) <= FF_TOLERANCE * np.abs(g), axis=1) if ff.size else np.zeros(0, bool)
+            within, judged = feedforward_within(ff.reshape(-1, g.size), g)
             right = np.all(np.sign(kc) == np.sign(kt), axis=1) if kc.size and kt.shape == kc.shape else np.zeros(0, bool)
             rows.append({"task": int(ops[0]["task"]), "q": list(np.asarray(ops[0]["q"], float)), "n": len(ops),
                          "feedforward": ff.mean(0).tolist() if ff.size else None,
                          "feedforward_sd": (ff.std(0, ddof=1) if len(ff) > 1 else np.zeros(g.shape)).tolist() if ff.size else None,
-                         "holding_torque": g.tolist(), "n_feedforward_within": int(within.sum()),
+                         "holding_torque": g.tolist(), "n_feedforward_within": int(within.sum()) if judged.any() else None,
+                         "feedforward_judged": judged.tolist(),
                          "gain_critic": kc.mean(0).tolist() if kc.size else None,
                          "gain_true": kt.mean(0).tolist() if kt.size else None,
                          "n_gain_sign_right": int(right.sum()),
@@ -88,6 +92,40 @@ def operating_point_summary(groups: dict) -> dict:
 
 def _vec(v, spec=".1f"):
     return "n/a" if v is None else " / ".join(f"{x:{spec}}" for x in v)
+
+
+def feedforward_within(ff, holding):
+    """Which learned feed-forwards are right: within FF_TOLERANCE of the holding torque on every joint
+    that carries gravity at the point.  A joint whose holding torque is 0 there (a vertical axis) has
+    no relative tolerance to meet and is not judged.
+
+    Parameters
+    ----------
+    ff : array_like, shape (S, m)
+        The feed-forward of S runs (N m).
+    holding : array_like, shape (m,)
+        The holding torque (N m).
+
+    Returns
+    -------
+    within : numpy.ndarray of bool, shape (S,)
+        Per run; all False when no joint is judged.
+    judged : numpy.ndarray of bool, shape (m,)
+        Per joint.
+    """
+    ff, g = np.atleast_2d(np.asarray(ff, float)), np.asarray(holding, float)
+    judged = np.abs(g) > 1e-9 * max(1.0, float(np.abs(g).max(initial=0.0)))
+    if not ff.size or not judged.any():
+        return np.zeros(len(ff) if ff.size else 0, bool), judged
+    return np.all((np.abs(ff - g) <= FF_TOLERANCE * np.abs(g))[:, judged], axis=1), judged
+
+
+def _within(t: dict) -> str:
+    """The table's "seeds within 10 %" cell: n/N, with the joints left out (holding torque 0) named."""
+    if t.get("n_feedforward_within") is None:
+        return "n/a (no gravity)"
+    free = [str(j + 1) for j, ok in enumerate(t.get("feedforward_judged") or []) if not ok]
+    return f"{t['n_feedforward_within']}/{t['n']}" + (f" (joint {', '.join(free)}: no gravity, not judged)" if free else "")
 
 
 def operating_points_markdown(summary: dict) -> str:
@@ -116,6 +154,6 @@ def operating_points_markdown(summary: dict) -> str:
             cl = "n/a" if t.get("climb") is None else f"{t['climb']:.3f} ({t['n_climbing']}/{t['n_climb']})"
             L.append(f"| {lab} | {t['task'] + 1} | ({_vec(t['q'], '.2f').replace(' / ', ', ')}) | {t['n']} | {_vec(t['gain_critic'], '+.0f')} | "
                      f"{_vec(t['gain_true'], '+.0f')} | {t['n_gain_sign_right']}/{t['n']} | {ff} | {_vec(t['holding_torque'])} | "
-                     f"{t['n_feedforward_within']}/{t['n']} | {cf} | {cn} | {cw} | {cl} |")
+                     f"{_within(t)} | {cf} | {cn} | {cw} | {cl} |")
     L += ["", NET_CLIPPED_NOTE]
     return "\n".join(L)

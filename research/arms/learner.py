@@ -23,6 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
+from lhl_mujoco.analysis.diagnostics import feedforward_within
+
 ROOT = Path(__file__).resolve().parents[2]
 ARMS = {  # key: model as `lhl-mujoco arm` takes it
     "paper": "paper",
@@ -80,17 +82,22 @@ def rows(out: Path, key: str) -> list[dict]:
                 wins &= a < b
                 r[name].append((float(np.nanmean(a)), float(np.nanmean(b)), int((a < b).sum())))
         r["wins"] = int(wins.sum())
-        fam = next(iter(m["summary"].values()))
-        ops = [t for t in (fam.get("operating_points") or {}).get(label, [])]
-        if ops:  # analysis.diagnostics.operating_point_summary: seeds within FF_TOLERANCE on every joint, per task
-            r["ff_within"] = [t["n_feedforward_within"] for t in ops]
+        runs = [run for run in m["runs"] if run["label"] == label and run.get("diverged_at") is None]
+        ops = [run.get("operating_points") or [] for run in runs]
+        if ops and all(ops):  # analysis.diagnostics.feedforward_within over the seeds, per task
+            r["ff_within"] = []
+            for t in range(min(len(o) for o in ops)):
+                within, judged = feedforward_within([o[t]["feedforward"] for o in ops], ops[0][t]["holding_torque"])
+                r["ff_within"].append(f"{int(within.sum())}/{len(ops)}" if judged.any() else "n/a")
+                if not judged.all() and judged.any():
+                    r["ff_within"][-1] += "*"
         res.append(r)
     return res
 
 
 def table(out: Path, arms, presets) -> str:
     L = ["| arm | row | n | task RMS ‖e‖ per task (u0) | noise-free tail per task (u0) | seeds below u0, RMS / tail per task | "
-         "wins (every task, both) | feed-forward within 10 %, per task |", "|---|---|---|---|---|---|---|---|"]
+         "wins (every task, both) | feed-forward within 10 %, per task (* a joint with no gravity not judged) |", "|---|---|---|---|---|---|---|---|"]
     for arm in arms:
         for preset in presets:
             for r in rows(out, f"{arm}-{preset}"):
@@ -98,7 +105,7 @@ def table(out: Path, arms, presets) -> str:
                 tail = " / ".join(f"{a:.4f} ({b:.4f})" for a, b, _ in r["tail"])
                 imp = " / ".join(f"{x[2]},{y[2]}" for x, y in zip(r["rms"], r["tail"]))
                 div = f" ({r['diverged']} diverged)" if r["diverged"] else ""
-                ff = " / ".join(f"{v}/{r['n']}" for v in r.get("ff_within", [])) or "—"
+                ff = " / ".join(r.get("ff_within", [])) or "—"
                 L.append(f"| {arm} | {r['label']} | {r['n']} | {rms} | {tail} | {imp} | {r['wins']}/{r['n']}{div} | {ff} |")
     return "\n".join(L) + "\n"
 

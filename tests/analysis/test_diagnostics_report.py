@@ -154,3 +154,13 @@ def test_the_greedy_gain_figure_shades_the_sign_opposite_to_the_true_gain(diagno
     (lo_a, hi_a), = spans["a.png"]
     (lo_b, hi_b), = spans["b.png"]
     assert lo_a == 0.0 and hi_a > 0 and hi_b == 0.0 and lo_b < 0
+
+
+def test_a_joint_that_carries_no_gravity_is_not_judged():
+    from lhl_mujoco.analysis.diagnostics import feedforward_within
+    within, judged = feedforward_within([[-0.007, 4.92], [0.3, 4.0]], [0.0, 4.9])
+    assert judged.tolist() == [False, True] and within.tolist() == [True, False]
+    within, judged = feedforward_within([[1.0, 4.92]], [0.5, 4.9])  # a small but non-zero torque is judged
+    assert judged.all() and not within.any()
+    within, judged = feedforward_within([[0.1, 0.2]], [0.0, 0.0])  # no gravity at all: nothing to judge
+    assert not judged.any() and not within.any()
