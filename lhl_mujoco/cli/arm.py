@@ -5,7 +5,8 @@ no actuators gets a torque motor per joint and the 10 ms RK4 step in memory, nev
 (:func:`lhl_mujoco.plants.model.compile_model`).  The scenario is a lifelong suite at two operating
 points chosen by their holding torques (:func:`lhl_mujoco.plants.arms.operating_points`), x0 = x_d(0),
 u0's gains by the D29 rule with the sampled-loop check, and the probing noise scaled like the
-inertia; ``lhl-mujoco run`` takes it as it is.
+inertia; the learner ``lifelong-rbf`` (``--preset``), an RBF actor laid over the points by
+:func:`rbf_overrides` (D36); ``lhl-mujoco run`` takes it as it is.
 """
 from __future__ import annotations
 
@@ -91,7 +92,7 @@ def rbf_clip(config, torques) -> float:
 
 def rbf_overrides(config, points, torques) -> tuple:
     """The configuration keys that lay an RBF actor (``actor.inputs = 'rbf'``) over an arm's operating
-    points: its lattice (:func:`rbf_lattice`), its gain (:func:`rbf_alpha`) and its error clip
+    points (D36): its lattice (:func:`rbf_lattice`), its gain (:func:`rbf_alpha`) and its error clip
     (:func:`rbf_clip`); empty for another actor.
 
     Parameters
