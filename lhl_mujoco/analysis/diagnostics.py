@@ -141,7 +141,7 @@ def operating_points_markdown(summary: dict) -> str:
     str
         A markdown table, one row per controller and task.
     """
-    L = ["| controller | task | q (rad) | n | critic du*/de_q (diag, N m/rad) | true du*/de_q | seeds with the true sign | "
+    L = ["| controller | task | q (rad) | n | critic du\\*/de_q (diag, N m/rad) | true du\\*/de_q | seeds with the true sign | "
          "feed-forward (N m) | holding torque | seeds within 10 % | clipped (last quarter) | net clipped (one-sided) | "
          "net clipped, last 3/4 of the window | climb in the window (seeds > 10 %) |",
          "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]

@@ -585,7 +585,7 @@ def _operating_points_lines(entry: dict) -> list:
         return []
     return ["### Is the critic right? The greedy gain and the feed-forward at each operating point", "",
             "At each task's operating point, over the last quarter of the actor's learning window: the diagonal of the "
-            "greedy gain du*/de_q that the critic implies at the visited states (the actor's target moves by this much "
+            "greedy gain du\\*/de_q that the critic implies at the visited states (the actor's target moves by this much "
             "per rad of position error) against the one the true value of the frozen policy implies (the closed loop "
             "linearised there by MuJoCo, discrete Lyapunov; runs/diagnostics.py). **A critic gain of the sign "
             "opposite to the true one is wrong: the target grows with the error the actor's own overshoot causes (on "
