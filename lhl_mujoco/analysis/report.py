@@ -478,7 +478,8 @@ def _build_report(result: StudyResult, metrics: dict, figs: list, video: str | N
         L += ["## Figures", ""]
         for f in figs:
             cap = next((c for k, c in {**figures.CAPTIONS, **figures.DIAGNOSTIC_CAPTIONS}.items() if Path(f).stem.endswith(k)), None)
-            L += [f"![{Path(f).stem}]({Path(f).name})"] + ([f"*{cap}*", ""] if cap else [])
+            # italic; an asterisk of the caption's own text (du*/de_q) escaped so that it does not end the italics
+            L += [f"![{Path(f).stem}]({Path(f).name})"] + ([f"*{cap.replace('*', chr(92) + '*')}*", ""] if cap else [])
         for name, why in guard.failed:
             if name.startswith("figure "):
                 L += [f"> **{name} could not be drawn** ({why}); this is a bug in lhl-mujoco.", ""]
