@@ -180,7 +180,11 @@ def test_markdown_in_user_text_in_chromium(browser, hostile_run):
     assert not [h for h in hrefs if h.lower().startswith(("javascript", "http"))], hrefs
     srcs = page.eval_on_selector_all("img", "els => els.map(e => e.getAttribute('src').slice(0, 22))")
     assert srcs and all(s.startswith("data:image/png;base64,") for s in srcs), srcs
-    assert page.locator("b, em, strong").count() == page.locator("main strong").count()  # only the report's own bold
+    assert page.locator("b, strong").count() == page.locator("main strong").count()  # only the report's own bold
+    from lhl_mujoco.analysis import figures
+    captions = set(figures.CAPTIONS.values()) | set(figures.DIAGNOSTIC_CAPTIONS.values())
+    ems = page.eval_on_selector_all("em", "els => els.map(e => e.textContent)")
+    assert all(t in captions for t in ems), ems  # and its own italics: the figures' captions, whole
     text = page.locator("main").inner_text()
     assert "[click](javascript:alert(1))" in text and "![t](http:evil.example.com)" in text  # shown, literally
     pre = page.locator("pre").first.inner_text()
