@@ -74,7 +74,7 @@ def test_run_directory_has_the_diagnostic(tmp_path, diagnosed):
     report = (tmp_path / "run" / "report.md").read_text()
     assert "### Is the critic right?" in report
     assert (tmp_path / "run" / "lhl_greedy_gain.png").is_file() and "![lhl_greedy_gain](lhl_greedy_gain.png)" in report
-    assert f"*{CAPTIONS['greedy_gain']}*" in report
+    assert "*" + CAPTIONS["greedy_gain"].replace("*", "\\*") + "*" in report  # its own du*/de_q escaped inside the italics
     # the samples survive the record's save / load (the figure reads them)
     rec = Record.load_npz(tmp_path / "run" / "records" / "lhl_lhl_seed0.npz")
     assert len(rec.meta["diagnostics"]["samples"]["k"]) == len(diagnosed.meta["diagnostics"]["samples"]["k"])
