@@ -147,16 +147,18 @@ def _font(size: int):
         return ImageFont.load_default()
 
 
-def caption_size(texts, width: int, height: int) -> int:
+def caption_size(texts, width: int, height: int, start: int | None = None) -> int:
     """The one font size (px) at which every caption of ``texts`` fits a ``width`` x ``height`` frame:
-    :func:`draw_caption`'s default, or smaller (to 7 px) for the longest; one size for a whole video,
-    so the captions do not change size from frame to frame.
+    ``start`` (default :func:`draw_caption`'s, 5 % of the height), or smaller (to 7 px) for the
+    longest; one size for a whole video, so the captions do not change size from frame to frame.
 
     Parameters
     ----------
     texts : iterable of str
     width, height : int
         The frame (panel) size, px.
+    start : int, optional
+        The size to start from, px.
 
     Returns
     -------
@@ -166,7 +168,7 @@ def caption_size(texts, width: int, height: int) -> int:
 
     draw = ImageDraw.Draw(Image.new("RGBA", (8, 8)))
     unique = {t for t in texts if t}
-    size = max(9, int(round(height * 0.05)))
+    size = start or max(9, int(round(height * 0.05)))
     while size > 7 and unique:
         pad, font = max(2, size // 3), _font(size)
         right = max(draw.multiline_textbbox((2 * pad, 2 * pad), t, font=font, spacing=pad // 2)[2] for t in unique)
@@ -203,18 +205,14 @@ def draw_caption(frame: np.ndarray, text: str | None, *, font_size: int | None =
     from PIL import Image, ImageDraw
 
     h, w = frame.shape[:2]
-    size = font_size or max(9, int(round(h * 0.05)))
+    size = caption_size([text], w, h, start=font_size)  # a long label shrinks to fit the frame, not cut
+    font = _font(size)
+    pad = max(2, size // 3)
     img = Image.fromarray(frame).convert("RGBA")
     overlay = Image.new("RGBA", img.size, (0, 0, 0, 0))
     draw = ImageDraw.Draw(overlay)
-    while True:  # the font shrinks (to 7 px at least) until the box fits the frame's width: a long label is not cut
-        font = _font(size)
-        pad = max(2, size // 3)
-        x0 = y0 = pad
-        left, top, right, bottom = draw.multiline_textbbox((x0 + pad, y0 + pad), text, font=font, spacing=pad // 2)
-        if right + 2 * pad <= w or size <= 7:
-            break
-        size -= 1
+    x0 = y0 = pad
+    left, top, right, bottom = draw.multiline_textbbox((x0 + pad, y0 + pad), text, font=font, spacing=pad // 2)
     if where == "bottom":
         shift = h - (bottom + 2 * pad)
         y0, top, bottom = y0 + shift, top + shift, bottom + shift

@@ -10,6 +10,7 @@ inertia; the learner ``lifelong-rbf`` (``--preset``), an RBF actor laid over the
 """
 from __future__ import annotations
 
+import json
 import os
 from pathlib import Path
 
@@ -210,7 +211,7 @@ def scenario_text(model: str, name: str, seeds: int, x0, points, torques, gains,
               f"alpha_u = {actor['actor.alpha_u']!r}               # the preset's rate per step at its own points, here",
               f"error_clip = {actor['actor.error_clip']!r}            # N m: the preset's, scaled by this arm's torque swing "
               "between the points", ""]
-    L += ["[compare]", f"presets = [{', '.join(f'{c!r}'.replace(chr(39), chr(34)) for c in compare)}]"
+    L += ["[compare]", f"presets = {json.dumps(list(compare))}"
           + ("   # the paper's baseline: the same learner without LHL" if compare else ""),
           "context = true                # and u0 alone", ""]
     names = ("task 1 (A)", "task 2 (B)", "task 3 (A again)")

@@ -65,8 +65,6 @@ def arm_settings(model, suite: str, steps, presets):
     u0's gains by the D29 rule with the sampled-loop check, the probing noise scaled like the
     inertia of ``presets[0]``, and for the first preset whose actor reads RBFs of q_d its lattice and
     gain laid over the points, as ``lhl-mujoco arm`` does); and the lines that say so."""
-    if isinstance(presets, str):
-        presets = [presets]
     preset = presets[0]
     path = resolve_model(model)
     mj, changes = compile_model(path)
@@ -80,19 +78,19 @@ def arm_settings(model, suite: str, steps, presets):
     base = get_preset(preset)
     noise = float(f"{base.noise_std * noise_scale(mj, pts):.3g}")
     n = 2 * mj.nq
+    taus = [holding_torques(mj, p) for p in pts]
     overrides = (("Q", (1.0,) * n), ("R", (base.R[0],) * mj.nu), ("kd", gains.kd), ("kp", gains.kp), ("noise_std", noise),
-                 *next((o for o in (rbf_overrides(get_preset(p), pts[:2], [holding_torques(mj, q) for q in pts[:2]])
-                                    for p in presets) if o), ()))
+                 *next((o for o in (rbf_overrides(get_preset(p), pts[:2], taus[:2]) for p in presets) if o), ()))
     lines = [f"arm {path.name}: {mj.nq} joints" + (f"; {'; '.join(changes)}" if changes else "")]
-    for name, p in zip("AB", pts):
-        tau = holding_torques(mj, p)
+    for name, p, tau in zip("AB", pts, taus):
         lines.append(f"  point {name} = ({', '.join(f'{v:.3g}' for v in p)}) rad, holding torque ({', '.join(f'{v:.3g}' for v in tau)}) N m")
     lines += [f"  {s.description}", f"  u0: kp = {gains.kp}, kd = {gains.kd} ({gains.how})",
               f"  probing noise std {noise} (the preset's {base.noise_std:g} x lambda_min(M) / {PAPER_LAMBDA_MIN:.3f}, D29)"]
     rbf = {k: v for k, v in overrides if k.startswith("actor.")}
     if rbf:
         lines.append(f"  the actor's RBF lattice {rbf['actor.rbf_grid']}^{mj.nq} over {rbf['actor.rbf_range']} rad, width "
-                     f"{rbf['actor.rbf_width']:g}, alpha_u {rbf['actor.alpha_u']:g} (laid over the points, as `lhl-mujoco arm`)")
+                     f"{rbf['actor.rbf_width']:g}, alpha_u {rbf['actor.alpha_u']:g}, error clip {rbf['actor.error_clip']:g} N m "
+                     "(laid over the points, as `lhl-mujoco arm`, D36)")
     return str(path), x0, overrides, lines
 
 
