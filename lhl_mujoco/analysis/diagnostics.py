@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["CLIMB_TOLERANCE", "FF_TOLERANCE", "NET_CLIPPED_NOTE", "feedforward_within", "operating_point_summary",
+__all__ = ["CLIMB_TOLERANCE", "FF_TOLERANCE", "NET_CLIPPED_NOTE", "feedforward_within", "operating_point_summary", "summarize_operating_points",
            "operating_points_markdown"]
 
 #: A learned feed-forward within this fraction of the holding torque counts as right (issue 17's aim).
@@ -57,10 +57,28 @@ def operating_point_summary(groups: dict) -> dict:
     """
     out = {}
     for lab, recs in groups.items():
-        per = [(_ops(r)) for r in recs if r.diverged_at is None and _ops(r)]
-        if not per:
-            continue
-        rows = []
+        rows = summarize_operating_points([_ops(r) for r in recs if r.diverged_at is None and _ops(r)])
+        if rows:
+            out[lab] = rows
+    return out
+
+
+def summarize_operating_points(per: list) -> list:
+    """:func:`operating_point_summary`'s rows for one controller, from each run's ``operating_points``.
+
+    Parameters
+    ----------
+    per : list of list of dict
+        One entry per run (seed): its ``operating_points`` (metrics.json's, or a sweep unit's).
+
+    Returns
+    -------
+    list of dict
+        Per task, as in :func:`operating_point_summary`; empty when no run has any.
+    """
+    per = [p for p in per if p]
+    rows = []
+    if per:
         for i in range(min(len(p) for p in per)):
             ops = [p[i] for p in per]
             ff = np.array([o["feedforward"] for o in ops if o.get("feedforward") is not None], float)
@@ -86,8 +104,7 @@ def operating_point_summary(groups: dict) -> dict:
                          "clipped_net_fraction_window": float(np.mean(cw)) if cw else None,
                          "climb": float(np.mean([c["climb"] for c in cl])) if cl else None, "n_climb": len(cl),
                          "n_climbing": int(sum(c["climb"] > CLIMB_TOLERANCE * c["lowest"] for c in cl))})
-        out[lab] = rows
-    return out
+    return rows
 
 
 def _vec(v, spec=".1f"):

@@ -33,11 +33,21 @@ def run(args) -> int:
     for c in m["cells"].values():
         r = c.get("last_task_rms_reduction")
         ax = ", ".join(f"{k}={v}" for k, v in c["axes"].items())
+        meth = c["roles"].get("method") or {}
         if r and r["mean"] is not None:
-            print(f"  {ax}: task-{r['task']} RMS reduction {r['mean']:+.1f} ± {r['sd']:.1f} % (n = {r['n']}, {r['n_improved']} improved)")
+            line = f"  {ax}: task-{r['task']} RMS reduction {r['mean']:+.1f} ± {r['sd']:.1f} % (n = {r['n']}, {r['n_improved']} improved)"
+        elif meth and meth["tasks"][-1]["rms_error"]["mean"] is not None:
+            s = meth["tasks"][-1]["rms_error"]
+            line = f"  {ax}: last-task RMS {s['mean']:.3f} ± {s['sd']:.3f} (n = {s['n']})"
         else:
-            s = c["roles"]["method"]["tasks"][-1]["rms_error"]
-            print(f"  {ax}: last-task RMS {s['mean']:.3f} ± {s['sd']:.3f} (n = {s['n']})" if s["mean"] is not None else f"  {ax}: n/a")
+            line = f"  {ax}: n/a"
+        tail = meth["tasks"][-1]["final_rms_error"] if meth else None
+        if tail and tail["mean"] is not None:
+            line += f"; tail {tail['mean']:.3f}"
+        w = meth.get("feedforward_within_all")
+        if w:
+            line += f"; feed-forward within 10 % at every point on {w['n_within']}/{w['n']} seeds"
+        print(line)
     print(f"wrote {out}/results.csv, metrics.json" + (", sweep_heatmap.png" if m.get("figure") else ""))
     if res["lost"]:
         names = "; ".join(f"{u['role']} seed {u['seed']} ({u['why']})" for u in res["lost"][:4])

@@ -57,7 +57,20 @@ class _Noise(BaseModel):
     per_task: bool | None = None
 
 
-class _Diagnostics(BaseModel):
+class DiagnosticsTable(BaseModel):
+    """A ``[diagnostics]`` table (a scenario's or a sweep's): the critic / actor diagnostic of
+    :mod:`lhl_mujoco.runs.diagnostics`.
+
+    Parameters
+    ----------
+    every : int
+        Steps between its samples; 0 = off (default ``diagnostics.DEFAULT_EVERY``).
+    mc_states : int
+        Visited states per task checked by Monte-Carlo returns (default 0 = off).
+    fixed_point_steps : int
+        Steps of the frozen-critic actor extension at each window's end (default 0 = off).
+    """
+
     model_config = _FORBID
     every: Count = DIAGNOSE_EVERY
     mc_states: Count = 0
@@ -132,7 +145,7 @@ class _Scenario(BaseModel):
     controller: _Controller = _Controller()
     task: Annotated[list[_Task], Field(min_length=1)]
     compare: _Compare = _Compare()
-    diagnostics: _Diagnostics = _Diagnostics()
+    diagnostics: DiagnosticsTable = DiagnosticsTable()
     dt: Number | None = None
     backend: str | None = None
 

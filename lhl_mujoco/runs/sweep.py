@@ -18,6 +18,10 @@ A sweep file (TOML) names the grid::
     [plot]                          # the heat map's axes (grid keys, "preset" or "scenario")
     x = "actor.alpha_u"
     y = "critic.inner_iterations"
+    value = "rms_reduction"         # or "tail", "feedforward_within"
+
+    [diagnostics]                   # optional: the critic / actor diagnostic of every learning run
+    every = 100                     # 0 = off; default: each scenario's own table, else 100
 
 This module is the engine: the validated file (:class:`SweepSpec`), its units, and running them.
 Every run (cell x seed x role) is a :class:`~lhl_mujoco.runs.spec.RunSpec`, keyed by
@@ -49,10 +53,11 @@ from pydantic import BaseModel, ConfigDict, Field, StrictBool, StrictFloat, Stri
 from lhl_mujoco import __version__
 from lhl_mujoco.core.presets import PRESETS, get_preset
 from lhl_mujoco.errors import ConfigError
+from lhl_mujoco.runs.diagnostics import DEFAULT_EVERY as DIAGNOSE_EVERY
 from lhl_mujoco.runs.executor import Executor
 from lhl_mujoco.runs.keys import spec_key
 from lhl_mujoco.runs.rundir import RunDirectory, check_name
-from lhl_mujoco.runs.scenario import MAX_SEEDS, check_size, load_scenario, read_toml
+from lhl_mujoco.runs.scenario import MAX_SEEDS, DiagnosticsTable, check_size, load_scenario, read_toml
 from lhl_mujoco.runs.spec import BACKENDS, DEFAULT_BACKEND, RunSpec, run_spec
 
 __all__ = ["SweepSpec", "load_sweep", "count_units", "sweep_units", "run_sweep", "MAX_UNITS"]
@@ -61,10 +66,15 @@ Scalar = StrictBool | StrictInt | StrictFloat | StrictStr
 MAX_UNITS = 100_000
 
 
+#: What the heat map shows in each square (``[plot] value``).
+PLOT_VALUES = ("rms_reduction", "tail", "feedforward_within")
+
+
 class PlotAxes(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
     x: StrictStr
     y: StrictStr
+    value: Literal[PLOT_VALUES] = "rms_reduction"
 
 
 class SweepSpec(BaseModel):
@@ -92,7 +102,16 @@ class SweepSpec(BaseModel):
         Configuration keys (``"actor.alpha_u"``) and the values to sweep; every combination is a cell.
         Each key and value is checked against the configuration.
     plot : PlotAxes, optional
-        ``{x = KEY, y = KEY}``: the two grid keys of the heat map.
+        ``{x = KEY, y = KEY, value = V}``: the two axes of the heat map and what its squares show:
+        ``'rms_reduction'`` (default: the last task's paired RMS reduction against the baseline, or the
+        method's RMS without one), ``'tail'`` (the method's noise-free tail RMS on the last task) or
+        ``'feedforward_within'`` (the method's seeds whose learned feed-forward is within 10 % of the
+        holding torque at every task's operating point; needs the diagnostic).
+    diagnostics : DiagnosticsTable, optional
+        ``{every, mc_states, fixed_point_steps}`` of the critic / actor diagnostic
+        (:mod:`lhl_mujoco.runs.diagnostics`) for every learning run; absent = each scenario's own
+        ``[diagnostics]`` table, and ``every = 100`` for the paper's schedule. On the paper arm it
+        adds about half a compiled run's time; ``every = 0`` turns it off.
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True)
@@ -106,6 +125,7 @@ class SweepSpec(BaseModel):
     backend: StrictStr = DEFAULT_BACKEND
     grid: dict[str, list[Scalar]] = Field(default_factory=dict)
     plot: PlotAxes | None = None
+    diagnostics: DiagnosticsTable | None = None
 
     @field_validator("name")
     @classmethod
@@ -212,7 +232,14 @@ def load_sweep(path) -> tuple[SweepSpec, Path]:
         spec = SweepSpec.model_validate(raw)
     except ValidationError as exc:
         raise _error(exc, str(path)) from None
+    dg = spec.diagnostics
+    if dg is not None:
+        for key in ("mc_states", "fixed_point_steps"):
+            if getattr(dg, key) and not dg.every:
+                raise ConfigError(f"{path}: diagnostics.{key} = {getattr(dg, key)} needs the diagnostic on (diagnostics.every > 0, got 0)")
     if spec.plot is not None:
+        if spec.plot.value == "feedforward_within" and dg is not None and not dg.every:
+            raise ConfigError(f"{path}: plot.value = 'feedforward_within' needs the diagnostic on (diagnostics.every > 0, got 0)")
         for k in (spec.plot.x, spec.plot.y):
             if k not in spec.axes():
                 raise ConfigError(f"{path}: plot: {k!r} is not an axis of the sweep (axes: {', '.join(spec.axes()) or 'none'})")
@@ -273,14 +300,19 @@ def sweep_units(spec: SweepSpec, base_dir: Path = Path(".")) -> list[dict]:
         for scen in scenarios:
             common = dict(plant=spec.plant, backend=spec.backend, steps=tuple(spec.steps))
             inputs = ()
+            diag = (DIAGNOSE_EVERY, 0, 0)
             if scen is not None:
                 sp = (base_dir / scen) if not Path(scen).is_absolute() else Path(scen)
                 sc = load_scenario(sp)  # checks its sizes too
                 inputs = (sp,)
                 common.update(tasks=sc.tasks, steps=tuple(t["steps"] for t in sc.tasks), x0=sc.x0, model_path=sc.model,
                               g_source=sc.g_source)
+                diag = sc.diagnose
                 if spec.plant == "analytic" and sc.model:
                     raise ConfigError(f"scenario {scen}: plant = 'analytic' needs the paper's arm")
+            if spec.diagnostics is not None:
+                diag = (spec.diagnostics.every, spec.diagnostics.mc_states, spec.diagnostics.fixed_point_steps)
+            common.update(diagnose_every=diag[0], diagnose_mc=diag[1], diagnose_fixed_point=diag[2])
             for combo in _product([spec.grid[k] for k in keys]):
                 overrides = tuple(zip(keys, combo))
                 axes = {"preset": preset, "scenario": scen or "paper", **{k: v for k, v in overrides}}

@@ -49,6 +49,12 @@ def sweep_file(tmp_path):
     (('backend = "numpy"', 'backend = "numpy"\nextra = 1'), "extra: unknown key"),
     (('x = "actor.lambda_a"', 'x = "critic.L"'), "not an axis of the sweep"),
     (("steps = [40, 40, 40]", "steps = [40, -1, 40]"), "steps must be positive"),
+    (('y = "actor.alpha_u"', 'y = "actor.alpha_u"\nvalue = "mean"'), "plot.value: Input should be 'rms_reduction', 'tail' or"),
+    (('backend = "numpy"', 'backend = "numpy"\ndiagnostics = {every = -1}'), "diagnostics.every: Input should be greater than"),
+    (('backend = "numpy"', 'backend = "numpy"\ndiagnostics = {often = 1}'), "diagnostics.often: unknown key"),
+    (('backend = "numpy"', 'backend = "numpy"\ndiagnostics = {every = 0, mc_states = 2}'), "diagnostics.mc_states = 2 needs the diagnostic on"),
+    (('y = "actor.alpha_u"', 'y = "actor.alpha_u"\nvalue = "feedforward_within"\n[diagnostics]\nevery = 0'),
+     "plot.value = 'feedforward_within' needs the diagnostic on"),
 ])
 def test_bad_sweep_files_name_the_key(tmp_path, edit, match):
     p = tmp_path / "s.toml"
@@ -75,6 +81,7 @@ def test_local_sweep_resumes_and_merges(sweep_file, tmp_path):
     assert res == {**res, "ran": 16, "skipped": 0}
     rows = list(csv.DictReader(open(out / "results.csv")))
     assert len(rows) == 16 * 3 and {r["task"] for r in rows} == {"1", "2", "3"}
+    assert {"feedforward_within", "gain_sign_right", "clipped_fraction"} <= set(rows[0])
     assert {r["axis:actor.lambda_a"] for r in rows} == {"1.0", "10.0"}
     m = json.loads((out / "metrics.json").read_text())
     cell = next(iter(m["cells"].values()))
@@ -86,6 +93,69 @@ def test_local_sweep_resumes_and_merges(sweep_file, tmp_path):
     again = run_sweep(sweep_file, out, workers=1, progress=False)
     assert again["ran"] == 2 and again["skipped"] == 14
     assert json.loads((out / "metrics.json").read_text())["cells"] == m["cells"]  # the same numbers
+
+
+def test_the_diagnostic_runs_on_every_learning_run_unless_turned_off(sweep_file, tmp_path):
+    """Default every = 100 for the paper's schedule; a scenario's own [diagnostics] table; the sweep's table over both."""
+    spec, base = load_sweep(sweep_file)
+    assert {(u["spec"].diagnose_every, u["spec"].diagnose_mc) for u in sweep_units(spec, base)} == {(100, 0)}
+    off = tmp_path / "off.toml"
+    off.write_text(SWEEP.replace('backend = "numpy"', 'backend = "numpy"\n[diagnostics]\nevery = 0'))
+    spec_off, _ = load_sweep(off)
+    units_off = sweep_units(spec_off, base)
+    assert {u["spec"].diagnose_every for u in units_off} == {0}
+    assert not {u["key"] for u in units_off} & {u["key"] for u in sweep_units(spec, base)}  # another setting, other runs
+    sc = tmp_path / "scen.toml"
+    sc.write_text('name = "sc"\n[diagnostics]\nevery = 50\nmc_states = 2\n[[task]]\nreference = "sinusoid"\nsteps = 30\n')
+    sw = tmp_path / "sw.toml"
+    sw.write_text('name = "w"\nscenarios = ["scen.toml"]\nbackend = "numpy"\n')
+    spec_sc, base_sc = load_sweep(sw)
+    assert {(u["spec"].diagnose_every, u["spec"].diagnose_mc) for u in sweep_units(spec_sc, base_sc)} == {(50, 2)}
+    sw.write_text('name = "w"\nscenarios = ["scen.toml"]\nbackend = "numpy"\n[diagnostics]\nevery = 20\n')
+    spec_sc, base_sc = load_sweep(sw)
+    assert {(u["spec"].diagnose_every, u["spec"].diagnose_mc) for u in sweep_units(spec_sc, base_sc)} == {(20, 0)}
+
+
+def _op(task, ff, g=(30.0, 10.0), kc=(-50.0, -20.0), kt=(-40.0, -10.0), clipped=0.5):
+    return {"task": task, "q": [0.0, 0.0], "feedforward": list(ff), "holding_torque": list(g),
+            "greedy_gain_critic": [[kc[0], 0.0], [0.0, kc[1]]], "greedy_gain_true": [[kt[0], 0.0], [0.0, kt[1]]],
+            "clipped_fraction": clipped}
+
+
+def test_merge_states_where_the_feedforward_is_right(tmp_path):
+    """Hand-made units: results.csv carries each run's verdicts at each task's point, metrics.json the
+    seeds right at every point, and the feed-forward heat map shows n_within / n."""
+    from lhl_mujoco.analysis.sweep import merge
+
+    sw = tmp_path / "s.toml"
+    sw.write_text(SWEEP.replace('y = "actor.alpha_u"', 'y = "actor.alpha_u"\nvalue = "feedforward_within"'))
+    spec, base = load_sweep(sw)
+    units = sweep_units(spec, base)
+    (tmp_path / "units").mkdir()
+    task = {"rms_error": 0.1, "final_rms_error": 0.05, "cost": 1.0, "diverged": False}
+    for u in units:
+        seed = u["spec"].seed
+        # seed 0: right at both points; seed 1: 20 % over on joint 1 at task 2, and the critic gain's sign wrong there
+        ops = [_op(0, (31.0, 10.5)), _op(1, (31.0, 9.5) if seed == 0 else (36.0, 9.5), kc=(-50.0, -20.0) if seed == 0 else (50.0, -20.0))]
+        m = {"diverged_at": None, "tasks": [{"task": i, **task} for i in range(2)], "total": {"cost": 2.0}, "operating_points": ops}
+        (tmp_path / "units" / f"{u['key']}.json").write_text(json.dumps({"controller": u["spec"].controller, "seed": seed, "metrics": m}))
+    metrics = merge(spec, units, tmp_path)
+    rows = list(csv.DictReader(open(tmp_path / "results.csv")))
+    r1 = [r for r in rows if r["seed"] == "1" and r["task"] == "2"][0]
+    assert (r1["feedforward_within"], r1["gain_sign_right"]) == ("False", "False")
+    assert float(r1["feedforward_error"]) == pytest.approx(0.2)
+    r0 = [r for r in rows if r["seed"] == "0" and r["task"] == "2"][0]
+    assert (r0["feedforward_within"], r0["gain_sign_right"], r0["clipped_fraction"]) == ("True", "True", "0.5")
+    cell = next(iter(metrics["cells"].values()))
+    meth = cell["roles"]["method"]
+    assert meth["feedforward_within_all"] == {"n_within": 1, "n": 2}
+    assert [t["n_feedforward_within"] for t in meth["operating_points"]] == [2, 1]
+    assert [t["n_gain_sign_right"] for t in meth["operating_points"]] == [2, 1]
+    assert (tmp_path / "sweep_heatmap.png").stat().st_size > 5000
+    from lhl_mujoco.analysis.sweep import _square
+
+    assert _square(cell, "feedforward_within", True) == (0.5, "1/2")
+    assert _square(cell, "tail", True) == (0.05, "0.050\nn=2")
 
 
 def test_other_sweep_in_same_directory_refused(sweep_file, tmp_path):
