@@ -353,6 +353,47 @@ def _contacts():
     return (f"warning: {msgs[0][:100]}" if msgs else "**no warning**"), len(msgs) == 1 and "\n" not in msgs[0]
 
 
+ARENA_ARM = """<mujoco model="contact_arm"><size memory="5K"/><option timestep="0.01" gravity="0 0 -9.8"/><worldbody>
+<geom type="plane" size="5 5 0.1" pos="0 0 -0.6"/><body name="l1"><joint name="j1" type="hinge" axis="0 -1 0"/>
+<geom type="capsule" fromto="0 0 0 1 0 0" size="0.05" mass="1"/><body name="l2" pos="1 0 0"><joint name="j2" type="hinge" axis="0 -1 0"/>
+<geom type="capsule" fromto="0 0 0 1 0 0" size="0.05" mass="1"/><geom type="box" pos="1 0 0" size="0.1 0.3 0.1" mass="0.1"/></body></body>
+</worldbody><actuator><motor joint="j1"/><motor joint="j2"/></actuator></mujoco>"""
+
+
+def _arena(workers):
+    """A model whose arena overflows at its first contacts: MuJoCo's fatal error inside the compiled loop."""
+    import subprocess
+
+    d = TMP / f"arena-{workers}"
+    d.mkdir()
+    (d / "arm.xml").write_text(ARENA_ARM)
+    (d / "s.toml").write_text('name = "arena"\nseeds = [0]\n[controller]\npreset = "stable"\n[plant]\nmodel = "arm.xml"\n'
+                              '[[task]]\nreference = "setpoint"\nposition = [-0.9, 0.0]\nsteps = 600\n')
+    r = subprocess.run([sys.executable, "-m", "lhl_mujoco", "run", "s.toml", "--out", "o", "--no-video", "--no-figures", "--quiet",
+                        "--workers", str(workers)], capture_output=True, text=True, cwd=d, timeout=600,
+                       env={**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"})
+    logged = (d / "MUJOCO_LOG.TXT").exists()
+    return r, d / "o", logged
+
+
+@probe("crash", "MuJoCo's arena overflows mid-run in the compiled loop (--workers 2)")
+def _arena_pool():
+    r, out, logged = _arena(2)
+    runs = {x["label"]: x for x in json.loads((out / "metrics.json").read_text())["runs"]} if (out / "metrics.json").is_file() else {}
+    why = (runs.get("u0") or {}).get("divergence_reason") or ""
+    ok = r.returncode == 0 and why.startswith("MuJoCo fatal error: mj_stackAlloc") and not logged
+    return f"exit {r.returncode}; u0 rerun on the Python route, diverged: {why.splitlines()[0][:70] if why else '**none**'}" + (
+        "; **MUJOCO_LOG.TXT written**" if logged else ""), ok
+
+
+@probe("crash", "MuJoCo's arena overflows mid-run in the compiled loop (--workers 1, in process)")
+def _arena_inprocess():
+    r, out, logged = _arena(1)
+    lines = [ln for ln in r.stderr.splitlines() if ln.startswith("lhl-mujoco: error:")]
+    ok = r.returncode == 86 and len(lines) == 1 and "mj_stackAlloc" in lines[0] and (out / "INCOMPLETE").is_file() and not logged
+    return f"exit {r.returncode}: {lines[0][:110] if lines else '**no error line**'}", ok
+
+
 # ----------------------------------------------------------------------------- issue 20: data loss, escapes, crashes
 # One function per probe.  A complete run to overwrite, made once and copied for each probe.
 ARM = ROOT / "models" / "two_link_arm.xml"

@@ -320,7 +320,8 @@ def build_metrics(result: StudyResult, command: str = "") -> dict:
         m = record_metrics(r)
         m.update({"controller": r.meta.get("controller"), "divergence_reason": r.meta.get("divergence_reason"),
                   "final_feedforward": r.meta.get("final_feedforward"), "wall_s": r.meta.get("wall_s"),
-                  "actuator_clipped_samples": r.meta.get("actuator_clipped_samples", 0), "backend": r.meta.get("backend")})
+                  "actuator_clipped_samples": r.meta.get("actuator_clipped_samples", 0), "backend": r.meta.get("backend"),
+                  "mujoco_warnings": r.meta.get("mujoco_warnings")})
         diag = r.meta.get("diagnostics")
         if diag:  # per task at its end: the critic's and the true greedy gain, feed-forward vs holding torque, clipping
             m["operating_points"] = diag["operating_points"]
@@ -499,6 +500,15 @@ def _divergence_lines(metrics: dict) -> list:
         L += ["## Divergence reports", "", "| controller | seed | step | reason |", "|---|---|---|---|"]
         for r in div:
             L.append(f"| {md_text(r['label'])} | {r['seed']} | {r['diverged_at']} | {md_text(r.get('divergence_reason') or '')} |")
+        L.append("")
+    warned = [r for r in metrics["runs"] if r.get("mujoco_warnings")]
+    if warned:
+        L += ["## MuJoCo warnings", "",
+              "MuJoCo warned during these rollouts (kept here, not in `MUJOCO_LOG.TXT`; `metrics.json` keeps the first five "
+              "messages of each):", "", "| controller | seed | warnings | the first |", "|---|---|---|---|"]
+        for r in warned:
+            w = r["mujoco_warnings"]
+            L.append(f"| {md_text(r['label'])} | {r['seed']} | {w['count']} | {md_text(w['first'][0] if w['first'] else '')} |")
         L.append("")
     return L
 

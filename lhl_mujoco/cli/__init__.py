@@ -21,6 +21,7 @@ import warnings
 from lhl_mujoco import __version__
 from lhl_mujoco.cli import arm, bench, crosscheck, presets, reproduce, run, sweep, verify
 from lhl_mujoco.errors import ConfigError, RenderError
+from lhl_mujoco.plants.mjlog import capture_warnings, last_words
 
 COMMANDS = (reproduce, run, sweep, arm, verify, crosscheck, bench, presets)
 
@@ -52,7 +53,13 @@ def main(argv=None) -> int:
     ap = build_parser()
     args = ap.parse_args(argv)
     try:
-        return args.handler(args) or 0
+        with capture_warnings() as mj, last_words(_fatal_hint):
+            try:
+                return args.handler(args) or 0
+            finally:
+                if mj.count:  # the rollouts keep their own; these came from setting up a plant or an analysis
+                    print(f"lhl-mujoco: warning: MuJoCo warned {mj.count} time(s) outside the rollouts; the first: {mj.first[0]}",
+                          file=sys.stderr)
     except (ValueError, FileNotFoundError, OSError, ConfigError, RenderError) as exc:
         print(f"lhl-mujoco: error: {_one_line(exc)}", file=sys.stderr)
         return 2
@@ -66,6 +73,13 @@ def main(argv=None) -> int:
               f"  This is a bug in lhl-mujoco {__version__}. Rerun with LHL_MUJOCO_TRACEBACK=1 for the traceback and\n"
               "  report it with the command line and that traceback.", file=sys.stderr)
         return 1
+
+
+def _fatal_hint(msg: str) -> None:
+    """What to do about a MuJoCo fatal error that ends this process (:mod:`lhl_mujoco.plants.mjlog`)."""
+    print("  It happened in this process (--workers 1), where it cannot be caught. With --workers 2 or more a worker that\n"
+          "  meets it is rerun on the Python route, which records the rollout as diverged with MuJoCo's message. The run\n"
+          "  directory is left incomplete; rollouts already written are kept (--resume).", file=sys.stderr)
 
 
 def _one_line(exc: BaseException) -> str:

@@ -9,6 +9,7 @@ Python and raises nothing that the bindings would have had to catch.
 """
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import functools
 from pathlib import Path
@@ -16,7 +17,11 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-__all__ = ["mj_address", "mj_step_address", "native_ready"]
+__all__ = ["COMPILED_STEP", "mj_address", "mj_step_address", "native_ready", "python_route"]
+
+#: Whether compiled loops may step MuJoCo themselves; False (:func:`python_route`): every
+#: ``mj_step`` goes through the bindings.
+COMPILED_STEP = True
 
 _GETTERS = tuple(getattr(mujoco, n) for n in dir(mujoco) if n.startswith("get_mjcb_"))
 
@@ -98,7 +103,21 @@ def native_ready() -> bool:
     -------
     bool
     """
-    return mj_step_address() is not None and all(get() is None for get in _GETTERS)
+    return COMPILED_STEP and mj_step_address() is not None and all(get() is None for get in _GETTERS)
+
+
+@contextlib.contextmanager
+def python_route():
+    """Inside the block no compiled loop steps MuJoCo (:func:`native_ready` is False): every
+    rollout and probe runs sample by sample in Python, the same record up to rounding, and a
+    MuJoCo fatal error is raised by the bindings as ``mujoco.FatalError`` (which a rollout records
+    as its divergence) instead of ending the process (:mod:`lhl_mujoco.plants.mjlog`)."""
+    global COMPILED_STEP
+    before, COMPILED_STEP = COMPILED_STEP, False
+    try:
+        yield
+    finally:
+        COMPILED_STEP = before
 
 
 def loop_handles(plant, controller=None) -> tuple[dict | None, str]:

@@ -18,11 +18,17 @@ get right on a shared machine and under a user's Ctrl-C:
   lost (:class:`Lost`, with the signal), starts a fresh worker and goes on with the rest.
   ``concurrent.futures`` and loky cannot do this: a dead worker breaks their whole pool and every
   pending future fails with it;
+* **a MuJoCo fatal error in compiled code**: it cannot be caught there and ends the worker
+  (:func:`lhl_mujoco.plants.mjlog.fatal_errors`), which first sends the message to the parent;
+  the parent then runs that item itself on the Python route
+  (:func:`lhl_mujoco.plants.native.python_route`), where the bindings raise ``mujoco.FatalError``
+  and the rollout ends as diverged with MuJoCo's message, so the run completes;
 * **terminate**: :meth:`Executor.close` (or leaving the ``with`` block) ends every worker.
 
 An exception raised by ``fn`` is a bug or bad input, not a lost worker: the rest is stopped and
 the exception is raised in the parent (after ``on_result`` has seen every finished item).
-With ``workers=1`` (or one item) everything runs in this process, in order.
+With ``workers=1`` (or one item) everything runs in this process, in order (and a MuJoCo fatal
+error in compiled code ends this process, with one line naming it).
 """
 from __future__ import annotations
 
@@ -40,6 +46,8 @@ from multiprocessing.connection import wait
 from tqdm import tqdm
 
 from lhl_mujoco.errors import ConfigError
+from lhl_mujoco.plants.mjlog import last_words
+from lhl_mujoco.plants.native import python_route
 
 __all__ = ["Executor", "Lost", "run_all", "die_with_parent", "limit_threads", "THREAD_VARIABLES"]
 
@@ -110,14 +118,26 @@ def _worker(conn, initializer, initargs, threads) -> None:
         if job is None:
             return
         index, fn, item = job
+
+        def tell_parent(msg, index=index):
+            conn.send(("fatal", index, msg))
+
         try:
-            out = ("ok", index, fn(item))
+            with last_words(tell_parent):
+                out = ("ok", index, fn(item))
         except BaseException as exc:  # noqa: BLE001 - the parent decides; the worker must not die of it
             out = ("error", index, exc, traceback.format_exc())
         try:
             conn.send(out)
         except Exception as exc:  # noqa: BLE001 - an unpicklable result or exception
             conn.send(("error", index, RuntimeError(f"the result of item {index} cannot be sent back: {exc!r}"), ""))
+
+
+def _python_route(fn, item):
+    """``fn(item)`` here, with every rollout on the Python route: the rerun of an item whose worker
+    a MuJoCo fatal error in compiled code ended (the bindings raise it as ``mujoco.FatalError``)."""
+    with python_route():
+        return fn(item)
 
 
 def _signal_name(code) -> str:
@@ -268,6 +288,7 @@ class Executor:
     def _run_pool(self, fn, items, done, lost, on_lost) -> None:
         todo = list(range(len(items)))[::-1]  # pop() from the end: the items start in order
         n = min(self.workers, len(items))
+        fatal: dict = {}  # item -> the MuJoCo fatal error its worker reported before it ended
         try:
             while len(self._procs) < n:
                 self._start_worker()
@@ -298,6 +319,9 @@ class Executor:
                             msg = conn.recv()
                         except (EOFError, OSError):
                             msg = None
+                    if msg is not None and msg[0] == "fatal":
+                        fatal[msg[1]] = msg[2]  # the worker ends itself next; its death is handled below
+                        continue
                     if msg is not None:
                         self._procs[conn][1] = None
                         running -= 1
@@ -318,7 +342,10 @@ class Executor:
                         conn.close()
                     if conn in idle:
                         idle.remove(conn)
-                    if busy is not None:
+                    if busy is not None and busy in fatal:
+                        running -= 1
+                        done(busy, _python_route(fn, items[busy]))
+                    elif busy is not None:
                         running -= 1
                         item = Lost(busy, f"its worker (pid {p.pid}) {_signal_name(p.exitcode)}")
                         lost.append(item)

@@ -3,8 +3,13 @@
 Per 10 ms sample k:  u(k) = controller.act(x(k), x_d(k));  x(k+1) = plant.step(u(k));
 controller.learn(...);  at the first step of a new task, controller.task_switch() first.
 Everything is written into a :class:`~lhl_mujoco.runs.record.Record`; a divergence (a non-finite or
-runaway state, a diverged controller, a plant that blew up) ends the run early with
-``diverged_at`` set and the arrays NaN-padded, so what was computed before is kept.
+runaway state, a diverged controller, a plant that blew up, a MuJoCo fatal error such as an arena
+too small for the contacts) ends the run early with ``diverged_at`` set and the arrays NaN-padded,
+so what was computed before is kept.  MuJoCo's warnings go into ``record.meta["mujoco_warnings"]``,
+not into ``MUJOCO_LOG.TXT`` (:mod:`lhl_mujoco.plants.mjlog`); a fatal error inside the compiled
+loop, which cannot be caught there, ends the process through :func:`~lhl_mujoco.plants.mjlog.fatal_errors`
+(a pool's parent reruns that rollout on the Python route, :func:`~lhl_mujoco.plants.native.python_route`,
+where it is caught).
 """
 from __future__ import annotations
 
@@ -12,11 +17,13 @@ import contextlib
 import inspect
 import math
 
+import mujoco
 import numpy as np
 
 from lhl_mujoco.backends.numba_loop import NativeLoop
 from lhl_mujoco.core.problem import PAPER_X0, stage_cost
 from lhl_mujoco.errors import DIVERGED, ConfigError
+from lhl_mujoco.plants.mjlog import capture_warnings, fatal_errors
 from lhl_mujoco.plants.native import loop_handles, native_ready
 from lhl_mujoco.runs.baselines import PDController
 from lhl_mujoco.runs.record import Record
@@ -26,6 +33,11 @@ __all__ = ["rollout"]
 #: On the callback route, run the learning controller's samples as one compiled loop where it can
 #: (lhl_mujoco.backends.numba_loop; the same record up to rounding); False: every sample in Python
 NATIVE = True
+
+
+def _reason(exc) -> str:
+    """A divergence's reason in the record: the exception's message, a MuJoCo error named as one."""
+    return f"MuJoCo fatal error: {exc}" if isinstance(exc, mujoco.FatalError) else str(exc)
 
 
 def _takes_trace(learn) -> bool:
@@ -142,6 +154,8 @@ def rollout(plant, controller, schedule, x0=None, *, label: str = "", seed: int 
             smin[k] = replay_sigma_min
             iters[k] = iterations
     stack = contextlib.ExitStack()
+    mj_warnings = stack.enter_context(capture_warnings())
+    stack.enter_context(fatal_errors())
     cb = None
     xdk = xdn = None
     if callback_route:
@@ -186,8 +200,8 @@ def rollout(plant, controller, schedule, x0=None, *, label: str = "", seed: int 
                         k = k1
                         try:
                             fail()
-                        except DIVERGED as exc:
-                            diverged_at, reason = k, str(exc)
+                        except (*DIVERGED, mujoco.FatalError) as exc:
+                            diverged_at, reason = k, _reason(exc)
                             X[k + 1:] = np.nan
                             U[k:] = np.nan
                             break
@@ -230,8 +244,8 @@ def rollout(plant, controller, schedule, x0=None, *, label: str = "", seed: int 
                     if k == next_diag:
                         next_diag = diag_at.pop(0) if diag_at else -1
                         diagnose.observe(k, controller, x, xdk, u, x1, xdn)
-                except DIVERGED as exc:
-                    diverged_at, reason = k, str(exc)
+                except (*DIVERGED, mujoco.FatalError) as exc:
+                    diverged_at, reason = k, _reason(exc)
                     X[k + 1:] = np.nan
                     U[k:] = np.nan
                     break
@@ -251,7 +265,8 @@ def rollout(plant, controller, schedule, x0=None, *, label: str = "", seed: int 
                  td=td, u_tilde=ut, critic_norm=cn, actor_norm=an, replay_rank=rank, replay_sigma_min=smin,
                  feedforward=ff, inner_iterations=iters, diverged_at=diverged_at,
                  probes=None if probe is None else probe.result(),
-                 meta={"divergence_reason": reason, "native_loop": "on" if native is not None else f"off: {native_why}"})
+                 meta={"divergence_reason": reason, "native_loop": "on" if native is not None else f"off: {native_why}",
+                       "mujoco_warnings": mj_warnings.meta()})
     if diagnose is not None:
         rec.meta["diagnostics"] = diagnose.result(rec)
     return rec
