@@ -280,7 +280,9 @@ def test_ctrl_c_stops_every_worker_and_keeps_finished_runs(tmp_path):
 @pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
 @pytest.mark.signals
 def test_ctrl_c_on_the_cli_leaves_an_incomplete_run_that_says_so(tmp_path):
-    p = _scenario(tmp_path, SCEN.replace("steps = 40", "steps = 300000").replace("seeds = [0]", "seeds = [0, 1]"))
+    # 30 000 numpy steps (30-45 s) outlast the interrupt by far; the records stay small (a run 10x as long
+    # once failed with an unexplained ENOMEM in a full-suite run)
+    p = _scenario(tmp_path, SCEN.replace("steps = 40", "steps = 30000").replace("seeds = [0]", "seeds = [0, 1]"))
     out = tmp_path / "o"
     proc = _interruptible([sys.executable, "-m", "lhl_mujoco", "run", str(p), "--out", str(out), "--no-video", "--no-figures",
                              "--workers", "2", "--backend", "numpy"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
