@@ -54,12 +54,11 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     try:
         with capture_warnings() as mj, last_words(_fatal_hint):
-            try:
-                return args.handler(args) or 0
-            finally:
-                if mj.count:  # the rollouts keep their own; these came from setting up a plant or an analysis
-                    print(f"lhl-mujoco: warning: MuJoCo warned {mj.count} time(s) outside the rollouts; the first: {mj.first[0]}",
-                          file=sys.stderr)
+            rc = args.handler(args) or 0
+        if mj.count and rc == 0:  # the rollouts keep their own; these came from loading a model or an analysis (an error says enough)
+            print(f"lhl-mujoco: warning: MuJoCo warned {mj.count} time(s) outside the rollouts; the first: {mj.first[0]}",
+                  file=sys.stderr)
+        return rc
     except (ValueError, FileNotFoundError, OSError, ConfigError, RenderError) as exc:
         print(f"lhl-mujoco: error: {_one_line(exc)}", file=sys.stderr)
         return 2

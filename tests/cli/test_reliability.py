@@ -389,3 +389,15 @@ def test_a_killed_worker_loses_only_its_rollout_and_resume_finishes_the_run(tmp_
     man = json.loads((out / "manifest.json").read_text())
     assert man["complete"] and not (out / "INCOMPLETE").exists() and not (out / "rollouts").exists()
     assert main(["verify", str(out)]) == 0
+
+
+def test_a_model_mujoco_warns_about_is_still_a_one_line_error(tmp_path, capsys, monkeypatch):
+    """MuJoCo warns (a singular inertia) while the free-joint arm loads; the bad-input error stays one line,
+    and the warning is not appended to a MUJOCO_LOG.TXT in the working directory."""
+    monkeypatch.chdir(tmp_path)
+    arm = (ROOT / "models" / "two_link_arm.xml").read_text()
+    (tmp_path / "arm_free.xml").write_text(arm.replace('<joint name="shoulder"/>', '<freejoint name="shoulder"/>'))
+    p = _scenario(tmp_path, 'name = "free"\n[plant]\nmodel = "arm_free.xml"\n[[task]]\nreference = "sinusoid"\nsteps = 30\n')
+    _one_line_error(capsys, ["run", str(p), "--out", str(tmp_path / "o"), "--no-video", "--quiet", "--workers", "1"],
+                    "'shoulder' is a free joint")
+    assert not (tmp_path / "o").exists() and not (tmp_path / "MUJOCO_LOG.TXT").exists()
