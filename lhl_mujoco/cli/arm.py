@@ -4,7 +4,7 @@ The model is read as it is (a path, a name such as ``jaco``, or ``package://PKG/
 no actuators gets a torque motor per joint and the 10 ms RK4 step in memory, never in its file
 (:func:`lhl_mujoco.plants.model.compile_model`).  The scenario is a lifelong suite at two operating
 points chosen by their holding torques (:func:`lhl_mujoco.plants.arms.operating_points`), x0 = x_d(0),
-u0's gains by the D29 rule with the sampled-loop check, and the probing noise scaled like the
+u0's gains by the D29 rule with the sampled-loop check over the whole reference, and the probing noise scaled like the
 inertia; the learner ``lifelong-rbf`` (``--preset``), an RBF actor laid over the points by
 :func:`rbf_overrides` (D36); ``lhl-mujoco run`` takes it as it is.
 """
@@ -32,6 +32,10 @@ DEFAULT_PRESET = "lifelong-rbf"
 MAX_RBF_CENTRES = 1000
 #: rad beyond the sweep of either operating point that the lattice covers
 RBF_MARGIN = 0.5
+
+
+#: Samples between the reference poses u0's gains are checked at (as ``lhl-mujoco run`` checks them).
+GAIN_POSE_EVERY = 100
 
 
 def rbf_lattice(points, amplitude: float = SUITE_AMPLITUDE) -> tuple[int, tuple[float, float], float]:
@@ -157,6 +161,31 @@ def rbf_alpha(config, points, lattice) -> float:
     return float(f"{target * (phi2 + 1.0) / phi2:.3g}")
 
 
+def gain_poses(points, xd, every: int = GAIN_POSE_EVERY) -> np.ndarray:
+    """The poses u0's gains are proposed and checked at: the operating points and every ``every``-th
+    sample of the scenario's whole reference, the poses ``lhl-mujoco run`` checks u0 at
+    (:func:`lhl_mujoco.plants.linear.u0_warning`).  The points alone miss the sweeps between them,
+    where an arm's inertia can be lighter: on the 7-DoF chain the points' gains left u0's sampled
+    loop unstable in task 2 (|lambda| 1.12 on joint 1), so every learning row's pinned e-e block
+    (D33) had no value to pin there.
+
+    Parameters
+    ----------
+    points : array_like, shape (P, nq)
+        The operating points.
+    xd : array_like, shape (K, 2 nq)
+        The reference states (``ReferenceSchedule.xd_array()``).
+    every : int
+        Stride through the reference's samples.
+
+    Returns
+    -------
+    numpy.ndarray, shape (P + ceil(K / every), nq)
+    """
+    points = np.atleast_2d(np.asarray(points, float))
+    return np.vstack([points, np.asarray(xd, float)[::max(1, int(every)), :points.shape[1]]])
+
+
 def add_parser(sub) -> None:
     ap = sub.add_parser("arm", help="inspect an MJCF arm and write a scenario for it")
     ap.add_argument("model", help="the arm: an MJCF path, a name (" + ", ".join(MODEL_NAMES) + ") or package://PKG/PATH")
@@ -243,12 +272,13 @@ def run(args) -> int:
     suite = arm_suite(args.suite, path)
     points = suite.points[:2]
     torques = [holding_torques(mj, p) for p in points]
-    gains = propose_gains(mj, points)
+    xd = suite.schedule(DEFAULT_STEPS, q0=points[0]).xd_array()
+    x0 = xd[0]
+    gains = propose_gains(mj, gain_poses(points, xd))
     base = get_preset(args.preset)
     actor = dict(rbf_overrides(base, points, torques))
     compare = tuple(c for c in (f"{args.preset}-no-lhl",) if c in PRESETS)
     noise = float(f"{base.noise_std * noise_scale(mj, points):.3g}")
-    x0 = suite.schedule(DEFAULT_STEPS, q0=points[0]).xd_array()[0]
     chosen = suite.description.split(f"{path.name}: ", 1)[-1]
     print(f"operating points ({chosen}):")
     for label, p, tau in zip("AB", points, torques):

@@ -9,7 +9,7 @@ from lhl_mujoco import __version__
 from lhl_mujoco.analysis.continual import continual_markdown, continual_summary, suite_markdown, suite_summary
 from lhl_mujoco.backends import DEFAULT_BACKEND
 from lhl_mujoco.cli._common import add_run_options, check_out, command_line, families, finish, format_seeds, open_run, resumed, steps_arg, write_interrupted
-from lhl_mujoco.cli.arm import DEFAULT_PRESET, rbf_overrides
+from lhl_mujoco.cli.arm import DEFAULT_PRESET, gain_poses, rbf_overrides
 from lhl_mujoco.core.presets import get_preset
 from lhl_mujoco.core.presets_lifelong import SWITCH_SUFFIXES
 from lhl_mujoco.errors import ConfigError, RunIncomplete, RunInterrupted
@@ -62,7 +62,7 @@ def add_parser(sub) -> None:
 def arm_settings(model, suite: str, steps, presets):
     """What ``--model`` changes, before anything is computed: the resolved model path, x0 = x_d(0)
     of the suite at the arm's operating points, and the overrides every row shares (Q, R sizes,
-    u0's gains by the D29 rule with the sampled-loop check, the probing noise scaled like the
+    u0's gains by the D29 rule with the sampled-loop check over the whole reference, the probing noise scaled like the
     inertia of ``presets[0]``, and for the first preset whose actor reads RBFs of q_d its lattice and
     gain laid over the points, as ``lhl-mujoco arm`` does); and the lines that say so."""
     preset = presets[0]
@@ -74,7 +74,7 @@ def arm_settings(model, suite: str, steps, presets):
     x0 = tuple(float(v) for v in sched.xd_array()[0])
     check_x0(mj, x0)
     pts = s.points[sorted(set(s.distinct))]
-    gains = propose_gains(mj, pts)
+    gains = propose_gains(mj, gain_poses(pts, sched.xd_array()))
     base = get_preset(preset)
     noise = float(f"{base.noise_std * noise_scale(mj, pts):.3g}")
     n = 2 * mj.nq

@@ -143,3 +143,17 @@ def test_the_clip_scales_with_the_arms_torque_swing():
     assert rbf_clip(c, tau) == pytest.approx(c.actor.error_clip, rel=1e-2)
     assert rbf_clip(c, 2 * np.asarray(tau)) == pytest.approx(2 * c.actor.error_clip, rel=1e-2)
     assert rbf_clip(c, 0.1 * np.asarray(tau)) == c.actor.error_clip  # never lowered
+
+
+@pytest.mark.parametrize("model", ["seven_link_arm.xml", "three_link_arm.xml"])
+def test_u0s_gains_are_stable_wherever_the_run_checks_them(tmp_path, model):
+    """The gains are proposed over the whole reference, not the two points alone: the run's own check
+    (u0_warning, every 100th reference pose and x0) finds u0's sampled loop stable. On the 7-DoF chain
+    the points' gains were unstable in task 2 (|lambda| 1.12), and every learning row diverged there."""
+    from lhl_mujoco.plants.linear import u0_warning
+
+    out = tmp_path / "s.toml"
+    assert main(["arm", str(Path(__file__).resolve().parents[2] / "models" / model), "--scenario", str(out), "--seeds", "1"]) == 0
+    sc = load_scenario(out)
+    specs, _ = scenario_specs(sc, [0])
+    assert u0_warning(sc.model, sc.config.kp, sc.config.kd, specs[0].schedule().xd_array(), sc.x0) is None
