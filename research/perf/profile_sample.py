@@ -1,4 +1,4 @@
-"""Where the compiled sample's time goes: `stable` (L = 10 by default) on the paper arm, component by component.
+"""Where the compiled sample's time goes: `stable` (L = 10 by default) on one arm of the bench, component by component.
 
     python research/perf/profile_sample.py [--steps 2000] [--L 10] [--arm "paper arm"] [--reps 3]
 
@@ -35,7 +35,7 @@ from lhl_mujoco.core import step as S
 from lhl_mujoco.core.controller import LHLController
 from lhl_mujoco.core.laws import lspe_direction, lspe_preconditioner, utility
 from lhl_mujoco.core.problem import paper_arm_input_matrix
-from lhl_mujoco.core.replay import sums_add
+from lhl_mujoco.core.linalg import rank1
 from lhl_mujoco.runs import bench as B
 from lhl_mujoco.runs.rollout import rollout
 from lhl_mujoco.runs.schedule import ReferenceSchedule, Task
@@ -54,8 +54,11 @@ def _cycles(typingctx):
     return sig, codegen
 
 
-NAMES = ("act", "checks+augment+utility+g", "critic features + TD", "sums_add", "factor (scaled update / refresh)",
-         "LSPE passes (1+L)", "actor step", "weight norms")
+NAMES = ("act", "checks+augment+utility+g", "critic features + TD", "sums: S_phiphi rank-one", "sums: S_phidphi rank-one",
+         "sums: S_phiL, n_eff", "factor: scaled rank-one update", "factor: refresh (exact O(p^3))", "LSPE passes (1+L)",
+         "actor step", "weight norms")
+I_REFRESH = 7
+I_PASSES = 8
 
 
 @njit(cache=False)
@@ -83,9 +86,9 @@ def replay_learn_only(c, X, xd, xdn, U, g, out, ut):
 
 
 @njit(cache=False)
-def replay_instrumented(c, X, xd, xdn, U, noise, g, out, ut, u, uh, cyc, passes):
+def replay_instrumented(c, X, xd, xdn, U, noise, g, out, ut, u, uh, cyc, passes, refreshes):
     """The same replay with learn_step's LSPE path inlined and the cycle counter read between parts
-    (cyc[i] += cycles of NAMES[i]); passes[0] += the LSPE passes taken."""
+    (cyc[i] += cycles of NAMES[i]); passes[0] += the LSPE passes taken, refreshes[0] += the exact refactorisations."""
     n = U.shape[0]
     for k in range(n):
         t0 = _cycles()
@@ -109,9 +112,18 @@ def replay_instrumented(c, X, xd, xdn, U, noise, g, out, ut, u, uh, cyc, passes)
         phi = c.H_c0[0, :p]
         t3 = _cycles()
         cyc[2] += t3 - t2
-        sums_add(c.Sff, c.Sfd, c.SfL, c.n_eff, c.rho, phi, c.dphi, L)
+        # replay.sums_add, one sum at a time
+        rank1(c.Sff, c.rho, phi, phi)
+        t3a = _cycles()
+        rank1(c.Sfd, c.rho, phi, c.dphi)
+        t3b = _cycles()
+        c.SfL *= c.rho
+        c.SfL += L * phi
+        c.n_eff[0] = c.rho * c.n_eff[0] + 1.0
         t4 = _cycles()
-        cyc[3] += t4 - t3
+        cyc[3] += t3a - t3
+        cyc[4] += t3b - t3a
+        cyc[5] += t4 - t3b
         n_eff = c.n_eff[0]
         rs = c.rscale[0] * c.rho
         refresh = not n_eff <= c.tol_scale * rs
@@ -122,7 +134,11 @@ def replay_instrumented(c, X, xd, xdn, U, noise, g, out, ut, u, uh, cyc, passes)
             return -2
         c.rscale[0] = rs
         t5 = _cycles()
-        cyc[4] += t5 - t4
+        if refresh:
+            cyc[7] += t5 - t4
+            refreshes[0] += 1
+        else:
+            cyc[6] += t5 - t4
         w = c.w_c
         c.g_w[:] = 0.0
         prev = np.inf
@@ -134,16 +150,16 @@ def replay_instrumented(c, X, xd, xdn, U, noise, g, out, ut, u, uh, cyc, passes)
             w += c.eta * c.step
             passes[0] += 1
         t6 = _cycles()
-        cyc[5] += t6 - t5
+        cyc[8] += t6 - t5
         S.actor_step(c, Xa, Xa1, U[k], g, k, ut)
         t7 = _cycles()
-        cyc[6] += t7 - t6
+        cyc[9] += t7 - t6
         cn, an, ok = S.weight_norms(c)
         out[0] = E0
         out[2] = cn
         out[3] = an
         t8 = _cycles()
-        cyc[7] += t8 - t7
+        cyc[10] += t8 - t7
     return 0
 
 
@@ -208,10 +224,10 @@ def main() -> None:
             c, g = fresh()
             lrn.append(replay_learn_only(c._ctx, X, xd, xdn, U, g, np.zeros(4), np.zeros(m)) / ghz / 1e3 / n)
             c, g = fresh()
-            cc, passes = np.zeros(len(NAMES), np.int64), np.zeros(1, np.int64)
+            cc, passes, refreshes = np.zeros(len(NAMES), np.int64), np.zeros(1, np.int64), np.zeros(1, np.int64)
             t0 = time.perf_counter()
             s = replay_instrumented(c._ctx, X, xd, xdn, U, noise, g, np.zeros(4), np.zeros(m), np.zeros(m), np.zeros(m),
-                                    cc, passes)
+                                    cc, passes, refreshes)
             ins.append(1e6 * (time.perf_counter() - t0) / n)
             assert s == 0, s
             cyc_all.append(cc / ghz / 1e3 / n)
@@ -228,7 +244,9 @@ def main() -> None:
         for name, v in zip(NAMES, comp):
             print(f"    {name:<38}{v:8.2f} us")
         print(f"    {'(sum)':<38}{comp.sum():8.2f} us; LSPE passes per sample {passes[0] / n:.2f}, "
-              f"{comp[5] / max(passes[0] / n, 1e-9):.2f} us each")
+              f"{comp[I_PASSES] / max(passes[0] / n, 1e-9):.2f} us each; refreshes {refreshes[0]} of {n} samples "
+              f"(one every {n / max(refreshes[0], 1):.1f}), {comp[I_REFRESH] * n / max(refreshes[0], 1):.0f} us each; "
+              f"tau = {c.tolerance:.3f}")
 
 
 if __name__ == "__main__":
