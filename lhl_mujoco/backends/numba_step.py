@@ -347,22 +347,29 @@ def _cho_solve(R, r, out):
     return impl
 
 
+@register_jitable(inline="always", **_LA)
+def _rotate_row(R, x, k, n):
+    """Row k of the rank-one update of the upper factor R by x (both in place): the rotation that
+    zeroes x[k] against R[k, k], applied along the rest of row k and x."""
+    rkk = R[k, k]
+    xk = x[k]
+    r = math.sqrt(rkk * rkk + xk * xk)
+    c = r / rkk
+    s = xk / rkk
+    ic = 1.0 / c
+    R[k, k] = r
+    for j in range(_U(k + 1), _U(n)):
+        v = (R[k, j] + s * x[j]) * ic
+        R[k, j] = v
+        x[j] = c * x[j] - s * v
+
+
 @overload(linalg.chol_update, jit_options=_LA)
 def _chol_update(R, x):
     def impl(R, x):
         n = x.shape[0]
         for k in range(n):
-            rkk = R[k, k]
-            xk = x[k]
-            r = math.sqrt(rkk * rkk + xk * xk)
-            c = r / rkk
-            s = xk / rkk
-            ic = 1.0 / c
-            R[k, k] = r
-            for j in range(_U(k + 1), _U(n)):
-                v = (R[k, j] + s * x[j]) * ic
-                R[k, j] = v
-                x[j] = c * x[j] - s * v
+            _rotate_row(R, x, k, n)
         return R
     return impl
 
@@ -376,17 +383,7 @@ def _chol_update_scaled(R, s, x):
         for k in range(n):
             for j in range(_U(k), _U(n)):
                 R[k, j] = R[k, j] * s
-            rkk = R[k, k]
-            xk = x[k]
-            r = math.sqrt(rkk * rkk + xk * xk)
-            c = r / rkk
-            sk = xk / rkk
-            ic = 1.0 / c
-            R[k, k] = r
-            for j in range(_U(k + 1), _U(n)):
-                v = (R[k, j] + sk * x[j]) * ic
-                R[k, j] = v
-                x[j] = c * x[j] - sk * v
+            _rotate_row(R, x, k, n)
         return R
     return impl
 
