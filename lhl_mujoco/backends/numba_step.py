@@ -227,6 +227,25 @@ def _rank1(A, rho, x, y):
     return impl
 
 
+@overload(linalg.rank1_sym, jit_options=_LA)
+def _rank1_sym(A, rho, x):
+    def impl(A, rho, x):
+        # the upper triangle only, each entry by the expression of _rank1 (the same rounding)
+        p = A.shape[0]
+        if rho == 1.0:
+            for i in range(p):
+                xi = x[i]
+                for j in range(_U(i), _U(p)):
+                    A[i, j] += xi * x[j]
+        else:
+            for i in range(p):
+                xi = x[i]
+                for j in range(_U(i), _U(p)):
+                    A[i, j] = rho * A[i, j] + xi * x[j]
+        return A
+    return impl
+
+
 @register_jitable(**_LA)
 def cholesky_loop(M, shift, R):
     """The hand-written Cholesky factor: right-looking, by rows: row k of R from the updated row k of
@@ -388,8 +407,8 @@ def _chol_update_scaled(R, s, x):
     return impl
 
 
-_COMPILED_PRIMITIVES = {"quad", "matvec", "gemv", "axpy", "vecmat", "matmul", "matmul_tn", "rank1", "cholesky", "cho_solve",
-                        "chol_update", "chol_update_scaled"}
+_COMPILED_PRIMITIVES = {"quad", "matvec", "gemv", "axpy", "vecmat", "matmul", "matmul_tn", "rank1", "rank1_sym", "cholesky",
+                        "cho_solve", "chol_update", "chol_update_scaled"}
 assert _COMPILED_PRIMITIVES == set(kernel.PRIMITIVES), "every primitive of core.linalg needs its compiled form here"
 
 

@@ -18,8 +18,8 @@ from scipy.linalg import lapack
 
 from lhl_mujoco.core.kernel import primitive
 
-__all__ = ["quad", "matvec", "vecmat", "gemv", "axpy", "matmul", "matmul_tn", "rank1", "cholesky", "cho_solve", "chol_update",
-           "chol_update_scaled"]
+__all__ = ["quad", "matvec", "vecmat", "gemv", "axpy", "matmul", "matmul_tn", "rank1", "rank1_sym", "cholesky", "cho_solve",
+           "chol_update", "chol_update_scaled", "upper_to_symmetric"]
 
 
 @primitive
@@ -177,6 +177,45 @@ def rank1(A, rho, x, y):
     A *= rho
     A += np.outer(x, y)
     return A
+
+
+@primitive
+def rank1_sym(A, rho, x):
+    """A <- rho A + x x^T on the upper triangle of the symmetric ``A``, in place (S_phiphi of
+    :mod:`lhl_mujoco.core.replay`).  Its upper triangle is :func:`rank1`'s ``rank1(A, rho, x, x)``; its
+    strict lower triangle is not specified: the reference updates it too, the compiled form leaves it
+    as it was (half the bytes).  Every reader of such a matrix reads its upper triangle
+    (:func:`cholesky`), or :func:`upper_to_symmetric` of it.
+
+    Parameters
+    ----------
+    A : numpy.ndarray of shape (p, p)
+        Symmetric in its upper triangle, updated in place.
+    rho : float
+        The forgetting factor.
+    x : numpy.ndarray of shape (p,)
+
+    Returns
+    -------
+    numpy.ndarray
+        ``A``.
+    """
+    return rank1(A, rho, x, x)
+
+
+def upper_to_symmetric(A):
+    """The symmetric matrix whose upper triangle is ``A``'s (a new array; ``A``'s strict lower triangle unread).
+
+    Parameters
+    ----------
+    A : numpy.ndarray of shape (p, p)
+
+    Returns
+    -------
+    numpy.ndarray of shape (p, p)
+    """
+    U = np.triu(A)
+    return U + np.triu(A, 1).T
 
 
 @primitive

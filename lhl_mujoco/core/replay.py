@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from lhl_mujoco.core.kernel import kernel
-from lhl_mujoco.core.linalg import matvec, rank1
+from lhl_mujoco.core.linalg import matvec, rank1, rank1_sym, upper_to_symmetric
 from lhl_mujoco.errors import ConfigError
 
 RANK_RTOL = 1e-6  # singular values below RANK_RTOL * s_max count as zero in the rank of Psi (22)
@@ -67,9 +67,10 @@ def replay_admit(X_prev, X_now, Lbuf, counters, xp, xn, L):
 
 @kernel
 def sums_add(Sff, Sfd, SfL, n_eff, rho, phi, dphi, L):
-    """S_phiphi <- rho S_phiphi + phi phi^T, S_phidphi <- rho S_phidphi + phi dphi^T,
-    S_phiL <- rho S_phiL + phi L, n_eff <- rho n_eff + 1 (``n_eff`` a 1-element array)."""
-    rank1(Sff, rho, phi, phi)
+    """S_phiphi <- rho S_phiphi + phi phi^T (its upper triangle: :func:`~lhl_mujoco.core.linalg.rank1_sym`),
+    S_phidphi <- rho S_phidphi + phi dphi^T, S_phiL <- rho S_phiL + phi L, n_eff <- rho n_eff + 1
+    (``n_eff`` a 1-element array)."""
+    rank1_sym(Sff, rho, phi)
     rank1(Sfd, rho, phi, dphi)
     SfL *= rho
     SfL += L * phi
@@ -177,12 +178,17 @@ class ReplaySums:
         """(rank, sigma_min) of the normalised stack: eigenvalues of S_phiphi / n_eff."""
         if self.n_eff == 0:
             return 0, 0.0
-        ev = np.linalg.eigvalsh(self.Sff / self.n_eff)
+        ev = np.linalg.eigvalsh(self.S_phiphi() / self.n_eff)
         rank = int(np.sum(ev > rtol * max(ev[-1], 1e-300)))
         return rank, float(np.sqrt(max(ev[0], 0.0)))
 
+    def S_phiphi(self):
+        """S_phiphi as a full symmetric matrix (a new array): ``Sff`` keeps it in its upper triangle
+        (the compiled step updates only that, :func:`~lhl_mujoco.core.linalg.rank1_sym`)."""
+        return upper_to_symmetric(self.Sff)
+
     def state(self) -> dict:
-        return {"Sff": self.Sff.copy(), "Sfd": self.Sfd.copy(), "SfL": self.SfL.copy(), "n_eff": self.n_eff,
+        return {"Sff": self.S_phiphi(), "Sfd": self.Sfd.copy(), "SfL": self.SfL.copy(), "n_eff": self.n_eff,
                 "chol": self.chol.copy(), "rscale": self.rscale}
 
     def load(self, s: dict):

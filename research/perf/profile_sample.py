@@ -35,7 +35,7 @@ from lhl_mujoco.core import step as S
 from lhl_mujoco.core.controller import LHLController
 from lhl_mujoco.core.laws import lspe_direction, lspe_preconditioner, utility
 from lhl_mujoco.core.problem import paper_arm_input_matrix
-from lhl_mujoco.core.linalg import rank1
+from lhl_mujoco.core.linalg import rank1, rank1_sym
 from lhl_mujoco.runs import bench as B
 from lhl_mujoco.runs.rollout import rollout
 from lhl_mujoco.runs.schedule import ReferenceSchedule, Task
@@ -54,7 +54,7 @@ def _cycles(typingctx):
     return sig, codegen
 
 
-NAMES = ("act", "checks+augment+utility+g", "critic features + TD", "sums: S_phiphi rank-one", "sums: S_phidphi rank-one",
+NAMES = ("act", "checks+augment+utility+g", "critic features + TD", "sums: S_phiphi rank-one (upper)", "sums: S_phidphi rank-one",
          "sums: S_phiL, n_eff", "factor: scaled rank-one update", "factor: refresh (exact O(p^3))", "LSPE passes (1+L)",
          "actor step", "weight norms")
 I_REFRESH = 7
@@ -113,7 +113,7 @@ def replay_instrumented(c, X, xd, xdn, U, noise, g, out, ut, u, uh, cyc, passes,
         t3 = _cycles()
         cyc[2] += t3 - t2
         # replay.sums_add, one sum at a time
-        rank1(c.Sff, c.rho, phi, phi)
+        rank1_sym(c.Sff, c.rho, phi)
         t3a = _cycles()
         rank1(c.Sfd, c.rho, phi, c.dphi)
         t3b = _cycles()

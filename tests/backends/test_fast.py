@@ -54,7 +54,7 @@ def _preconditioner_cond(c):
     S = c.sums
     if S is None or S.n_eff == 0:
         return 1.0
-    M = S.Sff + c.config.critic.lspe_delta * S.n_eff * np.eye(len(S.SfL))
+    M = S.S_phiphi() + c.config.critic.lspe_delta * S.n_eff * np.eye(len(S.SfL))
     return float(np.linalg.cond(M))
 
 
@@ -264,6 +264,7 @@ def test_each_compiled_primitive_matches_its_reference(n):
         "matmul": lambda: (A[:, :n].copy(), B, np.zeros((n, 3))),
         "matmul_tn": lambda: (A[:, :n].copy(), B, np.zeros((n, 3))),
         "rank1": lambda: (A.copy(), 0.98, b.copy(), x.copy()),
+        "rank1_sym": lambda: (M.copy(), 0.98, b.copy()),
         "cholesky": lambda: (M, 0.5, np.full((n, n), np.nan)),
         "cho_solve": lambda: (R, b.copy(), np.zeros(n)),
         "chol_update": lambda: (R.copy(), b.copy()),
@@ -273,7 +274,15 @@ def test_each_compiled_primitive_matches_its_reference(n):
     assert set(cases) == set(kernel.PRIMITIVES)  # every primitive is checked
     for name, make in cases.items():
         ref, comp = pair(name, make)
+        if name == "rank1_sym":  # the upper triangle is the result (the compiled form leaves the lower)
+            ref, comp = np.triu(ref), np.triu(comp)
         assert _rel(ref, comp) <= 1e-12 * (np.linalg.cond(M) if name in ("cho_solve",) else 1.0), name
+    # the symmetric update: rank1's upper triangle to the bit, the strict lower triangle left as it was
+    for rho in (0.98, 1.0):
+        S = _compiled_primitive("rank1_sym")(M.copy(), rho, b.copy())
+        F = _compiled_primitive("rank1")(M.copy(), rho, b.copy(), b.copy())
+        assert np.array_equal(np.triu(S), np.triu(F)) and np.array_equal(np.tril(S, -1), np.tril(M, -1))
+        assert np.array_equal(linalg.upper_to_symmetric(S), np.triu(F) + np.triu(F, 1).T)
     # the factor's strict lower triangle is zero on both; a pivot that fails is reported as dpotrf does
     chol = _compiled_primitive("cholesky")
     Rn = np.full((n, n), np.nan)
@@ -510,7 +519,7 @@ def test_the_factor_follows_the_sums_between_exact_refreshes():
             expect = root * S.n_eff if refreshed else rho * prev
             assert S.rscale == pytest.approx(expect, rel=1e-12)
             assert S.n_eff / root <= S.rscale * (1 + 1e-12) and S.rscale <= root * S.n_eff * (1 + 1e-12)  # within sqrt(tau)
-            assert np.allclose(S.chol.T @ S.chol, S.Sff + delta * S.rscale * np.eye(len(S.SfL)), rtol=1e-9, atol=1e-12)
+            assert np.allclose(S.chol.T @ S.chol, S.S_phiphi() + delta * S.rscale * np.eye(len(S.SfL)), rtol=1e-9, atol=1e-12)
             prev = S.rscale
         if tol == 1.0:
             assert refreshes == 150
