@@ -58,16 +58,16 @@ def main() -> None:
             pd = B.PDController(plant.n, plant.m, cfg.kp, cfg.kd, np.diag(cfg.Q), np.diag(cfg.R))
             info = {}
 
-            def bare():
+            def bare(plant=plant, xd=xd, K=pd.K, x0=x0):
                 t0 = time.perf_counter()
-                B._bare_pd_loop(plant, xd, pd.K, x0)
+                B._bare_pd_loop(plant, xd, K, x0)
                 return time.perf_counter() - t0, None
 
             loops = {"bare": bare}
             for name, law in zip(names, laws):
                 c = law_config(cfg, law)
 
-                def run(c=c, name=name):
+                def run(c=c, name=name, plant=plant, sched=sched, x0=x0, info=info):
                     ctrl = LHLController(c, plant, 0, backend="numba")
                     t0 = time.perf_counter()
                     rec = rollout(plant, ctrl, sched, x0, seed=0, callback_route=True)

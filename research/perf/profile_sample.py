@@ -34,8 +34,8 @@ from lhl_mujoco.backends import numba_step
 from lhl_mujoco.core import step as S
 from lhl_mujoco.core.controller import LHLController
 from lhl_mujoco.core.laws import lspe_direction, lspe_preconditioner, utility
-from lhl_mujoco.core.problem import paper_arm_input_matrix
 from lhl_mujoco.core.linalg import rank1, rank1_sym
+from lhl_mujoco.core.problem import paper_arm_input_matrix
 from lhl_mujoco.runs import bench as B
 from lhl_mujoco.runs.rollout import rollout
 from lhl_mujoco.runs.schedule import ReferenceSchedule, Task
