@@ -227,6 +227,25 @@ def _rank1(A, rho, x, y):
     return impl
 
 
+@overload(linalg.rank1_sym, jit_options=_LA)
+def _rank1_sym(A, rho, x):
+    def impl(A, rho, x):
+        # the upper triangle only, each entry by the expression of _rank1 (the same rounding)
+        p = A.shape[0]
+        if rho == 1.0:
+            for i in range(p):
+                xi = x[i]
+                for j in range(_U(i), _U(p)):
+                    A[i, j] += xi * x[j]
+        else:
+            for i in range(p):
+                xi = x[i]
+                for j in range(_U(i), _U(p)):
+                    A[i, j] = rho * A[i, j] + xi * x[j]
+        return A
+    return impl
+
+
 @register_jitable(**_LA)
 def cholesky_loop(M, shift, R):
     """The hand-written Cholesky factor: right-looking, by rows: row k of R from the updated row k of
@@ -347,22 +366,29 @@ def _cho_solve(R, r, out):
     return impl
 
 
+@register_jitable(inline="always", **_LA)
+def _rotate_row(R, x, k, n):
+    """Row k of the rank-one update of the upper factor R by x (both in place): the rotation that
+    zeroes x[k] against R[k, k], applied along the rest of row k and x."""
+    rkk = R[k, k]
+    xk = x[k]
+    r = math.sqrt(rkk * rkk + xk * xk)
+    c = r / rkk
+    s = xk / rkk
+    ic = 1.0 / c
+    R[k, k] = r
+    for j in range(_U(k + 1), _U(n)):
+        v = (R[k, j] + s * x[j]) * ic
+        R[k, j] = v
+        x[j] = c * x[j] - s * v
+
+
 @overload(linalg.chol_update, jit_options=_LA)
 def _chol_update(R, x):
     def impl(R, x):
         n = x.shape[0]
         for k in range(n):
-            rkk = R[k, k]
-            xk = x[k]
-            r = math.sqrt(rkk * rkk + xk * xk)
-            c = r / rkk
-            s = xk / rkk
-            ic = 1.0 / c
-            R[k, k] = r
-            for j in range(_U(k + 1), _U(n)):
-                v = (R[k, j] + s * x[j]) * ic
-                R[k, j] = v
-                x[j] = c * x[j] - s * v
+            _rotate_row(R, x, k, n)
         return R
     return impl
 
@@ -376,23 +402,13 @@ def _chol_update_scaled(R, s, x):
         for k in range(n):
             for j in range(_U(k), _U(n)):
                 R[k, j] = R[k, j] * s
-            rkk = R[k, k]
-            xk = x[k]
-            r = math.sqrt(rkk * rkk + xk * xk)
-            c = r / rkk
-            sk = xk / rkk
-            ic = 1.0 / c
-            R[k, k] = r
-            for j in range(_U(k + 1), _U(n)):
-                v = (R[k, j] + sk * x[j]) * ic
-                R[k, j] = v
-                x[j] = c * x[j] - sk * v
+            _rotate_row(R, x, k, n)
         return R
     return impl
 
 
-_COMPILED_PRIMITIVES = {"quad", "matvec", "gemv", "axpy", "vecmat", "matmul", "matmul_tn", "rank1", "cholesky", "cho_solve",
-                        "chol_update", "chol_update_scaled"}
+_COMPILED_PRIMITIVES = {"quad", "matvec", "gemv", "axpy", "vecmat", "matmul", "matmul_tn", "rank1", "rank1_sym", "cholesky",
+                        "cho_solve", "chol_update", "chol_update_scaled"}
 assert _COMPILED_PRIMITIVES == set(kernel.PRIMITIVES), "every primitive of core.linalg needs its compiled form here"
 
 
