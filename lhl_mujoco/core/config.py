@@ -44,6 +44,7 @@ ActorKind = Literal["mlp", "affine"]
 ActorInputs = Literal["augmented", "reference", "rbf"]
 Greedy = Literal["measured", "implicit"]
 ClipMode = Literal["elementwise", "norm"]
+ClipOn = Literal["error", "step"]
 ConsolidationForm = Literal["explicit", "proximal"]
 Policy = Literal["replace", "residual"]
 EeBlock = Literal["learned", "u0"]
@@ -355,6 +356,11 @@ class ActorConfig(_Normalise):
         Clip of u~ (D16), > 0; ``inf`` for none.
     error_clip_mode : {'elementwise', 'norm'}
         Each component to +-clip, or |u~| to clip with its direction kept (D16).
+    error_clip_on : {'error', 'step'}
+        What the clip caps when the actor's consolidation (D18) adds a step: u~ alone, the penalty
+        added after ('error', D16), or the sum of (29) with the unclipped u~ and the consolidation
+        step, capped to what (29) with u~ at the clip would move ('step', D37), so the penalty cannot
+        out-pull a clipped data term. Without a consolidation step the two are the same law.
     learn_window : tuple
         Task-local [start, stop) steps in which the actor learns; () = always (D17).
     consolidation : bool
@@ -410,6 +416,7 @@ class ActorConfig(_Normalise):
     greedy: Greedy = "measured"
     error_clip: Annotated[float, Field(gt=0)] = math.inf
     error_clip_mode: ClipMode = "elementwise"
+    error_clip_on: ClipOn = "error"
     learn_window: Union[tuple[()], tuple[Count, Count]] = ()
     consolidation: bool = False
     lambda_a: NonNegative = 10.0

@@ -404,7 +404,7 @@ class LHLController:
             consolidation=bool(ac.consolidation), fisher_in_window=bool(ac.fisher_in_window), cons_mode=cons_mode,
             lam_a=f64(lam_a), average_from=i64(ac.average_start), pi_block=i64(ac.pi_block), pi_warmup=i64(ac.pi_warmup),
             va_sq=va_sq, target_e0=ac.target == "greedy-at-zero-error",
-            target_drift=ac.target == "observed-drift",
+            target_drift=ac.target == "observed-drift", clip_step=ac.error_clip_on == "step",
             w_c=st.w_c, W_a=st.W_a,
             buf_Xp=buf.X_prev if buf is not None else z2, buf_Xn=buf.X_now if buf is not None else z2,
             buf_L=buf.L if buf is not None else z1, buf_counters=buf.counters if buf is not None else np.zeros(3, np.int64),
@@ -429,6 +429,7 @@ class LHLController:
             H_a=np.zeros((nva + 1, wa)), A_a=np.zeros((max(nva, 1), wa)),
             D_a=np.zeros((q, nq)) if akind == ACTOR_RBF else z2, be_a=np.zeros(wa),
             P_ee=np.zeros((n, n)), A_ee=np.zeros((n, n)), T_ee=np.zeros((n, n)), U_ee=np.zeros((n, n)), Xe0=np.zeros(d),
+            W_prev=np.zeros((q, m)), ut_raw=np.zeros(m),
         )
 
     # ------------------------------------------------------------------ helpers

@@ -393,6 +393,66 @@ def actor_output_step(W, phi, u_tilde, alpha_u: float, consolidation_grad=None):
 
 
 @kernel
+def actor_step_cap_into(W, W_prev, phi, alpha_u, clip, norm_mode):
+    """The clip of D16 on the actor's whole step (``actor.error_clip_on = 'step'``, D37), in place:
+    the change W - W_prev (the step (29) with the unclipped u~ plus the consolidation step of D18)
+    is scaled so that it is no larger than the step (29) alone with u~ at the clip,
+
+        bound = alpha_u clip |phi| / (phi^T phi + 1),
+
+    on the whole change (Frobenius norm) in ``norm`` mode, on each motor's column in elementwise
+    mode.  Without a consolidation step this is the clip of :func:`actor_error_into` exactly (the
+    step of (29) is phi u~^T scaled); with one, the penalty and the data are capped together, so a
+    capped data pull cannot be out-pulled by an uncapped penalty, and a zero step (the anchored
+    law's fixed point) is where the unclipped data and the penalty balance.  Returns W."""
+    if not np.isfinite(clip):
+        return W
+    bound = alpha_u * clip * np.sqrt(phi @ phi) / (phi @ phi + 1.0)
+    q, m = W.shape
+    if norm_mode:
+        s = 0.0
+        for i in range(q):
+            for j in range(m):
+                dw = W[i, j] - W_prev[i, j]
+                s += dw * dw
+        nrm = np.sqrt(s)
+        if nrm > bound:
+            f = bound / nrm
+            for i in range(q):
+                for j in range(m):
+                    W[i, j] = W_prev[i, j] + f * (W[i, j] - W_prev[i, j])
+    else:
+        for j in range(m):
+            s = 0.0
+            for i in range(q):
+                dw = W[i, j] - W_prev[i, j]
+                s += dw * dw
+            nrm = np.sqrt(s)
+            if nrm > bound:
+                f = bound / nrm
+                for i in range(q):
+                    W[i, j] = W_prev[i, j] + f * (W[i, j] - W_prev[i, j])
+    return W
+
+
+def actor_step_capped(W, phi, u_hat, u_star, alpha_u: float, clip: float, mode: str = "norm", consolidation_grad=None,
+                      F=None, W_star=None, alpha_lambda: float = 0.0):
+    """One actor step with the clip on the whole step (D37), on a copy of ``W``: (29) with the
+    unclipped u~ = u_hat - u_star, plus the consolidation of D18 (``consolidation_grad``, explicit;
+    or ``F``, ``W_star`` with ``alpha_lambda`` = alpha_u lambda_a, proximal), then
+    :func:`actor_step_cap_into`."""
+    if mode not in CLIP_MODES:
+        raise ConfigError(f"unknown clip mode {mode!r}; expected one of {CLIP_MODES}")
+    W0 = np.array(W, float)
+    phi = np.asarray(phi, float)
+    ut = np.asarray(u_hat, float) - np.asarray(u_star, float)
+    W1 = actor_output_step(W0, phi, ut, alpha_u, consolidation_grad)
+    if F is not None:
+        W1 = actor_consolidation_proximal(W1, F, W_star, alpha_lambda)
+    return actor_step_cap_into(W1, W0, phi, float(alpha_u), float(clip), mode == "norm")
+
+
+@kernel
 def proximal_factor(F, W_star, alpha_lambda, Lp, FWs):
     """For the proximal actor consolidation (D18), fixed within a task: Lp = chol(I + alpha_lambda F)
     and FWs = alpha_lambda F W*.  Returns False if I + alpha_lambda F is not positive definite

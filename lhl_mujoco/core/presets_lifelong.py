@@ -181,10 +181,28 @@ def _cl_rows(detect: str = "given", infix: str = "", base: dict | None = None) -
                                 c("-just-left", **_JUST_LEFT), c("-rehearsal", **_REHEARSAL))}
 
 
+#: ``lifelong-cl-clip-step`` / ``lifelong-rbf-clip-step``: research families (science-notes round 15, D37) with D16's
+#: clip on the sum of the data step and the consolidation step (``actor.error_clip_on = 'step'``), so the penalty
+#: cannot out-pull a clipped data term; the rows without actor consolidation are the same law as their family's
+CLIP_STEP = {"actor.error_clip_on": "step"}
+#: ``lifelong-rbf-clip-step``'s rows: the ones with actor consolidation and the two baselines
+RBF_CLIP_STEP_ROWS = {"": {}, "-no-lhl": _NO_LHL, "-hybrid-only": {"actor.consolidation": False},
+                      "-actor-consolidation-only": {"critic.inner_iterations": 0}, "-critic-ewc": {"critic.ewc": True}}
+
+
+def _rbf_clip_step_rows() -> dict:
+    return {p.name: p for p in (LIFELONG_RBF.replace(name=f"lifelong-rbf-clip-step{row}", **CLIP_STEP, **changes)
+                                for row, changes in RBF_CLIP_STEP_ROWS.items())}
+
+
 LIFELONG_CL_PRESETS = {k: v for d in SWITCH_SUFFIXES for k, v in _cl_rows(d).items()}
 LIFELONG_CL_PRESETS.update(_cl_rows("given", "-no-clip", NO_CLIP))
+LIFELONG_CL_PRESETS.update(_cl_rows("given", "-clip-step", CLIP_STEP))
+LIFELONG_CL_PRESETS.update(_rbf_clip_step_rows())
 LIFELONG_PRESETS.update(LIFELONG_CL_PRESETS)
 
 #: the rows of ``reproduce lifelong --suite ... --preset lifelong-cl[-detect-ref|-detect-td]``, per family
 LIFELONG_CL_ROWS = {f"lifelong-cl{s}": tuple(_cl_rows(d)) for d, s in SWITCH_SUFFIXES.items()}
 LIFELONG_CL_ROWS["lifelong-cl-no-clip"] = tuple(_cl_rows("given", "-no-clip", NO_CLIP))
+LIFELONG_CL_ROWS["lifelong-cl-clip-step"] = tuple(_cl_rows("given", "-clip-step", CLIP_STEP))
+LIFELONG_CL_ROWS["lifelong-rbf-clip-step"] = tuple(_rbf_clip_step_rows())

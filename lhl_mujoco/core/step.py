@@ -30,6 +30,7 @@ from lhl_mujoco.core.kernel import kernel
 from lhl_mujoco.core.laws import (
     actor_error_into,
     actor_output_step_into,
+    actor_step_cap_into,
     critic_output_step_into,
     drift_torque_into,
     ewc_grad_diagonal_into,
@@ -79,7 +80,7 @@ FIELDS = (
     "actor_kind", "V_a", "n_va", "acts_a", "bias_a", "centres_a", "width_a", "B_a", "alpha_u", "hidden_a", "sign_a",
     "k_v_a", "implicit", "clip", "clip_norm", "win_start", "win_stop", "consolidation", "fisher_in_window",
     "cons_mode", "lam_a", "average_from", "pi_block", "pi_warmup", "va_sq", "target_e0",
-    "target_drift",
+    "target_drift", "clip_step",
     # state arrays (references into ControllerState)
     "w_c", "W_a", "buf_Xp", "buf_Xn", "buf_L", "buf_counters", "Sff", "Sfd", "SfL", "n_eff", "chol", "rscale",
     "acc_w", "cnt_w", "F_w", "w_star", "acc_V", "cnt_V", "F_V", "V_star", "acc_a", "cnt_a", "F_a", "W_star",
@@ -88,6 +89,7 @@ FIELDS = (
     "Xa", "Xa1", "z", "t_c", "D_c", "H_c0", "H_c1", "A_c0", "A_c1", "H_p", "H_n", "A_s", "dphi", "dphi_j", "E_j",
     "g_w", "g_V", "grads0", "grads1", "be", "r_rep", "delta_b", "da", "M", "tmp_p", "r", "step", "J", "grad_d",
     "P", "G", "u_star", "u_hat", "u_pol", "CG", "H_a", "A_a", "D_a", "be_a", "P_ee", "A_ee", "T_ee", "U_ee", "Xe0",
+    "W_prev", "ut_raw",
 )
 
 
@@ -433,7 +435,9 @@ def actor_step(c, X, X1, u, g, task_k, ut):
     transition with zero error (the critic's gain on e(k) drops out of the target).  With
     'observed-drift' (D34) u~ is u_hat(X_a) - [u(k) - g^+ (e(k+1) - A_kin e(k))]: the feed-forward
     against the torque the measured transition asks for (:func:`~lhl_mujoco.core.laws.drift_torque_into`;
-    the critic does not enter the target)."""
+    the critic does not enter the target).  With actor.error_clip_on 'step' (D37) and a consolidation
+    step, the clip caps the sum of (29) with the unclipped u~ and that step
+    (:func:`~lhl_mujoco.core.laws.actor_step_cap_into`); ``ut`` (the recorded u~) is clipped as before."""
     n = c.n
     learns = actor_learns(c, task_k)
     q = actor_phi(c.actor_kind, X, c.V_a, c.n_va, c.acts_a, c.bias_a, c.centres_a, c.width_a, c.D_a, c.H_a, c.A_a)
@@ -472,9 +476,18 @@ def actor_step(c, X, X1, u, g, task_k, ut):
         c.CG *= c.lam_a
     else:
         c.CG[:, :] = 0.0
-    actor_output_step_into(c.W_a, phi, ut, c.alpha_u, c.CG)
-    if c.cons_mode == 2:
-        proximal_into(c.W_a, c.Lp, c.FWs)
+    if c.clip_step and c.cons_mode != 0:
+        # actor.error_clip_on 'step' (D37): (29) with the unclipped u~ plus the consolidation step, their sum capped
+        c.W_prev[:, :] = c.W_a
+        c.ut_raw[:] = c.u_pol - c.u_star
+        actor_output_step_into(c.W_a, phi, c.ut_raw, c.alpha_u, c.CG)
+        if c.cons_mode == 2:
+            proximal_into(c.W_a, c.Lp, c.FWs)
+        actor_step_cap_into(c.W_a, c.W_prev, phi, c.alpha_u, c.clip, c.clip_norm)
+    else:
+        actor_output_step_into(c.W_a, phi, ut, c.alpha_u, c.CG)
+        if c.cons_mode == 2:
+            proximal_into(c.W_a, c.Lp, c.FWs)
     if c.hidden_a >= 0:
         normalized = c.hidden_a == 1
         for i in range(c.n_va):
