@@ -244,6 +244,10 @@ class LHLController:
         actor_ewc = OnlineEWC([W_a.shape], [True], [ac.lambda_a], ac.consolidation_decay)
         self.state = ControllerState(w_c, W_a, self.cfeat.weights, self.afeat.weights, buffer, sums, critic_ewc, actor_ewc,
                                      W_sum=np.zeros_like(W_a), W_cnt=np.zeros(1, np.int64))
+        # actor.window_solve (D37): the window's sums (not checkpointed: a state loaded inside a window
+        # solves over the samples after the load)
+        q_a = self.afeat.dim
+        self._S_pp, self._S_pt, self._S_cnt = np.zeros((q_a, q_a)), np.zeros((q_a, m)), np.zeros(1, np.int64)
         # steps between rank checks of the replay stack; every step where the rank gates the replay
         # (replay_gate 'full-rank', Theorem 1), so a held value never decides whether to replay
         self.rank_every = 1 if cc.replay_gate == "full-rank" else int(cc.rank_every)
@@ -405,6 +409,7 @@ class LHLController:
             lam_a=f64(lam_a), average_from=i64(ac.average_start), pi_block=i64(ac.pi_block), pi_warmup=i64(ac.pi_warmup),
             va_sq=va_sq, target_e0=ac.target == "greedy-at-zero-error",
             target_drift=ac.target == "observed-drift", clip_step=ac.error_clip_on == "step",
+            window_solve=bool(ac.window_solve),
             w_c=st.w_c, W_a=st.W_a,
             buf_Xp=buf.X_prev if buf is not None else z2, buf_Xn=buf.X_now if buf is not None else z2,
             buf_L=buf.L if buf is not None else z1, buf_counters=buf.counters if buf is not None else np.zeros(3, np.int64),
@@ -415,7 +420,7 @@ class LHLController:
             acc_V=pad(cacc[1:], tl_c, z2), cnt_V=pad([a.counts for a in ew.acc[1:]], tl_c, np.zeros(1, np.int64)),
             F_V=pad(ew.fisher[1:], tl_c, z2), V_star=pad(ew.anchor_values[1:], tl_c, z2),
             acc_a=aw.acc[0].sum, cnt_a=aw.acc[0].counts, F_a=aw.fisher[0], W_star=aw.anchor_values[0], Lp=Lp, FWs=FWs,
-            W_sum=st.W_sum, W_cnt=st.W_cnt,
+            W_sum=st.W_sum, W_cnt=st.W_cnt, S_pp=self._S_pp, S_pt=self._S_pt, S_cnt=self._S_cnt,
             Xa=np.zeros(d), Xa1=np.zeros(d), z=np.zeros(d + 1), t_c=np.zeros(max(n_t, 1)), D_c=np.zeros((max(n_t, 1), nq)),
             H_c0=np.zeros((nvc + 1, wc)), H_c1=np.zeros((nvc + 1, wc)), A_c0=np.zeros((max(nvc, 1), wc)),
             A_c1=np.zeros((max(nvc, 1), wc)), H_p=np.zeros((cap, nvc + 1, wc)), H_n=np.zeros((cap, nvc + 1, wc)),
@@ -429,7 +434,8 @@ class LHLController:
             H_a=np.zeros((nva + 1, wa)), A_a=np.zeros((max(nva, 1), wa)),
             D_a=np.zeros((q, nq)) if akind == ACTOR_RBF else z2, be_a=np.zeros(wa),
             P_ee=np.zeros((n, n)), A_ee=np.zeros((n, n)), T_ee=np.zeros((n, n)), U_ee=np.zeros((n, n)), Xe0=np.zeros(d),
-            W_prev=np.zeros((q, m)), ut_raw=np.zeros(m),
+            W_prev=np.zeros((q, m)), ut_raw=np.zeros(m), M_w=np.zeros((q, q)), L_w=np.zeros((q, q)), rhs_w=np.zeros(q),
+            col_w=np.zeros(q), t_w=np.zeros(m),
         )
 
     # ------------------------------------------------------------------ helpers
@@ -879,6 +885,7 @@ class LHLController:
         self.W_a[...] = s["W_a"]
         st.W_sum[...] = s["W_sum"]
         st.W_cnt[0] = int(s["W_cnt"])
+        self._S_cnt[0] = 0  # actor.window_solve's sums restart (D37)
         st.pi_data = [(np.array(a, float), np.array(b, float), np.array(g, float), np.array(u, float))
                       for a, b, g, u in zip(s["pi_X"], s["pi_X1"], s["pi_G"], s["pi_u"])]
         self.cfeat.set_params([s[f"V_c{i}"] for i in range(len(self.cfeat.weights))])

@@ -453,6 +453,66 @@ def actor_step_capped(W, phi, u_hat, u_star, alpha_u: float, clip: float, mode: 
 
 
 @kernel
+def window_sums_add(S_pp, S_pt, cnt, phi, target):
+    """The sums of ``actor.window_solve`` (D37): S_pp += w phi phi^T, S_pt += w phi t^T with
+    w = 1 / (phi^T phi + 1), the weight (29) gives the sample; cnt += 1."""
+    w = 1.0 / (phi @ phi + 1.0)
+    q = phi.shape[0]
+    for i in range(q):
+        wi = w * phi[i]
+        for j in range(q):
+            S_pp[i, j] += wi * phi[j]
+        for j in range(target.shape[0]):
+            S_pt[i, j] += wi * target[j]
+    cnt[0] += 1
+
+
+@kernel
+def anchored_window_solve_into(S_pp, S_pt, n, F, W_star, lam, M, L, rhs, col, W):
+    """The fixed point of the anchored law (29) + D18 over a window's n samples (D37), into W:
+
+        (S_pp / n + lam F) W = S_pt / n + lam F W*,
+
+    where a zero mean step of (29) with the unclipped u~ plus lam F (W - W*) lies (the same point for
+    the explicit and the proximal form).  Returns False, W untouched, if the matrix is not positive
+    definite (a window that does not excite what the anchor leaves free)."""
+    q, m = W.shape
+    inv = 1.0 / n
+    for i in range(q):
+        for j in range(q):
+            M[i, j] = S_pp[i, j] * inv + lam * F[i, j]
+    if cholesky(M, 0.0, L) != 0:
+        return False
+    for c in range(m):
+        for i in range(q):
+            s = S_pt[i, c] * inv
+            for j in range(q):
+                s += lam * F[i, j] * W_star[j, c]
+            rhs[i] = s
+        cho_solve(L, rhs, col)
+        for i in range(q):
+            W[i, c] = col[i]
+    return True
+
+
+def anchored_window_solve(Phi, T, F, W_star, lam: float):
+    """:func:`window_sums_add` over the rows of ``Phi`` (n, q) and ``T`` (n, m), then
+    :func:`anchored_window_solve_into`: the anchored fixed point (raises LinAlgError if the matrix is
+    not positive definite)."""
+    Phi, T = np.asarray(Phi, float), np.asarray(T, float)
+    q, m = Phi.shape[1], T.shape[1]
+    S_pp, S_pt, cnt = np.zeros((q, q)), np.zeros((q, m)), np.zeros(1, np.int64)
+    for phi, t in zip(Phi, T):
+        window_sums_add(S_pp, S_pt, cnt, phi, t)
+    W = np.zeros((q, m))
+    F = np.ascontiguousarray(F, dtype=float)
+    if not anchored_window_solve_into(S_pp, S_pt, int(cnt[0]), F, np.ascontiguousarray(W_star, dtype=float), float(lam),
+                                      np.zeros((q, q)), np.zeros((q, q)), np.zeros(q), np.zeros(q), W):
+        raise np.linalg.LinAlgError("S_pp / n + lam F is not positive definite")
+    return W
+
+
+@kernel
 def proximal_factor(F, W_star, alpha_lambda, Lp, FWs):
     """For the proximal actor consolidation (D18), fixed within a task: Lp = chol(I + alpha_lambda F)
     and FWs = alpha_lambda F W*.  Returns False if I + alpha_lambda F is not positive definite

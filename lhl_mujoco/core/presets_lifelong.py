@@ -195,10 +195,15 @@ def _rbf_clip_step_rows() -> dict:
                                 for row, changes in RBF_CLIP_STEP_ROWS.items())}
 
 
+#: ``lifelong-cl-window-solve``: a research family (science-notes round 15, D37): with the actor's consolidation active,
+#: W_a at the window's stop is the anchored law's fixed point over the window's samples (``actor.window_solve``)
+WINDOW_SOLVE = {"actor.window_solve": True}
+
 LIFELONG_CL_PRESETS = {k: v for d in SWITCH_SUFFIXES for k, v in _cl_rows(d).items()}
 LIFELONG_CL_PRESETS.update(_cl_rows("given", "-no-clip", NO_CLIP))
 LIFELONG_CL_PRESETS.update(_cl_rows("given", "-clip-step", CLIP_STEP))
 LIFELONG_CL_PRESETS.update(_rbf_clip_step_rows())
+LIFELONG_CL_PRESETS.update(_cl_rows("given", "-window-solve", WINDOW_SOLVE))
 LIFELONG_PRESETS.update(LIFELONG_CL_PRESETS)
 
 #: the rows of ``reproduce lifelong --suite ... --preset lifelong-cl[-detect-ref|-detect-td]``, per family
@@ -206,3 +211,4 @@ LIFELONG_CL_ROWS = {f"lifelong-cl{s}": tuple(_cl_rows(d)) for d, s in SWITCH_SUF
 LIFELONG_CL_ROWS["lifelong-cl-no-clip"] = tuple(_cl_rows("given", "-no-clip", NO_CLIP))
 LIFELONG_CL_ROWS["lifelong-cl-clip-step"] = tuple(_cl_rows("given", "-clip-step", CLIP_STEP))
 LIFELONG_CL_ROWS["lifelong-rbf-clip-step"] = tuple(_rbf_clip_step_rows())
+LIFELONG_CL_ROWS["lifelong-cl-window-solve"] = tuple(_cl_rows("given", "-window-solve", WINDOW_SOLVE))

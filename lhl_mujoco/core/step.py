@@ -31,6 +31,7 @@ from lhl_mujoco.core.laws import (
     actor_error_into,
     actor_output_step_into,
     actor_step_cap_into,
+    anchored_window_solve_into,
     critic_output_step_into,
     drift_torque_into,
     ewc_grad_diagonal_into,
@@ -47,6 +48,7 @@ from lhl_mujoco.core.laws import (
     td_error_into,
     u0_error_value_into,
     utility,
+    window_sums_add,
 )
 from lhl_mujoco.core.linalg import axpy, matmul, matvec, vecmat
 from lhl_mujoco.core.networks import actor_phi, critic_jacobian, critic_local_matrix, critic_phi, mlp_backward, mlp_forward
@@ -80,16 +82,16 @@ FIELDS = (
     "actor_kind", "V_a", "n_va", "acts_a", "bias_a", "centres_a", "width_a", "B_a", "alpha_u", "hidden_a", "sign_a",
     "k_v_a", "implicit", "clip", "clip_norm", "win_start", "win_stop", "consolidation", "fisher_in_window",
     "cons_mode", "lam_a", "average_from", "pi_block", "pi_warmup", "va_sq", "target_e0",
-    "target_drift", "clip_step",
+    "target_drift", "clip_step", "window_solve",
     # state arrays (references into ControllerState)
     "w_c", "W_a", "buf_Xp", "buf_Xn", "buf_L", "buf_counters", "Sff", "Sfd", "SfL", "n_eff", "chol", "rscale",
     "acc_w", "cnt_w", "F_w", "w_star", "acc_V", "cnt_V", "F_V", "V_star", "acc_a", "cnt_a", "F_a", "W_star",
-    "Lp", "FWs", "W_sum", "W_cnt",
+    "Lp", "FWs", "W_sum", "W_cnt", "S_pp", "S_pt", "S_cnt",
     # scratch
     "Xa", "Xa1", "z", "t_c", "D_c", "H_c0", "H_c1", "A_c0", "A_c1", "H_p", "H_n", "A_s", "dphi", "dphi_j", "E_j",
     "g_w", "g_V", "grads0", "grads1", "be", "r_rep", "delta_b", "da", "M", "tmp_p", "r", "step", "J", "grad_d",
     "P", "G", "u_star", "u_hat", "u_pol", "CG", "H_a", "A_a", "D_a", "be_a", "P_ee", "A_ee", "T_ee", "U_ee", "Xe0",
-    "W_prev", "ut_raw",
+    "W_prev", "ut_raw", "M_w", "L_w", "rhs_w", "col_w", "t_w",
 )
 
 
@@ -437,7 +439,10 @@ def actor_step(c, X, X1, u, g, task_k, ut):
     against the torque the measured transition asks for (:func:`~lhl_mujoco.core.laws.drift_torque_into`;
     the critic does not enter the target).  With actor.error_clip_on 'step' (D37) and a consolidation
     step, the clip caps the sum of (29) with the unclipped u~ and that step
-    (:func:`~lhl_mujoco.core.laws.actor_step_cap_into`); ``ut`` (the recorded u~) is clipped as before."""
+    (:func:`~lhl_mujoco.core.laws.actor_step_cap_into`); ``ut`` (the recorded u~) is clipped as before.
+    With actor.window_solve (D37) and a consolidation step, W_a at the window's last step is the
+    anchored law's fixed point over the window's samples
+    (:func:`~lhl_mujoco.core.laws.anchored_window_solve_into`), after the iterate average."""
     n = c.n
     learns = actor_learns(c, task_k)
     q = actor_phi(c.actor_kind, X, c.V_a, c.n_va, c.acts_a, c.bias_a, c.centres_a, c.width_a, c.D_a, c.H_a, c.A_a)
@@ -471,6 +476,14 @@ def actor_step(c, X, X1, u, g, task_k, ut):
     actor_error_into(c.u_pol, c.u_star, c.clip, c.clip_norm, ut)
     if not learns or c.alpha_u == 0.0 or c.pi_block > 0:
         return ut
+    solve = c.window_solve and c.cons_mode != 0
+    if solve:  # actor.window_solve (D37): the window's sums of the anchored law's fixed point
+        if task_k == c.win_start or c.S_cnt[0] == 0:
+            c.S_pp[:, :] = 0.0
+            c.S_pt[:, :] = 0.0
+            c.S_cnt[0] = 0
+        c.t_w[:] = c.u_hat - (c.u_pol - c.u_star)  # what u_hat is stepped toward
+        window_sums_add(c.S_pp, c.S_pt, c.S_cnt, phi, c.t_w)
     if c.cons_mode == 1:  # the explicit consolidation gradient lambda_a F_a (W - W*) of the weights before the step
         matmul(c.F_a, c.W_a - c.W_star, c.CG)
         c.CG *= c.lam_a
@@ -507,6 +520,10 @@ def actor_step(c, X, X1, u, g, task_k, ut):
         if task_k == c.win_stop - 1:
             c.W_a[:, :] = c.W_sum / c.W_cnt[0]
             c.W_cnt[0] = 0
+    if solve and task_k == c.win_stop - 1:
+        anchored_window_solve_into(c.S_pp, c.S_pt, c.S_cnt[0], c.F_a, c.W_star, c.lam_a, c.M_w, c.L_w, c.rhs_w, c.col_w,
+                                   c.W_a)
+        c.S_cnt[0] = 0
     return ut
 
 

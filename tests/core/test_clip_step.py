@@ -130,3 +130,55 @@ def test_compiled_step_matches_the_reference_with_consolidation_active(name):
             assert step <= bound * (1 + 1e-9)
             capped += step >= bound * (1 - 1e-9)
     assert capped > 0  # the cap did act on these random targets
+
+
+def test_anchored_window_solve_by_hand():
+    """One feature (phi = 1, weight 1/2), targets 30 on every sample, anchor W* = 0, lambda F = 0.1: the
+    fixed point of (29) + D18 is (1/2 30) / (1/2 + 0.1) = 25, the same as iterating the unclipped law."""
+    Phi = np.ones((50, 1))
+    T = np.full((50, 1), 30.0)
+    W = laws.anchored_window_solve(Phi, T, np.array([[1.0]]), np.zeros((1, 1)), 0.1)
+    assert W[0, 0] == pytest.approx(25.0)
+    # two features, two motors, against numpy's solve of the weighted normal equations
+    rng = np.random.default_rng(2)
+    Phi = rng.normal(size=(40, 3))
+    T = rng.normal(size=(40, 2))
+    F = np.diag([1.0, 0.0, 2.0])
+    Ws = rng.normal(size=(3, 2))
+    w = 1.0 / (np.sum(Phi * Phi, axis=1) + 1.0)
+    A = (Phi * w[:, None]).T @ Phi / 40 + 0.5 * F
+    b = (Phi * w[:, None]).T @ T / 40 + 0.5 * F @ Ws
+    np.testing.assert_allclose(laws.anchored_window_solve(Phi, T, F, Ws, 0.5), np.linalg.solve(A, b), rtol=1e-10)
+    with pytest.raises(np.linalg.LinAlgError):  # a direction neither the window nor the anchor sees
+        laws.anchored_window_solve(np.c_[Phi[:, :2], np.zeros(40)], T, np.diag([1.0, 1.0, 0.0]), Ws, 0.5)
+
+
+def _window_run(cfg, backend, steps=(60, 60)):
+    """Two tasks of random transitions with a 40-step window from task step 10: the anchor active in the second."""
+    cfg = cfg.replace(**{"critic.lspe_delta": 1e-3, "critic.replay_rho": 0.995, "actor.learn_window": (10, 50),
+                         "actor.average_last": 0.25})
+    c = LHLController(cfg, AnalyticPlant(), 3, backend=backend)
+    rng = np.random.default_rng(5)
+    out = []
+    for t, n in enumerate(steps):
+        if t:
+            c.task_switch()
+        for _ in range(n):
+            x, xd, x1, xd1 = (rng.uniform(-0.3, 0.3, 4) for _ in range(4))
+            c.act(x, xd)
+            c.learn(x, xd, rng.uniform(-3, 3, 2), x1, xd1)
+            out.append(np.array(c.W_a))
+    return c, out
+
+
+def test_window_solve_sets_the_anchored_fixed_point_and_matches_across_backends():
+    cfg = PRESETS["lifelong-cl-window-solve"]
+    c0, W0 = _window_run(cfg, "numpy")
+    c1, W1 = _window_run(cfg, "numba")
+    for a, b in zip(W0, W1):
+        np.testing.assert_allclose(b, a, rtol=1e-7, atol=1e-9)
+    plain, Wp = _window_run(PRESETS["lifelong-cl"], "numpy")
+    # task 1 (no anchor yet): the same weights as without the option; task 2's window end: a different W_a
+    np.testing.assert_array_equal(W0[59], Wp[59])
+    assert not np.allclose(W0[60 + 49], Wp[60 + 49])
+    np.testing.assert_array_equal(W0[60 + 48], Wp[60 + 48])  # inside the window: the same iterates
