@@ -468,24 +468,30 @@ def window_sums_add(S_pp, S_pt, cnt, phi, target):
 
 
 @kernel
-def anchored_window_solve_into(S_pp, S_pt, n, F, W_star, lam, M, L, rhs, col, W):
+def anchored_window_solve_into(S_pp, S_pt, n, F, W_star, lam, ridge, M, L, rhs, col, W):
     """The fixed point of the anchored law (29) + D18 over a window's n samples (D37), into W:
 
-        (S_pp / n + lam F) W = S_pt / n + lam F W*,
+        (S_pp / n + lam F + eps I) W = S_pt / n + lam F W* + eps W,   eps = ridge tr(S_pp / n + lam F) / q,
 
     where a zero mean step of (29) with the unclipped u~ plus lam F (W - W*) lies (the same point for
-    the explicit and the proximal form).  Returns False, W untouched, if the matrix is not positive
-    definite (a window that does not excite what the anchor leaves free)."""
+    the explicit and the proximal form); the ridge keeps W's own value (the iterate) in the directions
+    that neither the window nor the anchor sees.  Returns False, W untouched, if the matrix is not
+    positive definite even so."""
     q, m = W.shape
     inv = 1.0 / n
+    tr = 0.0
     for i in range(q):
         for j in range(q):
             M[i, j] = S_pp[i, j] * inv + lam * F[i, j]
+        tr += M[i, i]
+    eps = ridge * tr / q
+    for i in range(q):
+        M[i, i] += eps
     if cholesky(M, 0.0, L) != 0:
         return False
     for c in range(m):
         for i in range(q):
-            s = S_pt[i, c] * inv
+            s = S_pt[i, c] * inv + eps * W[i, c]
             for j in range(q):
                 s += lam * F[i, j] * W_star[j, c]
             rhs[i] = s
@@ -495,19 +501,19 @@ def anchored_window_solve_into(S_pp, S_pt, n, F, W_star, lam, M, L, rhs, col, W)
     return True
 
 
-def anchored_window_solve(Phi, T, F, W_star, lam: float):
+def anchored_window_solve(Phi, T, F, W_star, lam: float, ridge: float = 0.0, W=None):
     """:func:`window_sums_add` over the rows of ``Phi`` (n, q) and ``T`` (n, m), then
-    :func:`anchored_window_solve_into`: the anchored fixed point (raises LinAlgError if the matrix is
-    not positive definite)."""
+    :func:`anchored_window_solve_into` with ``ridge`` toward ``W`` (default zeros): the anchored fixed
+    point (raises LinAlgError if the matrix is not positive definite)."""
     Phi, T = np.asarray(Phi, float), np.asarray(T, float)
     q, m = Phi.shape[1], T.shape[1]
     S_pp, S_pt, cnt = np.zeros((q, q)), np.zeros((q, m)), np.zeros(1, np.int64)
     for phi, t in zip(Phi, T):
         window_sums_add(S_pp, S_pt, cnt, phi, t)
-    W = np.zeros((q, m))
+    W = np.zeros((q, m)) if W is None else np.array(W, float)
     F = np.ascontiguousarray(F, dtype=float)
     if not anchored_window_solve_into(S_pp, S_pt, int(cnt[0]), F, np.ascontiguousarray(W_star, dtype=float), float(lam),
-                                      np.zeros((q, q)), np.zeros((q, q)), np.zeros(q), np.zeros(q), W):
+                                      float(ridge), np.zeros((q, q)), np.zeros((q, q)), np.zeros(q), np.zeros(q), W):
         raise np.linalg.LinAlgError("S_pp / n + lam F is not positive definite")
     return W
 

@@ -66,6 +66,8 @@ EE_UNSTABLE = 5  # critic.ee_block 'u0': u0's sampled loop is not stable under t
 BAD_SHAPE = 10  # + the argument's index: x, x_d, u, x_next, x_d_next
 NOT_FINITE = 20  # + the argument's index
 NO_WINDOW = 1 << 62  # an open-ended learning window
+#: actor.window_solve's ridge toward the iterate, relative to the mean diagonal (D37)
+WINDOW_SOLVE_RIDGE = 1e-6
 
 #: The context's fields, in the order the compiled backend declares them.
 FIELDS = (
@@ -521,8 +523,8 @@ def actor_step(c, X, X1, u, g, task_k, ut):
             c.W_a[:, :] = c.W_sum / c.W_cnt[0]
             c.W_cnt[0] = 0
     if solve and task_k == c.win_stop - 1:
-        anchored_window_solve_into(c.S_pp, c.S_pt, c.S_cnt[0], c.F_a, c.W_star, c.lam_a, c.M_w, c.L_w, c.rhs_w, c.col_w,
-                                   c.W_a)
+        anchored_window_solve_into(c.S_pp, c.S_pt, c.S_cnt[0], c.F_a, c.W_star, c.lam_a, WINDOW_SOLVE_RIDGE, c.M_w, c.L_w,
+                                   c.rhs_w, c.col_w, c.W_a)
         c.S_cnt[0] = 0
     return ut
 

@@ -151,6 +151,15 @@ def test_anchored_window_solve_by_hand():
     np.testing.assert_allclose(laws.anchored_window_solve(Phi, T, F, Ws, 0.5), np.linalg.solve(A, b), rtol=1e-10)
     with pytest.raises(np.linalg.LinAlgError):  # a direction neither the window nor the anchor sees
         laws.anchored_window_solve(np.c_[Phi[:, :2], np.zeros(40)], T, np.diag([1.0, 1.0, 0.0]), Ws, 0.5)
+    # with the ridge that direction keeps the iterate's value, the others are (nearly) the unridged solve
+    W_it = rng.normal(size=(3, 2))
+    Wr = laws.anchored_window_solve(np.c_[Phi[:, :2], np.zeros(40)], T, np.diag([1.0, 1.0, 0.0]), Ws, 0.5, 1e-6, W_it)
+    np.testing.assert_allclose(Wr[2], W_it[2], rtol=1e-12)
+    P2 = Phi[:, :2]
+    w2 = 1.0 / (np.sum(P2 * P2, axis=1) + 1.0)
+    A2 = (P2 * w2[:, None]).T @ P2 / 40 + 0.5 * np.eye(2)
+    b2 = (P2 * w2[:, None]).T @ T / 40 + 0.5 * Ws[:2]
+    np.testing.assert_allclose(Wr[:2], np.linalg.solve(A2, b2), rtol=1e-5)
 
 
 def _window_run(cfg, backend, steps=(60, 60)):
