@@ -1,4 +1,4 @@
-"""D37: the clip of D16 on the actor's whole step (``actor.error_clip_on = 'step'``), by hand and
+"""Science-notes round 15: the clip of D16 on the actor's whole step (``actor.error_clip_on = 'step'``), by hand and
 across the two backends."""
 import numpy as np
 import pytest
@@ -26,7 +26,7 @@ def test_by_hand_the_penalty_cannot_out_pull_a_clipped_data_term():
     # D16: the data step is capped at -0.15, the penalty's +0.4 is not: the step goes the penalty's way
     old = _old_law(W, phi, u_hat, u_star, alpha, clip, "norm", pull_back)
     assert old[0, 0] == pytest.approx(-0.15 + 0.4)
-    # D37: (29) with the unclipped u~ (-0.5) plus the penalty (+0.4) = -0.1, inside the cap: the data wins
+    # the capped sum: (29) with the unclipped u~ (-0.5) plus the penalty (+0.4) = -0.1, inside the cap: the data wins
     new = laws.actor_step_capped(W, phi, u_hat, u_star, alpha, clip, "norm", pull_back)
     assert new[0, 0] == pytest.approx(-0.1)
     assert np.count_nonzero(new) == 1
@@ -70,7 +70,7 @@ def test_proximal_form_caps_the_step_after_the_proximal_solve():
 def test_the_anchored_fixed_point_is_the_unclipped_one():
     """One feature, target t = 30, anchor W* = 0, lambda F = 0.1: the anchored law's fixed point is
     (t / 2 + lambda F W*) / (1 / 2 + lambda F) = 25 (|W - t| = 5 > clip 3).  D16's clipped data term
-    balances the penalty at 15 instead (clip / 2 = lambda F W); D37 reaches 25."""
+    balances the penalty at 15 instead (clip / 2 = lambda F W); the capped sum reaches 25."""
     phi = np.array([1.0])
     t = np.array([30.0])
 
