@@ -280,7 +280,9 @@ def test_ctrl_c_stops_every_worker_and_keeps_finished_runs(tmp_path):
 @pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
 @pytest.mark.signals
 def test_ctrl_c_on_the_cli_leaves_an_incomplete_run_that_says_so(tmp_path):
-    p = _scenario(tmp_path, SCEN.replace("steps = 40", "steps = 300000").replace("seeds = [0]", "seeds = [0, 1]"))
+    # 30 000 numpy steps (30-45 s) outlast the interrupt by far; the records stay small (a run 10x as long
+    # once failed with an unexplained ENOMEM in a full-suite run)
+    p = _scenario(tmp_path, SCEN.replace("steps = 40", "steps = 30000").replace("seeds = [0]", "seeds = [0, 1]"))
     out = tmp_path / "o"
     proc = _interruptible([sys.executable, "-m", "lhl_mujoco", "run", str(p), "--out", str(out), "--no-video", "--no-figures",
                              "--workers", "2", "--backend", "numpy"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
@@ -387,3 +389,15 @@ def test_a_killed_worker_loses_only_its_rollout_and_resume_finishes_the_run(tmp_
     man = json.loads((out / "manifest.json").read_text())
     assert man["complete"] and not (out / "INCOMPLETE").exists() and not (out / "rollouts").exists()
     assert main(["verify", str(out)]) == 0
+
+
+def test_a_model_mujoco_warns_about_is_still_a_one_line_error(tmp_path, capsys, monkeypatch):
+    """MuJoCo warns (a singular inertia) while the free-joint arm loads; the bad-input error stays one line,
+    and the warning is not appended to a MUJOCO_LOG.TXT in the working directory."""
+    monkeypatch.chdir(tmp_path)
+    arm = (ROOT / "models" / "two_link_arm.xml").read_text()
+    (tmp_path / "arm_free.xml").write_text(arm.replace('<joint name="shoulder"/>', '<freejoint name="shoulder"/>'))
+    p = _scenario(tmp_path, 'name = "free"\n[plant]\nmodel = "arm_free.xml"\n[[task]]\nreference = "sinusoid"\nsteps = 30\n')
+    _one_line_error(capsys, ["run", str(p), "--out", str(tmp_path / "o"), "--no-video", "--quiet", "--workers", "1"],
+                    "'shoulder' is a free joint")
+    assert not (tmp_path / "o").exists() and not (tmp_path / "MUJOCO_LOG.TXT").exists()
