@@ -393,6 +393,132 @@ def actor_output_step(W, phi, u_tilde, alpha_u: float, consolidation_grad=None):
 
 
 @kernel
+def actor_step_cap_into(W, W_prev, phi, alpha_u, clip, norm_mode):
+    """The clip of D16 on the actor's whole step (``actor.error_clip_on = 'step'``, science-notes round 15), in place:
+    the change W - W_prev (the step (29) with the unclipped u~ plus the consolidation step of D18)
+    is scaled so that it is no larger than the step (29) alone with u~ at the clip,
+
+        bound = alpha_u clip |phi| / (phi^T phi + 1),
+
+    on the whole change (Frobenius norm) in ``norm`` mode, on each motor's column in elementwise
+    mode.  Without a consolidation step this is the clip of :func:`actor_error_into` exactly (the
+    step of (29) is phi u~^T scaled); with one, the penalty and the data are capped together, so a
+    capped data pull cannot be out-pulled by an uncapped penalty, and a zero step (the anchored
+    law's fixed point) is where the unclipped data and the penalty balance.  Returns W."""
+    if not np.isfinite(clip):
+        return W
+    bound = alpha_u * clip * np.sqrt(phi @ phi) / (phi @ phi + 1.0)
+    q, m = W.shape
+    if norm_mode:
+        s = 0.0
+        for i in range(q):
+            for j in range(m):
+                dw = W[i, j] - W_prev[i, j]
+                s += dw * dw
+        nrm = np.sqrt(s)
+        if nrm > bound:
+            f = bound / nrm
+            for i in range(q):
+                for j in range(m):
+                    W[i, j] = W_prev[i, j] + f * (W[i, j] - W_prev[i, j])
+    else:
+        for j in range(m):
+            s = 0.0
+            for i in range(q):
+                dw = W[i, j] - W_prev[i, j]
+                s += dw * dw
+            nrm = np.sqrt(s)
+            if nrm > bound:
+                f = bound / nrm
+                for i in range(q):
+                    W[i, j] = W_prev[i, j] + f * (W[i, j] - W_prev[i, j])
+    return W
+
+
+def actor_step_capped(W, phi, u_hat, u_star, alpha_u: float, clip: float, mode: str = "norm", consolidation_grad=None,
+                      F=None, W_star=None, alpha_lambda: float = 0.0):
+    """One actor step with the clip on the whole step (science-notes round 15), on a copy of ``W``: (29) with the
+    unclipped u~ = u_hat - u_star, plus the consolidation of D18 (``consolidation_grad``, explicit;
+    or ``F``, ``W_star`` with ``alpha_lambda`` = alpha_u lambda_a, proximal), then
+    :func:`actor_step_cap_into`."""
+    if mode not in CLIP_MODES:
+        raise ConfigError(f"unknown clip mode {mode!r}; expected one of {CLIP_MODES}")
+    W0 = np.array(W, float)
+    phi = np.asarray(phi, float)
+    ut = np.asarray(u_hat, float) - np.asarray(u_star, float)
+    W1 = actor_output_step(W0, phi, ut, alpha_u, consolidation_grad)
+    if F is not None:
+        W1 = actor_consolidation_proximal(W1, F, W_star, alpha_lambda)
+    return actor_step_cap_into(W1, W0, phi, float(alpha_u), float(clip), mode == "norm")
+
+
+@kernel
+def window_sums_add(S_pp, S_pt, cnt, phi, target):
+    """The sums of ``actor.window_solve`` (science-notes round 15): S_pp += w phi phi^T, S_pt += w phi t^T with
+    w = 1 / (phi^T phi + 1), the weight (29) gives the sample; cnt += 1."""
+    w = 1.0 / (phi @ phi + 1.0)
+    q = phi.shape[0]
+    for i in range(q):
+        wi = w * phi[i]
+        for j in range(q):
+            S_pp[i, j] += wi * phi[j]
+        for j in range(target.shape[0]):
+            S_pt[i, j] += wi * target[j]
+    cnt[0] += 1
+
+
+@kernel
+def anchored_window_solve_into(S_pp, S_pt, n, F, W_star, lam, ridge, M, L, rhs, col, W):
+    """The fixed point of the anchored law (29) + D18 over a window's n samples (science-notes round 15), into W:
+
+        (S_pp / n + lam F + eps I) W = S_pt / n + lam F W* + eps W,   eps = ridge tr(S_pp / n + lam F) / q,
+
+    where a zero mean step of (29) with the unclipped u~ plus lam F (W - W*) lies (the same point for
+    the explicit and the proximal form); the ridge keeps W's own value (the iterate) in the directions
+    that neither the window nor the anchor sees.  Returns False, W untouched, if the matrix is not
+    positive definite even so."""
+    q, m = W.shape
+    inv = 1.0 / n
+    tr = 0.0
+    for i in range(q):
+        for j in range(q):
+            M[i, j] = S_pp[i, j] * inv + lam * F[i, j]
+        tr += M[i, i]
+    eps = ridge * tr / q
+    for i in range(q):
+        M[i, i] += eps
+    if cholesky(M, 0.0, L) != 0:
+        return False
+    for c in range(m):
+        for i in range(q):
+            s = S_pt[i, c] * inv + eps * W[i, c]
+            for j in range(q):
+                s += lam * F[i, j] * W_star[j, c]
+            rhs[i] = s
+        cho_solve(L, rhs, col)
+        for i in range(q):
+            W[i, c] = col[i]
+    return True
+
+
+def anchored_window_solve(Phi, T, F, W_star, lam: float, ridge: float = 0.0, W=None):
+    """:func:`window_sums_add` over the rows of ``Phi`` (n, q) and ``T`` (n, m), then
+    :func:`anchored_window_solve_into` with ``ridge`` toward ``W`` (default zeros): the anchored fixed
+    point (raises LinAlgError if the matrix is not positive definite)."""
+    Phi, T = np.asarray(Phi, float), np.asarray(T, float)
+    q, m = Phi.shape[1], T.shape[1]
+    S_pp, S_pt, cnt = np.zeros((q, q)), np.zeros((q, m)), np.zeros(1, np.int64)
+    for phi, t in zip(Phi, T):
+        window_sums_add(S_pp, S_pt, cnt, phi, t)
+    W = np.zeros((q, m)) if W is None else np.array(W, float)
+    F = np.ascontiguousarray(F, dtype=float)
+    if not anchored_window_solve_into(S_pp, S_pt, int(cnt[0]), F, np.ascontiguousarray(W_star, dtype=float), float(lam),
+                                      float(ridge), np.zeros((q, q)), np.zeros((q, q)), np.zeros(q), np.zeros(q), W):
+        raise np.linalg.LinAlgError("S_pp / n + lam F is not positive definite")
+    return W
+
+
+@kernel
 def proximal_factor(F, W_star, alpha_lambda, Lp, FWs):
     """For the proximal actor consolidation (D18), fixed within a task: Lp = chol(I + alpha_lambda F)
     and FWs = alpha_lambda F W*.  Returns False if I + alpha_lambda F is not positive definite
