@@ -91,10 +91,11 @@ def rbf_clip(config, torques) -> float:
     return float(f"{config.actor.error_clip * max(1.0, swing):.3g}")
 
 
-def rbf_overrides(config, points, torques) -> tuple:
+def rbf_overrides(config, points, torques, model=None) -> tuple:
     """The configuration keys that lay an RBF actor (``actor.inputs = 'rbf'``) over an arm's operating
     points (D36): its lattice (:func:`rbf_lattice`), its gain (:func:`rbf_alpha`) and its error clip
-    (:func:`rbf_clip`); empty for another actor.
+    (:func:`rbf_clip`), and, for a ``model`` with dry friction, the velocity block
+    (:func:`rbf_velocity`, D39); empty for another actor.
 
     Parameters
     ----------
@@ -104,6 +105,8 @@ def rbf_overrides(config, points, torques) -> tuple:
         The arm's two operating points.
     torques : array_like, shape (2, m)
         The holding torques there.
+    model : mujoco.MjModel, optional
+        The arm; without it no velocity block.
 
     Returns
     -------
@@ -112,8 +115,53 @@ def rbf_overrides(config, points, torques) -> tuple:
     if config.actor.inputs != "rbf":
         return ()
     grid, rng, width = rbf_lattice(points)
-    return (("actor.alpha_u", rbf_alpha(config, points, (grid, rng, width))), ("actor.error_clip", rbf_clip(config, torques)),
-            ("actor.rbf_grid", grid), ("actor.rbf_range", rng), ("actor.rbf_width", width))
+    out = (("actor.alpha_u", rbf_alpha(config, points, (grid, rng, width))), ("actor.error_clip", rbf_clip(config, torques)),
+           ("actor.rbf_grid", grid), ("actor.rbf_range", rng), ("actor.rbf_width", width))
+    vel = rbf_velocity(model, points, (grid, rng, width)) if model is not None else ()
+    return out + ((("actor.velocity_features", vel),) if vel else ())
+
+
+def rbf_velocity(model, points, lattice, amplitude: float = SUITE_AMPLITUDE, frequency: float | None = None) -> tuple:
+    """The actor's velocity block (``actor.velocity_features``, D39) for an arm with dry friction:
+    ``(v0, scale)``, or ``()`` when no joint has a friction loss.  The RBFs see q_d alone and the
+    sinusoid passes every pose twice, once each way, so an actor of q_d alone cannot give a torque
+    with the sign of the velocity, which a joint's friction loss asks for; the block appends
+    scale tanh(qd_d / v0) and scale qd_d per joint.  v0 is a tenth of the reference's peak speed
+    (amplitude x frequency), so the smooth sign is near +-1 but around the turns; the scale makes
+    the block's squared norm at the peak speed equal the RBFs' |phi|^2 at the points
+    (:func:`_phi2`), so law (29)'s normalization by |phi|^2 + 1 keeps the RBFs' rate (:func:`rbf_alpha`)
+    and the block learns at the same rate.
+
+    Parameters
+    ----------
+    model : mujoco.MjModel
+        The arm (its ``dof_frictionloss``).
+    points : array_like, shape (P, nq)
+        The operating points.
+    lattice : tuple
+        :func:`rbf_lattice`'s ``(grid, (low, high), width)``.
+    amplitude, frequency : float
+        The reference's (rad, rad/s); the frequency defaults to the conflict suite's.
+
+    Returns
+    -------
+    tuple
+        ``(v0, scale)``, three significant digits each, or ``()``.
+    """
+    if not np.any(np.asarray(model.dof_frictionloss) > 0):
+        return ()
+    return velocity_block(points, lattice, amplitude, frequency)
+
+
+def velocity_block(points, lattice, amplitude: float = SUITE_AMPLITUDE, frequency: float | None = None) -> tuple:
+    """:func:`rbf_velocity`'s ``(v0, scale)`` for any arm (with or without friction)."""
+    w = get_suite("conflict").tasks[0].frequency if frequency is None else frequency
+    peak = float(amplitude * w)
+    v0 = float(f"{0.1 * peak:.3g}")
+    nq = np.asarray(points).shape[1]
+    block = nq * (np.tanh(peak / v0) ** 2 + peak ** 2)  # the block's |.|^2 / scale^2 at the peak speed
+    scale = float(f"{np.sqrt(_phi2(points, *lattice) / block):.3g}")
+    return (v0, scale)
 
 
 def _rate(alpha: float, phi2: float) -> float:
@@ -184,10 +232,11 @@ def _vec(v, digits: int = 4) -> str:
 
 
 def scenario_text(model: str, name: str, seeds: int, x0, points, torques, gains, noise: float, suite, steps, how: list,
-                  preset: str = DEFAULT_PRESET, actor: dict | None = None, compare: tuple = ()) -> str:
+                  preset: str = DEFAULT_PRESET, actor: dict | None = None, compare: tuple = (), friction=(0.0,)) -> str:
     """The scenario file: a lifelong suite at the arm's points, with every choice said in a comment;
     ``actor`` (:func:`rbf_overrides` as a dict) for a preset whose actor reads RBFs of q_d, ``compare``
-    the rows run beside it (u0 always)."""
+    the rows run beside it (u0 always), ``friction`` the joints' friction loss (N m) the velocity block's
+    comment quotes."""
     nj = len(points[0])
     w = suite.tasks[0].frequency
     L = [f"# Scenario for {model}, written by `lhl-mujoco arm`; edit freely, then `lhl-mujoco run THIS.toml`.",
@@ -210,7 +259,13 @@ def scenario_text(model: str, name: str, seeds: int, x0, points, torques, gains,
               f"rbf_width = {width!r}              # rad: 2/3 of the spacing",
               f"alpha_u = {actor['actor.alpha_u']!r}               # the preset's rate per step at its own points, here",
               f"error_clip = {actor['actor.error_clip']!r}            # N m: the preset's, scaled by this arm's torque swing "
-              "between the points", ""]
+              "between the points"]
+        if "actor.velocity_features" in actor:
+            v0, scale = actor["actor.velocity_features"]
+            L += [f"velocity_features = {_vec([v0, scale])}   # D39: the arm has dry friction (frictionloss up to "
+                  f"{max(friction):g} N m), which needs a torque with the sign of qd_d: scale tanh(qd_d / v0) and scale qd_d "
+                  "per joint beside the RBFs; v0 a tenth of the reference's peak speed, scale for the RBFs' |phi|^2"]
+        L += [""]
     L += ["[compare]", f"presets = {json.dumps(list(compare))}"
           + ("   # the paper's baseline: the same learner without LHL" if compare else ""),
           "context = true                # and u0 alone", ""]
@@ -245,7 +300,7 @@ def run(args) -> int:
     torques = [holding_torques(mj, p) for p in points]
     gains = propose_gains(mj, points)
     base = get_preset(args.preset)
-    actor = dict(rbf_overrides(base, points, torques))
+    actor = dict(rbf_overrides(base, points, torques, model=mj))
     compare = tuple(c for c in (f"{args.preset}-no-lhl",) if c in PRESETS)
     noise = float(f"{base.noise_std * noise_scale(mj, points):.3g}")
     x0 = suite.schedule(DEFAULT_STEPS, q0=points[0]).xd_array()[0]
@@ -259,6 +314,8 @@ def run(args) -> int:
     print(f"learner: {args.preset}" + (f", its actor's RBF lattice {actor['actor.rbf_grid']}^{len(points[0])} over "
                                        f"{list(actor['actor.rbf_range'])} rad, width {actor['actor.rbf_width']:g}, alpha_u "
                                        f"{actor['actor.alpha_u']:g}, error clip {actor['actor.error_clip']:g} N m" if actor else "")
+          + (f", velocity block (v0, scale) = {actor['actor.velocity_features']} (dry friction, D39)"
+             if "actor.velocity_features" in actor else "")
           + (f"; beside it {', '.join(compare)} and u0" if compare else "; beside it u0"))
     if args.inspect_only:
         return 0
@@ -269,7 +326,8 @@ def run(args) -> int:
         f"u0: {gains.how}",
         f"noise: {args.preset}'s {base.noise_std:g} N m x lambda_min(M) / {PAPER_LAMBDA_MIN:.3f} (the paper arm's) = {noise:g}"]
     text = scenario_text(model, path.stem.replace("_", "-"), args.seeds, x0, np.asarray(points), torques, gains, noise, suite,
-                         DEFAULT_STEPS, how, preset=args.preset, actor=actor, compare=compare)
+                         DEFAULT_STEPS, how, preset=args.preset, actor=actor, compare=compare,
+                         friction=tuple(float(f) for f in mj.dof_frictionloss))
     tmp = out.with_name(f".{out.name}.partial")
     tmp.write_text(text)
     os.replace(tmp, out)

@@ -379,6 +379,11 @@ class ActorConfig(_Normalise):
         ridge pi_ridge >= 0; the critic holds its weights for the first pi_warmup steps of a block.
     rbf_grid, rbf_range, rbf_width : int, (float, float), float
         inputs 'rbf' only: the lattice, its range (rad) and the Gaussians' width (D30).
+    velocity_features : tuple
+        inputs 'rbf' only: () = off (the RBFs of q_d alone); (v0, scale) = append
+        scale tanh(qd_d_j / v0) and scale qd_d_j (qd_d the reference velocity, rad/s; v0 > 0 rad/s,
+        scale > 0) for every joint to the RBF features, so the output layer can carry a torque
+        with the sign of the velocity (dry friction) and one proportional to it (D39).
     fisher_in_window : bool
         With consolidation: the actor's Fisher only from the steps inside learn_window (D18).
     rehearsal, rehearsal_memory, rehearsal_tasks : int
@@ -424,6 +429,7 @@ class ActorConfig(_Normalise):
     rbf_grid: Annotated[int, Field(ge=1)] = 5
     rbf_range: Interval = (-1.0, 2.0)
     rbf_width: Positive = 0.5
+    velocity_features: Union[tuple[()], tuple[Positive, Positive]] = ()  # D39
     fisher_in_window: bool = False
     rehearsal: Annotated[int, Field(ge=0, le=100_000)] = 0
     rehearsal_memory: Annotated[int, Field(ge=1, le=100_000)] = 200
@@ -448,6 +454,8 @@ class ActorConfig(_Normalise):
             if not self.learn_window or round(self.average_last * (self.learn_window[1] - self.learn_window[0])) < 1:
                 raise ValueError(f"ActorConfig.average_last must cover at least one step of learn_window, got {self.average_last!r} "
                                  f"with learn_window {self.learn_window!r}")
+        if self.velocity_features and self.inputs != "rbf":
+            raise ValueError(f"ActorConfig.velocity_features needs inputs='rbf', got inputs={self.inputs!r}")
         if self.inputs != "augmented" and self.kind != "mlp":
             raise ValueError(f"ActorConfig.inputs={self.inputs!r} needs kind='mlp'")
         if not self.pi_warmup < max(self.pi_block, 1):

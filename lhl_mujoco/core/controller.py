@@ -397,7 +397,7 @@ class LHLController:
             ee_u0=ee_u0, ee_idx=ee_idx, S_ee=S_ee, dt=f64(self.dt),
             actor_kind=akind, V_a=pad(Va, tl_a, z2), n_va=nva, acts_a=af.codes if nva else zi,
             bias_a=bool(getattr(af, "input_bias", False)), centres_a=af.centres if akind == ACTOR_RBF else z2,
-            width_a=f64(getattr(af, "width", 1.0)), B_a=pad(self.B_a, tl_a, z2), alpha_u=f64(ac.alpha_u),
+            width_a=f64(getattr(af, "width", 1.0)), vel_a=getattr(af, "velocity", np.zeros(2)), B_a=pad(self.B_a, tl_a, z2), alpha_u=f64(ac.alpha_u),
             hidden_a=hidden_codes[ac.hidden_law] if nva else -1, sign_a=1.0 if ac.hidden_law == "literal" else -1.0,
             k_v_a=f64(ac.k_v), implicit=ac.greedy == "implicit", clip=f64(ac.error_clip),
             clip_norm=ac.error_clip_mode == "norm", win_start=i64(win[0]) if win else 0, win_stop=i64(win[1]) if win else -1,

@@ -283,9 +283,29 @@ def critic_local_matrix(kind, w, X, iu0, iu1, centres, width, t, D, P):
 
 
 @kernel
-def actor_phi(kind, X, Vs, nl, acts, bias, centres, width, D, H, A):
+def velocity_features(v, v0, scale, out, D, jac):
+    """The actor's velocity block (D39) of the reference velocity v = qd_d (n_q,) into ``out`` (2 n_q):
+    out[j] = scale tanh(v_j / v0) (a smooth sign, the shape of dry friction) and out[n_q + j] =
+    scale v_j (viscous); with ``jac`` its Jacobian d out / d v into D (2 n_q, n_q), diagonal blocks."""
+    n_q = v.shape[0]
+    for j in range(n_q):
+        t = np.tanh(v[j] / v0)
+        out[j] = scale * t
+        out[n_q + j] = scale * v[j]
+    if jac:
+        D[:, :] = 0.0
+        for j in range(n_q):
+            t = np.tanh(v[j] / v0)
+            D[j, j] = scale * (1.0 - t * t) / v0
+            D[n_q + j, j] = scale
+    return out
+
+
+@kernel
+def actor_phi(kind, X, Vs, nl, acts, bias, centres, width, vel, D, H, A):
     """phi_a(X_a) into H[nl] (returns its size): kind ACTOR_AFFINE [X; 1] (D20), ACTOR_MLP the MLP
-    of X_a (24)/(36), ACTOR_REFERENCE the MLP of x_d alone, ACTOR_RBF normalized RBFs of q_d (D30)."""
+    of X_a (24)/(36), ACTOR_REFERENCE the MLP of x_d alone, ACTOR_RBF normalized RBFs of q_d (D30),
+    followed, when vel = (v0, scale) has v0 > 0, by :func:`velocity_features` of qd_d (D39)."""
     d = X.shape[0]
     if kind == 0:
         H[0, :d] = X
@@ -297,7 +317,11 @@ def actor_phi(kind, X, Vs, nl, acts, bias, centres, width, D, H, A):
     if kind == 2:
         return mlp_forward(X[n_e:], Vs, nl, acts, bias, H, A)
     K = centres.shape[0]
-    gates(3, X[n_e: n_e + d // 4], centres, width, H[0, :K], D, False)
+    n_q = d // 4
+    gates(3, X[n_e: n_e + n_q], centres, width, H[0, :K], D, False)
+    if vel[0] > 0.0:
+        velocity_features(X[n_e + n_q: n_e + 2 * n_q], vel[0], vel[1], H[0, K: K + 2 * n_q], D, False)
+        return K + 2 * n_q
     return K
 
 
@@ -451,7 +475,7 @@ class AffineFeatures(_FixedFeatures):
     def _one(self, x, out):
         H = np.zeros((1, self.dim))
         actor_phi(ACTOR_AFFINE, x, (np.zeros((1, 1)),), 0, np.zeros(1, np.int64), False, np.zeros((1, 1)), 1.0,
-                       np.zeros((1, 1)), H, np.zeros((1, 1)))
+                  np.zeros(2), np.zeros((1, 1)), H, np.zeros((1, 1)))
         out[:] = H[0]
         return out
 
@@ -654,33 +678,47 @@ class RBFReferenceFeatures(_FixedFeatures):
 
     kind = ACTOR_RBF
 
-    def __init__(self, dim_in: int, grid: int = 5, low: float = -1.0, high: float = 2.0, width: float = 0.5):
+    def __init__(self, dim_in: int, grid: int = 5, low: float = -1.0, high: float = 2.0, width: float = 0.5,
+                 velocity: tuple = ()):
         if int(dim_in) % 4:
             raise ConfigError(f"RBF reference features need X_a = [e; x_d] with x = [q; q_dot], got dim {dim_in}")
         if not width > 0:
             raise ConfigError(f"RBF width must be > 0, got {width!r}")
+        if velocity and not (len(velocity) == 2 and all(np.isfinite(v) and v > 0 for v in velocity)):
+            raise ConfigError(f"RBF velocity features need (v0, scale), both > 0, got {velocity!r}")
         self.dim_in = int(dim_in)
         self.n_e = self.dim_in // 2
         self.n_q = self.dim_in // 4
         self.centres = rbf_centres(self.n_q, grid, low, high)
         self.width = float(width)
+        #: (v0, scale) of the velocity block (D39); v0 = 0: none
+        self.velocity = np.array([float(v) for v in velocity] if velocity else [0.0, 0.0])
         self.weights: list = []
 
     @property
     def dim(self) -> int:
-        return len(self.centres)
+        return len(self.centres) + (2 * self.n_q if self.velocity[0] > 0 else 0)
 
     def _one(self, x, out):
-        return gates(GATE_RBF_NORMALIZED, x[self.n_e: self.n_e + self.n_q], self.centres, self.width, out,
-                     np.zeros((self.dim, self.n_q)), False)
+        H = np.zeros((1, self.dim))
+        actor_phi(ACTOR_RBF, x, (np.zeros((1, 1)),), 0, np.zeros(1, np.int64), False, self.centres, self.width,
+                  self.velocity, np.zeros((1, 1)), H, np.zeros((1, 1)))
+        out[:] = H[0]
+        return out
 
     def jacobian(self, X):
-        """d phi / d X_a, shape (K, dim_in): zero but for the q_d columns."""
+        """d phi / d X_a, shape (dim, dim_in): zero but for the q_d columns (the RBFs) and, with the
+        velocity block (D39), the qd_d columns."""
         x = np.ascontiguousarray(_checked_input(X, self.dim_in))
-        D = np.zeros((self.dim, self.n_q))
-        gates(GATE_RBF_NORMALIZED, x[self.n_e: self.n_e + self.n_q], self.centres, self.width, np.zeros(self.dim), D, True)
+        K, nq, ne = len(self.centres), self.n_q, self.n_e
+        D = np.zeros((K, nq))
+        gates(GATE_RBF_NORMALIZED, x[ne: ne + nq], self.centres, self.width, np.zeros(K), D, True)
         J = np.zeros((self.dim, self.dim_in))
-        J[:, self.n_e: self.n_e + self.n_q] = D
+        J[:K, ne: ne + nq] = D
+        if self.velocity[0] > 0:
+            Dv = np.zeros((2 * nq, nq))
+            velocity_features(x[ne + nq: ne + 2 * nq], self.velocity[0], self.velocity[1], np.zeros(2 * nq), Dv, True)
+            J[K:, ne + nq: ne + 2 * nq] = Dv
         return J
 
 
@@ -748,6 +786,7 @@ def actor_features(ac, dim_in: int, rng: np.random.Generator):
     if ac.kind == "affine":
         return AffineFeatures(dim_in)
     if ac.inputs == "rbf":
-        return RBFReferenceFeatures(dim_in, ac.rbf_grid, ac.rbf_range[0], ac.rbf_range[1], ac.rbf_width)
+        return RBFReferenceFeatures(dim_in, ac.rbf_grid, ac.rbf_range[0], ac.rbf_range[1], ac.rbf_width,
+                                    tuple(getattr(ac, "velocity_features", ())))
     net = ReferenceMLPFeatures if ac.inputs == "reference" else MLPFeatures
     return net(dim_in, ac.hidden, ac.activation, rng, ac.init_range, ac.input_bias)

@@ -76,7 +76,7 @@ FIELDS = (
     # critic.ee_block 'u0' (D33): the e-e monomials' indices, Q + K0^T R K0, the sample time of A_kin
     "ee_u0", "ee_idx", "S_ee", "dt",
     # the actor (24)/(36): features, law, consolidation, averaging, policy iteration
-    "actor_kind", "V_a", "n_va", "acts_a", "bias_a", "centres_a", "width_a", "B_a", "alpha_u", "hidden_a", "sign_a",
+    "actor_kind", "V_a", "n_va", "acts_a", "bias_a", "centres_a", "width_a", "vel_a", "B_a", "alpha_u", "hidden_a", "sign_a",
     "k_v_a", "implicit", "clip", "clip_norm", "win_start", "win_stop", "consolidation", "fisher_in_window",
     "cons_mode", "lam_a", "average_from", "pi_block", "pi_warmup", "va_sq", "target_e0",
     "target_drift",
@@ -253,7 +253,7 @@ def act_step(c, x, xd, k, task_k, noise, i_noise, with_noise, u, u_hat):
     if s != OK:
         return s
     X = augment(x, xd, c.Xa)
-    q = actor_phi(c.actor_kind, X, c.V_a, c.n_va, c.acts_a, c.bias_a, c.centres_a, c.width_a, c.D_a, c.H_a, c.A_a)
+    q = actor_phi(c.actor_kind, X, c.V_a, c.n_va, c.acts_a, c.bias_a, c.centres_a, c.width_a, c.vel_a, c.D_a, c.H_a, c.A_a)
     vecmat(c.H_a[c.n_va, :q], c.W_a, u_hat)
     policy_mix(c, X, k, u_hat, u)
     if with_noise and noise_active(c, k, task_k):
@@ -436,7 +436,7 @@ def actor_step(c, X, X1, u, g, task_k, ut):
     the critic does not enter the target)."""
     n = c.n
     learns = actor_learns(c, task_k)
-    q = actor_phi(c.actor_kind, X, c.V_a, c.n_va, c.acts_a, c.bias_a, c.centres_a, c.width_a, c.D_a, c.H_a, c.A_a)
+    q = actor_phi(c.actor_kind, X, c.V_a, c.n_va, c.acts_a, c.bias_a, c.centres_a, c.width_a, c.vel_a, c.D_a, c.H_a, c.A_a)
     phi = c.H_a[c.n_va, :q]
     if c.consolidation and (learns or not c.fisher_in_window):
         fisher_add_full(c.acc_a, c.cnt_a, phi)

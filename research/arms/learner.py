@@ -10,6 +10,7 @@ the probing noise), the seeds below u0 on each, and the seeds below u0 in every 
     python research/arms/learner.py --seeds 0-9 --out /tmp/arms-learner          # every arm, both learners
     python research/arms/learner.py heavy-tip jaco --preset lifelong-rbf --seeds 0-2
     python research/arms/learner.py --table --out /tmp/arms-learner              # the table from the stored runs
+    python research/arms/learner.py paper --preset lifelong-rbf --velocity --seeds 0-9   # with D39's block forced on
 """
 from __future__ import annotations
 
@@ -36,16 +37,35 @@ ARMS = {  # key: model as `lhl-mujoco arm` takes it
 PRESETS = ("stable", "lifelong-rbf")
 
 
-def run(arms, presets, seeds: str, workers: int, out: Path) -> None:
+def force_velocity(scen: Path) -> None:
+    """Give the scenario's RBF actor the velocity block of D39 (cli/arm.velocity_block at its points and
+    lattice) where `lhl-mujoco arm` did not (an arm without friction loss), to check what it costs there."""
+    from lhl_mujoco.cli.arm import velocity_block
+    from lhl_mujoco.runs.scenario import load_scenario
+
+    text = scen.read_text()
+    if "velocity_features = " in text:
+        return
+    sc = load_scenario(scen)
+    a = sc.config.actor
+    pts = np.array([sc.tasks[0]["offset"], sc.tasks[1]["offset"]], float)
+    v0, scale = velocity_block(pts, (a.rbf_grid, a.rbf_range, a.rbf_width))
+    line = f"velocity_features = [{v0!r}, {scale!r}]   # D39's block, forced on (research/arms/learner.py --velocity)"
+    scen.write_text(text.replace("[controller.actor]", "[controller.actor]\n" + line, 1))
+
+
+def run(arms, presets, seeds: str, workers: int, out: Path, velocity: bool = False) -> None:
     out.mkdir(parents=True, exist_ok=True)
     log = out / "runs.json"
     info = json.loads(log.read_text()) if log.is_file() else {}
     for arm in arms:
         for preset in presets:
-            key = f"{arm}-{preset}"
+            key = f"{arm}-{preset}" + ("-velocity" if velocity else "")
             scen = out / f"{key}.toml"
             subprocess.run(["lhl-mujoco", "arm", ARMS[arm], "--preset", preset, "--scenario", str(scen), "--force"],
                            check=True, stdout=subprocess.DEVNULL)
+            if velocity:
+                force_velocity(scen)
             cmd = ["lhl-mujoco", "run", str(scen), "--seeds", seeds, "--workers", str(workers), "--no-video", "--no-figures",
                    "--quiet", "--out", str(out / key), "--overwrite"]
             load0, t0 = os.getloadavg(), time.time()
@@ -118,14 +138,18 @@ def main(argv=None) -> int:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", type=Path, default=Path("runs/arms-learner"))
     ap.add_argument("--table", action="store_true", help="only the table, from the runs in --out")
+    ap.add_argument("--velocity", action="store_true",
+                    help="lifelong-rbf with D39's velocity block on every arm, also where the arm has no friction loss (key ARM-P-velocity)")
     args = ap.parse_args(argv)
     bad = [a for a in args.arms if a not in ARMS]
     if bad:
         ap.error(f"unknown arm {bad[0]!r}; choose from {', '.join(ARMS)}")
     arms, presets = args.arms or list(ARMS), tuple(args.preset or PRESETS)
+    if args.velocity and presets != ("lifelong-rbf",):
+        ap.error("--velocity needs --preset lifelong-rbf")
     if not args.table:
-        run(arms, presets, args.seeds, args.workers, args.out)
-    print(table(args.out, arms, presets))
+        run(arms, presets, args.seeds, args.workers, args.out, velocity=args.velocity)
+    print(table(args.out, arms, tuple(p + ("-velocity" if args.velocity else "") for p in presets)))
     return 0
 
 

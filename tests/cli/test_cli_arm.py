@@ -143,3 +143,23 @@ def test_the_clip_scales_with_the_arms_torque_swing():
     assert rbf_clip(c, tau) == pytest.approx(c.actor.error_clip, rel=1e-2)
     assert rbf_clip(c, 2 * np.asarray(tau)) == pytest.approx(2 * c.actor.error_clip, rel=1e-2)
     assert rbf_clip(c, 0.1 * np.asarray(tau)) == c.actor.error_clip  # never lowered
+
+
+def test_an_arm_with_dry_friction_gets_the_velocity_block_and_one_without_does_not(jaco_scenario, tmp_path):
+    """D39: the Jaco (friction loss 1-2 N m) gets actor.velocity_features with its reason in the file;
+    the yaw-pitch arm (no friction loss) does not, and its actor is D36's as before."""
+    from lhl_mujoco.cli.arm import _phi2, rbf_lattice, rbf_velocity
+    from lhl_mujoco.runs.suites import get_suite
+    a = load_scenario(jaco_scenario).config.actor
+    pts = arm_suite("conflict", "jaco").points[:2]
+    v0, scale = a.velocity_features
+    peak = 0.2 * get_suite("conflict").tasks[0].frequency
+    assert v0 == pytest.approx(0.1 * peak, rel=1e-2)
+    block = 6 * scale ** 2 * (np.tanh(peak / v0) ** 2 + peak ** 2)  # the block's |.|^2 at the peak speed
+    assert block == pytest.approx(_phi2(pts, *rbf_lattice(pts)), rel=1e-2)
+    assert "velocity_features = [" in jaco_scenario.read_text() and "dry friction" in jaco_scenario.read_text()
+    yp = actuated(str(YAW_PITCH))
+    assert not np.any(yp.dof_frictionloss > 0) and rbf_velocity(yp, pts, rbf_lattice(pts)) == ()
+    out = tmp_path / "yp.toml"
+    assert main(["arm", str(YAW_PITCH), "--scenario", str(out)]) == 0
+    assert load_scenario(out).config.actor.velocity_features == () and "velocity_features" not in out.read_text()
