@@ -6,7 +6,8 @@ no actuators gets a torque motor per joint and the 10 ms RK4 step in memory, nev
 points chosen by their holding torques (:func:`lhl_mujoco.plants.arms.operating_points`), x0 = x_d(0),
 u0's gains by the D29 rule with the sampled-loop check, and the probing noise scaled like the
 inertia; the learner ``lifelong-rbf`` (``--preset``), an RBF actor laid over the points by
-:func:`rbf_overrides` (D36); ``lhl-mujoco run`` takes it as it is.
+:func:`rbf_overrides` (D36), with a velocity block when the arm has dry friction (D39); ``lhl-mujoco
+run`` takes it as it is.
 """
 from __future__ import annotations
 

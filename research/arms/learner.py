@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 import subprocess
 import sys
 import time
@@ -51,7 +52,7 @@ def force_velocity(scen: Path) -> None:
     pts = np.array([sc.tasks[0]["offset"], sc.tasks[1]["offset"]], float)
     v0, scale = velocity_block(pts, (a.rbf_grid, a.rbf_range, a.rbf_width))
     line = f"velocity_features = [{v0!r}, {scale!r}]   # D39's block, forced on (research/arms/learner.py --velocity)"
-    scen.write_text(text.replace("[controller.actor]", "[controller.actor]\n" + line, 1))
+    scen.write_text(re.sub(r"^(\[controller\.actor\].*)$", lambda m: m.group(1) + "\n" + line, text, count=1, flags=re.M))
 
 
 def run(arms, presets, seeds: str, workers: int, out: Path, velocity: bool = False) -> None:
