@@ -13,7 +13,9 @@ seeds) equal:
   noise, what the task RMS of a learner that learned nothing would be;
 - ``velocity``: the scenario as `lhl-mujoco arm jaco` writes it, with the velocity block of D39
   (scale tanh(qd_d / v0) and scale qd_d per joint appended to the RBF features);
-- ``nofriction-velocity``: the velocity block on the arm without friction loss.
+- ``nofriction-velocity``: the velocity block on the arm without friction loss;
+- ``period``, ``velocity-period``: the base and the velocity variant with the actor's iterates averaged over
+  the window's last 600 steps (``average_last = 0.6``, one period of the reference, as D35) instead of 250.
 
 Each runs the learner and u0 alone (no no-LHL row), records kept, into OUT/VARIANT/.  ``diag`` prints,
 per task and joint over the noise-free tail (the last 1000 steps): the RMS position error of the
@@ -45,6 +47,8 @@ VARIANTS = {  # name: its [controller.actor] keys; a name starting "nofriction" 
     "nofriction": {},
     "clip10": {"error_clip": 10.0},
     "frozen": {"alpha_u": 0.0},  # u_hat stays 0: u0 with the learner's probing noise
+    "period": {"average_last": 0.6},  # the iterates averaged over the window's last 600 steps: one period of the reference
+    "velocity-period": {"average_last": 0.6},
     "velocity": {},  # the block `lhl-mujoco arm jaco` writes (D39)
     "nofriction-velocity": {},
 }

@@ -11,6 +11,7 @@ the probing noise), the seeds below u0 on each, and the seeds below u0 in every 
     python research/arms/learner.py heavy-tip jaco --preset lifelong-rbf --seeds 0-2
     python research/arms/learner.py --table --out /tmp/arms-learner              # the table from the stored runs
     python research/arms/learner.py paper --preset lifelong-rbf --velocity --seeds 0-9   # with D39's block forced on
+    python research/arms/learner.py paper --preset lifelong-rbf --velocity --actor average_last=0.6 --suffix=-period
 """
 from __future__ import annotations
 
@@ -55,18 +56,27 @@ def force_velocity(scen: Path) -> None:
     scen.write_text(re.sub(r"^(\[controller\.actor\].*)$", lambda m: m.group(1) + "\n" + line, text, count=1, flags=re.M))
 
 
-def run(arms, presets, seeds: str, workers: int, out: Path, velocity: bool = False) -> None:
+def set_actor(scen: Path, keys) -> None:
+    """Write ``KEY=VALUE`` pairs (TOML values) under the scenario's [controller.actor]."""
+    lines = "".join(f"\n{k.strip()} = {v.strip()}   # research/arms/learner.py --actor" for k, v in (kv.split("=", 1) for kv in keys))
+    text = scen.read_text()
+    scen.write_text(re.sub(r"^(\[controller\.actor\].*)$", lambda m: m.group(1) + lines, text, count=1, flags=re.M))
+
+
+def run(arms, presets, seeds: str, workers: int, out: Path, velocity: bool = False, actor=(), suffix: str = "") -> None:
     out.mkdir(parents=True, exist_ok=True)
     log = out / "runs.json"
     info = json.loads(log.read_text()) if log.is_file() else {}
     for arm in arms:
         for preset in presets:
-            key = f"{arm}-{preset}" + ("-velocity" if velocity else "")
+            key = f"{arm}-{preset}" + ("-velocity" if velocity else "") + suffix
             scen = out / f"{key}.toml"
             subprocess.run(["lhl-mujoco", "arm", ARMS[arm], "--preset", preset, "--scenario", str(scen), "--force"],
                            check=True, stdout=subprocess.DEVNULL)
             if velocity:
                 force_velocity(scen)
+            if actor:
+                set_actor(scen, actor)
             cmd = ["lhl-mujoco", "run", str(scen), "--seeds", seeds, "--workers", str(workers), "--no-video", "--no-figures",
                    "--quiet", "--out", str(out / key), "--overwrite"]
             load0, t0 = os.getloadavg(), time.time()
@@ -141,7 +151,12 @@ def main(argv=None) -> int:
     ap.add_argument("--table", action="store_true", help="only the table, from the runs in --out")
     ap.add_argument("--velocity", action="store_true",
                     help="lifelong-rbf with D39's velocity block on every arm, also where the arm has no friction loss (key ARM-P-velocity)")
+    ap.add_argument("--actor", action="append", default=[], metavar="KEY=VALUE",
+                    help="lifelong-rbf: set [controller.actor] KEY to VALUE (TOML) in every scenario; needs --suffix")
+    ap.add_argument("--suffix", default="", help="appended to each run's key (ARM-P[-velocity]SUFFIX)")
     args = ap.parse_args(argv)
+    if args.actor and not args.suffix:
+        ap.error("--actor needs --suffix (the runs would overwrite the plain ones)")
     bad = [a for a in args.arms if a not in ARMS]
     if bad:
         ap.error(f"unknown arm {bad[0]!r}; choose from {', '.join(ARMS)}")
@@ -149,8 +164,8 @@ def main(argv=None) -> int:
     if args.velocity and presets != ("lifelong-rbf",):
         ap.error("--velocity needs --preset lifelong-rbf")
     if not args.table:
-        run(arms, presets, args.seeds, args.workers, args.out, velocity=args.velocity)
-    print(table(args.out, arms, tuple(p + ("-velocity" if args.velocity else "") for p in presets)))
+        run(arms, presets, args.seeds, args.workers, args.out, velocity=args.velocity, actor=args.actor, suffix=args.suffix)
+    print(table(args.out, arms, tuple(p + ("-velocity" if args.velocity else "") + args.suffix for p in presets)))
     return 0
 
 
