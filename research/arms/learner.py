@@ -10,12 +10,15 @@ the probing noise), the seeds below u0 on each, and the seeds below u0 in every 
     python research/arms/learner.py --seeds 0-9 --out /tmp/arms-learner          # every arm, both learners
     python research/arms/learner.py heavy-tip jaco --preset lifelong-rbf --seeds 0-2
     python research/arms/learner.py --table --out /tmp/arms-learner              # the table from the stored runs
+    python research/arms/learner.py paper --preset lifelong-rbf --velocity --seeds 0-9   # with D39's block forced on
+    python research/arms/learner.py paper --preset lifelong-rbf --velocity --actor average_last=0.6 --suffix=-period
 """
 from __future__ import annotations
 
 import argparse
 import json
 import os
+import re
 import subprocess
 import sys
 import time
@@ -36,16 +39,44 @@ ARMS = {  # key: model as `lhl-mujoco arm` takes it
 PRESETS = ("stable", "lifelong-rbf")
 
 
-def run(arms, presets, seeds: str, workers: int, out: Path) -> None:
+def force_velocity(scen: Path) -> None:
+    """Give the scenario's RBF actor the velocity block of D39 (cli/arm.velocity_block at its points and
+    lattice) where `lhl-mujoco arm` did not (an arm without friction loss), to check what it costs there."""
+    from lhl_mujoco.cli.arm import velocity_block
+    from lhl_mujoco.runs.scenario import load_scenario
+
+    text = scen.read_text()
+    if "velocity_features = " in text:
+        return
+    sc = load_scenario(scen)
+    a = sc.config.actor
+    pts = np.array([sc.tasks[0]["offset"], sc.tasks[1]["offset"]], float)
+    v0, scale = velocity_block(pts, (a.rbf_grid, a.rbf_range, a.rbf_width))
+    line = f"velocity_features = [{v0!r}, {scale!r}]   # D39's block, forced on (research/arms/learner.py --velocity)"
+    scen.write_text(re.sub(r"^(\[controller\.actor\].*)$", lambda m: m.group(1) + "\n" + line, text, count=1, flags=re.M))
+
+
+def set_actor(scen: Path, keys) -> None:
+    """Write ``KEY=VALUE`` pairs (TOML values) under the scenario's [controller.actor]."""
+    lines = "".join(f"\n{k.strip()} = {v.strip()}   # research/arms/learner.py --actor" for k, v in (kv.split("=", 1) for kv in keys))
+    text = scen.read_text()
+    scen.write_text(re.sub(r"^(\[controller\.actor\].*)$", lambda m: m.group(1) + lines, text, count=1, flags=re.M))
+
+
+def run(arms, presets, seeds: str, workers: int, out: Path, velocity: bool = False, actor=(), suffix: str = "") -> None:
     out.mkdir(parents=True, exist_ok=True)
     log = out / "runs.json"
     info = json.loads(log.read_text()) if log.is_file() else {}
     for arm in arms:
         for preset in presets:
-            key = f"{arm}-{preset}"
+            key = f"{arm}-{preset}" + ("-velocity" if velocity else "") + suffix
             scen = out / f"{key}.toml"
             subprocess.run(["lhl-mujoco", "arm", ARMS[arm], "--preset", preset, "--scenario", str(scen), "--force"],
                            check=True, stdout=subprocess.DEVNULL)
+            if velocity:
+                force_velocity(scen)
+            if actor:
+                set_actor(scen, actor)
             cmd = ["lhl-mujoco", "run", str(scen), "--seeds", seeds, "--workers", str(workers), "--no-video", "--no-figures",
                    "--quiet", "--out", str(out / key), "--overwrite"]
             load0, t0 = os.getloadavg(), time.time()
@@ -118,14 +149,23 @@ def main(argv=None) -> int:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", type=Path, default=Path("runs/arms-learner"))
     ap.add_argument("--table", action="store_true", help="only the table, from the runs in --out")
+    ap.add_argument("--velocity", action="store_true",
+                    help="lifelong-rbf with D39's velocity block on every arm, also where the arm has no friction loss (key ARM-P-velocity)")
+    ap.add_argument("--actor", action="append", default=[], metavar="KEY=VALUE",
+                    help="lifelong-rbf: set [controller.actor] KEY to VALUE (TOML) in every scenario; needs --suffix")
+    ap.add_argument("--suffix", default="", help="appended to each run's key (ARM-P[-velocity]SUFFIX)")
     args = ap.parse_args(argv)
+    if args.actor and not args.suffix:
+        ap.error("--actor needs --suffix (the runs would overwrite the plain ones)")
     bad = [a for a in args.arms if a not in ARMS]
     if bad:
         ap.error(f"unknown arm {bad[0]!r}; choose from {', '.join(ARMS)}")
     arms, presets = args.arms or list(ARMS), tuple(args.preset or PRESETS)
+    if args.velocity and presets != ("lifelong-rbf",):
+        ap.error("--velocity needs --preset lifelong-rbf")
     if not args.table:
-        run(arms, presets, args.seeds, args.workers, args.out)
-    print(table(args.out, arms, presets))
+        run(arms, presets, args.seeds, args.workers, args.out, velocity=args.velocity, actor=args.actor, suffix=args.suffix)
+    print(table(args.out, arms, tuple(p + ("-velocity" if args.velocity else "") + args.suffix for p in presets)))
     return 0
 
 
