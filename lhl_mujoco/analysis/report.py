@@ -122,6 +122,22 @@ def deviations_for(cfg, plant: str = "mujoco", restart_clock: bool = True) -> li
         ids.append("D19")
     if a.kind == "affine":
         ids.append("D20")
+    if np.ndim(cfg.kp) or np.ndim(cfg.kd):  # per-joint gains: the inertia rule's
+        ids.append("D29")
+    if a.inputs == "rbf" or c.features == "quadratic+rbf":
+        ids.append("D30")
+    if cfg.switch_detect != "given" or a.rehearsal:
+        ids.append("D31")
+    if c.law == "lspe":
+        ids.append("D32")
+    if c.ee_block == "u0" or a.target == "greedy-at-zero-error":
+        ids.append("D33")
+    if a.target == "observed-drift" or a.average_from >= 0:
+        ids.append("D34")
+    if a.average_last > 0:
+        ids.append("D35")
+    if a.velocity_features:
+        ids.append("D39")
     return sorted(set(ids), key=lambda d: int(d[1:]))
 PAPER = {
     "task3_rms_reduction": "task-3 RMS tracking error -44 %",

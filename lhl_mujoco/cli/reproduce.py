@@ -80,7 +80,7 @@ def arm_settings(model, suite: str, steps, presets):
     n = 2 * mj.nq
     taus = [holding_torques(mj, p) for p in pts]
     overrides = (("Q", (1.0,) * n), ("R", (base.R[0],) * mj.nu), ("kd", gains.kd), ("kp", gains.kp), ("noise_std", noise),
-                 *next((o for o in (rbf_overrides(get_preset(p), pts[:2], taus[:2]) for p in presets) if o), ()))
+                 *next((o for o in (rbf_overrides(get_preset(p), pts[:2], taus[:2], model=mj) for p in presets) if o), ()))
     lines = [f"arm {path.name}: {mj.nq} joints" + (f"; {'; '.join(changes)}" if changes else "")]
     for name, p, tau in zip("AB", pts, taus):
         lines.append(f"  point {name} = ({', '.join(f'{v:.3g}' for v in p)}) rad, holding torque ({', '.join(f'{v:.3g}' for v in tau)}) N m")
