@@ -141,12 +141,23 @@ def _closed_loop_schedule():
     return paper_schedule((1200, 100, 100))
 
 
+def _every_preset_case(cfg):
+    """The closed loop of every preset, 800 samples where the preset's actor learns from task-local step
+    1000 (all but a few): its window moved to start at 400, so task 1 (600 samples, past the detectors'
+    500-sample holdoff) holds the same 200 learning steps and the same code paths as 1200 samples of
+    :func:`_closed_loop_schedule` (the window's stop is reached in neither); others run that schedule."""
+    w = cfg.actor.learn_window
+    if w and w[0] == 1000:
+        return cfg.replace(**{"actor.learn_window": (400, w[1])}), paper_schedule((600, 100, 100))
+    return cfg, _closed_loop_schedule()
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("name", list(PRESETS))
 def test_closed_loop_every_preset(name):
-    """Both backends in the closed loop (analytic arm, 1400 steps, two task switches): the states,
-    controls and every diagnostic agree to the accuracy the conditioning allows."""
-    _closed_loop(PRESETS[name], _closed_loop_schedule())
+    """Both backends in the closed loop (analytic arm, two task switches, the actor learning in task 1):
+    the states, controls and every diagnostic agree to the accuracy the conditioning allows."""
+    _closed_loop(*_every_preset_case(PRESETS[name]))
 
 
 @pytest.mark.parametrize("name", ["stable", "lifelong-rbf-qrbf", "paper-lifelong", "aotc"])
