@@ -23,7 +23,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from lhl_mujoco import __version__
-from lhl_mujoco.analysis.diagnostics import FF_TOLERANCE, feedforward_within, summarize_operating_points
+from lhl_mujoco.analysis.diagnostics import FF_TOLERANCE, summarize_operating_points
 from lhl_mujoco.analysis.metrics import percent_reduction, record_metrics, summarize
 from lhl_mujoco.errors import ConfigError
 from lhl_mujoco.runs import sweep as _engine
@@ -75,23 +75,20 @@ def evaluate(record) -> dict:
 
 
 def _verdicts(op: dict | None) -> dict:
-    """One run's diagnostic at one task's point, as results.csv's scalar columns."""
+    """One run's diagnostic at one task's point, as results.csv's scalar columns (the verdicts of
+    :func:`~lhl_mujoco.analysis.diagnostics.summarize_operating_points` for that one run)."""
     if not op:
         return {"feedforward_within": None, "feedforward_error": None, "gain_sign_right": None, "clipped_fraction": None}
-    g = np.asarray(op["holding_torque"], float)
-    ff = op.get("feedforward")
+    row = summarize_operating_points([[op]])[0]
     within = err = None
-    if ff is not None:
-        ok, judged = feedforward_within(np.asarray(ff, float).reshape(1, -1), g)
-        if judged.any():
-            within = bool(ok[0])
-            err = float(np.max(np.abs(np.asarray(ff, float) - g)[judged] / np.abs(g[judged])))
-    kc, kt = op.get("greedy_gain_critic"), op.get("greedy_gain_true")
-    sign = None
-    if kc is not None and kt is not None:
-        sign = bool(np.all(np.sign(np.diag(np.asarray(kc, float))) == np.sign(np.diag(np.asarray(kt, float)))))
+    if row["n_feedforward_within"] is not None and row["feedforward"] is not None:
+        within = bool(row["n_feedforward_within"])
+        judged = np.asarray(row["feedforward_judged"], bool)
+        g = np.asarray(row["holding_torque"], float)[judged]
+        err = float(np.max(np.abs(np.asarray(row["feedforward"], float)[judged] - g) / np.abs(g)))
+    sign = bool(row["n_gain_sign_right"]) if row["gain_critic"] is not None and row["gain_true"] is not None else None
     return {"feedforward_within": within, "feedforward_error": err, "gain_sign_right": sign,
-            "clipped_fraction": op.get("clipped_fraction")}
+            "clipped_fraction": row["clipped_fraction"]}
 
 
 def merge(spec: SweepSpec, units: list[dict], out: Path) -> dict:

@@ -359,13 +359,13 @@ class ActorConfig(_Normalise):
     error_clip_on : {'error', 'step'}
         What the clip caps when the actor's consolidation (D18) adds a step: u~ alone, the penalty
         added after ('error', D16), or the sum of (29) with the unclipped u~ and the consolidation
-        step, capped to what (29) with u~ at the clip would move ('step', science-notes round 15), so the penalty cannot
+        step, capped to what (29) with u~ at the clip would move ('step', D37), so the penalty cannot
         out-pull a clipped data term. Without a consolidation step the two are the same law.
     window_solve : bool
         With the actor's consolidation active (D18, from the task after the first): at the window's
         last step W_a is set to the anchored law's fixed point over the window's samples,
         (sum w phi phi^T / N + lambda_a F_a) W = sum w phi t^T / N + lambda_a F_a W*, w = 1 / (phi^T phi + 1),
-        t the step's target for u_hat (science-notes round 15); the window's sums are not checkpointed. Default off.
+        t the step's target for u_hat (D37); the window's sums are not checkpointed. Default off.
     learn_window : tuple
         Task-local [start, stop) steps in which the actor learns; () = always (D17).
     consolidation : bool

@@ -244,7 +244,7 @@ class LHLController:
         actor_ewc = OnlineEWC([W_a.shape], [True], [ac.lambda_a], ac.consolidation_decay)
         self.state = ControllerState(w_c, W_a, self.cfeat.weights, self.afeat.weights, buffer, sums, critic_ewc, actor_ewc,
                                      W_sum=np.zeros_like(W_a), W_cnt=np.zeros(1, np.int64))
-        # actor.window_solve (science-notes round 15): the window's sums (not checkpointed: a state loaded inside a window
+        # actor.window_solve (D37): the window's sums (not checkpointed: a state loaded inside a window
         # solves over the samples after the load)
         q_a = self.afeat.dim
         self._S_pp, self._S_pt, self._S_cnt = np.zeros((q_a, q_a)), np.zeros((q_a, m)), np.zeros(1, np.int64)
@@ -885,7 +885,7 @@ class LHLController:
         self.W_a[...] = s["W_a"]
         st.W_sum[...] = s["W_sum"]
         st.W_cnt[0] = int(s["W_cnt"])
-        self._S_cnt[0] = 0  # actor.window_solve's sums restart (science-notes round 15)
+        self._S_cnt[0] = 0  # actor.window_solve's sums restart (D37)
         st.pi_data = [(np.array(a, float), np.array(b, float), np.array(g, float), np.array(u, float))
                       for a, b, g, u in zip(s["pi_X"], s["pi_X1"], s["pi_G"], s["pi_u"])]
         self.cfeat.set_params([s[f"V_c{i}"] for i in range(len(self.cfeat.weights))])

@@ -394,7 +394,7 @@ def actor_output_step(W, phi, u_tilde, alpha_u: float, consolidation_grad=None):
 
 @kernel
 def actor_step_cap_into(W, W_prev, phi, alpha_u, clip, norm_mode):
-    """The clip of D16 on the actor's whole step (``actor.error_clip_on = 'step'``, science-notes round 15), in place:
+    """The clip of D16 on the actor's whole step (``actor.error_clip_on = 'step'``, D37), in place:
     the change W - W_prev (the step (29) with the unclipped u~ plus the consolidation step of D18)
     is scaled so that it is no larger than the step (29) alone with u~ at the clip,
 
@@ -437,7 +437,7 @@ def actor_step_cap_into(W, W_prev, phi, alpha_u, clip, norm_mode):
 
 def actor_step_capped(W, phi, u_hat, u_star, alpha_u: float, clip: float, mode: str = "norm", consolidation_grad=None,
                       F=None, W_star=None, alpha_lambda: float = 0.0):
-    """One actor step with the clip on the whole step (science-notes round 15), on a copy of ``W``: (29) with the
+    """One actor step with the clip on the whole step (D37), on a copy of ``W``: (29) with the
     unclipped u~ = u_hat - u_star, plus the consolidation of D18 (``consolidation_grad``, explicit;
     or ``F``, ``W_star`` with ``alpha_lambda`` = alpha_u lambda_a, proximal), then
     :func:`actor_step_cap_into`."""
@@ -454,7 +454,7 @@ def actor_step_capped(W, phi, u_hat, u_star, alpha_u: float, clip: float, mode: 
 
 @kernel
 def window_sums_add(S_pp, S_pt, cnt, phi, target):
-    """The sums of ``actor.window_solve`` (science-notes round 15): S_pp += w phi phi^T, S_pt += w phi t^T with
+    """The sums of ``actor.window_solve`` (D37): S_pp += w phi phi^T, S_pt += w phi t^T with
     w = 1 / (phi^T phi + 1), the weight (29) gives the sample; cnt += 1."""
     w = 1.0 / (phi @ phi + 1.0)
     q = phi.shape[0]
@@ -469,7 +469,7 @@ def window_sums_add(S_pp, S_pt, cnt, phi, target):
 
 @kernel
 def anchored_window_solve_into(S_pp, S_pt, n, F, W_star, lam, ridge, M, L, rhs, col, W):
-    """The fixed point of the anchored law (29) + D18 over a window's n samples (science-notes round 15), into W:
+    """The fixed point of the anchored law (29) + D18 over a window's n samples (D37), into W:
 
         (S_pp / n + lam F + eps I) W = S_pt / n + lam F W* + eps W,   eps = ridge tr(S_pp / n + lam F) / q,
 

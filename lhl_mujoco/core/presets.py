@@ -95,7 +95,7 @@ PRESETS = {
         # iterates averaged over the window's last quarter (the lifelong-rbf default; docs/deviations.md D34)
         STABLE.replace(name="stable-drift", **{"actor.target": "observed-drift", "actor.average_last": 0.25}),
         # the lifelong-rbf learner's two parts together on the paper arm (D33's pinned e-e block, D34's target and
-        # average): science-notes round 15's aims table
+        # average): D37's aims table
         STABLE.replace(name="stable-drift-ee", **{"critic.ee_block": "u0", "actor.target": "observed-drift",
                                                   "actor.average_last": 0.25}),
     )

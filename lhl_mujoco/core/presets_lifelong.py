@@ -181,7 +181,7 @@ def _cl_rows(detect: str = "given", infix: str = "", base: dict | None = None) -
                                 c("-just-left", **_JUST_LEFT), c("-rehearsal", **_REHEARSAL))}
 
 
-#: ``lifelong-cl-clip-step`` / ``lifelong-rbf-clip-step``: research families (science-notes round 15) with D16's
+#: ``lifelong-cl-clip-step`` / ``lifelong-rbf-clip-step``: research families (D37) with D16's
 #: clip on the sum of the data step and the consolidation step (``actor.error_clip_on = 'step'``), so the penalty
 #: cannot out-pull a clipped data term; the rows without actor consolidation are the same law as their family's
 CLIP_STEP = {"actor.error_clip_on": "step"}
@@ -195,7 +195,7 @@ def _rbf_clip_step_rows() -> dict:
                                 for row, changes in RBF_CLIP_STEP_ROWS.items())}
 
 
-#: ``lifelong-cl-window-solve``: a research family (science-notes round 15): with the actor's consolidation active,
+#: ``lifelong-cl-window-solve``: a research family (D37): with the actor's consolidation active,
 #: W_a at the window's stop is the anchored law's fixed point over the window's samples (``actor.window_solve``)
 WINDOW_SOLVE = {"actor.window_solve": True}
 

@@ -66,7 +66,7 @@ EE_UNSTABLE = 5  # critic.ee_block 'u0': u0's sampled loop is not stable under t
 BAD_SHAPE = 10  # + the argument's index: x, x_d, u, x_next, x_d_next
 NOT_FINITE = 20  # + the argument's index
 NO_WINDOW = 1 << 62  # an open-ended learning window
-#: actor.window_solve's ridge toward the iterate, relative to the mean diagonal (science-notes round 15)
+#: actor.window_solve's ridge toward the iterate, relative to the mean diagonal (D37)
 WINDOW_SOLVE_RIDGE = 1e-6
 
 #: The context's fields, in the order the compiled backend declares them.
@@ -439,10 +439,10 @@ def actor_step(c, X, X1, u, g, task_k, ut):
     transition with zero error (the critic's gain on e(k) drops out of the target).  With
     'observed-drift' (D34) u~ is u_hat(X_a) - [u(k) - g^+ (e(k+1) - A_kin e(k))]: the feed-forward
     against the torque the measured transition asks for (:func:`~lhl_mujoco.core.laws.drift_torque_into`;
-    the critic does not enter the target).  With actor.error_clip_on 'step' (science-notes round 15) and a consolidation
+    the critic does not enter the target).  With actor.error_clip_on 'step' (D37) and a consolidation
     step, the clip caps the sum of (29) with the unclipped u~ and that step
     (:func:`~lhl_mujoco.core.laws.actor_step_cap_into`); ``ut`` (the recorded u~) is clipped as before.
-    With actor.window_solve (science-notes round 15) and a consolidation step, W_a at the window's last step is the
+    With actor.window_solve (D37) and a consolidation step, W_a at the window's last step is the
     anchored law's fixed point over the window's samples
     (:func:`~lhl_mujoco.core.laws.anchored_window_solve_into`), after the iterate average."""
     n = c.n
@@ -479,7 +479,7 @@ def actor_step(c, X, X1, u, g, task_k, ut):
     if not learns or c.alpha_u == 0.0 or c.pi_block > 0:
         return ut
     solve = c.window_solve and c.cons_mode != 0
-    if solve:  # actor.window_solve (science-notes round 15): the window's sums of the anchored law's fixed point
+    if solve:  # actor.window_solve (D37): the window's sums of the anchored law's fixed point
         if task_k == c.win_start or c.S_cnt[0] == 0:
             c.S_pp[:, :] = 0.0
             c.S_pt[:, :] = 0.0
@@ -492,7 +492,7 @@ def actor_step(c, X, X1, u, g, task_k, ut):
     else:
         c.CG[:, :] = 0.0
     if c.clip_step and c.cons_mode != 0:
-        # actor.error_clip_on 'step' (science-notes round 15): (29) with the unclipped u~ plus the consolidation step, their sum capped
+        # actor.error_clip_on 'step' (D37): (29) with the unclipped u~ plus the consolidation step, their sum capped
         c.W_prev[:, :] = c.W_a
         c.ut_raw[:] = c.u_pol - c.u_star
         actor_output_step_into(c.W_a, phi, c.ut_raw, c.alpha_u, c.CG)
