@@ -5,7 +5,8 @@ no actuators gets a torque motor per joint and the 10 ms RK4 step in memory, nev
 (:func:`lhl_mujoco.plants.model.compile_model`).  The scenario is a lifelong suite at two operating
 points chosen by their holding torques (:func:`lhl_mujoco.plants.arms.operating_points`), x0 = x_d(0),
 u0's gains by the D29 rule with the sampled-loop check over the whole reference, and the probing noise scaled like the
-inertia; the learner ``lifelong-rbf`` (``--preset``), an RBF actor laid over the points by
+inertia; each task long enough that its noise-free tail (the last 1000 steps) starts a settling margin after the
+probing noise stops (:func:`settle_steps`, :func:`task_steps`, D41); the learner ``lifelong-rbf`` (``--preset``), an RBF actor laid over the points by
 :func:`rbf_overrides` (D36), with a velocity block when the arm has dry friction (D39); ``lhl-mujoco
 run`` takes it as it is.
 """
@@ -17,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from lhl_mujoco.analysis.metrics import DEFAULT_FINAL_WINDOW
 from lhl_mujoco.core.config import did_you_mean
 from lhl_mujoco.core.networks import gaussian_rbf, rbf_centres
 from lhl_mujoco.core.presets import PRESETS, get_preset
@@ -25,7 +27,16 @@ from lhl_mujoco.plants.arms import PAPER_LAMBDA_MIN, SUITE_AMPLITUDE, holding_to
 from lhl_mujoco.plants.model import MODEL_NAMES, PACKAGE_PREFIX, check_model, compile_model, resolve_model
 from lhl_mujoco.runs.suites import SUITES, arm_suite, get_suite
 
+#: the conflict suite's samples per task (the paper arm's); each is lengthened by :func:`task_steps` where
+#: the noise-free tail would start before the probing noise's effect has settled (D41)
 DEFAULT_STEPS = (3000, 3000, 4000)
+#: time constants of u0's slowest sampled-loop mode between the probing noise's end and the tail (D41):
+#: 4, the 2 % settling time (e^-4 = 1.8 %)
+SETTLE_TIME_CONSTANTS = 4.0
+#: the settling margin is rounded up to a multiple of this many samples
+SETTLE_ROUND = 100
+#: the longest settling margin written (samples); a slower u0 gets this and a note
+MAX_SETTLE = 2000
 #: the learner of the scenario: D34's, which learns the holding torque at every operating point
 #: (docs/lifelong-suite.md; README "Other arms" for what it measured on each arm)
 DEFAULT_PRESET = "lifelong-rbf"
@@ -235,6 +246,85 @@ def gain_poses(points, xd, every: int = GAIN_POSE_EVERY) -> np.ndarray:
     return np.vstack([points, np.asarray(xd, float)[::max(1, int(every)), :points.shape[1]]])
 
 
+def settle_steps(rho: float, n_tau: float = SETTLE_TIME_CONSTANTS, every: int = SETTLE_ROUND,
+                 most: int = MAX_SETTLE) -> int:
+    """The settling margin (samples) between the probing noise's end and the noise-free tail (D41):
+    ``n_tau`` time constants of u0's slowest sampled-loop mode, whose eigenvalue modulus is ``rho``
+    (tau = -1 / ln rho samples), rounded up to a multiple of ``every``, at most ``most``.  After it the
+    state the noise left decays by e^-n_tau or more on every mode of the loop linearised where u0
+    was checked; u0 alone (the comparison row) runs without the noise, so a tail that began as the
+    noise stopped would score the learner on the noise's decay and u0 on none.
+
+    Parameters
+    ----------
+    rho : float
+        The sampled loop's largest eigenvalue modulus (:class:`lhl_mujoco.plants.linear.PDCheck`'s ``rho``).
+    n_tau : float
+        Time constants.
+    every, most : int
+        The rounding step and the cap (samples); a loop with ``rho >= 1`` (unstable) gets ``most``.
+
+    Returns
+    -------
+    int
+    """
+    if not rho < 1.0:
+        return int(most)
+    if rho <= 0.0:
+        return 0
+    tau = -1.0 / np.log(float(rho))
+    return int(min(most, every * np.ceil(n_tau * tau / every - 1e-9)))
+
+
+def noise_windows(config, n_tasks: int) -> list:
+    """The probing noise's samples in each task, counted from the task's start: ``config.noise_steps``
+    in every task where the noise restarts at each switch (``noise_per_task``), else in task 1 only."""
+    k = int(config.noise_steps)
+    return [k if (config.noise_per_task or i == 0) else 0 for i in range(n_tasks)]
+
+
+def task_steps(config, settle: int, base=DEFAULT_STEPS, tail: int = DEFAULT_FINAL_WINDOW) -> tuple:
+    """Samples per task: ``base``, each lengthened where needed so that the task's noise-free tail (its
+    last ``tail`` samples, as the reports score it) starts ``settle`` samples or more after the
+    probing noise stops (D41); the learning windows are task-local and end with the noise, so the
+    longer task only adds samples without noise or learning before the tail.
+
+    Parameters
+    ----------
+    config : ControllerConfig
+        The learner (its ``noise_steps``, ``noise_per_task``).
+    settle : int
+        The margin (:func:`settle_steps`); 0 lets the tail start as the noise stops.
+    base : sequence of int
+        The suite's samples per task.
+    tail : int
+        The tail the metrics score (``analysis.metrics.DEFAULT_FINAL_WINDOW``).
+
+    Returns
+    -------
+    tuple of int
+    """
+    noise = noise_windows(config, len(base))
+    return tuple(max(int(b), n + int(settle) + int(tail)) if n else int(b) for b, n in zip(base, noise))
+
+
+def _settled_gains(mj, suite, points, config, settle):
+    """u0's gains (proposed over the points and the whole reference) and the tasks' steps, the margin
+    from those gains' eigenvalues unless ``settle`` is given; the steps move the reference's poses, so
+    the gains are proposed again over the longer reference until the margin stops growing."""
+    steps = DEFAULT_STEPS
+    for _ in range(4):
+        xd = suite.schedule(steps, q0=points[0]).xd_array()
+        gains = propose_gains(mj, gain_poses(points, xd))
+        margin = settle_steps(gains.check.rho) if settle is None else int(settle)
+        new = task_steps(config, margin, DEFAULT_STEPS)
+        if new == steps:
+            return gains, margin, steps, xd
+        steps = new
+    xd = suite.schedule(steps, q0=points[0]).xd_array()
+    return propose_gains(mj, gain_poses(points, xd)), margin, steps, xd
+
+
 def add_parser(sub) -> None:
     ap = sub.add_parser("arm", help="inspect an MJCF arm and write a scenario for it")
     ap.add_argument("model", help="the arm: an MJCF path, a name (" + ", ".join(MODEL_NAMES) + ") or package://PKG/PATH")
@@ -246,6 +336,10 @@ def add_parser(sub) -> None:
     ap.add_argument("--preset", default=DEFAULT_PRESET,
                     help=f"the learner (default {DEFAULT_PRESET}); a preset whose actor reads RBFs of q_d gets its lattice "
                          "laid over the arm's operating points, and its no-LHL row beside it when the preset has one")
+    ap.add_argument("--settle", type=int, default=None, metavar="STEPS",
+                    help="samples without probing noise between the noise's end and each task's noise-free tail (its last "
+                         f"{DEFAULT_FINAL_WINDOW} steps); default: {SETTLE_TIME_CONSTANTS:g} time constants of u0's slowest "
+                         f"sampled-loop mode, rounded up to {SETTLE_ROUND} (D41); 0: the tail starts as the noise stops")
     ap.add_argument("--force", action="store_true", help="replace an existing scenario file (default: refuse)")
     ap.add_argument("--inspect-only", action="store_true", help="print the inspection, write nothing (default: write the scenario)")
     ap.set_defaults(handler=run)
@@ -262,11 +356,13 @@ def _vec(v, digits: int = 4) -> str:
 
 
 def scenario_text(model: str, name: str, seeds: int, x0, points, torques, gains, noise: float, suite, steps, how: list,
-                  preset: str = DEFAULT_PRESET, actor: dict | None = None, compare: tuple = (), friction=(0.0,)) -> str:
+                  preset: str = DEFAULT_PRESET, actor: dict | None = None, compare: tuple = (), friction=(0.0,),
+                  noise_steps=None) -> str:
     """The scenario file: a lifelong suite at the arm's points, with every choice said in a comment;
     ``actor`` (:func:`rbf_overrides` as a dict) for a preset whose actor reads RBFs of q_d, ``compare``
     the rows run beside it (u0 always), ``friction`` the joints' friction loss (N m) the velocity block's
-    comment quotes."""
+    comment quotes, ``noise_steps`` the probing noise's samples in each task (:func:`noise_windows`),
+    which each task's comment sets against its noise-free tail (D41)."""
     nj = len(points[0])
     w = suite.tasks[0].frequency
     L = [f"# Scenario for {model}, written by `lhl-mujoco arm`; edit freely, then `lhl-mujoco run THIS.toml`.",
@@ -306,8 +402,13 @@ def scenario_text(model: str, name: str, seeds: int, x0, points, torques, gains,
         L += [f"[[task]]                      # holding torque at the point: {_vec(tau, 3)} N m",
               f'name = "{label}"', 'reference = "sinusoid"', f"frequency = {float(w)!r}", "decay = 0.0",
               f"amplitude = {_vec([SUITE_AMPLITUDE] * nj)}", f"phase = {_vec([0.0] * nj)}",
-              f"offset = {_vec(p)}", f"blend = {float(suite.blend)!r}                 # s from the previous task's point (task 1: x0)",
-              f"steps = {k}", ""]
+              f"offset = {_vec(p)}", f"blend = {float(suite.blend)!r}                 # s from the previous task's point (task 1: x0)"]
+        if noise_steps is not None:
+            n = int(noise_steps[i])
+            L += [f"# probing noise in the first {n} steps, then {k - n - DEFAULT_FINAL_WINDOW} without it before the "
+                  f"noise-free tail (the last {DEFAULT_FINAL_WINDOW}, D41)" if n else
+                  f"# no probing noise in this task; the noise-free tail: the last {DEFAULT_FINAL_WINDOW} steps"]
+        L += [f"steps = {k}", ""]
     return "\n".join(L)
 
 
@@ -317,6 +418,8 @@ def run(args) -> int:
     check_model(mj, name=path.name)
     if args.seeds < 1:
         raise ConfigError(f"--seeds must be >= 1, got {args.seeds}")
+    if args.settle is not None and args.settle < 0:
+        raise ConfigError(f"--settle must be >= 0 samples, got {args.settle}")
     if args.preset not in PRESETS:
         raise ConfigError(f"--preset: unknown preset {args.preset!r}" + (did_you_mean(args.preset, PRESETS) or
                                                                          "; `lhl-mujoco presets` lists them"))
@@ -328,10 +431,18 @@ def run(args) -> int:
     suite = arm_suite(args.suite, path)
     points = suite.points[:2]
     torques = [holding_torques(mj, p) for p in points]
-    xd = suite.schedule(DEFAULT_STEPS, q0=points[0]).xd_array()
-    x0 = xd[0]
-    gains = propose_gains(mj, gain_poses(points, xd))
     base = get_preset(args.preset)
+    gains, settle, steps, xd = _settled_gains(mj, suite, points, base, args.settle)
+    x0 = xd[0]
+    noise_steps = noise_windows(base, len(steps))
+    rho = gains.check.rho
+    why = (f"{SETTLE_TIME_CONSTANTS:g} time constants of u0's slowest sampled-loop mode (max |lambda| {rho:.3f}, tau "
+           f"{-1.0 / np.log(rho):.0f} samples), rounded up to {SETTLE_ROUND}" if args.settle is None and 0 < rho < 1 else
+           "as --settle asked" if args.settle is not None else f"the cap {MAX_SETTLE}: u0's sampled loop is not stable")
+    if args.settle is None and 0 < rho < 1 and settle == MAX_SETTLE:
+        why += f", capped at {MAX_SETTLE} (u0's loop is slow: its decay may reach into the tail; stiffer gains or --settle)"
+    tail_line = (f"noise-free tail: each task's last {DEFAULT_FINAL_WINDOW} steps, which start {settle} steps or more after "
+                 f"the probing noise stops ({why}; D41): tasks {' / '.join(str(k) for k in steps)} steps")
     actor = dict(rbf_overrides(base, points, torques, model=mj))
     compare = tuple(c for c in (f"{args.preset}-no-lhl",) if c in PRESETS)
     noise = float(f"{base.noise_std * noise_scale(mj, points):.3g}")
@@ -342,6 +453,7 @@ def run(args) -> int:
     print(f"x0 = x_d(0) = {_vec(x0)}")
     print(f"u0: kp = {_vec(gains.kp)}, kd = {_vec(gains.kd)}; {gains.how}")
     print(f"probing noise std {noise:g} N m ({args.preset}'s {base.noise_std:g} x lambda_min(M) / {PAPER_LAMBDA_MIN:.3f})")
+    print(tail_line)
     print(f"learner: {args.preset}" + (f", its actor's RBF lattice {actor['actor.rbf_grid']}^{len(points[0])} over "
                                        f"{list(actor['actor.rbf_range'])} rad, width {actor['actor.rbf_width']:g}, alpha_u "
                                        f"{actor['actor.alpha_u']:g}, error clip {actor['actor.error_clip']:g} N m" if actor else "")
@@ -355,10 +467,11 @@ def run(args) -> int:
     how = [f"changed in memory: {c}" for c in changes] + [
         f"operating points: {chosen}",
         f"u0: {gains.how}",
-        f"noise: {args.preset}'s {base.noise_std:g} N m x lambda_min(M) / {PAPER_LAMBDA_MIN:.3f} (the paper arm's) = {noise:g}"]
+        f"noise: {args.preset}'s {base.noise_std:g} N m x lambda_min(M) / {PAPER_LAMBDA_MIN:.3f} (the paper arm's) = {noise:g}",
+        tail_line]
     text = scenario_text(model, path.stem.replace("_", "-"), args.seeds, x0, np.asarray(points), torques, gains, noise, suite,
-                         DEFAULT_STEPS, how, preset=args.preset, actor=actor, compare=compare,
-                         friction=tuple(float(f) for f in mj.dof_frictionloss))
+                         steps, how, preset=args.preset, actor=actor, compare=compare,
+                         friction=tuple(float(f) for f in mj.dof_frictionloss), noise_steps=noise_steps)
     tmp = out.with_name(f".{out.name}.partial")
     tmp.write_text(text)
     os.replace(tmp, out)

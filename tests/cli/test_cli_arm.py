@@ -27,7 +27,9 @@ def test_the_scenario_is_the_conflict_suite_at_the_arms_points(jaco_scenario):
     assert sc.model_changes and sc.model.endswith("jaco_arm.xml")
     specs, _ = scenario_specs(sc, [0])
     xd = specs[0].schedule().xd_array()
-    np.testing.assert_allclose(xd, suite_schedule("conflict", (3000, 3000, 4000), model="jaco").xd_array(), atol=1e-12)
+    steps = tuple(t["steps"] for t in sc.tasks)
+    assert steps == (3400, 3400, 4000)  # the suite's 3000 / 3000 / 4000, tasks 1-2 lengthened by D41's margin
+    np.testing.assert_allclose(xd, suite_schedule("conflict", steps, model="jaco").xd_array(), atol=1e-12)
     np.testing.assert_allclose(sc.x0, xd[0], atol=1e-12)  # x0 = x_d(0)
     check_x0(actuated("jaco"), sc.x0)
     suite = arm_suite("conflict", "jaco")
@@ -71,6 +73,7 @@ def test_a_path_is_written_relative_to_the_scenario(tmp_path):
     (["arm", "nope.xml"], "MJCF model file not found"),
     (["arm", "package://no_such_pkg/a.xml"], "no installed Python package"),
     (["arm", "jaco", "--seeds", "0"], "--seeds"),
+    (["arm", "jaco", "--settle", "-1"], "--settle"),
 ])
 def test_bad_input_is_one_line_exit_2(tmp_path, capsys, argv, needle, monkeypatch):
     monkeypatch.chdir(tmp_path)
@@ -177,3 +180,45 @@ def test_u0s_gains_are_stable_wherever_the_run_checks_them(tmp_path, model):
     sc = load_scenario(out)
     specs, _ = scenario_specs(sc, [0])
     assert u0_warning(sc.model, sc.config.kp, sc.config.kd, specs[0].schedule().xd_array(), sc.x0) is None
+
+
+def test_settle_steps_are_time_constants_of_the_slowest_mode():
+    """D41's margin: n time constants of the mode with |lambda| = rho (tau = -1/ln rho samples), rounded up
+    to 100, capped; an unstable loop gets the cap."""
+    from lhl_mujoco.cli.arm import MAX_SETTLE, settle_steps
+    assert settle_steps(0.99) == 400  # tau 99.5: 4 tau = 398
+    assert settle_steps(0.9754) == 200 and settle_steps(0.5) == 100 and settle_steps(0.0) == 0
+    assert settle_steps(0.99, n_tau=1.0) == 100 and settle_steps(np.exp(-1.0 / 50.0), every=1) == 200
+    assert settle_steps(0.9999) == MAX_SETTLE and settle_steps(1.05) == MAX_SETTLE
+
+
+def test_tasks_are_lengthened_only_where_the_tail_would_meet_the_noise():
+    from lhl_mujoco.cli.arm import task_steps
+    from lhl_mujoco.core.presets import get_preset
+    c = get_preset("lifelong-rbf")  # noise in each task's first 2000 steps
+    assert (c.noise_steps, c.noise_per_task) == (2000, True)
+    assert task_steps(c, 0) == (3000, 3000, 4000)  # --settle 0: the suite's layout
+    assert task_steps(c, 400) == (3400, 3400, 4000)  # task 3 has 1000 steps between the noise and its tail already
+    assert task_steps(c, 1500) == (4500, 4500, 4500)
+    once = c.replace(noise_per_task=False)  # the noise in task 1 only
+    assert task_steps(once, 400) == (3400, 3000, 4000)
+
+
+def test_each_tail_starts_the_margin_after_the_noise_stops(jaco_scenario, tmp_path):
+    """The tail (the reports' last 1000 steps) of every task starts at least 4 time constants of u0's slowest
+    sampled-loop mode after the probing noise's window, with the eigenvalues at the run's own poses, so
+    u0 alone (no noise) and the learner are scored on steps the noise no longer reaches; the file says so.
+    ``--settle 0`` writes the suite's layout (the tail starts as the noise stops)."""
+    from lhl_mujoco.plants.linear import check_pd
+    sc = load_scenario(jaco_scenario)
+    specs, _ = scenario_specs(sc, [0])
+    xd = specs[0].schedule().xd_array()
+    rho = check_pd(actuated("jaco"), sc.config.kp, sc.config.kd, np.vstack([sc.x0[:6], xd[::100, :6]])).rho
+    for t in sc.tasks:
+        gap = t["steps"] - sc.config.noise_steps - 1000
+        assert gap >= 4 * (-1.0 / np.log(rho)) and gap >= 100
+    text = jaco_scenario.read_text()
+    assert "D41" in text and "# probing noise in the first 2000 steps, then 400 without it" in text
+    out = tmp_path / "s0.toml"
+    assert main(["arm", str(YAW_PITCH), "--scenario", str(out), "--settle", "0"]) == 0
+    assert [t["steps"] for t in load_scenario(out).tasks] == [3000, 3000, 4000]
