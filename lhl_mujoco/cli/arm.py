@@ -22,6 +22,7 @@ from lhl_mujoco.analysis.metrics import DEFAULT_FINAL_WINDOW
 from lhl_mujoco.core.config import did_you_mean
 from lhl_mujoco.core.networks import gaussian_rbf, rbf_centres
 from lhl_mujoco.core.presets import PRESETS, get_preset
+from lhl_mujoco.core.problem import DT
 from lhl_mujoco.errors import ConfigError
 from lhl_mujoco.plants.arms import PAPER_LAMBDA_MIN, SUITE_AMPLITUDE, holding_torques, inspect_arm, noise_scale, propose_gains
 from lhl_mujoco.plants.model import MODEL_NAMES, PACKAGE_PREFIX, check_model, compile_model, resolve_model
@@ -283,11 +284,13 @@ def noise_windows(config, n_tasks: int) -> list:
     return [k if (config.noise_per_task or i == 0) else 0 for i in range(n_tasks)]
 
 
-def task_steps(config, settle: int, base=DEFAULT_STEPS, tail: int = DEFAULT_FINAL_WINDOW) -> tuple:
+def task_steps(config, settle: int, base=DEFAULT_STEPS, tail: int = DEFAULT_FINAL_WINDOW, period: int = 1) -> tuple:
     """Samples per task: ``base``, each lengthened where needed so that the task's noise-free tail (its
     last ``tail`` samples, as the reports score it) starts ``settle`` samples or more after the
-    probing noise stops (D41); the learning windows are task-local and end with the noise, so the
-    longer task only adds samples without noise or learning before the tail.
+    probing noise stops (D41), by a whole number of ``period``s: the next task's blend starts from this
+    task's centre, where the sinusoid is only after whole periods (a task that ended mid-period would
+    make the reference jump by up to its amplitude at the switch).  The learning windows are task-local
+    and end with the noise, so the longer task only adds samples without noise or learning before the tail.
 
     Parameters
     ----------
@@ -296,16 +299,28 @@ def task_steps(config, settle: int, base=DEFAULT_STEPS, tail: int = DEFAULT_FINA
     settle : int
         The margin (:func:`settle_steps`); 0 lets the tail start as the noise stops.
     base : sequence of int
-        The suite's samples per task.
+        The suite's samples per task (whole periods of the reference).
     tail : int
         The tail the metrics score (``analysis.metrics.DEFAULT_FINAL_WINDOW``).
+    period : int
+        The reference's period in samples (:func:`period_steps`).
 
     Returns
     -------
     tuple of int
     """
     noise = noise_windows(config, len(base))
-    return tuple(max(int(b), n + int(settle) + int(tail)) if n else int(b) for b, n in zip(base, noise))
+    p = max(1, int(period))
+    out = []
+    for b, n in zip(base, noise):
+        short = (n + int(settle) + int(tail) - int(b)) if n else 0
+        out.append(int(b) + (p * int(np.ceil(short / p)) if short > 0 else 0))
+    return tuple(out)
+
+
+def period_steps(frequency: float, dt: float = DT) -> int:
+    """The sinusoid's period, 2 pi / frequency, in samples of ``dt`` (rounded)."""
+    return int(round(2.0 * np.pi / float(frequency) / float(dt)))
 
 
 def _settled_gains(mj, suite, points, config, settle):
@@ -317,7 +332,7 @@ def _settled_gains(mj, suite, points, config, settle):
         xd = suite.schedule(steps, q0=points[0]).xd_array()
         gains = propose_gains(mj, gain_poses(points, xd))
         margin = settle_steps(gains.check.rho) if settle is None else int(settle)
-        new = task_steps(config, margin, DEFAULT_STEPS)
+        new = task_steps(config, margin, DEFAULT_STEPS, period=period_steps(suite.tasks[0].frequency))
         if new == steps:
             return gains, margin, steps, xd
         steps = new
@@ -442,7 +457,8 @@ def run(args) -> int:
     if args.settle is None and 0 < rho < 1 and settle == MAX_SETTLE:
         why += f", capped at {MAX_SETTLE} (u0's loop is slow: its decay may reach into the tail; stiffer gains or --settle)"
     tail_line = (f"noise-free tail: each task's last {DEFAULT_FINAL_WINDOW} steps, which start {settle} steps or more after "
-                 f"the probing noise stops ({why}; D41): tasks {' / '.join(str(k) for k in steps)} steps")
+                 f"the probing noise stops ({why}; D41): tasks {' / '.join(str(k) for k in steps)} steps, lengthened by whole periods "
+                 "of the reference")
     actor = dict(rbf_overrides(base, points, torques, model=mj))
     compare = tuple(c for c in (f"{args.preset}-no-lhl",) if c in PRESETS)
     noise = float(f"{base.noise_std * noise_scale(mj, points):.3g}")

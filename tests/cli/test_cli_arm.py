@@ -28,7 +28,7 @@ def test_the_scenario_is_the_conflict_suite_at_the_arms_points(jaco_scenario):
     specs, _ = scenario_specs(sc, [0])
     xd = specs[0].schedule().xd_array()
     steps = tuple(t["steps"] for t in sc.tasks)
-    assert steps == (3400, 3400, 4000)  # the suite's 3000 / 3000 / 4000, tasks 1-2 lengthened by D41's margin
+    assert steps == (3600, 3600, 4000)  # the suite's 3000 / 3000 / 4000, tasks 1-2 lengthened by a period for D41's margin
     np.testing.assert_allclose(xd, suite_schedule("conflict", steps, model="jaco").xd_array(), atol=1e-12)
     np.testing.assert_allclose(sc.x0, xd[0], atol=1e-12)  # x0 = x_d(0)
     check_x0(actuated("jaco"), sc.x0)
@@ -200,6 +200,8 @@ def test_tasks_are_lengthened_only_where_the_tail_would_meet_the_noise():
     assert task_steps(c, 0) == (3000, 3000, 4000)  # --settle 0: the suite's layout
     assert task_steps(c, 400) == (3400, 3400, 4000)  # task 3 has 1000 steps between the noise and its tail already
     assert task_steps(c, 1500) == (4500, 4500, 4500)
+    # by whole periods: the next task's blend starts from this task's centre
+    assert task_steps(c, 400, period=600) == (3600, 3600, 4000) and task_steps(c, 1500, period=600) == (4800, 4800, 4600)
     once = c.replace(noise_per_task=False)  # the noise in task 1 only
     assert task_steps(once, 400) == (3400, 3000, 4000)
 
@@ -218,7 +220,10 @@ def test_each_tail_starts_the_margin_after_the_noise_stops(jaco_scenario, tmp_pa
         gap = t["steps"] - sc.config.noise_steps - 1000
         assert gap >= 4 * (-1.0 / np.log(rho)) and gap >= 100
     text = jaco_scenario.read_text()
-    assert "D41" in text and "# probing noise in the first 2000 steps, then 400 without it" in text
+    assert "D41" in text and "# probing noise in the first 2000 steps, then 600 without it" in text
+    period = 2 * np.pi / sc.tasks[0]["frequency"] / 0.01  # tasks 1-2 end at their centre: whole periods
+    assert all(abs(t["steps"] / period - round(t["steps"] / period)) < 1e-9 for t in sc.tasks[:2])
+    assert np.abs(np.diff(xd[:, :6], axis=0)).max() < 0.02  # no jump at a switch (0.17 rad with 3400-step tasks); the blend 0.0095 a step
     out = tmp_path / "s0.toml"
     assert main(["arm", str(YAW_PITCH), "--scenario", str(out), "--settle", "0"]) == 0
     assert [t["steps"] for t in load_scenario(out).tasks] == [3000, 3000, 4000]
