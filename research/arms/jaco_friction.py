@@ -27,6 +27,12 @@ tau_id (inverse dynamics, friction not included) and tau_id + frictionloss sign(
     python research/arms/jaco_friction.py diag /tmp/jf/base /tmp/jf/nofriction --seed 0
     python research/arms/jaco_friction.py measure base velocity --seeds 0-9 --out DIR   # every seed's metrics
     python research/arms/jaco_friction.py table --out DIR
+    python research/arms/jaco_friction.py rundir docs/results/arms/learner/jaco-lifelong-rbf   # the same measures from a run's records
+
+``rundir`` reads an `lhl-mujoco run` directory with its records (e.g. research/arms/learner.py's): the
+same measures as ``table`` for every row against u0 alone, and each row's learned feed-forward at the
+task's operating point (the report's operating-point table; mean over the seeds, per joint) against the
+holding torque there.
 """
 from __future__ import annotations
 
@@ -151,8 +157,8 @@ def _stats(a, b) -> str:
 
 def table(out: Path, variants) -> str:
     """Per variant and task: the learner's mean ± sd (seeds below u0) and u0's mean, on each measure."""
-    keys = (("rms", "task RMS ‖e‖"), ("tail", "noise-free tail"), ("clean_tail", f"tail less its first {SKIP} steps"),
-            ("clean_tail_positions", "the same, positions only"))
+    keys = (("rms", "task RMS ‖e‖"), ("tail", "noise-free tail"), ("tail_positions", "noise-free tail, positions only"),
+            ("clean_tail", f"tail less its first {SKIP} steps"), ("clean_tail_positions", "the same, positions only"))
     L = ["| variant | row | measure | task 1 | task 2 | task 3 | u0 (tasks 1 / 2 / 3) |", "|---|---|---|---|---|---|---|"]
     for v in variants:
         path = out / f"{v}.json"
@@ -163,6 +169,8 @@ def table(out: Path, variants) -> str:
         for label in sorted({r["label"] for r in rows} - {"u0"}):
             mine = sorted((r for r in rows if r["label"] == label), key=lambda r: r["seed"])
             for k, name in keys:
+                if any(k not in r for r in mine):
+                    continue
                 cells = [_stats([r[k][t] for r in mine], [u0[r["seed"]][k][t] for r in mine]) for t in range(3)]
                 ref = " / ".join(f"{np.mean([u0[r['seed']][k][t] for r in mine]):.4f}" for t in range(3))
                 L.append(f"| {v} | {label} | {name} | " + " | ".join(cells) + f" | {ref} |")
@@ -185,6 +193,36 @@ def paired(out: Path, method: str, baseline: str) -> str:
             cells.append(f"{d.mean():+.5f} ({int((d < 0).sum())}/{len(d)})")
         L.append(f"  {k}: " + " / ".join(cells))
     return "\n".join(L)
+
+
+def run_rows(run_dir: Path) -> list:
+    """Every rollout's per-task measures from an `lhl-mujoco run` directory's metrics.json (every seed):
+    the task RMS, the noise-free tail and its positions; the tail less its first SKIP steps needs the
+    records, which a run keeps for its first seed only, so it is left out here."""
+    m = json.loads((run_dir / "metrics.json").read_text())
+    return [{"label": r["label"], "seed": r["seed"], "rms": [t["rms_error"] for t in r["tasks"]],
+             "tail": [t["final_rms_error"] for t in r["tasks"]],
+             "tail_positions": [t["final_rms_position_error"] for t in r["tasks"]]} for r in m["runs"]]
+
+
+def rundir_table(run_dir: Path) -> str:
+    """:func:`table`'s measures for every row of a run directory, then each row's feed-forward at the points."""
+    tmp = {"rows": run_rows(run_dir)}
+    name = run_dir.name
+    folder = Path(os.environ.get("TMPDIR", "/tmp")) / f"jaco-friction-rundir-{os.getpid()}"
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / f"{name}.json").write_text(json.dumps(tmp))
+    text = table(folder, [name])
+    m = json.loads((run_dir / "metrics.json").read_text())
+    L = ["", "| row | task | feed-forward at the point, mean over seeds (N m) | holding torque (N m) | seeds |", "|---|---|---|---|---|"]
+    for label in sorted({r["label"] for r in m["runs"]} - {"u0"}):
+        ops = [r["operating_points"] for r in m["runs"] if r["label"] == label and r.get("operating_points")]
+        for t in range(min(len(o) for o in ops) if ops else 0):
+            ff = np.mean([o[t]["feedforward"] for o in ops], axis=0)
+            tau = ops[0][t]["holding_torque"]
+            L.append(f"| {label} | {t + 1} | " + " / ".join(f"{v:.2f}" for v in ff) + " | " + " / ".join(f"{v:.2f}" for v in tau)
+                     + f" | {len(ops)} |")
+    return text + "\n".join(L) + "\n"
 
 
 def inverse_dynamics(model, xd: np.ndarray, dt: float) -> np.ndarray:
@@ -321,6 +359,8 @@ def main(argv=None) -> int:
     tb.add_argument("--out", type=Path, default=Path("runs/jaco-friction"))
     tb.add_argument("--pair", nargs=2, action="append", metavar=("METHOD", "BASELINE"), default=[],
                     help="also METHOD's learner against BASELINE's, seed by seed")
+    rd = sub.add_parser("rundir", help="table's measures and the feed-forward at the points, from a run directory's records")
+    rd.add_argument("runs", nargs="+", type=Path)
     d = sub.add_parser("diag")
     d.add_argument("runs", nargs="+", type=Path)
     d.add_argument("--seed", type=int, default=0)
@@ -334,6 +374,9 @@ def main(argv=None) -> int:
         print(table(args.out, args.variants))
         for m, b in args.pair:
             print(paired(args.out, m, b))
+    elif args.cmd == "rundir":
+        for rd in args.runs:
+            print(rundir_table(rd))
     else:
         for rd in args.runs:
             diag(rd, args.seed)
