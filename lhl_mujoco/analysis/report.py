@@ -27,7 +27,7 @@ from lhl_mujoco.analysis.metrics import (
 )
 from lhl_mujoco.analysis.rendering import default_camera, render_side_by_side, render_switch_clip
 from lhl_mujoco.analysis.report_html import write_report_html
-from lhl_mujoco.analysis.verdict import verdict
+from lhl_mujoco.analysis.verdict import error_decimals, verdict
 from lhl_mujoco.core.config import ControllerConfig
 from lhl_mujoco.core.presets import get_preset
 from lhl_mujoco.errors import ConfigError, RenderError, ReportError
@@ -359,9 +359,11 @@ def _faster(c) -> str:
 
 
 def _pm(s, spec=".3f"):
-    """``mean ± sd (n = N)``: every spread in the report says how many seeds it is over."""
+    """``mean ± sd (n = N)``: every spread in the report says how many seeds it is over; ``spec``
+    None: an error's, two significant digits at least (:func:`~lhl_mujoco.analysis.verdict.error_decimals`)."""
     if not s or s.get("mean") is None:
         return "n/a"
+    spec = f".{error_decimals(s['mean'])}f" if spec is None else spec
     return f"{s['mean']:{spec}} ± {s['sd']:{spec}} (n = {s['n']})"
 
 
@@ -570,8 +572,8 @@ def _per_task_lines(entry: dict) -> list:
          "| controller | task | RMS ‖e‖ | noise-free tail RMS (last 1000) | cost | diverged |", "|---|---|---|---|---|---|"]
     for lab, s in entry["per_controller"].items():
         for t in s["tasks"]:
-            L.append(f"| {md_text(lab)} | {t['task'] + 1} | {_pm(t['rms_error'])} | {_pm(t['final_rms_error'])} | {_pm(t['cost'], '.1f')} | {t['n_diverged']}/{s['n_records']} |")
-        L.append(f"| {md_text(lab)} | all | {_pm(s['total']['rms_error'])} | | {_pm(s['total']['cost'], '.1f')} | {s['total']['n_diverged']}/{s['n_records']} |")
+            L.append(f"| {md_text(lab)} | {t['task'] + 1} | {_pm(t['rms_error'], None)} | {_pm(t['final_rms_error'], None)} | {_pm(t['cost'], '.1f')} | {t['n_diverged']}/{s['n_records']} |")
+        L.append(f"| {md_text(lab)} | all | {_pm(s['total']['rms_error'], None)} | | {_pm(s['total']['cost'], '.1f')} | {s['total']['n_diverged']}/{s['n_records']} |")
     return L + [""]
 
 

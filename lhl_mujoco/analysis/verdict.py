@@ -67,13 +67,24 @@ def paired_reduction(summary: dict, method: str, baseline: str, task: int | None
     return {"mean": mean, "sd": sd, "n": n, "n_improved": sum(r > 0 for r in red)}
 
 
+def error_decimals(x, least: int = 3) -> int:
+    """Decimals that show an error ``x`` to two significant digits, at least ``least``: 0.0031 gets 4, so
+    an arm tracked to a few mrad (the Jaco: tails 0.0031 against u0's 0.0045) does not read 0.003 against
+    0.004 (or 0.005); 0.045 and above keep ``least``."""
+    x = abs(float(x)) if x is not None else 0.0
+    if not (x > 0 and math.isfinite(x)):
+        return least
+    return max(least, 1 - math.floor(math.log10(x)))
+
+
 def _mean_sd(summary: dict, label: str, task: int | None, key: str) -> str:
     v = list(_values(summary, label, task, key).values())
     if not v:
         return "n/a"
     m = sum(v) / len(v)
     sd = math.sqrt(sum((x - m) ** 2 for x in v) / (len(v) - 1)) if len(v) > 1 else 0.0
-    return f"{m:.3f} ± {sd:.3f}"
+    d = error_decimals(m)
+    return f"{m:.{d}f} ± {sd:.{d}f}"
 
 
 def _change(r: dict) -> str:

@@ -111,3 +111,14 @@ def test_reproduce_model_lays_an_rbf_actor_over_the_arms_points():
     assert want and set(want) <= set(ov) and any("RBF lattice" in line for line in lines)
     _, _, ov, _ = arm_settings(str(YAW_PITCH), "conflict", (100, 100, 100), ["stable"])
     assert not any(k.startswith("actor.") for k, _ in ov)
+
+
+def test_an_arm_tracked_to_mrad_reads_with_two_significant_digits():
+    """The Jaco's tails (0.0031 against u0's 0.0045) must not read 0.003 against 0.005 in the report's
+    per-task table and verdict; errors of 0.01 and above keep three decimals, as before."""
+    from lhl_mujoco.analysis.report import _pm
+    from lhl_mujoco.analysis.verdict import error_decimals
+    assert [error_decimals(x) for x in (0.0031, 0.0453, 0.111, 0.00072, 0.0, None, float("nan"))] == [4, 3, 3, 5, 3, 3, 3]
+    assert _pm({"mean": 0.00313, "sd": 0.00002, "n": 10}, None) == "0.0031 ± 0.0000 (n = 10)"
+    assert _pm({"mean": 0.0453, "sd": 0.0011, "n": 10}, None) == "0.045 ± 0.001 (n = 10)"
+    assert _pm({"mean": 0.00313, "sd": 0.00002, "n": 10}) == "0.003 ± 0.000 (n = 10)"  # an explicit spec stays
