@@ -12,6 +12,7 @@ the probing noise), the seeds below u0 on each, and the seeds below u0 in every 
     python research/arms/learner.py --table --out /tmp/arms-learner              # the table from the stored runs
     python research/arms/learner.py paper --preset lifelong-rbf --velocity --seeds 0-9   # with D39's block forced on
     python research/arms/learner.py paper --preset lifelong-rbf --velocity --actor average_last=0.6 --suffix=-period
+    python research/arms/learner.py paper --preset lifelong-rbf --settle 0 --suffix=-settle0   # the task layout before D41
 """
 from __future__ import annotations
 
@@ -63,7 +64,8 @@ def set_actor(scen: Path, keys) -> None:
     scen.write_text(re.sub(r"^(\[controller\.actor\].*)$", lambda m: m.group(1) + lines, text, count=1, flags=re.M))
 
 
-def run(arms, presets, seeds: str, workers: int, out: Path, velocity: bool = False, actor=(), suffix: str = "") -> None:
+def run(arms, presets, seeds: str, workers: int, out: Path, velocity: bool = False, actor=(), suffix: str = "",
+        settle: int | None = None) -> None:
     out.mkdir(parents=True, exist_ok=True)
     log = out / "runs.json"
     info = json.loads(log.read_text()) if log.is_file() else {}
@@ -71,8 +73,8 @@ def run(arms, presets, seeds: str, workers: int, out: Path, velocity: bool = Fal
         for preset in presets:
             key = f"{arm}-{preset}" + ("-velocity" if velocity else "") + suffix
             scen = out / f"{key}.toml"
-            subprocess.run(["lhl-mujoco", "arm", ARMS[arm], "--preset", preset, "--scenario", str(scen), "--force"],
-                           check=True, stdout=subprocess.DEVNULL)
+            subprocess.run(["lhl-mujoco", "arm", ARMS[arm], "--preset", preset, "--scenario", str(scen), "--force"]
+                           + ([] if settle is None else ["--settle", str(settle)]), check=True, stdout=subprocess.DEVNULL)
             if velocity:
                 force_velocity(scen)
             if actor:
@@ -154,9 +156,10 @@ def main(argv=None) -> int:
     ap.add_argument("--actor", action="append", default=[], metavar="KEY=VALUE",
                     help="lifelong-rbf: set [controller.actor] KEY to VALUE (TOML) in every scenario; needs --suffix")
     ap.add_argument("--suffix", default="", help="appended to each run's key (ARM-P[-velocity]SUFFIX)")
+    ap.add_argument("--settle", type=int, default=None, help="`lhl-mujoco arm --settle STEPS` (D41; default the tool's); needs --suffix")
     args = ap.parse_args(argv)
-    if args.actor and not args.suffix:
-        ap.error("--actor needs --suffix (the runs would overwrite the plain ones)")
+    if (args.actor or args.settle is not None) and not args.suffix:
+        ap.error("--actor and --settle need --suffix (the runs would overwrite the plain ones)")
     bad = [a for a in args.arms if a not in ARMS]
     if bad:
         ap.error(f"unknown arm {bad[0]!r}; choose from {', '.join(ARMS)}")
@@ -164,7 +167,8 @@ def main(argv=None) -> int:
     if args.velocity and presets != ("lifelong-rbf",):
         ap.error("--velocity needs --preset lifelong-rbf")
     if not args.table:
-        run(arms, presets, args.seeds, args.workers, args.out, velocity=args.velocity, actor=args.actor, suffix=args.suffix)
+        run(arms, presets, args.seeds, args.workers, args.out, velocity=args.velocity, actor=args.actor, suffix=args.suffix,
+            settle=args.settle)
     print(table(args.out, arms, tuple(p + ("-velocity" if args.velocity else "") + args.suffix for p in presets)))
     return 0
 
