@@ -1,5 +1,7 @@
 """The compiled step (backend 'numba') against the reference (backend 'numpy'): the same kernels of
-lhl_mujoco.core, compiled or run as Python, over every shipped preset.
+lhl_mujoco.core, compiled or run as Python: the compiled path's coverage over every shipped preset, the
+parity over the presets' pairwise cover of options (tests/preset_cover.py; ``LHL_TEST_EVERY_PRESET=1``
+runs every preset).
 
 No timing assertions here: speed is measured by ``lhl-mujoco bench``."""
 import copy
@@ -8,6 +10,7 @@ import warnings
 
 import numpy as np
 import pytest
+from preset_cover import presets_to_test
 
 from lhl_mujoco import backends
 from lhl_mujoco.core import kernel, linalg
@@ -19,6 +22,9 @@ from lhl_mujoco.runs.rollout import rollout
 from lhl_mujoco.runs.schedule import ReferenceSchedule, Task, paper_reference, paper_schedule
 
 EPS = np.finfo(float).eps
+#: the presets the per-preset parity runs: every pair of option choices that a shipped preset combines
+#: (tests/preset_cover.py; LHL_TEST_EVERY_PRESET=1 for all)
+COVER = presets_to_test()
 #: a well-conditioned LSPE preconditioner for random data (delta 1e-3, the 'stable-ridge' value):
 #: the shipped presets' delta 1e-5 gives cond(M) up to ~1e7 on the first random samples, where two
 #: backward-stable solvers differ by ~cond * eps
@@ -104,9 +110,9 @@ def test_the_compiled_path_covers_every_shipped_preset():
         assert LHLController(cfg, AnalyticPlant(), 0).backend == "numba", name
 
 
-@pytest.mark.parametrize("name", list(PRESETS))
+@pytest.mark.parametrize("name", COVER)
 def test_random_transitions_per_step(name):
-    """Every shipped preset as it is: one step from the same state agrees to 1e-9 relative (or
+    """The shipped presets (their pairwise cover) as they are: one step from the same state agrees to 1e-9 relative (or
     100 cond(M) eps where the LSPE preconditioner's conditioning allows no better)."""
     # the literal laws diverge within a few steps, and on random data the LSPE presets' short memory
     # (rho 0.98) lets w_c pass divergence_weights after 35-50: on both backends at the same step
@@ -114,7 +120,7 @@ def test_random_transitions_per_step(name):
     assert steps >= (2 if name.startswith(("paper", "aotc", "no-lhl")) else 30)
 
 
-@pytest.mark.parametrize("name", [n for n, c in PRESETS.items() if c.critic.law == "lspe"])
+@pytest.mark.parametrize("name", [n for n in COVER if PRESETS[n].critic.law == "lspe"])
 def test_random_transitions_well_conditioned_to_1e9(name):
     """The LSPE presets with a well-conditioned preconditioner: 1e-9 per step, flat."""
     cfg = PRESETS[name].replace(**WELL)
@@ -153,7 +159,7 @@ def _every_preset_case(cfg):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", list(PRESETS))
+@pytest.mark.parametrize("name", COVER)
 def test_closed_loop_every_preset(name):
     """Both backends in the closed loop (analytic arm, two task switches, the actor learning in task 1):
     the states, controls and every diagnostic agree to the accuracy the conditioning allows."""
@@ -203,9 +209,9 @@ def _closed_loop(cfg, sched, compare=None):
     assert np.array_equal(a.inner_iterations[:n], b.inner_iterations[:n])
 
 
-@pytest.mark.parametrize("name", list(PRESETS))
+@pytest.mark.parametrize("name", COVER)
 def test_checkpoint_crosses_backends(tmp_path, name):
-    """Every shipped preset: a state saved by one backend continues on the other exactly as on the first."""
+    """Every shipped preset's options (the pairwise cover): a state saved by one backend continues on the other exactly as on the first."""
     cfg = PRESETS[name]
     if cfg.critic.law == "gradient":  # the literal MLP laws diverge on random data within a few steps
         cfg = cfg.replace(**{"critic.hidden_law": "normalized", "actor.hidden_law": "normalized"})

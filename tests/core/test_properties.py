@@ -18,9 +18,10 @@ import pytest
 hypothesis = pytest.importorskip("hypothesis")
 from hypothesis import HealthCheck, example, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
+from preset_cover import presets_to_test  # noqa: E402
 
 from lhl_mujoco.core.controller import LHLController  # noqa: E402
-from lhl_mujoco.core.presets import PRESETS, get_preset  # noqa: E402
+from lhl_mujoco.core.presets import get_preset  # noqa: E402
 from lhl_mujoco.errors import ControllerDiverged, ScenarioError  # noqa: E402
 from lhl_mujoco.plants.plant import AnalyticPlant  # noqa: E402
 from lhl_mujoco.runs.scenario import load_scenario, scenario_specs  # noqa: E402
@@ -116,7 +117,7 @@ def test_generated_learn_inputs_step_or_refuse_cleanly(x, u, x1):
 
 # --------------------------------------------------------------------------- determinism, per preset and backend
 @pytest.mark.parametrize("backend", ["numpy", "numba"])
-@pytest.mark.parametrize("preset", list(PRESETS))
+@pytest.mark.parametrize("preset", presets_to_test())  # the pairwise cover of the presets' options
 def test_same_seed_same_record(preset, backend):
     spec = RunSpec(label=preset, controller=preset, seed=4, plant="analytic", steps=(40, 40, 40), backend=backend)
     with warnings.catch_warnings():
