@@ -1,7 +1,7 @@
 """The compiled step (backend 'numba') against the reference (backend 'numpy'): the same kernels of
 lhl_mujoco.core, compiled or run as Python: the compiled path's coverage over every shipped preset, the
-parity over the presets' pairwise cover of options (tests/preset_cover.py; ``LHL_TEST_EVERY_PRESET=1``
-runs every preset).
+per-step parity over every preset, the closed loop, checkpoints and the well-conditioned parity over the
+presets' pairwise cover of options (tests/preset_cover.py; ``LHL_TEST_EVERY_PRESET=1`` runs every preset).
 
 No timing assertions here: speed is measured by ``lhl-mujoco bench``."""
 import copy
@@ -110,9 +110,9 @@ def test_the_compiled_path_covers_every_shipped_preset():
         assert LHLController(cfg, AnalyticPlant(), 0).backend == "numba", name
 
 
-@pytest.mark.parametrize("name", COVER)
+@pytest.mark.parametrize("name", list(PRESETS))
 def test_random_transitions_per_step(name):
-    """The shipped presets (their pairwise cover) as they are: one step from the same state agrees to 1e-9 relative (or
+    """Every shipped preset as it is: one step from the same state agrees to 1e-9 relative (or
     100 cond(M) eps where the LSPE preconditioner's conditioning allows no better)."""
     # the literal laws diverge within a few steps, and on random data the LSPE presets' short memory
     # (rho 0.98) lets w_c pass divergence_weights after 35-50: on both backends at the same step
