@@ -146,6 +146,8 @@ cli_probe("--steps 0", lambda: ["reproduce", "hybrid", "--steps", "0"], "--steps
 cli_probe("bench --steps 0", lambda: ["bench", "--steps", "0"], "positive")
 cli_probe("--preset nonsense", lambda: ["reproduce", "lifelong", "--preset", "nonsense", "--no-video", "--out", str(TMP / "np")], "nonsense")
 cli_probe("--L 1,1", lambda: ["reproduce", "hybrid", "--L", "1,1"], "--L")
+cli_probe("--probe-every -1", lambda: ["reproduce", "lifelong", "--probe-every", "-1"], "--probe-every")
+cli_probe("hybrid --probe-every 100", lambda: ["reproduce", "hybrid", "--probe-every", "100"], "--probe-every")
 cli_probe("--out is a file", lambda: ["run", str(scenario()), "--out", str(TMP / "afile"), "--no-video"], "is a file")
 (TMP / "afile").write_text("x")
 cli_probe("--out non-empty, no --overwrite", lambda: ["run", str(scenario()), "--out", str(TMP / "valid"), "--no-video"], "not empty")

@@ -52,6 +52,10 @@ def add_parser(sub) -> None:
                          "schedule: conflict and similar (3 tasks; default family lifelong-rbf) or the revisit suites (5-6 "
                          "tasks; default family lifelong-cl, with fresh learners for the forward transfer); writes "
                          "continual.md and continual.json (default: none)")
+    rp.add_argument("--probe-every", type=int, default=None, metavar="N",
+                    help="lifelong: steps between the continual-learning probes (each task's error of the frozen "
+                         "controller, the forgetting, the climb inside each learning window); 0 = none "
+                         "(default: 250 with --suite, none on the paper's schedule)")
     rp.add_argument("--model", default=None,
                     help="with --suite conflict, similar or revisit-conflict: another arm (an MJCF path, a name such as jaco, "
                          "or package://PKG/PATH); the suite's operating points, x0, u0's gains and the noise are chosen for it "
@@ -99,6 +103,9 @@ def run(args) -> int:
         raise ConfigError("--suite is a lifelong schedule: use it with 'reproduce lifelong'")
     if args.L is not None and args.study != "hybrid":
         raise ConfigError("--L is the hybrid study's inner-iteration counts: use it with 'reproduce hybrid'")
+    if args.probe_every is not None and (args.study != "lifelong" or args.probe_every < 0):
+        raise ConfigError("--probe-every: the steps between the lifelong study's probes, an integer >= 0 (0 = none), "
+                          "with 'reproduce lifelong'")
     if args.model and not args.suite:
         raise ConfigError("--model builds a suite for that arm: use it with 'reproduce lifelong --suite conflict'")
     if args.model and args.plant == "analytic":
@@ -121,9 +128,10 @@ def run(args) -> int:
         ("--preset", ",".join(fams)), ("--seeds", format_seeds(seeds)), ("--plant", plant), ("--backend", backend),
         ("--steps", ",".join(map(str, steps))), ("--global-clock", args.global_clock), ("--no-context", args.no_context),
         ("--L", ",".join(map(str, L_values)) if args.study == "hybrid" else None), ("--suite", args.suite),
-        ("--model", args.model), ("--no-video", args.no_video), ("--no-figures", args.no_figures), ("--out", str(out))])
+        ("--probe-every", args.probe_every), ("--model", args.model), ("--no-video", args.no_video), ("--no-figures", args.no_figures), ("--out", str(out))])
     study_kw = dict(plant=plant, backend=backend, steps=steps, restart_clock=not args.global_clock, context=not args.no_context,
-                    **({"suite": args.suite} if args.suite else {}), **arm, **({"L_values": L_values} if args.study == "hybrid" else {}))
+                    **({"suite": args.suite} if args.suite else {}), **arm,
+                    **({"probe_every": args.probe_every} if args.probe_every is not None else {}), **({"L_values": L_values} if args.study == "hybrid" else {}))
     check_out(out, args.overwrite, args.resume)  # before any computation, and before --out is touched
     specs, _ = build_specs(args.study, fams, seeds, **study_kw)  # sizes (--steps x seeds: memory) ...
     preflight(specs)  # ... and every plant, schedule and controller builds

@@ -199,3 +199,22 @@ def test_a_fixed_policy_is_probed_once():
     fresh.checkpoint(400, ctrl)
     np.testing.assert_array_equal(pr.rms[1], fresh.rms[0])
     np.testing.assert_array_equal(pr.rms[0], pr.rms[1])
+
+
+@pytest.mark.slow
+def test_reproduce_probe_every_gives_the_paper_schedule_its_climb(tmp_path):
+    """``reproduce lifelong --probe-every N``: the paper's schedule probed, so each operating point of the
+    report carries its climb (without it the paper study has no frozen probes and no climb)."""
+    import json
+
+    from lhl_mujoco.cli import main
+
+    out = tmp_path / "rest"
+    assert main(["reproduce", "lifelong", "--preset", "stable", "--seeds", "1", "--steps", "1300,200,200", "--probe-every", "100",
+                 "--no-context", "--no-video", "--no-figures", "--workers", "1", "--out", str(out)]) == 0
+    m = json.loads((out / "metrics.json").read_text())
+    assert "--probe-every 100" in m["command"]
+    run = next(r for r in m["runs"] if r["label"] == "stable")
+    first = run["operating_points"][0]["climb"]
+    assert first is not None and first["climb"] >= 0 and first["lowest"] > 0
+    assert "climb in the window" in (out / "report.md").read_text()
