@@ -323,16 +323,18 @@ def period_steps(frequency: float, dt: float = DT) -> int:
     return int(round(2.0 * np.pi / float(frequency) / float(dt)))
 
 
-def _settled_gains(mj, suite, points, config, settle):
-    """u0's gains (proposed over the points and the whole reference) and the tasks' steps, the margin
-    from those gains' eigenvalues unless ``settle`` is given; the steps move the reference's poses, so
-    the gains are proposed again over the longer reference until the margin stops growing."""
-    steps = DEFAULT_STEPS
+def settled_gains(mj, suite, points, config, settle=None, base=DEFAULT_STEPS):
+    """u0's gains (proposed over the points and the whole reference) and the tasks' steps (``base``
+    lengthened by :func:`task_steps`), the margin from those gains' eigenvalues unless ``settle`` is
+    given; the steps move the reference's poses, so the gains are proposed again over the longer
+    reference until the margin stops growing.  Returns (gains, margin, steps, x_d)."""
+    base = tuple(int(b) for b in base)
+    steps = base
     for _ in range(4):
         xd = suite.schedule(steps, q0=points[0]).xd_array()
         gains = propose_gains(mj, gain_poses(points, xd))
         margin = settle_steps(gains.check.rho) if settle is None else int(settle)
-        new = task_steps(config, margin, DEFAULT_STEPS, period=period_steps(suite.tasks[0].frequency))
+        new = task_steps(config, margin, base, period=period_steps(suite.tasks[0].frequency))
         if new == steps:
             return gains, margin, steps, xd
         steps = new
@@ -447,7 +449,7 @@ def run(args) -> int:
     points = suite.points[:2]
     torques = [holding_torques(mj, p) for p in points]
     base = get_preset(args.preset)
-    gains, settle, steps, xd = _settled_gains(mj, suite, points, base, args.settle)
+    gains, settle, steps, xd = settled_gains(mj, suite, points, base, args.settle)
     x0 = xd[0]
     noise_steps = noise_windows(base, len(steps))
     rho = gains.check.rho

@@ -9,7 +9,7 @@ from lhl_mujoco import __version__
 from lhl_mujoco.analysis.continual import continual_markdown, continual_summary, suite_markdown, suite_summary
 from lhl_mujoco.backends import DEFAULT_BACKEND
 from lhl_mujoco.cli._common import add_run_options, check_out, command_line, families, finish, format_seeds, open_run, resumed, steps_arg, write_interrupted
-from lhl_mujoco.cli.arm import DEFAULT_PRESET, gain_poses, rbf_overrides
+from lhl_mujoco.cli.arm import DEFAULT_PRESET, gain_poses, rbf_overrides, settled_gains
 from lhl_mujoco.core.presets import get_preset
 from lhl_mujoco.core.presets_lifelong import SWITCH_SUFFIXES
 from lhl_mujoco.errors import ConfigError, RunIncomplete, RunInterrupted
@@ -63,7 +63,7 @@ def add_parser(sub) -> None:
     rp.set_defaults(handler=run)
 
 
-def arm_settings(model, suite: str, steps, presets):
+def arm_settings(model, suite: str, steps, presets, settle: bool = True):
     """What ``--model`` changes, before anything is computed: the resolved model path, x0 = x_d(0)
     of the suite at the arm's operating points, and the overrides every row shares (Q, R sizes,
     u0's gains by the D29 rule with the sampled-loop check over the whole reference, the probing noise scaled like the
@@ -74,12 +74,16 @@ def arm_settings(model, suite: str, steps, presets):
     mj, changes = compile_model(path)
     check_model(mj, name=path.name)
     s = arm_suite(suite, path)
-    sched = s.schedule(steps, q0=s.points[0])
-    x0 = tuple(float(v) for v in sched.xd_array()[0])
-    check_x0(mj, x0)
     pts = s.points[sorted(set(s.distinct))]
-    gains = propose_gains(mj, gain_poses(pts, sched.xd_array()))
     base = get_preset(preset)
+    margin = None
+    if settle:  # D41, as `lhl-mujoco arm`: each task long enough that its noise-free tail starts after u0 settles
+        gains, margin, steps, xd = settled_gains(mj, s, pts, base, base=steps)
+    else:
+        xd = s.schedule(steps, q0=s.points[0]).xd_array()
+        gains = propose_gains(mj, gain_poses(pts, xd))
+    x0 = tuple(float(v) for v in xd[0])
+    check_x0(mj, x0)
     noise = float(f"{base.noise_std * noise_scale(mj, pts):.3g}")
     n = 2 * mj.nq
     taus = [holding_torques(mj, p) for p in pts]
@@ -89,13 +93,15 @@ def arm_settings(model, suite: str, steps, presets):
     for name, p, tau in zip("AB", pts, taus):
         lines.append(f"  point {name} = ({', '.join(f'{v:.3g}' for v in p)}) rad, holding torque ({', '.join(f'{v:.3g}' for v in tau)}) N m")
     lines += [f"  {s.description}", f"  u0: kp = {gains.kp}, kd = {gains.kd} ({gains.how})",
+              *([f"  tasks of {', '.join(map(str, steps))} samples: each noise-free tail starts {margin} samples or more after "
+                 "the probing noise stops (D41; --steps to choose them)"] if margin is not None else []),
               f"  probing noise std {noise} (the preset's {base.noise_std:g} x lambda_min(M) / {PAPER_LAMBDA_MIN:.3f}, D29)"]
     rbf = {k: v for k, v in overrides if k.startswith("actor.")}
     if rbf:
         lines.append(f"  the actor's RBF lattice {rbf['actor.rbf_grid']}^{mj.nq} over {rbf['actor.rbf_range']} rad, width "
                      f"{rbf['actor.rbf_width']:g}, alpha_u {rbf['actor.alpha_u']:g}, error clip {rbf['actor.error_clip']:g} N m "
                      "(laid over the points, as `lhl-mujoco arm`, D36)")
-    return str(path), x0, overrides, lines
+    return str(path), x0, overrides, lines, tuple(steps)
 
 
 def run(args) -> int:
@@ -119,8 +125,8 @@ def run(args) -> int:
     steps = args.steps or (SUITES[args.suite].steps if args.suite else DEFAULT_STEPS[args.study])
     arm = {}
     if args.model:  # the arm's suite, x0, gains and noise, checked before --out is touched
-        model, x0, overrides, arm_lines = arm_settings(args.model, args.suite, steps,
-                                                       ["stable" if f == "paper" else f for f in fams])
+        model, x0, overrides, arm_lines, steps = arm_settings(args.model, args.suite, steps,
+                                                              ["stable" if f == "paper" else f for f in fams], settle=args.steps is None)
         arm = {"model_path": model, "g_source": "mujoco", "x0": x0, "overrides": overrides}
     video = not args.no_video
     # every option that shaped the run, resolved (defaults written out), so the line reruns it as it was

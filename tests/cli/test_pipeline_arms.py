@@ -103,14 +103,31 @@ def test_reproduce_model_lays_an_rbf_actor_over_the_arms_points():
     from lhl_mujoco.cli.reproduce import arm_settings
     from lhl_mujoco.core.presets import get_preset
     from lhl_mujoco.runs.suites import arm_suite
-    _, _, ov, lines = arm_settings(str(YAW_PITCH), "conflict", (100, 100, 100), ["stable", "lifelong-rbf"])
+    _, _, ov, lines, steps = arm_settings(str(YAW_PITCH), "conflict", (100, 100, 100), ["stable", "lifelong-rbf"], settle=False)
     from lhl_mujoco.plants.arms import actuated, holding_torques
     pts = arm_suite("conflict", str(YAW_PITCH)).points[:2]
     mj = actuated(str(YAW_PITCH))
     want = rbf_overrides(get_preset("lifelong-rbf"), pts, [holding_torques(mj, q) for q in pts])
     assert want and set(want) <= set(ov) and any("RBF lattice" in line for line in lines)
-    _, _, ov, _ = arm_settings(str(YAW_PITCH), "conflict", (100, 100, 100), ["stable"])
+    _, _, ov, _, _ = arm_settings(str(YAW_PITCH), "conflict", (100, 100, 100), ["stable"], settle=False)
     assert not any(k.startswith("actor.") for k, _ in ov)
+
+
+def test_reproduce_model_lengthens_the_tasks_as_the_arm_tool_does():
+    """Without --steps, ``reproduce --suite conflict --model`` lays the tasks out as ``lhl-mujoco arm``
+    writes them (D41): each noise-free tail starts a settling margin after the probing noise."""
+    from lhl_mujoco.cli.arm import settled_gains
+    from lhl_mujoco.cli.reproduce import arm_settings
+    from lhl_mujoco.core.presets import get_preset
+    from lhl_mujoco.plants.arms import actuated
+    from lhl_mujoco.runs.suites import SUITES, arm_suite
+    base = SUITES["conflict"].steps
+    _, _, _, lines, steps = arm_settings(str(YAW_PITCH), "conflict", base, ["lifelong-rbf"])
+    s = arm_suite("conflict", str(YAW_PITCH))
+    _, margin, want, _ = settled_gains(actuated(str(YAW_PITCH)), s, s.points[sorted(set(s.distinct))], get_preset("lifelong-rbf"), base=base)
+    assert steps == want and steps != tuple(base) and margin > 0
+    assert any("D41" in line and str(margin) in line for line in lines)
+    assert arm_settings(str(YAW_PITCH), "conflict", base, ["lifelong-rbf"], settle=False)[4] == tuple(base)
 
 
 def test_an_arm_tracked_to_mrad_reads_with_two_significant_digits():
