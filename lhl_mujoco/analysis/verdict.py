@@ -158,6 +158,20 @@ def _critic_free_note(configs: dict, label: str | None, summary: dict) -> str | 
             "claims about them are not tested by this row; what consolidation does here is the actor's." + tail)
 
 
+def _critic_driven_note(configs: dict, label: str | None, entry: dict, summary: dict) -> str | None:
+    """A sentence for the hybrid study's method when its actor target reads the critic: there the inner
+    iterations reach the control, so the row tests the paper's hybrid claim (D40)."""
+    actor = ((configs.get(label) or {}).get("actor") or {}) if label else {}
+    if not entry.get("convergence") or actor.get("target") not in ("greedy", "greedy-at-zero-error"):
+        return None
+    row = summary.get(label) or {}
+    if row.get("total", {}).get("n_diverged", 0) >= row.get("n_records", 1):
+        return None
+    return (f"In {md_code(label)} the actor is trained toward the critic's greedy control (25), so the inner iterations "
+            "change the control as well as the critic: this row tests the paper's hybrid claim (in `stable` the actor "
+            "learns from the observed drift, D40, and they cannot).")
+
+
 def _continual_families(metrics: dict, continual: dict | None = None) -> dict:
     """The suite measures of a suite study (continual.json's ``families``): ``continual`` as given, else
     where the metrics carry them."""
@@ -277,6 +291,9 @@ def verdict(metrics: dict, continual: dict | None = None) -> list[str]:
         critic_free = _critic_free_note(metrics.get("configs", {}), method, summary)
         if critic_free:
             out.append(prefix + critic_free)
+        critic_driven = _critic_driven_note(metrics.get("configs", {}), method, entry, summary)
+        if critic_driven:
+            out.append(prefix + critic_driven)
         for lab, c in (entry.get("convergence") or {}).items():
             fb, st = c.get("faster_than_baseline"), c.get("steps_to_baseline_level") or {}
             base = (entry.get("convergence") or {}).get(baseline, {}).get("steps_to_baseline_level") or {}

@@ -22,6 +22,9 @@ from lhl_mujoco.runs.suites import SUITES, arm_suite
 
 DEFAULT_STEPS = {"lifelong": (3000, 3000, 4000), "hybrid": (3000,)}
 DEFAULT_L = (0, 1, 3, 10)
+#: the hybrid study's default families: the paper's critic-driven learner, because in ``stable`` (D40) the
+#: actor learns from the observed drift and the inner iterations cannot change the control
+HYBRID_FAMILIES = "stable-critic,paper"
 
 
 def L_arg(text: str) -> tuple:
@@ -41,7 +44,8 @@ def add_parser(sub) -> None:
     add_run_options(rp, "runs/STUDY")
     rp.add_argument("--preset", default=None,
                     help="preset families, comma-separated: paper (the paper's presets), or any preset name, e.g. stable "
-                         "(default stable,paper; lifelong-rbf with --suite); 'lhl-mujoco presets NAME' shows one")
+                         "(default: lifelong stable,paper, lifelong-rbf with --suite; hybrid stable-critic,paper, the learner "
+                         "whose actor follows the critic, D40); 'lhl-mujoco presets NAME' shows one")
     rp.add_argument("--steps", type=steps_arg, default=None,
                     help="steps per task, comma-separated (default: lifelong 3000,3000,4000; hybrid 3000)")
     rp.add_argument("--global-clock", action="store_true", help="eq (41) on the global clock, as printed (default: restart per task)")
@@ -103,7 +107,8 @@ def run(args) -> int:
         raise ConfigError("--model builds a suite for that arm: use it with 'reproduce lifelong --suite conflict'")
     if args.model and args.plant == "analytic":
         raise ConfigError("--plant analytic simulates the paper's arm; --model needs --plant mujoco")
-    fams = families(args.preset or ((DEFAULT_PRESET if args.model else SUITES[args.suite].family) if args.suite else None), args.study)
+    fams = families(args.preset or ((DEFAULT_PRESET if args.model else SUITES[args.suite].family) if args.suite
+                                    else HYBRID_FAMILIES if args.study == "hybrid" else None), args.study)
     seeds = args.seeds or [0]
     workers = args.workers or min(default_workers(), max(1, len(seeds) * 4))
     out = Path(args.out or f"runs/{args.study}")

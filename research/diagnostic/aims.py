@@ -73,7 +73,7 @@ def main():
         rs = [r for r in rs if r.get("diverged_at") is None]
         T = np.array([[t["final_rms_error"] for t in r["tasks"]] for r in rs])
         ops = [r.get("operating_points") or [] for r in rs]
-        if not all(ops):
+        if not ops or not all(ops):  # every run diverged, or a run without the diagnostic
             continue
         nt = len(ops[0])
         within, sign, clip, cmax, net = [], [], [], [], []

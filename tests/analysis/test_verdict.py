@@ -74,6 +74,24 @@ def test_a_learner_whose_actor_ignores_the_critic_says_so():
     assert "The rows whose actor does follow the critic: `lhl-d33`." in text
 
 
+def test_the_hybrid_study_says_whether_its_row_tests_the_hybrid_claim():
+    m = _metrics()
+    m["summary"]["fam"]["convergence"] = {"lhl-no": {"steps_to_baseline_level": {"mean": 800, "sd": 20, "n": 5}}}
+    words = "this row tests the paper's hybrid claim"
+    m["configs"]["lhl"]["actor"]["target"] = "greedy"
+    assert f"In `lhl` the actor is trained toward the critic's greedy control (25)" in "\n".join(verdict(m))
+    m["configs"]["lhl"]["actor"]["target"] = "observed-drift"  # the actor ignores the critic: the other sentence
+    text = "\n".join(verdict(m))
+    assert words not in text and "not from the critic" in text
+    m["configs"]["lhl"]["actor"]["target"] = "greedy"
+    del m["summary"]["fam"]["convergence"]  # the lifelong study says nothing of the kind
+    assert words not in "\n".join(verdict(m))
+    m["summary"]["fam"]["convergence"] = {"lhl-no": {"steps_to_baseline_level": {"mean": 800, "sd": 20, "n": 5}}}
+    assert words in "\n".join(verdict(m))
+    m["summary"]["fam"]["per_controller"]["lhl"]["total"]["n_diverged"] = 5  # every run diverged: nothing tested
+    assert words not in "\n".join(verdict(m))
+
+
 # ------------------------------------------------------------------ the suite measures (continual.md) in words
 import copy  # noqa: E402
 import json  # noqa: E402

@@ -157,8 +157,14 @@ def test_diverged_controller_raises_with_step():
 
 def test_stable_preset_on_the_mujoco_arm_beats_u0_and_stays_bounded():
     """The bar of issue 3: on the MuJoCo arm and the paper's reference (task 1 of Section IV-B),
-    `stable` stays bounded on every seed and tracks better than u0 alone."""
+    `stable` stays bounded on every seed and tracks better than u0 alone; and issue 17's item 2 (D40):
+    on every seed its noise-free tail is within twice the LQ tracker's 0.018 and its feed-forward at
+    rest within 10 % of gravity on both joints (10 seeds measured: tail 0.0020, ff (29.37, 9.79) N m
+    against (29.40, 9.80); the critic-driven `stable-critic` meets the feed-forward aim on 2/10 seeds)."""
+    from lhl_mujoco.plants.dynamics import gravity_torque
     from lhl_mujoco.runs.spec import RunSpec, run_spec
+
+    g = gravity_torque(np.zeros(2))
 
     u0 = run_spec(RunSpec(label="u0", controller="u0", cost_preset="stable", seed=0, steps=(3000,)))
     u0_rms = np.sqrt(np.mean(np.sum(u0.e[:-1] ** 2, 1)))
@@ -168,6 +174,9 @@ def test_stable_preset_on_the_mujoco_arm_beats_u0_and_stays_bounded():
         e = r.e[:-1]
         assert np.sqrt(np.mean(np.sum(e**2, 1))) < u0_rms
         assert np.sqrt(np.mean(np.sum(e[-1000:] ** 2, 1))) < 0.8 * np.sqrt(np.mean(np.sum(u0.e[-1001:-1] ** 2, 1)))
+        assert np.sqrt(np.mean(np.sum(e[-1000:] ** 2, 1))) < 0.036, seed
+        ff = np.asarray(r.meta["final_feedforward"])
+        assert np.all(np.abs(ff - g) < 0.10 * np.abs(g)), (seed, ff)
 
 
 # ----------------------------------------------------------------------------- issue 10: inputs, divergence, checkpoints

@@ -112,13 +112,15 @@ def _flat(cfg, prefix=""):
     return out
 
 
-@pytest.mark.parametrize("row, changed", [
-    ("lifelong-rbf-d33", {"actor.target", "actor.average_last"}),
-    ("lifelong-rbf-drift-no-average", {"actor.average_last"}),
-    ("lifelong-rbf-d33-average", {"actor.target"}),
-    ("stable-drift", {"actor.target", "actor.average_last"}),
+@pytest.mark.parametrize("base, row, changed", [
+    ("lifelong-rbf", "lifelong-rbf-d33", {"actor.target", "actor.average_last"}),
+    ("lifelong-rbf", "lifelong-rbf-drift-no-average", {"actor.average_last"}),
+    ("lifelong-rbf", "lifelong-rbf-d33-average", {"actor.target"}),
+    ("stable", "stable-drift", {"critic.ee_block"}),
+    # D40: the default is the critic-driven learner with D33's pinned block and D34's target and average
+    ("stable-critic", "stable", {"critic.ee_block", "actor.target", "actor.average_last"}),
+    ("stable-critic", "stable-d33", {"critic.ee_block", "actor.target"}),
 ])
-def test_each_comparison_row_differs_only_in_the_feature_under_study(row, changed):
-    base = get_preset("stable" if row.startswith("stable") else "lifelong-rbf")
-    a, b = _flat(base), _flat(get_preset(row))
+def test_each_comparison_row_differs_only_in_the_feature_under_study(base, row, changed):
+    a, b = _flat(get_preset(base)), _flat(get_preset(row))
     assert {k for k in a if a[k] != b[k] and k != "name"} == changed

@@ -113,9 +113,10 @@ def test_consolidation_keeps_the_actor_feed_forward_through_a_switch():
     assert np.all(np.abs(a1 - ff_true) < 0.5 * np.abs(a0 - ff_true))  # kept
 
 
-def test_stable_norm_clip_learns_gravity_on_the_mujoco_arm():
+def test_stable_critic_norm_clip_learns_gravity_on_the_mujoco_arm():
     """Issue 13 (D16, docs/science-notes.md rounds 5 and 7): on the MuJoCo arm, task 1 of the
-    paper's schedule, `stable` (norm clip of u~, delta 1e-5, rho 0.98, eta 0.75) reaches a mean
+    paper's schedule, the critic-driven `stable-critic` (`stable` before D40: norm clip of u~, delta
+    1e-5, rho 0.98, eta 0.75, the actor trained toward the critic's greedy control) reaches a mean
     noise-free tail over seeds 0-2 within twice the LQ tracker's 0.018, every seed under 0.06 (the
     worst of 20 seeds measured: 0.058), and a feed-forward whose mean over the seeds is within 15 %
     of gravity at rest on both joints (seeds 0-2 measured: tails 0.027, 0.010, 0.042; ff (26.9,
@@ -129,7 +130,7 @@ def test_stable_norm_clip_learns_gravity_on_the_mujoco_arm():
     for seed in (0, 1, 2):
         res = {}
         for mode in ("norm", "elementwise"):
-            r = run_spec(RunSpec(label=mode, controller="stable", seed=seed, steps=(3000,),
+            r = run_spec(RunSpec(label=mode, controller="stable-critic", seed=seed, steps=(3000,),
                                  overrides=(("actor.error_clip_mode", mode),)))
             assert r.diverged_at is None
             tail = float(np.sqrt(np.mean(np.sum(r.e[:-1][-1000:] ** 2, 1))))
