@@ -18,6 +18,11 @@ __all__ = ["verdict", "paired_reduction", "suite_verdict", "CLEAR_FRACTION"]
 
 #: A comparison is called clear when the method is better on at least this fraction of the seeds.
 CLEAR_FRACTION = 0.8
+#: A paired change smaller than this (percent of the baseline) is too small to matter, however consistent.
+NEGLIGIBLE_PERCENT = 1.0
+#: A noise-free tail difference smaller than this share of u0's tail is too small to matter (a tail of
+#: 3e-4 rad against 3e-5 is a change of 900 % and of 0.1 % of u0's 0.29).
+NEGLIGIBLE_OF_U0_TAIL = 0.01
 
 _CLAIM_WORDS = (("task3_rms_reduction", "task-3 RMS"), ("task3_cost_reduction", "task-3 cost"),
                 ("total_cost_reduction", "total cost"))
@@ -67,19 +72,49 @@ def paired_reduction(summary: dict, method: str, baseline: str, task: int | None
     return {"mean": mean, "sd": sd, "n": n, "n_improved": sum(r > 0 for r in red)}
 
 
+def _pm(mean: float, sd: float, decimals: int) -> str:
+    """``mean ± sd`` with ``decimals`` places, or with two significant digits of the larger where those
+    places would show both as zero."""
+    big = max(abs(mean), abs(sd))
+    if 0 < big < 0.5 * 10.0**-decimals:
+        decimals = 1 - math.floor(math.log10(big))
+    return f"{mean:.{decimals}f} ± {sd:.{decimals}f}"
+
+
+def _mean(summary: dict, label: str, task: int | None, key: str) -> float | None:
+    v = list(_values(summary, label, task, key).values())
+    return sum(v) / len(v) if v else None
+
+
 def _mean_sd(summary: dict, label: str, task: int | None, key: str) -> str:
     v = list(_values(summary, label, task, key).values())
     if not v:
         return "n/a"
     m = sum(v) / len(v)
     sd = math.sqrt(sum((x - m) ** 2 for x in v) / (len(v) - 1)) if len(v) > 1 else 0.0
-    return f"{m:.3f} ± {sd:.3f}"
+    return _pm(m, sd, 3)
 
 
 def _change(r: dict) -> str:
     """``lower by 1.7 ± 1.1 %`` / ``higher by ...``, with the seeds improved."""
     word = "lower" if r["mean"] >= 0 else "higher"
-    return f"{word} by {abs(r['mean']):.1f} ± {r['sd']:.1f} % (better on {r['n_improved']}/{r['n']} seeds)"
+    return f"{word} by {_pm(abs(r['mean']), r['sd'], 1)} % (better on {r['n_improved']}/{r['n']} seeds)"
+
+
+def _negligible(r: dict | None, summary: dict | None = None, method: str = "", baseline: str = "",
+                task: int | None = None, key: str = "rms_error") -> bool:
+    """Whether a paired change is too small to matter: under NEGLIGIBLE_PERCENT of the baseline, or, for the
+    noise-free tail, a difference of the means under NEGLIGIBLE_OF_U0_TAIL of u0's tail (the family's u0 row)."""
+    if r is None:
+        return False
+    if abs(r["mean"]) < NEGLIGIBLE_PERCENT:
+        return True
+    if key != "final_rms_error" or summary is None:
+        return False
+    u0 = _u0_label(summary)
+    a, b = _mean(summary, method, task, key), _mean(summary, baseline, task, key)
+    ref = _mean(summary, u0, task, key) if u0 else None
+    return None not in (a, b, ref) and abs(a - b) < NEGLIGIBLE_OF_U0_TAIL * ref
 
 
 def _judge(r: dict) -> str:
@@ -94,12 +129,17 @@ def _judge(r: dict) -> str:
     return "no clear difference"
 
 
-def _judge_both(rms: dict, tail: dict | None) -> str:
-    """The judgement of the RMS, unless the noise-free tail says the opposite."""
-    a = _judge(rms)
-    b = _judge(tail) if tail else a
+def _judge_both(rms: dict, tail: dict | None, small: tuple = (False, False)) -> str:
+    """The judgement of the RMS, unless the noise-free tail says the opposite; ``small``: whether each
+    change is too small to matter (:func:`_negligible`), which then counts as no difference."""
+    if small[0] and (tail is None or small[1]):
+        return "no difference that matters"
+    a = "no clear difference" if small[0] else _judge(rms)
+    b = ("no clear difference" if small[1] else _judge(tail)) if tail else a
     if {a, b} == {"clearly better", "clearly worse"}:
         return "mixed (the RMS and the noise-free tail disagree)"
+    if a == "no clear difference" and b != a:
+        return f"{b} by the noise-free tail, with no clear difference in the RMS"
     return a
 
 
@@ -278,7 +318,9 @@ def verdict(metrics: dict, continual: dict | None = None) -> list[str]:
             if said:
                 c3 = claims["task3_rms_reduction"]
                 judge = _judge({**c3, "n_improved": c3.get("n_improved", 0)}) if c3.get("mean") is not None else "n/a"
-                if judge == "clearly better" and c3["mean"] < 0.5 * PAPER_CLAIMS["task3_rms_reduction"]:
+                if judge != "n/a" and _negligible(c3):
+                    judge = f"no difference that matters (under {NEGLIGIBLE_PERCENT:g} %)"
+                elif judge == "clearly better" and c3["mean"] < 0.5 * PAPER_CLAIMS["task3_rms_reduction"]:
                     judge += f", but by a fraction of the paper's {PAPER_CLAIMS['task3_rms_reduction']:.0f} %"
                 out.append(f"{prefix}LHL ({md_code(method)}) against no LHL ({md_code(baseline)}), n = {c3.get('n', n_seeds)} seeds, paired: "
                            + "; ".join(said) + f". On task 3 that is {judge}.")
@@ -310,8 +352,11 @@ def verdict(metrics: dict, continual: dict | None = None) -> list[str]:
             if r and tot:
                 out.append(f"{prefix}Consolidation alone ({md_code(method)} against {md_code(hybrid_only)}, which differs only in having none): "
                            f"the last task's RMS is {_change(r)}"
-                           + (f", its noise-free tail {_change(tail)}" if tail else "")
-                           + f", the total cost {_change(tot)}: {_judge_both(r, tail)} on the last task.")
+                           + (f", its noise-free tail {_change(tail)[:-1]}: {_mean_sd(summary, method, t, 'final_rms_error')} against "
+                              f"{_mean_sd(summary, hybrid_only, t, 'final_rms_error')})" if tail else "")
+                           + f", the total cost {_change(tot)}: "
+                           + _judge_both(r, tail, (_negligible(r), _negligible(tail, summary, method, hybrid_only, t, "final_rms_error")))
+                           + " on the last task.")
         for label in dict.fromkeys([method, baseline]):
             line = _tracking(summary, label, n_tasks) if label else None
             if line:

@@ -74,6 +74,26 @@ def test_a_learner_whose_actor_ignores_the_critic_says_so():
     assert "The rows whose actor does follow the critic: `lhl-d33`." in text
 
 
+def test_a_consistent_change_too_small_to_matter_is_called_so_with_its_digits():
+    """D40's `stable` on the paper's schedule: every seed better by ~0.01 %, the task-3 tail 3e-4 against 3e-5
+    (900 % higher, 0.1 % of u0's 0.29): consistent, but no difference that matters, and the digits are shown."""
+    seeds = range(5)
+    m = _metrics()
+    pc = m["summary"]["fam"]["per_controller"]
+    pc["lhl"] = _controller(seeds, [[0.2] * 5] * 3, [[0.0003, 0.00031, 0.00029, 0.0003, 0.0003]] * 3, [80.0] * 5)
+    pc["lhl-hybrid-only"] = _controller(seeds, [[0.20002, 0.200021, 0.200019, 0.20002, 0.20002]] * 3,
+                                        [[0.00003, 0.000031, 0.000029, 0.00003, 0.00003]] * 3, [80.01] * 5)
+    m["summary"]["fam"]["claims"]["claims"]["task3_rms_reduction"] = {"mean": 0.013, "sd": 0.0004, "n": 5, "n_improved": 5}
+    text = "\n".join(verdict(m))
+    assert "task-3 RMS lower by 0.013 ± 0.000 % (better on 5/5 seeds)" in text
+    assert "On task 3 that is no difference that matters (under 1 %)." in text and "clearly better" not in text
+    assert "0.00030 ± 0.00001 against 0.000030 ± 0.000001" in text
+    assert "no difference that matters on the last task" in text
+    # the same tails with a u0 whose own tail is as small: the tail difference then matters, the RMS still does not
+    pc["u0 [fam]"] = _controller(seeds, [[0.3] * 5] * 3, [[0.002] * 5] * 3, [100.0] * 5)
+    assert "clearly worse by the noise-free tail, with no clear difference in the RMS on the last task" in "\n".join(verdict(m))
+
+
 def test_the_hybrid_study_says_whether_its_row_tests_the_hybrid_claim():
     m = _metrics()
     m["summary"]["fam"]["convergence"] = {"lhl-no": {"steps_to_baseline_level": {"mean": 800, "sd": 20, "n": 5}}}
