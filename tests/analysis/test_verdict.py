@@ -99,7 +99,7 @@ def test_the_hybrid_study_says_whether_its_row_tests_the_hybrid_claim():
     m["summary"]["fam"]["convergence"] = {"lhl-no": {"steps_to_baseline_level": {"mean": 800, "sd": 20, "n": 5}}}
     words = "this row tests the paper's hybrid claim"
     m["configs"]["lhl"]["actor"]["target"] = "greedy"
-    assert f"In `lhl` the actor is trained toward the critic's greedy control (25)" in "\n".join(verdict(m))
+    assert "In `lhl` the actor is trained toward the critic's greedy control (25)" in "\n".join(verdict(m))
     m["configs"]["lhl"]["actor"]["target"] = "observed-drift"  # the actor ignores the critic: the other sentence
     text = "\n".join(verdict(m))
     assert words not in text and "not from the critic" in text

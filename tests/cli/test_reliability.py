@@ -138,9 +138,12 @@ def test_preset_families_are_accepted_by_presets_and_preset(capsys):
 def test_preset_dump_only_with_verbose(tmp_path, capsys):
     p = _scenario(tmp_path)
     assert main(["run", str(p), "--out", str(tmp_path / "a"), "--no-video", "--no-figures", "--quiet", "--workers", "1"]) == 0
-    assert "critic:" not in capsys.readouterr().out
+    def dumped(out):  # the preset's dump has a line "critic:" (a verdict sentence may say "the critic: ...")
+        return any(line.strip() == "critic:" for line in out.splitlines())
+
+    assert not dumped(capsys.readouterr().out)
     assert main(["run", str(p), "--out", str(tmp_path / "b"), "--no-video", "--no-figures", "--quiet", "--workers", "1", "--verbose"]) == 0
-    assert "critic:" in capsys.readouterr().out
+    assert dumped(capsys.readouterr().out)
 
 
 def test_analytic_plant_on_another_model_is_refused(tmp_path, capsys):

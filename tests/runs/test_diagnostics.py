@@ -107,8 +107,9 @@ def test_lyapunov_value_equals_the_monte_carlo_return_of_a_linear_policy():
 
 def _exact_critic_controller(p, sch, K0=(60.0, 12.0)):
     """A residual LHLController with an affine actor at 0 (its policy is u0 = -K0 e, linear) whose
-    quadratic critic holds the exact value of that policy, and the PolicyValue it was set from."""
-    cfg = get_preset("stable").replace(**{"Q": (1.0, 1.0, 1.0, 1.0), "R": (1e-3, 1e-3), "gamma": 0.98,
+    quadratic critic holds the exact value of that policy, and the PolicyValue it was set from
+    (`stable-critic`: the e-e block learned and the actor's target the critic's greedy control)."""
+    cfg = get_preset("stable-critic").replace(**{"Q": (1.0, 1.0, 1.0, 1.0), "R": (1e-3, 1e-3), "gamma": 0.98,
                                          "kp": K0[0], "kd": K0[1], "actor.kind": "affine", "actor.consolidation": False})
     ctrl = LHLController(cfg, n=4, m=2, input_matrix=p.input_matrix, seed=0)
     mdl = linear_model(p, np.zeros(2))
