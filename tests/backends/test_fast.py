@@ -452,7 +452,7 @@ def test_noise_drawn_in_blocks_is_the_per_step_stream(tmp_path, backend):
         assert np.array_equal(c.act(x, xd), c2.act(x, xd)), k
 
 
-@pytest.mark.parametrize("name", ["stable", "paper-lifelong"])
+@pytest.mark.parametrize("name", ["stable-critic", "paper-lifelong"])
 def test_deepcopy_of_a_compiled_controller_continues_identically(name):
     """copy.deepcopy forks a compiled controller mid-run (after a task switch, inside a noise
     block): the copy binds its own state and both continue bit for bit."""
@@ -487,12 +487,12 @@ def _traces(ctrl, steps=45, seed=5):
     return np.array(out)
 
 
-@pytest.mark.parametrize("preset", ["stable", "paper-hybrid"], ids=["lspe", "gradient"])
+@pytest.mark.parametrize("preset", ["stable-critic", "paper-hybrid"], ids=["lspe", "gradient"])
 @pytest.mark.parametrize("backend", ["numpy", "numba"])
 def test_rank_check_every_n_steps_holds_in_between(preset, backend):
     """critic.rank_every = N: the traced rank / sigma_min are the per-step check's values at the
     steps k % N == 0 and hold them in between; N = 1 is the per-step check."""
-    ov = WELL if preset == "stable" else {"critic.hidden_law": "normalized", "actor.hidden_law": "normalized"}
+    ov = WELL if preset == "stable-critic" else {"critic.hidden_law": "normalized", "actor.hidden_law": "normalized"}
     c1, cN = (LHLController(get_preset(preset).replace(**dict(ov, **{"critic.rank_every": N})), AnalyticPlant(), 3,
                             backend=backend) for N in (1, 7))
     t1, tN = _traces(c1), _traces(cN)
