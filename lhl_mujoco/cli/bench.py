@@ -4,6 +4,8 @@ from __future__ import annotations
 import argparse
 import json
 
+from lhl_mujoco.core.presets import PRESETS
+from lhl_mujoco.errors import ConfigError
 from lhl_mujoco.runs.bench import format_arms, format_bench, format_linalg, format_loop, run_bench, time_arms, time_linalg, time_loop
 
 #: The most timed steps ``--steps`` takes: the loop section holds every block's states in memory.
@@ -34,16 +36,20 @@ def add_parser(sub) -> None:
                     help="only the arms section: the paper arm, the three-link arm, a 6-DoF Jaco and a 7-DoF chain, stable at "
                          "L = 0 and 10 against each arm's bare loop, with the growth exponent in p (~2 min)")
     be.add_argument("--linalg", action="store_true", help="only the hand-written linear algebra against numba's numpy")
+    be.add_argument("--preset", default="stable", metavar="NAME",
+                    help="the learner of the arms section's stable rows (default stable), e.g. stable-drift-ee (D33's pinned e-e block)")
     be.set_defaults(handler=run)
 
 
 def run(args) -> int:
+    if args.preset not in PRESETS:
+        raise ConfigError(f"--preset {args.preset!r} is not a preset (lhl-mujoco presets lists them)")
     res, lines = {}, []
     if args.loop:
         res["loop"] = time_loop(args.steps)
         lines += format_loop(res["loop"])
     if args.arms:
-        res["arms"] = time_arms(args.steps)
+        res["arms"] = time_arms(args.steps, preset=args.preset)
         lines += format_arms(res["arms"])
     if args.linalg:
         res["linalg"] = time_linalg()

@@ -149,6 +149,11 @@ def check(ctrl, s: dict) -> None:
             S = np.asarray(s[key], float)
             if not np.allclose(S, S.T, rtol=1e-9, atol=1e-9 * max(float(np.max(np.abs(S), initial=0.0)), 1e-300)):
                 _fail(f"{key} is not symmetric")
+        # critic.ee_block 'u0' (D33): the sums run over the unpinned features; a pinned one's rows are zero
+        bad = ctrl.sums.pinned_entries({k: s[f"sums/{k}"] for k in ("Sff", "Sfd", "SfL", "chol")})
+        if bad is not None:
+            _fail(f"sums/{bad} is nonzero in a pinned e-e feature's row or column (critic.ee_block 'u0', D33): "
+                  "not a state of this controller")
     # consolidation bookkeeping
     for prefix, obj in (("critic_ewc", ctrl.critic_ewc), ("actor_ewc", ctrl.actor_ewc)):
         t = _integer(s, f"{prefix}/tasks_consolidated", 0, task)

@@ -38,7 +38,7 @@ from lhl_mujoco.core.checkpoint import CHECKPOINT_VERSION
 from lhl_mujoco.core.checks import check_weight, pd_gain
 from lhl_mujoco.core.config import ControllerConfig
 from lhl_mujoco.core.consolidation import OnlineEWC
-from lhl_mujoco.core.laws import proximal_factor
+from lhl_mujoco.core.laws import lspe_zero_feature_ridge, proximal_factor
 from lhl_mujoco.core.networks import ACTOR_AFFINE, ACTOR_MLP, ACTOR_RBF, ACTOR_REFERENCE, CRITIC_CODES, MLPFeatures, actor_features, critic_features
 from lhl_mujoco.core.problem import DT
 from lhl_mujoco.core.replay import ReplayBuffer, ReplaySums
@@ -235,7 +235,13 @@ class LHLController:
         self.B_a = [np.full((V.shape[1], m), ac.B) for V in self.afeat.weights]
         # replay (19)-(22)
         buffer = ReplayBuffer(cc.replay_capacity, self.d, cc.replay_tolerance) if cc.law == "gradient" else None
-        sums = ReplaySums(self.cfeat.dim, cc.replay_rho if cc.replay else 0.0) if cc.law == "lspe" else None
+        # critic.ee_block 'u0' (D33): the pinned e-e monomials, and the features the LSPE sums run over
+        if cc.ee_block == "u0":
+            self._ee_idx, self._free = kernels.critic_free_features(self.cfeat.iu[0], self.cfeat.iu[1], n, True)
+        else:
+            self._ee_idx, self._free = np.zeros(1, np.int64), np.arange(self.cfeat.dim, dtype=np.int64)
+        sums = ReplaySums(self.cfeat.dim, cc.replay_rho if cc.replay else 0.0, free=self._free,
+                          pinned_ridge=lspe_zero_feature_ridge(cc.lspe_delta, cc.lspe_ridge == "diagonal")) if cc.law == "lspe" else None
         self.tolerance = factor_tolerance(sums.rho, self.cfeat.dim, cc.lspe_tolerance) if sums is not None else 1.0
         # consolidation (31)-(33) and the actor extension
         nv = len(self.cfeat.weights)
@@ -377,10 +383,8 @@ class LHLController:
             va_sq = float(sum(np.sum(V * V) for V in Va))
         f64, i64 = float, int
         ee_u0 = cc.ee_block == "u0"
-        if ee_u0:  # the e-e monomials z_a z_b, a, b < n, of the quadratic block (D33)
-            ee_idx = np.flatnonzero((cf.iu[0] < n) & (cf.iu[1] < n)).astype(np.int64)
-        else:
-            ee_idx = zi
+        ee_idx, free = self._ee_idx, self._free  # the pinned e-e monomials (D33), the features the LSPE fits
+        pf = free.shape[0]
         S_ee = np.ascontiguousarray(self.Q + self.K0.T @ self.R @ self.K0)
         return kernels.StepContext(
             n=n, m=m, d=d, p=p, gamma=f64(c.gamma), Q=self.Q, R=self.R, R_inv=self.R_inv, K0=self.K0,
@@ -398,7 +402,7 @@ class LHLController:
             diag_ridge=cc.lspe_ridge == "diagonal", tol_scale=f64(math.sqrt(self.tolerance)), critic_only_noise=bool(cc.learn_only_with_noise),
             ewc=bool(cc.ewc), ewc_w_on=ew.active and ew.lam[0] > 0, lam_w=f64(ew.lam[0]),
             ewc_v_on=ew.active and nvc > 0 and cc.lambda_v > 0, lam_v=f64(cc.lambda_v),
-            ee_u0=ee_u0, ee_idx=ee_idx, S_ee=S_ee, dt=f64(self.dt),
+            ee_u0=ee_u0, ee_idx=ee_idx, S_ee=S_ee, dt=f64(self.dt), free=free,
             actor_kind=akind, V_a=pad(Va, tl_a, z2), n_va=nva, acts_a=af.codes if nva else zi,
             bias_a=bool(getattr(af, "input_bias", False)), centres_a=af.centres if akind == ACTOR_RBF else z2,
             width_a=f64(getattr(af, "width", 1.0)), vel_a=getattr(af, "velocity", np.zeros(2)), B_a=pad(self.B_a, tl_a, z2), alpha_u=f64(ac.alpha_u),
@@ -428,14 +432,14 @@ class LHLController:
             g_w=np.zeros(p), g_V=pad([np.zeros_like(V) for V in Vc], tl_c, z2),
             grads0=pad([np.zeros_like(V) for V in Vc], tl_c, z2), grads1=pad([np.zeros_like(V) for V in Vc], tl_c, z2),
             be=np.zeros(wc), r_rep=np.zeros(wc), delta_b=np.zeros(wc), da=np.zeros(wc),
-            M=np.zeros((p, p)) if sums is not None else z2, tmp_p=np.zeros(p), r=np.zeros(p), step=np.zeros(p),
+            M=np.zeros((pf, pf)) if sums is not None else z2, tmp_p=np.zeros(pf), r=np.zeros(pf), step=np.zeros(pf),
             J=np.zeros((p, d)), grad_d=np.zeros(d), P=np.zeros((d + 1, d + 1)), G=np.zeros((d, m)),
             u_star=np.zeros(m), u_hat=np.zeros(m), u_pol=np.zeros(m), CG=np.zeros((q, m)),
             H_a=np.zeros((nva + 1, wa)), A_a=np.zeros((max(nva, 1), wa)),
             D_a=np.zeros((q, nq)) if akind == ACTOR_RBF else z2, be_a=np.zeros(wa),
             P_ee=np.zeros((n, n)), A_ee=np.zeros((n, n)), T_ee=np.zeros((n, n)), U_ee=np.zeros((n, n)), Xe0=np.zeros(d),
             W_prev=np.zeros((q, m)), ut_raw=np.zeros(m), M_w=np.zeros((q, q)), L_w=np.zeros((q, q)), rhs_w=np.zeros(q),
-            col_w=np.zeros(q), t_w=np.zeros(m),
+            col_w=np.zeros(q), t_w=np.zeros(m), phi_f=np.zeros(pf), dphi_f=np.zeros(pf), w_f=np.zeros(pf), g_f=np.zeros(pf),
         )
 
     # ------------------------------------------------------------------ helpers

@@ -635,8 +635,18 @@ def stable_cholesky(M):
     return L
 
 
+#: lspe_ridge 'diagonal': the regulariser's floor per sample, a feature that never moved keeps a pivot
+ZERO_FEATURE_DIAGONAL_RIDGE = 1e-12
+
+
+def lspe_zero_feature_ridge(delta: float, diagonal_ridge: bool) -> float:
+    """The regulariser per sample that :func:`lspe_preconditioner` puts on the diagonal of a feature that is
+    zero in every sample (a pinned one, D33): delta, or the floor of the 'diagonal' ridge."""
+    return ZERO_FEATURE_DIAGONAL_RIDGE if diagonal_ridge else float(delta)
+
+
 @kernel
-def lspe_preconditioner(Sff, n_eff, delta, diagonal_ridge, F, lam_F, refresh, scale, rho, phi, chol, M, x):
+def lspe_preconditioner(Sff, n_eff, delta, diagonal_ridge, F, lam_F, refresh, scale, rho, phi, chol, M, x, idx):
     """The factor R (R^T R = M, ``chol``) of the LSPE preconditioner (D13), kept in O(p^2) per sample.
 
     The exact step preconditions with M_k = S_phiphi + n_eff (delta I + lambda_w F_w), the ridge
@@ -652,18 +662,25 @@ def lspe_preconditioner(Sff, n_eff, delta, diagonal_ridge, F, lam_F, refresh, sc
     refreshes whenever the regulariser inside has fallen below 1/scale of the exact one, with
     scale = sqrt(tau) (critic.lspe_tolerance), so it stays within a factor sqrt(tau) of the exact
     either way.  The fixed point of the iteration does not depend on the preconditioner
-    (:func:`lspe_direction`).  Returns False if the exact factor does not exist even with jitter."""
+    (:func:`lspe_direction`).  The sums and the factor may run over a subset of the critic's features
+    (:class:`~lhl_mujoco.core.replay.ReplaySums`' free features; critic.ee_block 'u0', D33): ``idx`` maps
+    their rows to those of the full-size F.  Returns False if the exact factor does not exist even with
+    jitter."""
     if refresh:
         p = Sff.shape[0]
         M[:, :] = Sff
         if diagonal_ridge:
             for i in range(p):
-                M[i, i] += scale * (delta * Sff[i, i] + 1e-12 * n_eff)
+                M[i, i] += scale * (delta * Sff[i, i] + ZERO_FEATURE_DIAGONAL_RIDGE * n_eff)
         else:
             for i in range(p):
                 M[i, i] += scale * delta * n_eff
         if lam_F > 0.0:
-            M += (scale * lam_F * n_eff) * F
+            c = scale * lam_F * n_eff
+            for i in range(p):
+                Fi = F[idx[i]]
+                for j in range(p):
+                    M[i, j] += c * Fi[idx[j]]
         return stable_cholesky_into(M, chol)
     x[:] = phi
     chol_update_scaled(chol, np.sqrt(rho), x)

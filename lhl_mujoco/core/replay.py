@@ -149,12 +149,32 @@ class ReplaySums:
     ``rho = 0`` keeps only the current sample (replay off).  ``chol`` is the factor R of the LSPE
     preconditioner, R^T R = S_phiphi + rscale * (the regulariser per sample), and ``rscale`` the
     effective sample count its regulariser stands for (0: refactor at the next sample;
-    :func:`lhl_mujoco.core.laws.lspe_preconditioner`)."""
+    :func:`lhl_mujoco.core.laws.lspe_preconditioner`).
 
-    def __init__(self, dim: int, rho: float):
+    The sums run over the fitted features ``free`` of the critic's ``dim`` (all of them by default).
+    With critic.ee_block 'u0' (D33) the e-e monomials' weights are pinned, so their features enter the
+    sums as zeros: their rows and columns of S_phiphi and S_phidphi and their entries of S_phiL are
+    zero, and their part of the preconditioner is its regulariser alone, decoupled from the rest
+    (its factor's rows and columns there are zero but for the diagonal).  Those sums are kept over
+    the p_free = ``len(free)`` other features (``Sff`` p_free x p_free, ...), which has the same
+    LSPE fixed point at O(p_free^2) a sample.  :meth:`state` writes them over all ``dim`` features
+    (the pinned rows zero, the factor's pinned diagonal sqrt(rscale x ``pinned_ridge``), the
+    regulariser per sample of a zero feature, :func:`~lhl_mujoco.core.laws.lspe_zero_feature_ridge`),
+    so a checkpoint reads the same whichever layout wrote it; :meth:`load` takes the free block."""
+
+    def __init__(self, dim: int, rho: float, free=None, pinned_ridge: float = 0.0):
         if not 0.0 <= rho < 1.0:
             raise ConfigError(f"replay forgetting factor rho must be in [0, 1), got {rho!r}")
-        self.dim = int(dim)
+        self.full_dim = int(dim)
+        if free is None:
+            free = np.arange(self.full_dim)
+        free = np.ascontiguousarray(free, dtype=np.int64)
+        if free.ndim != 1 or (free.size and (free[0] < 0 or free[-1] >= self.full_dim or np.any(np.diff(free) <= 0))):
+            raise ConfigError(f"replay sums: free features must be increasing indices in 0..{self.full_dim - 1}")
+        self.free = free
+        self.pinned = np.setdiff1d(np.arange(self.full_dim), free).astype(np.int64)
+        self.pinned_ridge = float(pinned_ridge)
+        self.dim = dim = int(free.shape[0])
         self.rho = float(rho)
         self.Sff = np.zeros((dim, dim))
         self.Sfd = np.zeros((dim, dim))
@@ -167,6 +187,7 @@ class ReplaySums:
     rscale = property(lambda self: float(self.rscales[0]), lambda self, v: self.rscales.__setitem__(0, v))
 
     def add(self, phi, dphi, L):
+        """One sample of the fitted features (``phi``, ``dphi`` of length :attr:`dim`)."""
         sums_add(self.Sff, self.Sfd, self.SfL, self.n, self.rho, np.asarray(phi, float), np.asarray(dphi, float), float(L))
 
     def reset(self):
@@ -175,23 +196,69 @@ class ReplaySums:
             a[...] = 0.0
 
     def rank_check(self, rtol: float = 1e-8):
-        """(rank, sigma_min) of the normalised stack: eigenvalues of S_phiphi / n_eff."""
+        """(rank, sigma_min) of the normalised stack over all ``full_dim`` features: the eigenvalues of the fitted
+        features' S_phiphi / n_eff and, for each pinned feature, a zero (its row is zero), so the rank is theirs
+        and sigma_min 0 when any is pinned."""
         if self.n_eff == 0:
             return 0, 0.0
         ev = np.linalg.eigvalsh(self.S_phiphi() / self.n_eff)
         rank = int(np.sum(ev > rtol * max(ev[-1], 1e-300)))
-        return rank, float(np.sqrt(max(ev[0], 0.0)))
+        return rank, float(np.sqrt(max(ev[0], 0.0))) if self.pinned.size == 0 else 0.0
 
     def S_phiphi(self):
-        """S_phiphi as a full symmetric matrix (a new array): ``Sff`` keeps it in its upper triangle
-        (the compiled step updates only that, :func:`~lhl_mujoco.core.linalg.rank1_sym`)."""
+        """S_phiphi of the fitted features as a full symmetric matrix (a new array): ``Sff`` keeps it in its
+        upper triangle (the compiled step updates only that, :func:`~lhl_mujoco.core.linalg.rank1_sym`)."""
         return upper_to_symmetric(self.Sff)
 
+    def _full(self, A, diagonal=0.0):
+        """``A`` (over the free features) laid out over all ``full_dim``, zero at the pinned ones (``diagonal`` on
+        the pinned diagonal of a matrix)."""
+        if self.pinned.size == 0:
+            return A.copy()
+        P, f = self.full_dim, self.free
+        if A.ndim == 1:
+            out = np.zeros(P)
+            out[f] = A
+            return out
+        out = np.zeros((P, P))
+        out[np.ix_(f, f)] = A
+        out[self.pinned, self.pinned] = diagonal
+        return out
+
     def state(self) -> dict:
-        return {"Sff": self.S_phiphi(), "Sfd": self.Sfd.copy(), "SfL": self.SfL.copy(), "n_eff": self.n_eff,
-                "chol": self.chol.copy(), "rscale": self.rscale}
+        ridge = float(np.sqrt(max(self.rscale, 0.0) * self.pinned_ridge))
+        return {"Sff": self._full(self.S_phiphi()), "Sfd": self._full(self.Sfd), "SfL": self._full(self.SfL),
+                "n_eff": self.n_eff, "chol": self._full(self.chol, ridge), "rscale": self.rscale}
 
     def load(self, s: dict):
-        """Copy a :meth:`state` in (in place; the shapes were checked by the controller)."""
-        self.Sff[...], self.Sfd[...], self.SfL[...], self.chol[...] = s["Sff"], s["Sfd"], s["SfL"], s["chol"]
+        """Copy a :meth:`state` in (in place; the shapes, and the pinned rows' zeros, were checked by the controller)."""
+        f = self.free
+        if self.pinned.size == 0:
+            self.Sff[...], self.Sfd[...], self.SfL[...], self.chol[...] = s["Sff"], s["Sfd"], s["SfL"], s["chol"]
+        else:
+            ix = np.ix_(f, f)
+            self.Sff[...] = np.asarray(s["Sff"], float)[ix]
+            self.Sfd[...] = np.asarray(s["Sfd"], float)[ix]
+            self.SfL[...] = np.asarray(s["SfL"], float)[f]
+            self.chol[...] = np.asarray(s["chol"], float)[ix]
         self.n_eff, self.rscale = float(s["n_eff"]), float(s["rscale"])
+
+    def pinned_entries(self, s: dict) -> str | None:
+        """The first key of a :meth:`state` with a nonzero entry in a pinned feature's row or column (the
+        factor's pinned diagonal excepted), or None: a state this layout can continue from loses nothing."""
+        if self.pinned.size == 0:
+            return None
+        q = self.pinned
+        for key in ("Sff", "Sfd", "SfL", "chol"):
+            A = np.asarray(s[key], float)
+            if A.ndim == 1:
+                if np.any(A[q] != 0.0):
+                    return key
+                continue
+            rows, cols = A[q, :].copy(), A[:, q].copy()
+            if key == "chol":
+                rows[np.arange(q.size), q] = 0.0
+                cols[q, np.arange(q.size)] = 0.0
+            if np.any(rows != 0.0) or np.any(cols != 0.0):
+                return key
+        return None

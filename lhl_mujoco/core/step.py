@@ -78,8 +78,9 @@ FIELDS = (
     "critic_mlp", "critic_kind", "lspe", "iu0", "iu1", "centres_c", "width_c", "V_c", "n_vc", "acts_c", "bias_c",
     "B_c", "alpha_J", "hidden_c", "k_v_c", "L", "frozen_td", "replay", "gate_full_rank", "tolerance", "rho", "eta",
     "delta", "diag_ridge", "tol_scale", "critic_only_noise", "ewc", "ewc_w_on", "lam_w", "ewc_v_on", "lam_v",
-    # critic.ee_block 'u0' (D33): the e-e monomials' indices, Q + K0^T R K0, the sample time of A_kin
-    "ee_u0", "ee_idx", "S_ee", "dt",
+    # critic.ee_block 'u0' (D33): the e-e monomials' indices, Q + K0^T R K0, the sample time of A_kin;
+    # the features the LSPE sums run over (all p, or the p_free that are not pinned)
+    "ee_u0", "ee_idx", "S_ee", "dt", "free",
     # the actor (24)/(36): features, law, consolidation, averaging, policy iteration
     "actor_kind", "V_a", "n_va", "acts_a", "bias_a", "centres_a", "width_a", "vel_a", "B_a", "alpha_u", "hidden_a", "sign_a",
     "k_v_a", "implicit", "clip", "clip_norm", "win_start", "win_stop", "consolidation", "fisher_in_window",
@@ -93,8 +94,42 @@ FIELDS = (
     "Xa", "Xa1", "z", "t_c", "D_c", "H_c0", "H_c1", "A_c0", "A_c1", "H_p", "H_n", "A_s", "dphi", "dphi_j", "E_j",
     "g_w", "g_V", "grads0", "grads1", "be", "r_rep", "delta_b", "da", "M", "tmp_p", "r", "step", "J", "grad_d",
     "P", "G", "u_star", "u_hat", "u_pol", "CG", "H_a", "A_a", "D_a", "be_a", "P_ee", "A_ee", "T_ee", "U_ee", "Xe0",
-    "W_prev", "ut_raw", "M_w", "L_w", "rhs_w", "col_w", "t_w",
+    "W_prev", "ut_raw", "M_w", "L_w", "rhs_w", "col_w", "t_w", "phi_f", "dphi_f", "w_f", "g_f",
 )
+
+#: critic.ee_block 'u0' (D33): the LSPE sums, the preconditioner's factor and the passes run over the
+#: p_free features that are not pinned (:func:`critic_free_features`); False runs them over all p, the
+#: pinned features as zero rows and columns (the layout before; the same fixed point, to round-off),
+#: for a comparison in one process (research/perf/free_features.py, tests/core/test_free_features.py).
+#: Read when a controller is built.
+COMPRESS_PINNED = True
+
+
+def critic_free_features(iu0, iu1, n: int, ee_u0: bool, compress: bool | None = None):
+    """(ee_idx, free): the e-e monomials z_a z_b, a, b < n, of the critic's quadratic block (``iu0``,
+    ``iu1``: each monomial's pair), pinned with critic.ee_block 'u0' (D33; none otherwise), and the
+    features the LSPE fits: every other one (all p where none is pinned or ``compress`` is False;
+    default :data:`COMPRESS_PINNED`).  Both int64, increasing.
+
+    Parameters
+    ----------
+    iu0, iu1 : numpy.ndarray of shape (p,)
+    n : int
+        The state size (e is X_a[:n]).
+    ee_u0 : bool
+        critic.ee_block == 'u0'.
+    compress : bool, optional
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+    """
+    iu0, iu1 = np.asarray(iu0), np.asarray(iu1)
+    p = iu0.shape[0]
+    ee = np.flatnonzero((iu0 < n) & (iu1 < n)).astype(np.int64) if ee_u0 else np.zeros(0, np.int64)
+    compress = COMPRESS_PINNED if compress is None else compress
+    free = np.setdiff1d(np.arange(p), ee).astype(np.int64) if compress else np.arange(p, dtype=np.int64)
+    return ee, free
 
 
 class StepContext:
@@ -304,9 +339,13 @@ def lspe_critic(c, X, X1, L, hold):
     preconditioner's factor (:func:`lspe_preconditioner`), then 1 + L preconditioned steps, stopped
     early when a step grows; with critic consolidation the term (32) enters with weight n_eff (the
     sums are sums, F_w a mean).  With critic.ee_block 'u0' the e-e monomials' weights are already
-    pinned (:func:`pin_ee_block`): the sums see those features as zero and the target as
-    L + w_ee^T (gamma phi_ee(X1) - phi_ee(X)), so only the other weights are fitted (D33).  Returns (E_TD before the steps, steps taken), -1 steps when the
-    normal matrix is not positive definite even with jitter."""
+    pinned (:func:`pin_ee_block`): those features are zero to the fit and the target is
+    L + w_ee^T (gamma phi_ee(X1) - phi_ee(X)), so only the other weights are fitted (D33).  The sums,
+    the factor and the steps run over the features ``c.free`` (gathered into c.phi_f, c.dphi_f, c.w_f;
+    the steps scattered back into w_c): the p_free unpinned ones, whose rows of the full-size sums are
+    all there is (a pinned feature's rows and columns are zero and its step is zero), or all p.
+    Returns (E_TD before the steps, steps taken), -1 steps when the normal matrix is not positive
+    definite even with jitter."""
     p = c.p
     E0 = critic_td(c, X, X1, L)
     phi = c.H_c0[0, :p]
@@ -316,7 +355,16 @@ def lspe_critic(c, X, X1, L, hold):
             L += c.w_c[f] * c.dphi[f]
             phi[f] = 0.0
             c.dphi[f] = 0.0
-    sums_add(c.Sff, c.Sfd, c.SfL, c.n_eff, c.rho, phi, c.dphi, L)
+    fr = c.free
+    pf = fr.shape[0]
+    w = c.w_c
+    phi_f, w_f = c.phi_f, c.w_f
+    for i in range(pf):
+        f = fr[i]
+        phi_f[i] = phi[f]
+        c.dphi_f[i] = c.dphi[f]
+        w_f[i] = w[f]
+    sums_add(c.Sff, c.Sfd, c.SfL, c.n_eff, c.rho, phi_f, c.dphi_f, L)
     if c.ewc:
         fisher_add_full(c.acc_w, c.cnt_w, c.dphi)
     if hold:  # actor.pi_warmup: too few samples of the new policy to step on
@@ -330,23 +378,25 @@ def lspe_critic(c, X, X1, L, hold):
     if refresh:
         rs = c.tol_scale * n_eff
     lam_F = c.lam_w if c.ewc_w_on else 0.0
-    if not lspe_preconditioner(c.Sff, n_eff, c.delta, c.diag_ridge, c.F_w, lam_F, refresh, c.tol_scale, c.rho, phi,
-                               c.chol, c.M, c.tmp_p):
+    if not lspe_preconditioner(c.Sff, n_eff, c.delta, c.diag_ridge, c.F_w, lam_F, refresh, c.tol_scale, c.rho, phi_f,
+                               c.chol, c.M, c.tmp_p, fr):
         return E0, -1
     c.rscale[0] = rs
-    w = c.w_c
-    c.g_w[:] = 0.0
+    c.g_f[:] = 0.0
     prev = np.inf
     iters = 0
     for _ in range(1 + c.L):
         if c.ewc_w_on:
             ewc_grad_full_into(c.F_w, w, c.w_star, c.lam_w, c.g_w)
-            c.g_w *= n_eff
-        size = lspe_direction(w, c.chol, c.SfL, c.Sfd, c.g_w, c.r, c.step)
+            for i in range(pf):
+                c.g_f[i] = c.g_w[fr[i]] * n_eff
+        size = lspe_direction(w_f, c.chol, c.SfL, c.Sfd, c.g_f, c.r, c.step)
         if size > prev:
             break
         prev = size
-        axpy(c.eta, c.step, w)
+        axpy(c.eta, c.step, w_f)
+        for i in range(pf):
+            w[fr[i]] = w_f[i]
         iters += 1
     return E0, iters
 

@@ -93,8 +93,8 @@ def _arm_paths(folder):
 ARMS = ("paper arm", "three-link", "6-DoF Jaco", "7-DoF chain")
 
 
-def arm_setup(name: str, path, L: int):
-    """(plant, stable's config for it, the reference schedule's task, x0) for arm ``name``.
+def arm_setup(name: str, path, L: int, preset: str = "stable"):
+    """(plant, ``preset``'s config for it (default stable), the reference schedule's task, x0) for arm ``name``.
 
     The paper arm runs the preset as it is.  Another arm gets Q = I and R = 1e-4 I of its size,
     u0's per-joint gains by the inertia rule of docs/deviations.md D29 (kd_j = 0.5 / (M^-1(q0)_jj dt),
@@ -102,7 +102,7 @@ def arm_setup(name: str, path, L: int):
     slowly decaying sinusoid of 0.3 rad on every joint around q0 (the middle of a limited joint's range)."""
     if name == "paper arm":
         plant = MujocoPlant()
-        return plant, bench_config("stable", L), single_task_schedule(1).tasks[0].reference, np.array(PAPER_X0)
+        return plant, bench_config(preset, L), single_task_schedule(1).tasks[0].reference, np.array(PAPER_X0)
     with np.errstate(all="ignore"):
         plant = MujocoPlant(path, g_source="mujoco")
     m = plant.model
@@ -115,7 +115,7 @@ def arm_setup(name: str, path, L: int):
     mujoco.mj_fullM(m, d, M)
     kd = 0.5 / (np.diag(np.linalg.inv(M)) * plant.dt)
     lam = float(np.linalg.eigvalsh(M)[0])
-    cfg = bench_config("stable", L).replace(Q=(1.0,) * (2 * nq), R=(1e-4,) * nq, kp=tuple(20.0 * kd), kd=tuple(kd),
+    cfg = bench_config(preset, L).replace(Q=(1.0,) * (2 * nq), R=(1e-4,) * nq, kp=tuple(20.0 * kd), kd=tuple(kd),
                                             noise_std=1.0 * lam / 0.17)
     ref = DecayingSinusoid(frequency=1.0, decay=0.05, amplitude=(0.3,) * nq,
                            phase=tuple(0.0 if i % 2 == 0 else np.pi / 2 for i in range(nq)), offset=tuple(q0))
@@ -183,7 +183,7 @@ def _closed_loops(plant, cfg_of, ref, x0, steps, seed, Ls, backend="numba"):
             t0 = time.perf_counter()
             rec = rollout(plant, ctrl, sched, x0, seed=seed, callback_route=True)
             wall = time.perf_counter() - t0
-            last[L] = (rec, ctrl.cfeat.dim)
+            last[L] = (rec, ctrl.cfeat.dim, ctrl.state.sums.dim if ctrl.state.sums is not None else ctrl.cfeat.dim)
             return wall, rec
 
         def controller(cfg=cfg, L=L):
@@ -221,10 +221,12 @@ def time_loop(steps: int = 2000, blocks: int = 9, seed: int = 0, L: int = LOOP_L
             "met": {k: ratio[k] <= LOOP_AIMS[k] for k in LOOP_AIMS}, "diverged_at": diverged}
 
 
-def time_arms(steps: int = 2000, blocks: int = 5, seed: int = 0, Ls=(0, 10), arms=ARMS) -> dict:
+def time_arms(steps: int = 2000, blocks: int = 5, seed: int = 0, Ls=(0, 10), arms=ARMS, preset: str = "stable") -> dict:
     """:func:`_closed_loops` on each arm of :data:`ARMS` (its own process-local blocks, interleaved);
-    per arm the us per sample and ratio to its bare loop, the critic's p, and over the arms the
-    growth exponent of the controller's cost (stable minus bare, and act + learn alone) in p."""
+    per arm the us per sample and ratio to its bare loop, the critic's p and the p_free features its
+    LSPE fits (fewer with critic.ee_block 'u0', D33), and over the arms the growth exponent of the
+    controller's cost (``preset``'s loop minus bare, and act + learn alone) in p.  The rows keep the
+    name 'stable L=..' whatever ``preset`` (default stable) runs."""
     if int(steps) != steps or steps < 1 or int(blocks) != blocks or blocks < 1:
         raise ConfigError(f"steps and blocks must be positive integers, got {steps!r} and {blocks!r}")
     steps, blocks = int(steps), int(blocks)
@@ -232,12 +234,13 @@ def time_arms(steps: int = 2000, blocks: int = 5, seed: int = 0, Ls=(0, 10), arm
     with tempfile.TemporaryDirectory(prefix="lhl-bench-") as tmp:
         paths = _arm_paths(tmp)
         for name in arms:
-            plant, cfg, ref, x0 = arm_setup(name, paths[name], Ls[0])
+            plant, cfg, ref, x0 = arm_setup(name, paths[name], Ls[0], preset)
             loops, last = _closed_loops(plant, lambda L, cfg=cfg: cfg.replace(**{"critic.inner_iterations": int(L)}),
                                         ref, x0, steps, seed, tuple(int(v) for v in Ls))
             us, diverged = _interleaved(loops, blocks, steps)
             ratio = {k: float(np.median([v / b for v, b in zip(us[k], us["bare"])])) for k in us if k != "bare"}
-            rows.append({"arm": name, "joints": plant.m, "p": int(last[Ls[0]][1]), "model": str(paths[name].name),
+            rows.append({"arm": name, "joints": plant.m, "p": int(last[Ls[0]][1]), "p_free": int(last[Ls[0]][2]),
+                         "model": str(paths[name].name),
                          "us_per_step": {k: float(np.median(v)) for k, v in us.items()},
                          "us_per_step_best": {k: float(np.min(v)) for k, v in us.items()},
                          "ratio": ratio, "diverged_at": diverged})
@@ -249,7 +252,7 @@ def time_arms(steps: int = 2000, blocks: int = 5, seed: int = 0, Ls=(0, 10), arm
             c = np.array([max(cost(r), 1e-3) for r in rows])
             fits[f"{what} L={L}"] = float(np.polyfit(np.log(ps), np.log(c), 1)[0]) if len(rows) > 1 else float("nan")
     met = {r["arm"]: r["ratio"][f"stable L={max(Ls)}"] <= ARM_AIMS[r["arm"]] for r in rows if r["arm"] in ARM_AIMS}
-    return {"steps": steps, "blocks": blocks, "Ls": [int(v) for v in Ls], "load_average": os.getloadavg(), "arms": rows,
+    return {"steps": steps, "blocks": blocks, "Ls": [int(v) for v in Ls], "preset": preset, "load_average": os.getloadavg(), "arms": rows,
             "exponent": fits, "aims": dict(ARM_AIMS), "met": met}
 
 
@@ -496,9 +499,11 @@ def format_loop(r: dict) -> list[str]:
 def format_arms(r: dict) -> list[str]:
     """The arms section: one row per arm, us per sample and ratio to its bare loop."""
     Ls = r["Ls"]
-    head = f"  {'arm':<14}{'joints':>7}{'p':>6}{'bare us':>9}{'u0':>14}" + "".join(f"{'stable L=' + str(L):>16}" for L in Ls) \
+    head = f"  {'arm':<14}{'joints':>7}{'p':>6}{'p_free':>7}{'bare us':>9}{'u0':>14}" + "".join(f"{'stable L=' + str(L):>16}" for L in Ls) \
         + "".join(f"{'ctrl L=' + str(L):>10}" for L in Ls) + f"{'aim':>8}"
-    lines = ["arms: the closed loop (callback route, every trace; stable on the compiled step) against a bare mj_step + PD",
+    preset = r.get("preset", "stable")
+    lines = [f"arms: the closed loop (callback route, every trace; {preset} on the compiled step, its rows named stable) against a bare "
+             "mj_step + PD",
              f"loop on the same model, us per sample and ratio to that bare loop (median of {r['blocks']} interleaved blocks of",
              f"{r['steps']} samples); ctrl = act + learn replayed alone, us; {_load(r['load_average'])}:", head]
     for a in r["arms"]:
@@ -508,7 +513,7 @@ def format_arms(r: dict) -> list[str]:
         aim = ARM_AIMS.get(a["arm"])
         met = "" if aim is None else f"{'<= ' + format(aim, 'g') + 'x':>8} {'met' if r['met'][a['arm']] else 'NOT met'}"
         dv = f"  (diverged: {a['diverged_at']})" if a.get("diverged_at") else ""
-        lines.append(f"  {a['arm']:<14}{a['joints']:>7}{a['p']:>6}{us['bare']:>9.1f} {cells}{ctrl}{met}{dv}")
+        lines.append(f"  {a['arm']:<14}{a['joints']:>7}{a['p']:>6}{a.get('p_free', a['p']):>7}{us['bare']:>9.1f} {cells}{ctrl}{met}{dv}")
     ex = r["exponent"]
     lines.append("  growth exponent in p (least squares of log cost on log p over the arms): "
                  + ", ".join(f"{k} {v:.2f}" for k, v in ex.items()) + "  (loop = stable - bare)")

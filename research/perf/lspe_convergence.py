@@ -58,7 +58,7 @@ def replay(c, X, xd, xdn, U, g, ut, rel):
             if refresh:
                 rs = c.tol_scale * n_eff
             if not lspe_preconditioner(c.Sff, n_eff, c.delta, c.diag_ridge, c.F_w, 0.0, refresh, c.tol_scale, c.rho, phi,
-                                       c.chol, c.M, c.tmp_p):
+                                       c.chol, c.M, c.tmp_p, c.free):
                 return -1
             c.rscale[0] = rs
             w = c.w_c

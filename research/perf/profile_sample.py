@@ -1,17 +1,20 @@
 """Where the compiled sample's time goes: `stable` (L = 10 by default) on one arm of the bench, component by component.
 
-    python research/perf/profile_sample.py [--steps 2000] [--L 10] [--arm "paper arm"] [--reps 3]
+    python research/perf/profile_sample.py [--steps 2000] [--L 10] [--arm "paper arm"] [--reps 3] [--preset stable]
+        [--tau 0]
 
 1. A rollout on the callback route (the compiled closed loop of backends/numba_loop.py, every trace), as
    ``lhl-mujoco bench --loop`` runs it: its wall time per sample, and a bare Python mj_step + PD loop's.
 2. The same samples replayed into a fresh controller (same seed, so the same learning path) in one
    compiled loop: ``numba_step.act_entry`` and ``learn_entry`` as the closed loop calls them (their sum is
    the controller's share of the rollout; the rest is the loop's MuJoCo calls, traces and Python).
-3. The replay once more through an instrumented copy of ``core/step.learn_step`` on the path ``stable``
-   takes (LSPE critic, no pinned block, no pi_block: asserted), with the CPU's cycle counter read between
-   components: the checks / augment / utility / g(x), the critic's features + TD error (14), the sums'
-   rank-one updates (replay.sums_add), the preconditioner's factor (the scaled rank-one update linalg.chol_update_scaled, or a refresh),
-   the 1 + L LSPE passes (gemv + cho_solve each), the actor step, the weight norms.  The cycle counter
+3. The replay once more through an instrumented copy of ``core/step.learn_step`` on the path ``--preset``
+   takes (LSPE critic, no critic consolidation, no pi_block: asserted; the pinned e-e block of D33 with its
+   gather onto the p_free fitted features, or not), with the CPU's cycle counter read between
+   components: the checks / augment / utility / g(x), the critic's features + TD error (14) (with D33's pin and
+   the gather), the sums' rank-one updates (replay.sums_add), the preconditioner's factor (the scaled rank-one
+   update linalg.chol_update_scaled, or a refresh), the 1 + L LSPE passes (gemv + cho_solve each, and the
+   scatter), the actor step, the weight norms.  ``--tau`` sets critic.lspe_tolerance (D38: L 3, tau 16).  The cycle counter
    is converted to microseconds against ``time.perf_counter`` over the whole replay.
 
 Every replay starts from a fresh controller of the same seed, so each is the same arithmetic.  The
@@ -34,7 +37,7 @@ from lhl_mujoco.backends import numba_step
 from lhl_mujoco.core import step as S
 from lhl_mujoco.core.controller import LHLController
 from lhl_mujoco.core.laws import lspe_direction, lspe_preconditioner, utility
-from lhl_mujoco.core.linalg import rank1, rank1_sym
+from lhl_mujoco.core.linalg import axpy, rank1, rank1_sym
 from lhl_mujoco.core.problem import paper_arm_input_matrix
 from lhl_mujoco.runs import bench as B
 from lhl_mujoco.runs.rollout import rollout
@@ -106,16 +109,33 @@ def replay_instrumented(c, X, xd, xdn, U, noise, g, out, ut, u, uh, cyc, passes,
             paper_arm_input_matrix(x, c.g_dt, g)
         t2 = _cycles()
         cyc[1] += t2 - t1
-        # lspe_critic (core/step.py), no ee_u0, no hold
+        # lspe_critic (core/step.py), no hold
+        if c.ee_u0 and not S.pin_ee_block(c, g):
+            return -3
         p = c.p
         E0 = S.critic_td(c, Xa, Xa1, L)
         phi = c.H_c0[0, :p]
+        if c.ee_u0:
+            for j in range(c.ee_idx.shape[0]):
+                f = c.ee_idx[j]
+                L += c.w_c[f] * c.dphi[f]
+                phi[f] = 0.0
+                c.dphi[f] = 0.0
+        fr = c.free
+        pf = fr.shape[0]
+        w = c.w_c
+        for i in range(pf):
+            f = fr[i]
+            c.phi_f[i] = phi[f]
+            c.dphi_f[i] = c.dphi[f]
+            c.w_f[i] = w[f]
+        phi = c.phi_f
         t3 = _cycles()
         cyc[2] += t3 - t2
         # replay.sums_add, one sum at a time
         rank1_sym(c.Sff, c.rho, phi)
         t3a = _cycles()
-        rank1(c.Sfd, c.rho, phi, c.dphi)
+        rank1(c.Sfd, c.rho, phi, c.dphi_f)
         t3b = _cycles()
         c.SfL *= c.rho
         c.SfL += L * phi
@@ -130,7 +150,7 @@ def replay_instrumented(c, X, xd, xdn, U, noise, g, out, ut, u, uh, cyc, passes,
         if refresh:
             rs = c.tol_scale * n_eff
         if not lspe_preconditioner(c.Sff, n_eff, c.delta, c.diag_ridge, c.F_w, 0.0, refresh, c.tol_scale, c.rho, phi,
-                                   c.chol, c.M, c.tmp_p):
+                                   c.chol, c.M, c.tmp_p, fr):
             return -2
         c.rscale[0] = rs
         t5 = _cycles()
@@ -139,15 +159,16 @@ def replay_instrumented(c, X, xd, xdn, U, noise, g, out, ut, u, uh, cyc, passes,
             refreshes[0] += 1
         else:
             cyc[6] += t5 - t4
-        w = c.w_c
-        c.g_w[:] = 0.0
+        c.g_f[:] = 0.0
         prev = np.inf
         for _ in range(1 + c.L):
-            size = lspe_direction(w, c.chol, c.SfL, c.Sfd, c.g_w, c.r, c.step)
+            size = lspe_direction(c.w_f, c.chol, c.SfL, c.Sfd, c.g_f, c.r, c.step)
             if size > prev:
                 break
             prev = size
-            w += c.eta * c.step
+            axpy(c.eta, c.step, c.w_f)
+            for i in range(pf):
+                w[fr[i]] = c.w_f[i]
             passes[0] += 1
         t6 = _cycles()
         cyc[8] += t6 - t5
@@ -185,13 +206,16 @@ def main() -> None:
     ap.add_argument("--L", type=int, default=10)
     ap.add_argument("--arm", default="paper arm", choices=B.ARMS)
     ap.add_argument("--reps", type=int, default=3)
+    ap.add_argument("--preset", default="stable")
+    ap.add_argument("--tau", type=float, default=0.0)
     a = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         path = B._arm_paths(tmp)[a.arm] if a.arm != "paper arm" else None
-        plant, cfg, ref, x0 = B.arm_setup(a.arm, path, a.L)
+        plant, cfg, ref, x0 = B.arm_setup(a.arm, path, a.L, a.preset)
+        cfg = cfg.replace(**{"critic.lspe_tolerance": a.tau})
         sched = ReferenceSchedule((Task(ref, a.steps),))
         xd, xdn = sched.xd_array(), sched.xd_next_array()
-        assert cfg.critic.law == "lspe" and cfg.critic.ee_block == "learned" and cfg.actor.pi_block == 0 and not cfg.critic.ewc
+        assert cfg.critic.law == "lspe" and cfg.actor.pi_block == 0 and not cfg.critic.ewc
         ghz = _ghz()
         roll, bare, rec = [], [], None
         pd = B.PDController(plant.n, plant.m, cfg.kp, cfg.kd, np.diag(cfg.Q), np.diag(cfg.R))
@@ -233,7 +257,7 @@ def main() -> None:
             cyc_all.append(cc / ghz / 1e3 / n)
         med = lambda v: float(np.median(v[1:]))  # noqa: E731 - the first round compiles / warms up
         comp = np.median(np.array(cyc_all[1:]), axis=0)
-        print(f"{a.arm}, stable L={a.L}, p={c.cfeat.dim}, {n} samples; load average {os.getloadavg()[0]:.2f} / "
+        print(f"{a.arm}, {a.preset} L={a.L} tau={a.tau:g}, p={c.cfeat.dim}, p_free={c.state.sums.dim}, {n} samples; load average {os.getloadavg()[0]:.2f} / "
               f"{os.getloadavg()[1]:.2f}; cycle counter {ghz:.3f} GHz; median of {a.reps}")
         print(f"  bare Python mj_step + PD loop           {med(bare):8.2f} us/sample")
         print(f"  rollout, callback route (compiled loop) {med(roll):8.2f} us/sample  ({med(roll) / med(bare):.2f}x bare)")

@@ -70,9 +70,9 @@ def stream_rw(A, B, n):
 
 
 @njit(cache=False)
-def factor_update(Sff, R, M, x, phi, rho, n):
+def factor_update(Sff, R, M, x, phi, rho, idx, n):
     for _ in range(n):
-        lspe_preconditioner(Sff, 1.0, 1e-5, False, M, 0.0, False, 1.0, rho, phi, R, M, x)
+        lspe_preconditioner(Sff, 1.0, 1e-5, False, M, 0.0, False, 1.0, rho, phi, R, M, x, idx)
 
 
 def best(f, args, n, repeats):
@@ -111,7 +111,8 @@ def main() -> None:
         t_srw = best(stream_rw, (S1.copy(), S2.copy()), n, a.repeats)
         mb_sums = 4 * 8 * p * p / 1e6
         R2 = R.copy()
-        t_fac = best(factor_update, (Sff, R2, np.empty((p, p)), np.empty(p), 0.1 * b / np.sqrt(p), 0.98), max(10, n // 4), a.repeats)
+        t_fac = best(factor_update, (Sff, R2, np.empty((p, p)), np.empty(p), 0.1 * b / np.sqrt(p), 0.98, np.arange(p)),
+                     max(10, n // 4), a.repeats)
         print(f"  {p:>4} {1e6 * t_pass:>9.2f} {mb:>6.2f} {mb / t_pass / 1e3:>6.1f} {4 * p * p / t_pass / 1e9:>8.2f} "
               f"{1e6 * t_stream:>10.2f} {mb / t_stream / 1e3:>6.1f} | {1e6 * t_sums:>8.2f} {mb_sums / t_sums / 1e3:>6.1f} "
               f"{1e6 * t_srw:>7.2f} | {1e6 * t_fac:>9.2f}")
