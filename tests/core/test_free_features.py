@@ -52,11 +52,17 @@ def test_the_pinned_preset_fits_fewer_features():
     assert plain.state.sums.dim == plain.cfeat.dim
 
 
+@pytest.mark.parametrize("name", ["stable-drift-ee", "lifelong-cl"])
 @pytest.mark.parametrize("backend", ["numpy", "numba"])
-def test_closed_loop_free_features_match_the_full_layout(backend):
-    """A closed loop of the pinned preset (analytic arm, two switches, the actor learning in task 1):
+def test_closed_loop_free_features_match_the_full_layout(backend, name):
+    """A closed loop of a pinned preset (analytic arm, two switches, the actor learning in task 1; lifelong-cl
+    with critic consolidation from the first switch on, so its Fisher enters the factor and the steps):
     the free layout and the full one give the same weights, controls and traces to round-off."""
-    cfg = PINNED.replace(**{"actor.learn_window": (400, PINNED.actor.learn_window[1])})
+    cfg = PRESETS[name]
+    assert cfg.critic.ee_block == "u0" and cfg.critic.ewc == (name == "lifelong-cl")
+    w = cfg.actor.learn_window
+    if w and w[0] == 1000:  # the actor learns in task 1 (as tests/backends/test_fast.py's closed loop of every preset)
+        cfg = cfg.replace(**{"actor.learn_window": (400, w[1])})
     sched = paper_schedule((600, 100, 100))
     recs, ctrls = [], []
     for compress in (False, True):
