@@ -237,7 +237,7 @@ class LHLController:
         buffer = ReplayBuffer(cc.replay_capacity, self.d, cc.replay_tolerance) if cc.law == "gradient" else None
         # critic.ee_block 'u0' (D33): the pinned e-e monomials, and the features the LSPE sums run over
         if cc.ee_block == "u0":
-            self._ee_idx, self._free = kernels.critic_free_features(self.cfeat.iu[0], self.cfeat.iu[1], n, True)
+            self._ee_idx, self._free = kernels.critic_free_features(self.cfeat.iu[0], self.cfeat.iu[1], n, self.cfeat.dim, True)
         else:
             self._ee_idx, self._free = np.zeros(1, np.int64), np.arange(self.cfeat.dim, dtype=np.int64)
         sums = ReplaySums(self.cfeat.dim, cc.replay_rho if cc.replay else 0.0, free=self._free,

@@ -105,17 +105,20 @@ FIELDS = (
 COMPRESS_PINNED = True
 
 
-def critic_free_features(iu0, iu1, n: int, ee_u0: bool, compress: bool | None = None):
+def critic_free_features(iu0, iu1, n: int, p: int, ee_u0: bool, compress: bool | None = None):
     """(ee_idx, free): the e-e monomials z_a z_b, a, b < n, of the critic's quadratic block (``iu0``,
-    ``iu1``: each monomial's pair), pinned with critic.ee_block 'u0' (D33; none otherwise), and the
-    features the LSPE fits: every other one (all p where none is pinned or ``compress`` is False;
-    default :data:`COMPRESS_PINNED`).  Both int64, increasing.
+    ``iu1``: each monomial's pair; the block comes first, any further features after it), pinned with
+    critic.ee_block 'u0' (D33; none otherwise), and the features of the p the LSPE fits: every other
+    one (all p where none is pinned or ``compress`` is False; default :data:`COMPRESS_PINNED`).
+    Both int64, increasing.
 
     Parameters
     ----------
-    iu0, iu1 : numpy.ndarray of shape (p,)
+    iu0, iu1 : numpy.ndarray of shape (p_quadratic,)
     n : int
         The state size (e is X_a[:n]).
+    p : int
+        The critic's feature count (p_quadratic plus any RBF / trigonometric features).
     ee_u0 : bool
         critic.ee_block == 'u0'.
     compress : bool, optional
@@ -125,7 +128,8 @@ def critic_free_features(iu0, iu1, n: int, ee_u0: bool, compress: bool | None = 
     tuple of numpy.ndarray
     """
     iu0, iu1 = np.asarray(iu0), np.asarray(iu1)
-    p = iu0.shape[0]
+    if iu0.shape[0] > p:
+        raise ConfigError(f"critic features: {iu0.shape[0]} quadratic monomials but p = {p}")
     ee = np.flatnonzero((iu0 < n) & (iu1 < n)).astype(np.int64) if ee_u0 else np.zeros(0, np.int64)
     compress = COMPRESS_PINNED if compress is None else compress
     free = np.setdiff1d(np.arange(p), ee).astype(np.int64) if compress else np.arange(p, dtype=np.int64)

@@ -138,9 +138,23 @@ def test_a_checkpoint_with_a_nonzero_pinned_entry_is_refused(tmp_path):
 def test_free_features_of_the_quadratic_block():
     iu0 = np.array([0, 0, 1, 0, 1, 2, 4])
     iu1 = np.array([0, 1, 1, 2, 2, 2, 4])
-    ee, free = step.critic_free_features(iu0, iu1, 2, True, compress=True)
+    ee, free = step.critic_free_features(iu0, iu1, 2, 7, True, compress=True)
     assert ee.tolist() == [0, 1, 2] and free.tolist() == [3, 4, 5, 6]
-    ee, free = step.critic_free_features(iu0, iu1, 2, True, compress=False)
+    ee, free = step.critic_free_features(iu0, iu1, 2, 7, True, compress=False)
     assert ee.tolist() == [0, 1, 2] and free.tolist() == list(range(7))
-    ee, free = step.critic_free_features(iu0, iu1, 2, False)
+    ee, free = step.critic_free_features(iu0, iu1, 2, 7, False)
     assert ee.size == 0 and free.tolist() == list(range(7))
+    # features after the quadratic block (RBF / trigonometric) are fitted
+    ee, free = step.critic_free_features(iu0, iu1, 2, 10, True)
+    assert ee.tolist() == [0, 1, 2] and free.tolist() == [3, 4, 5, 6, 7, 8, 9]
+
+
+@pytest.mark.parametrize("features", sorted({c.critic.features for c in PRESETS.values() if c.critic.ee_block == "u0"}))
+def test_every_pinned_critic_fits_every_unpinned_feature(features):
+    """Each critic feature map a pinned preset uses: the free features are all p but the e-e monomials."""
+    cfg = next(c for c in PRESETS.values() if c.critic.ee_block == "u0" and c.critic.features == features)
+    c = _controller(cfg, "numpy", True)
+    p, n, s = c.cfeat.dim, c.n, c.state.sums
+    ee = np.flatnonzero((c.cfeat.iu[0] < n) & (c.cfeat.iu[1] < n))
+    assert s.full_dim == p and np.array_equal(s.pinned, ee) and s.dim == p - ee.size
+    assert np.array_equal(np.union1d(s.free, s.pinned), np.arange(p))
