@@ -37,7 +37,7 @@ def add_parser(sub) -> None:
                          "L = 0 and 10 against each arm's bare loop, with the growth exponent in p (~2 min)")
     be.add_argument("--linalg", action="store_true", help="only the hand-written linear algebra against numba's numpy")
     be.add_argument("--preset", default="stable", metavar="NAME",
-                    help="the learner of the arms section's stable rows (default stable), e.g. stable-drift-ee (D33's pinned e-e block)")
+                    help="the learner of the arms section's stable rows (default stable, D33's pinned e-e block since D40), e.g. stable-critic (the e-e block learned)")
     be.set_defaults(handler=run)
 
 

@@ -1,7 +1,7 @@
 """The cost of D33's pinned learner on the bench's arms, its LSPE over all p features (the layout before,
 the pinned ones as zero rows) against its LSPE over the p_free unpinned ones, in one process.
 
-    python research/perf/free_features.py [--arms ...] [--preset stable-drift-ee] [--steps 2000] [--blocks 5]
+    python research/perf/free_features.py [--arms ...] [--preset stable] [--steps 2000] [--blocks 5]
         [--law L=10 --law L=3,tau=16 ...]
 
 Per arm: the bare mj_step + PD loop, ``stable`` as the bench runs it (its e-e block learned; the reference
@@ -57,7 +57,7 @@ def load() -> str:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--arms", nargs="+", default=list(B.ARMS), choices=B.ARMS)
-    ap.add_argument("--preset", default="stable-drift-ee")
+    ap.add_argument("--preset", default="stable")
     ap.add_argument("--steps", type=int, default=2000)
     ap.add_argument("--blocks", type=int, default=5)
     ap.add_argument("--law", action="append", default=None)
@@ -69,7 +69,7 @@ def main() -> None:
         paths = B._arm_paths(tmp)
         for arm in a.arms:
             plant, cfg, ref, x0 = B.arm_setup(arm, paths[arm], 10, a.preset)
-            _, ref_cfg, _, _ = B.arm_setup(arm, paths[arm], 10, "stable")
+            _, ref_cfg, _, _ = B.arm_setup(arm, paths[arm], 10, "stable-critic")
             sched = ReferenceSchedule((Task(ref, a.steps),))
             xd = sched.xd_array()
             pd = B.PDController(plant.n, plant.m, cfg.kp, cfg.kd, np.diag(cfg.Q), np.diag(cfg.R))

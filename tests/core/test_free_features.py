@@ -20,8 +20,8 @@ from lhl_mujoco.plants.plant import AnalyticPlant
 from lhl_mujoco.runs.rollout import rollout
 from lhl_mujoco.runs.schedule import paper_schedule
 
-#: a pinned learner: STABLE with D33's pinned block and D34's target (the preset named in issue 18's round)
-PINNED = PRESETS["stable-drift-ee"]
+#: a pinned learner: stable (D40: D33's pinned block and D34's target)
+PINNED = PRESETS["stable"]
 
 
 def _controller(cfg, backend, compress, plant=None, seed=0):
@@ -52,7 +52,7 @@ def test_the_pinned_preset_fits_fewer_features():
     assert plain.state.sums.dim == plain.cfeat.dim
 
 
-@pytest.mark.parametrize("name", ["stable-drift-ee", "lifelong-cl"])
+@pytest.mark.parametrize("name", ["stable", "lifelong-cl"])
 @pytest.mark.parametrize("backend", ["numpy", "numba"])
 def test_closed_loop_free_features_match_the_full_layout(backend, name):
     """A closed loop of a pinned preset (analytic arm, two switches, the actor learning in task 1; lifelong-cl
