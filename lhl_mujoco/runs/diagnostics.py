@@ -489,7 +489,13 @@ def measure_quarter(window, task_steps: int) -> tuple[int, int]:
 def window_climb(probes, task_bounds, learn_window) -> list:
     """The climb of each task's frozen error inside its own learning window (issue 17's aim: the error
     does not climb back): from the continual probes (:class:`lhl_mujoco.runs.record.Probes`), the
-    error of the task's probe column at the checkpoints in [start + w0, start + w1] of the task.
+    error of the task's probe column at the checkpoints in [start + w0, start + w1) of the task, and at
+    the window's end: the first checkpoint at or after start + w1 inside the task, the controller as the
+    window leaves it (D17: the actor takes no step outside its window, so every checkpoint from the
+    window's stop to the task's end probes the same policy; the task's end is always a checkpoint).
+    The window's stop is where the iterate average (``actor.average_last``) and the window solve replace
+    W_a; a checkpoint before it probes a raw iterate (on a swept reference it follows the target along the
+    sweep), which cannot stand for the window's end.
 
     Parameters
     ----------
@@ -504,8 +510,9 @@ def window_climb(probes, task_bounds, learn_window) -> list:
     -------
     list of dict or None
         Per task: ``{"climb": end - lowest (>= 0), "lowest", "end", "lowest_at" (task-local step),
-        "relative": climb / lowest, "checkpoints"}``; None where no checkpoint falls in the window
-        or the probe diverged there.
+        "end_at" (task-local step of the end's checkpoint), "relative": climb / lowest, "checkpoints"}``
+        (the lowest is over the checkpoints inside the window and the end); None where no checkpoint
+        falls in the window, none ends it, or the probe diverged there.
     """
     out = []
     for i, (a, b) in enumerate(task_bounds):
@@ -513,15 +520,23 @@ def window_climb(probes, task_bounds, learn_window) -> list:
             out.append(None)
             continue
         w0, w1 = (learn_window if len(learn_window) == 2 else (0, b - a))
-        sel = (probes.steps >= a + w0) & (probes.steps <= min(a + w1, b))
-        e = probes.rms[sel, int(probes.same_as[i])]
+        stop = min(a + w1, b)
+        steps = np.asarray(probes.steps)
+        after = np.flatnonzero((steps >= stop) & (steps <= b))
+        inside = np.flatnonzero((steps >= a + w0) & (steps < stop))
+        if after.size == 0:
+            out.append(None)
+            continue
+        idx = np.concatenate([inside, after[np.argmin(steps[after])][None]])
+        e = probes.rms[idx, int(probes.same_as[i])]
         if e.size < 2 or not np.all(np.isfinite(e)):
             out.append(None)
             continue
         j = int(np.argmin(e))
         lo, end = float(e[j]), float(e[-1])
-        out.append({"climb": end - lo, "lowest": lo, "end": end, "lowest_at": int(probes.steps[sel][j] - a),
-                    "relative": (end - lo) / lo if lo > 0 else math.nan, "checkpoints": int(e.size)})
+        out.append({"climb": end - lo, "lowest": lo, "end": end, "lowest_at": int(steps[idx[j]] - a),
+                    "end_at": int(steps[idx[-1]] - a), "relative": (end - lo) / lo if lo > 0 else math.nan,
+                    "checkpoints": int(e.size)})
     return out
 
 

@@ -306,6 +306,47 @@ def test_window_climb_is_the_end_above_the_lowest_inside_each_tasks_window():
     assert window_climb(pr, [(0, 1000)], (200, 800)) == [None]
 
 
+def test_the_climbs_end_is_the_first_checkpoint_after_the_windows_stop():
+    """A window whose stop falls between checkpoints (a task of 2400 steps starting at 4800 on a grid of
+    250: checkpoints at task-local 1200, 1450, 1700, 1950, then 2200 and the switch at 2400): the end is
+    the probe at 2200, the window's own W_a after its iterate average, not the raw iterate at 1950."""
+    from types import SimpleNamespace
+
+    from lhl_mujoco.runs.diagnostics import window_climb
+
+    steps = np.array(sorted(set(range(0, 7201, 250)) | {2400, 4800, 7200}))
+    rms = np.full((steps.size, 1), 0.5)
+    loc = steps - 4800
+    for k, v in {1200: 0.043, 1450: 0.058, 1700: 0.055, 1950: 0.061, 2200: 0.041, 2400: 0.041}.items():
+        rms[loc == k, 0] = v
+    pr = SimpleNamespace(steps=steps, same_as=np.array([0, 0, 0]), rms=rms)
+    c = window_climb(pr, [(0, 2400), (2400, 4800), (4800, 7200)], (1000, 2000))[2]
+    assert c["end_at"] == 2200 and c["end"] == pytest.approx(0.041) and c["checkpoints"] == 5
+    assert c["climb"] == 0.0 and c["lowest"] == pytest.approx(0.041)  # the raw 1950 (0.061) no longer reads as a climb
+    rms[loc == 2200, 0] = 0.070  # a window that does leave the error higher still climbs
+    c = window_climb(pr, [(0, 2400), (2400, 4800), (4800, 7200)], (1000, 2000))[2]
+    assert c["climb"] == pytest.approx(0.070 - 0.043) and c["lowest_at"] == 1200
+
+
+def test_every_checkpoint_after_the_window_probes_the_windows_own_policy():
+    """What the climb's end relies on (D17): after the actor's window no step moves W_a, so every
+    checkpoint from the window's stop to the task's end scores the same; the last checkpoint inside the
+    window (a raw iterate before the iterate average replaced W_a at the stop) scores otherwise."""
+    from lhl_mujoco.runs.diagnostics import window_climb
+    from lhl_mujoco.runs.spec import run_spec
+
+    spec = RunSpec("x", "lifelong-rbf", seed=0, suite="conflict", steps=(600, 600, 600), probe_every=100,
+                   probe_window=(0, 200), overrides=(("actor.learn_window", (100, 450)),))  # average from 362
+    rec = run_spec(spec)
+    pr = rec.probes
+    for i, ((a, b), c) in enumerate(zip(rec.task_bounds, window_climb(pr, rec.task_bounds, (100, 450)))):
+        e = pr.rms[:, int(pr.same_as[i])]
+        after = e[(pr.steps >= a + 450) & (pr.steps <= b)]
+        assert c["end_at"] == 500 and c["checkpoints"] == 5 and c["end"] == after[0]
+        np.testing.assert_array_equal(after, after[0])
+        assert e[pr.steps == a + 400][0] != after[0]
+
+
 def test_the_climb_is_in_a_runs_operating_points():
     """A short suite run with probes and the diagnostic (the actor's window (100, 600) of 600-step
     tasks): each task's entry in operating_points states its climb from the probes inside that window."""
