@@ -409,28 +409,19 @@ def actor_step_cap_into(W, W_prev, phi, alpha_u, clip, norm_mode):
         return W
     bound = alpha_u * clip * np.sqrt(phi @ phi) / (phi @ phi + 1.0)
     q, m = W.shape
-    if norm_mode:
+    # the capped groups of columns: all of them in norm mode, each motor's alone otherwise
+    width = m if norm_mode else 1
+    for j0 in range(0, m, width):
         s = 0.0
         for i in range(q):
-            for j in range(m):
+            for j in range(j0, j0 + width):
                 dw = W[i, j] - W_prev[i, j]
                 s += dw * dw
         nrm = np.sqrt(s)
         if nrm > bound:
             f = bound / nrm
             for i in range(q):
-                for j in range(m):
-                    W[i, j] = W_prev[i, j] + f * (W[i, j] - W_prev[i, j])
-    else:
-        for j in range(m):
-            s = 0.0
-            for i in range(q):
-                dw = W[i, j] - W_prev[i, j]
-                s += dw * dw
-            nrm = np.sqrt(s)
-            if nrm > bound:
-                f = bound / nrm
-                for i in range(q):
+                for j in range(j0, j0 + width):
                     W[i, j] = W_prev[i, j] + f * (W[i, j] - W_prev[i, j])
     return W
 
